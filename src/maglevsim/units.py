@@ -19,9 +19,11 @@ from __future__ import annotations
 import math
 import numbers
 
+import numpy as np
 import pint
 
-__all__ = ["ureg", "Quantity", "parse_quantity", "format_quantity", "DIMENSIONS"]
+__all__ = ["ureg", "Quantity", "parse_quantity", "to_si", "to_si_array", "format_quantity", "DIMENSIONS",
+           "UnitError"]
 
 ureg = pint.UnitRegistry(on_redefinition="ignore")
 ureg.define("hertz = cycle / second = Hz")
@@ -51,6 +53,103 @@ DIMENSIONS: dict[str, str] = {
 }
 
 
+class UnitError(ValueError):
+    """Default error of :func:`to_si`: a quantity of the wrong dimension or that cannot be read."""
+
+
+def _foreign(value: object) -> bool:
+    """True for a pint Quantity of any registry (ours or the user's own)."""
+    return hasattr(value, "magnitude") and hasattr(value, "units") and hasattr(value, "dimensionality")
+
+
+def _from_pint(key: str, value, kind: str, *, error, where: str):
+    """A pint Quantity of any registry as an SI magnitude (float or ndarray) of ``kind``.
+
+    The unit is re-read by name in this package's registry, so a user's ``Hz`` (pint's stock
+    ``1/second``) is read as cycles per second like every other frequency here.
+    """
+    prefix = f"{where}: " if where else ""
+    target = DIMENSIONS[kind]
+    try:
+        q = Quantity(np.asarray(value.magnitude, dtype=float), str(value.units))
+    except Exception:
+        raise error(f"{prefix}{key}: cannot read the pint quantity {value!r} "
+                    f"(expected a quantity in {target or 'no unit'})") from None
+    try:
+        return q.to(target).magnitude if target else q.to("").magnitude
+    except pint.DimensionalityError:
+        raise error(f"{prefix}{key}: {value!s} has the wrong dimension: expected a quantity in "
+                    f"{target or 'no unit'} ({kind})") from None
+
+
+def to_si(value: object, kind: str, *, name: str, error: type = UnitError, where: str = "") -> float:
+    """The one conversion of a physical scalar at the Python API's edge.
+
+    Every public function that takes a physical quantity calls this once, at its start. A float
+    is taken as already SI, a pint Quantity (of any registry) or a string with its unit
+    (``"1 mm"``) is converted, and a wrong dimension is refused with a one-line error naming
+    ``name``. Files and the command line use :func:`parse_quantity`, which refuses bare numbers.
+
+    Parameters
+    ----------
+    value : float, int, str or pint.Quantity
+        The quantity; a bare number is in the SI unit of ``kind``.
+    kind : str
+        One of :data:`DIMENSIONS`.
+    name : str
+        Argument name for the error message (``"height"``).
+    error : type
+        Exception class raised (a subclass of ValueError).
+    where : str
+        Optional file name put in front of the message.
+
+    Returns
+    -------
+    float
+        The magnitude in the SI unit of ``kind`` (frequencies in Hz, cycles/s); always finite.
+    """
+    prefix = f"{where}: " if where else ""
+    if isinstance(value, bool):
+        raise error(f"{prefix}{name}: expected a number or a quantity in {DIMENSIONS[kind] or 'no unit'}, "
+                    f"got {value!r}")
+    if isinstance(value, numbers.Real):
+        magnitude = float(value)
+    elif isinstance(value, np.ndarray) and value.ndim == 0 and value.dtype.kind in "fiu":
+        magnitude = float(value)
+    elif _foreign(value):
+        mag = np.asarray(_from_pint(name, value, kind, error=error, where=where))
+        if mag.ndim != 0:
+            raise error(f"{prefix}{name}: expected a single quantity, got an array of shape {mag.shape}")
+        magnitude = float(mag)
+    elif isinstance(value, str):
+        return parse_quantity(name, value, kind, error=error, where=where)
+    else:
+        raise error(f"{prefix}{name}: expected a number in {DIMENSIONS[kind] or 'no unit'}, a pint Quantity or a "
+                    f"string with a unit, got {type(value).__name__} {value!r}")
+    if not math.isfinite(magnitude):
+        raise error(f"{prefix}{name}: expected a finite number, got {value!r}")
+    return magnitude
+
+
+def to_si_array(value: object, kind: str, *, name: str, error: type = UnitError) -> np.ndarray:
+    """Like :func:`to_si` for an array: plain arrays are SI, a pint Quantity array is converted.
+
+    Returns
+    -------
+    ndarray of float
+        The values in the SI unit of ``kind``; non-finite values are left for the caller to judge.
+    """
+    if _foreign(value):
+        return np.asarray(_from_pint(name, value, kind, error=error, where=""), dtype=float)
+    if isinstance(value, str):
+        return np.asarray(parse_quantity(name, value, kind, error=error), dtype=float)
+    try:
+        return np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise error(f"{name}: expected an array of numbers in {DIMENSIONS[kind] or 'no unit'}, "
+                    f"got {type(value).__name__}") from None
+
+
 def parse_quantity(key: str, value: object, kind: str, *, error=ValueError, where: str = "") -> float:
     """Parse ``value`` (``"-215 N/mm"`` or a bare number for dimensionless kinds) to SI.
 
@@ -76,6 +175,11 @@ def parse_quantity(key: str, value: object, kind: str, *, error=ValueError, wher
     target = DIMENSIONS[kind]
     if isinstance(value, bool):
         raise error(f"{prefix}{key}: expected a quantity with a unit of {target or 'no dimension'}, got {value!r}")
+    if _foreign(value):
+        mag = np.asarray(_from_pint(key, value, kind, error=error, where=where))
+        if mag.ndim != 0 or not math.isfinite(float(mag)):
+            raise error(f"{prefix}{key}: expected a single finite quantity, got {value!r}")
+        return float(mag)
     if isinstance(value, numbers.Real):
         if kind != "dimensionless":
             raise error(f"{prefix}{key}: missing unit: got the bare number {value!r}, expected a quantity in {target} "
