@@ -10,6 +10,7 @@ import subprocess
 import sys
 import threading
 import time
+from pathlib import Path
 
 import h5py
 import numpy as np
@@ -335,34 +336,63 @@ def test_layout_uses_only_fixed_length_strings_and_numbers(reference):
 
 
 # -- resuming ---------------------------------------------------------------------------------------------
-def _interrupt(cmd, after: int, total: int, sig: int):
-    """Start the CLI, send it ``sig`` once its progress bar shows ``after`` scenarios done.
+# The interrupts are triggered off the campaign's own state, not off timing or parsed output: a
+# ``sitecustomize`` put on the child's path (a) touches ``reached`` once the parent has committed
+# ``SIGNAL_AFTER`` scenarios in this run, and (b) holds every worker at scenario ``BLOCK_FROM`` and
+# beyond until ``released`` exists, so the campaign cannot finish before the signal lands.
+GATE = """\
+import os, time
+_gate = os.environ.get("MAGLEVSIM_TEST_GATE")
+if _gate:
+    import maglevsim.campaign.store as _store
+    import maglevsim.campaign.worker as _worker
+    _block, _after = int(os.environ["MAGLEVSIM_TEST_BLOCK_FROM"]), int(os.environ["MAGLEVSIM_TEST_SIGNAL_AFTER"])
+    _run_one, _commit, _count = _worker.run_one, _store.CampaignStore.commit, [0]
 
-    Returns the count it showed, its exit code, its stderr, and the processes it had started."""
+    def run_one(job, index):
+        while index >= _block and not os.path.exists(os.path.join(_gate, "released")):
+            time.sleep(0.01)
+        return _run_one(job, index)
+
+    def commit(self, outcome):
+        _commit(self, outcome)
+        _count[0] += 1
+        if _count[0] == _after:
+            open(os.path.join(_gate, "reached"), "w").close()
+
+    _worker.run_one, _store.CampaignStore.commit = run_one, commit
+"""
+
+
+def _interrupt(cmd, gate: Path, *, after: int, block_from: int, sig: int):
+    """Start the CLI, send it ``sig`` once it has committed ``after`` scenarios in this run.
+
+    Workers are held at scenario ``block_from`` and beyond, so the run cannot end first. Returns its
+    exit code, its stderr, and the processes it had started."""
     import psutil
 
+    gate.mkdir()
+    (gate / "sitecustomize.py").write_text(GATE)
+    env = dict(os.environ, MAGLEVSIM_TEST_GATE=str(gate), MAGLEVSIM_TEST_BLOCK_FROM=str(block_from),
+               MAGLEVSIM_TEST_SIGNAL_AFTER=str(after),
+               PYTHONPATH=os.pathsep.join(p for p in (str(gate), os.environ.get("PYTHONPATH")) if p))
     # a child inherits an ignored SIGINT through exec (and Python then installs no handler): earlier
     # tests in this process may leave it ignored, so the child starts with the default, as in a shell
-    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, env=env,
                             preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
-    seen = {"done": 0, "err": b""}
-
-    def read():
-        while chunk := os.read(proc.stderr.fileno(), 4096):
-            seen["err"] += chunk
-            counts = re.findall(rb"(\d+)/%d \[" % total, seen["err"][-4096:])
-            if counts:
-                seen["done"] = int(counts[-1])
-    reader = threading.Thread(target=read, daemon=True)
+    err = []
+    reader = threading.Thread(target=lambda: err.append(proc.stderr.read()), daemon=True)
     reader.start()
-    deadline = time.monotonic() + 120
-    while seen["done"] < after and proc.poll() is None and time.monotonic() < deadline:
+    deadline = time.monotonic() + 300
+    while not (gate / "reached").exists() and proc.poll() is None and time.monotonic() < deadline:
         time.sleep(0.005)
+    assert (gate / "reached").exists(), f"the campaign stopped or stalled before {after} commits"
     helpers = psutil.Process(proc.pid).children(recursive=True)
     proc.send_signal(sig)
-    proc.wait(60)
-    reader.join(5)
-    return seen["done"], proc.returncode, seen["err"].decode(), helpers
+    (gate / "released").touch()
+    proc.wait(120)
+    reader.join(10)
+    return proc.returncode, b"".join(err).decode(), helpers
 
 
 def _done(path, n=80):
@@ -371,7 +401,7 @@ def _done(path, n=80):
     return n - status.count("pending")
 
 
-BIG = 240      # long enough that the interrupts land part way even on a busy machine
+BIG = 240
 
 
 @pytest.fixture(scope="module")
@@ -389,16 +419,16 @@ def test_campaign_interrupted_then_killed_then_rerun_gives_the_same_dataset(big_
     c, ref_path = big_reference
     out = tmp_path / "killed.h5"
     cmd = [sys.executable, "-m", "maglevsim.cli", "campaign", str(c), "--out", str(out), "--workers", "2"]
-    # Ctrl-C: a clean stop, one line, no traceback
-    seen, code, err, helpers = _interrupt(cmd, after=5, total=BIG, sig=signal.SIGINT)
-    assert code == 130 and seen >= 5 and "Traceback" not in err, (code, seen, err[-600:])
+    # Ctrl-C after 5 commits, workers held from scenario 64: a clean stop, one line, no traceback
+    code, err, helpers = _interrupt(cmd, tmp_path / "gate1", after=5, block_from=64, sig=signal.SIGINT)
+    assert code == 130 and "Traceback" not in err, (code, err[-600:])
     assert err.strip().splitlines()[-1] == (f"maglevsim campaign: interrupted; the finished scenarios are in {out}: "
                                            f"run the same command again to do the rest")
     first = _done(out, BIG)
     assert 5 <= first < BIG
-    # SIGKILL of the rerun, part way; its worker processes end with it
-    seen, code, err, helpers = _interrupt(cmd, after=first + 5, total=BIG, sig=signal.SIGKILL)
-    assert code == -signal.SIGKILL and seen >= first + 5
+    # SIGKILL of the rerun after 5 more commits, workers held from scenario 160; its workers end with it
+    code, err, helpers = _interrupt(cmd, tmp_path / "gate2", after=5, block_from=160, sig=signal.SIGKILL)
+    assert code == -signal.SIGKILL
     gone, alive = psutil.wait_procs(helpers, timeout=15)
     assert len(helpers) >= 3 and not alive
     second = _done(out, BIG)

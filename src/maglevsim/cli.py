@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
 from pathlib import Path
 
@@ -287,7 +288,15 @@ def cmd_campaign(args) -> int:
     campaign = load_campaign(args.campaign)
     state: dict = {"bar": None}
 
+    def interrupt(signum, frame):
+        # remembered as well as raised: a KeyboardInterrupt raised inside a finalizer (an h5py handle
+        # collected mid-commit) is swallowed by Python, so the next commit's callback raises it again
+        state["interrupted"] = True
+        raise KeyboardInterrupt
+
     def progress(done: int, total: int, failed: int) -> None:
+        if state.get("interrupted"):
+            raise KeyboardInterrupt
         bar = state["bar"]
         if bar is None:
             if done == total:
@@ -302,6 +311,8 @@ def cmd_campaign(args) -> int:
             state["bar"].close()
             state["bar"] = None
 
+    previous = signal.signal(signal.SIGINT, interrupt) if signal.getsignal(signal.SIGINT) is signal.default_int_handler \
+        else None
     try:
         summary = run_campaign(campaign, args.out, workers=args.workers, scheduler=args.scheduler, progress=progress)
     except KeyboardInterrupt:
@@ -311,6 +322,8 @@ def cmd_campaign(args) -> int:
         return 130
     finally:
         close_bar()
+        if previous is not None:
+            signal.signal(signal.SIGINT, previous)
     where = f"the Dask cluster at {args.scheduler}" if args.scheduler else "this machine"
     print(f"campaign {args.campaign}: {summary.ok + summary.failed} of {summary.total} scenarios in {args.out} "
           f"({summary.ok} ok, {summary.failed} failed)")
