@@ -94,9 +94,9 @@ def test_logging_rate_writes_measured_csv(tmp_path):
 
 
 def test_progress_bar_on_stderr_for_long_runs(tmp_path, capsys, monkeypatch):
-    import maglevsim.cli as cli
+    import maglevsim.cli.runs as runs
 
-    monkeypatch.setattr(cli, "PROGRESS_SAMPLES", 100)
+    monkeypatch.setattr(runs, "PROGRESS_SAMPLES", 100)
     f = write(tmp_path, SHORT)
     assert main(["run", str(f), "--out", str(tmp_path / "o"), "--no-plots"]) == 0
     captured = capsys.readouterr()

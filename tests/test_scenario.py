@@ -3,11 +3,10 @@
 import numpy as np
 import pytest
 
-from maglevsim import Parameters, closed_loop
+from maglevsim import Parameters, closed_loop, jump, simulate
 from maglevsim.errors import ScenarioError
 from maglevsim.guideway import Fixed, JointSeries, Normal, RandomIrregularity
-from maglevsim.paper import paper_run
-from maglevsim.scenario import EXAMPLE, PAPER, Scenario, _simulate, paper_scenario, run_scenario
+from maglevsim.scenario import EXAMPLE, PAPER, Scenario, paper_scenario, run_scenario
 
 SHORT = """
 [run]
@@ -140,12 +139,21 @@ def test_with_values_replaces_dotted_paths_and_validates():
 
 # -- runs -----------------------------------------------------------------------------------------
 def test_paper_scenario_is_the_paper_run(params):
+    """The paper's run (1 mm under corner 2 from 2.5 s, 5 s at 10 kHz), built by hand with eq. 19's
+    jump and simulated from the operating point, is what the scenario file gives."""
     s = scenario(PAPER)
     run = run_scenario(s)
-    ref = paper_run(params)
+    t = np.linspace(0.0, 5.0, 50_001)
+    ref = simulate(closed_loop(params), t, jump(t, 2, 1e-3, 2.5, 0.2, 0.02), hold="foh")
+    np.testing.assert_array_equal(run.result.t, t)
     np.testing.assert_array_equal(run.result.y, ref.y)
     np.testing.assert_array_equal(run_scenario(paper_scenario()).result.y, ref.y)
     assert run.measured is None and run.joints == () and not run.inputs.separate
+    # changes are dotted-path values of the same file
+    changed = paper_scenario(height=0.5e-3, speed=1.0)
+    assert changed.to_dict() == s.with_values({"jump.0.height": "0.0005 m", "jump.0.speed": "1.0 m/s"}).to_dict()
+    (j,) = changed.jumps
+    assert (j.corner, j.height, j.start, j.speed) == (2, 0.5e-3, 2.5, 1.0)
 
 
 def test_run_starts_in_the_steady_state_of_its_input(params):
@@ -163,16 +171,28 @@ def test_run_starts_in_the_steady_state_of_its_input(params):
 
 
 def test_progress_runs_in_exact_chunks():
-    """With a progress callback the run goes in chunks, each continuing from the last state."""
-    s = scenario(SHORT.replace('"0.4 s"', '"2 s"'))
+    """A run in several chunks, each continuing from the last state of the one before, gives the run
+    in one chunk. The vehicle starts in the steady state over a rail already 1 mm off its level
+    (x0 != 0, state carried from the first chunk on) and crosses a joint in the third chunk; the
+    progress reports are the chunks' ends, their steps sum to the samples."""
+    s = scenario(SHORT.replace('"0.4 s"', '"2 s"').replace('position = "3 m"', 'position = "15 m"')
+                 + '[[guideway.joint]]\nrail = "both"\nposition = "-5 m"\nheight = "1 mm"\n')
+    n, chunk = s.n_samples, 700
+    assert n == 4001
+    whole = run_scenario(s, chunk=n)
+    assert np.abs(whole.result["c1"][0] + 1e-3) < 1e-12          # started at rest at the statics, c = -h
     calls = []
-    run = run_scenario(s)
-    chunked = _simulate(closed_loop(s.params), run.inputs.t, run.inputs.h,
-                        lambda done, total: calls.append((done, total)), chunk=700)
-    scale = np.abs(run.result.y).max(axis=0)                            # rounding only
-    assert np.all(np.abs(chunked.y - run.result.y) <= 1e-9 * scale)
-    assert calls[-1] == (s.n_samples, s.n_samples) and [c[0] for c in calls] == sorted(c[0] for c in calls)
-    assert run_scenario(s, progress=lambda d, t: None).result.y.shape == run.result.y.shape
+    chunked = run_scenario(s, lambda done, total: calls.append((done, total)), chunk=chunk)
+    assert [c[1] for c in calls] == [n] * len(calls)
+    done = [0] + [c[0] for c in calls]
+    steps = np.diff(done)
+    assert len(calls) == -(-n // chunk) == 6 and steps.sum() == n
+    assert list(steps) == [chunk] * 5 + [n - 5 * chunk]
+    scale = np.abs(whole.result.y).max(axis=0)                            # rounding only
+    assert np.all(np.abs(chunked.result.y - whole.result.y) <= 1e-9 * scale)
+    np.testing.assert_allclose(chunked.result.x_final, whole.result.x_final, rtol=1e-9, atol=1e-15)
+    # the joint at 15 m (reached at 0.75 s, sample 1500, the third chunk) moves the clearance
+    assert np.abs(whole.result["c1"][1600:] - whole.result["c1"][0]).max() > 1e-4
 
 
 def test_scenarios_reproducible_from_their_seeds():

@@ -120,7 +120,7 @@ def test_bad_input_is_named(loop):
 def test_progress_bar_only_for_long_runs(loop):
     import io
 
-    from maglevsim.progress import progress_bar
+    from maglevsim.cli.common import progress_bar
 
     t = np.arange(2000) * 1e-4
     for min_total, drawn in ((10**6, False), (100, True)):

@@ -1,4 +1,4 @@
-"""The files of a scenario run: signals, ground truth, joints, figures.
+"""The files of a scenario run (signals, ground truth, joints, figures) and its printed summary.
 
 ``signals.csv``
     ``t`` [s], then every closed-loop output (:data:`maglevsim.OUTPUTS`, SI units), then, when
@@ -30,16 +30,30 @@ import numpy as np
 
 from .errors import InputError
 from .io import atomic_write, atomic_write_text
+from .result import Result
 from .scenario import ScenarioRun
 
-__all__ = ["signals_table", "measured_table", "truth_table", "write_table", "write_run", "H5_ROWS"]
+__all__ = ["signals_table", "measured_table", "truth_table", "write_table", "write_run", "summary_table", "H5_ROWS"]
 
 #: Above this many rows, ``format="auto"`` writes HDF5 instead of CSV.
 H5_ROWS = 1_000_000
 
 
 def signals_table(run: ScenarioRun) -> tuple[tuple[str, ...], np.ndarray, dict[str, str]]:
-    """Column names, the table (N, 1 + p [+ 12]) and units of ``signals.csv``."""
+    """Column names, the table and units of ``signals.csv``.
+
+    Parameters
+    ----------
+    run : ScenarioRun
+
+    Returns
+    -------
+    names : tuple of str
+        ``t``, the outputs, then ``*_meas`` when the noise is logged at the simulation's rate.
+    table : ndarray, shape (N, 1 + p) or (N, 1 + p + 12), SI units
+    units : dict of str to str
+        Unit of each column.
+    """
     res = run.result
     names = ("t",) + res.outputs
     cols = [res.t[:, None], res.y]
@@ -52,7 +66,17 @@ def signals_table(run: ScenarioRun) -> tuple[tuple[str, ...], np.ndarray, dict[s
 
 
 def measured_table(run: ScenarioRun) -> tuple[tuple[str, ...], np.ndarray, dict[str, str]] | None:
-    """The table of ``measured.csv``, or None when the measured channels are in ``signals.csv``."""
+    """The table of ``measured.csv``, or None when the measured channels are in ``signals.csv``.
+
+    Parameters
+    ----------
+    run : ScenarioRun
+
+    Returns
+    -------
+    (names, table, units) or None
+        ``t`` [s] at the logging rate and the ``*_meas`` channels, table shape (M, 13), SI units.
+    """
     m = run.measured
     if m is None or m.t is run.result.t:
         return None
@@ -60,7 +84,19 @@ def measured_table(run: ScenarioRun) -> tuple[tuple[str, ...], np.ndarray, dict[
 
 
 def truth_table(run: ScenarioRun) -> tuple[tuple[str, ...], np.ndarray, dict[str, str]]:
-    """Column names, the table and units of ``truth.csv``."""
+    """Column names, the table and units of ``truth.csv``.
+
+    Parameters
+    ----------
+    run : ScenarioRun
+
+    Returns
+    -------
+    names : tuple of str
+        ``t``, ``h1..h4``, ``hs1..hs4`` when the sensor inputs differ, ``x_front``.
+    table : ndarray, shape (N, 6) or (N, 10), [s] and [m]
+    units : dict of str to str
+    """
     inp = run.inputs
     names = ("t",) + tuple(f"h{k}" for k in range(1, 5))
     cols = [inp.t[:, None], inp.h]
@@ -75,7 +111,23 @@ def truth_table(run: ScenarioRun) -> tuple[tuple[str, ...], np.ndarray, dict[str
 
 
 def write_table(path: str | os.PathLike, names, table: np.ndarray, units: dict[str, str], fmt: str = "csv") -> Path:
-    """Write one table atomically as CSV (header of names, ``%.10g``) or HDF5 (see module docstring)."""
+    """Write one table atomically as CSV (header of names, ``%.10g``) or HDF5 (see module docstring).
+
+    Parameters
+    ----------
+    path : str or path-like
+        The file written.
+    names : sequence of str
+        Column names, one per column of ``table``.
+    table : ndarray, shape (N, k), SI units
+    units : dict of str to str
+        Unit of each column (HDF5 attribute ``unit``).
+    fmt : {"csv", "h5"}
+
+    Returns
+    -------
+    Path
+    """
     path = Path(path)
     if fmt == "csv":
         atomic_write(path, lambda p: np.savetxt(p, table, delimiter=",", header=",".join(names), comments="",
@@ -107,6 +159,9 @@ def write_run(run: ScenarioRun, out: str | os.PathLike, *, format: str = "auto",
 
     Parameters
     ----------
+    run : ScenarioRun
+    out : str or path-like
+        Output folder (created).
     format : {"auto", "csv", "h5"}
         ``"auto"``: CSV up to :data:`H5_ROWS` rows, HDF5 above.
     plots : bool
@@ -137,3 +192,27 @@ def write_run(run: ScenarioRun, out: str | os.PathLike, *, format: str = "auto",
             save_figure(fig, out / name)
             written.append(out / name)
     return written
+
+
+def summary_table(result: Result) -> str:
+    """The peak (largest magnitude, signed), its time and the final value of each clearance and current.
+
+    Parameters
+    ----------
+    result : Result
+        With the channels ``c1..c4`` [m] and ``i1..i4`` [A] (a closed-loop or fidelity run).
+
+    Returns
+    -------
+    str
+        A fixed-width table; clearances in mm, currents in A, times in s.
+    """
+    lines = [f"{'channel':<8}{'peak':>12}{'at t [s]':>10}{'final':>12}  unit",
+             "-" * 48]
+    for prefix, scale, unit in (("c", 1e3, "mm"), ("i", 1.0, "A")):
+        for k in range(1, 5):
+            name = f"{prefix}{k}"
+            y = result[name]
+            j = int(np.argmax(np.abs(y)))
+            lines.append(f"{name:<8}{scale * y[j]:>12.4f}{result.t[j]:>10.4f}{scale * y[-1]:>12.4f}  {unit}")
+    return "\n".join(lines)

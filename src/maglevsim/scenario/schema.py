@@ -1,7 +1,7 @@
-"""Scenario files: a vehicle, its run over a guideway, the paper's jumps and measurement noise.
+"""Reading and checking a scenario's TOML: the schema, one-line errors, dotted-path changes.
 
-A scenario is TOML with a unit on every quantity (:data:`EXAMPLE` is a commented example;
-``maglevsim scenario --example`` prints it). Tables and keys::
+A scenario is TOML with a unit on every quantity (``maglevsim scenario --example`` prints a
+commented example). Tables and keys::
 
     [vehicle]           params = "file" (relative to the scenario file), parameter keys inline
                         (override the file), sensor_offset (d_s, default 0 m)
@@ -21,40 +21,32 @@ A scenario is TOML with a unit on every quantity (:data:`EXAMPLE` is a commented
 ``guideway.joints``, ``guideway.sag``, ``guideway.random`` and ``guideway.measured`` may also
 be arrays of tables (``[[guideway.random]]``) for several components of one kind.
 
-A :class:`Scenario` keeps the TOML mapping it was made from, so that a campaign can vary any
-quantity by its dotted path (:meth:`Scenario.with_values`: ``{"run.speed": "20 m/s",
-"jump.0.height": "1.2 mm"}``); the new mapping goes through the same validation. Every error is
-a :class:`~maglevsim.errors.ScenarioError` with one line naming the file and the dotted key.
+:func:`read_scenario` turns a mapping into the validated parts of a
+:class:`~maglevsim.scenario.Scenario` (SI units); :func:`get_path` and :func:`set_path` read and
+change the mapping by dotted path (``"run.speed"``, ``"jump.0.height"``). Every error is a
+:class:`~maglevsim.errors.ScenarioError` with one line naming the file and the dotted key.
 """
 
 from __future__ import annotations
 
-import copy
-import inspect
-import os
 import tomllib
-from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable, Mapping
+from typing import Callable
 
-import numpy as np
+from ..errors import InputError, ParameterError, ScenarioError
+from ..guideway import RAILS, Fixed, Guideway, Joint, JointSeries, MeasuredProfile, Normal, RandomIrregularity, Sag, Uniform
+from ..motion import Jump, Motion, SpeedTable
+from ..noise import NoiseModel
+from ..parameters import PARAMETER_SPEC, Parameters
+from ..spectra import SPECTRUM_PRESETS, TableSpectrum
+from ..units import parse_quantity
 
-from .errors import InputError, ParameterError, ScenarioError
-from .guideway import RAILS, Fixed, Guideway, Joint, JointSeries, MeasuredProfile, Normal, RandomIrregularity, Sag, Uniform
-from .loop import closed_loop
-from .motion import CornerInputs, Jump, Motion, SpeedTable, corner_inputs
-from .noise import NoiseModel, measure
-from .parameters import PARAMETER_SPEC, Parameters
-from .result import Result
-from .simulate import simulate
-from .spectra import SPECTRUM_PRESETS, TableSpectrum
-from .units import parse_quantity
-
-__all__ = ["Scenario", "ScenarioRun", "run_scenario", "path_joints", "EXAMPLE", "PAPER", "paper_scenario"]
+__all__ = ["KEYS", "read_scenario", "get_path", "set_path"]
 
 _REQUIRED = object()
 
-_KEYS: dict[str, tuple[str, ...]] = {
+#: The keys allowed in each table of a scenario, by dotted path of the table (``""``: the root).
+KEYS: dict[str, tuple[str, ...]] = {
     "": ("vehicle", "run", "guideway", "jump", "noise"),
     "vehicle": ("params", "sensor_offset") + tuple(PARAMETER_SPEC),
     "run": ("duration", "sample_rate", "speed", "start"),
@@ -68,6 +60,7 @@ _KEYS: dict[str, tuple[str, ...]] = {
     "noise": ("seed", "gap", "current", "acceleration", "acceleration_bias", "acceleration_drift", "logging_rate",
               "quantization"),
     "noise.quantization": ("gap", "current", "acceleration"),
+    "_dist": ("normal", "uniform"),                  # a height's distribution, {normal = [...]}
 }
 
 
@@ -79,7 +72,7 @@ class _Reader:
         if not isinstance(data, dict):
             raise self.error(path, f"expected a table, got {_describe(data)}")
         self.data = data
-        allowed = _KEYS[schema if schema is not None else path]
+        allowed = KEYS[schema if schema is not None else path]
         for key in data:
             if key not in allowed:
                 raise self.error(self.key(key), f"unknown key; expected one of {', '.join(allowed)}")
@@ -236,9 +229,6 @@ def _height_distribution(r: _Reader, k: str):
     return Fixed(r.quantity(k, "length"))
 
 
-_KEYS["_dist"] = ("normal", "uniform")
-
-
 def _unit_mentions_angle(value: object) -> bool:
     return isinstance(value, str) and ("rad" in value or "cycle" in value)
 
@@ -372,7 +362,23 @@ def _step(node, part: str, path: str, where: str, create: bool):
     raise ScenarioError(f"{prefix}{path}: cannot look inside the value {node!r}")
 
 
-def _get_path(data: dict, path: str, where: str):
+def get_path(data: dict, path: str, where: str):
+    """The value at a dotted path of a scenario mapping.
+
+    Parameters
+    ----------
+    data : dict
+        The mapping (as read from TOML).
+    path : str
+        Dotted path: table and key names, indices into arrays of tables (``"jump.0.height"``).
+    where : str
+        The file name, put in front of error messages.
+
+    Raises
+    ------
+    ScenarioError
+        When a key is missing or an index is out of range.
+    """
     node = data
     parts = path.split(".")
     for n, part in enumerate(parts):
@@ -380,7 +386,25 @@ def _get_path(data: dict, path: str, where: str):
     return node
 
 
-def _set_path(data: dict, path: str, value, where: str) -> None:
+def set_path(data: dict, path: str, value, where: str) -> None:
+    """Set the value at a dotted path of a scenario mapping, in place; missing tables are created.
+
+    Parameters
+    ----------
+    data : dict
+        The mapping (as read from TOML); changed in place.
+    path : str
+        Dotted path (``"run.speed"``, ``"guideway.joint.1.position"``).
+    value : object
+        The value as in a file, with its unit (``"20 m/s"``); not validated here.
+    where : str
+        The file name, put in front of error messages.
+
+    Raises
+    ------
+    ScenarioError
+        When the path is malformed or indexes past the end of an array.
+    """
     parts = path.split(".")
     if not all(parts):
         raise ScenarioError(f"{where + ': ' if where else ''}{path!r}: expected a dotted path such as 'run.speed'")
@@ -394,324 +418,42 @@ def _set_path(data: dict, path: str, value, where: str) -> None:
     node[key] = value
 
 
-# -- the scenario ---------------------------------------------------------------------------------
-@dataclass(frozen=True, eq=False)
-class Scenario:
-    """A validated scenario (SI units inside).
-
-    Attributes
-    ----------
-    params : Parameters
-    sensor_offset : float, [m]
-        ``d_s``, gap sensors ahead of their magnets.
-    duration : float, [s]
-    sample_rate : float, [Hz]
-    motion : Motion
-    guideway : Guideway
-    jumps : tuple of Jump
-    noise : NoiseModel or None
-    base_dir : Path
-        Folder that file names in the scenario are relative to.
-    where : str
-        The file name (or ``"scenario"``), put in front of error messages.
-    """
-
-    params: Parameters
-    sensor_offset: float
-    duration: float
-    sample_rate: float
-    motion: Motion
-    guideway: Guideway
-    jumps: tuple[Jump, ...]
-    noise: NoiseModel | None
-    base_dir: Path
-    where: str
-    _data: dict = field(repr=False)
-
-    # -- construction ---------------------------------------------------------------------------
-    @classmethod
-    def from_dict(cls, data: Mapping, *, base_dir: str | os.PathLike = ".", where: str = "scenario") -> "Scenario":
-        """Validate a scenario mapping (as read from TOML); file names relative to ``base_dir``."""
-        data = copy.deepcopy(dict(data))
-        base_dir = Path(base_dir)
-        root = _Reader(data, "", where)
-        params, d_s = _vehicle(root, base_dir)
-        if not root.has("run"):
-            raise root.error("run", "missing; a scenario needs [run] with duration and sample_rate")
-        run = _Reader(data["run"], "run", where)
-        duration = run.quantity("duration", "time", check=lambda v: v > 0, expected="a duration > 0 s")
-        rate = run.quantity("sample_rate", "frequency", check=lambda v: v > 0, expected="a rate > 0 Hz")
-        if round(duration * rate) < 1:
-            raise run.error("run.sample_rate", f"expected at least 2 samples in run.duration, got a rate of {rate:g} Hz "
-                                               f"for {duration:g} s")
-        motion = Motion(_speed(run), run.quantity("start", "length", 0.0))
-        guideway = _guideway(root, base_dir)
-        jumps = _jumps(root)
-        noise = _noise(root, rate)
-        return cls(params, d_s, duration, rate, motion, guideway, jumps, noise, base_dir, where, data)
-
-    @classmethod
-    def from_toml(cls, path: str | os.PathLike) -> "Scenario":
-        """Read and validate a scenario file."""
-        path = Path(path)
-        try:
-            text = path.read_text(encoding="utf-8")
-        except OSError as exc:
-            raise ScenarioError(f"{path}: cannot read scenario file ({exc.strerror or exc})") from None
-        return cls.from_text(text, base_dir=path.parent, where=str(path))
-
-    @classmethod
-    def from_text(cls, text: str, *, base_dir: str | os.PathLike = ".", where: str = "scenario") -> "Scenario":
-        """Parse and validate scenario TOML text."""
-        try:
-            data = tomllib.loads(text)
-        except tomllib.TOMLDecodeError as exc:
-            raise ScenarioError(f"{where}: not valid TOML ({exc})") from None
-        return cls.from_dict(data, base_dir=base_dir, where=where)
-
-    # -- the mapping ----------------------------------------------------------------------------
-    def to_dict(self) -> dict:
-        """A copy of the TOML mapping this scenario was made from."""
-        return copy.deepcopy(self._data)
-
-    def value(self, path: str):
-        """The raw value at a dotted path (``"run.speed"``, ``"jump.0.height"``), as in the file."""
-        return copy.deepcopy(_get_path(self._data, path, self.where))
-
-    def with_values(self, values: Mapping[str, object]) -> "Scenario":
-        """A new scenario with the values at some dotted paths replaced, validated like a file.
-
-        Paths name tables and keys (``"noise.gap"``, ``"vehicle.K_z"``) and index arrays of tables
-        (``"jump.0.height"``, ``"guideway.joint.1.position"``); missing tables are created.
-        Values are written as in a file, with units: ``{"run.speed": "20 m/s"}``.
-        """
-        data = self.to_dict()
-        for path, v in values.items():
-            _set_path(data, path, copy.deepcopy(v), self.where)
-        return Scenario.from_dict(data, base_dir=self.base_dir, where=self.where)
-
-    # -- derived --------------------------------------------------------------------------------
-    @property
-    def n_samples(self) -> int:
-        return int(round(self.duration * self.sample_rate)) + 1
-
-    def time(self) -> np.ndarray:
-        """The simulation's times [s]: ``n_samples`` evenly from 0 to ``duration``."""
-        return np.linspace(0.0, self.duration, self.n_samples)
-
-    def inputs(self) -> CornerInputs:
-        """The magnet and sensor inputs of the run (guideway, motion and jumps)."""
-        try:
-            return corner_inputs(self.guideway, self.motion, self.time(), self.params.l_v, self.sensor_offset,
-                                 self.jumps)
-        except InputError as exc:
-            raise ScenarioError(f"{self.where}: {exc}") from None
-
-
-@dataclass(frozen=True, eq=False)
-class ScenarioRun:
-    """A simulated scenario: clean signals, noisy channels, and the ground truth.
-
-    Attributes
-    ----------
-    scenario : Scenario
-    result : Result
-        Every closed-loop output (:data:`maglevsim.OUTPUTS`), clean, at ``scenario.time()``.
-    inputs : CornerInputs
-        Ground truth: ``t``, ``x_front`` [m], ``h`` and ``hs`` (N, 4) [m].
-    joints : tuple of Joint
-        Every joint under the vehicle's path during the run.
-    measured : Result or None
-        The logged channels ``g1_meas..a4_meas`` (:mod:`maglevsim.noise`), when the scenario has noise.
-    """
-
-    scenario: Scenario
-    result: Result
-    inputs: CornerInputs
-    joints: tuple[Joint, ...]
-    measured: Result | None
-
-
-def _simulate(sys, t, h, progress, x0=None, chunk: int = 50_000) -> Result:
-    """``simulate(sys, t, h, hold="foh")``, reporting ``progress(done, total)`` when asked.
-
-    Uses ``simulate``'s own ``progress=`` where it has one; otherwise runs in chunks, each
-    continuing exactly from the last state of the one before (``x0 = x_final``).
-    """
-    if progress is None:
-        return simulate(sys, t, h, hold="foh", x0=x0)
-    if "progress" in inspect.signature(simulate).parameters:
-        return simulate(sys, t, h, hold="foh", x0=x0, progress=progress)
-    n = t.size
-    y = np.empty((n, len(sys.outputs)))
-    res = None
-    start = 0
-    progress(0, n)
-    while start < n - 1:
-        stop = min(start + chunk, n - 1)
-        res = simulate(sys, t[start:stop + 1], h[start:stop + 1], hold="foh", x0=x0)
-        y[start:stop + 1] = res.y
-        x0 = res.x_final
-        start = stop
-        progress(stop + 1, n)
-    return Result(t, y, res.outputs, res.units, res.x_final)
-
-
-def path_joints(scenario: Scenario, inputs: CornerInputs) -> tuple[Joint, ...]:
-    """Every joint under the path of the magnets and sensors during the run (the ground truth)."""
-    x = inputs.corner_positions(scenario.params.l_v)
-    lo = float(min(x.min(), x.min() + scenario.sensor_offset))
-    hi = float(max(x.max(), x.max() + scenario.sensor_offset))
-    return tuple(j for j in scenario.guideway.joints(lo - 1.0, hi) if j.position + j.length >= lo)
-
-
-def run_scenario(scenario: Scenario, progress: Callable[[int, int], None] | None = None, *, model: str = "linear",
-                 options=None) -> ScenarioRun:
-    """Simulate a scenario: inputs from the guideway, the closed loop, then the noise.
-
-    ``model`` other than ``"linear"`` (``"sampled"``, ``"nonlinear"``, ``"sampled-nonlinear"``)
-    simulates with :func:`maglevsim.fidelity.simulate_model` (``options``: its
-    :class:`~maglevsim.fidelity.ModelOptions`), from rest at the operating point; the result
-    then carries the contact events (``result.events``).
-
-    The closed loop has separate magnet and sensor inputs when they differ (``d_s != 0``). It
-    starts in the steady state of the inputs at ``t = 0``, ``x0 = -A^-1 B u(0)``: the vehicle has
-    been levitating over the guideway under it, rather than starting at the nominal gap over a
-    rail that is not at its nominal level. (For the paper's run ``u(0) = 0``: the operating point.)
+# -- the whole mapping ----------------------------------------------------------------------------
+def read_scenario(data: dict, *, base_dir: Path, where: str) -> dict:
+    """Validate a scenario mapping (as read from TOML) into the fields of a Scenario.
 
     Parameters
     ----------
-    scenario : Scenario
-    progress : callable ``progress(done, total)``, optional
-        Called as the simulation advances (samples done of the total).
+    data : dict
+        The TOML mapping (not changed).
+    base_dir : Path
+        Folder that file names in the mapping (``vehicle.params``, ``guideway.measured.file``)
+        are relative to.
+    where : str
+        The file name (or ``"scenario"``), put in front of error messages.
 
     Returns
     -------
-    ScenarioRun
+    dict
+        ``params`` (Parameters), ``sensor_offset`` [m], ``duration`` [s], ``sample_rate`` [Hz],
+        ``motion`` (Motion), ``guideway`` (Guideway), ``jumps`` (tuple of Jump) and ``noise``
+        (NoiseModel or None).
+
+    Raises
+    ------
+    ScenarioError
+        One line naming ``where`` and the dotted key, and what was expected.
     """
-    inputs = scenario.inputs()
-    if model != "linear":
-        from .fidelity import simulate_model
-
-        result = simulate_model(model, scenario.params, inputs.t, inputs.h, inputs.hs if inputs.separate else None,
-                                options=options)
-        if result.t.size < inputs.t.size:           # stopped at a contact: the truth to the same end
-            m = result.t.size
-            inputs = CornerInputs(inputs.t[:m], inputs.x_front[:m], inputs.h[:m], inputs.hs[:m])
-        return _finish(scenario, inputs, result)
-    if inputs.separate:
-        sys = closed_loop(scenario.params, separate_sensor_input=True)
-        u = np.hstack([inputs.h, inputs.hs])
-    else:
-        sys = closed_loop(scenario.params)
-        u = inputs.h
-    # start in the steady state of the input at t = 0 (zero, the operating point, if it is zero)
-    x0 = np.linalg.solve(sys.A, -sys.B @ u[0]) if np.any(u[0] != 0) else None
-    result = _simulate(sys, inputs.t, u, progress, x0)
-    return _finish(scenario, inputs, result)
-
-
-def _finish(scenario: Scenario, inputs, result) -> ScenarioRun:
-    """Joints under the vehicle's path and the measured channels of a simulated run."""
-    joints = path_joints(scenario, inputs)
-    measured = None
-    if scenario.noise is not None:
-        try:
-            measured = measure(result, inputs.hs, scenario.noise)
-        except InputError as exc:
-            raise ScenarioError(f"{scenario.where}: {exc}") from None
-    return ScenarioRun(scenario, result, inputs, joints, measured)
-
-
-# -- example files ----------------------------------------------------------------------------------
-EXAMPLE = '''\
-# maglevsim scenario: a vehicle running over a guideway. Every quantity carries its unit.
-# Run it:  maglevsim run scenario.toml --out out
-# Signs (MODEL.md): positive irregularity widens the air gap; left rail = corners 1, 2
-# (front, rear), right rail = corners 3, 4.
-
-[vehicle]
-# params = "params.toml"        # a parameter file, relative to this file (`maglevsim params`);
-                                # default: the paper's Table 1
-K_p = "7.3 V/V"                 # parameter keys inline override the file
-sensor_offset = "0 mm"          # d_s: each gap sensor this far ahead of its magnet
-
-[run]
-duration = "10 s"
-sample_rate = "10 kHz"
-speed = "20 m/s"                # or a table: [["0 s", "0 m/s"], ["5 s", "20 m/s"]]
-start = "0 m"                   # x of the front magnets at t = 0
-
-[[guideway.joint]]              # one joint; repeat the table for more
-rail = "left"                   # left | right | both
-position = "5 m"
-height = "0.5 mm"
-length = "20 mm"                # cosine transition of eq. 19 (default: the sensor's 20 mm)
-
-[guideway.joints]               # a regular series, at first + n * spacing
-spacing = "12 m"                # girder length
-height = { normal = ["0 mm", "0.3 mm"] }   # mean, std; or { uniform = [low, high] }; or "0.2 mm"
-seed = 3
-rail = "both"
-# first = "12 m"                # default: one spacing
-# count = 100                   # default: no end
-
-[guideway.sag]                  # periodic girder sag: a half sine over each span
-span = "12 m"
-amplitude = "-0.1 mm"           # r at midspan; negative: the girder sags toward the magnets
-first = "0 m"                   # a support
-
-[guideway.random]               # random irregularity from a one-sided PSD S(Omega), m^2/(rad/m)
-spectrum = "german-low"         # german-low | german-high | fra-1 .. fra-6 |
-                                # { table = [["0.1 rad/m", "2e-5 m^2/(rad/m)"], ["10 rad/m", "1e-10 m^2/(rad/m)"]] }
-band = ["1 m", "80 m"]          # shortest and longest wavelength
-seed = 1
-correlation = 0.5               # between the two rails: 0 independent, 1 the same
-
-# [guideway.measured]           # a measured profile
-# file = "profile.csv"          # header x,left,right; metres; relative to this file
-
-[[jump]]                        # the paper's rig input: one corner, in time (eq. 19)
-corner = 2
-height = "1 mm"
-start = "2.5 s"
-speed = "0.2 m/s"               # of the jump under the sensor
-
-[noise]                         # measurement noise; adds g1_meas.., i1_meas.., a1_meas..
-gap = "2 um"                    # white noise, RMS
-current = "20 mA"
-acceleration = "0.02 m/s^2"
-acceleration_bias = "0.01 m/s^2"          # one value, or four (corners 1..4)
-acceleration_drift = "1e-3 m/s^2/s^0.5"   # random walk: RMS q sqrt(t)
-# logging_rate = "2 kHz"        # default: run.sample_rate
-seed = 5
-
-[noise.quantization]            # steps; default none
-gap = "0.1 um"
-current = "1 mA"
-'''
-
-PAPER = '''\
-# The paper's validation run (Figs. 6 and 7): a 1 mm jump under corner 2 (left rear) from 2.5 s,
-# the vehicle standing on the rig. `maglevsim paper` runs exactly this.
-
-[run]
-duration = "5 s"
-sample_rate = "10 kHz"
-
-[[jump]]
-corner = 2
-height = "1 mm"
-start = "2.5 s"
-speed = "0.2 m/s"               # an assumption: the paper does not give it (MODEL.md)
-'''
-
-
-def paper_scenario(*, params: str | os.PathLike | None = None, height: float = 1e-3, speed: float = 0.2) -> Scenario:
-    """The scenario :data:`PAPER`, with another parameter file, jump height [m] or speed [m/s]."""
-    data = tomllib.loads(PAPER)
-    data["jump"][0]["height"] = f"{height!r} m"
-    data["jump"][0]["speed"] = f"{speed!r} m/s"
-    if params is not None:
-        data["vehicle"] = {"params": str(Path(params).resolve())}
-    return Scenario.from_dict(data, where="paper scenario")
+    root = _Reader(data, "", where)
+    params, d_s = _vehicle(root, base_dir)
+    if not root.has("run"):
+        raise root.error("run", "missing; a scenario needs [run] with duration and sample_rate")
+    run = _Reader(data["run"], "run", where)
+    duration = run.quantity("duration", "time", check=lambda v: v > 0, expected="a duration > 0 s")
+    rate = run.quantity("sample_rate", "frequency", check=lambda v: v > 0, expected="a rate > 0 Hz")
+    if round(duration * rate) < 1:
+        raise run.error("run.sample_rate", f"expected at least 2 samples in run.duration, got a rate of {rate:g} Hz "
+                                           f"for {duration:g} s")
+    motion = Motion(_speed(run), run.quantity("start", "length", 0.0))
+    return dict(params=params, sensor_offset=d_s, duration=duration, sample_rate=rate, motion=motion,
+                guideway=_guideway(root, base_dir), jumps=_jumps(root), noise=_noise(root, rate))

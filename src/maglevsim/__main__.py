@@ -1,0 +1,5 @@
+"""``python -m maglevsim``: the command line (:func:`maglevsim.cli.main`)."""
+
+from .cli import main
+
+raise SystemExit(main())

@@ -1,0 +1,198 @@
+"""The command line: parse, call the library, write or print. Errors become one line and exit 2.
+
+One module per group of commands: :mod:`.model` (paper, params, analyze, compare-models),
+:mod:`.runs` (run, scenario), :mod:`.records` (validate, identify), :mod:`.monitoring`
+(estimate, score), :mod:`.campaign` (campaign, score-campaign); :mod:`.common` holds what they
+share. The library never imports this package (tests/test_cli.py checks it).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from ..errors import MaglevError
+from .campaign import cmd_campaign, cmd_score_campaign
+from .common import CliError
+from .model import cmd_analyze, cmd_compare_models, cmd_paper, cmd_params
+from .monitoring import cmd_estimate, cmd_score
+from .records import cmd_identify, cmd_validate
+from .runs import cmd_run, cmd_scenario
+
+__all__ = ["main", "build_parser", "CliError"]
+
+
+class _Parser(argparse.ArgumentParser):
+    """An ArgumentParser whose errors are one line on stderr and exit code 2."""
+
+    def error(self, message: str):  # noqa: D401
+        sys.stderr.write(f"{self.prog}: error: {message}\n")
+        raise SystemExit(2)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The ``maglevsim`` argument parser: every command, its options and its handler (``func``)."""
+    parser = _Parser(prog="maglevsim", description="Suspension dynamics of EMS maglev vehicles (Park et al. 3-DOF model).")
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
+    p = sub.add_parser("paper", help="the paper's validation run (Figs. 6 and 7)")
+    p.add_argument("--out", required=True, help="output folder")
+    p.add_argument("--params", help="parameter file (TOML with units); default Table 1")
+    p.add_argument("--speed", help="speed of the jump under the sensor, with unit (default '0.2 m/s')")
+    p.add_argument("--height", help="jump height, with unit (default '1 mm')")
+    p.add_argument("--model", default="linear", choices=("linear", "sampled", "nonlinear", "sampled-nonlinear"),
+                   help="model to simulate (default linear, the paper's)")
+    p.set_defaults(func=cmd_paper)
+
+    p = sub.add_parser("estimate", help="estimate joint steps and rail profiles from an onboard record")
+    p.add_argument("measured", help="record: CSV with t and any of g1..g4, i1..i4, a1..a4 (SI units)")
+    p.add_argument("--out", required=True, help="output folder")
+    p.add_argument("--params", help="parameter file of the vehicle; default Table 1")
+    p.add_argument("--speed", help="vehicle speed with unit, if the record has no 'speed' column")
+    p.add_argument("--start", help="position of the front magnets at the first sample, with unit (default '0 m')")
+    p.add_argument("--method", choices=["model", "double-integration"], default="model")
+    p.add_argument("--map", help="mapping file (TOML) for other column names or .mat records")
+    p.set_defaults(func=cmd_estimate)
+
+    p = sub.add_parser("score", help="score an estimate against a scenario's ground truth")
+    p.add_argument("dir", help="folder written by 'maglevsim estimate'")
+    p.add_argument("--truth", required=True, help="folder with the ground truth joints.csv (and truth.csv)")
+    p.add_argument("--tolerance", help="largest position difference of a match, with unit (default '0.1 m')")
+    p.set_defaults(func=cmd_score)
+
+    p = sub.add_parser("analyze", help="linear analysis report: modes, margins, transmissibility, speed sweep",
+                       description="Writes OUT/analysis.json, OUT/speed_sweep.csv, PNG figures and OUT/report.html. "
+                                   "Exit code 0 for a stable design, 1 for an unstable one (the report is still "
+                                   "written), 2 for bad input.")
+    p.add_argument("--out", default="analysis", help="output folder (default 'analysis')")
+    p.add_argument("--params", help="parameter file (TOML with units); default Table 1")
+    p.add_argument("--height", default="1 mm", help="joint height of the speed sweep, positive widens the gap "
+                                                    "(default '1 mm')")
+    p.add_argument("--speeds", help="speeds of the sweep: 'FIRST:LAST:COUNT' (log-spaced) or a comma list, with "
+                                    "units (default '0.5 m/s:50 m/s:12')")
+    p.add_argument("--margin", default="1 mm", help="clearance the physical gap must keep (default '1 mm')")
+    p.add_argument("--no-sweep", action="store_true", help="skip the speed sweep")
+    p.add_argument("--model", choices=("linear", "sampled"), default="linear",
+                   help="'sampled' adds the margins of the digital loop at the sampling instants")
+    p.add_argument("--sample-rate", dest="sample_rate", help="controller rate of --model sampled (default '1.82 kHz')")
+    p.add_argument("--discretization", choices=("tustin", "zoh", "forward", "backward", "matched"), default="tustin",
+                   help="PD discretization of --model sampled (default tustin)")
+    p.set_defaults(func=cmd_analyze)
+
+    p = sub.add_parser("run", help="run a scenario file: signals, ground truth, joints, figures")
+    p.add_argument("scenario", help="scenario file (TOML with units; see `maglevsim scenario --example`)")
+    p.add_argument("--out", required=True, help="output folder")
+    p.add_argument("--format", choices=("auto", "csv", "h5"), default="auto",
+                   help="signals and truth as CSV or HDF5; auto: HDF5 above 1,000,000 samples")
+    p.add_argument("--no-plots", action="store_true", help="skip time.png and position.png")
+    p.add_argument("--model", default="linear", choices=("linear", "sampled", "nonlinear", "sampled-nonlinear"),
+                   help="model to simulate (default linear); the others start from rest and record contacts")
+    p.set_defaults(func=cmd_run)
+
+    p = sub.add_parser("scenario", help="print a commented scenario file")
+    which = p.add_mutually_exclusive_group(required=True)
+    which.add_argument("--example", action="store_true", help="an example with every kind of input")
+    which.add_argument("--paper", action="store_true", help="the paper's run, as `maglevsim paper` does it")
+    p.set_defaults(func=cmd_scenario)
+
+    p = sub.add_parser("compare-models", help="the paper's run and a joint at speed under every model; "
+                                              "the magnet's linearization error")
+    p.add_argument("--out", required=True, help="output folder")
+    p.add_argument("--params", help="parameter file (TOML with units); default Table 1, or the scenario's")
+    p.add_argument("--scenario", help="scenario file whose inputs replace the default joint case")
+    p.add_argument("--models", help="comma-separated models (default linear,sampled,nonlinear,sampled-nonlinear)")
+    p.add_argument("--sample-rate", dest="sample_rate", help="digital controller rate, with unit (default '1.82 kHz')")
+    p.add_argument("--discretization", choices=("tustin", "zoh", "forward", "backward", "matched"),
+                   help="PD discretization (default tustin)")
+    p.add_argument("--static-load", dest="static_load", help="static load per magnet, with unit (default m g / 4)")
+    p.add_argument("--current-limit", dest="current_limit", help="amplifier saturation, with unit (default none)")
+    p.add_argument("--contact-gap", dest="contact_gap", help="physical gap at contact, with unit (default '0 mm')")
+    p.add_argument("--on-contact", dest="on_contact", choices=("stop", "continue"), help="default stop")
+    p.add_argument("--joint-speed", dest="joint_speed", help="speed over the joint, with unit (default '10 m/s')")
+    p.add_argument("--joint-height", dest="joint_height", help="joint step height, with unit (default '1 mm')")
+    p.add_argument("--heights", help="jump heights of the linearization sweep, comma-separated with units "
+                                     "(default 0.1 to 2 mm), or 'off'")
+    p.set_defaults(func=cmd_compare_models)
+
+    p = sub.add_parser("validate", help="compare a measured record with its scenario's simulation: fit, errors, "
+                                         "time shift, overlay figures and an HTML report")
+    p.add_argument("measured", help="record: CSV, .mat (v5 or v7.3) or HDF5; without --map the columns t, g1..g4, "
+                                    "i1..i4, a1..a4 in SI units")
+    p.add_argument("--scenario", required=True, help="scenario file of the run the record was made in")
+    p.add_argument("--map", help="mapping file (TOML): which column is which signal, its unit, scale and offset")
+    p.add_argument("--out", required=True, help="output folder")
+    p.add_argument("--channels", help="channels to compare, comma separated (default: all in the record)")
+    p.add_argument("--max-shift", help="largest time shift searched, with unit (default: a tenth of the run)")
+    p.add_argument("--no-shift", action="store_true", help="compare without a time shift")
+    p.add_argument("--offsets", choices=("mean", "initial", "none"), default="mean",
+                   help="static offset removed from each channel: the mean difference over the record (default), "
+                        "over its quiet start before the first jump, or none")
+    p.set_defaults(func=cmd_validate)
+
+    p = sub.add_parser("identify", help="fit parameters or scenario quantities to a measured record by least squares")
+    p.add_argument("measured", help="record: CSV, .mat (v5 or v7.3) or HDF5 (see validate)")
+    p.add_argument("--scenario", required=True, help="scenario file of the run; its values are the initial guesses")
+    p.add_argument("--free", required=True, help="quantities to fit, comma separated: parameters (K_z, I_xx, ...) or "
+                                                 "dotted paths into the scenario (jump.0.height, jump.0.start, ...)")
+    p.add_argument("--map", help="mapping file (TOML) for other column names, units or .mat records")
+    p.add_argument("--out", required=True, help="output folder")
+    p.add_argument("--bounds", action="append", metavar="NAME=LOWER:UPPER",
+                   help="bounds of a free quantity with units, e.g. 'K_z=-300 N/mm:-100 N/mm' (a side may be empty); "
+                        "repeat for several")
+    p.add_argument("--channels", help="channels to fit, comma separated (default: all in the record)")
+    p.set_defaults(func=cmd_identify)
+
+    p = sub.add_parser("campaign", help="run a Monte-Carlo campaign of scenarios into one HDF5 dataset",
+                       description="Draws every scenario of CAMPAIGN from its own seed, simulates it with noise and "
+                                   "commits it to DATASET (one group per scenario). Interrupted, the same command "
+                                   "finishes the campaign without redoing finished scenarios.")
+    p.add_argument("campaign", help="campaign file (TOML: [campaign] base, scenarios, seed; [vary] distributions)")
+    p.add_argument("--out", required=True, help="dataset to write or finish (HDF5)")
+    p.add_argument("--workers", type=int, help="local worker processes (default: one per core; 1: this process)")
+    p.add_argument("--scheduler", help="run on the Dask distributed cluster whose scheduler is at this address "
+                                       "(tcp://host:8786)")
+    p.set_defaults(func=cmd_campaign)
+
+    p = sub.add_parser("score-campaign", help="score a monitoring estimator over every scenario of a campaign dataset")
+    p.add_argument("dataset", help="campaign dataset (HDF5) written by 'maglevsim campaign'")
+    p.add_argument("--method", choices=["model", "double-integration"], required=True)
+    p.add_argument("--out", help="table per scenario (CSV; default DATASET.METHOD.csv); the table by drawn "
+                                 "quantity goes beside it, named *_by_quantity.csv")
+    p.add_argument("--params", default="base", help="vehicle the estimator assumes: 'base' (the base scenario's, "
+                                                     "default), 'scenario' (each scenario's own) or a parameter file")
+    p.add_argument("--tolerance", help="largest position difference of a match, with unit (default '0.1 m')")
+    p.add_argument("--bins", type=int, default=5, help="bins per numeric drawn quantity (default 5)")
+    p.add_argument("--workers", type=int, help="processes (default: one per core)")
+    p.set_defaults(func=cmd_score_campaign)
+
+    p = sub.add_parser("params", help="write the Table 1 parameter file as a template")
+    p.add_argument("--out", required=True, help="file to write")
+    p.set_defaults(func=cmd_params)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run one command; its exit code.
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        The arguments after ``maglevsim``; default ``sys.argv[1:]``.
+
+    Returns
+    -------
+    int
+        The command's code (0 done; ``analyze``: 1 for an unstable design), 2 for bad input (one
+        line on stderr, no traceback), 130 when interrupted. Bad options exit 2 from argparse.
+    """
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return args.func(args)
+    except (MaglevError, OSError) as exc:
+        text = str(exc).replace("\n", " ")
+        sys.stderr.write(f"maglevsim {args.command}: error: {text}\n")
+        return 2
+    except KeyboardInterrupt:
+        sys.stderr.write(f"maglevsim {args.command}: interrupted\n")
+        return 130

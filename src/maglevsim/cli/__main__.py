@@ -1,0 +1,5 @@
+"""``python -m maglevsim.cli``: the command line."""
+
+from . import main
+
+raise SystemExit(main())

@@ -1,0 +1,205 @@
+"""Commands on the model: ``paper``, ``params``, ``analyze`` and ``compare-models``."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from .common import CliError, load_params, notes, quantity
+
+__all__ = ["cmd_paper", "cmd_params", "cmd_analyze", "cmd_compare_models"]
+
+
+def cmd_paper(args) -> int:
+    """``maglevsim paper``: the paper scenario (``scenario/data/paper.toml``) through
+    :func:`~maglevsim.scenario.run_scenario` under ``--model``, as ``maglevsim run`` does it;
+    ``--speed``, ``--height`` and ``--params`` are changes to that scenario.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        ``out``, ``params``, ``speed`` and ``height`` (text with units, or None), ``model``, ``command``.
+    """
+    from ..output import summary_table
+    from ..plots import corner_figure, save_figure
+    from ..scenario import paper_scenario, run_scenario
+
+    speed = quantity("--speed", "speed")(args.speed) if args.speed is not None else None
+    height = quantity("--height", "length")(args.height) if args.height is not None else None
+    if speed is not None and speed <= 0:
+        raise CliError(f"--speed: expected a speed > 0, got {args.speed!r}")
+    if args.params:
+        load_params(args.params)           # a bad parameter file is reported as such
+    scenario = paper_scenario(params=args.params, height=height, speed=speed)
+    (jump,) = scenario.jumps
+    note = (f"{jump.height * 1e3:g} mm jump at corner {jump.corner}, t0 = {jump.start:g} s, {jump.speed:g} m/s "
+            f"(assumed speed)")
+    if args.model == "linear":
+        result = run_scenario(scenario).result
+    else:
+        from ..fidelity import events_table
+
+        with notes(args.command):
+            result = run_scenario(scenario, model=args.model).result
+        note += f", model {args.model}"
+        print(f"contact: {events_table(result.events)}")
+    out = Path(args.out)
+    result.to_csv(out / "paper.csv")
+    save_figure(corner_figure(result, "c", scale=1e3, unit="mm", title=f"Clearances (Fig. 6): {note}"),
+                out / "clearances.png")
+    save_figure(corner_figure(result, "i", unit="A", title=f"Coil currents (Fig. 7): {note}"), out / "currents.png")
+    print(f"paper run: {note}")
+    print(summary_table(result))
+    print(f"wrote {out / 'paper.csv'}, {out / 'clearances.png'}, {out / 'currents.png'}")
+    return 0
+
+
+def cmd_params(args) -> int:
+    """``maglevsim params``: the Table 1 parameter file as a template.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        ``out``, the file written.
+    """
+    from ..parameters import Parameters
+
+    Parameters.paper().to_toml(args.out)
+    print(f"wrote {args.out}")
+    return 0
+
+
+def _speeds(text: str) -> list[float]:
+    """The speeds of ``--speeds`` [m/s]: ``"0.5 m/s:50 m/s:12"`` (12, log-spaced) or ``"1 m/s, 5 m/s"``.
+
+    Parameters
+    ----------
+    text : str
+        ``FIRST:LAST:COUNT`` with units, or a comma list of speeds with units.
+    """
+    import numpy as np
+
+    parse = quantity("--speeds", "speed")
+    if ":" in text:
+        parts = text.split(":")
+        if len(parts) != 3:
+            raise CliError(f"--speeds: expected 'FIRST:LAST:COUNT' such as '0.5 m/s:50 m/s:12', got {text!r}")
+        first, last = parse(parts[0]), parse(parts[1])
+        try:
+            count = int(parts[2])
+        except ValueError:
+            raise CliError(f"--speeds: expected a whole number of speeds after the second ':', got {parts[2]!r}") from None
+        if not (first > 0 and last > 0 and count >= 1):
+            raise CliError(f"--speeds: expected speeds > 0 and a count >= 1, got {text!r}")
+        return [float(v) for v in np.geomspace(first, last, count)]
+    out = [parse(part) for part in text.split(",") if part.strip()]
+    if not out or min(out) <= 0:
+        raise CliError(f"--speeds: expected one or more speeds > 0, got {text!r}")
+    return out
+
+
+def cmd_analyze(args) -> int:
+    """``maglevsim analyze``: the linear analysis report; exit 0 stable, 1 unstable.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        ``out``, ``params``, ``height``, ``speeds``, ``margin``, ``no_sweep``, ``model``,
+        ``sample_rate``, ``discretization`` (quantities as text with units).
+    """
+    from ..analysis import DEFAULT_SPEEDS, analyze, summary_table, write_report
+
+    params = load_params(args.params)
+    height = quantity("--height", "length")(args.height)
+    margin = quantity("--margin", "length")(args.margin)
+    sweep_speeds = _speeds(args.speeds) if args.speeds is not None else list(DEFAULT_SPEEDS)
+    if height == 0:
+        raise CliError(f"--height: expected a non-zero joint height, got {args.height!r}")
+    if not 0 <= margin < params.c_0:
+        raise CliError(f"--margin: expected a clearance margin from 0 up to c_0 = {params.c_0 * 1e3:g} mm, "
+                       f"got {args.margin!r}")
+    rate = quantity("--sample-rate", "frequency")(args.sample_rate) if args.sample_rate else 1820.0
+    if rate <= 0:
+        raise CliError(f"--sample-rate: expected a rate > 0, got {args.sample_rate!r}")
+    analysis = analyze(params, speeds=sweep_speeds, height=height, margin=margin, sweep=not args.no_sweep,
+                       model=args.model, sample_rate=rate, discretization=args.discretization)
+    paths = write_report(analysis, Path(args.out))
+    print(summary_table(analysis))
+    print(f"wrote {', '.join(str(p) for p in paths)}")
+    return 0 if analysis.stable else 1
+
+
+def _model_options(args):
+    """The :class:`~maglevsim.fidelity.ModelOptions` of compare-models' options."""
+    from ..fidelity import ModelOptions
+
+    opts = {}
+    for option, key, kind in (("--sample-rate", "sample_rate", "frequency"), ("--static-load", "static_load", "force"),
+                              ("--current-limit", "current_limit", "current"),
+                              ("--contact-gap", "contact_gap", "length")):
+        value = getattr(args, key)
+        if value is not None:
+            opts[key] = quantity(option, kind)(value)
+    for key in ("discretization", "on_contact"):
+        if getattr(args, key) is not None:
+            opts[key] = getattr(args, key)
+    return ModelOptions(**opts)
+
+
+def cmd_compare_models(args) -> int:
+    """``maglevsim compare-models``: the paper's run and a joint (or a scenario) under every model.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        ``out``, ``params``, ``scenario``, ``models``, the model options (``sample_rate``,
+        ``discretization``, ``static_load``, ``current_limit``, ``contact_gap``, ``on_contact``),
+        ``joint_speed``, ``joint_height``, ``heights`` (quantities as text with units), ``command``.
+    """
+    from ..fidelity import MODELS
+    from ..fidelity.compare import DEFAULT_HEIGHTS, JointRun, compare_models, format_differences, format_linearization
+
+    scenario = None
+    if getattr(args, "scenario", None):
+        from ..scenario import Scenario
+
+        scenario = Scenario.from_toml(args.scenario)
+        params = scenario.params if not args.params else load_params(args.params)
+    else:
+        params = load_params(args.params)
+    models = tuple(m.strip() for m in args.models.split(",")) if args.models else MODELS
+    if not models or any(m not in MODELS for m in models):
+        raise CliError(f"--models: expected a comma-separated list of {', '.join(MODELS)}, got {args.models!r}")
+    options = _model_options(args)
+    speed, height = JointRun().speed, JointRun().height
+    if args.joint_speed is not None:
+        speed = quantity("--joint-speed", "speed")(args.joint_speed)
+        if speed <= 0:
+            raise CliError(f"--joint-speed: expected a speed > 0, got {args.joint_speed!r}")
+    if args.joint_height is not None:
+        height = quantity("--joint-height", "length")(args.joint_height)
+    joint = JointRun(height=height, speed=speed)
+    heights = DEFAULT_HEIGHTS
+    if args.heights is not None:
+        if args.heights.strip().lower() == "off":
+            heights = ()
+        else:
+            heights = tuple(quantity("--heights", "length")(x) for x in args.heights.split(",") if x.strip())
+            if not heights or min(heights) <= 0:
+                raise CliError(f"--heights: expected jump heights > 0 such as '0.5 mm,1 mm', got {args.heights!r}")
+    with notes(args.command):
+        report = compare_models(params, args.out, models=models, options=options, joint=joint, heights=heights,
+                                scenario=scenario)
+    second = f"scenario {args.scenario}" if scenario is not None else f"joint {joint.height * 1e3:g} mm at {joint.speed:g} m/s"
+    print(f"models: {', '.join(models)}; sampling {options.sample_rate:g} Hz ({options.discretization}); "
+          f"{second}; d = difference from the linear model")
+    print(format_differences(report.differences))
+    for case, by_model in report.events.items():
+        for model, events in by_model.items():
+            for ev in events:
+                print(f"{case} {model}: {ev.kind} at corner {ev.corner}, t = {ev.time:.6f} s "
+                      f"(physical gap {ev.gap * 1e3:.3f} mm)")
+    if report.linearization:
+        print("linearization error, nonlinear against linear magnet (paper's run):")
+        print(format_linearization(report.linearization))
+    print("wrote " + ", ".join(str(f) for f in report.files))
+    return 0

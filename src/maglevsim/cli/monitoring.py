@@ -1,0 +1,65 @@
+"""Commands of guideway monitoring: ``estimate`` (steps and profiles from a record) and ``score``."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from .common import CliError, load_params, quantity
+
+__all__ = ["cmd_estimate", "cmd_score"]
+
+
+def cmd_estimate(args) -> int:
+    """``maglevsim estimate``: joint steps and rail profiles from an onboard record.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        ``measured``, ``out``, ``params``, ``speed`` and ``start`` (text with units, or None),
+        ``method``, ``map``.
+    """
+    from ..monitoring import METHODS, read_record
+    from ..plots import estimate_figure, save_figure
+
+    params = load_params(args.params)
+    speed = quantity("--speed", "speed")(args.speed) if args.speed is not None else None
+    x0 = quantity("--start", "length")(args.start) if args.start is not None else 0.0
+    if speed is not None and speed <= 0:
+        raise CliError(f"--speed: expected a speed > 0, got {args.speed!r}")
+    record = read_record(args.measured, speed=speed, x0=x0, mapping=args.map)
+    estimate = METHODS[args.method](record, params)
+    out = Path(args.out)
+    estimate.write(out)
+    save_figure(estimate_figure(record, estimate), out / "estimate.png")
+    lo, hi = estimate.band
+    print(f"{args.method}: {len(estimate.joints)} steps ({len(estimate.joints_on('left'))} left, "
+          f"{len(estimate.joints_on('right'))} right) from {', '.join(estimate.channels)}")
+    print(f"profile: wavelengths {lo:.3g} m to {hi:.3g} m" + (" plus the steps" if args.method == "model" else ""))
+    for note in estimate.notes:
+        print(f"note: {note}")
+    print(f"wrote {out / 'joints.csv'}, {out / 'profile.csv'}, {out / 'estimate.json'}, {out / 'estimate.png'}")
+    return 0
+
+
+def cmd_score(args) -> int:
+    """``maglevsim score``: an estimate against a scenario's ground truth.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        ``dir`` (written by estimate), ``truth`` (folder), ``tolerance`` (a length with unit, or None).
+    """
+    from ..monitoring.score import score_dir, write_score
+
+    tol = quantity("--tolerance", "length")(args.tolerance) if args.tolerance else 0.1
+    score = score_dir(args.dir, args.truth, tol)
+    write_score(score, Path(args.dir) / "score.json")
+    d = score.to_dict()
+    fmt = lambda v, s=1.0, u="": "n/a" if v is None else f"{v * s:.4g}{u}"  # noqa: E731
+    print(f"joints: {d['n_true']} true, {d['n_detected']} detected, {d['n_matched']} matched within {tol:g} m")
+    print(f"recall {fmt(d['recall'], 100, ' %')}, precision {fmt(d['precision'], 100, ' %')}")
+    print(f"height error: RMS {fmt(d['height_rmse'], 1e6, ' um')}, max {fmt(d['height_max_error'], 1e6, ' um')}")
+    print(f"position error: RMS {fmt(d['position_rmse'], 1e3, ' mm')}, max {fmt(d['position_max_error'], 1e3, ' mm')}")
+    print(f"profile error over the claimed band: RMS {fmt(d['profile_rmse'], 1e6, ' um')}")
+    print(f"wrote {Path(args.dir) / 'score.json'}")
+    return 0

@@ -1,0 +1,79 @@
+"""Commands on measured records: ``validate`` (a record against its scenario) and ``identify``."""
+
+from __future__ import annotations
+
+import sys
+
+from .common import CliError, names, quantity
+
+__all__ = ["cmd_validate", "cmd_identify"]
+
+
+def cmd_validate(args) -> int:
+    """``maglevsim validate``: lay a measured record over the simulation of its scenario.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        ``measured``, ``scenario``, ``map``, ``out``, ``channels``, ``max_shift`` (a time with
+        unit, or None), ``no_shift``, ``offsets``.
+    """
+    from ..records import load_record
+    from ..scenario import Scenario
+    from ..validation import validate, validation_summary, write_validation
+
+    scenario = Scenario.from_toml(args.scenario)
+    record = load_record(args.measured, args.map)
+    max_shift = quantity("--max-shift", "time")(args.max_shift) if args.max_shift is not None else None
+    if max_shift is not None and max_shift < 0:
+        raise CliError(f"--max-shift: expected a time >= 0 s, got {args.max_shift!r}")
+    v = validate(record, scenario, channels=names("--channels", args.channels), shift=not args.no_shift,
+                 max_shift=max_shift, offsets=args.offsets)
+    written = write_validation(v, args.out)
+    print(validation_summary(v))
+    print("wrote " + ", ".join(str(p) for p in written))
+    return 0
+
+
+def _bounds(items: list[str] | None) -> dict[str, tuple[str | None, str | None]]:
+    """``NAME=LOWER:UPPER`` (either side may be empty) -> {name: (lower, upper)}, as text with units."""
+    out = {}
+    for item in items or []:
+        name, eq, rng = item.partition("=")
+        lo, colon, hi = rng.partition(":")
+        if not (eq and colon and name.strip()):
+            raise CliError(f"--bounds: expected NAME=LOWER:UPPER such as 'K_z=-300 N/mm:-100 N/mm', got {item!r}")
+        out[name.strip()] = (lo.strip() or None, hi.strip() or None)
+    return out
+
+
+def cmd_identify(args) -> int:
+    """``maglevsim identify``: fit parameters or scenario quantities to a record by least squares.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        ``measured``, ``scenario``, ``free``, ``map``, ``out``, ``bounds`` (``NAME=LOWER:UPPER``
+        items, with units), ``channels``.
+    """
+    import warnings
+
+    from ..identification import IdentifiabilityWarning, identification_summary, identify, write_identification
+    from ..records import load_record
+    from ..scenario import Scenario
+
+    scenario = Scenario.from_toml(args.scenario)
+    record = load_record(args.measured, args.map)
+    free = names("--free", args.free)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", IdentifiabilityWarning)     # printed below, once, from the result
+        ident = identify(record, scenario, free, bounds=_bounds(args.bounds),
+                         channels=names("--channels", args.channels))
+    written = write_identification(ident, args.out)
+    print(identification_summary(ident))
+    for note in ident.notes:
+        print(f"note: {note}")
+    for text in ident.warnings:
+        sys.stderr.write(f"maglevsim identify: warning: {text}\n")
+    print("wrote " + ", ".join(str(p) for p in written))
+    return 0

@@ -1,0 +1,57 @@
+"""Commands on scenarios: ``run`` (a scenario file under a model) and ``scenario`` (print one)."""
+
+from __future__ import annotations
+
+import sys
+
+from .common import notes, progress_bar
+
+__all__ = ["cmd_run", "cmd_scenario", "PROGRESS_SAMPLES"]
+
+#: Runs with more samples than this show a progress bar (on stderr).
+PROGRESS_SAMPLES = 200_000
+
+
+def cmd_run(args) -> int:
+    """``maglevsim run``: a scenario file through :func:`~maglevsim.scenario.run_scenario`; its files.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        ``scenario`` (file), ``out``, ``format``, ``no_plots``, ``model``, ``command``.
+    """
+    from ..output import write_run
+    from ..scenario import Scenario, run_scenario
+
+    scenario = Scenario.from_toml(args.scenario)
+    n = scenario.n_samples
+    if args.model == "linear":
+        with progress_bar("simulating", min_total=PROGRESS_SAMPLES + 1, leave=True) as bar:
+            run = run_scenario(scenario, progress=bar)
+    else:
+        from ..fidelity import events_table
+
+        with notes(args.command):
+            run = run_scenario(scenario, model=args.model)
+        print(f"model {args.model}; contact: {events_table(run.result.events)}")
+    written = write_run(run, args.out, format=args.format, plots=not args.no_plots)
+    x = run.inputs.x_front
+    print(f"ran {args.scenario}: {scenario.duration:g} s at {scenario.sample_rate:g} Hz ({n} samples), front magnets "
+          f"from x = {x[0]:g} m to {x[-1]:g} m, {len(run.joints)} joint(s)"
+          + (", with measurement noise" if run.measured is not None else ""))
+    print("wrote " + ", ".join(str(p) for p in written))
+    return 0
+
+
+def cmd_scenario(args) -> int:
+    """``maglevsim scenario``: print the example or the paper's scenario file.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        ``paper`` (bool): the paper's run rather than the example.
+    """
+    from ..scenario import EXAMPLE, PAPER
+
+    sys.stdout.write(PAPER if args.paper else EXAMPLE)
+    return 0

@@ -1,0 +1,184 @@
+"""The Scenario: a vehicle, its run over a guideway, the paper's jumps and measurement noise.
+
+A :class:`Scenario` is frozen and validated (SI units inside). It keeps the TOML mapping it was
+made from, so that a campaign or an identification can vary any quantity by its dotted path
+(:meth:`Scenario.with_values`: ``{"run.speed": "20 m/s", "jump.0.height": "1.2 mm"}``); the new
+mapping goes through the same validation (:func:`maglevsim.scenario.schema.read_scenario`).
+"""
+
+from __future__ import annotations
+
+import copy
+import os
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Mapping
+
+import numpy as np
+
+from ..errors import InputError, ScenarioError
+from ..guideway import Guideway
+from ..motion import CornerInputs, Jump, Motion, corner_inputs
+from ..noise import NoiseModel
+from ..parameters import Parameters
+from .schema import get_path, read_scenario, set_path
+
+__all__ = ["Scenario"]
+
+
+@dataclass(frozen=True, eq=False)
+class Scenario:
+    """A validated scenario (SI units inside).
+
+    Attributes
+    ----------
+    params : Parameters
+    sensor_offset : float, [m]
+        ``d_s``, gap sensors ahead of their magnets.
+    duration : float, [s]
+    sample_rate : float, [Hz]
+    motion : Motion
+    guideway : Guideway
+    jumps : tuple of Jump
+    noise : NoiseModel or None
+    base_dir : Path
+        Folder that file names in the scenario are relative to.
+    where : str
+        The file name (or ``"scenario"``), put in front of error messages.
+    """
+
+    params: Parameters
+    sensor_offset: float
+    duration: float
+    sample_rate: float
+    motion: Motion
+    guideway: Guideway
+    jumps: tuple[Jump, ...]
+    noise: NoiseModel | None
+    base_dir: Path
+    where: str
+    _data: dict = field(repr=False)
+
+    # -- construction ---------------------------------------------------------------------------
+    @classmethod
+    def from_dict(cls, data: Mapping, *, base_dir: str | os.PathLike = ".", where: str = "scenario") -> "Scenario":
+        """Validate a scenario mapping (as read from TOML).
+
+        Parameters
+        ----------
+        data : mapping
+            The TOML mapping (copied, not changed); schema in :mod:`maglevsim.scenario.schema`.
+        base_dir : str or path-like
+            Folder that file names in the mapping are relative to.
+        where : str
+            The file name, put in front of error messages.
+
+        Raises
+        ------
+        ScenarioError
+            One line naming ``where`` and the dotted key.
+        """
+        data = copy.deepcopy(dict(data))
+        base_dir = Path(base_dir)
+        return cls(**read_scenario(data, base_dir=base_dir, where=where), base_dir=base_dir, where=where,
+                   _data=data)
+
+    @classmethod
+    def from_toml(cls, path: str | os.PathLike) -> "Scenario":
+        """Read and validate a scenario file.
+
+        Parameters
+        ----------
+        path : str or path-like
+            The TOML file; file names inside are relative to its folder.
+
+        Raises
+        ------
+        ScenarioError
+            When the file cannot be read, is not TOML, or fails the schema.
+        """
+        path = Path(path)
+        try:
+            text = path.read_text(encoding="utf-8")
+        except OSError as exc:
+            raise ScenarioError(f"{path}: cannot read scenario file ({exc.strerror or exc})") from None
+        return cls.from_text(text, base_dir=path.parent, where=str(path))
+
+    @classmethod
+    def from_text(cls, text: str, *, base_dir: str | os.PathLike = ".", where: str = "scenario") -> "Scenario":
+        """Parse and validate scenario TOML text.
+
+        Parameters
+        ----------
+        text : str
+            TOML.
+        base_dir : str or path-like
+            Folder that file names in the text are relative to.
+        where : str
+            Name of the text, put in front of error messages.
+
+        Raises
+        ------
+        ScenarioError
+            When the text is not TOML or fails the schema.
+        """
+        try:
+            data = tomllib.loads(text)
+        except tomllib.TOMLDecodeError as exc:
+            raise ScenarioError(f"{where}: not valid TOML ({exc})") from None
+        return cls.from_dict(data, base_dir=base_dir, where=where)
+
+    # -- the mapping ----------------------------------------------------------------------------
+    def to_dict(self) -> dict:
+        """A copy of the TOML mapping this scenario was made from."""
+        return copy.deepcopy(self._data)
+
+    def value(self, path: str):
+        """The raw value at a dotted path, as in the file.
+
+        Parameters
+        ----------
+        path : str
+            Dotted path (``"run.speed"``, ``"jump.0.height"``).
+        """
+        return copy.deepcopy(get_path(self._data, path, self.where))
+
+    def with_values(self, values: Mapping[str, object]) -> "Scenario":
+        """A new scenario with the values at some dotted paths replaced, validated like a file.
+
+        Parameters
+        ----------
+        values : mapping of str to object
+            Dotted paths to new values. Paths name tables and keys (``"noise.gap"``,
+            ``"vehicle.K_z"``) and index arrays of tables (``"jump.0.height"``,
+            ``"guideway.joint.1.position"``); missing tables are created. Values are written as in
+            a file, with units: ``{"run.speed": "20 m/s"}``.
+
+        Raises
+        ------
+        ScenarioError
+            A bad path, or a new value the schema refuses.
+        """
+        data = self.to_dict()
+        for path, v in values.items():
+            set_path(data, path, copy.deepcopy(v), self.where)
+        return Scenario.from_dict(data, base_dir=self.base_dir, where=self.where)
+
+    # -- derived --------------------------------------------------------------------------------
+    @property
+    def n_samples(self) -> int:
+        """Samples of the run: ``round(duration * sample_rate) + 1``."""
+        return int(round(self.duration * self.sample_rate)) + 1
+
+    def time(self) -> np.ndarray:
+        """The simulation's times, shape (n_samples,), [s]: evenly from 0 to ``duration``."""
+        return np.linspace(0.0, self.duration, self.n_samples)
+
+    def inputs(self) -> CornerInputs:
+        """The magnet and sensor inputs of the run (guideway, motion and jumps)."""
+        try:
+            return corner_inputs(self.guideway, self.motion, self.time(), self.params.l_v, self.sensor_offset,
+                                 self.jumps)
+        except InputError as exc:
+            raise ScenarioError(f"{self.where}: {exc}") from None

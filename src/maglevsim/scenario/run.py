@@ -1,0 +1,130 @@
+"""Running a scenario: the inputs from the guideway, the closed loop (or another model), the noise."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+
+from ..errors import InputError, ScenarioError
+from ..guideway import Joint
+from ..loop import closed_loop
+from ..motion import CornerInputs
+from ..noise import measure
+from ..result import Result
+from ..simulate import simulate
+from .model import Scenario
+
+__all__ = ["ScenarioRun", "run_scenario", "path_joints"]
+
+
+@dataclass(frozen=True, eq=False)
+class ScenarioRun:
+    """A simulated scenario: clean signals, noisy channels, and the ground truth.
+
+    Attributes
+    ----------
+    scenario : Scenario
+    result : Result
+        Every closed-loop output (:data:`maglevsim.OUTPUTS`), clean, at ``scenario.time()``.
+    inputs : CornerInputs
+        Ground truth: ``t`` [s], ``x_front`` [m], ``h`` and ``hs`` (N, 4) [m].
+    joints : tuple of Joint
+        Every joint under the vehicle's path during the run.
+    measured : Result or None
+        The logged channels ``g1_meas..a4_meas`` (:mod:`maglevsim.noise`), when the scenario has noise.
+    """
+
+    scenario: Scenario
+    result: Result
+    inputs: CornerInputs
+    joints: tuple[Joint, ...]
+    measured: Result | None
+
+
+def path_joints(scenario: Scenario, inputs: CornerInputs) -> tuple[Joint, ...]:
+    """Every joint under the path of the magnets and sensors during the run (the ground truth).
+
+    Parameters
+    ----------
+    scenario : Scenario
+        Its guideway, wheelbase ``l_v`` [m] and sensor offset ``d_s`` [m].
+    inputs : CornerInputs
+        The run's inputs; ``x_front`` [m] is the path of the front magnets.
+
+    Returns
+    -------
+    tuple of Joint
+        In order of position, each one whose transition overlaps the path.
+    """
+    x = inputs.corner_positions(scenario.params.l_v)
+    lo = float(min(x.min(), x.min() + scenario.sensor_offset))
+    hi = float(max(x.max(), x.max() + scenario.sensor_offset))
+    return tuple(j for j in scenario.guideway.joints(lo - 1.0, hi) if j.position + j.length >= lo)
+
+
+def run_scenario(scenario: Scenario, progress: Callable[[int, int], None] | None = None, *, model: str = "linear",
+                 options=None, chunk: int | None = None) -> ScenarioRun:
+    """Simulate a scenario: inputs from the guideway, the closed loop, then the noise.
+
+    ``model`` other than ``"linear"`` (``"sampled"``, ``"nonlinear"``, ``"sampled-nonlinear"``)
+    simulates with :func:`maglevsim.fidelity.simulate_model`, from rest at the operating point;
+    the result then carries the contact events (``result.events``).
+
+    The linear loop has separate magnet and sensor inputs when they differ (``d_s != 0``). It
+    starts in the steady state of the inputs at ``t = 0``, ``x0 = -A^-1 B u(0)``: the vehicle has
+    been levitating over the guideway under it, rather than starting at the nominal gap over a
+    rail that is not at its nominal level. (For the paper's run ``u(0) = 0``: the operating point.)
+
+    Parameters
+    ----------
+    scenario : Scenario
+    progress : callable ``progress(done, total)``, optional
+        Called as the linear simulation advances, with the samples done (cumulative) of the total;
+        the other models do not report progress.
+    model : {"linear", "sampled", "nonlinear", "sampled-nonlinear"}
+        The model simulated (:data:`maglevsim.fidelity.MODELS`).
+    options : ModelOptions, optional
+        Settings of the other models (:class:`maglevsim.fidelity.ModelOptions`); default its defaults.
+    chunk : int, optional
+        Samples per chunk of the linear simulation (:func:`maglevsim.simulate.simulate`'s
+        ``chunk``; each chunk continues from the last state of the one before); default its own.
+
+    Returns
+    -------
+    ScenarioRun
+    """
+    inputs = scenario.inputs()
+    if model != "linear":
+        from ..fidelity import simulate_model
+
+        result = simulate_model(model, scenario.params, inputs.t, inputs.h, inputs.hs if inputs.separate else None,
+                                options=options)
+        if result.t.size < inputs.t.size:           # stopped at a contact: the truth to the same end
+            m = result.t.size
+            inputs = CornerInputs(inputs.t[:m], inputs.x_front[:m], inputs.h[:m], inputs.hs[:m])
+        return _finish(scenario, inputs, result)
+    if inputs.separate:
+        sys = closed_loop(scenario.params, separate_sensor_input=True)
+        u = np.hstack([inputs.h, inputs.hs])
+    else:
+        sys = closed_loop(scenario.params)
+        u = inputs.h
+    # start in the steady state of the input at t = 0 (zero, the operating point, if it is zero)
+    x0 = np.linalg.solve(sys.A, -sys.B @ u[0]) if np.any(u[0] != 0) else None
+    result = simulate(sys, inputs.t, u, hold="foh", x0=x0, progress=progress,
+                      **({} if chunk is None else {"chunk": chunk}))
+    return _finish(scenario, inputs, result)
+
+
+def _finish(scenario: Scenario, inputs: CornerInputs, result: Result) -> ScenarioRun:
+    """Joints under the vehicle's path and the measured channels of a simulated run."""
+    joints = path_joints(scenario, inputs)
+    measured = None
+    if scenario.noise is not None:
+        try:
+            measured = measure(result, inputs.hs, scenario.noise)
+        except InputError as exc:
+            raise ScenarioError(f"{scenario.where}: {exc}") from None
+    return ScenarioRun(scenario, result, inputs, joints, measured)
