@@ -77,3 +77,121 @@ def test_unstable_parameters_message(tmp_path):
     f.write_text('K_p = "0.5 V/V"\n')
     code, _, err = run_cli("paper", "--out", str(tmp_path / "o"), "--params", str(f))
     assert code == 2 and "unstable" in err and len(err.strip().splitlines()) == 1
+
+
+# -- the house: the command line on top, the library below it -------------------------------------
+def _cli_imports(source: str, package: list[str]) -> list[int]:
+    """Lines of ``source`` (a module of ``package``) importing maglevsim.cli, absolute or relative."""
+    import ast
+
+    lines = []
+    for node in ast.walk(ast.parse(source)):
+        if isinstance(node, ast.Import):
+            targets = [a.name for a in node.names]
+        elif isinstance(node, ast.ImportFrom):
+            base = package[:len(package) - node.level + 1] if node.level else []
+            mod = ".".join(base + ([node.module] if node.module else []))
+            targets = [mod] + [f"{mod}.{a.name}" for a in node.names]
+        else:
+            continue
+        if any(t == "maglevsim.cli" or t.startswith("maglevsim.cli.") for t in targets):
+            lines.append(node.lineno)
+    return lines
+
+
+def test_the_import_check_sees_every_form():
+    src = ("import numpy\nfrom ..cli import CliError\nfrom .. import cli\nfrom ..clip import x\n"
+           "def f():\n    import maglevsim.cli.common\nfrom . import cli\n")
+    assert _cli_imports(src, ["maglevsim", "fidelity"]) == [2, 3, 6]
+    assert _cli_imports("from . import cli\n", ["maglevsim"]) == [1]
+
+
+def test_library_never_imports_the_command_line():
+    """No module of maglevsim outside maglevsim.cli imports maglevsim.cli (at the top or in a function)."""
+    from pathlib import Path
+
+    import maglevsim
+
+    root = Path(maglevsim.__file__).parent
+    modules = [p for p in root.rglob("*.py") if p.relative_to(root).parts[0] != "cli"
+               and p.relative_to(root) != Path("__main__.py")]  # `python -m maglevsim` runs the command line
+    assert len(modules) > 40
+    offenders = [f"{p.relative_to(root)}:{line}" for p in modules
+                 for line in _cli_imports(p.read_text(encoding="utf-8"),
+                                          ["maglevsim", *p.relative_to(root).parent.parts])]
+    assert offenders == []
+
+
+def test_python_dash_m_maglevsim_is_the_command_line(tmp_path):
+    proc = subprocess.run([sys.executable, "-m", "maglevsim", "scenario", "--paper"], capture_output=True, text=True)
+    assert proc.returncode == 0 and "[[jump]]" in proc.stdout
+    proc = subprocess.run([sys.executable, "-m", "maglevsim", "frobnicate"], capture_output=True, text=True)
+    assert proc.returncode == 2 and proc.stderr.startswith("maglevsim: error: ")
+
+
+def _undocumented(qualname, fn, doc) -> list[str]:
+    """The parameters of ``fn`` missing from the numpydoc ``Parameters`` section of ``doc``."""
+    import inspect
+    import re
+
+    params = [p for p in inspect.signature(fn).parameters.values()
+              if p.name not in ("self", "cls") and p.kind not in (p.VAR_POSITIONAL, p.VAR_KEYWORD)]
+    section = re.split(r"\n\s*(?:Returns|Raises|Yields|Attributes|Notes)\n\s*-+", doc or "")[0]
+    documented = set()
+    parts = re.split(r"Parameters\n\s*-+\n", section, maxsplit=1)
+    if len(parts) == 2:
+        for line in parts[1].splitlines():
+            m = re.match(r"\s*([\w, ]+?)\s*:", line)
+            if m:
+                documented |= {n.strip() for n in m.group(1).split(",")}
+    return [f"{qualname}({p.name})" for p in params if p.name not in documented]
+
+
+def test_the_documentation_check_sees_a_missing_parameter():
+    def f(a, b, *, c=1, **kw):
+        """Doc.
+
+        Parameters
+        ----------
+        a, b : float, [m]
+            Two.
+
+        Returns
+        -------
+        c : float
+        """
+    assert _undocumented("f", f, f.__doc__) == ["f(c)"]
+
+
+def test_every_parameter_documented():
+    """Each public callable of the command line, the scenario package, output and paper documents
+    every parameter in its numpydoc ``Parameters`` section."""
+    import importlib
+    import inspect
+    import pkgutil
+
+    import maglevsim.cli
+    import maglevsim.scenario
+
+    names = ["maglevsim.output", "maglevsim.paper", "maglevsim.cli", "maglevsim.scenario"]
+    for pkg in (maglevsim.cli, maglevsim.scenario):
+        names += [f"{pkg.__name__}.{m.name}" for m in pkgutil.iter_modules(pkg.__path__) if m.name != "__main__"]
+    missing, seen = [], 0
+    for name in names:
+        mod = importlib.import_module(name)
+        for attr in mod.__all__:
+            obj = getattr(mod, attr)
+            if getattr(obj, "__module__", None) != name:
+                continue                                 # re-exported: checked where it lives
+            if inspect.isclass(obj):
+                if not hasattr(obj, "__dataclass_fields__"):       # dataclasses: their Attributes
+                    missing += _undocumented(f"{name}.{attr}", obj.__init__, obj.__doc__)
+                for meth_name, meth in vars(obj).items():
+                    fn = meth.__func__ if isinstance(meth, (classmethod, staticmethod)) else meth
+                    if not meth_name.startswith("_") and inspect.isfunction(fn):
+                        missing += _undocumented(f"{name}.{attr}.{meth_name}", fn, fn.__doc__)
+                        seen += 1
+            elif callable(obj):
+                missing += _undocumented(f"{name}.{attr}", obj, obj.__doc__)
+                seen += 1
+    assert seen > 25 and missing == []
