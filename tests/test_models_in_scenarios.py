@@ -42,7 +42,9 @@ def test_paper_and_run_agree_under_a_model(tmp_path):
     assert main(["paper", "--out", str(tmp_path / "p"), "--model", "nonlinear"]) == 0
     a = pd.read_csv(tmp_path / "r" / "signals.csv")
     b = pd.read_csv(tmp_path / "p" / "paper.csv")
-    assert np.allclose(a["c2"], b["c2"], rtol=0, atol=1e-12)
+    # one path: `paper --model M` is `run --model M` of the paper scenario, sample for sample
+    assert list(a.columns) == list(b.columns)
+    np.testing.assert_array_equal(a.to_numpy(), b.to_numpy())
 
 
 def test_compare_models_with_a_scenario(tmp_path):
