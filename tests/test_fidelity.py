@@ -3,14 +3,13 @@
 References used: analytic results (the magnet's linearization, the discretization formulas, a
 contact time predicted from the input alone, the static equilibrium by a direct root-find),
 independent implementations (a brute-force sampled loop in ``fidelity_reference.py`` with
-scipy's DOP853, python-control's margins, scipy's ``lsim``, closed-loop eigenvalues) and
+scipy's DOP853, scipy's ``lsim``, closed-loop eigenvalues) and
 convergence laws (sampling rate, jump height, sub-step).
 """
 
 import math
 import warnings
 
-import control
 import numpy as np
 import pytest
 import scipy.integrate
@@ -19,11 +18,9 @@ import scipy.signal
 
 import maglevsim as ms
 from maglevsim import InputError, ParameterError
-from maglevsim.blocks import amplifier, pd_controller, sensor, body
 from maglevsim.fidelity import (MODELS, ModelOptions, UnphysicalMagnetWarning, discrete_pd, discrete_plant,
-                                magnet_law, sampled_loop, sampled_margins, simulate_model)
-from maglevsim.fidelity.sampled import loop_margins
-from maglevsim.system import connect, series_names
+                                magnet_law, simulate_model)
+from maglevsim.system import series_names
 
 from fidelity_reference import brute_force_sampled, corner_matrix, nonlinear_force
 
@@ -198,7 +195,7 @@ def test_sampled_nonlinear_stepping_converges_to_brute_force(params):
 
 
 # ----------------------------------------------------------------------------------------------
-# margins at the sampling instants
+# the plant at the sampling instants (its margins: test_analysis_sampled.py)
 # ----------------------------------------------------------------------------------------------
 def test_discrete_plant_pulse_response_brute_force(params):
     """A unit command at t_0 acts on [tau_s, T + tau_s): the samples of s, by solve_ivp."""
@@ -225,60 +222,6 @@ def test_discrete_plant_pulse_response_brute_force(params):
         s_model = G.C @ xg
         assert np.allclose(s_model, samples[k], rtol=1e-8, atol=1e-10 * np.max(np.abs(samples[5]))), k
         xg = G.A @ xg + G.B @ (np.eye(4)[0] if k == 0 else np.zeros(4))
-
-
-def test_sampled_margins_match_python_control_and_eigenvalues(params):
-    for at in ("u1", "heave"):
-        L = sampled_loop(params, 1820.0, at=at)
-        m = loop_margins(L)
-        # python-control interpolates a frequency grid ('frd' method): agreement to its accuracy
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", UserWarning)
-            gm, pm, _, wpc, wgc, _ = control.stability_margins(L.to_control(), returnall=True, method="frd")
-        assert m.phase_margin == pytest.approx(float(np.min(np.abs(pm))), abs=1e-3)
-        assert m.crossover_hz == pytest.approx(float(wgc[np.argmin(np.abs(pm))]) / (2 * np.pi), rel=1e-5)
-        assert m.gain_margin_up == pytest.approx(float(np.min(gm[np.asarray(gm) > 1])), rel=1e-5)
-        assert abs(L.freqresp([m.crossover_hz])[0, 0, 0]) == pytest.approx(1.0, abs=1e-12)   # refined
-        # the gain margins are where the closed loop's poles leave the unit circle
-        for g in (m.gain_margin_up, m.gain_margin_down):
-            if not 0 < g < math.inf:
-                continue
-            radius = [np.max(np.abs(np.linalg.eigvals(L.A - k * L.B @ L.C))) for k in (0.99 * g, 1.01 * g)]
-            inside = [r < 1 for r in radius]
-            assert inside[0] != inside[1], (at, g, radius)
-        assert np.max(np.abs(np.linalg.eigvals(L.A - L.B @ L.C))) < 1             # the loop itself is stable
-    heave = sampled_margins(params, 1820.0, at="heave")
-    assert heave.gain_margin_down == pytest.approx(1 / 4.05, rel=0.01)           # DC: K_p K_sense K_i / |K_z|
-
-
-def continuous_loop_at_u1(p):
-    """The paper's loop cut at corner 1's command (other corners closed), by connect()."""
-    blocks = ([body(p)] + [amplifier(p, k) for k in range(1, 5)] + [sensor(p, k) for k in range(1, 5)]
-              + [pd_controller(p, k) for k in range(2, 5)])
-    pd1 = pd_controller(p, 1)
-    pd1 = ms.LinearSystem(pd1.A, pd1.B, pd1.C, pd1.D, pd1.inputs, ("v1",), pd1.states)
-    wiring = {f"hs{k}": "zero" for k in range(1, 5)}
-    wiring.update({f"h{k}": "zero" for k in range(1, 5)})
-    sys = connect(blocks + [pd1], ("zero", "u1"), ("v1",), wiring=wiring)
-    sys = sys.select(["u1"], ["v1"])
-    return control.ss(sys.A, sys.B, -sys.C, -sys.D)
-
-
-def test_sampled_margins_converge_to_continuous(params):
-    """The sampled loop's margins tend to the paper's loop's (python-control on its frequency
-    response), the phase error falling as 1 / rate (the hold's T/2 delay)."""
-    Lc = continuous_loop_at_u1(params)
-    w = np.geomspace(1.0, 1e5, 20000)
-    resp = control.frequency_response(Lc, w)
-    gm_c, pm_c, *_ = control.stability_margins((resp.magnitude, np.degrees(resp.phase), w))
-    rates = np.array([1820.0, 8000.0, 40000.0, 200000.0])
-    margins = [sampled_margins(params, fs, at="u1") for fs in rates]
-    pm_err = np.array([pm_c - m.phase_margin for m in margins])
-    assert np.all(pm_err > 0) and np.all(np.diff(pm_err) < 0)
-    assert fit_slope(rates, pm_err) == pytest.approx(-1.0, abs=0.1)
-    assert pm_err[-1] < 0.1                                  # deg
-    assert margins[-1].gain_margin_up == pytest.approx(gm_c, rel=0.01)
-    assert pm_err[0] > 5                                     # at the rig's 1.82 kHz the hold costs > 5 deg
 
 
 # ----------------------------------------------------------------------------------------------

@@ -407,7 +407,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--margin", default="1 mm", help="clearance the physical gap must keep (default '1 mm')")
     p.add_argument("--no-sweep", action="store_true", help="skip the speed sweep")
     p.add_argument("--model", choices=("linear", "sampled"), default="linear",
-                   help="'sampled' adds the margins of the digital loop at the sampling instants")
+                   help="'sampled': the digital loop's stability verdict and margins at the sampling instants")
     p.add_argument("--sample-rate", dest="sample_rate", help="controller rate of --model sampled (default '1.82 kHz')")
     p.add_argument("--discretization", choices=("tustin", "zoh", "forward", "backward", "matched"), default="tustin",
                    help="PD discretization of --model sampled (default tustin)")

@@ -4,10 +4,11 @@
 """
 
 from .comfort import WK, Weighting, mtvv, running_rms, vdv, weighting_filter, weighting_response
-from .frequency import Evaluator, log_grid
+from .frequency import DiscreteEvaluator, Evaluator, discrete_grid, log_grid
 from .loops import CORNER_PATTERNS, LOOPS, MODAL_LOOPS, loop_transfer, modal_basis
 from .margins import LoopMargins, loop_margins, margins_from_response
 from .modes import GROUPS, Mode, modes
+from .sampled import sampled_closed_loop, sampled_loop_transfer, sampled_margins
 from .report import DEFAULT_SPEEDS, Analysis, analyze, summary_table, write_report
 from .sweep import RAILS, SWEEP_CASES, SweepPoint, joint_inputs, speed_sweep, sweep_table, write_sweep_csv
 from .transmissibility import JUMP_PATTERNS, transmissibility
@@ -17,8 +18,9 @@ __all__ = [
     "modes", "Mode", "GROUPS",
     "loop_transfer", "modal_basis", "LOOPS", "MODAL_LOOPS", "CORNER_PATTERNS",
     "loop_margins", "margins_from_response", "LoopMargins",
+    "sampled_loop_transfer", "sampled_closed_loop", "sampled_margins",
     "transmissibility", "JUMP_PATTERNS",
     "speed_sweep", "joint_inputs", "sweep_table", "write_sweep_csv", "SweepPoint", "RAILS", "SWEEP_CASES",
     "weighting_response", "weighting_filter", "running_rms", "mtvv", "vdv", "Weighting", "WK",
-    "Evaluator", "log_grid",
+    "Evaluator", "DiscreteEvaluator", "log_grid", "discrete_grid",
 ]

@@ -1,6 +1,8 @@
-"""Frequency responses of a :class:`~maglevsim.LinearSystem` at many points, and their grids.
+"""Frequency responses at many points, and their grids: a continuous :class:`~maglevsim.LinearSystem`
+on the imaginary axis ``s = j w``, or a discrete system (sampling period ``dt``) on the unit
+circle ``z = exp(j w dt)``.
 
-``H(s) = C (s I - A)^-1 B + D`` is solved directly (no polynomial form is ever made, so a
+``H(p) = C (p I - A)^-1 B + D`` is solved directly (no polynomial form is ever made, so a
 34-state loop is as accurate as its well-scaled realization), in vectorized chunks of points.
 A point on a pole gives ``inf`` rather than an error.
 """
@@ -11,13 +13,40 @@ import numpy as np
 
 from ..system import LinearSystem
 
-__all__ = ["Evaluator", "log_grid"]
+__all__ = ["Evaluator", "DiscreteEvaluator", "log_grid", "discrete_grid"]
 
 _CHUNK = 256
 
 
+def _resolvent(A: np.ndarray | None, B: np.ndarray | None, C: np.ndarray | None, D: np.ndarray,
+               points: np.ndarray) -> np.ndarray:
+    """``C (p I - A)^-1 B + D`` at every point ``p``; shape ``points.shape + D.shape``, complex."""
+    points = np.asarray(points, dtype=complex)
+    flat = points.reshape(-1)
+    p, m = D.shape
+    out = np.empty((flat.size, p, m), dtype=complex)
+    if A is None:
+        out[:] = D
+        return out.reshape(points.shape + (p, m))
+    eye = np.eye(A.shape[0])
+    for start in range(0, flat.size, _CHUNK):
+        sk = flat[start:start + _CHUNK]
+        M = sk[:, None, None] * eye - A
+        with np.errstate(all="ignore"):
+            try:
+                X = np.linalg.solve(M, np.broadcast_to(B, (sk.size,) + B.shape))
+                out[start:start + sk.size] = C @ X + D
+            except np.linalg.LinAlgError:      # a point on a pole: evaluate one by one
+                for j, sj in enumerate(sk):
+                    try:
+                        out[start + j] = C @ np.linalg.solve(sj * eye - A, B) + D
+                    except np.linalg.LinAlgError:
+                        out[start + j] = np.inf
+    return out.reshape(points.shape + (p, m))
+
+
 class Evaluator:
-    """Evaluate ``H(s)`` of one system at arbitrary complex points.
+    """Evaluate ``H(s) = C (s I - A)^-1 B + D`` of one continuous system at arbitrary complex points.
 
     Parameters
     ----------
@@ -27,59 +56,154 @@ class Evaluator:
 
     def __init__(self, sys: LinearSystem):
         self.sys = sys
-        if sys.n_states:
-            self._A, self._B, self._C = sys.A, sys.B, sys.C
-        else:
-            self._A = self._B = self._C = None
+        self._A, self._B, self._C = (sys.A, sys.B, sys.C) if sys.n_states else (None, None, None)
         self._D = sys.D
 
     def __call__(self, s: np.ndarray | complex) -> np.ndarray:
-        """``H(s)``; shape ``s.shape + (p, m)``, complex."""
-        s = np.asarray(s, dtype=complex)
-        flat = s.reshape(-1)
-        p, m = self._D.shape
-        out = np.empty((flat.size, p, m), dtype=complex)
-        if self._A is None:
-            out[:] = self._D
-            return out.reshape(s.shape + (p, m))
-        n = self._A.shape[0]
-        eye = np.eye(n)
-        for start in range(0, flat.size, _CHUNK):
-            sk = flat[start:start + _CHUNK]
-            M = sk[:, None, None] * eye - self._A
-            with np.errstate(all="ignore"):
-                try:
-                    X = np.linalg.solve(M, np.broadcast_to(self._B, (sk.size,) + self._B.shape))
-                    out[start:start + sk.size] = self._C @ X + self._D
-                except np.linalg.LinAlgError:      # a point on a pole: evaluate one by one
-                    for j, sj in enumerate(sk):
-                        try:
-                            out[start + j] = self._C @ np.linalg.solve(sj * eye - self._A, self._B) + self._D
-                        except np.linalg.LinAlgError:
-                            out[start + j] = np.inf
-        return out.reshape(s.shape + (p, m))
+        """``H(s)``.
+
+        Parameters
+        ----------
+        s : complex or ndarray of complex, any shape, [rad/s]
+            Points of the Laplace variable.
+
+        Returns
+        -------
+        ndarray, shape ``s.shape + (p, m)``, complex
+        """
+        return _resolvent(self._A, self._B, self._C, self._D, s)
 
     def siso(self, w: np.ndarray | float) -> np.ndarray:
-        """``H(j w)`` of a single-input single-output system at angular frequencies ``w`` [rad/s]."""
+        """``H(j w)`` of a single-input single-output system.
+
+        Parameters
+        ----------
+        w : float or ndarray, any shape, [rad/s]
+            Angular frequencies.
+
+        Returns
+        -------
+        ndarray, shape of ``w``, complex
+        """
         return self(1j * np.asarray(w, dtype=float))[..., 0, 0]
+
+
+class DiscreteEvaluator:
+    """Evaluate ``H(z) = C (z I - A)^-1 B + D`` of a discrete system ``x[k+1] = A x[k] + B r[k]``,
+    ``y[k] = C x[k] + D r[k]`` at arbitrary complex points.
+
+    Parameters
+    ----------
+    A : ndarray, shape (n, n)
+    B : ndarray, shape (n, m)
+    C : ndarray, shape (p, n)
+    D : ndarray, shape (p, m)
+    dt : float, [s]
+        Sampling period (``z = exp(j w dt)`` on the unit circle).
+    """
+
+    def __init__(self, A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray, dt: float):
+        A, B, C, D = (np.atleast_2d(np.asarray(x, dtype=float)) for x in (A, B, C, D))
+        self.dt = float(dt)
+        self.A, self.B, self.C, self.D = A, B, C, D
+        self._A, self._B, self._C = (A, B, C) if A.size else (None, None, None)
+
+    @classmethod
+    def of(cls, sys) -> "DiscreteEvaluator":
+        """The evaluator of any object with attributes ``A, B, C, D`` and ``dt`` [s] (for example
+        :class:`maglevsim.fidelity.DiscreteSystem`).
+
+        Parameters
+        ----------
+        sys : object
+            With ``A`` (n, n), ``B`` (n, m), ``C`` (p, n), ``D`` (p, m) and ``dt`` [s].
+        """
+        return cls(sys.A, sys.B, sys.C, sys.D, sys.dt)
+
+    def __call__(self, z: np.ndarray | complex) -> np.ndarray:
+        """``H(z)``.
+
+        Parameters
+        ----------
+        z : complex or ndarray of complex, any shape, [-]
+
+        Returns
+        -------
+        ndarray, shape ``z.shape + (p, m)``, complex
+        """
+        return _resolvent(self._A, self._B, self._C, self.D, z)
+
+    def siso(self, w: np.ndarray | float) -> np.ndarray:
+        """``H(exp(j w dt))`` of a single-input single-output system.
+
+        Parameters
+        ----------
+        w : float or ndarray, any shape, [rad/s]
+            Angular frequencies, from 0 to the Nyquist frequency ``pi / dt``.
+
+        Returns
+        -------
+        ndarray, shape of ``w``, complex
+        """
+        return self(np.exp(1j * np.asarray(w, dtype=float) * self.dt))[..., 0, 0]
+
+
+def _span(magnitudes_hz: np.ndarray) -> np.ndarray:
+    mags = magnitudes_hz[magnitudes_hz > 1e-9 * max(1.0, magnitudes_hz.max(initial=1.0))]
+    return mags if mags.size else np.array([1.0])
 
 
 def log_grid(sys: LinearSystem, points_per_decade: int = 200, *, f_min: float | None = None,
              f_max: float | None = None) -> np.ndarray:
-    """A logarithmic frequency grid [Hz] that spans the dynamics of ``sys``.
+    """A logarithmic frequency grid that spans the dynamics of a continuous system.
 
     From a hundredth of the slowest non-zero pole (at most 0.01 Hz) to a hundred times the
     fastest, where the response of a proper system has reached its asymptotes.
+
+    Parameters
+    ----------
+    sys : LinearSystem
+    points_per_decade : int
+        Grid density [points per decade].
+    f_min, f_max : float, optional, [Hz]
+        Ends of the grid instead of the defaults.
 
     Returns
     -------
     f : ndarray, shape (n_f,), [Hz], increasing
     """
-    mags = np.abs(np.linalg.eigvals(sys.A)) / (2 * np.pi) if sys.n_states else np.array([1.0])
-    mags = mags[mags > 1e-9 * max(1.0, mags.max(initial=1.0))]
-    if mags.size == 0:
-        mags = np.array([1.0])
+    mags = _span(np.abs(np.linalg.eigvals(sys.A)) / (2 * np.pi) if sys.n_states else np.array([1.0]))
     lo = f_min if f_min is not None else min(1e-2, mags.min() / 100.0)
     hi = f_max if f_max is not None else max(10 * lo, mags.max() * 100.0)
     n = max(2, int(np.ceil(np.log10(hi / lo) * points_per_decade)) + 1)
     return np.logspace(np.log10(lo), np.log10(hi), n)
+
+
+def discrete_grid(A: np.ndarray, dt: float, points_per_decade: int = 200) -> np.ndarray:
+    """A logarithmic frequency grid of a discrete system, ending exactly at the Nyquist frequency.
+
+    From a hundredth of the slowest non-zero pole's equivalent frequency ``|ln z| / (2 pi dt)``
+    (at most 0.01 Hz) to ``1 / (2 dt)``.
+
+    Parameters
+    ----------
+    A : ndarray, shape (n, n)
+        Transition matrix (its eigenvalues are the poles ``z``).
+    dt : float, [s]
+        Sampling period.
+    points_per_decade : int
+        Grid density [points per decade].
+
+    Returns
+    -------
+    f : ndarray, shape (n_f,), [Hz], increasing; ``f[-1] == 0.5 / dt``
+    """
+    nyquist = 0.5 / dt
+    z = np.linalg.eigvals(A) if np.size(A) else np.array([])
+    z = z[np.abs(z) > 0]
+    mags = _span(np.abs(np.log(z)) / (2 * np.pi * dt) if z.size else np.array([1.0]))
+    lo = min(1e-2, mags.min() / 100.0, nyquist / 1e3)
+    n = max(2, int(np.ceil(np.log10(nyquist / lo) * points_per_decade)) + 1)
+    f = np.logspace(np.log10(lo), np.log10(nyquist), n)
+    f[-1] = nyquist
+    return f

@@ -1,29 +1,36 @@
-"""Stability margins of a loop transfer ``L(s)`` (closing as ``1 / (1 + L)``), from its frequency
-response, robust to high order.
+"""Stability margins of a loop transfer (closing as ``1 / (1 + L)``), from its frequency response,
+robust to high order: one engine for a continuous loop ``L(s)`` on the imaginary axis ``s = j w``
+(``0 < w < inf``) and a sampled loop ``L(z)`` on the unit circle ``z = exp(j w T)`` (``0 < w <=
+pi / T``, the Nyquist frequency), both returning :class:`LoopMargins`.
 
 python-control's ``stability_margins`` converts the state space to polynomials; for the 34-state
 loops of this model their coefficients overflow and it fails (``LinAlgError: Array must not
 contain infs or NaNs`` with python-control 0.10). Here the loop is evaluated from its state
-space on a logarithmic grid (:func:`~maglevsim.analysis.frequency.log_grid`), the grid is
-refined where the response turns fast, and every crossing is refined by Brent's method to
-machine precision.
+space (or its discrete transition) on a logarithmic grid
+(:func:`~maglevsim.analysis.frequency.log_grid`, :func:`~maglevsim.analysis.frequency.discrete_grid`),
+the grid is refined where the response turns fast, and every crossing is refined by Brent's
+method to machine precision.
 
 Definitions (``w`` in rad/s; frequencies reported in Hz):
 
 - gain crossover: ``|L(jw)| = 1``; its phase margin ``PM = 180 deg + arg L(jw)``, wrapped to
   (-180, 180]. The reported phase margin is the one of smallest magnitude.
 - phase crossover: ``L(jw)`` on the negative real axis (including ``w = 0`` when ``L(0) < 0``,
-  and ``w = inf`` when the direct term is negative), ignoring crossings where ``|L|`` is below
+  and the end of the axis when ``L`` is negative there: ``w = inf`` for a negative direct term,
+  the Nyquist frequency for ``L(z = -1) < 0``), ignoring crossings where ``|L|`` is below
   1e-12 of its peak (a gain margin beyond 240 dB, lost in the rounding of the evaluation). There the loop gain may be multiplied by
   the critical gain ``k = 1/|L(jw)|`` before a closed-loop pole reaches the imaginary axis.
   The stable range of gains around 1 is ``(k_lower, k_upper)``: the largest critical gain below
   1 (a loop that is open-loop unstable needs a minimum gain) and the smallest above. The reported
   gain margin is the one closer to 0 dB: positive for a gain increase, negative for a decrease.
 - delay margin: the smallest added delay that brings a closed-loop pole to the imaginary axis,
-  ``min over gain crossovers of ((PM mod 360 deg) in rad) / w``.
+  ``min over gain crossovers of ((PM mod 360 deg) in rad) / w``. For a sampled loop the same
+  formula: an added continuous delay ``d`` turns the loop's phase by ``-w d`` at every ``w`` on
+  the unit circle (exact for a delay of whole periods, the phase of the hold-equivalent
+  otherwise).
 - disk margin (Seiler, Packard and Gahinet, "An introduction to disk margins", IEEE Control
   Systems Magazine 40(5), 2020), balanced (skew ``sigma = 0``):
-  ``alpha = 1 / max_w |S(jw) - 1/2|`` with ``S = 1/(1+L)``, i.e. ``2 / ||S - T||_inf``. The loop
+  ``alpha = 1 / max_w |S - 1/2|`` over the axis, with ``S = 1/(1+L)``, i.e. ``2 / ||S - T||_inf``. The loop
   stays stable for every gain-and-phase factor ``f`` in the disk ``|(f - 1)/(f + 1)| < alpha/2``;
   it covers the gains ``[(2 - alpha)/(2 + alpha), (2 + alpha)/(2 - alpha)]`` and the phases
   ``+- 2 atan(alpha/2)`` at once.
@@ -36,13 +43,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Callable
 
 import numpy as np
 import scipy.optimize
 
 from ..errors import InputError
 from ..system import LinearSystem
-from .frequency import Evaluator, log_grid
+from .frequency import DiscreteEvaluator, Evaluator, discrete_grid, log_grid
 
 __all__ = ["LoopMargins", "loop_margins", "margins_from_response"]
 
@@ -65,7 +73,8 @@ class LoopMargins:
     gain_crossover_hz : float or None, [Hz]
         Crossover of the reported phase margin.
     phase_crossover_hz : float or None, [Hz]
-        Crossing of the reported gain margin (0 for a crossing at DC, inf at infinite frequency).
+        Crossing of the reported gain margin (0 for a crossing at DC, inf at infinite frequency,
+        the Nyquist frequency for a sampled loop negative at ``z = -1``).
     delay_margin_s : float or None, [s]
     delay_crossover_hz : float or None, [Hz]
         Gain crossover at which the delay margin is reached; a pole sits at ``j 2 pi f`` then.
@@ -80,8 +89,9 @@ class LoopMargins:
     gain_crossovers_hz, phase_crossovers_hz : tuple of float, [Hz]
         Every crossing found (phase crossovers on the negative real axis only).
     open_loop_unstable_poles : int
-        Poles of ``L`` in the open right half plane (the Nyquist plot of a stable closed loop
-        encircles -1 as often, counter-clockwise); poles on the axis (``s = 0``) are not counted.
+        Poles of ``L`` in the open right half plane, or outside the unit circle for a sampled loop
+        (the Nyquist plot of a stable closed loop encircles -1 as often, counter-clockwise); poles
+        on the boundary (``s = 0``, ``z = 1``) are not counted.
     """
 
     loop: str
@@ -102,7 +112,13 @@ class LoopMargins:
     open_loop_unstable_poles: int = 0
 
     def to_dict(self) -> dict:
-        """A JSON-ready mapping (``None`` stays ``None``, tuples become lists)."""
+        """A JSON-ready mapping (``None`` stays ``None``, tuples become lists).
+
+        Returns
+        -------
+        dict
+            Field name -> value, in the units of the attributes.
+        """
         out = {}
         for key, value in self.__dict__.items():
             if isinstance(value, tuple):
@@ -111,6 +127,21 @@ class LoopMargins:
                 value = None if math.isnan(value) else value
             out[key] = value
         return out
+
+    def summary(self) -> str:
+        """One line: phase margin and its crossover, the stable gain range, the delay margin.
+
+        Returns
+        -------
+        str
+        """
+        def num(x, fmt, unbounded):
+            return unbounded if x is None else format(x, fmt)
+        gc = f" at {self.gain_crossover_hz:.2f} Hz" if self.gain_crossover_hz is not None else ""
+        dm = "inf" if self.delay_margin_s is None else f"{1e3 * self.delay_margin_s:.3f} ms"
+        return (f"{self.loop}: phase margin {num(self.phase_margin_deg, '.2f', 'inf')} deg{gc}; gain margins "
+                f"{num(self.gain_margin_upper_db, '+.2f', 'inf')} dB up, "
+                f"{num(self.gain_margin_lower_db, '+.2f', '-inf')} dB down; delay margin {dm}")
 
 
 def _refine_grid(w: np.ndarray, L: np.ndarray, evaluate, max_points: int) -> tuple[np.ndarray, np.ndarray]:
@@ -142,24 +173,46 @@ def _brackets(values: np.ndarray) -> np.ndarray:
     return np.flatnonzero((sgn[:-1] * sgn[1:] < 0) | ((sgn[:-1] == 0) & np.isfinite(values[:-1])))
 
 
-def margins_from_response(evaluate, w: np.ndarray, *, loop: str = "loop", dc: complex | None = None,
-                          direct: float = 0.0, open_loop_unstable_poles: int = 0,
-                          max_points: int = 200_000) -> LoopMargins:
-    """Margins of ``L`` from a callable ``evaluate(w) -> L(jw)`` and a starting grid ``w`` [rad/s].
+def margins_from_response(evaluate: Callable[[np.ndarray], np.ndarray], w: np.ndarray, *, loop: str = "loop",
+                          dc: complex | None = None, end: tuple[float, complex] = (math.inf, 0.0),
+                          open_loop_unstable_poles: int = 0, max_points: int = 200_000) -> LoopMargins:
+    """Margins of a loop from its frequency response along the axis ``0 < w <= w_end``.
+
+    The one engine of continuous and sampled loops: ``evaluate`` is ``L(j w)`` (then ``w_end =
+    inf``) or ``L(exp(j w T))`` (then ``w_end = pi / T``, where ``L`` is real).
 
     Parameters
     ----------
     evaluate : callable
-        ``evaluate(w)`` for ``w`` an ndarray [rad/s] returns ``L(jw)``, same shape, complex.
-    w : ndarray, shape (n,), [rad/s], increasing, > 0
+        ``evaluate(w)`` for ``w`` an ndarray, shape (n,), [rad/s] returns ``L`` there, shape (n,),
+        complex.
+    w : ndarray, shape (n,), [rad/s]
+        Starting grid, increasing, > 0; refined where the response turns fast. With a finite
+        ``w_end`` its last point is ``w_end``.
+    loop : str
+        Name to report.
     dc : complex, optional
-        ``L(0)`` if finite (a phase crossover at DC when it is real and negative).
-    direct : float
-        ``L(inf)``, the direct term.
+        ``L`` at ``w = 0`` if finite (a phase crossover at DC when it is real and negative).
+    end : (float, complex)
+        ``(w_end [rad/s], L(w_end))``, the end of the axis and the (real) response there: ``(inf,
+        D)`` with ``D`` the direct term of a continuous loop, ``(pi / T, L(z = -1))`` for a
+        sampled one.
+    open_loop_unstable_poles : int
+        Poles of ``L`` in the open right half plane (outside the unit circle), reported as is.
+    max_points : int
+        Largest grid the refinement may build.
+
+    Returns
+    -------
+    LoopMargins
     """
+    w_end, L_end = float(end[0]), complex(end[1])
+    bounded = math.isfinite(w_end)
     w = np.asarray(w, dtype=float)
     L = evaluate(w)
     w, L = _refine_grid(w, L, evaluate, max_points)
+    if bounded:                              # L is real at the end of a bounded axis (z = -1)
+        L[-1] = L_end.real
 
     def scalar(x: float) -> complex:
         return complex(evaluate(np.array([x]))[0])
@@ -186,8 +239,8 @@ def margins_from_response(evaluate, w: np.ndarray, *, loop: str = "loop", dc: co
             crit.append((x, -1.0 / Lx.real))
     if dc is not None and np.isfinite(dc) and abs(dc.imag) <= 1e-12 * max(1.0, abs(dc)) and dc.real < 0:
         crit.append((0.0, -1.0 / dc.real))
-    if direct < 0:
-        crit.append((math.inf, -1.0 / direct))
+    if L_end.real < 0 and (not bounded or abs(L_end) > floor):
+        crit.append((w_end, -1.0 / L_end.real))
     crit.sort()
 
     # gain margins: the stable range (k_lower, k_upper) around 1
@@ -236,7 +289,7 @@ def margins_from_response(evaluate, w: np.ndarray, *, loop: str = "loop", dc: co
                                              method="bounded", options={"xatol": 1e-12})
         if -res.fun > d_peak:
             w_peak, d_peak = math.exp(res.x), -res.fun
-    for x, Lx in ((0.0, dc), (math.inf, direct)):
+    for x, Lx in ((0.0, dc), (w_end, L_end)):
         if Lx is not None and np.isfinite(Lx):
             dx = abs(1 - Lx) / (2 * abs(1 + Lx)) if Lx != -1 else math.inf
             if dx > d_peak:
@@ -257,27 +310,56 @@ def margins_from_response(evaluate, w: np.ndarray, *, loop: str = "loop", dc: co
     )
 
 
-def loop_margins(L: LinearSystem, *, loop: str | None = None, points_per_decade: int = 200) -> LoopMargins:
-    """Margins of a single-input single-output loop transfer ``L`` (closing as ``1 / (1 + L)``).
+def loop_margins(L, *, loop: str | None = None, points_per_decade: int = 200) -> LoopMargins:
+    """Margins of a single-input single-output loop transfer ``L`` (closing as ``1 / (1 + L)``),
+    continuous or sampled.
 
     Parameters
     ----------
-    L : LinearSystem
-        One input, one output (for example from :func:`~maglevsim.analysis.loop_transfer`).
+    L : LinearSystem or discrete system
+        One input, one output. A :class:`~maglevsim.LinearSystem` is a continuous loop ``L(s)``
+        (for example from :func:`~maglevsim.analysis.loop_transfer`), read on ``s = j w``; any
+        other object with ``A`` (n, n), ``B`` (n, 1), ``C`` (1, n), ``D`` (1, 1) and a sampling
+        period ``dt`` [s] (a :class:`maglevsim.fidelity.DiscreteSystem`, for example from
+        :func:`~maglevsim.analysis.sampled_loop_transfer`) is a sampled loop ``L(z)``, read on
+        ``z = exp(j w dt)`` up to the Nyquist frequency.
     loop : str, optional
-        Name to report; default the output's name.
+        Name to report; default the output's name (``"loop"`` for a discrete system).
     points_per_decade : int
-        Density of the starting grid (it is refined where the response turns fast).
+        Density of the starting grid [points per decade] (it is refined where the response turns
+        fast).
+
+    Returns
+    -------
+    LoopMargins
     """
-    if len(L.inputs) != 1 or len(L.outputs) != 1:
-        raise InputError(f"loop_margins: expected a single-input single-output loop, got {len(L.inputs)} input(s) "
-                         f"and {len(L.outputs)} output(s)")
-    ev = Evaluator(L)
-    w = 2 * np.pi * log_grid(L, points_per_decade)
+    if isinstance(L, LinearSystem):
+        n_in, n_out = len(L.inputs), len(L.outputs)
+    elif all(hasattr(L, k) for k in ("A", "B", "C", "D", "dt")):
+        n_in, n_out = np.shape(L.B)[1], np.shape(L.C)[0]
+    else:
+        raise InputError(f"loop_margins: expected a LinearSystem or a discrete system (A, B, C, D, dt), "
+                         f"got {type(L).__name__}")
+    if n_in != 1 or n_out != 1:
+        raise InputError(f"loop_margins: expected a single-input single-output loop, got {n_in} input(s) "
+                         f"and {n_out} output(s)")
+    if isinstance(L, LinearSystem):
+        ev = Evaluator(L)
+        w = 2 * np.pi * log_grid(L, points_per_decade)
+        dc = None
+        if L.n_states == 0 or np.linalg.cond(L.A) < 1e13:
+            dc = complex(ev(np.array([0.0]))[0, 0, 0])
+        poles = np.linalg.eigvals(L.A) if L.n_states else np.array([])
+        rhp = int(np.sum(poles.real > 1e-10 * np.maximum(1.0, np.abs(poles))))
+        return margins_from_response(ev.siso, w, loop=loop or L.outputs[0], dc=dc, end=(math.inf, float(L.D[0, 0])),
+                                     open_loop_unstable_poles=rhp)
+    ev = DiscreteEvaluator.of(L)
+    n = ev.A.shape[0]
+    w = 2 * np.pi * discrete_grid(ev.A, ev.dt, points_per_decade)
     dc = None
-    if L.n_states == 0 or np.linalg.cond(L.A) < 1e13:
-        dc = complex(ev(np.array([0.0]))[0, 0, 0])
-    poles = np.linalg.eigvals(L.A) if L.n_states else np.array([])
-    rhp = int(np.sum(poles.real > 1e-10 * np.maximum(1.0, np.abs(poles))))
-    return margins_from_response(ev.siso, w, loop=loop or L.outputs[0], dc=dc, direct=float(L.D[0, 0]),
-                                 open_loop_unstable_poles=rhp)
+    if n == 0 or np.linalg.cond(np.eye(n) - ev.A) < 1e13:
+        dc = complex(ev(np.array([1.0]))[0, 0, 0])
+    poles = np.linalg.eigvals(ev.A) if n else np.array([])
+    outside = int(np.sum(np.abs(poles) > 1 + 1e-10))
+    end = (float(w[-1]), complex(ev(np.array([-1.0]))[0, 0, 0]).real)
+    return margins_from_response(ev.siso, w, loop=loop or "loop", dc=dc, end=end, open_loop_unstable_poles=outside)

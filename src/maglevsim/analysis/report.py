@@ -1,8 +1,11 @@
 """The linear analysis of a design, end to end: modes, margins, frequency responses, speed sweep,
 and its report (``analysis.json``, ``speed_sweep.csv``, PNG figures, ``report.html``).
 
-An unstable design is analysed as far as that means something: its poles are listed and
-labelled, no margin is claimed (``margins`` is empty), and neither frequency responses nor the
+The stability verdict is the one of the model asked for: the linear (Pade) closed loop's poles
+(``Re < 0``), or, with ``model="sampled"``, the eigenvalues of the sampled closed loop's transition
+over one period (``|z| < 1``, :func:`~maglevsim.analysis.sampled_closed_loop`). An unstable design
+is analysed as far as that means something: its poles are listed and labelled, no margin is
+claimed (``margins`` and ``sampled_margins`` are empty), and neither frequency responses nor the
 sweep are computed (neither has a steady state).
 """
 
@@ -21,6 +24,7 @@ import numpy as np
 from .. import __version__
 from ..errors import InputError
 from ..io import atomic_write_text
+from ..units import to_si, to_si_array
 from ..loop import closed_loop
 from ..parameters import PARAMETER_SPEC, Parameters
 from ..plots import save_figure
@@ -29,13 +33,16 @@ from .frequency import Evaluator
 from .loops import LOOPS, loop_transfer
 from .margins import LoopMargins, loop_margins
 from .modes import Mode, modes
+from .sampled import sampled_closed_loop, sampled_margins
 from .sweep import SweepPoint, check_sweep, speed_sweep, sweep_table
 from .transmissibility import JUMP_PATTERNS, transmissibility
 
-__all__ = ["Analysis", "analyze", "write_report", "summary_table", "DEFAULT_SPEEDS", "FIGURES"]
+__all__ = ["Analysis", "analyze", "write_report", "summary_table", "DEFAULT_SPEEDS", "FIGURES", "ANALYSIS_MODELS"]
 
 #: Default sweep: 12 speeds from 0.5 to 50 m/s, evenly on a log scale.
 DEFAULT_SPEEDS: tuple[float, ...] = tuple(float(v) for v in np.geomspace(0.5, 50.0, 12))
+#: Models whose stability and margins :func:`analyze` reports.
+ANALYSIS_MODELS: tuple[str, ...] = ("linear", "sampled")
 #: Figure files and their captions, in report order.
 FIGURES: dict[str, str] = {
     "modes.png": "Closed-loop modes: natural frequency and damping, coloured by the block that moves.",
@@ -57,9 +64,12 @@ class Analysis:
     ----------
     params : Parameters
     stable : bool
+        The verdict of ``model``: every pole of the linear closed loop with ``Re < 0``, or every
+        eigenvalue of the sampled closed loop's transition with ``|z| < 1``.
     modes : tuple of Mode
+        Poles of the linear (Pade) closed loop, labelled.
     margins : tuple of LoopMargins
-        Empty for an unstable design.
+        Of the linear loops; empty for an unstable design.
     f_hz : ndarray, shape (n_f,), [Hz]
         Grid of the frequency responses.
     loop_response : dict loop -> ndarray, shape (n_f,), complex
@@ -68,6 +78,17 @@ class Analysis:
     sweep : tuple of SweepPoint
     height, margin : float, [m]
         Joint height simulated, clearance margin.
+    sampled : tuple of LoopMargins
+        With ``model="sampled"`` and a stable sampled loop: the margins of the sampled loops at the
+        sampling instants, one per loop of :data:`~maglevsim.analysis.LOOPS`.
+    sample_rate : float or None, [Hz]
+        Rate of the digital controller (``model="sampled"``).
+    discretization : str
+        PD discretization of the digital controller.
+    model : str
+        One of :data:`ANALYSIS_MODELS`: whose verdict ``stable`` is.
+    sampled_spectral_radius : float or None, [-]
+        ``max |z|`` over the eigenvalues of the sampled closed loop's transition (``model="sampled"``).
     """
 
     params: Parameters
@@ -80,25 +101,40 @@ class Analysis:
     sweep: tuple[SweepPoint, ...] = ()
     height: float = 1e-3
     margin: float = 1e-3
-    sampled: tuple = ()                 # (loop, Margins) at the sampling instants, when asked
-    sample_rate: float | None = None    # [Hz] of the digital controller of ``sampled``
+    sampled: tuple[LoopMargins, ...] = ()
+    sample_rate: float | None = None
     discretization: str = "tustin"
+    model: str = "linear"
+    sampled_spectral_radius: float | None = None
 
     @property
     def unstable_modes(self) -> tuple[Mode, ...]:
+        """The linear closed loop's poles with ``Re >= 0``."""
         return tuple(m for m in self.modes if not m.stable)
 
+    @property
+    def linear_stable(self) -> bool:
+        """Whether the linear (Pade) closed loop is stable, whatever ``model``."""
+        return not self.unstable_modes
+
     def to_json(self) -> dict:
-        """The content of ``analysis.json``."""
+        """The content of ``analysis.json``.
+
+        Returns
+        -------
+        dict
+            JSON-ready (no NaN or infinity; unbounded margins are ``None``).
+        """
         return {
             "maglevsim_version": __version__,
+            "model": self.model,
             "stable": self.stable,
             "loop_convention": _CONVENTION,
             "parameters": self.params.to_mapping(),
             "poles": [m.to_dict() for m in self.modes],
             "margins": [_json_margin(m) for m in self.margins],
-            "sampled_margins": [_json_sampled(loop, m, self.sample_rate, self.discretization)
-                                for loop, m in self.sampled],
+            "sampled_margins": [_json_sampled(m, self.sample_rate, self.discretization) for m in self.sampled],
+            "sampled_spectral_radius": self.sampled_spectral_radius,
             "speed_sweep": {"height_m": self.height, "margin_m": self.margin, "file": "speed_sweep.csv" if self.sweep else None,
                             "points": len(self.sweep)},
         }
@@ -114,58 +150,72 @@ def _json_margin(m: LoopMargins) -> dict:
     return d
 
 
-def _finite(x: float) -> float | None:
-    return float(x) if math.isfinite(x) else None
-
-
-def _json_sampled(loop: str, m, rate: float | None, method: str) -> dict:
-    """One loop's margins at the sampling instants (``maglevsim.fidelity.Margins``)."""
-    db = (lambda x: 20 * math.log10(x) if 0 < x < math.inf else None)
-    return {"loop": loop, "sample_rate_hz": rate, "discretization": method,
-            "gain_margin_upper_db": db(m.gain_margin_up), "gain_margin_lower_db": db(m.gain_margin_down),
-            "phase_margin_deg": _finite(m.phase_margin), "gain_crossover_hz": _finite(m.crossover_hz),
-            "phase_crossovers_hz": [f for f, _ in m.phase_crossovers]}
-
-
-#: loop name of the analysis -> cut point of :func:`maglevsim.fidelity.sampled_margins`
-_SAMPLED_CUTS = {"corner1": "u1", "corner2": "u2", "corner3": "u3", "corner4": "u4", "heave": "heave",
-                 "roll": "roll", "pitch": "pitch"}
+def _json_sampled(m: LoopMargins, rate: float | None, method: str) -> dict:
+    """One sampled loop's margins: the fields of a continuous loop's, with the controller's rate."""
+    return {**_json_margin(m), "sample_rate_hz": rate, "discretization": method}
 
 
 def analyze(p: Parameters | None = None, *, speeds: Sequence[float] = DEFAULT_SPEEDS, height: float = 1e-3,
             margin: float = 1e-3, sweep: bool = True, f_hz: np.ndarray | None = None,
             progress: Callable[[int, int], None] | None = None, model: str = "linear",
             sample_rate: float = 1820.0, discretization: str = "tustin") -> Analysis:
-    """Analyse a design: modes, margins, frequency responses and (optionally) the speed sweep.
+    """Analyse a design: stability, modes, margins, frequency responses and (optionally) the speed sweep.
 
     Parameters
     ----------
     p : Parameters, optional
         Default Table 1.
-    speeds : sequence of float, [m/s]
+    speeds : sequence of float, shape (n_v,), [m/s]
+        Speeds of the sweep (floats in SI, quantities or strings with units).
     height : float, [m]
         Joint height of the sweep (positive widens the gap).
     margin : float, [m]
         Clearance margin for the contact-risk chart.
     sweep : bool
         Run the speed sweep.
-    f_hz : ndarray, optional
+    f_hz : ndarray, shape (n_f,), [Hz], optional
         Frequency grid of the plotted responses; default 0.1 Hz to 20 kHz, 600 points.
     progress : callable, optional
         ``progress(done, total)`` after each speed of the sweep.
     model : {"linear", "sampled"}
-        ``"sampled"`` adds the margins of the sampled-data loop at the sampling instants
-        (:func:`maglevsim.fidelity.sampled_margins`: the PD discretized at ``sample_rate`` [Hz] by
-        ``discretization``, a zero-order hold and the exact delay ``tau_s``).
+        Whose stability is judged. ``"sampled"``: the sampled-data loop (the PD discretized at
+        ``sample_rate`` by ``discretization``, a zero-order hold and the exact delay ``tau_s``),
+        stable when its closed loop's transition has every eigenvalue inside the unit circle;
+        then its margins at the sampling instants are added (:func:`~maglevsim.analysis.sampled_margins`).
+    sample_rate : float, [Hz]
+        Rate of the digital controller (``model="sampled"``).
+    discretization : str
+        PD discretization (``model="sampled"``): ``tustin``, ``zoh``, ``forward``, ``backward``
+        or ``matched``.
+
+    Returns
+    -------
+    Analysis
     """
     p = p or Parameters.paper()
+    if model not in ANALYSIS_MODELS:
+        raise InputError(f"model: expected one of {', '.join(ANALYSIS_MODELS)}, got {model!r}")
+    height = to_si(height, "length", name="height", error=InputError)
+    margin = to_si(margin, "length", name="margin", error=InputError)
+    sample_rate = to_si(sample_rate, "frequency", name="sample_rate", error=InputError)
     if sweep:
-        speeds = check_sweep(p, speeds, height, margin)
+        speeds = check_sweep(p, to_si_array(speeds, "speed", name="speeds", error=InputError), height, margin)
     loop = closed_loop(p, on_unstable="ignore")
     found = tuple(modes(loop))
-    stable = loop.is_stable()
-    if not stable:
-        return Analysis(p, False, found, height=height, margin=margin)
+    linear_stable = loop.is_stable()
+    radius = None
+    if model == "sampled":
+        radius = float(np.max(np.abs(sampled_closed_loop(p, sample_rate, discretization).poles())))
+        stable = radius < 1.0
+    else:
+        stable = linear_stable
+    sampled = ()
+    if model == "sampled" and stable:
+        sampled = tuple(sampled_margins(p, sample_rate, discretization, loop=name) for name in LOOPS)
+    settings = dict(height=height, margin=margin, sampled=sampled, model=model, discretization=discretization,
+                    sample_rate=sample_rate if model == "sampled" else None, sampled_spectral_radius=radius)
+    if not (stable and linear_stable):
+        return Analysis(p, stable, found, **settings)
     f = np.geomspace(0.1, 2e4, 600) if f_hz is None else np.asarray(f_hz, dtype=float)
     margins, responses = [], {}
     for name in LOOPS:
@@ -174,16 +224,7 @@ def analyze(p: Parameters | None = None, *, speeds: Sequence[float] = DEFAULT_SP
         responses[name] = Evaluator(L).siso(2 * np.pi * f)
     trans = {k: transmissibility(loop, f, k) for k in JUMP_PATTERNS}
     points = speed_sweep(p, speeds, height=height, margin=margin, progress=progress) if sweep else ()
-    sampled = ()
-    if model == "sampled":
-        from ..fidelity import sampled_margins
-
-        sampled = tuple((name, sampled_margins(p, sample_rate, discretization, at=cut))
-                        for name, cut in _SAMPLED_CUTS.items())
-    elif model != "linear":
-        raise InputError(f"model: expected 'linear' or 'sampled', got {model!r}")
-    return Analysis(p, True, found, tuple(margins), f, responses, trans, points, height, margin, sampled,
-                    sample_rate if sampled else None, discretization)
+    return Analysis(p, True, found, tuple(margins), f, responses, trans, points, **settings)
 
 
 # -- text ----------------------------------------------------------------------------------------
@@ -233,37 +274,55 @@ def _table(head: Sequence[str], rows: Sequence[Sequence[str]]) -> str:
     return "\n".join([line(head), "-" * (sum(widths) + 2 * (len(widths) - 1))] + [line(r) for r in rows])
 
 
-def _verdict(a: Analysis) -> str:
+def _linear_verdict(a: Analysis) -> str:
     n = len(a.modes)
-    if a.stable:
+    if a.linear_stable:
         slowest = min(-m.pole.real for m in a.modes)
-        return f"closed loop STABLE: {n} poles, slowest decay rate {slowest:.4g} 1/s"
-    bad = a.unstable_modes
-    return (f"closed loop UNSTABLE: {len(bad)} of {n} poles with Re >= 0; no margins claimed, "
-            f"no frequency responses or speed sweep")
+        return f"STABLE: {n} poles, slowest decay rate {slowest:.4g} 1/s"
+    return f"UNSTABLE: {len(a.unstable_modes)} of {n} poles with Re >= 0"
 
 
-_SAMPLED_HEAD = ("loop", "GM+ [dB]", "GM- [dB]", "PM [deg]", "f_gc [Hz]")
+_NOTHING_CLAIMED = "no margins claimed, no frequency responses or speed sweep"
 
 
-def _sampled_rows(a: Analysis) -> list[tuple[str, ...]]:
-    rows = []
-    for loop, m in a.sampled:
-        d = _json_sampled(loop, m, a.sample_rate, a.discretization)
-        rows.append((loop, _num(d["gain_margin_upper_db"], ".2f"), _num(d["gain_margin_lower_db"], ".2f"),
-                     _num(d["phase_margin_deg"], ".2f"), _num(d["gain_crossover_hz"], ".2f")))
-    return rows
+def _verdict(a: Analysis) -> str:
+    if a.model == "sampled":
+        word = "STABLE" if a.stable else "UNSTABLE"
+        line = (f"sampled closed loop {word} at {a.sample_rate:g} Hz ({a.discretization}): spectral radius "
+                f"{a.sampled_spectral_radius:.6g} of the transition over one period (stable below 1)")
+        line += f"; linear (Pade) closed loop {_linear_verdict(a)}"
+        if not a.stable:
+            return f"{line}; {_NOTHING_CLAIMED}"
+        if not a.linear_stable:
+            return f"{line}; no margins of the linear loops, frequency responses or speed sweep"
+        return line
+    line = f"closed loop {_linear_verdict(a)}"
+    return line if a.stable else f"{line}; {_NOTHING_CLAIMED}"
+
+
+def _sampled_caption(a: Analysis) -> str:
+    return (f"Margins of the sampled loop at the sampling instants ({a.sample_rate:g} Hz, {a.discretization}, "
+            "zero-order hold, exact delay tau_s; DM = PM / crossover):")
 
 
 def summary_table(a: Analysis) -> str:
-    """The terminal summary: verdict, modes, margins and the sweep."""
+    """The terminal summary: verdict, modes, margins and the sweep.
+
+    Parameters
+    ----------
+    a : Analysis
+
+    Returns
+    -------
+    str
+        Lines of text, no trailing newline.
+    """
     parts = [_verdict(a), "", "Modes (complex pairs once):", _table(_MODE_HEAD, _mode_rows(a.modes))]
     if a.margins:
         parts += ["", "Margins (closed loop = 1/(1+L); GM+/GM- the stable gain range, DM delay margin):",
                   _table(_MARGIN_HEAD, _margin_rows(a.margins))]
     if a.sampled:
-        parts += ["", f"Margins of the sampled loop at the sampling instants ({a.sample_rate:g} Hz, "
-                  f"{a.discretization}, zero-order hold, exact delay tau_s):", _table(_SAMPLED_HEAD, _sampled_rows(a))]
+        parts += ["", _sampled_caption(a), _table(_MARGIN_HEAD, _margin_rows(a.sampled))]
     if a.sweep:
         parts += ["", f"Speed sweep: joint of {1e3 * a.height:g} mm (positive widens the gap), clearance margin "
                   f"{1e3 * a.margin:g} mm; max joint = largest height of either sign that keeps it:",
@@ -274,7 +333,7 @@ def summary_table(a: Analysis) -> str:
 # -- files ---------------------------------------------------------------------------------------
 def _figures(a: Analysis) -> dict[str, object]:
     figs: dict[str, object] = {"modes.png": mode_map(a.modes)}
-    if a.stable:
+    if a.loop_response:
         figs["loops_bode.png"] = loop_bode(a.f_hz, a.loop_response, a.margins)
         figs["sensitivity.png"] = sensitivity_figure(a.f_hz, a.loop_response)
         figs["transmissibility.png"] = transmissibility_figure(a.f_hz, a.transmissibility)
@@ -309,18 +368,26 @@ def _html(a: Analysis, images: Mapping[str, bytes]) -> str:
     s = [f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>maglevsim analysis</title><style>{_CSS}</style>"
          "</head><body>",
          "<h1>Linear analysis of a maglev suspension design</h1>",
-         f"<p class='verdict {'ok' if a.stable else 'bad'}'>{html.escape(_verdict(a))}</p>",
+         f"<p class='verdict {'ok' if a.stable and a.linear_stable else 'bad'}'>{html.escape(_verdict(a))}</p>",
          "<h2>1. Design</h2>", _html_table(("parameter", "value", "meaning"), params),
          "<h2>2. Modes</h2>",
          "<p>Every closed-loop pole (complex pairs once). The label comes from the mode itself: the block with the "
          "largest participation factor, and the corner pattern (heave, roll, pitch, or the twist "
          "<code>[1,-1,-1,1]</code> that does not move the body).</p>",
          _html_table(_MODE_HEAD, _mode_rows(a.modes)), fig("modes.png")]
-    if not a.stable:
+    if not (a.stable and a.linear_stable):
+        bad = []
+        if a.unstable_modes:
+            bad.append("unstable poles of the linear closed loop: " + ", ".join(
+                f"{m.pole.real:.4g}{m.pole.imag:+.4g}j [rad/s] ({m.label})" for m in a.unstable_modes))
+        if a.model == "sampled" and not a.stable:
+            bad.append(f"the sampled closed loop at {a.sample_rate:g} Hz has an eigenvalue of modulus "
+                       f"{a.sampled_spectral_radius:.6g} (outside the unit circle)")
         s.append("<p><b>The design is unstable: no stability margins are claimed</b>, and no frequency responses or "
-                 "speed sweep are shown (an unstable loop has no steady state). Unstable poles: "
-                 + html.escape(", ".join(f"{m.pole.real:.4g}{m.pole.imag:+.4g}j [rad/s] ({m.label})"
-                                         for m in a.unstable_modes)) + ".</p>")
+                 "speed sweep are shown (an unstable loop has no steady state). " + html.escape("; ".join(bad))
+                 + ".</p>")
+        if a.sampled:                       # the sampled loop is stable, the linear one is not
+            s += [f"<p>{html.escape(_sampled_caption(a))}</p>", _html_table(_MARGIN_HEAD, _margin_rows(a.sampled))]
     else:
         s += ["<h2>3. Stability margins</h2>",
               f"<p>{html.escape(_CONVENTION)} Corner loops: one corner's control input broken, the other three closed. "
@@ -336,8 +403,9 @@ def _html(a: Analysis, images: Mapping[str, bytes]) -> str:
               _html_table(_MARGIN_HEAD, _margin_rows(a.margins)),
               *([f"<p>The sampled-data loop at the sampling instants: the PD discretized at {a.sample_rate:g} Hz "
                  f"({html.escape(a.discretization)}), a zero-order hold and the exact delay tau_s in place of the "
-                 "Pade approximant; margins from its frequency response on the unit circle up to Nyquist.</p>",
-                 _html_table(_SAMPLED_HEAD, _sampled_rows(a))] if a.sampled else []),
+                 "Pade approximant, broken as the loops above; margins by the same engine, from its frequency "
+                 "response on the unit circle up to Nyquist (DM: phase margin over crossover frequency).</p>",
+                 _html_table(_MARGIN_HEAD, _margin_rows(a.sampled))] if a.sampled else []),
               fig("loops_bode.png"), fig("sensitivity.png"),
               "<h2>4. Transmissibility</h2>",
               "<p>Jump patterns on the corners (1 left front, 2 left rear, 3 right front, 4 right rear): in-phase "
@@ -361,7 +429,18 @@ def _html(a: Analysis, images: Mapping[str, bytes]) -> str:
 def write_report(a: Analysis, out: str | Path) -> list[Path]:
     """Write ``analysis.json``, ``speed_sweep.csv`` (if swept), the PNG figures and ``report.html``.
 
-    Every file is written atomically; returns the paths written.
+    Every file is written atomically.
+
+    Parameters
+    ----------
+    a : Analysis
+    out : str or Path
+        Folder, created if missing.
+
+    Returns
+    -------
+    list of Path
+        The files written.
     """
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)

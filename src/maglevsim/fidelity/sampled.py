@@ -24,10 +24,9 @@ magnet or the limits, the remainder is integrated over each piece by the implici
 of :mod:`.stepping` (second order; ``max_step`` refines it: 2e-5 of the peak clearance with the
 pieces of a 0.1 ms output grid, 3e-7 with 25 us, against a brute force; see BENCHMARKS.md).
 
-Margins at the sampling instants: the loop is cut at the plant input (the command ``u_k``) along
-one corner or one body mode, with the other loops closed, giving a discrete-time loop transfer
-``L(z)`` (:func:`sampled_loop`); :func:`sampled_margins` reads its gain and phase margins on the
-unit circle up to Nyquist.
+The loop at the sampling instants: :func:`discrete_plant` is the continuous part seen from the
+held commands ``u_k`` to the samples ``s_k``, :func:`discrete_pd` the controller; their loops
+broken for margins, the closed loop and the margins are in :mod:`maglevsim.analysis.sampled`.
 """
 
 from __future__ import annotations
@@ -37,7 +36,6 @@ from dataclasses import dataclass
 from typing import Sequence
 
 import numpy as np
-import scipy.optimize
 import scipy.signal
 
 from ..blocks import amplifier, anti_aliasing_filter, body, pd_controller
@@ -52,18 +50,7 @@ from .options import DISCRETIZATIONS, ModelOptions
 from .result import FidelityResult
 from .stepping import PieceStepper
 
-__all__ = ["sampled_plant", "DiscretePD", "discrete_pd", "simulate_sampled", "DiscreteSystem", "discrete_plant",
-           "sampled_loop", "Margins", "loop_margins", "sampled_margins", "LOOP_DIRECTIONS"]
-
-#: Plant-input directions at which a loop can be cut: one corner, or one body mode (unit vectors;
-#: the twist, which moves nothing, has a zero loop).
-LOOP_DIRECTIONS: dict[str, np.ndarray] = {
-    **{f"u{k}": np.eye(4)[k - 1] for k in range(1, 5)},
-    "heave": np.array([1.0, 1.0, 1.0, 1.0]) / 2.0,
-    "roll": np.array([1.0, 1.0, -1.0, -1.0]) / 2.0,
-    "pitch": np.array([-1.0, 1.0, -1.0, 1.0]) / 2.0,
-    "twist": np.array([1.0, -1.0, -1.0, 1.0]) / 2.0,
-}
+__all__ = ["sampled_plant", "DiscretePD", "discrete_pd", "simulate_sampled", "DiscreteSystem", "discrete_plant"]
 
 _SCIPY_METHOD = {"tustin": "bilinear", "zoh": "zoh", "forward": "euler", "backward": "backward_diff"}
 
@@ -302,7 +289,7 @@ def simulate_sampled(p: Parameters, t: np.ndarray, h: np.ndarray, hs: np.ndarray
 
 
 # ----------------------------------------------------------------------------------------------
-# the loop at the sampling instants, and its margins
+# the plant at the sampling instants
 # ----------------------------------------------------------------------------------------------
 @dataclass(frozen=True, eq=False)
 class DiscreteSystem:
@@ -313,12 +300,6 @@ class DiscreteSystem:
     C: np.ndarray
     D: np.ndarray
     dt: float
-
-    def freqresp(self, f_hz: np.ndarray) -> np.ndarray:
-        """``C (z I - A)^-1 B + D`` at ``z = exp(j 2 pi f dt)``, shape (n_f, p, m), complex."""
-        z = np.exp(1j * 2 * np.pi * np.asarray(f_hz, dtype=float).ravel() * self.dt)
-        eye = np.eye(self.A.shape[0])
-        return np.array([self.C @ np.linalg.solve(zk * eye - self.A, self.B) + self.D for zk in z])
 
     def poles(self) -> np.ndarray:
         """Eigenvalues of ``A`` (stable inside the unit circle)."""
@@ -387,128 +368,3 @@ def discrete_plant(p: Parameters, sample_rate: float = 1820.0) -> DiscreteSystem
         A[reg(j), reg(j - 1)] = np.eye(m)
     C = np.hstack([Cp, np.zeros((m, nd))])
     return DiscreteSystem(A, B, C, np.zeros((m, m)), T)
-
-
-def sampled_loop(p: Parameters, sample_rate: float = 1820.0, method: str = "tustin", *, at: str = "u1",
-                 closed: bool = False) -> DiscreteSystem:
-    """The sampled loop at the sampling instants, cut at the plant input.
-
-    Parameters
-    ----------
-    p : Parameters
-    sample_rate : float, [Hz]
-    method : str
-        PD discretization (:func:`discrete_pd`).
-    at : str
-        Where to cut: ``"u1".."u4"`` (one corner's command, the other three loops closed) or a body
-        mode ``"heave"``, ``"roll"``, ``"pitch"``, ``"twist"`` (the command along that pattern).
-    closed : bool
-        If true, return the whole closed loop instead (input: a command added along ``at``,
-        output: the controller's command along ``at``); its poles decide stability.
-
-    Returns
-    -------
-    DiscreteSystem
-        SISO loop transfer ``L(z)`` in the negative-feedback convention (the loop closes with
-        ``r = -L r``): ``L = -v / r``, ``r`` the command injected along ``at`` and ``v`` the
-        controller's command along ``at``. States: :func:`discrete_plant`'s, then the PD's 4.
-    """
-    if at not in LOOP_DIRECTIONS:
-        raise InputError(f"at: expected one of {', '.join(LOOP_DIRECTIONS)}, got {at!r}")
-    e = LOOP_DIRECTIONS[at][:, None]
-    pd = discrete_pd(p, sample_rate, method)
-    G = discrete_plant(p, sample_rate)
-    I4 = np.eye(4)
-    P = I4 - e @ e.T
-    # controller command y_c = c xc + d s, s = Cg xg; plant command u = P y_c + e r
-    Yx, Yc = pd.d * G.C, pd.c * I4
-    A = np.block([[G.A + G.B @ P @ Yx, G.B @ P @ Yc],
-                  [pd.b * G.C, pd.a * I4]])
-    B = np.vstack([G.B @ e, np.zeros((4, 1))])
-    C = np.hstack([e.T @ Yx, e.T @ Yc])                         # v = e^T y_c
-    if closed:
-        return DiscreteSystem(A + B @ C, B, C, np.zeros((1, 1)), G.dt)
-    return DiscreteSystem(A, B, -C, np.zeros((1, 1)), G.dt)
-
-
-@dataclass(frozen=True)
-class Margins:
-    """Gain and phase margins of a loop transfer on the unit circle.
-
-    Attributes
-    ----------
-    phase_crossovers : tuple of (float, float)
-        ``(f [Hz], gain margin [-])`` where ``L`` is real and negative; the loop goes unstable if
-        its gain is multiplied by that factor (a factor < 1: by a reduction). 0 Hz and Nyquist
-        are included where ``L`` is negative there.
-    gain_crossovers : tuple of (float, float)
-        ``(f [Hz], phase margin [deg])`` where ``|L| = 1``.
-    gain_margin_up, gain_margin_down : float
-        The smallest factor > 1 and the largest < 1 among the crossovers (inf / 0 if none).
-    phase_margin : float, [deg]
-        The phase margin of smallest magnitude (inf if ``|L|`` never crosses 1).
-    crossover_hz : float
-        Its frequency [Hz].
-    nyquist_hz : float
-    """
-
-    phase_crossovers: tuple
-    gain_crossovers: tuple
-    gain_margin_up: float
-    gain_margin_down: float
-    phase_margin: float
-    crossover_hz: float
-    nyquist_hz: float
-
-    def summary(self) -> str:
-        def db(x):
-            return f"{20 * math.log10(x):+.2f} dB" if 0 < x < math.inf else ("inf" if x == math.inf else "-inf")
-        return (f"phase margin {self.phase_margin:.2f} deg at {self.crossover_hz:.2f} Hz; gain margins "
-                f"x{self.gain_margin_up:.4g} ({db(self.gain_margin_up)}) up, "
-                f"x{self.gain_margin_down:.4g} ({db(self.gain_margin_down)}) down")
-
-
-def loop_margins(L: DiscreteSystem, *, f_min: float = 1e-2, n_grid: int = 4000) -> Margins:
-    """Margins of the SISO discrete loop ``L`` from 0 Hz to Nyquist, crossings refined by brentq.
-
-    The response is sampled on a grid (logarithmic from ``f_min`` [Hz], plus linear, up to
-    Nyquist); every sign change of ``Im L`` (with ``Re L < 0``) and of ``|L| - 1`` is refined by
-    scipy's ``brentq`` on the response itself.
-    """
-    f_nyq = 0.5 / L.dt
-
-    def resp(f):
-        return L.freqresp(np.atleast_1d(f))[:, 0, 0]
-
-    grid = np.unique(np.concatenate([np.geomspace(f_min, f_nyq, n_grid), np.linspace(f_min, f_nyq, n_grid)]))
-    Lg = resp(grid)
-    pc, gc = [], []
-    for f0, L0 in ((0.0, resp(0.0)[0]), (f_nyq, resp(f_nyq)[0])):
-        if L0.real < 0:
-            pc.append((f0, 1.0 / abs(L0)))
-    im, mag = Lg.imag, np.log(np.abs(Lg))
-    for j in range(grid.size - 1):
-        if np.sign(im[j]) != np.sign(im[j + 1]) and im[j] != 0 and grid[j + 1] < f_nyq:
-            f = scipy.optimize.brentq(lambda x: resp(x)[0].imag, grid[j], grid[j + 1], xtol=1e-12, rtol=1e-13)
-            Lf = resp(f)[0]
-            if Lf.real < 0:
-                pc.append((float(f), 1.0 / abs(Lf)))
-        if np.sign(mag[j]) != np.sign(mag[j + 1]):
-            f = scipy.optimize.brentq(lambda x: np.log(abs(resp(x)[0])), grid[j], grid[j + 1], xtol=1e-12, rtol=1e-13)
-            ph = math.degrees(np.angle(resp(f)[0]))
-            pm = (ph + 180.0 + 180.0) % 360.0 - 180.0
-            gc.append((float(f), pm))
-    pc.sort()
-    up = [g for _, g in pc if g > 1]
-    down = [g for _, g in pc if g < 1]
-    if gc:
-        f_c, pm = min(gc, key=lambda item: abs(item[1]))
-    else:
-        f_c, pm = math.nan, math.inf
-    return Margins(tuple(pc), tuple(gc), min(up) if up else math.inf, max(down) if down else 0.0, pm, f_c, f_nyq)
-
-
-def sampled_margins(p: Parameters | None = None, sample_rate: float = 1820.0, method: str = "tustin", *,
-                    at: str = "u1") -> Margins:
-    """Gain and phase margins of the sampled loop at the sampling instants (:func:`sampled_loop`)."""
-    return loop_margins(sampled_loop(p or Parameters.paper(), sample_rate, method, at=at))
