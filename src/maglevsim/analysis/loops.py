@@ -51,6 +51,11 @@ CORNER_PATTERNS: dict[str, tuple[int, int, int, int]] = {
 def modal_basis(p: Parameters) -> np.ndarray:
     """``V = [W, t]``: corner vectors of heave [m/m], roll [m/rad], pitch [m/rad] and twist [-].
 
+    Parameters
+    ----------
+    p : Parameters
+        The vehicle (its ``w_v``, ``l_v`` set ``W``, eq. 4).
+
     Returns
     -------
     V : ndarray, shape (4, 4); column j is modal channel ``MODAL_LOOPS[j]``
@@ -74,6 +79,7 @@ def loop_transfer(p: Parameters, loop: str) -> LinearSystem:
     Parameters
     ----------
     p : Parameters
+        The vehicle.
     loop : str
         ``"corner1"`` .. ``"corner4"``, ``"heave"``, ``"roll"``, ``"pitch"`` or ``"twist"``.
 

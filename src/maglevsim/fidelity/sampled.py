@@ -293,7 +293,19 @@ def simulate_sampled(p: Parameters, t: np.ndarray, h: np.ndarray, hs: np.ndarray
 # ----------------------------------------------------------------------------------------------
 @dataclass(frozen=True, eq=False)
 class DiscreteSystem:
-    """``x[k+1] = A x[k] + B r[k]``, ``y[k] = C x[k] + D r[k]`` with sampling period ``dt`` [s]."""
+    """``x[k+1] = A x[k] + B r[k]``, ``y[k] = C x[k] + D r[k]`` with sampling period ``dt``.
+
+    Its frequency response and margins: :class:`maglevsim.analysis.DiscreteEvaluator`,
+    :func:`maglevsim.analysis.loop_margins`.
+
+    Attributes
+    ----------
+    A : ndarray, shape (n, n)
+    B : ndarray, shape (n, m)
+    C : ndarray, shape (p, n)
+    D : ndarray, shape (p, m)
+    dt : float, [s]
+    """
 
     A: np.ndarray
     B: np.ndarray
@@ -323,6 +335,13 @@ def discrete_plant(p: Parameters, sample_rate: float = 1820.0) -> DiscreteSystem
         x[k+1] = Phi x[k] + (Gamma(T) - Gamma(T - e)) u[k-d-1] + Gamma(T - e) u[k-d]
 
     ``Gamma(l) = int_0^l exp(A r) dr B`` (Van Loan). The past commands are states (a delay line).
+
+    Parameters
+    ----------
+    p : Parameters
+        The vehicle (its ``tau_s`` is the delay).
+    sample_rate : float, [Hz]
+        Rate of the digital controller.
 
     Returns
     -------

@@ -14,7 +14,18 @@ __all__ = ["StepEstimate", "Estimate", "robust_std"]
 
 
 def robust_std(x: np.ndarray) -> float:
-    """Standard deviation from the median absolute deviation (robust to sparse steps)."""
+    """Standard deviation from the median absolute deviation (robust to sparse steps).
+
+    Parameters
+    ----------
+    x : ndarray, shape (n,)
+        Samples, any unit.
+
+    Returns
+    -------
+    float
+        ``1.4826 median |x - median x|``, in the unit of ``x``.
+    """
     x = np.asarray(x, dtype=float)
     return float(1.4826 * np.median(np.abs(x - np.median(x))))
 
@@ -62,6 +73,8 @@ class Estimate:
         What could not be estimated from the channels given, and other remarks.
     channels : tuple of str
         Channels used.
+    info : dict
+        Method-specific figures (runtime, candidates, noise estimates), written to ``estimate.json``.
     """
 
     method: str
@@ -74,11 +87,28 @@ class Estimate:
     info: dict = field(default_factory=dict)
 
     def joints_on(self, rail: str) -> list[StepEstimate]:
+        """The joints on one rail, in position order.
+
+        Parameters
+        ----------
+        rail : str
+            ``"left"`` or ``"right"``.
+
+        Returns
+        -------
+        list of StepEstimate
+        """
         return [j for j in self.joints if j.rail == rail]
 
     def write(self, out: str | Path) -> None:
-        """``joints.csv`` (rail, x, height, height_std), ``profile.csv`` (x, left, right) and
-        ``estimate.json`` (method, band, notes), each atomically."""
+        """Write ``joints.csv`` (rail, x, height, height_std), ``profile.csv`` (x, left, right) and
+        ``estimate.json`` (method, band, notes), each atomically.
+
+        Parameters
+        ----------
+        out : str or Path
+            An existing folder.
+        """
         out = Path(out)
         lines = ["rail,x,height,height_std"]
         lines += [f"{j.rail},{j.x:.6f},{j.height:.9e},{j.height_std:.3e}" for j in self.joints]

@@ -34,6 +34,8 @@ class StepTemplate:
     s : ndarray, shape (L,), [s]
         Time relative to the front magnet meeting the step, from ``-pre`` to ``post``.
     values : ndarray, shape (L, n_channels), [m/m, A/m, (m/s^2)/m]
+    spline, dspline : callable
+        Cubic interpolant of ``values`` over ``s``, and its derivative.
     """
 
     rail: str
@@ -45,25 +47,42 @@ class StepTemplate:
 
     @property
     def pre(self) -> float:
+        """Length of the window before the front magnet meets the step [s]."""
         return float(-self.s[0])
 
     @property
     def post(self) -> float:
+        """Length of the window after it [s]."""
         return float(self.s[-1])
 
     def derivative(self, s: np.ndarray) -> np.ndarray:
-        """d/ds of the template at ``s`` [1/s per unit step], shape (len(s), n_channels)."""
+        """d/ds of the template; zero outside the window.
+
+        Parameters
+        ----------
+        s : ndarray, shape (n,), [s]
+            Times relative to the front magnet meeting the step.
+
+        Returns
+        -------
+        ndarray, shape (n, n_channels), [channel units per metre of step, per second]
+        """
         s = np.asarray(s, dtype=float)
         d = self.dspline(np.clip(s, self.s[0], self.s[-1]))
         d[(s < self.s[0]) | (s > self.s[-1])] = 0.0
         return d
 
     def __call__(self, s: np.ndarray) -> np.ndarray:
-        """Template at times ``s`` [s] (any); zero before the window, its last value after.
+        """Template at times ``s``; zero before the window, its last value after.
+
+        Parameters
+        ----------
+        s : ndarray, shape (n,), [s]
+            Times relative to the front magnet meeting the step (any).
 
         Returns
         -------
-        ndarray, shape (len(s), n_channels)
+        ndarray, shape (n, n_channels), [channel units per metre of step]
         """
         s = np.asarray(s, dtype=float)
         out = self.spline(np.clip(s, self.s[0], self.s[-1]))
@@ -74,9 +93,34 @@ class StepTemplate:
 def step_template(params: Parameters, rail: str, speed: float, dt: float, channels: tuple[str, ...], *,
                   oversample: int = 16, pre: float = 0.02, post: float = 0.35, sensor_offset: float = 0.0,
                   length: float = 0.02) -> StepTemplate:
-    """Simulate the unit-step template of ``rail`` at ``speed`` [m/s] for a record step ``dt`` [s].
+    """Simulate the unit-step template of ``rail`` (module docstring) for a record.
 
-    ``channels`` are record channel names (``g<k>`` is the gap sensor's reading ``c_k + hs_k``).
+    Parameters
+    ----------
+    params : Parameters
+        The vehicle.
+    rail : str
+        ``"left"`` (corners 1, 2) or ``"right"`` (corners 3, 4).
+    speed : float, [m/s]
+        Speed at which the step is crossed (> 0).
+    dt : float, [s]
+        The record's step.
+    channels : tuple of str
+        Record channel names (``g<k>`` is the gap sensor's reading ``c_k + hs_k``, ``i<k>``,
+        ``a<k>``).
+    oversample : int
+        The template's grid is ``oversample`` times finer than ``dt``.
+    pre, post : float, [s]
+        Window before and after the front magnet meets the step (``pre`` is widened to cover a
+        sensor offset).
+    sensor_offset : float, [m]
+        Gap sensors mounted this far ahead of their magnets.
+    length : float, [m]
+        Transition length of the joint (eq. 19).
+
+    Returns
+    -------
+    StepTemplate
     """
     pre = max(pre, 2 * abs(sensor_offset) / speed + 4 * dt)
     dtf = dt / oversample
