@@ -1,4 +1,4 @@
-"""Stability margins: a textbook loop with known margins, a brute-force dense evaluation of the
+"""Stability margins: textbook loops with known margins (continuous and sampled), a brute-force dense evaluation of the
 model's loops by an independent method, the delay margin put back into the loop, the disk margin
 against python-control, and the loop definitions against the closed loop they come from."""
 
@@ -11,6 +11,7 @@ import scipy.linalg
 
 from maglevsim import LinearSystem
 from maglevsim.analysis import LOOPS, loop_margins, loop_transfer, modal_basis
+from maglevsim.fidelity import DiscreteSystem
 from maglevsim.analysis.frequency import log_grid
 from maglevsim.blocks.sensor import pade3
 
@@ -55,6 +56,25 @@ def test_integrator_disk_margin():
     assert m.disk_gain_margin_db is None and m.disk_phase_margin_deg == pytest.approx(90.0, rel=1e-10)
     assert m.gain_margin_db is None and m.phase_margin_deg == pytest.approx(90.0, rel=1e-12)
     assert m.delay_margin_s == pytest.approx(math.pi / 2 / a, rel=1e-12)
+
+
+@pytest.mark.parametrize("KT", [0.1, 0.5, 1.5])
+def test_textbook_discrete_loop(KT):
+    """The discrete integrator L(z) = K T / (z - 1): on z = exp(j theta), |L| = K T / (2 sin(theta/2))
+    and arg L = -90 deg - theta/2, so |L| = 1 at theta_c = 2 asin(K T / 2), PM = 90 deg - theta_c/2,
+    and L is real and negative only at Nyquist, L(-1) = -K T / 2: GM = 2 / (K T), the gain that puts
+    the closed-loop pole z = 1 - k K T on the unit circle at z = -1."""
+    T = 1e-3
+    m = loop_margins(DiscreteSystem(np.array([[1.0]]), np.array([[1.0]]), np.array([[KT]]), np.zeros((1, 1)), T))
+    theta_c = 2 * math.asin(KT / 2)
+    pm = 90.0 - math.degrees(theta_c) / 2
+    assert m.gain_crossover_hz == pytest.approx(theta_c / (2 * math.pi * T), rel=1e-12)
+    assert m.phase_margin_deg == pytest.approx(pm, rel=1e-12)
+    assert m.delay_margin_s == pytest.approx(math.radians(pm) / (theta_c / T), rel=1e-12)
+    assert m.gain_margin_db == m.gain_margin_upper_db == pytest.approx(20 * math.log10(2 / KT), rel=1e-12)
+    assert m.gain_margin_lower_db is None
+    assert m.phase_crossover_hz == pytest.approx(0.5 / T, rel=1e-15) and m.phase_crossovers_hz == (m.phase_crossover_hz,)
+    assert m.open_loop_unstable_poles == 0          # the pole at z = 1 is on the circle, not outside
 
 
 def _modal_evaluation(L: LinearSystem):

@@ -383,9 +383,10 @@ def _html(a: Analysis, images: Mapping[str, bytes]) -> str:
         if a.model == "sampled" and not a.stable:
             bad.append(f"the sampled closed loop at {a.sample_rate:g} Hz has an eigenvalue of modulus "
                        f"{a.sampled_spectral_radius:.6g} (outside the unit circle)")
+        why = "; ".join(bad)
         s.append("<p><b>The design is unstable: no stability margins are claimed</b>, and no frequency responses or "
-                 "speed sweep are shown (an unstable loop has no steady state). " + html.escape("; ".join(bad))
-                 + ".</p>")
+                 "speed sweep are shown (an unstable loop has no steady state). "
+                 + html.escape(why[:1].upper() + why[1:]) + ".</p>")
         if a.sampled:                       # the sampled loop is stable, the linear one is not
             s += [f"<p>{html.escape(_sampled_caption(a))}</p>", _html_table(_MARGIN_HEAD, _margin_rows(a.sampled))]
     else:
