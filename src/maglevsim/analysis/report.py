@@ -24,10 +24,10 @@ import numpy as np
 from .. import __version__
 from ..errors import InputError
 from ..io import atomic_write_text
-from ..units import to_si, to_si_array
 from ..loop import closed_loop
 from ..parameters import PARAMETER_SPEC, Parameters
 from ..plots import save_figure
+from ..units import to_si, to_si_array
 from .figures import contact_risk_figure, loop_bode, mode_map, sensitivity_figure, sweep_figure, transmissibility_figure
 from .frequency import Evaluator
 from .loops import LOOPS, loop_transfer
