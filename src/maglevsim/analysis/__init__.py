@@ -1,4 +1,5 @@
-"""Linear analysis of a design: modes, stability margins, transmissibility, speed sweeps, comfort.
+"""Linear analysis of a design: modes, stability margins (of the continuous loops and of the
+sampled-data loop at its sampling instants, by one engine), transmissibility, speed sweeps, comfort.
 
 ``analyze(p)`` does it all and ``write_report(analysis, out)`` writes it; the pieces are here too.
 """
