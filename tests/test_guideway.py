@@ -8,8 +8,8 @@ import scipy.integrate
 import scipy.signal
 
 from maglevsim.errors import InputError
-from maglevsim.guideway import (Fixed, Guideway, Joint, JointSeries, MeasuredProfile, Normal, RandomIrregularity,
-                                Sag, Uniform)
+from maglevsim.guideway import (FixedHeights, Guideway, Joint, JointSeries, MeasuredProfile, NormalHeights, RandomIrregularity,
+                                Sag, UniformHeights)
 from maglevsim.spectra import FRASpectrum, TableSpectrum, spectrum_preset
 
 
@@ -45,7 +45,7 @@ def test_joint_refuses_bad_values(kwargs, fragment):
 
 
 def test_series_is_the_sum_of_its_listed_joints():
-    series = JointSeries(spacing=12.0, height=Normal(0.0, 0.3e-3), seed=3, rail="both")
+    series = JointSeries(spacing=12.0, height=NormalHeights(0.0, 0.3e-3), seed=3, rail="both")
     x = np.linspace(-5.0, 130.0, 54_001)
     listed = series.joints(-5.0, 130.0)
     assert [j.position for j in listed] == [12.0 * n for n in range(1, 11)]      # first = one spacing
@@ -56,30 +56,30 @@ def test_series_is_the_sum_of_its_listed_joints():
 
 
 def test_series_heights_depend_only_on_seed_and_index():
-    series = JointSeries(spacing=10.0, height=Normal(0.0, 1e-3), seed=7)
+    series = JointSeries(spacing=10.0, height=NormalHeights(0.0, 1e-3), seed=7)
     short = [j.height for j in series.joints(0, 50)]
     long = [j.height for j in series.joints(0, 5000)]
     assert long[:len(short)] == short
     # and the heights follow the distribution: N(0, 1 mm) over 500 joints
     h = np.array(long)
     assert abs(h.mean()) < 4 * 1e-3 / math.sqrt(h.size) and h.std() == pytest.approx(1e-3, rel=0.1)
-    other = JointSeries(spacing=10.0, height=Normal(0.0, 1e-3), seed=8)
+    other = JointSeries(spacing=10.0, height=NormalHeights(0.0, 1e-3), seed=8)
     assert [j.height for j in other.joints(0, 50)] != short
 
 
 def test_series_count_rail_and_distributions():
-    s = JointSeries(spacing=2.0, height=Fixed(1e-3), seed=0, first=0.0, rail="right", count=3)
+    s = JointSeries(spacing=2.0, height=FixedHeights(1e-3), seed=0, first=0.0, rail="right", count=3)
     r = s.profile(np.array([-1.0, 1.0, 3.0, 5.0, 100.0]))
     np.testing.assert_allclose(r[:, 0], 0.0)
     np.testing.assert_allclose(r[:, 1], [0.0, 1e-3, 2e-3, 3e-3, 3e-3])
     assert len(s.joints(0, 100)) == 3 and len(s.joints()) == 3
-    u = JointSeries(spacing=1.0, height=Uniform(-2e-3, 1e-3), seed=1)
+    u = JointSeries(spacing=1.0, height=UniformHeights(-2e-3, 1e-3), seed=1)
     h = np.array([j.height for j in u.joints(0, 2000)])
     assert h.min() >= -2e-3 and h.max() <= 1e-3 and h.mean() == pytest.approx(-0.5e-3, abs=1e-4)
     with pytest.raises(InputError, match="finite x_max"):
         u.joints()
     with pytest.raises(InputError, match="length"):
-        JointSeries(spacing=0.01, height=Fixed(1e-3), seed=0)      # transition longer than a girder
+        JointSeries(spacing=0.01, height=FixedHeights(1e-3), seed=0)      # transition longer than a girder
 
 
 # -- sag ----------------------------------------------------------------------------------------
@@ -237,7 +237,7 @@ def test_random_profile_on_one_rail_and_bad_bands():
 # -- the guideway -------------------------------------------------------------------------------
 def test_guideway_sums_components_and_lists_joints():
     j = Joint("right", 5.0, 1e-3)
-    s = JointSeries(spacing=10.0, height=Fixed(2e-3), seed=0)
+    s = JointSeries(spacing=10.0, height=FixedHeights(2e-3), seed=0)
     sag = Sag(10.0, 1e-4)
     g = Guideway((j, s, sag))
     x = np.linspace(0.0, 40.0, 401)

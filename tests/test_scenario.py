@@ -5,7 +5,7 @@ import pytest
 
 from maglevsim import Parameters, closed_loop
 from maglevsim.errors import ScenarioError
-from maglevsim.guideway import Fixed, JointSeries, Normal, RandomIrregularity
+from maglevsim.guideway import FixedHeights, JointSeries, NormalHeights, RandomIrregularity
 from maglevsim.paper import paper_run
 from maglevsim.scenario import EXAMPLE, PAPER, Scenario, _simulate, paper_scenario, run_scenario
 
@@ -34,7 +34,7 @@ def test_example_reads_in_si_units():
     kinds = [type(c).__name__ for c in s.guideway.components]
     assert kinds == ["Joint", "JointSeries", "Sag", "RandomIrregularity"]
     series = s.guideway.components[1]
-    assert series.spacing == 12.0 and series.height == Normal(0.0, 0.3e-3) and series.seed == 3
+    assert series.spacing == 12.0 and series.height == NormalHeights(0.0, 0.3e-3) and series.seed == 3
     rough = s.guideway.components[3]
     assert rough.band == (1.0, 80.0) and rough.spectrum.name == "german-low" and rough.correlation == 0.5
     (j,) = s.jumps
@@ -123,7 +123,7 @@ def test_with_values_replaces_dotted_paths_and_validates():
                        "noise.gap": "5 um", "guideway.joints.height": "0.5 mm", "guideway.joint.0.rail": "right"})
     assert t.motion.speed == 30.0 and t.jumps[0].height == pytest.approx(1.2e-3)
     assert t.params.K_z == pytest.approx(-200e3) and t.noise.gap == pytest.approx(5e-6)
-    assert t.guideway.components[1].height == Fixed(0.5e-3) and t.guideway.components[0].rail == "right"
+    assert t.guideway.components[1].height == FixedHeights(0.5e-3) and t.guideway.components[0].rail == "right"
     assert t.value("run.speed") == "30 m/s" and t.value("jump.0.height") == "1.2 mm"
     # the original is untouched
     assert s.motion.speed == 20.0 and s.value("jump.0.height") == "1 mm" and s.params.K_z == -215e3

@@ -33,27 +33,40 @@ from pathlib import Path
 import numpy as np
 
 from .errors import InputError
+from .geometry import rail_flags
 from .inputs import cosine_step
+from .units import to_si, to_si_array
 
 __all__ = [
-    "RAILS", "Joint", "Normal", "Uniform", "Fixed", "JointSeries", "Sag", "RandomIrregularity",
+    "Joint", "NormalHeights", "UniformHeights", "FixedHeights", "JointSeries", "Sag", "RandomIrregularity",
     "MeasuredProfile", "Guideway",
 ]
 
-#: Rail names; ``"both"`` puts a component on the two rails alike.
-RAILS = ("left", "right", "both")
-
 
 def _rails(rail: str, what: str) -> tuple[bool, bool]:
-    if rail not in RAILS:
-        raise InputError(f"{what}.rail: expected 'left', 'right' or 'both', got {rail!r}")
-    return rail in ("left", "both"), rail in ("right", "both")
+    """(left, right) covered by ``rail`` (:data:`maglevsim.geometry.RAILS`); InputError naming ``what.rail``."""
+    return rail_flags(rail, f"{what}.rail")
+
+
+def _length(value: object, name: str) -> float:
+    """A length argument [m] (SI float, pint Quantity or ``"20 mm"``) as a float in m."""
+    return to_si(value, "length", name=name, error=InputError)
+
+
+def _lengths(obj: object, what: str, *names: str) -> None:
+    """Convert the length fields ``names`` of the frozen ``obj`` to floats in m, in place."""
+    for key in names:
+        object.__setattr__(obj, key, _length(getattr(obj, key), f"{what}.{key}"))
 
 
 def _finite(what: str, **values: float) -> None:
     for key, v in values.items():
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
             raise InputError(f"{what}.{key}: expected a finite number, got {v!r}")
+
+
+def _is_inf(v: object) -> bool:
+    return isinstance(v, float) and math.isinf(v)
 
 
 def _on_rails(values: np.ndarray, left: bool, right: bool) -> np.ndarray:
@@ -74,6 +87,9 @@ class Joint:
     ``r(x) = height/2 (1 - cos(pi (x - position) / length))`` for ``0 <= x - position <= length``;
     0 before and ``height`` after.
 
+    Lengths are SI floats [m], pint Quantities or strings with a unit (``"0.5 mm"``), converted
+    once here.
+
     Attributes
     ----------
     rail : {"left", "right", "both"}
@@ -90,59 +106,109 @@ class Joint:
 
     def __post_init__(self) -> None:
         _rails(self.rail, "joint")
+        _lengths(self, "joint", "position", "height", "length")
         _finite("joint", position=self.position, height=self.height, length=self.length)
         if not self.length > 0:
             raise InputError(f"joint.length: expected > 0 m, got {self.length!r}")
 
     def profile(self, x: np.ndarray) -> np.ndarray:
-        """``r(x)``: ndarray, shape (N, 2) [m], columns left and right rail."""
-        x = np.asarray(x, dtype=float)
+        """The step on its rails.
+
+        Parameters
+        ----------
+        x : ndarray, shape (N,), [m]
+
+        Returns
+        -------
+        r : ndarray, shape (N, 2), [m]
+            Columns left and right rail.
+        """
+        x = to_si_array(x, "length", name="x", error=InputError)
         return _on_rails(cosine_step(x - self.position, self.height, self.length), *_rails(self.rail, "joint"))
 
 
+_DRAW_DOC = """Heights of ``n`` joints, drawn from ``rng``.
+
+        Parameters
+        ----------
+        rng : numpy.random.Generator
+        n : int, >= 0
+
+        Returns
+        -------
+        ndarray, shape (n,), [m]
+        """
+
+
 @dataclass(frozen=True)
-class Normal:
-    """Heights from a normal distribution: ``mean``, standard deviation ``std`` [m]."""
+class NormalHeights:
+    """Joint heights from a normal distribution.
+
+    Attributes
+    ----------
+    mean : float, [m]
+    std : float, [m], >= 0
+        Standard deviation.
+    """
 
     mean: float
     std: float
 
     def __post_init__(self) -> None:
-        _finite("normal", mean=self.mean, std=self.std)
+        _lengths(self, "normal", "mean", "std")
         if self.std < 0:
-            raise InputError(f"normal: expected a standard deviation >= 0, got {self.std!r}")
+            raise InputError(f"normal.std: expected a standard deviation >= 0, got {self.std!r}")
 
     def draw(self, rng: np.random.Generator, n: int) -> np.ndarray:
         return rng.normal(self.mean, self.std, n)
 
+    draw.__doc__ = _DRAW_DOC
+
 
 @dataclass(frozen=True)
-class Uniform:
-    """Heights uniform on ``[low, high]`` [m]."""
+class UniformHeights:
+    """Joint heights uniform on ``[low, high]``.
+
+    Attributes
+    ----------
+    low, high : float, [m], low <= high
+    """
 
     low: float
     high: float
 
     def __post_init__(self) -> None:
-        _finite("uniform", low=self.low, high=self.high)
+        _lengths(self, "uniform", "low", "high")
         if self.high < self.low:
             raise InputError(f"uniform: expected low <= high, got [{self.low!r}, {self.high!r}]")
 
     def draw(self, rng: np.random.Generator, n: int) -> np.ndarray:
         return rng.uniform(self.low, self.high, n)
 
+    draw.__doc__ = _DRAW_DOC
+
 
 @dataclass(frozen=True)
-class Fixed:
-    """Every joint of the same height ``value`` [m]."""
+class FixedHeights:
+    """Every joint of the same height.
+
+    Attributes
+    ----------
+    value : float, [m]
+    """
 
     value: float
 
     def __post_init__(self) -> None:
-        _finite("fixed", value=self.value)
+        _lengths(self, "fixed", "value")
 
     def draw(self, rng: np.random.Generator, n: int) -> np.ndarray:
         return np.full(n, float(self.value))
+
+    draw.__doc__ = _DRAW_DOC
+
+
+_HEIGHTS = (NormalHeights, UniformHeights, FixedHeights)
 
 
 @dataclass(frozen=True)
@@ -159,7 +225,7 @@ class JointSeries:
     ----------
     spacing : float, [m], > 0
         Girder length.
-    height : Normal, Uniform or Fixed, [m]
+    height : NormalHeights, UniformHeights or FixedHeights, [m]
     seed : int, >= 0
     first : float, [m], optional
         Position of joint 0; default ``spacing`` (the vehicle starts on girder 0).
@@ -171,7 +237,7 @@ class JointSeries:
     """
 
     spacing: float
-    height: Normal | Uniform | Fixed
+    height: NormalHeights | UniformHeights | FixedHeights
     seed: int
     first: float | None = None
     rail: str = "both"
@@ -180,13 +246,15 @@ class JointSeries:
 
     def __post_init__(self) -> None:
         _rails(self.rail, "joints")
+        _lengths(self, "joints", "spacing", "length", *(("first",) if self.first is not None else ()))
         _finite("joints", spacing=self.spacing, length=self.length)
         if not self.spacing > 0:
             raise InputError(f"joints.spacing: expected > 0 m, got {self.spacing!r}")
         if not 0 < self.length <= self.spacing:
             raise InputError(f"joints.length: expected 0 < length <= spacing ({self.spacing:g} m), got {self.length!r}")
-        if not isinstance(self.height, (Normal, Uniform, Fixed)):
-            raise InputError(f"joints.height: expected Normal, Uniform or Fixed, got {self.height!r}")
+        if not isinstance(self.height, _HEIGHTS):
+            raise InputError(f"joints.height: expected NormalHeights, UniformHeights or FixedHeights, "
+                             f"got {self.height!r}")
         if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
             raise InputError(f"joints.seed: expected an integer >= 0, got {self.seed!r}")
         if self.count is not None and (isinstance(self.count, bool) or not isinstance(self.count, int) or self.count < 0):
@@ -196,7 +264,17 @@ class JointSeries:
         _finite("joints", first=self.first)
 
     def heights(self, n: int) -> np.ndarray:
-        """Heights of joints ``0..n-1`` [m], shape (n,)."""
+        """Heights of the first joints.
+
+        Parameters
+        ----------
+        n : int
+            Number of joints (``0..n-1``).
+
+        Returns
+        -------
+        ndarray, shape (n,), [m]
+        """
         return self.height.draw(np.random.default_rng(self.seed), max(int(n), 0))
 
     def _index_range(self, x_min: float, x_max: float) -> range:
@@ -207,7 +285,20 @@ class JointSeries:
         return range(lo, hi + 1)
 
     def joints(self, x_min: float = -math.inf, x_max: float = math.inf) -> list[Joint]:
-        """The explicit joints with ``x_min <= position <= x_max`` (a finite ``x_max`` unless ``count``)."""
+        """The explicit joints with ``x_min <= position <= x_max``.
+
+        Parameters
+        ----------
+        x_min : float, [m]
+        x_max : float, [m]
+            Finite unless the series has a ``count``.
+
+        Returns
+        -------
+        list of Joint
+        """
+        x_min = to_si(x_min, "length", name="x_min", error=InputError) if not _is_inf(x_min) else x_min
+        x_max = to_si(x_max, "length", name="x_max", error=InputError) if not _is_inf(x_max) else x_max
         if not math.isfinite(x_max) and self.count is None:
             raise InputError("joints: an endless series needs a finite x_max to list its joints")
         idx = self._index_range(x_min if math.isfinite(x_min) else self.first, x_max if math.isfinite(x_max)
@@ -218,8 +309,17 @@ class JointSeries:
         return [Joint(self.rail, self.first + n * self.spacing, float(h[n]), self.length) for n in idx]
 
     def profile(self, x: np.ndarray) -> np.ndarray:
-        """``r(x)``: ndarray, shape (N, 2) [m]."""
-        x = np.asarray(x, dtype=float)
+        """The rail levels of the series.
+
+        Parameters
+        ----------
+        x : ndarray, shape (N,), [m]
+
+        Returns
+        -------
+        r : ndarray, shape (N, 2), [m]
+        """
+        x = to_si_array(x, "length", name="x", error=InputError)
         n = np.floor((x - self.first) / self.spacing).astype(np.int64)
         last = int(n.max()) if n.size else -1
         if self.count is not None:
@@ -259,13 +359,23 @@ class Sag:
 
     def __post_init__(self) -> None:
         _rails(self.rail, "sag")
+        _lengths(self, "sag", "span", "amplitude", "first")
         _finite("sag", span=self.span, amplitude=self.amplitude, first=self.first)
         if not self.span > 0:
             raise InputError(f"sag.span: expected > 0 m, got {self.span!r}")
 
     def profile(self, x: np.ndarray) -> np.ndarray:
-        """``r(x)``: ndarray, shape (N, 2) [m]."""
-        x = np.asarray(x, dtype=float)
+        """The sag on its rails.
+
+        Parameters
+        ----------
+        x : ndarray, shape (N,), [m]
+
+        Returns
+        -------
+        r : ndarray, shape (N, 2), [m]
+        """
+        x = to_si_array(x, "length", name="x", error=InputError)
         r = self.amplitude * np.abs(np.sin(np.pi * (x - self.first) / self.span))
         return _on_rails(r, *_rails(self.rail, "sag"))
 
@@ -483,7 +593,8 @@ class MeasuredProfile:
     source: str = "measured profile"
 
     def __post_init__(self) -> None:
-        arrays = [np.array(v, dtype=float) for v in (self.x, self.left, self.right)]
+        arrays = [np.array(to_si_array(getattr(self, k), "length", name=f"{self.source}: {k}", error=InputError),
+                           dtype=float) for k in ("x", "left", "right")]
         x, left, right = arrays
         if x.ndim != 1 or x.size < 2 or left.shape != x.shape or right.shape != x.shape:
             raise InputError(f"{self.source}: expected columns x, left, right of equal length >= 2")
@@ -499,7 +610,12 @@ class MeasuredProfile:
 
     @classmethod
     def from_csv(cls, path: str | os.PathLike) -> "MeasuredProfile":
-        """Read a CSV with the header ``x,left,right`` and values in metres."""
+        """Read a CSV with the header ``x,left,right`` and values in metres.
+
+        Parameters
+        ----------
+        path : str or os.PathLike
+        """
         path = Path(path)
         try:
             with path.open(newline="", encoding="utf-8") as fh:
@@ -523,8 +639,18 @@ class MeasuredProfile:
         return cls(a[:, 0], a[:, 1], a[:, 2], source=str(path))
 
     def profile(self, x: np.ndarray) -> np.ndarray:
-        """``r(x)``: ndarray, shape (N, 2) [m]; every ``x`` must lie within the table."""
-        x = np.asarray(x, dtype=float)
+        """The table interpolated linearly.
+
+        Parameters
+        ----------
+        x : ndarray, shape (N,), [m]
+            Every position within the table.
+
+        Returns
+        -------
+        r : ndarray, shape (N, 2), [m]
+        """
+        x = to_si_array(x, "length", name="x", error=InputError)
         if x.size and (x.min() < self.x[0] or x.max() > self.x[-1]):
             raise InputError(f"{self.source}: the run needs the profile on {x.min():.6g}..{x.max():.6g} m, "
                              f"but the file covers {self.x[0]:.6g}..{self.x[-1]:.6g} m")
@@ -566,7 +692,7 @@ class Guideway:
         r : ndarray, shape (N, 2), [m]
             Column 0 the left rail (corners 1, 2), column 1 the right rail (corners 3, 4).
         """
-        x = np.asarray(x, dtype=float)
+        x = to_si_array(x, "length", name="x", error=InputError)
         if x.ndim != 1:
             raise InputError(f"x: expected a 1-D array of positions, got shape {x.shape}")
         r = np.zeros((x.size, 2))
@@ -575,7 +701,18 @@ class Guideway:
         return r
 
     def joints(self, x_min: float = -math.inf, x_max: float = math.inf) -> list[Joint]:
-        """Every joint with ``x_min <= position <= x_max``, explicit and from series, by position."""
+        """Every joint with ``x_min <= position <= x_max``, explicit and from series, by position.
+
+        Parameters
+        ----------
+        x_min, x_max : float, [m]
+
+        Returns
+        -------
+        list of Joint
+        """
+        x_min = to_si(x_min, "length", name="x_min", error=InputError) if not _is_inf(x_min) else x_min
+        x_max = to_si(x_max, "length", name="x_max", error=InputError) if not _is_inf(x_max) else x_max
         out: list[Joint] = []
         for c in self.components:
             if isinstance(c, Joint):

@@ -20,15 +20,11 @@ from typing import Sequence
 import numpy as np
 
 from .errors import InputError
+from .geometry import CORNER_BEHIND, CORNER_RAIL_INDEX
 from .guideway import Guideway
 from .inputs import jump
 
-__all__ = ["SpeedTable", "Motion", "Jump", "CornerInputs", "corner_inputs", "CORNER_RAIL", "CORNER_BEHIND"]
-
-#: Rail column of each corner (0 left, 1 right), corners 1..4.
-CORNER_RAIL = (0, 0, 1, 1)
-#: Corners behind the front magnets by ``l_v`` (1) or not (0).
-CORNER_BEHIND = (0, 1, 0, 1)
+__all__ = ["SpeedTable", "Motion", "Jump", "CornerInputs", "corner_inputs"]
 
 
 @dataclass(frozen=True)
@@ -198,9 +194,9 @@ def corner_inputs(guideway: Guideway, motion: Motion, t: np.ndarray, l_v: float,
         points = [front, rear] + ([front + sensor_offset, rear + sensor_offset] if separate else [])
         r = guideway.profile(np.concatenate(points))
         parts = [r[i * n:(i + 1) * n] for i in range(len(points))]
-        # columns: corner 1 left front, 2 left rear, 3 right front, 4 right rear
-        h = np.column_stack([parts[0][:, 0], parts[1][:, 0], parts[0][:, 1], parts[1][:, 1]])
-        hs = (np.column_stack([parts[2][:, 0], parts[3][:, 0], parts[2][:, 1], parts[3][:, 1]])
+        # corner k: its rail's column, at the front or the rear position (maglevsim.geometry)
+        h = np.column_stack([parts[b][:, r] for b, r in zip(CORNER_BEHIND, CORNER_RAIL_INDEX)])
+        hs = (np.column_stack([parts[2 + b][:, r] for b, r in zip(CORNER_BEHIND, CORNER_RAIL_INDEX)])
               if separate else h.copy())
     else:
         h, hs = np.zeros((n, 4)), np.zeros((n, 4))

@@ -10,6 +10,7 @@ import numpy as np
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
+from .geometry import CORNER_NAMES, CORNER_RAIL, CORNER_RAIL_INDEX, CORNERS, FRONT, RAIL_CORNERS, on_rail  # noqa: E402
 from .io import atomic_write  # noqa: E402
 from .result import Result  # noqa: E402
 
@@ -17,8 +18,7 @@ __all__ = ["corner_figure", "save_figure", "CORNER_LAYOUT", "time_figure", "posi
 
 #: (row, column) of each corner in a 2 x 2 figure seen from above, travel to the right:
 #: top row the left rail (2 rear, 1 front), bottom row the right rail (4 rear, 3 front).
-CORNER_LAYOUT = {1: (0, 1), 2: (0, 0), 3: (1, 1), 4: (1, 0)}
-_POSITION = {1: "left front", 2: "left rear", 3: "right front", 4: "right rear"}
+CORNER_LAYOUT = {k: (CORNER_RAIL_INDEX[k - 1], 1 if k in FRONT else 0) for k in CORNERS}
 
 
 def save_figure(fig, path: str | os.PathLike, dpi: int = 120) -> None:
@@ -50,7 +50,7 @@ def corner_figure(result: Result, prefix: str, *, scale: float = 1.0, unit: str 
         ax.plot(result.t, scale * result[f"{prefix}{k}"], lw=1.2, label="simulated")
         for label, other in (overlays or {}).items():
             ax.plot(other.t, scale * other[f"{prefix}{k}"], lw=0.8, alpha=0.8, label=label)
-        ax.set_title(f"{prefix}{k} ({_POSITION[k]})")
+        ax.set_title(f"{prefix}{k} ({CORNER_NAMES[k]})")
         ax.grid(True, alpha=0.3)
         if c == 0:
             ax.set_ylabel(f"{prefix} [{unit}]")
@@ -68,7 +68,7 @@ def estimate_figure(record, estimate):
     the detected steps marked (height in the legend), and the estimated profile below."""
     fig, axes = plt.subplots(3, 1, figsize=(11, 8), sharex=True)
     x = record.x_front()
-    for ax, rail, (front, rear) in ((axes[0], "left", (1, 2)), (axes[1], "right", (3, 4))):
+    for ax, (rail, (front, rear)) in zip(axes, RAIL_CORNERS.items()):
         for k, style in ((front, "-"), (rear, "--")):
             name = f"g{k}"
             if name in record.channels:
@@ -92,16 +92,9 @@ def estimate_figure(record, estimate):
 
 
 # -- scenario runs --------------------------------------------------------------------------------
-_RAIL_OF_CORNER = {1: "left", 2: "left", 3: "right", 4: "right"}
-
-
 def _stride(n: int, limit: int = 20_000) -> slice:
     """Every k-th sample, so that a plotted line has at most about ``limit`` points."""
     return slice(None, None, max(1, n // limit))
-
-
-def _joint_on(joint_rail: str, rail: str) -> bool:
-    return joint_rail in (rail, "both")
 
 
 def time_figure(run):
@@ -123,9 +116,9 @@ def time_figure(run):
         if moving:
             for j in run.joints:
                 xk = x_corner[:, k - 1]
-                if _joint_on(j.rail, _RAIL_OF_CORNER[k]) and xk[0] <= j.position <= xk[-1]:
+                if on_rail(j.rail, CORNER_RAIL[k]) and xk[0] <= j.position <= xk[-1]:
                     ax.axvline(np.interp(j.position, xk, res.t), color="C3", lw=0.6, ls=":")
-        ax.set_title(f"corner {k} ({_POSITION[k]})")
+        ax.set_title(f"corner {k} ({CORNER_NAMES[k]})")
         ax.grid(True, alpha=0.3)
         if c == 0:
             ax.set_ylabel("[mm]")
@@ -157,14 +150,14 @@ def position_figure(run):
     axes[0].set_ylabel("r [mm]")
     axes[0].set_title("Rail profiles (positive widens the gap)")
     s = _stride(res.t.size)
-    for ax, corners, rail in ((axes[1], (1, 2), "left"), (axes[2], (3, 4), "right")):
+    for ax, (rail, corners) in zip(axes[1:], RAIL_CORNERS.items()):
         for k in corners:
             ax.plot(x_corner[s, k - 1], 1e3 * res[f"g{k}"][s], lw=0.9, label=f"g{k} at x{k}")
         ax.set_ylabel("g [mm]")
         ax.set_title(f"Effective gap deviations on the {rail} rail, each at its magnet's position")
     for j in run.joints:
         for ax, rail in ((axes[0], None), (axes[1], "left"), (axes[2], "right")):
-            if rail is None or _joint_on(j.rail, rail):
+            if rail is None or on_rail(j.rail, rail):
                 ax.axvline(j.position, color="C3", lw=0.6, ls=":")
     for ax in axes:
         ax.grid(True, alpha=0.3)

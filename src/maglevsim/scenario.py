@@ -40,7 +40,9 @@ from typing import Callable, Mapping
 import numpy as np
 
 from .errors import InputError, ParameterError, ScenarioError
-from .guideway import RAILS, Fixed, Guideway, Joint, JointSeries, MeasuredProfile, Normal, RandomIrregularity, Sag, Uniform
+from .geometry import RAILS
+from .guideway import (FixedHeights, Guideway, Joint, JointSeries, MeasuredProfile, NormalHeights, RandomIrregularity,
+                       Sag, UniformHeights)
 from .loop import closed_loop
 from .motion import CornerInputs, Jump, Motion, SpeedTable, corner_inputs
 from .noise import NoiseModel, measure
@@ -229,11 +231,11 @@ def _height_distribution(r: _Reader, k: str):
         if name == "normal":
             if b < 0:
                 raise r.error(f"{key}.normal.1", f"expected a standard deviation >= 0, got {pair[1]!r}")
-            return Normal(a, b)
+            return NormalHeights(a, b)
         if b < a:
             raise r.error(f"{key}.uniform", f"expected [low, high] with low <= high, got {pair!r}")
-        return Uniform(a, b)
-    return Fixed(r.quantity(k, "length"))
+        return UniformHeights(a, b)
+    return FixedHeights(r.quantity(k, "length"))
 
 
 _KEYS["_dist"] = ("normal", "uniform")

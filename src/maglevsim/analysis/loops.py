@@ -27,6 +27,7 @@ import numpy as np
 
 from ..blocks import kinematics, pd_controller
 from ..errors import InputError
+from ..geometry import CORNER_PATTERNS
 from ..loop import balance, plant
 from ..parameters import Parameters
 from ..system import LinearSystem, connect, series_names
@@ -38,14 +39,6 @@ LOOPS: tuple[str, ...] = ("corner1", "corner2", "corner3", "corner4", "heave", "
 #: Modal channels, in the order of the columns of :func:`modal_basis`.
 MODAL_LOOPS: tuple[str, ...] = ("heave", "roll", "pitch", "twist")
 
-#: Sign pattern of each modal channel over the corners 1..4: the signs of the columns of W
-#: (roll lifts the left corners 1, 2; pitch lifts the rear corners 2, 4), and the twist.
-CORNER_PATTERNS: dict[str, tuple[int, int, int, int]] = {
-    "heave": (1, 1, 1, 1),
-    "roll": (1, 1, -1, -1),
-    "pitch": (-1, 1, -1, 1),
-    "twist": (1, -1, -1, 1),
-}
 
 
 def modal_basis(p: Parameters) -> np.ndarray:

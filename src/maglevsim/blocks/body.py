@@ -1,11 +1,6 @@
 """The vehicle body: heave, roll and pitch on four magnets (eqs. 4-10, 18).
 
-Corner numbering and signs (MODEL.md), seen from above, travel to the right::
-
-                 rear                      front
-     left  rail   2 (a=+w/2, b=+l/2) ----- 1 (a=+w/2, b=-l/2)      -> direction of travel
-                  |                        |
-     right rail   4 (a=-w/2, b=+l/2) ----- 3 (a=-w/2, b=-l/2)
+Corner numbering and signs: :mod:`maglevsim.geometry` (the sketch, and ``W`` of eq. 4).
 
 ``z`` up, ``phi`` roll, ``theta`` pitch; corner k moves ``(W q)_k`` up (eq. 4), its clearance
 deviation is ``c = -W q`` (eqs. 3, 5), and with the guideway irregularity ``h`` (positive widens
@@ -16,6 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..geometry import kinematic_matrix
 from ..parameters import Parameters
 from ..system import LinearSystem, series_names
 
@@ -23,15 +19,19 @@ __all__ = ["kinematics", "body"]
 
 
 def kinematics(p: Parameters) -> np.ndarray:
-    """The matrix ``W`` of eq. 4: corner displacements ``W q`` from ``q = [z, phi, theta]``.
+    """The matrix ``W`` of eq. 4 for the vehicle ``p`` (:func:`maglevsim.geometry.kinematic_matrix`).
+
+    Parameters
+    ----------
+    p : Parameters
+        Its ``w_v`` and ``l_v`` [m] are used.
 
     Returns
     -------
     W : ndarray, shape (4, 3), [m/m, m/rad, m/rad]
+        Corner displacements ``W q`` from ``q = [z, phi, theta]``.
     """
-    a = 0.5 * p.w_v * np.array([1.0, 1.0, -1.0, -1.0])
-    b = 0.5 * p.l_v * np.array([-1.0, 1.0, -1.0, 1.0])
-    return np.column_stack([np.ones(4), a, b])
+    return kinematic_matrix(p.w_v, p.l_v)
 
 
 def body(p: Parameters) -> LinearSystem:

@@ -26,6 +26,7 @@ from typing import Mapping, Sequence
 import numpy as np
 
 from ..errors import InputError
+from ..geometry import CORNER_NAMES
 from ..inputs import jump
 from ..io import atomic_write
 from ..paper import PaperRun
@@ -199,14 +200,13 @@ def overlay_figure(results: Mapping[str, Result], prefix: str, *, scale: float =
     from ..plots import CORNER_LAYOUT, plt
 
     fig, axes = plt.subplots(2, 2, figsize=(11, 6.5), sharex=True, sharey=True)
-    position = {1: "left front", 2: "left rear", 3: "right front", 4: "right rear"}
     for k, (r, c) in CORNER_LAYOUT.items():
         ax = axes[r, c]
         for j, (model, res) in enumerate(results.items()):
             sel = slice(None) if window is None else (res.t >= window[0]) & (res.t <= window[1])
             ax.plot(res.t[sel], scale * res[f"{prefix}{k}"][sel], lw=1.4 if j == 0 else 1.0,
                     ls=("-", "--", "-.", ":")[j % 4], label=model)
-        ax.set_title(f"{prefix}{k} ({position[k]})")
+        ax.set_title(f"{prefix}{k} ({CORNER_NAMES[k]})")
         ax.grid(True, alpha=0.3)
         if c == 0:
             ax.set_ylabel(f"{prefix} [{unit}]")

@@ -14,11 +14,11 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.interpolate import make_interp_spline
 
+from ..geometry import RAIL_CORNERS
 from ..inputs import cosine_step
 from ..loop import closed_loop
 from ..parameters import Parameters
 from ..simulate import simulate
-from .record import RAIL_CORNERS
 
 __all__ = ["StepTemplate", "step_template"]
 
