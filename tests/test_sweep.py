@@ -9,7 +9,8 @@ import pytest
 import scipy.signal
 
 from maglevsim import InputError, closed_loop, simulate
-from maglevsim.analysis import WK, joint_inputs, mtvv, speed_sweep, write_sweep_csv
+from maglevsim.analysis import WK, mtvv, speed_sweep, write_sweep_csv
+from maglevsim.inputs import joint_inputs
 
 
 def test_joint_inputs_front_then_rear(params):

@@ -9,7 +9,7 @@ from .loops import CORNER_PATTERNS, LOOPS, MODAL_LOOPS, loop_transfer, modal_bas
 from .margins import LoopMargins, loop_margins, margins_from_response
 from .modes import GROUPS, Mode, modes
 from .report import DEFAULT_SPEEDS, Analysis, analyze, summary_table, write_report
-from .sweep import RAILS, SWEEP_CASES, SweepPoint, joint_inputs, speed_sweep, sweep_table, write_sweep_csv
+from .sweep import SWEEP_CASES, SweepPoint, speed_sweep, sweep_speeds, sweep_table, write_sweep_csv
 from .transmissibility import JUMP_PATTERNS, transmissibility
 
 __all__ = [
@@ -18,7 +18,7 @@ __all__ = [
     "loop_transfer", "modal_basis", "LOOPS", "MODAL_LOOPS", "CORNER_PATTERNS",
     "loop_margins", "margins_from_response", "LoopMargins",
     "transmissibility", "JUMP_PATTERNS",
-    "speed_sweep", "joint_inputs", "sweep_table", "write_sweep_csv", "SweepPoint", "RAILS", "SWEEP_CASES",
+    "speed_sweep", "sweep_speeds", "sweep_table", "write_sweep_csv", "SweepPoint", "SWEEP_CASES",
     "weighting_response", "weighting_filter", "running_rms", "mtvv", "vdv", "Weighting", "WK",
     "Evaluator", "log_grid",
 ]

@@ -24,6 +24,7 @@ from ..io import atomic_write_text
 from ..loop import closed_loop
 from ..parameters import PARAMETER_SPEC, Parameters
 from ..plots import save_figure
+from ..units import to_si
 from .figures import contact_risk_figure, loop_bode, mode_map, sensitivity_figure, sweep_figure, transmissibility_figure
 from .frequency import Evaluator
 from .loops import LOOPS, loop_transfer
@@ -159,6 +160,9 @@ def analyze(p: Parameters | None = None, *, speeds: Sequence[float] = DEFAULT_SP
         ``discretization``, a zero-order hold and the exact delay ``tau_s``).
     """
     p = p or Parameters.paper()
+    height = to_si(height, "length", name="height", error=InputError)
+    margin = to_si(margin, "length", name="margin", error=InputError)
+    sample_rate = to_si(sample_rate, "frequency", name="sample_rate", error=InputError)
     if sweep:
         speeds = check_sweep(p, speeds, height, margin)
     loop = closed_loop(p, on_unstable="ignore")

@@ -3,9 +3,9 @@
 A joint is a step of height ``H`` on a rail (positive widens the gap, MODEL.md) with the cosine
 transition of eq. 19 over ``lambda`` (the sensor diameter, 20 mm). Travelling at ``v``, the
 front corners (1, 3) meet it at ``t0`` and the rear corners (2, 4) at ``t0 + l_v / v``
-(MODEL.md, "Moving over a guideway"). The per-corner inputs are built here by
-:func:`joint_inputs` (the fidelity comparison uses it too): a single joint at constant speed,
-the special case of :func:`maglevsim.motion.corner_inputs` that needs no guideway object.
+(``docs/model.md``, "Moving over a guideway"). The per-corner inputs are those of
+:func:`maglevsim.inputs.joint_inputs`: a single joint at constant speed, the special case of
+:func:`maglevsim.motion.corner_inputs` that needs no guideway object.
 
 For every speed the exact simulation (:func:`maglevsim.simulate`) of the closed loop, with the
 ISO 2631-1 Wk filter on the body's vertical acceleration ``z'' = mean(a_k)``, gives:
@@ -34,22 +34,20 @@ from typing import Callable, Sequence
 import numpy as np
 
 from ..errors import InputError
-from ..inputs import cosine_step
+from ..inputs import joint_inputs
 from ..io import atomic_write_text
 from ..loop import closed_loop
 from ..parameters import Parameters
 from ..simulate import simulate
 from ..system import LinearSystem, connect, series_names
+from ..units import to_si, to_si_array
 from .comfort import mtvv, vdv, weighting_filter
 
-__all__ = ["RAILS", "SWEEP_CASES", "SweepPoint", "joint_inputs", "speed_sweep", "check_sweep", "sweep_table", "write_sweep_csv"]
+__all__ = ["SWEEP_CASES", "SweepPoint", "speed_sweep", "sweep_speeds", "check_sweep", "sweep_table", "write_sweep_csv"]
 
-#: Corners on each rail.
-RAILS: dict[str, tuple[int, ...]] = {"left": (1, 2), "right": (3, 4), "both": (1, 2, 3, 4)}
 #: Cases of the sweep: name -> rails with the joint.
 SWEEP_CASES: dict[str, str] = {"one rail": "left", "both rails": "both"}
 
-_FRONT = (1, 3)
 _CSV_COLUMNS = ("case", "speed_m_s", "height_m", "peak_gap_deviation_m", "min_gap_m", "peak_acceleration_m_s2",
                 "wk_mtvv_m_s2", "wk_vdv_m_s1_75", "max_height_m", "max_height_widening_m", "max_height_narrowing_m")
 
@@ -97,45 +95,6 @@ class SweepPoint:
                 self.wk_mtvv, self.wk_vdv, self.max_height, self.max_height_widening, self.max_height_narrowing)
 
 
-def joint_inputs(t: np.ndarray, speed: float, height: float, *, rails: str = "both", start: float = 0.0,
-                 length: float = 0.02, wheelbase: float = 0.5) -> np.ndarray:
-    """Per-corner irregularity of a joint crossed at constant speed.
-
-    Parameters
-    ----------
-    t : ndarray, shape (N,), [s]
-    speed : float, [m/s], > 0
-    height : float, [m]
-        Step height; positive widens the gap.
-    rails : {"left", "right", "both"}
-        Rails with the joint (left: corners 1, 2; right: 3, 4).
-    start : float, [s]
-        When the front corners (1, 3) reach the joint; the rear ones follow ``wheelbase / speed`` later.
-    length : float, [m], > 0
-        Transition length ``lambda`` of eq. 19.
-    wheelbase : float, [m]
-        ``l_v``, the distance from the front to the rear magnets.
-
-    Returns
-    -------
-    h : ndarray, shape (N, 4), [m]
-    """
-    t = np.asarray(t, dtype=float)
-    if t.ndim != 1:
-        raise InputError(f"t: expected a 1-D time vector, got shape {t.shape}")
-    if rails not in RAILS:
-        raise InputError(f"rails: expected one of {', '.join(RAILS)}, got {rails!r}")
-    if not (math.isfinite(speed) and speed > 0):
-        raise InputError(f"speed: expected a finite speed > 0 m/s, got {speed!r}")
-    if not (math.isfinite(length) and length > 0):
-        raise InputError(f"length: expected a finite length > 0 m, got {length!r}")
-    h = np.zeros((t.size, 4))
-    for k in RAILS[rails]:
-        t_k = start if k in _FRONT else start + wheelbase / speed
-        h[:, k - 1] = cosine_step(speed * (t - t_k), height, length)
-    return h
-
-
 def _sweep_system(loop: LinearSystem) -> LinearSystem:
     """Closed loop with ``az = mean(a_k)`` (= z'') and its Wk-weighted ``aw``."""
     mean = LinearSystem(np.zeros((0, 0)), np.zeros((0, 4)), np.zeros((1, 0)), np.full((1, 4), 0.25),
@@ -150,20 +109,57 @@ def _max_height(r_min: float, r_max: float, room: float) -> tuple[float, float]:
     return widening, narrowing
 
 
+def sweep_speeds(speeds: object) -> list[float]:
+    """Speeds of a sweep as floats in m/s.
+
+    Parameters
+    ----------
+    speeds : sequence of (float, str or pint.Quantity), or a pint Quantity array, [m/s]
+        Each an SI float, a quantity or a string with its unit (``"36 km/h"``).
+
+    Returns
+    -------
+    list of float, [m/s]
+    """
+    if hasattr(speeds, "magnitude") or isinstance(speeds, str):
+        values = np.atleast_1d(to_si_array(speeds, "speed", name="speeds", error=InputError))
+        return [float(v) for v in values.ravel()]
+    try:
+        items = list(speeds)
+    except TypeError:
+        raise InputError(f"speeds: expected a sequence of speeds [m/s], got {speeds!r}") from None
+    return [to_si(v, "speed", name=f"speeds[{i}]", error=InputError) for i, v in enumerate(items)]
+
+
 def check_sweep(p: Parameters, speeds: Sequence[float], height: float, margin: float, length: float = 0.02,
                 cases: Sequence[str] = tuple(SWEEP_CASES)) -> list[float]:
-    """Validate the settings of :func:`speed_sweep`; returns the speeds as floats."""
-    try:
-        speeds = [float(v) for v in speeds]
-    except (TypeError, ValueError):
-        raise InputError(f"speeds: expected numbers [m/s], got {speeds!r}") from None
-    if not speeds or not all(math.isfinite(v) and v > 0 for v in speeds):
+    """Validate the settings of :func:`speed_sweep`; returns the speeds as floats.
+
+    Parameters
+    ----------
+    p : Parameters
+    speeds : sequence of float, [m/s]
+        As :func:`sweep_speeds` takes them.
+    height : float, [m]
+    margin : float, [m]
+    length : float, [m]
+    cases : sequence of str
+
+    Returns
+    -------
+    list of float, [m/s]
+    """
+    speeds = sweep_speeds(speeds)
+    height = to_si(height, "length", name="height", error=InputError)
+    margin = to_si(margin, "length", name="margin", error=InputError)
+    length = to_si(length, "length", name="length", error=InputError)
+    if not speeds or not all(v > 0 for v in speeds):
         raise InputError(f"speeds: expected one or more finite speeds > 0 m/s, got {speeds!r}")
-    if not (math.isfinite(height) and height != 0):
+    if not height != 0:
         raise InputError(f"height: expected a finite non-zero joint height [m], got {height!r}")
-    if not (math.isfinite(margin) and 0 <= margin < p.c_0):
+    if not 0 <= margin < p.c_0:
         raise InputError(f"margin: expected a clearance margin in [0, c_0) = [0, {p.c_0:g}) m, got {margin!r}")
-    if not (math.isfinite(length) and length > 0):
+    if not length > 0:
         raise InputError(f"length: expected a finite transition length > 0 m, got {length!r}")
     unknown = [c for c in cases if c not in SWEEP_CASES]
     if unknown or not cases:
@@ -181,6 +177,8 @@ def speed_sweep(p: Parameters | None, speeds: Sequence[float], *, height: float 
     p : Parameters, optional
         Default Table 1. The closed loop must be stable (:class:`~maglevsim.StabilityError`).
     speeds : sequence of float, [m/s], each > 0
+        SI floats, pint Quantities or strings with a unit (:func:`sweep_speeds`); likewise the
+        lengths below.
     height : float, [m], non-zero
         Joint height simulated (positive widens the gap).
     margin : float, [m], ``0 <= margin < c_0``
@@ -199,6 +197,9 @@ def speed_sweep(p: Parameters | None, speeds: Sequence[float], *, height: float 
     """
     p = p or Parameters.paper()
     speeds = check_sweep(p, speeds, height, margin, length, cases)
+    height = to_si(height, "length", name="height", error=InputError)
+    margin = to_si(margin, "length", name="margin", error=InputError)
+    length = to_si(length, "length", name="length", error=InputError)
     loop = closed_loop(p)
     sys = _sweep_system(loop)
     slowest = float(np.min(-loop.poles().real))

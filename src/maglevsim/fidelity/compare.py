@@ -27,15 +27,16 @@ import numpy as np
 
 from ..errors import InputError
 from ..geometry import CORNER_NAMES
-from ..inputs import jump
+from ..inputs import joint_inputs, jump
 from ..io import atomic_write
 from ..paper import PaperRun
 from ..parameters import Parameters
 from ..result import Result
+from ..units import to_si
 from .model import simulate_model
 from .options import MODELS, ModelOptions
 
-__all__ = ["JointRun", "joint_inputs", "run_models", "difference_rows", "linearization_sweep", "compare_models",
+__all__ = ["JointRun", "run_models", "difference_rows", "linearization_sweep", "compare_models",
            "ComparisonReport", "DEFAULT_HEIGHTS", "format_differences", "format_linearization"]
 
 #: Jump heights of the linearization sweep [m].
@@ -58,6 +59,8 @@ class JointRun:
     length : float, [m]
         Transition length ``lambda`` (eq. 19).
     duration, sample_rate : float, [s], [Hz]
+
+    Each an SI float, a pint Quantity or a string with its unit (``"36 km/h"``).
     """
 
     height: float = 1e-3
@@ -67,22 +70,40 @@ class JointRun:
     duration: float = 0.6
     sample_rate: float = 10_000.0
 
+    def __post_init__(self) -> None:
+        for key, kind in (("height", "length"), ("speed", "speed"), ("start", "time"), ("length", "length"),
+                          ("duration", "time"), ("sample_rate", "frequency")):
+            object.__setattr__(self, key, to_si(getattr(self, key), kind, name=f"joint.{key}", error=InputError))
+        for key in ("speed", "length", "duration", "sample_rate"):
+            if not getattr(self, key) > 0:
+                raise InputError(f"joint.{key}: expected > 0, got {getattr(self, key)!r}")
+
     def time(self) -> np.ndarray:
+        """The run's sample times.
+
+        Returns
+        -------
+        t : ndarray, shape (N,), [s]
+            From 0 to ``duration`` at ``sample_rate``.
+        """
         n = int(round(self.duration * self.sample_rate)) + 1
         return np.linspace(0.0, self.duration, n)
 
+    def inputs(self, t: np.ndarray, p: Parameters) -> np.ndarray:
+        """The crossing across both rails (:func:`maglevsim.inputs.joint_inputs`).
 
-def joint_inputs(t: np.ndarray, p: Parameters, run: JointRun = JointRun()) -> np.ndarray:
-    """Per-corner inputs of :class:`JointRun`: front corners (1, 3) at ``start``, rear (2, 4) at
-    ``start + l_v / speed``.
+        Parameters
+        ----------
+        t : ndarray, shape (N,), [s]
+        p : Parameters
+            Its wheelbase ``l_v`` [m] sets when the rear corners (2, 4) follow the front ones.
 
-    Returns
-    -------
-    h : ndarray, shape (N, 4), [m]
-    """
-    from ..analysis.sweep import joint_inputs as crossing
-
-    return crossing(t, run.speed, run.height, rails="both", start=run.start, length=run.length, wheelbase=p.l_v)
+        Returns
+        -------
+        h : ndarray, shape (N, 4), [m]
+        """
+        return joint_inputs(t, self.speed, self.height, rails="both", start=self.start, length=self.length,
+                            wheelbase=p.l_v)
 
 
 def run_models(p: Parameters, t: np.ndarray, h: np.ndarray, hs: np.ndarray | None = None, *,
@@ -278,7 +299,7 @@ def compare_models(p: Parameters, out_dir: str | os.PathLike, *, models: Sequenc
                        f"paper's run: {paper.height * 1e3:g} mm at corner 2, {paper.speed:g} m/s (assumed speed)")}
     if scenario is None:
         t_j = joint.time()
-        h_j = joint_inputs(t_j, p, joint)
+        h_j = joint.inputs(t_j, p)
         cases["joint"] = (run_models(p, t_j, h_j, models=models, options=options),
                           (joint.start - 0.01, min(joint.start + 0.4, joint.duration)),
                           f"joint: {joint.height * 1e3:g} mm across both rails at {joint.speed:g} m/s")
