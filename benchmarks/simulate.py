@@ -132,7 +132,7 @@ def hour_child(n_samples: int, path: str, chunk: int) -> None:
     import scipy.signal
 
     import maglevsim as ms
-    from maglevsim.simulate import Stepper, simulate_to_hdf5
+    from maglevsim.simulation import Stepper, simulate_to_hdf5
 
     loop = ms.closed_loop()
     dt = 1e-4

@@ -7,7 +7,7 @@ import pytest
 import scipy.signal
 
 from maglevsim import InputError, jump, simulate
-from maglevsim.simulate import simulate_stream, simulate_to_hdf5
+from maglevsim.simulation import simulate_stream, simulate_to_hdf5
 
 
 def _inputs(t, rng, scale=1e-3):

@@ -63,7 +63,7 @@ from .motion import corner_inputs
 from .parameters import PARAMETER_SPEC, Parameters
 from .records import MeasuredRecord
 from .scenario import Scenario
-from .simulate import simulate
+from .simulation import simulate
 from .units import DIMENSIONS, Quantity, parse_quantity
 from .validation import _channels, fit_percent, time_base
 

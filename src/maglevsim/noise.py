@@ -30,7 +30,7 @@ from typing import Mapping
 import numpy as np
 
 from .errors import InputError
-from .result import Result
+from .simulation import Result
 
 __all__ = ["NoiseModel", "measure", "MEASURED_UNITS"]
 

@@ -13,8 +13,8 @@ import numpy as np
 from .inputs import jump
 from .loop import closed_loop
 from .parameters import Parameters
-from .result import Result
-from .simulate import simulate
+from .simulation import Result
+from .simulation import simulate
 
 __all__ = ["PaperRun", "paper_run", "summary_table"]
 

@@ -12,7 +12,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 
 from .geometry import CORNER_NAMES, CORNER_RAIL, CORNER_RAIL_INDEX, CORNERS, FRONT, RAIL_CORNERS, on_rail  # noqa: E402
 from .io import atomic_write  # noqa: E402
-from .result import Result  # noqa: E402
+from .simulation import Result  # noqa: E402
 
 __all__ = ["corner_figure", "save_figure", "CORNER_LAYOUT", "time_figure", "position_figure", "estimate_figure"]
 

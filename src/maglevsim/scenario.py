@@ -47,8 +47,8 @@ from .loop import closed_loop
 from .motion import CornerInputs, Jump, Motion, SpeedTable, corner_inputs
 from .noise import NoiseModel, measure
 from .parameters import PARAMETER_SPEC, Parameters
-from .result import Result
-from .simulate import simulate
+from .simulation import Result
+from .simulation import simulate
 from .spectra import SPECTRUM_PRESETS, TableSpectrum
 from .units import parse_quantity
 

@@ -41,7 +41,7 @@ from . import __version__
 from .errors import InputError, RecordError
 from .io import atomic_write_text
 from .records import CHANNEL_KINDS, CHANNELS, MeasuredRecord
-from .result import Result
+from .simulation import Result
 from .scenario import Scenario, ScenarioRun, run_scenario
 from .units import DIMENSIONS
 

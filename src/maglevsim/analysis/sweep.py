@@ -38,7 +38,7 @@ from ..inputs import joint_inputs
 from ..io import atomic_write_text
 from ..loop import closed_loop
 from ..parameters import Parameters
-from ..simulate import simulate
+from ..simulation import simulate
 from ..system import LinearSystem, connect, series_names
 from ..units import to_si, to_si_array
 from .comfort import mtvv, vdv, weighting_filter

@@ -46,7 +46,7 @@ __all__ = ["run_campaign", "CampaignSummary", "RESTARTS", "default_workers", "wa
 #: How many times a local pool whose worker died is started again before the run gives up.
 RESTARTS = 3
 
-Progress = Callable[[int, int, int], None]
+CampaignProgress = Callable[[int, int, int], None]
 
 
 @dataclass(frozen=True)
@@ -283,7 +283,7 @@ def _batches(pending: list[int], capacity: int, batch: int | None) -> list[list[
 
 def run_campaign(campaign: Campaign, out: str | os.PathLike, *, workers: int | None = None,
                  scheduler: str | None = None, batch: int | None = None,
-                 progress: Progress | None = None) -> CampaignSummary:
+                 progress: CampaignProgress | None = None) -> CampaignSummary:
     """Run (or finish) ``campaign`` into the dataset ``out`` (HDF5; layout in :mod:`~maglevsim.campaign.store`).
 
     Parameters
@@ -334,7 +334,7 @@ def run_campaign(campaign: Campaign, out: str | os.PathLike, *, workers: int | N
 class _Tally:
     """Commits outcomes and keeps count: done, failed, where the time went; reports progress."""
 
-    def __init__(self, store: CampaignStore, total: int, progress: Progress | None):
+    def __init__(self, store: CampaignStore, total: int, progress: CampaignProgress | None):
         self.store, self.total, self.progress = store, total, progress
         self.done = total - len(store.pending())
         self.failed = store.count("failed")

@@ -5,7 +5,7 @@ mapping, the files it reads as bytes) and a batch of indices, and returns one :c
 per index. It writes nothing: the parent process is the dataset's only writer.
 
 The simulation is :func:`maglevsim.run_scenario`'s, made cheap for many short runs: the closed
-loop and its exact discretization (:class:`maglevsim.simulate.Stepper`) are kept per parameter
+loop and its exact discretization (:class:`maglevsim.simulation.Stepper`) are kept per parameter
 set, step and output selection, only the channels the logger needs (``c``, ``i``, ``a``) and the
 requested clean outputs are computed, in one single-threaded pass, and BLAS runs on one thread
 (the parallelism is across scenarios).
@@ -32,9 +32,9 @@ from ..errors import MaglevError
 from ..loop import closed_loop
 from ..motion import SpeedTable
 from ..noise import measure
-from ..result import Result
+from ..simulation import Result
 from ..scenario import Scenario, path_joints
-from ..simulate import Stepper, check_time
+from ..simulation import Stepper, check_time
 from .draws import derived_seeds, draw_value, scenario_streams
 
 __all__ = ["Job", "Table", "Outcome", "job_from_campaign", "run_batch", "run_one", "simulate_scenario", "draw"]

@@ -6,7 +6,7 @@ import numpy as np
 import scipy.optimize
 
 from ..errors import InputError
-from ..simulate import check_time
+from ..simulation import check_time
 from .limits import ContactEvent, Threshold
 
 __all__ = ["prepare_inputs", "GapWatch"]

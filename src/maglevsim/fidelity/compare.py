@@ -31,7 +31,7 @@ from ..inputs import joint_inputs, jump
 from ..io import atomic_write
 from ..paper import PaperRun
 from ..parameters import Parameters
-from ..result import Result
+from ..simulation import Result
 from ..units import to_si
 from .model import simulate_model
 from .options import MODELS, ModelOptions

@@ -23,7 +23,7 @@ import numpy as np
 from ..errors import InputError
 from ..loop import OUTPUTS, closed_loop
 from ..parameters import Parameters
-from ..simulate import discretize, simulate
+from ..simulation import discretize, simulate
 from .common import GapWatch, prepare_inputs
 from .limits import Remainder
 from .magnet import magnet_law

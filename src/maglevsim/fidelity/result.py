@@ -6,7 +6,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Mapping
 
-from ..result import Result
+from ..simulation import Result
 from .limits import ContactEvent
 
 __all__ = ["FidelityResult", "events_table"]

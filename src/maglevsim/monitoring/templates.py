@@ -18,7 +18,7 @@ from ..geometry import RAIL_CORNERS
 from ..inputs import cosine_step
 from ..loop import closed_loop
 from ..parameters import Parameters
-from ..simulate import simulate
+from ..simulation import simulate
 
 __all__ = ["StepTemplate", "step_template"]
 

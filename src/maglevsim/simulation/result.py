@@ -8,8 +8,8 @@ from typing import Mapping
 
 import numpy as np
 
-from .errors import InputError
-from .io import atomic_write
+from ..errors import InputError
+from ..io import atomic_write
 
 __all__ = ["Result"]
 

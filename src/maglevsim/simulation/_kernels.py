@@ -1,4 +1,4 @@
-"""Compiled inner loops of the simulator (numba). Private: called by :mod:`maglevsim.simulate`.
+"""Compiled inner loops of the simulator (numba). Private: called by :mod:`maglevsim.simulation.stepper`.
 
 The recurrence works on one real buffer per record, shape (K, n + m): per sample the state
 ``z`` (n) and then the input ``u`` (m). In modal form the first ``nc`` state columns are the real
