@@ -89,8 +89,7 @@ def test_body_modes_are_labelled_by_what_moves(found, params):
 def test_labels_do_not_depend_on_the_realization(found, loop, rng):
     """Rescale the states by random powers of two: same poles, same labels, same participation."""
     d = 2.0 ** rng.integers(-8, 9, loop.n_states)
-    other = loop.similarity(np.diag(d))
-    object.__setattr__(other, "state_scale", loop.state_scale * d)
+    other = loop.similarity(np.diag(d))                 # carries state_scale * d
     again = modes(other)
     assert [m.label for m in again] == [m.label for m in found]
     for a, b in zip(again, found):
@@ -103,8 +102,7 @@ def test_unlike_corners_fall_back_to_eigenvectors(params):
     blocks = ([body(params)] + [amplifier(p3 if k == 3 else params, k) for k in range(1, 5)]
               + [sensor(params, k) for k in range(1, 5)] + [pd_controller(params, k) for k in range(1, 5)])
     raw = connect(blocks, ("h1", "h2", "h3", "h4"), OUTPUTS, wiring={f"hs{k}": f"h{k}" for k in range(1, 5)})
-    sys, scale = balance(raw)
-    object.__setattr__(sys, "state_scale", scale)
+    sys, _ = balance(raw)
     got = modes(sys)
     assert _match([m.pole for m in got], np.linalg.eigvals(sys.A)) < 1e-9
     assert got[0].label == "heave" and got[0].group == "body"

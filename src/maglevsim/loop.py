@@ -11,7 +11,7 @@ Conditioning (MODEL.md): every block is realized in natural, well-scaled states 
 ``[i, i'/w_a]``, the filter in volts, the Pade delay balanced in ``p = tau_s s``, the PD's lag in
 volts, the body in m, rad and their rates). The assembled loop is then scaled by one diagonal
 similarity computed by ``scipy.linalg.matrix_balance`` (powers of two, so it is exact); the
-scale is kept in :attr:`ClosedLoop.state_scale` so a state in natural units is ``scale * x``.
+scale is kept in :attr:`LinearSystem.state_scale` so a state in natural units is ``scale * x``.
 With Table 1, ``cond(A)`` is about 1e5 instead of 1e28..1e38 for companion forms.
 """
 
@@ -49,7 +49,19 @@ def _irregularity_inputs(separate_sensor_input: bool) -> tuple[tuple[str, ...], 
 
 
 def balance(sys: LinearSystem) -> tuple[LinearSystem, np.ndarray]:
-    """Diagonal (power-of-two) similarity that balances ``A``; returns the system and the scale."""
+    """Diagonal (power-of-two) similarity that balances ``A``.
+
+    Parameters
+    ----------
+    sys : LinearSystem
+
+    Returns
+    -------
+    balanced : LinearSystem
+        ``x = diag(scale) x_balanced``; its ``state_scale`` is ``sys.state_scale * scale``.
+    scale : ndarray, shape (n,)
+        Powers of two.
+    """
     _, (scale, _) = scipy.linalg.matrix_balance(sys.A, permute=False, separate=True)
     T = np.diag(scale)
     return sys.similarity(T), scale
@@ -65,12 +77,6 @@ def plant(p: Parameters, *, separate_sensor_input: bool = False) -> LinearSystem
     blocks = [body(p)] + [amplifier(p, k) for k in range(1, 5)] + [sensor(p, k) for k in range(1, 5)]
     outs = tuple(o for o in OUTPUTS if o[0] != "u")
     return connect(blocks, irr + series_names("u"), outs, wiring=wiring, name="plant")
-
-
-class ClosedLoop(LinearSystem):
-    """A :class:`LinearSystem` that also remembers the diagonal state scale of its realization."""
-
-    state_scale: np.ndarray
 
 
 def closed_loop(p: Parameters | None = None, *, separate_sensor_input: bool = False,
@@ -95,7 +101,7 @@ def closed_loop(p: Parameters | None = None, *, separate_sensor_input: bool = Fa
     -------
     LinearSystem
         34 states; inputs as above [m]; outputs :data:`OUTPUTS` with units from
-        :func:`output_units`; ``state_scale`` attribute: natural-unit state = scale * x.
+        :func:`output_units`; ``state_scale``: natural-unit state = ``state_scale * x``.
     """
     p = p or Parameters.paper()
     if loop_sign not in ("model", "literal"):
@@ -107,6 +113,5 @@ def closed_loop(p: Parameters | None = None, *, separate_sensor_input: bool = Fa
     raw = connect(blocks, irr, OUTPUTS, wiring=wiring, name="closed loop")
     sys, scale = balance(raw)
     sys = LinearSystem(sys.A, sys.B, sys.C, sys.D, sys.inputs, sys.outputs, sys.states, output_units(),
-                       {k: "m" for k in irr})
-    object.__setattr__(sys, "state_scale", scale)
+                       {k: "m" for k in irr}, sys.state_scale)
     return sys.check_stable(on_unstable=on_unstable, what="closed loop")

@@ -41,6 +41,10 @@ class LinearSystem:
         Unit of each output (SI, ``"m"``, ``"A"``, ``"V"``, ``"m/s^2"``, ``"rad"``).
     input_units : dict str -> str
         Unit of each input.
+    state_scale : ndarray, shape (n,), optional
+        Natural units of the realization: the state in natural units (m, rad, A, V and their
+        rates) is ``state_scale * x``. Default ones (the states are natural). Carried by
+        :meth:`select`, :meth:`similarity` and :func:`connect` (the blocks' scales, stacked).
     """
 
     A: np.ndarray
@@ -52,6 +56,7 @@ class LinearSystem:
     states: tuple[str, ...]
     units: Mapping[str, str] = field(default_factory=dict)
     input_units: Mapping[str, str] = field(default_factory=dict)
+    state_scale: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         A = np.array(self.A, dtype=float, ndmin=2)
@@ -78,14 +83,25 @@ class LinearSystem:
         object.__setattr__(self, "states", tuple(self.states))
         object.__setattr__(self, "units", dict(self.units))
         object.__setattr__(self, "input_units", dict(self.input_units))
+        scale = np.ones(n) if self.state_scale is None else np.array(self.state_scale, dtype=float).reshape(-1)
+        if scale.shape != (n,) or not np.all(np.isfinite(scale)) or np.any(scale == 0):
+            raise InputError(f"LinearSystem.state_scale: expected {n} finite non-zero factors, got shape {scale.shape}")
+        scale.setflags(write=False)
+        object.__setattr__(self, "state_scale", scale)
 
     # -- sizes and lookups --------------------------------------------------------------------
     @property
     def n_states(self) -> int:
+        """Number of states ``n``."""
         return self.A.shape[0]
 
     def output_index(self, names: Iterable[str]) -> list[int]:
-        """Indices of the named outputs; an unknown name raises :class:`InputError`."""
+        """Indices of the named outputs; an unknown name raises :class:`InputError`.
+
+        Parameters
+        ----------
+        names : iterable of str
+        """
         idx = []
         for name in names:
             if name not in self.outputs:
@@ -94,7 +110,12 @@ class LinearSystem:
         return idx
 
     def input_index(self, names: Iterable[str]) -> list[int]:
-        """Indices of the named inputs; an unknown name raises :class:`InputError`."""
+        """Indices of the named inputs; an unknown name raises :class:`InputError`.
+
+        Parameters
+        ----------
+        names : iterable of str
+        """
         idx = []
         for name in names:
             if name not in self.inputs:
@@ -103,13 +124,21 @@ class LinearSystem:
         return idx
 
     def select(self, inputs: Sequence[str] | None = None, outputs: Sequence[str] | None = None) -> "LinearSystem":
-        """The subsystem from some inputs to some outputs (same states)."""
+        """The subsystem from some inputs to some outputs (same states, same ``state_scale``).
+
+        Parameters
+        ----------
+        inputs : sequence of str, optional
+            Default all.
+        outputs : sequence of str, optional
+            Default all.
+        """
         inputs = tuple(self.inputs if inputs is None else inputs)
         outputs = tuple(self.outputs if outputs is None else outputs)
         ii, oo = self.input_index(inputs), self.output_index(outputs)
         return LinearSystem(self.A, self.B[:, ii], self.C[oo], self.D[np.ix_(oo, ii)], inputs, outputs, self.states,
                             {k: self.units.get(k, "") for k in outputs},
-                            {k: self.input_units.get(k, "") for k in inputs})
+                            {k: self.input_units.get(k, "") for k in inputs}, self.state_scale)
 
     # -- analysis -----------------------------------------------------------------------------
     def poles(self) -> np.ndarray:
@@ -162,11 +191,33 @@ class LinearSystem:
         return control.ss(self.A, self.B, self.C, self.D, inputs=list(self.inputs),
                           outputs=list(self.outputs), states=list(self.states))
 
-    def similarity(self, T: np.ndarray, states: Sequence[str] | None = None) -> "LinearSystem":
-        """The same system in new states ``x_new = T^-1 x`` (``A' = T^-1 A T``)."""
+    def similarity(self, T: np.ndarray, states: Sequence[str] | None = None,
+                   state_scale: np.ndarray | None = None) -> "LinearSystem":
+        """The same system in new states ``x_new = T^-1 x`` (``A' = T^-1 A T``).
+
+        Parameters
+        ----------
+        T : ndarray, shape (n, n)
+            Invertible.
+        states : sequence of str, optional
+            Names of the new states; default the old ones.
+        state_scale : ndarray, shape (n,), optional
+            Natural units of the new states. Default, for a diagonal ``T``, ``state_scale *
+            diag(T)`` (natural state = ``state_scale * T x_new``); a non-diagonal ``T`` has no
+            diagonal scale and needs it given.
+
+        Returns
+        -------
+        LinearSystem
+        """
+        T = np.asarray(T, dtype=float)
+        if state_scale is None:
+            if np.count_nonzero(T - np.diag(np.diag(T))):
+                raise InputError("similarity: a non-diagonal T has no diagonal state scale; give state_scale")
+            state_scale = self.state_scale * np.diag(T)
         Ti = np.linalg.inv(T)
         return LinearSystem(Ti @ self.A @ T, Ti @ self.B, self.C @ T, self.D, self.inputs, self.outputs,
-                            tuple(states or self.states), self.units, self.input_units)
+                            tuple(states or self.states), self.units, self.input_units, state_scale)
 
 
 def connect(blocks: Sequence[LinearSystem], inputs: Sequence[str], outputs: Sequence[str],
@@ -186,6 +237,13 @@ def connect(blocks: Sequence[LinearSystem], inputs: Sequence[str], outputs: Sequ
         Block outputs exposed by the result, in order.
     wiring : mapping str -> str, optional
         Block input name -> signal feeding it, where they differ.
+    name : str
+        Name of the result, for error messages.
+
+    Returns
+    -------
+    LinearSystem
+        States the blocks' states in order, ``state_scale`` theirs stacked.
     """
     wiring = dict(wiring or {})
     inputs, outputs = tuple(inputs), tuple(outputs)
@@ -236,5 +294,6 @@ def connect(blocks: Sequence[LinearSystem], inputs: Sequence[str], outputs: Sequ
     if missing:
         raise InputError(f"{name}: output {missing[0]!r} is not produced by any block")
     oo = [sig_index[o] for o in outputs]
+    scale = np.concatenate([b.state_scale for b in blocks]) if blocks else np.zeros(0)
     return LinearSystem(Acl, Bcl, Cy[oo], Dy[oo], inputs, outputs, tuple(states),
-                        {o: units[o] for o in outputs}, input_units)
+                        {o: units[o] for o in outputs}, input_units, scale)

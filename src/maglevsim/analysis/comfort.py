@@ -98,7 +98,7 @@ def weighting_filter(w: Weighting = WK, *, input: str = "az", output: str = "aw"
     ]
     sys = connect(sections, ("w0",), ("w4",), name="frequency weighting")
     return LinearSystem(sys.A, sys.B, w.K * sys.C, w.K * sys.D, (input,), (output,), sys.states,
-                        {output: "m/s^2"}, {input: "m/s^2"})
+                        {output: "m/s^2"}, {input: "m/s^2"}, sys.state_scale)
 
 
 def _check(t: np.ndarray, a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

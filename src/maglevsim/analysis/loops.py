@@ -53,7 +53,7 @@ def modal_basis(p: Parameters) -> np.ndarray:
 
 def _renamed(block: LinearSystem, outputs: tuple[str, ...]) -> LinearSystem:
     return LinearSystem(block.A, block.B, block.C, block.D, block.inputs, outputs, block.states,
-                        {o: "V" for o in outputs}, block.input_units)
+                        {o: "V" for o in outputs}, block.input_units, block.state_scale)
 
 
 def _static(D: np.ndarray, inputs: tuple[str, ...], outputs: tuple[str, ...]) -> LinearSystem:
@@ -99,4 +99,4 @@ def loop_transfer(p: Parameters, loop: str) -> LinearSystem:
     sys = raw.select(ins, raw.outputs)
     sys, _ = balance(sys)
     return LinearSystem(sys.A, sys.B, -sys.C, -sys.D, (f"e_{loop}",), (f"L_{loop}",), sys.states,
-                        {f"L_{loop}": ""}, {f"e_{loop}": ""})
+                        {f"L_{loop}": ""}, {f"e_{loop}": ""}, sys.state_scale)

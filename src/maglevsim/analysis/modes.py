@@ -224,8 +224,8 @@ def modes(system: Parameters | LinearSystem | None = None) -> list[Mode]:
     ----------
     system : Parameters or LinearSystem, optional
         Parameters (default Table 1) to build :func:`~maglevsim.closed_loop` from (an unstable
-        design is analysed, not refused), or a closed loop already built. A system without a
-        ``state_scale`` attribute is taken to be in natural units.
+        design is analysed, not refused), or a closed loop already built; its ``state_scale``
+        gives the natural units of its states.
 
     Returns
     -------
@@ -234,7 +234,7 @@ def modes(system: Parameters | LinearSystem | None = None) -> list[Mode]:
     """
     if system is None or isinstance(system, Parameters):
         system = closed_loop(system or Parameters.paper(), on_unstable="ignore")
-    scale = np.asarray(getattr(system, "state_scale", np.ones(system.n_states)), dtype=float)
+    scale = system.state_scale
     A_nat = (scale[:, None] * system.A) / scale[None, :]
     basis = _pattern_basis(system.states)
     found = _modes_by_pattern(A_nat, basis) if basis is not None else None

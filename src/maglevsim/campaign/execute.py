@@ -46,6 +46,7 @@ __all__ = ["run_campaign", "CampaignSummary", "RESTARTS", "default_workers", "wa
 #: How many times a local pool whose worker died is started again before the run gives up.
 RESTARTS = 3
 
+#: ``progress(done, total, failed)``: scenarios done, in all, and failed.
 CampaignProgress = Callable[[int, int, int], None]
 
 
