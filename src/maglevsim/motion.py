@@ -13,7 +13,7 @@ both, as the paper's sensor and magnet both see the sheet.
 
 from __future__ import annotations
 
-import math
+import numbers
 from dataclasses import dataclass
 from typing import Sequence
 
@@ -23,8 +23,22 @@ from .errors import InputError
 from .geometry import CORNER_BEHIND, CORNER_RAIL_INDEX
 from .guideway import Guideway
 from .inputs import jump
+from .units import to_si, to_si_array
 
 __all__ = ["SpeedTable", "Motion", "Jump", "CornerInputs", "corner_inputs"]
+
+
+def _array(value: object, kind: str, name: str) -> np.ndarray:
+    """A 1-D array of ``kind`` in SI: SI numbers, a pint Quantity array, or quantities one by one."""
+    if hasattr(value, "magnitude") or isinstance(value, (str, np.ndarray)):
+        return np.atleast_1d(to_si_array(value, kind, name=name, error=InputError))
+    try:
+        items = list(value)
+    except TypeError:
+        raise InputError(f"{name}: expected a sequence of values, got {value!r}") from None
+    if all(isinstance(v, numbers.Real) and not isinstance(v, bool) for v in items):
+        return np.array(items, dtype=float)
+    return np.array([to_si(v, kind, name=f"{name}[{i}]", error=InputError) for i, v in enumerate(items)], dtype=float)
 
 
 @dataclass(frozen=True)
@@ -35,13 +49,16 @@ class SpeedTable:
     ----------
     t : tuple of float, [s], strictly increasing
     v : tuple of float, [m/s], >= 0
+
+    Each may be given as SI numbers, a pint Quantity array, or a sequence of quantities or
+    strings with units (``("0 s", "2 s")``, ``("0 km/h", "36 km/h")``).
     """
 
     t: tuple[float, ...]
     v: tuple[float, ...]
 
     def __post_init__(self) -> None:
-        t, v = np.asarray(self.t, dtype=float), np.asarray(self.v, dtype=float)
+        t, v = _array(self.t, "time", "speed table.t"), _array(self.v, "speed", "speed table.v")
         if t.ndim != 1 or t.shape != v.shape or t.size < 1:
             raise InputError(f"speed table: expected at least one (t, v) pair, got {t.size}")
         if not (np.all(np.isfinite(t)) and np.all(np.isfinite(v))):
@@ -54,8 +71,17 @@ class SpeedTable:
         object.__setattr__(self, "v", tuple(float(a) for a in v))
 
     def speed(self, t: np.ndarray) -> np.ndarray:
-        """``v(t)`` [m/s]."""
-        return np.interp(np.asarray(t, dtype=float), self.t, self.v)
+        """The speed at times ``t``.
+
+        Parameters
+        ----------
+        t : ndarray, any shape, [s]
+
+        Returns
+        -------
+        v : ndarray, shape of ``t``, [m/s]
+        """
+        return np.interp(to_si_array(t, "time", name="t", error=InputError), self.t, self.v)
 
     def _antiderivative(self, t: np.ndarray) -> np.ndarray:
         tk, vk = np.asarray(self.t), np.asarray(self.v)
@@ -72,7 +98,17 @@ class SpeedTable:
         return Fk[i] + vk[i] * dt + 0.5 * a * dt * dt
 
     def distance(self, t: np.ndarray) -> np.ndarray:
-        """``integral_0^t v dt`` [m], exact for the piecewise-linear ``v``."""
+        """``integral_0^t v dt``, exact for the piecewise-linear ``v``.
+
+        Parameters
+        ----------
+        t : ndarray, any shape, [s]
+
+        Returns
+        -------
+        ndarray, shape of ``t``, [m]
+        """
+        t = to_si_array(t, "time", name="t", error=InputError)
         return self._antiderivative(t) - self._antiderivative(np.array(0.0))
 
 
@@ -84,6 +120,9 @@ class Motion:
     ----------
     speed : float [m/s] (>= 0) or SpeedTable
     start : float, [m]
+
+    ``speed`` and ``start`` may be SI floats, pint Quantities or strings with a unit
+    (``"36 km/h"``).
     """
 
     speed: float | SpeedTable = 0.0
@@ -91,16 +130,24 @@ class Motion:
 
     def __post_init__(self) -> None:
         if not isinstance(self.speed, SpeedTable):
-            if isinstance(self.speed, bool) or not isinstance(self.speed, (int, float)) \
-                    or not math.isfinite(self.speed) or self.speed < 0:
+            speed = to_si(self.speed, "speed", name="speed", error=InputError)
+            if speed < 0:
                 raise InputError(f"speed: expected a finite speed >= 0 m/s or a SpeedTable, got {self.speed!r}")
-            object.__setattr__(self, "speed", float(self.speed))
-        if isinstance(self.start, bool) or not isinstance(self.start, (int, float)) or not math.isfinite(self.start):
-            raise InputError(f"start: expected a finite position in m, got {self.start!r}")
+            object.__setattr__(self, "speed", speed)
+        object.__setattr__(self, "start", to_si(self.start, "length", name="start", error=InputError))
 
     def x_front(self, t: np.ndarray) -> np.ndarray:
-        """Position of the front magnets ``x_f(t)`` [m], shape of ``t``."""
-        t = np.asarray(t, dtype=float)
+        """Position of the front magnets ``x_f(t)``.
+
+        Parameters
+        ----------
+        t : ndarray, any shape, [s]
+
+        Returns
+        -------
+        ndarray, shape of ``t``, [m]
+        """
+        t = to_si_array(t, "time", name="t", error=InputError)
         if isinstance(self.speed, SpeedTable):
             return self.start + self.speed.distance(t)
         return self.start + self.speed * t
@@ -118,6 +165,8 @@ class Jump:
     speed : float, [m/s], > 0
         Speed at which the jump passes under the sensor.
     length : float, [m]
+
+    The quantities may be SI floats, pint Quantities or strings with a unit, converted here.
     """
 
     corner: int
@@ -126,8 +175,22 @@ class Jump:
     speed: float
     length: float = 0.02
 
+    def __post_init__(self) -> None:
+        for key, kind in (("height", "length"), ("start", "time"), ("speed", "speed"), ("length", "length")):
+            object.__setattr__(self, key, to_si(getattr(self, key), kind, name=f"jump.{key}", error=InputError))
+        jump(np.zeros(1), self.corner, self.height, self.start, self.speed, self.length)   # the checks of jump
+
     def inputs(self, t: np.ndarray) -> np.ndarray:
-        """``h`` of this jump alone: ndarray, shape (N, 4) [m]."""
+        """``h`` of this jump alone.
+
+        Parameters
+        ----------
+        t : ndarray, shape (N,), [s]
+
+        Returns
+        -------
+        h : ndarray, shape (N, 4), [m]
+        """
         return jump(t, self.corner, self.height, self.start, self.speed, self.length)
 
 
@@ -156,7 +219,18 @@ class CornerInputs:
         return not np.array_equal(self.h, self.hs)
 
     def corner_positions(self, l_v: float) -> np.ndarray:
-        """``x_k(t)`` of the magnets: ndarray, shape (N, 4) [m]."""
+        """``x_k(t)`` of the magnets.
+
+        Parameters
+        ----------
+        l_v : float, [m]
+            Distance from the front to the rear magnets.
+
+        Returns
+        -------
+        ndarray, shape (N, 4), [m]
+        """
+        l_v = to_si(l_v, "length", name="l_v", error=InputError)
         return self.x_front[:, None] - l_v * np.asarray(CORNER_BEHIND, dtype=float)[None, :]
 
 
@@ -181,11 +255,13 @@ def corner_inputs(guideway: Guideway, motion: Motion, t: np.ndarray, l_v: float,
     CornerInputs
         ``h[:, k-1] = r_rail(k)(x_k)``, ``hs[:, k-1] = r_rail(k)(x_k + d_s)``, plus the jumps.
     """
-    t = np.asarray(t, dtype=float)
+    t = to_si_array(t, "time", name="t", error=InputError)
     if t.ndim != 1:
         raise InputError(f"t: expected a 1-D time vector, got shape {t.shape}")
-    if not (math.isfinite(sensor_offset) and math.isfinite(l_v) and l_v > 0):
-        raise InputError("l_v, sensor_offset: expected finite lengths, l_v > 0")
+    l_v = to_si(l_v, "length", name="l_v", error=InputError)
+    sensor_offset = to_si(sensor_offset, "length", name="sensor_offset", error=InputError)
+    if not l_v > 0:
+        raise InputError(f"l_v: expected a length > 0 m, got {l_v!r}")
     xf = motion.x_front(t)
     n = t.size
     front, rear = xf, xf - l_v

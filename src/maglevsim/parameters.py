@@ -23,7 +23,7 @@ from pathlib import Path
 
 from .errors import ParameterError
 from .io import atomic_write_text
-from .units import format_quantity, parse_quantity
+from .units import format_quantity, parse_quantity, to_si
 
 __all__ = ["Parameters", "PARAMETER_SPEC"]
 
@@ -74,6 +74,10 @@ _PHYSICAL = [
 class Parameters:
     """Every quantity of Table 1 plus the body's inertias, SI units (frequencies in Hz).
 
+    Each field may be given as an SI float, a pint Quantity or a string with its unit
+    (``K_z="-215 N/mm"``), converted once here (kind from :data:`PARAMETER_SPEC`); a wrong
+    dimension raises :class:`~maglevsim.ParameterError` naming the key.
+
     Attributes
     ----------
     m : float, [kg]
@@ -120,11 +124,7 @@ class Parameters:
             v = getattr(self, f.name)
             if v is None and f.name in ("I_xx", "I_yy"):
                 continue
-            if isinstance(v, bool) or not isinstance(v, (int, float)):
-                raise ParameterError(f"{f.name}: expected a number, got {v!r}")
-            if not math.isfinite(v):
-                raise ParameterError(f"{f.name}: expected a finite number, got {v!r}")
-            object.__setattr__(self, f.name, float(v))
+            object.__setattr__(self, f.name, to_si(v, PARAMETER_SPEC[f.name][0], name=f.name, error=ParameterError))
         if self.m > 0 and self.I_xx is None:
             object.__setattr__(self, "I_xx", self.m * self.w_v**2 / 12.0)
         if self.m > 0 and self.I_yy is None:
@@ -140,12 +140,24 @@ class Parameters:
         """Table 1 of the paper, with the plate inertias of MODEL.md."""
         return cls()
 
-    def replace(self, **changes: float) -> "Parameters":
-        """A copy with some quantities changed (SI units); validated like the original."""
+    def replace(self, **changes: object) -> "Parameters":
+        """A copy with some quantities changed; validated like the original.
+
+        Parameters
+        ----------
+        **changes : float, str or pint.Quantity
+            Key of :data:`PARAMETER_SPEC` -> new value: an SI float, a pint Quantity or a string
+            with its unit (``K_z="-200 N/mm"``).
+
+        Returns
+        -------
+        Parameters
+        """
         unknown = sorted(set(changes) - set(PARAMETER_SPEC))
         if unknown:
             raise ParameterError(f"{unknown[0]}: unknown parameter; expected one of {', '.join(PARAMETER_SPEC)}")
-        return dataclasses.replace(self, **changes)
+        values = {k: to_si(v, PARAMETER_SPEC[k][0], name=k, error=ParameterError) for k, v in changes.items()}
+        return dataclasses.replace(self, **values)
 
     @classmethod
     def from_mapping(cls, data: dict, *, where: str = "", base: "Parameters | None" = None) -> "Parameters":
@@ -153,6 +165,19 @@ class Parameters:
 
         Keys not given keep the values of ``base`` (Table 1 by default). Nothing is half-loaded:
         the first bad key raises :class:`ParameterError` and no object is made.
+
+        Parameters
+        ----------
+        data : dict str -> str
+            Each quantity with its unit (bare numbers only for dimensionless keys).
+        where : str
+            File name put in front of error messages.
+        base : Parameters, optional
+            Values of the keys not given; default Table 1.
+
+        Returns
+        -------
+        Parameters
         """
         prefix = f"{where}: " if where else ""
         values: dict[str, float] = {}
@@ -175,7 +200,16 @@ class Parameters:
 
     @classmethod
     def from_toml(cls, path: str | os.PathLike) -> "Parameters":
-        """Read a parameter file (TOML, each quantity with its unit). Missing keys keep Table 1."""
+        """Read a parameter file (TOML, each quantity with its unit). Missing keys keep Table 1.
+
+        Parameters
+        ----------
+        path : str or os.PathLike
+
+        Returns
+        -------
+        Parameters
+        """
         path = Path(path)
         try:
             text = path.read_text(encoding="utf-8")
@@ -190,7 +224,12 @@ class Parameters:
         return cls.from_mapping(data, where=str(path))
 
     def to_mapping(self) -> dict[str, str]:
-        """Each quantity as a string with the unit of a parameter file (``"-215 N/mm"``)."""
+        """Each quantity as a string with the unit of a parameter file (``"-215 N/mm"``).
+
+        Returns
+        -------
+        dict str -> str
+        """
         out = {}
         for key, (kind, unit, _) in PARAMETER_SPEC.items():
             unit_for_pint = "" if unit == "V/V" else ("s" if unit == "V*s/V" else unit)
@@ -201,7 +240,12 @@ class Parameters:
         return out
 
     def to_toml(self, path: str | os.PathLike) -> None:
-        """Write a parameter file with units and one comment per line (atomically)."""
+        """Write a parameter file with units and one comment per line (atomically).
+
+        Parameters
+        ----------
+        path : str or os.PathLike
+        """
         lines = [
             "# maglevsim parameter file: every quantity with its unit (pint syntax).",
             "# Frequencies are cycles per second (Hz). Keys left out keep the paper's Table 1.",
