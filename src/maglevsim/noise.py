@@ -31,6 +31,7 @@ import numpy as np
 
 from .errors import InputError
 from .simulation import Result
+from .units import to_si, to_si_array
 
 __all__ = ["NoiseModel", "measure", "MEASURED_UNITS"]
 
@@ -40,10 +41,16 @@ _PREFIX = {"gap": "g", "current": "i", "acceleration": "a"}
 MEASURED_UNITS = {"gap": "m", "current": "A", "acceleration": "m/s^2"}
 
 
-def _nonneg(key: str, v: float) -> float:
-    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0:
+#: Kind (:data:`maglevsim.units.DIMENSIONS`) of each channel group's noise and quantization step.
+_KIND = {"gap": "length", "current": "current", "acceleration": "acceleration"}
+
+
+def _nonneg(key: str, v: object, kind: str) -> float:
+    """``v`` (SI float, pint Quantity or string with a unit) as a finite SI float >= 0."""
+    value = to_si(v, kind, name=f"noise.{key}", error=InputError)
+    if value < 0:
         raise InputError(f"noise.{key}: expected a finite value >= 0, got {v!r}")
-    return float(v)
+    return value
 
 
 @dataclass(frozen=True)
@@ -68,6 +75,9 @@ class NoiseModel:
         Step per group (``"gap"``, ``"current"``, ``"acceleration"``); 0 or missing: none.
     logging_rate : float or None, [Hz]
         Samples per second of the logger; None: the simulation's rate.
+
+    Every quantity may be an SI float, a pint Quantity or a string with its unit (``"2 um"``,
+    ``"1 kHz"``), converted here; a wrong dimension raises :class:`~maglevsim.InputError`.
     """
 
     seed: int
@@ -82,38 +92,56 @@ class NoiseModel:
     def __post_init__(self) -> None:
         if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
             raise InputError(f"noise.seed: expected an integer >= 0, got {self.seed!r}")
-        for key in ("gap", "current", "acceleration", "acceleration_drift"):
-            object.__setattr__(self, key, _nonneg(key, getattr(self, key)))
+        for key in _GROUPS:
+            object.__setattr__(self, key, _nonneg(key, getattr(self, key), _KIND[key]))
+        object.__setattr__(self, "acceleration_drift",
+                           _nonneg("acceleration_drift", self.acceleration_drift, "acceleration_random_walk"))
         bias = self.acceleration_bias
+        if hasattr(bias, "magnitude") and np.ndim(bias.magnitude) == 1:
+            bias = list(to_si_array(bias, "acceleration", name="noise.acceleration_bias", error=InputError))
         if isinstance(bias, (list, tuple, np.ndarray)):
             if len(bias) != 4:
                 raise InputError(f"noise.acceleration_bias: expected one value or 4 (corners 1..4), got {len(bias)}")
-            vals = tuple(float(b) for b in bias)
+            vals = tuple(to_si(b, "acceleration", name=f"noise.acceleration_bias[{k}]", error=InputError)
+                         for k, b in enumerate(bias))
         else:
-            vals = (float(bias),) * 4
-        if not all(math.isfinite(b) for b in vals):
-            raise InputError("noise.acceleration_bias: expected finite values")
+            vals = (to_si(bias, "acceleration", name="noise.acceleration_bias", error=InputError),) * 4
         object.__setattr__(self, "acceleration_bias", vals)
         q = dict(self.quantization)
         for key, step in q.items():
             if key not in _GROUPS:
                 raise InputError(f"noise.quantization.{key}: unknown channel group; expected one of {', '.join(_GROUPS)}")
-            q[key] = _nonneg(f"quantization.{key}", step)
+            q[key] = _nonneg(f"quantization.{key}", step, _KIND[key])
         object.__setattr__(self, "quantization", q)
         if self.logging_rate is not None:
-            r = self.logging_rate
-            if isinstance(r, bool) or not isinstance(r, (int, float)) or not math.isfinite(r) or r <= 0:
-                raise InputError(f"noise.logging_rate: expected a rate > 0 Hz, got {r!r}")
-            object.__setattr__(self, "logging_rate", float(r))
+            r = to_si(self.logging_rate, "frequency", name="noise.logging_rate", error=InputError)
+            if r <= 0:
+                raise InputError(f"noise.logging_rate: expected a rate > 0 Hz, got {self.logging_rate!r}")
+            object.__setattr__(self, "logging_rate", r)
 
     @staticmethod
     def channels() -> tuple[str, ...]:
-        """Names of the measured channels: ``g1_meas..g4_meas, i1_meas.., a1_meas..``."""
+        """Names of the measured channels: ``g1_meas..g4_meas, i1_meas.., a1_meas..``.
+
+        Returns
+        -------
+        tuple of str, length 12
+        """
         return tuple(f"{_PREFIX[g]}{k}_meas" for g in _GROUPS for k in range(1, 5))
 
     def logging_times(self, t: np.ndarray) -> np.ndarray:
-        """The logger's sample times [s] within ``t[0]..t[-1]``: ``t`` itself if no rate is given."""
-        t = np.asarray(t, dtype=float)
+        """The logger's sample times within ``t[0]..t[-1]``: ``t`` itself if no rate is given.
+
+        Parameters
+        ----------
+        t : ndarray, shape (N,), [s]
+            The simulation's times.
+
+        Returns
+        -------
+        ndarray, shape (n,), [s]
+        """
+        t = to_si_array(t, "time", name="t", error=InputError)
         if self.logging_rate is None:
             return t
         span = t[-1] - t[0]

@@ -16,12 +16,11 @@ command line, :meth:`ModelOptions.from_mapping` reads quantities with their unit
 from __future__ import annotations
 
 import dataclasses
-import math
 from dataclasses import dataclass, fields
 from typing import Mapping
 
 from ..errors import ParameterError
-from ..units import parse_quantity
+from ..units import parse_quantity, to_si
 
 __all__ = ["MODELS", "DISCRETIZATIONS", "ModelOptions", "OPTION_SPEC"]
 
@@ -60,6 +59,10 @@ _OPTIONAL = ("static_load", "current_limit", "slew_limit", "contact_gap", "max_s
 @dataclass(frozen=True)
 class ModelOptions:
     """Every setting of the fidelity models (SI units; frequencies in Hz).
+
+    Each quantity may be given as an SI float, a pint Quantity or a string with its unit
+    (``sample_rate="1.82 kHz"``), converted once here (kind from :data:`OPTION_SPEC`); a wrong
+    dimension raises :class:`~maglevsim.ParameterError` naming the key.
 
     Attributes
     ----------
@@ -126,9 +129,7 @@ class ModelOptions:
                 continue
             if v is None and f.name in _OPTIONAL:
                 continue
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-                raise ParameterError(f"{f.name}: expected a finite number, got {v!r}")
-            object.__setattr__(self, f.name, float(v))
+            object.__setattr__(self, f.name, to_si(v, OPTION_SPEC[f.name][0], name=f.name, error=ParameterError))
         checks = [
             ("sample_rate", lambda v: v > 0, "> 0 Hz"),
             ("static_load", lambda v: v is None or v > 0, "> 0 N (the magnets carry the vehicle)"),
@@ -147,7 +148,18 @@ class ModelOptions:
                 raise ParameterError(f"{key}: expected {expected}, got {getattr(self, key)!r}")
 
     def replace(self, **changes) -> "ModelOptions":
-        """A copy with some settings changed (SI units); an unknown key raises ParameterError."""
+        """A copy with some settings changed; an unknown key raises ParameterError.
+
+        Parameters
+        ----------
+        **changes : float, str, pint.Quantity or None
+            Key of :data:`OPTION_SPEC` -> new value (an SI float, a quantity or a string with
+            its unit; a name for the choices; None to switch an optional limit off).
+
+        Returns
+        -------
+        ModelOptions
+        """
         unknown = sorted(set(changes) - set(OPTION_SPEC))
         if unknown:
             raise ParameterError(f"{unknown[0]}: unknown model option; expected one of {', '.join(OPTION_SPEC)}")
@@ -159,6 +171,19 @@ class ModelOptions:
 
         Keys not given keep ``base`` (the defaults). Nothing is half-read: the first bad key raises
         :class:`~maglevsim.ParameterError` naming it.
+
+        Parameters
+        ----------
+        data : mapping str -> str
+            Key of :data:`OPTION_SPEC` -> quantity with its unit, a choice, or ``"off"``.
+        where : str
+            File name put in front of error messages.
+        base : ModelOptions, optional
+            Values of the keys not given; default the defaults.
+
+        Returns
+        -------
+        ModelOptions
         """
         prefix = f"{where}: " if where else ""
         values: dict = {}
