@@ -22,7 +22,7 @@ import numbers
 import numpy as np
 import pint
 
-__all__ = ["ureg", "Quantity", "parse_quantity", "to_si", "to_si_array", "format_quantity", "DIMENSIONS",
+__all__ = ["ureg", "Quantity", "parse_quantity", "to_si", "to_si_array", "format_quantity", "convert", "DIMENSIONS",
            "UnitError"]
 
 ureg = pint.UnitRegistry(on_redefinition="ignore")
@@ -215,3 +215,31 @@ def format_quantity(value_si: float, unit: str, kind: str) -> str:
     mag = Quantity(value_si, target).to(unit).magnitude if unit else value_si
     text = f"{mag:.12g}"
     return f"{text} {unit}".strip()
+
+
+def convert(magnitude: float, unit: str, target: str, *, name: str = "value", error: type = UnitError) -> float:
+    """A magnitude in ``unit`` expressed in ``target`` (both unit texts, ``"km/h"`` -> ``"m/s"``).
+
+    For tables that keep their own unit (a campaign's distributions); SI conversion at the API's
+    edge is :func:`to_si`.
+
+    Parameters
+    ----------
+    magnitude : float
+    unit : str
+        Unit of ``magnitude`` (pint syntax).
+    target : str
+        Unit wanted.
+    name : str
+        Name for the error message.
+    error : type
+        Exception class raised when the units are unknown or of different dimensions.
+
+    Returns
+    -------
+    float
+    """
+    try:
+        return float(Quantity(float(magnitude), unit).to(target).magnitude)
+    except Exception as exc:           # pint's undefined-unit and dimensionality errors
+        raise error(f"{name}: {magnitude!r} {unit} does not convert to {target} ({type(exc).__name__})") from None

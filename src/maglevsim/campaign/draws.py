@@ -28,7 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..units import Quantity
+from ..units import convert
 
 __all__ = ["Uniform", "Normal", "LogNormal", "Choice", "Relative", "DISTRIBUTIONS", "SEED_LIMIT", "split_quantity",
            "draw_value", "representative_values", "scenario_streams", "derived_seeds"]
@@ -62,10 +62,7 @@ def _in_unit(value: object, unit: str) -> float:
         return mag
     if not own or not unit:
         raise ValueError("mixes values with and without a unit")
-    try:
-        return float(Quantity(mag, own).to(unit).magnitude)
-    except Exception as exc:           # pint's undefined-unit and dimensionality errors
-        raise ValueError(f"{value!r} does not convert to {unit} ({type(exc).__name__})") from None
+    return convert(mag, own, unit, name=repr(value), error=ValueError)
 
 
 def _text(magnitude: float, unit: str):
