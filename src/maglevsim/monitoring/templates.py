@@ -14,11 +14,13 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.interpolate import make_interp_spline
 
+from ..errors import InputError
 from ..geometry import RAIL_CORNERS
 from ..inputs import cosine_step
 from ..loop import closed_loop
 from ..parameters import Parameters
 from ..simulation import simulate
+from ..units import to_si
 
 __all__ = ["StepTemplate", "step_template"]
 
@@ -45,21 +47,37 @@ class StepTemplate:
 
     @property
     def pre(self) -> float:
+        """Window before the step [s]."""
         return float(-self.s[0])
 
     @property
     def post(self) -> float:
+        """Window after the step [s]."""
         return float(self.s[-1])
 
     def derivative(self, s: np.ndarray) -> np.ndarray:
-        """d/ds of the template at ``s`` [1/s per unit step], shape (len(s), n_channels)."""
+        """d/ds of the template.
+
+        Parameters
+        ----------
+        s : ndarray, shape (L,), [s]
+
+        Returns
+        -------
+        ndarray, shape (L, n_channels), [1/s per unit step]
+        """
         s = np.asarray(s, dtype=float)
         d = self.dspline(np.clip(s, self.s[0], self.s[-1]))
         d[(s < self.s[0]) | (s > self.s[-1])] = 0.0
         return d
 
     def __call__(self, s: np.ndarray) -> np.ndarray:
-        """Template at times ``s`` [s] (any); zero before the window, its last value after.
+        """Template at times ``s``; zero before the window, its last value after.
+
+        Parameters
+        ----------
+        s : ndarray, shape (L,), [s]
+            Times relative to the front magnet meeting the step.
 
         Returns
         -------
@@ -74,10 +92,43 @@ class StepTemplate:
 def step_template(params: Parameters, rail: str, speed: float, dt: float, channels: tuple[str, ...], *,
                   oversample: int = 16, pre: float = 0.02, post: float = 0.35, sensor_offset: float = 0.0,
                   length: float = 0.02) -> StepTemplate:
-    """Simulate the unit-step template of ``rail`` at ``speed`` [m/s] for a record step ``dt`` [s].
+    """Simulate the unit-step template of ``rail`` at ``speed`` for a record step ``dt``.
 
-    ``channels`` are record channel names (``g<k>`` is the gap sensor's reading ``c_k + hs_k``).
+    Parameters
+    ----------
+    params : Parameters
+        The vehicle.
+    rail : {"left", "right"}
+    speed : float, [m/s], > 0
+    dt : float, [s], > 0
+        The record's sample step.
+    channels : tuple of str
+        Record channel names (``g<k>`` is the gap sensor's reading ``c_k + hs_k``).
+    oversample : int, >= 1
+        Template grid steps per record step.
+    pre, post : float, [s]
+        Window before and after the front magnet meets the step.
+    sensor_offset : float, [m]
+        ``d_s``: each gap sensor this far ahead of its magnet.
+    length : float, [m], > 0
+        Transition length of eq. 19.
+
+    Every quantity may be an SI float, a pint Quantity or a string with its unit.
+
+    Returns
+    -------
+    StepTemplate
     """
+    speed = to_si(speed, "speed", name="speed", error=InputError)
+    dt = to_si(dt, "time", name="dt", error=InputError)
+    pre = to_si(pre, "time", name="pre", error=InputError)
+    post = to_si(post, "time", name="post", error=InputError)
+    sensor_offset = to_si(sensor_offset, "length", name="sensor_offset", error=InputError)
+    length = to_si(length, "length", name="length", error=InputError)
+    if not (speed > 0 and dt > 0):
+        raise InputError(f"speed, dt: expected > 0, got {speed!r} m/s and {dt!r} s")
+    if rail not in RAIL_CORNERS:
+        raise InputError(f"rail: expected one of {', '.join(RAIL_CORNERS)}, got {rail!r}")
     pre = max(pre, 2 * abs(sensor_offset) / speed + 4 * dt)
     dtf = dt / oversample
     n_pre = int(np.ceil(pre / dtf))
