@@ -16,13 +16,12 @@ from typing import Mapping
 import numpy as np
 
 from ..errors import RecordError
+from ..geometry import RAIL_CORNERS
 
 __all__ = ["Record", "read_record", "CHANNELS", "RAIL_CORNERS"]
 
 #: Channel names a record may carry.
 CHANNELS: tuple[str, ...] = tuple(f"{p}{k}" for p in "gia" for k in range(1, 5))
-#: Corners on each rail: (front, rear).
-RAIL_CORNERS = {"left": (1, 2), "right": (3, 4)}
 
 
 @dataclass(frozen=True, eq=False)

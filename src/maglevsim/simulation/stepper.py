@@ -17,10 +17,10 @@ from ..units import to_si
 from .checks import check_finite
 from .discrete import discretize
 
-__all__ = ["StreamState", "Stepper", "COND_LIMIT"]
+__all__ = ["StreamState", "Stepper"]
 
 #: Largest condition number of the eigenvector matrix for which the modal recurrence is used.
-COND_LIMIT = 1e8
+_COND_LIMIT = 1e8
 
 
 @dataclass(frozen=True, eq=False)
@@ -104,7 +104,7 @@ class Stepper:
             pair, real = np.flatnonzero(lam.imag > 0), np.flatnonzero(lam.imag == 0)
             Vp = V[:, pair]
             T = np.hstack([Vp.real, Vp.imag, V[:, real].real])
-            if method == "auto" and (T.shape[1] != n or np.linalg.cond(T) > COND_LIMIT):
+            if method == "auto" and (T.shape[1] != n or np.linalg.cond(T) > _COND_LIMIT):
                 T = None
         if T is None or method == "dense":
             T, Phi = np.eye(n), d.Phi.copy()
