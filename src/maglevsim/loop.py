@@ -70,6 +70,12 @@ def balance(sys: LinearSystem) -> tuple[LinearSystem, np.ndarray]:
 def plant(p: Parameters, *, separate_sensor_input: bool = False) -> LinearSystem:
     """The plant of eq. 15: amplifiers, body and sensors, without the controller.
 
+    Parameters
+    ----------
+    p : Parameters
+    separate_sensor_input : bool
+        Give the sensors their own inputs ``hs1..hs4`` [m].
+
     Inputs ``h1..h4`` [m] (and ``hs1..hs4`` [m] if ``separate_sensor_input``), ``u1..u4`` [V].
     Outputs: as :data:`OUTPUTS` less ``u``; ``s1..s4`` [V] is the plant output ``y`` of eq. 15.
     """

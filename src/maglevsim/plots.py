@@ -22,7 +22,15 @@ CORNER_LAYOUT = {k: (CORNER_RAIL_INDEX[k - 1], 1 if k in FRONT else 0) for k in 
 
 
 def save_figure(fig, path: str | os.PathLike, dpi: int = 120) -> None:
-    """Save ``fig`` as PNG atomically and close it."""
+    """Save ``fig`` as PNG atomically and close it.
+
+    Parameters
+    ----------
+    fig : matplotlib.figure.Figure
+    path : str or os.PathLike
+    dpi : int
+        Dots per inch.
+    """
     try:
         atomic_write(path, lambda p: fig.savefig(p, dpi=dpi, format="png"))
     finally:
@@ -41,8 +49,16 @@ def corner_figure(result: Result, prefix: str, *, scale: float = 1.0, unit: str 
         ``"c"`` for clearances, ``"i"`` for currents.
     scale : float
         Factor from SI to the plotted unit (1e3 for mm).
+    unit : str
+        The plotted unit, for the axis labels.
+    title : str
+        Figure title.
     overlays : dict label -> Result, optional
         Further records drawn over the first (for example measured data).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
     """
     fig, axes = plt.subplots(2, 2, figsize=(10, 6), sharex=True, sharey=True)
     for k, (r, c) in CORNER_LAYOUT.items():
@@ -65,7 +81,18 @@ def corner_figure(result: Result, prefix: str, *, scale: float = 1.0, unit: str 
 
 def estimate_figure(record, estimate):
     """The estimate over the signals: per rail, the front and rear gap readings against position,
-    the detected steps marked (height in the legend), and the estimated profile below."""
+    the detected steps marked (height in the legend), and the estimated profile below.
+
+    Parameters
+    ----------
+    record : maglevsim.monitoring.Record
+        The onboard record (gap channels ``g1..g4`` [m]).
+    estimate : maglevsim.monitoring.Estimate
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
     fig, axes = plt.subplots(3, 1, figsize=(11, 8), sharex=True)
     x = record.x_front()
     for ax, (rail, (front, rear)) in zip(axes, RAIL_CORNERS.items()):
@@ -101,6 +128,15 @@ def time_figure(run):
     """Inputs ``h_k``, clearances ``c_k`` and effective gaps ``g_k`` [mm] against time, per corner.
 
     Dotted lines: the times at which each corner passes a joint on its rail.
+
+    Parameters
+    ----------
+    run : maglevsim.scenario.ScenarioRun
+        A run of a scenario (its result, inputs, scenario and joints).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
     """
     res, inp = run.result, run.inputs
     l_v = run.scenario.params.l_v
@@ -131,7 +167,17 @@ def time_figure(run):
 
 
 def position_figure(run):
-    """Rail profiles, and each magnet's effective gap ``g_k`` at its position; joints marked on their rails."""
+    """Rail profiles, and each magnet's effective gap ``g_k`` at its position; joints marked on their rails.
+
+    Parameters
+    ----------
+    run : maglevsim.scenario.ScenarioRun
+        A run of a scenario (its result, inputs, scenario and joints).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
     res, inp = run.result, run.inputs
     sc = run.scenario
     x_corner = inp.corner_positions(sc.params.l_v)

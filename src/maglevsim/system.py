@@ -20,7 +20,18 @@ __all__ = ["LinearSystem", "connect", "series_names"]
 
 
 def series_names(prefix: str, n: int = 4) -> tuple[str, ...]:
-    """``("c1", "c2", "c3", "c4")`` for ``prefix="c"``."""
+    """``("c1", "c2", "c3", "c4")`` for ``prefix="c"``.
+
+    Parameters
+    ----------
+    prefix : str
+    n : int
+        Number of names, numbered from 1.
+
+    Returns
+    -------
+    tuple of str
+    """
     return tuple(f"{prefix}{k}" for k in range(1, n + 1))
 
 
@@ -151,7 +162,19 @@ class LinearSystem:
         return bool(np.all(self.poles().real < 0))
 
     def check_stable(self, *, on_unstable: str = "raise", what: str = "closed loop") -> "LinearSystem":
-        """Raise :class:`StabilityError` (or warn, ``on_unstable="warn"``) listing unstable poles."""
+        """Raise :class:`StabilityError` (or warn) listing the unstable poles.
+
+        Parameters
+        ----------
+        on_unstable : {"raise", "warn", "ignore"}
+        what : str
+            Name of the system in the message.
+
+        Returns
+        -------
+        LinearSystem
+            ``self``.
+        """
         p = self.poles()
         bad = p[p.real >= 0]
         if bad.size:
@@ -166,7 +189,12 @@ class LinearSystem:
         return self
 
     def freqresp(self, freqs_hz: np.ndarray) -> np.ndarray:
-        """Frequency response ``C (j w I - A)^-1 B + D`` at ``freqs_hz`` [Hz].
+        """Frequency response ``C (j w I - A)^-1 B + D``.
+
+        Parameters
+        ----------
+        freqs_hz : ndarray, shape (n_f,), [Hz]
+            Frequencies in cycles per second (``w = 2 pi f``).
 
         Returns
         -------

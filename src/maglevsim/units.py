@@ -134,6 +134,18 @@ def to_si(value: object, kind: str, *, name: str, error: type = UnitError, where
 def to_si_array(value: object, kind: str, *, name: str, error: type = UnitError) -> np.ndarray:
     """Like :func:`to_si` for an array: plain arrays are SI, a pint Quantity array is converted.
 
+    Parameters
+    ----------
+    value : array_like, str or pint.Quantity
+        Numbers in the SI unit of ``kind``, a pint Quantity (scalar or array) or a string with
+        a unit.
+    kind : str
+        One of :data:`DIMENSIONS`.
+    name : str
+        Argument name for the error message.
+    error : type
+        Exception class raised (a subclass of ValueError).
+
     Returns
     -------
     ndarray of float
@@ -210,7 +222,21 @@ def parse_quantity(key: str, value: object, kind: str, *, error=ValueError, wher
 
 
 def format_quantity(value_si: float, unit: str, kind: str) -> str:
-    """Write an SI value in ``unit`` as ``"<number> <unit>"`` with 12 significant digits."""
+    """Write an SI value in ``unit`` as ``"<number> <unit>"`` with 12 significant digits.
+
+    Parameters
+    ----------
+    value_si : float
+        In the SI unit of ``kind``.
+    unit : str
+        Unit to write it in (pint syntax); ``""`` for none.
+    kind : str
+        One of :data:`DIMENSIONS`.
+
+    Returns
+    -------
+    str
+    """
     target = DIMENSIONS[kind]
     mag = Quantity(value_si, target).to(unit).magnitude if unit else value_si
     text = f"{mag:.12g}"

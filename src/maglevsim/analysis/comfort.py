@@ -56,7 +56,18 @@ WK = Weighting(f1=0.4, f2=100.0, f3=12.5, f4=12.5, Q4=0.63, f5=2.37, Q5=0.91, f6
 
 
 def weighting_response(f_hz: np.ndarray, w: Weighting = WK) -> np.ndarray:
-    """The weighting ``H(j 2 pi f)`` straight from the definition (complex, same shape as ``f_hz``)."""
+    """The weighting ``H(j 2 pi f)`` straight from the definition.
+
+    Parameters
+    ----------
+    f_hz : ndarray, any shape, [Hz]
+    w : Weighting
+        Default Wk.
+
+    Returns
+    -------
+    ndarray, complex, shape of ``f_hz``
+    """
     p = 2j * np.pi * np.asarray(f_hz, dtype=float)
     w1, w2, w3, w4, w5, w6 = (2 * np.pi * f for f in (w.f1, w.f2, w.f3, w.f4, w.f5, w.f6))
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -85,6 +96,17 @@ def weighting_filter(w: Weighting = WK, *, input: str = "az", output: str = "aw"
 
     Each factor is one well-scaled second-order section (see the module docstring); for a factor
     whose corner is infinite (other weightings) use the definition, not this filter.
+
+    Parameters
+    ----------
+    w : Weighting
+        Default Wk.
+    input, output : str
+        Signal names of the filter's input and output.
+
+    Returns
+    -------
+    LinearSystem
     """
     if not all(math.isfinite(f) and f > 0 for f in (w.f1, w.f2, w.f3, w.f4, w.f5, w.f6)):
         raise InputError("weighting_filter: every corner frequency must be finite and > 0")
@@ -115,6 +137,13 @@ def running_rms(t: np.ndarray, a: np.ndarray, tau: float = 1.0) -> np.ndarray:
     ``a`` is taken as zero before ``t[0]`` (a record that starts at rest). Trapezoidal rule on
     the given (possibly uneven) samples.
 
+    Parameters
+    ----------
+    t : ndarray, shape (N,), [s]
+    a : ndarray, shape (N,), [m/s^2] (or any unit)
+    tau : float, [s]
+        Integration time.
+
     Returns
     -------
     ndarray, shape (N,), [unit of a]
@@ -126,11 +155,32 @@ def running_rms(t: np.ndarray, a: np.ndarray, tau: float = 1.0) -> np.ndarray:
 
 
 def mtvv(t: np.ndarray, a: np.ndarray, tau: float = 1.0) -> float:
-    """Maximum transient vibration value: the largest running r.m.s. (ISO 2631-1, eq. 3)."""
+    """Maximum transient vibration value: the largest running r.m.s. (ISO 2631-1, eq. 3).
+
+    Parameters
+    ----------
+    t : ndarray, shape (N,), [s]
+    a : ndarray, shape (N,), [m/s^2]
+    tau : float, [s]
+
+    Returns
+    -------
+    float, [m/s^2]
+    """
     return float(np.max(running_rms(t, a, tau)))
 
 
 def vdv(t: np.ndarray, a: np.ndarray) -> float:
-    """Vibration dose value ``(int a^4 dt)^(1/4)`` (ISO 2631-1, eq. 5) [m/s^1.75 for a in m/s^2]."""
+    """Vibration dose value ``(int a^4 dt)^(1/4)`` (ISO 2631-1, eq. 5).
+
+    Parameters
+    ----------
+    t : ndarray, shape (N,), [s]
+    a : ndarray, shape (N,), [m/s^2]
+
+    Returns
+    -------
+    float, [m/s^1.75]
+    """
     t, a = _check(t, a)
     return float(np.sum(0.5 * (a[1:] ** 4 + a[:-1] ** 4) * np.diff(t)) ** 0.25)

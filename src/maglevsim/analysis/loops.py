@@ -44,6 +44,11 @@ MODAL_LOOPS: tuple[str, ...] = ("heave", "roll", "pitch", "twist")
 def modal_basis(p: Parameters) -> np.ndarray:
     """``V = [W, t]``: corner vectors of heave [m/m], roll [m/rad], pitch [m/rad] and twist [-].
 
+    Parameters
+    ----------
+    p : Parameters
+        Its ``w_v``, ``l_v`` [m].
+
     Returns
     -------
     V : ndarray, shape (4, 4); column j is modal channel ``MODAL_LOOPS[j]``

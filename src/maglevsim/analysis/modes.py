@@ -101,6 +101,10 @@ def state_group(name: str) -> tuple[str, int | None, str]:
 
     ``kind`` names the state within its block (the same for all four corners); body states
     return their coordinate (``"z"``, ``"phi"``, ``"theta"``) and rate suffix.
+
+    Parameters
+    ----------
+    name : str
     """
     for rule, group in _RULES:
         m = rule.match(name)

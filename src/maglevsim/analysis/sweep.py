@@ -91,6 +91,7 @@ class SweepPoint:
     max_height: float
 
     def row(self) -> tuple:
+        """The point in the column order of :func:`sweep_table`."""
         return (self.case, self.speed, self.height, self.peak_gap_deviation, self.min_gap, self.peak_acceleration,
                 self.wk_mtvv, self.wk_vdv, self.max_height, self.max_height_widening, self.max_height_narrowing)
 
@@ -237,7 +238,16 @@ def speed_sweep(p: Parameters | None, speeds: Sequence[float], *, height: float 
 
 
 def sweep_table(points: Sequence[SweepPoint]) -> str:
-    """The sweep as CSV text: a header of SI-unit column names, then one row per crossing."""
+    """The sweep as CSV text: a header of SI-unit column names, then one row per crossing.
+
+    Parameters
+    ----------
+    points : sequence of SweepPoint
+
+    Returns
+    -------
+    str
+    """
     lines = [",".join(_CSV_COLUMNS)]
     for pt in points:
         row = pt.row()
@@ -246,5 +256,11 @@ def sweep_table(points: Sequence[SweepPoint]) -> str:
 
 
 def write_sweep_csv(points: Sequence[SweepPoint], path) -> None:
-    """Write :func:`sweep_table` to ``path`` atomically."""
+    """Write :func:`sweep_table` to ``path`` atomically.
+
+    Parameters
+    ----------
+    points : sequence of SweepPoint
+    path : str or os.PathLike
+    """
     atomic_write_text(path, sweep_table(points))

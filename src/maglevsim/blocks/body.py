@@ -37,6 +37,11 @@ def kinematics(p: Parameters) -> np.ndarray:
 def body(p: Parameters) -> LinearSystem:
     """The rigid body of eqs. 6-10 with the outputs of eqs. 5 and 18.
 
+    Parameters
+    ----------
+    p : Parameters
+        ``m``, ``I_xx``, ``I_yy``, ``w_v``, ``l_v``, ``K_z``, ``K_i``.
+
     States ``[z, phi, theta, z', phi', theta']`` [m, rad, rad, m/s, rad/s, rad/s].
     Inputs ``h1..h4`` [m] (irregularity under each magnet), ``i1..i4`` [A] (coil currents).
     Outputs ``c1..c4`` [m], ``g1..g4`` [m], ``a1..a4`` [m/s^2] (eq. 18), ``z, phi, theta``.

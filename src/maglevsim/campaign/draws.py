@@ -43,6 +43,15 @@ def split_quantity(value: object) -> tuple[float, str] | None:
     """``(magnitude, unit text)`` of ``"5 m/s"`` (``(5.0, "m/s")``) or a bare number (unit ``""``).
 
     None if ``value`` is not a number optionally followed by a unit (a name, a table, a boolean).
+
+    Parameters
+    ----------
+    value : object
+        As written in a campaign file.
+
+    Returns
+    -------
+    (float, str) or None
     """
     if isinstance(value, bool):
         return None
@@ -80,9 +89,20 @@ class Uniform:
     unit: str
 
     def draw(self, rng: np.random.Generator) -> float:
+        """One value, in ``unit``.
+
+        Parameters
+        ----------
+        rng : numpy.random.Generator
+
+        Returns
+        -------
+        float
+        """
         return float(rng.uniform(self.low, self.high))
 
     def representatives(self) -> tuple[float, ...]:
+        """Values that check the entry against the base scenario, in ``unit``."""
         return (self.low, self.high)
 
 
@@ -95,9 +115,20 @@ class Normal:
     unit: str
 
     def draw(self, rng: np.random.Generator) -> float:
+        """One value, in ``unit``.
+
+        Parameters
+        ----------
+        rng : numpy.random.Generator
+
+        Returns
+        -------
+        float
+        """
         return float(self.mean + self.std * rng.standard_normal())
 
     def representatives(self) -> tuple[float, ...]:
+        """Values that check the entry against the base scenario, in ``unit``."""
         return (self.mean,)
 
 
@@ -110,9 +141,20 @@ class LogNormal:
     unit: str
 
     def draw(self, rng: np.random.Generator) -> float:
+        """One value, in ``unit``.
+
+        Parameters
+        ----------
+        rng : numpy.random.Generator
+
+        Returns
+        -------
+        float
+        """
         return float(self.median * math.exp(self.sigma * rng.standard_normal()))
 
     def representatives(self) -> tuple[float, ...]:
+        """Values that check the entry against the base scenario, in ``unit``."""
         return (self.median,)
 
 
@@ -130,6 +172,16 @@ class Choice:
     magnitudes: tuple[float, ...] | None
 
     def pick(self, rng: np.random.Generator) -> int:
+        """Index of one option, each equally likely.
+
+        Parameters
+        ----------
+        rng : numpy.random.Generator
+
+        Returns
+        -------
+        int
+        """
         return int(rng.integers(len(self.options)))
 
 
@@ -146,10 +198,21 @@ class Relative:
     unit: str
 
     def draw(self, rng: np.random.Generator) -> float:
+        """One value, in ``unit``.
+
+        Parameters
+        ----------
+        rng : numpy.random.Generator
+
+        Returns
+        -------
+        float
+        """
         x = rng.standard_normal() if self.mode == "normal" else rng.uniform(-1.0, 1.0)
         return float(self.base * (1.0 + self.spread * x))
 
     def representatives(self) -> tuple[float, ...]:
+        """Values that check the entry against the base scenario, in ``unit``."""
         return (self.base * (1.0 + self.spread),)
 
 
@@ -162,6 +225,16 @@ def draw_value(dist, rng: np.random.Generator) -> tuple[object, float | str]:
 
     The recorded value is the magnitude in the distribution's unit (a float), or the option's
     text for a choice among names.
+
+    Parameters
+    ----------
+    dist : Uniform, Normal, LogNormal, Choice or Relative
+    rng : numpy.random.Generator
+
+    Returns
+    -------
+    written : str, float or object
+    recorded : float or str
     """
     if isinstance(dist, Choice):
         k = dist.pick(rng)
@@ -172,19 +245,52 @@ def draw_value(dist, rng: np.random.Generator) -> tuple[object, float | str]:
 
 
 def representative_values(dist) -> tuple[object, ...]:
-    """Values that check an entry against the base scenario before anything runs."""
+    """Values that check an entry against the base scenario before anything runs.
+
+    Parameters
+    ----------
+    dist : Uniform, Normal, LogNormal, Choice or Relative
+
+    Returns
+    -------
+    tuple
+        As they would be written into the scenario.
+    """
     if isinstance(dist, Choice):
         return dist.options
     return tuple(_text(m, dist.unit) for m in dist.representatives())
 
 
 def scenario_streams(seed: int, index: int) -> tuple[np.random.Generator, np.random.Generator]:
-    """The two generators of scenario ``index``: ``[vary]`` draws, then derived seeds."""
+    """The two generators of scenario ``index``: ``[vary]`` draws, then derived seeds.
+
+    Parameters
+    ----------
+    seed : int
+        The campaign's seed.
+    index : int
+        The scenario's index.
+
+    Returns
+    -------
+    draws, seeds : numpy.random.Generator
+    """
     draws, seeds = np.random.SeedSequence([int(seed), int(index)]).spawn(2)
     return np.random.default_rng(draws), np.random.default_rng(seeds)
 
 
 def derived_seeds(rng: np.random.Generator, paths: tuple[str, ...]) -> dict[str, int]:
-    """One seed in ``[0, 2**31)`` for each path, drawn in the given order (one number each)."""
+    """One seed in ``[0, 2**31)`` for each path, drawn in the given order (one number each).
+
+    Parameters
+    ----------
+    rng : numpy.random.Generator
+    paths : tuple of str
+        Dotted paths of the scenario's seeds.
+
+    Returns
+    -------
+    dict str -> int
+    """
     values = rng.integers(0, SEED_LIMIT, size=len(paths))
     return {p: int(v) for p, v in zip(paths, values)}

@@ -122,6 +122,10 @@ _WORKER_JOB: Job | None = None
 def watch_parent(pid: int) -> None:
     """End this worker process when process ``pid`` (the one running the campaign) is gone.
 
+    Parameters
+    ----------
+    pid : int
+
     A parent killed outright tells its pool nothing, and a pool worker blocks on its task queue
     for ever; this thread waits on the parent (a pidfd on Linux, else a poll each second) and
     exits the worker when it ends. Ctrl-C is left to the parent too.

@@ -108,7 +108,25 @@ class JointRun:
 
 def run_models(p: Parameters, t: np.ndarray, h: np.ndarray, hs: np.ndarray | None = None, *,
                models: Sequence[str] = MODELS, options: ModelOptions | None = None) -> dict[str, Result]:
-    """The same inputs under each model: model name -> result (all channels)."""
+    """The same inputs under each model.
+
+    Parameters
+    ----------
+    p : Parameters
+    t : ndarray, shape (N,), [s]
+    h : ndarray, shape (N, 4), [m]
+        Irregularity under the magnets.
+    hs : ndarray, shape (N, 4), [m], optional
+        Under the gap sensors; default ``h``.
+    models : sequence of str
+        Names of :data:`MODELS`.
+    options : ModelOptions, optional
+
+    Returns
+    -------
+    dict str -> Result
+        Model name -> result (all channels).
+    """
     return {m: simulate_model(m, p, t, h, hs, options=options) for m in models}
 
 
@@ -122,6 +140,20 @@ def difference_rows(results: Mapping[str, Result], case: str, reference: str = "
 
     Values in mm (clearances) and A (currents). A run stopped by a contact reports its last value
     as final and is flagged.
+
+    Parameters
+    ----------
+    results : mapping str -> Result
+        Model name -> result with ``c1..c4`` [m] and ``i1..i4`` [A].
+    case : str
+        Name of the case, copied into each row.
+    reference : str
+        Model the differences are taken from.
+
+    Returns
+    -------
+    list of dict
+        One row per model and channel.
     """
     ref = results.get(reference)
     rows = []
@@ -144,7 +176,16 @@ def difference_rows(results: Mapping[str, Result], case: str, reference: str = "
 
 def linearization_sweep(p: Parameters, heights: Sequence[float] = DEFAULT_HEIGHTS, run: PaperRun = PaperRun(), *,
                         options: ModelOptions | None = None) -> list[dict]:
-    """Nonlinear against linear model in the paper's run, for each jump height [m].
+    """Nonlinear against linear model in the paper's run, for each jump height.
+
+    Parameters
+    ----------
+    p : Parameters
+    heights : sequence of float, [m]
+        Jump heights (SI floats, pint Quantities or strings with a unit).
+    run : PaperRun
+        The paper's run (corner, start, speed, duration).
+    options : ModelOptions, optional
 
     Returns
     -------
@@ -153,6 +194,7 @@ def linearization_sweep(p: Parameters, heights: Sequence[float] = DEFAULT_HEIGHT
         difference), ``error_pct`` (of the peak clearance), ``current_error_pct`` (largest current
         difference in % of the linear peak current).
     """
+    heights = [to_si(v, "length", name=f"heights[{i}]", error=InputError) for i, v in enumerate(heights)]
     t0 = max(run.start - 0.1, 0.0)
     t1 = min(run.start + 1.0, run.duration)
     n = int(round((t1 - t0) * run.sample_rate)) + 1
@@ -179,7 +221,17 @@ def linearization_sweep(p: Parameters, heights: Sequence[float] = DEFAULT_HEIGHT
 # tables, figures, files
 # ----------------------------------------------------------------------------------------------
 def format_differences(rows: list[dict]) -> str:
-    """The difference table as text: one line per case, model and channel."""
+    """The difference table as text: one line per case, model and channel.
+
+    Parameters
+    ----------
+    rows : list of dict
+        From :func:`difference_rows`.
+
+    Returns
+    -------
+    str
+    """
     lines = [f"{'case':<7}{'model':<19}{'chan':<6}{'peak':>11}{'at t [s]':>10}{'final':>11}"
              f"{'d peak':>11}{'d final':>11}  unit", "-" * 92]
     nan = float("nan")
@@ -192,7 +244,17 @@ def format_differences(rows: list[dict]) -> str:
 
 
 def format_linearization(rows: list[dict]) -> str:
-    """The sweep as text."""
+    """The sweep as text.
+
+    Parameters
+    ----------
+    rows : list of dict
+        From :func:`linearization_sweep`.
+
+    Returns
+    -------
+    str
+    """
     lines = [f"{'jump [mm]':>10}{'peak c [mm]':>13}{'max |dc| [mm]':>15}{'% of peak':>11}{'% of peak i':>13}",
              "-" * 62]
     for r in rows:
@@ -285,6 +347,26 @@ def compare_models(p: Parameters, out_dir: str | os.PathLike, *, models: Sequenc
     Files: ``comparison.csv`` (:func:`difference_rows` of both cases), ``linearization.csv``
     (:func:`linearization_sweep`), ``paper_clearances.png``, ``paper_currents.png``,
     ``joint_clearances.png``, ``joint_currents.png``, ``linearization.png``.
+
+    Parameters
+    ----------
+    p : Parameters
+    out_dir : str or os.PathLike
+        Directory the files are written to.
+    models : sequence of str
+        Names of :data:`MODELS`.
+    options : ModelOptions, optional
+    paper : PaperRun
+        The first case.
+    joint : JointRun
+        The second case, unless ``scenario`` is given.
+    heights : sequence of float, [m]
+        Jump heights of :func:`linearization_sweep`; empty for none.
+    scenario : maglevsim.scenario.Scenario, optional
+
+    Returns
+    -------
+    ComparisonReport
     """
     from ..plots import save_figure
 

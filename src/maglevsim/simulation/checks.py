@@ -11,7 +11,17 @@ __all__ = ["check_time", "check_inputs", "check_finite"]
 
 
 def check_time(t: np.ndarray) -> tuple[np.ndarray, float]:
-    """``t`` as a float array and its step; it must be 1-D, finite, increasing, evenly spaced."""
+    """``t`` as a float array and its step; it must be 1-D, finite, increasing, evenly spaced.
+
+    Parameters
+    ----------
+    t : ndarray, shape (N,), [s], N >= 2
+
+    Returns
+    -------
+    t : ndarray, shape (N,), [s]
+    dt : float, [s]
+    """
     t = np.asarray(t, dtype=float)
     if t.ndim != 1 or t.size < 2:
         raise InputError(f"t: expected a 1-D time vector of at least 2 samples, got shape {t.shape}")
@@ -28,7 +38,19 @@ def check_time(t: np.ndarray) -> tuple[np.ndarray, float]:
 
 
 def check_inputs(sys: LinearSystem, t: np.ndarray, h: np.ndarray) -> np.ndarray:
-    """``h`` as float, shape (N, m) or (B, N, m) exactly; nothing is broadcast."""
+    """``h`` as float, shape (N, m) or (B, N, m) exactly; nothing is broadcast.
+
+    Parameters
+    ----------
+    sys : LinearSystem
+        Its ``m`` inputs.
+    t : ndarray, shape (N,), [s]
+    h : ndarray, shape (N, m) or (B, N, m)
+
+    Returns
+    -------
+    ndarray of float, the shape of ``h``
+    """
     h = np.asarray(h, dtype=float)
     m, N = len(sys.inputs), t.size
     ok = (h.ndim == 2 and h.shape == (N, m)) or (h.ndim == 3 and h.shape[1:] == (N, m))
@@ -40,6 +62,13 @@ def check_inputs(sys: LinearSystem, t: np.ndarray, h: np.ndarray) -> np.ndarray:
 
 
 def check_finite(name: str, a: np.ndarray) -> None:
+    """Raise :class:`~maglevsim.InputError` naming ``name`` and the first non-finite entry of ``a``.
+
+    Parameters
+    ----------
+    name : str
+    a : ndarray, any shape
+    """
     if not np.all(np.isfinite(a)):
         bad = np.argwhere(~np.isfinite(a))[0]
         raise InputError(f"{name}: expected finite values, found {a[tuple(bad)]} at index {tuple(int(i) for i in bad)}")

@@ -53,11 +53,32 @@ class Result:
         return self.y.shape[0] if self.y.ndim == 3 else None
 
     def channel(self, name: str) -> tuple[np.ndarray, str]:
-        """``(values, unit)`` of one channel."""
+        """``(values, unit)`` of one channel.
+
+        Parameters
+        ----------
+        name : str
+            One of :attr:`outputs`.
+
+        Returns
+        -------
+        values : ndarray, shape (N,) or (B, N), SI units
+        unit : str
+        """
         return self[name], self.units.get(name, "")
 
     def record(self, b: int) -> "Result":
-        """Record ``b`` of a batch, as a single-record result."""
+        """Record ``b`` of a batch, as a single-record result.
+
+        Parameters
+        ----------
+        b : int
+            Index along the batch axis.
+
+        Returns
+        -------
+        Result
+        """
         if self.y.ndim != 3:
             raise InputError("record: this result is a single record, not a batch")
         xf = None if self.x_final is None else self.x_final[b]
@@ -74,7 +95,12 @@ class Result:
         return pd.DataFrame(data)
 
     def to_csv(self, path: str | os.PathLike) -> None:
-        """Write ``t, c1, ..., theta`` (header row of names, SI units; see README), atomically."""
+        """Write ``t, c1, ..., theta`` (header row of names, SI units; see README), atomically.
+
+        Parameters
+        ----------
+        path : str or os.PathLike
+        """
         if self.y.ndim != 2:
             raise InputError("to_csv: a batch has no single table; take .record(b) first")
         header = ",".join(("t",) + self.outputs)

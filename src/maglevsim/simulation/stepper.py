@@ -123,7 +123,19 @@ class Stepper:
 
     # -- state ------------------------------------------------------------------------------
     def initial(self, x0: np.ndarray | None = None, batch: int | None = None) -> StreamState:
-        """The state before the first sample, from ``x0`` (shape (n,) or (B, n); default 0)."""
+        """The state before the first sample.
+
+        Parameters
+        ----------
+        x0 : ndarray, shape (n,) or (B, n), optional
+            Initial state in the system's realization; default 0.
+        batch : int, optional
+            Number of records ``B`` of a batch; None for a single record.
+
+        Returns
+        -------
+        StreamState
+        """
         n = self.n_states
         if x0 is None:
             x0 = np.zeros((n,) if batch is None else (batch, n))
@@ -137,7 +149,16 @@ class Stepper:
         return StreamState(np.ascontiguousarray(x0 @ self.Tinv.T), None, 0)
 
     def state_x(self, state: StreamState) -> np.ndarray:
-        """The state of ``state`` in the system's own coordinates, shape (n,) or (B, n)."""
+        """The state of ``state`` in the system's own coordinates.
+
+        Parameters
+        ----------
+        state : StreamState
+
+        Returns
+        -------
+        ndarray, shape (n,) or (B, n)
+        """
         return state.z @ self.T.T
 
     # -- stepping ---------------------------------------------------------------------------
@@ -165,14 +186,38 @@ class Stepper:
         return self.output(rows, out=out), new_state
 
     def work_size(self, K: int, batch: int | None = None) -> int:
-        """Floats of scratch memory :meth:`scan` needs for a chunk of ``K`` samples."""
+        """Floats of scratch memory :meth:`scan` needs for a chunk.
+
+        Parameters
+        ----------
+        K : int
+            Samples in the chunk.
+        batch : int, optional
+            Records of a batch.
+
+        Returns
+        -------
+        int
+        """
         return (batch or 1) * (K + 1) * (self.n_states + self.n_inputs)
 
     def scan(self, state: StreamState, u: np.ndarray, *, work: np.ndarray | None = None
              ) -> tuple[np.ndarray, StreamState]:
         """The state recurrence over a chunk: rows ``[z | u]`` per sample, and the new state.
 
-        The rows (a view into ``work`` when given) feed :meth:`output`.
+        Parameters
+        ----------
+        state : StreamState
+        u : ndarray, shape (K, m) or (B, K, m)
+            Inputs at the next K samples.
+        work : ndarray, optional
+            Scratch memory of at least :meth:`work_size` floats.
+
+        Returns
+        -------
+        rows : ndarray, shape (..., K, n + m)
+            A view into ``work`` when given; they feed :meth:`output`.
+        state : StreamState
         """
         from . import _kernels
 
@@ -200,7 +245,18 @@ class Stepper:
         return rows, StreamState(buf[..., -1, :n].copy(), u[..., -1, :].copy(), state.samples + u.shape[-2])
 
     def output(self, rows: np.ndarray, *, out: np.ndarray | None = None) -> np.ndarray:
-        """Outputs ``y = [z | u] @ [C; D]`` of the rows :meth:`scan` gave, shape (..., K, p)."""
+        """Outputs ``y = [z | u] @ [C; D]`` of the rows :meth:`scan` gave.
+
+        Parameters
+        ----------
+        rows : ndarray, shape (..., K, n + m)
+        out : ndarray, shape (..., K, p), optional
+            Where to write.
+
+        Returns
+        -------
+        y : ndarray, shape (..., K, p)
+        """
         return np.matmul(rows, self.CD, out=out)
 
 
