@@ -290,6 +290,8 @@ def test_simulation_steps():
           for dt in (5e-4, "0.5 ms", Q(500, "us"))]
     _same(*ys)
     assert Stepper.build(loop, "0.5 ms").n_states == loop.n_states
+    t = np.arange(T.size) * 5e-4
+    _same(ms.simulate(loop, t, h, outputs=["c2"]).y, ms.simulate(loop, Q(t, "s"), h, outputs=["c2"]).y)
     with pytest.raises(InputError, match=r"^dt: .*wrong dimension"):
         discretize(loop, "1 m")
 

@@ -6,6 +6,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..system import LinearSystem
+from ..units import to_si_array
 
 __all__ = ["check_time", "check_inputs", "check_finite"]
 
@@ -16,13 +17,14 @@ def check_time(t: np.ndarray) -> tuple[np.ndarray, float]:
     Parameters
     ----------
     t : ndarray, shape (N,), [s], N >= 2
+        Numbers in s or a pint Quantity array.
 
     Returns
     -------
     t : ndarray, shape (N,), [s]
     dt : float, [s]
     """
-    t = np.asarray(t, dtype=float)
+    t = to_si_array(t, "time", name="t", error=InputError)
     if t.ndim != 1 or t.size < 2:
         raise InputError(f"t: expected a 1-D time vector of at least 2 samples, got shape {t.shape}")
     if not np.all(np.isfinite(t)):
