@@ -29,6 +29,7 @@ import numpy as np
 import pandas as pd
 
 from ..errors import CampaignError, MaglevError
+from ..geometry import RAIL_CORNERS
 from ..parameters import PARAMETER_SPEC, Parameters
 from .store import FORMAT, read_table, read_text, scenario_name
 
@@ -74,7 +75,7 @@ def _expand_rails(rail: np.ndarray, x: np.ndarray, height: np.ndarray) -> pd.Dat
     """True joints as ``read_joints`` gives them: a ``both`` joint is one on each rail."""
     df = pd.DataFrame({"rail": np.asarray(rail, dtype=str), "x": x, "height": height})
     both = df[df["rail"] == "both"]
-    df = pd.concat([df[df["rail"] != "both"], both.assign(rail="left"), both.assign(rail="right")], ignore_index=True)
+    df = pd.concat([df[df["rail"] != "both"]] + [both.assign(rail=r) for r in RAIL_CORNERS], ignore_index=True)
     return df.sort_values(["rail", "x"]).reset_index(drop=True)
 
 
