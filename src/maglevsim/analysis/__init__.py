@@ -5,7 +5,7 @@
 
 from .comfort import WK, Weighting, mtvv, running_rms, vdv, weighting_filter, weighting_response
 from .frequency import Evaluator, log_grid
-from .loops import CORNER_PATTERNS, LOOPS, MODAL_LOOPS, loop_transfer, modal_basis
+from .loops import LOOPS, MODAL_LOOPS, loop_transfer, modal_basis
 from .margins import LoopMargins, loop_margins, margins_from_response
 from .modes import GROUPS, Mode, modes
 from .report import DEFAULT_SPEEDS, Analysis, analyze, summary_table, write_report
@@ -15,7 +15,7 @@ from .transmissibility import JUMP_PATTERNS, transmissibility
 __all__ = [
     "analyze", "write_report", "summary_table", "Analysis", "DEFAULT_SPEEDS",
     "modes", "Mode", "GROUPS",
-    "loop_transfer", "modal_basis", "LOOPS", "MODAL_LOOPS", "CORNER_PATTERNS",
+    "loop_transfer", "modal_basis", "LOOPS", "MODAL_LOOPS",
     "loop_margins", "margins_from_response", "LoopMargins",
     "transmissibility", "JUMP_PATTERNS",
     "speed_sweep", "sweep_speeds", "sweep_table", "write_sweep_csv", "SweepPoint", "SWEEP_CASES",

@@ -32,7 +32,7 @@ from ..loop import balance, plant
 from ..parameters import Parameters
 from ..system import LinearSystem, connect, series_names
 
-__all__ = ["LOOPS", "MODAL_LOOPS", "CORNER_PATTERNS", "modal_basis", "loop_transfer"]
+__all__ = ["LOOPS", "MODAL_LOOPS", "modal_basis", "loop_transfer"]
 
 #: Loops for which margins are reported.
 LOOPS: tuple[str, ...] = ("corner1", "corner2", "corner3", "corner4", "heave", "roll", "pitch")

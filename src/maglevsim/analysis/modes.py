@@ -33,10 +33,10 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg
 
+from ..geometry import CORNER_PATTERNS
 from ..loop import closed_loop
 from ..parameters import Parameters
 from ..system import LinearSystem
-from .loops import CORNER_PATTERNS
 
 __all__ = ["Mode", "modes", "GROUPS", "state_group"]
 
