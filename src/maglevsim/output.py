@@ -30,7 +30,7 @@ import numpy as np
 
 from .errors import InputError
 from .io import atomic_write, atomic_write_text
-from .result import Result
+from .simulation import Result
 from .scenario import ScenarioRun
 
 __all__ = ["signals_table", "measured_table", "truth_table", "write_table", "write_run", "summary_table", "H5_ROWS"]

@@ -22,7 +22,7 @@ import numbers
 import numpy as np
 import pint
 
-__all__ = ["ureg", "Quantity", "parse_quantity", "to_si", "to_si_array", "format_quantity", "DIMENSIONS",
+__all__ = ["ureg", "Quantity", "parse_quantity", "to_si", "to_si_array", "format_quantity", "convert", "DIMENSIONS",
            "UnitError"]
 
 ureg = pint.UnitRegistry(on_redefinition="ignore")
@@ -134,6 +134,18 @@ def to_si(value: object, kind: str, *, name: str, error: type = UnitError, where
 def to_si_array(value: object, kind: str, *, name: str, error: type = UnitError) -> np.ndarray:
     """Like :func:`to_si` for an array: plain arrays are SI, a pint Quantity array is converted.
 
+    Parameters
+    ----------
+    value : array_like, str or pint.Quantity
+        Numbers in the SI unit of ``kind``, a pint Quantity (scalar or array) or a string with
+        a unit.
+    kind : str
+        One of :data:`DIMENSIONS`.
+    name : str
+        Argument name for the error message.
+    error : type
+        Exception class raised (a subclass of ValueError).
+
     Returns
     -------
     ndarray of float
@@ -210,8 +222,50 @@ def parse_quantity(key: str, value: object, kind: str, *, error=ValueError, wher
 
 
 def format_quantity(value_si: float, unit: str, kind: str) -> str:
-    """Write an SI value in ``unit`` as ``"<number> <unit>"`` with 12 significant digits."""
+    """Write an SI value in ``unit`` as ``"<number> <unit>"`` with 12 significant digits.
+
+    Parameters
+    ----------
+    value_si : float
+        In the SI unit of ``kind``.
+    unit : str
+        Unit to write it in (pint syntax); ``""`` for none.
+    kind : str
+        One of :data:`DIMENSIONS`.
+
+    Returns
+    -------
+    str
+    """
     target = DIMENSIONS[kind]
     mag = Quantity(value_si, target).to(unit).magnitude if unit else value_si
     text = f"{mag:.12g}"
     return f"{text} {unit}".strip()
+
+
+def convert(magnitude: float, unit: str, target: str, *, name: str = "value", error: type = UnitError) -> float:
+    """A magnitude in ``unit`` expressed in ``target`` (both unit texts, ``"km/h"`` -> ``"m/s"``).
+
+    For tables that keep their own unit (a campaign's distributions); SI conversion at the API's
+    edge is :func:`to_si`.
+
+    Parameters
+    ----------
+    magnitude : float
+    unit : str
+        Unit of ``magnitude`` (pint syntax).
+    target : str
+        Unit wanted.
+    name : str
+        Name for the error message.
+    error : type
+        Exception class raised when the units are unknown or of different dimensions.
+
+    Returns
+    -------
+    float
+    """
+    try:
+        return float(Quantity(float(magnitude), unit).to(target).magnitude)
+    except Exception as exc:           # pint's undefined-unit and dimensionality errors
+        raise error(f"{name}: {magnitude!r} {unit} does not convert to {target} ({type(exc).__name__})") from None

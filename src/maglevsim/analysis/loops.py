@@ -27,25 +27,18 @@ import numpy as np
 
 from ..blocks import kinematics, pd_controller
 from ..errors import InputError
+from ..geometry import CORNER_PATTERNS
 from ..loop import balance, plant
 from ..parameters import Parameters
 from ..system import LinearSystem, connect, series_names
 
-__all__ = ["LOOPS", "MODAL_LOOPS", "CORNER_PATTERNS", "modal_basis", "loop_transfer"]
+__all__ = ["LOOPS", "MODAL_LOOPS", "modal_basis", "loop_transfer"]
 
 #: Loops for which margins are reported.
 LOOPS: tuple[str, ...] = ("corner1", "corner2", "corner3", "corner4", "heave", "roll", "pitch")
 #: Modal channels, in the order of the columns of :func:`modal_basis`.
 MODAL_LOOPS: tuple[str, ...] = ("heave", "roll", "pitch", "twist")
 
-#: Sign pattern of each modal channel over the corners 1..4: the signs of the columns of W
-#: (roll lifts the left corners 1, 2; pitch lifts the rear corners 2, 4), and the twist.
-CORNER_PATTERNS: dict[str, tuple[int, int, int, int]] = {
-    "heave": (1, 1, 1, 1),
-    "roll": (1, 1, -1, -1),
-    "pitch": (-1, 1, -1, 1),
-    "twist": (1, -1, -1, 1),
-}
 
 
 def modal_basis(p: Parameters) -> np.ndarray:
@@ -65,7 +58,7 @@ def modal_basis(p: Parameters) -> np.ndarray:
 
 def _renamed(block: LinearSystem, outputs: tuple[str, ...]) -> LinearSystem:
     return LinearSystem(block.A, block.B, block.C, block.D, block.inputs, outputs, block.states,
-                        {o: "V" for o in outputs}, block.input_units)
+                        {o: "V" for o in outputs}, block.input_units, block.state_scale)
 
 
 def _static(D: np.ndarray, inputs: tuple[str, ...], outputs: tuple[str, ...]) -> LinearSystem:
@@ -112,4 +105,4 @@ def loop_transfer(p: Parameters, loop: str) -> LinearSystem:
     sys = raw.select(ins, raw.outputs)
     sys, _ = balance(sys)
     return LinearSystem(sys.A, sys.B, -sys.C, -sys.D, (f"e_{loop}",), (f"L_{loop}",), sys.states,
-                        {f"L_{loop}": ""}, {f"e_{loop}": ""})
+                        {f"L_{loop}": ""}, {f"e_{loop}": ""}, sys.state_scale)

@@ -33,10 +33,10 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg
 
+from ..geometry import CORNER_PATTERNS
 from ..loop import closed_loop
 from ..parameters import Parameters
 from ..system import LinearSystem
-from .loops import CORNER_PATTERNS
 
 __all__ = ["Mode", "modes", "GROUPS", "state_group"]
 
@@ -101,6 +101,10 @@ def state_group(name: str) -> tuple[str, int | None, str]:
 
     ``kind`` names the state within its block (the same for all four corners); body states
     return their coordinate (``"z"``, ``"phi"``, ``"theta"``) and rate suffix.
+
+    Parameters
+    ----------
+    name : str
     """
     for rule, group in _RULES:
         m = rule.match(name)
@@ -224,8 +228,8 @@ def modes(system: Parameters | LinearSystem | None = None) -> list[Mode]:
     ----------
     system : Parameters or LinearSystem, optional
         Parameters (default Table 1) to build :func:`~maglevsim.closed_loop` from (an unstable
-        design is analysed, not refused), or a closed loop already built. A system without a
-        ``state_scale`` attribute is taken to be in natural units.
+        design is analysed, not refused), or a closed loop already built; its ``state_scale``
+        gives the natural units of its states.
 
     Returns
     -------
@@ -234,7 +238,7 @@ def modes(system: Parameters | LinearSystem | None = None) -> list[Mode]:
     """
     if system is None or isinstance(system, Parameters):
         system = closed_loop(system or Parameters.paper(), on_unstable="ignore")
-    scale = np.asarray(getattr(system, "state_scale", np.ones(system.n_states)), dtype=float)
+    scale = system.state_scale
     A_nat = (scale[:, None] * system.A) / scale[None, :]
     basis = _pattern_basis(system.states)
     found = _modes_by_pattern(A_nat, basis) if basis is not None else None

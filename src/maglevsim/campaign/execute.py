@@ -46,7 +46,8 @@ __all__ = ["run_campaign", "CampaignSummary", "RESTARTS", "default_workers", "wa
 #: How many times a local pool whose worker died is started again before the run gives up.
 RESTARTS = 3
 
-Progress = Callable[[int, int, int], None]
+#: ``progress(done, total, failed)``: scenarios done, in all, and failed.
+CampaignProgress = Callable[[int, int, int], None]
 
 
 @dataclass(frozen=True)
@@ -120,6 +121,10 @@ _WORKER_JOB: Job | None = None
 
 def watch_parent(pid: int) -> None:
     """End this worker process when process ``pid`` (the one running the campaign) is gone.
+
+    Parameters
+    ----------
+    pid : int
 
     A parent killed outright tells its pool nothing, and a pool worker blocks on its task queue
     for ever; this thread waits on the parent (a pidfd on Linux, else a poll each second) and
@@ -283,7 +288,7 @@ def _batches(pending: list[int], capacity: int, batch: int | None) -> list[list[
 
 def run_campaign(campaign: Campaign, out: str | os.PathLike, *, workers: int | None = None,
                  scheduler: str | None = None, batch: int | None = None,
-                 progress: Progress | None = None) -> CampaignSummary:
+                 progress: CampaignProgress | None = None) -> CampaignSummary:
     """Run (or finish) ``campaign`` into the dataset ``out`` (HDF5; layout in :mod:`~maglevsim.campaign.store`).
 
     Parameters
@@ -334,7 +339,7 @@ def run_campaign(campaign: Campaign, out: str | os.PathLike, *, workers: int | N
 class _Tally:
     """Commits outcomes and keeps count: done, failed, where the time went; reports progress."""
 
-    def __init__(self, store: CampaignStore, total: int, progress: Progress | None):
+    def __init__(self, store: CampaignStore, total: int, progress: CampaignProgress | None):
         self.store, self.total, self.progress = store, total, progress
         self.done = total - len(store.pending())
         self.failed = store.count("failed")

@@ -26,15 +26,17 @@ from typing import Mapping, Sequence
 import numpy as np
 
 from ..errors import InputError
-from ..inputs import jump
+from ..geometry import CORNER_NAMES
+from ..inputs import joint_inputs, jump
 from ..io import atomic_write
 from ..paper import PaperRun
 from ..parameters import Parameters
-from ..result import Result
+from ..simulation import Result
+from ..units import to_si
 from .model import simulate_model
 from .options import MODELS, ModelOptions
 
-__all__ = ["JointRun", "joint_inputs", "run_models", "difference_rows", "linearization_sweep", "compare_models",
+__all__ = ["JointRun", "run_models", "difference_rows", "linearization_sweep", "compare_models",
            "ComparisonReport", "DEFAULT_HEIGHTS", "format_differences", "format_linearization"]
 
 #: Jump heights of the linearization sweep [m].
@@ -57,6 +59,8 @@ class JointRun:
     length : float, [m]
         Transition length ``lambda`` (eq. 19).
     duration, sample_rate : float, [s], [Hz]
+
+    Each an SI float, a pint Quantity or a string with its unit (``"36 km/h"``).
     """
 
     height: float = 1e-3
@@ -66,27 +70,63 @@ class JointRun:
     duration: float = 0.6
     sample_rate: float = 10_000.0
 
+    def __post_init__(self) -> None:
+        for key, kind in (("height", "length"), ("speed", "speed"), ("start", "time"), ("length", "length"),
+                          ("duration", "time"), ("sample_rate", "frequency")):
+            object.__setattr__(self, key, to_si(getattr(self, key), kind, name=f"joint.{key}", error=InputError))
+        for key in ("speed", "length", "duration", "sample_rate"):
+            if not getattr(self, key) > 0:
+                raise InputError(f"joint.{key}: expected > 0, got {getattr(self, key)!r}")
+
     def time(self) -> np.ndarray:
+        """The run's sample times.
+
+        Returns
+        -------
+        t : ndarray, shape (N,), [s]
+            From 0 to ``duration`` at ``sample_rate``.
+        """
         n = int(round(self.duration * self.sample_rate)) + 1
         return np.linspace(0.0, self.duration, n)
 
+    def inputs(self, t: np.ndarray, p: Parameters) -> np.ndarray:
+        """The crossing across both rails (:func:`maglevsim.inputs.joint_inputs`).
 
-def joint_inputs(t: np.ndarray, p: Parameters, run: JointRun = JointRun()) -> np.ndarray:
-    """Per-corner inputs of :class:`JointRun`: front corners (1, 3) at ``start``, rear (2, 4) at
-    ``start + l_v / speed``.
+        Parameters
+        ----------
+        t : ndarray, shape (N,), [s]
+        p : Parameters
+            Its wheelbase ``l_v`` [m] sets when the rear corners (2, 4) follow the front ones.
 
-    Returns
-    -------
-    h : ndarray, shape (N, 4), [m]
-    """
-    from ..analysis.sweep import joint_inputs as crossing
-
-    return crossing(t, run.speed, run.height, rails="both", start=run.start, length=run.length, wheelbase=p.l_v)
+        Returns
+        -------
+        h : ndarray, shape (N, 4), [m]
+        """
+        return joint_inputs(t, self.speed, self.height, rails="both", start=self.start, length=self.length,
+                            wheelbase=p.l_v)
 
 
 def run_models(p: Parameters, t: np.ndarray, h: np.ndarray, hs: np.ndarray | None = None, *,
                models: Sequence[str] = MODELS, options: ModelOptions | None = None) -> dict[str, Result]:
-    """The same inputs under each model: model name -> result (all channels)."""
+    """The same inputs under each model.
+
+    Parameters
+    ----------
+    p : Parameters
+    t : ndarray, shape (N,), [s]
+    h : ndarray, shape (N, 4), [m]
+        Irregularity under the magnets.
+    hs : ndarray, shape (N, 4), [m], optional
+        Under the gap sensors; default ``h``.
+    models : sequence of str
+        Names of :data:`MODELS`.
+    options : ModelOptions, optional
+
+    Returns
+    -------
+    dict str -> Result
+        Model name -> result (all channels).
+    """
     return {m: simulate_model(m, p, t, h, hs, options=options) for m in models}
 
 
@@ -100,6 +140,20 @@ def difference_rows(results: Mapping[str, Result], case: str, reference: str = "
 
     Values in mm (clearances) and A (currents). A run stopped by a contact reports its last value
     as final and is flagged.
+
+    Parameters
+    ----------
+    results : mapping str -> Result
+        Model name -> result with ``c1..c4`` [m] and ``i1..i4`` [A].
+    case : str
+        Name of the case, copied into each row.
+    reference : str
+        Model the differences are taken from.
+
+    Returns
+    -------
+    list of dict
+        One row per model and channel.
     """
     ref = results.get(reference)
     rows = []
@@ -122,7 +176,16 @@ def difference_rows(results: Mapping[str, Result], case: str, reference: str = "
 
 def linearization_sweep(p: Parameters, heights: Sequence[float] = DEFAULT_HEIGHTS, run: PaperRun = PaperRun(), *,
                         options: ModelOptions | None = None) -> list[dict]:
-    """Nonlinear against linear model in the paper's run, for each jump height [m].
+    """Nonlinear against linear model in the paper's run, for each jump height.
+
+    Parameters
+    ----------
+    p : Parameters
+    heights : sequence of float, [m]
+        Jump heights (SI floats, pint Quantities or strings with a unit).
+    run : PaperRun
+        The paper's run (corner, start, speed, duration).
+    options : ModelOptions, optional
 
     Returns
     -------
@@ -131,6 +194,7 @@ def linearization_sweep(p: Parameters, heights: Sequence[float] = DEFAULT_HEIGHT
         difference), ``error_pct`` (of the peak clearance), ``current_error_pct`` (largest current
         difference in % of the linear peak current).
     """
+    heights = [to_si(v, "length", name=f"heights[{i}]", error=InputError) for i, v in enumerate(heights)]
     t0 = max(run.start - 0.1, 0.0)
     t1 = min(run.start + 1.0, run.duration)
     n = int(round((t1 - t0) * run.sample_rate)) + 1
@@ -157,7 +221,17 @@ def linearization_sweep(p: Parameters, heights: Sequence[float] = DEFAULT_HEIGHT
 # tables, figures, files
 # ----------------------------------------------------------------------------------------------
 def format_differences(rows: list[dict]) -> str:
-    """The difference table as text: one line per case, model and channel."""
+    """The difference table as text: one line per case, model and channel.
+
+    Parameters
+    ----------
+    rows : list of dict
+        From :func:`difference_rows`.
+
+    Returns
+    -------
+    str
+    """
     lines = [f"{'case':<7}{'model':<19}{'chan':<6}{'peak':>11}{'at t [s]':>10}{'final':>11}"
              f"{'d peak':>11}{'d final':>11}  unit", "-" * 92]
     nan = float("nan")
@@ -170,7 +244,17 @@ def format_differences(rows: list[dict]) -> str:
 
 
 def format_linearization(rows: list[dict]) -> str:
-    """The sweep as text."""
+    """The sweep as text.
+
+    Parameters
+    ----------
+    rows : list of dict
+        From :func:`linearization_sweep`.
+
+    Returns
+    -------
+    str
+    """
     lines = [f"{'jump [mm]':>10}{'peak c [mm]':>13}{'max |dc| [mm]':>15}{'% of peak':>11}{'% of peak i':>13}",
              "-" * 62]
     for r in rows:
@@ -199,14 +283,13 @@ def overlay_figure(results: Mapping[str, Result], prefix: str, *, scale: float =
     from ..plots import CORNER_LAYOUT, plt
 
     fig, axes = plt.subplots(2, 2, figsize=(11, 6.5), sharex=True, sharey=True)
-    position = {1: "left front", 2: "left rear", 3: "right front", 4: "right rear"}
     for k, (r, c) in CORNER_LAYOUT.items():
         ax = axes[r, c]
         for j, (model, res) in enumerate(results.items()):
             sel = slice(None) if window is None else (res.t >= window[0]) & (res.t <= window[1])
             ax.plot(res.t[sel], scale * res[f"{prefix}{k}"][sel], lw=1.4 if j == 0 else 1.0,
                     ls=("-", "--", "-.", ":")[j % 4], label=model)
-        ax.set_title(f"{prefix}{k} ({position[k]})")
+        ax.set_title(f"{prefix}{k} ({CORNER_NAMES[k]})")
         ax.grid(True, alpha=0.3)
         if c == 0:
             ax.set_ylabel(f"{prefix} [{unit}]")
@@ -264,6 +347,26 @@ def compare_models(p: Parameters, out_dir: str | os.PathLike, *, models: Sequenc
     Files: ``comparison.csv`` (:func:`difference_rows` of both cases), ``linearization.csv``
     (:func:`linearization_sweep`), ``paper_clearances.png``, ``paper_currents.png``,
     ``joint_clearances.png``, ``joint_currents.png``, ``linearization.png``.
+
+    Parameters
+    ----------
+    p : Parameters
+    out_dir : str or os.PathLike
+        Directory the files are written to.
+    models : sequence of str
+        Names of :data:`MODELS`.
+    options : ModelOptions, optional
+    paper : PaperRun
+        The first case.
+    joint : JointRun
+        The second case, unless ``scenario`` is given.
+    heights : sequence of float, [m]
+        Jump heights of :func:`linearization_sweep`; empty for none.
+    scenario : maglevsim.scenario.Scenario, optional
+
+    Returns
+    -------
+    ComparisonReport
     """
     from ..plots import save_figure
 
@@ -278,7 +381,7 @@ def compare_models(p: Parameters, out_dir: str | os.PathLike, *, models: Sequenc
                        f"paper's run: {paper.height * 1e3:g} mm at corner 2, {paper.speed:g} m/s (assumed speed)")}
     if scenario is None:
         t_j = joint.time()
-        h_j = joint_inputs(t_j, p, joint)
+        h_j = joint.inputs(t_j, p)
         cases["joint"] = (run_models(p, t_j, h_j, models=models, options=options),
                           (joint.start - 0.01, min(joint.start + 0.4, joint.duration)),
                           f"joint: {joint.height * 1e3:g} mm across both rails at {joint.speed:g} m/s")

@@ -14,11 +14,13 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.interpolate import make_interp_spline
 
+from ..errors import InputError
+from ..geometry import RAIL_CORNERS
 from ..inputs import cosine_step
 from ..loop import closed_loop
 from ..parameters import Parameters
-from ..simulate import simulate
-from .record import RAIL_CORNERS
+from ..simulation import simulate
+from ..units import to_si
 
 __all__ = ["StepTemplate", "step_template"]
 
@@ -122,6 +124,16 @@ def step_template(params: Parameters, rail: str, speed: float, dt: float, channe
     -------
     StepTemplate
     """
+    speed = to_si(speed, "speed", name="speed", error=InputError)
+    dt = to_si(dt, "time", name="dt", error=InputError)
+    pre = to_si(pre, "time", name="pre", error=InputError)
+    post = to_si(post, "time", name="post", error=InputError)
+    sensor_offset = to_si(sensor_offset, "length", name="sensor_offset", error=InputError)
+    length = to_si(length, "length", name="length", error=InputError)
+    if not (speed > 0 and dt > 0):
+        raise InputError(f"speed, dt: expected > 0, got {speed!r} m/s and {dt!r} s")
+    if rail not in RAIL_CORNERS:
+        raise InputError(f"rail: expected one of {', '.join(RAIL_CORNERS)}, got {rail!r}")
     pre = max(pre, 2 * abs(sensor_offset) / speed + 4 * dt)
     dtf = dt / oversample
     n_pre = int(np.ceil(pre / dtf))

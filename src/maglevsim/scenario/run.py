@@ -12,8 +12,8 @@ from ..guideway import Joint
 from ..loop import closed_loop
 from ..motion import CornerInputs
 from ..noise import measure
-from ..result import Result
-from ..simulate import simulate
+from ..simulation import Result
+from ..simulation import simulate
 from .model import Scenario
 
 __all__ = ["ScenarioRun", "run_scenario", "path_joints"]

@@ -34,7 +34,9 @@ from pathlib import Path
 from typing import Callable
 
 from ..errors import InputError, ParameterError, ScenarioError
-from ..guideway import RAILS, Fixed, Guideway, Joint, JointSeries, MeasuredProfile, Normal, RandomIrregularity, Sag, Uniform
+from ..geometry import RAILS
+from ..guideway import (FixedHeights, Guideway, Joint, JointSeries, MeasuredProfile, NormalHeights, RandomIrregularity,
+                        Sag, UniformHeights)
 from ..motion import Jump, Motion, SpeedTable
 from ..noise import NoiseModel
 from ..parameters import PARAMETER_SPEC, Parameters
@@ -222,11 +224,11 @@ def _height_distribution(r: _Reader, k: str):
         if name == "normal":
             if b < 0:
                 raise r.error(f"{key}.normal.1", f"expected a standard deviation >= 0, got {pair[1]!r}")
-            return Normal(a, b)
+            return NormalHeights(a, b)
         if b < a:
             raise r.error(f"{key}.uniform", f"expected [low, high] with low <= high, got {pair!r}")
-        return Uniform(a, b)
-    return Fixed(r.quantity(k, "length"))
+        return UniformHeights(a, b)
+    return FixedHeights(r.quantity(k, "length"))
 
 
 def _unit_mentions_angle(value: object) -> bool:
