@@ -46,7 +46,8 @@ def scenario_text(speed: float, heights: tuple[float, float], noise: float, roug
 
 
 def run_case(workdir: Path, name: str, text: str) -> list[dict]:
-    from maglevsim.monitoring import METHODS, read_record
+    from maglevsim.monitoring import METHODS
+    from maglevsim.records import load_record
     from maglevsim.monitoring.score import score_dir
     from maglevsim.output import write_run
     from maglevsim.scenario import Scenario, run_scenario
@@ -57,7 +58,7 @@ def run_case(workdir: Path, name: str, text: str) -> list[dict]:
     sc = Scenario.from_toml(case / "scenario.toml")
     write_run(run_scenario(sc), case / "truth", plots=False)
     measured = case / "truth" / ("measured.csv" if (case / "truth" / "measured.csv").exists() else "signals.csv")
-    rec = read_record(measured, speed=sc.motion.speed, x0=sc.motion.start)
+    rec = load_record(measured, speed=sc.motion.speed, start=sc.motion.start)
     rows = []
     for method, f in METHODS.items():
         t0 = time.perf_counter()

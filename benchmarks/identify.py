@@ -24,7 +24,7 @@ import numpy as np
 import scipy.optimize
 
 from maglevsim.identification import identify, noise_level
-from maglevsim.records import MeasuredRecord
+from maglevsim.records import Record
 from maglevsim.scenario import Scenario, run_scenario
 from maglevsim.validation import model_signals
 
@@ -54,7 +54,7 @@ acceleration = "0.05 m/s^2"
 """)
 
 
-def peer(rec: MeasuredRecord, nominal: Scenario, x0: np.ndarray):
+def peer(rec: Record, nominal: Scenario, x0: np.ndarray):
     """least_squares with a 2-point Jacobian; every evaluation through with_values and run_scenario."""
     names = list(rec.names)
     Y = np.column_stack([rec.channels[n] for n in names])
@@ -83,7 +83,7 @@ def main() -> None:
         truth = nominal.with_values({**{p: f"{v} {u}" for p, (u, v) in FREE.items() if v is not None},
                                      "jump.0.start": true_start})
         m = run_scenario(truth).measured
-        rec = MeasuredRecord(m.t, {n[:2]: m[n] for n in m.outputs})
+        rec = Record(m.t, {n[:2]: m[n] for n in m.outputs})
         free = [p.removeprefix("vehicle.") for p in FREE]
         identify(rec, nominal, free)                                    # warm up (numba compile)
         t0 = time.perf_counter()

@@ -12,7 +12,7 @@ from maglevsim import Parameters
 from maglevsim.cli import main
 from maglevsim.errors import InputError, ScenarioError
 from maglevsim.identification import IdentifiabilityWarning, identify
-from maglevsim.records import MeasuredRecord
+from maglevsim.records import Record
 from maglevsim.scenario import Scenario, run_scenario
 
 RIG = """
@@ -41,9 +41,9 @@ def truth_values():
     return {(k if k.startswith("jump") else f"vehicle.{k}"): text for k, (text, _) in TRUE.items()}
 
 
-def record(scenario: Scenario) -> MeasuredRecord:
+def record(scenario: Scenario) -> Record:
     m = run_scenario(scenario).measured
-    return MeasuredRecord(m.t, {n[:2]: m[n] for n in m.outputs}, source="synthetic")
+    return Record(m.t, {n[:2]: m[n] for n in m.outputs}, source="synthetic")
 
 
 @pytest.fixture(scope="module")
@@ -197,7 +197,7 @@ def test_missing_samples_are_masked_out_of_the_fit(nominal, first):
     chans = {n: v.copy() for n, v in rec.channels.items()}
     for n in ("g2", "i1", "a3"):
         chans[n][rng.choice(rec.t.size, 6, replace=False)] = np.nan
-    holed = MeasuredRecord(rec.t, chans, source="holed")
+    holed = Record(rec.t, chans, source="holed")
     ident = identify(holed, nominal, FREE)
     for name, (_, true) in TRUE.items():
         lo, hi = ident[name].ci95

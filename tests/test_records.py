@@ -8,7 +8,6 @@ import scipy.io
 
 from maglevsim.cli import main
 from maglevsim.errors import RecordError
-from maglevsim.monitoring import read_record
 from maglevsim.records import RecordMap, load_record, read_measured
 
 N = 401
@@ -141,10 +140,10 @@ def test_project_names_without_a_mapping_prefer_measured_channels(tmp_path):
     assert set(read_measured(f5)) == {"t", "g3", "a1"}
 
 
-def test_monitoring_reads_mat_records_through_read_measured(tmp_path):
+def test_monitoring_reads_mat_records_with_the_one_loader(tmp_path):
     f = tmp_path / "run.mat"
     scipy.io.savemat(f, {"t": T, "g1": GAP, "g2": GAP, "speed": np.full(N, 5.0)})
-    rec = read_record(f)
+    rec = load_record(f)
     np.testing.assert_allclose(rec.channels["g2"], GAP, atol=0)
     np.testing.assert_allclose(rec.x_front()[-1], 5.0 * T[-1], rtol=1e-12)
 

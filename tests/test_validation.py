@@ -8,7 +8,7 @@ import pytest
 
 from maglevsim.cli import main
 from maglevsim.errors import RecordError
-from maglevsim.records import MeasuredRecord
+from maglevsim.records import Record
 from maglevsim.scenario import Scenario, run_scenario
 from maglevsim.validation import estimate_time_shift, fit_percent, model_signals, validate
 
@@ -35,9 +35,9 @@ PNG = b"\x89PNG\r\n\x1a\n"
 def record_of(run, clean=False, names=None):
     if clean:
         sig = model_signals(run)
-        return MeasuredRecord(run.result.t, {n: sig[n] for n in (names or sig)})
+        return Record(run.result.t, {n: sig[n] for n in (names or sig)})
     m = run.measured
-    return MeasuredRecord(m.t, {n[:2]: m[n] for n in m.outputs if names is None or n[:2] in names})
+    return Record(m.t, {n[:2]: m[n] for n in m.outputs if names is None or n[:2] in names})
 
 
 def test_fit_percent_is_matlabs_compare_on_analytic_cases():
@@ -95,7 +95,7 @@ def test_static_offsets_are_removed_mean_or_initial():
     sc = Scenario.from_text(RIG)
     run = run_scenario(sc)
     sig = model_signals(run)
-    rec = MeasuredRecord(run.result.t, {"g1": sig["g1"] + 0.3e-3, "i2": sig["i2"] - 0.5})
+    rec = Record(run.result.t, {"g1": sig["g1"] + 0.3e-3, "i2": sig["i2"] - 0.5})
     for offsets in ("mean", "initial"):
         v = validate(rec, sc, shift=False, offsets=offsets)
         assert v.fits["g1"].offset == pytest.approx(0.3e-3, abs=1e-15)
@@ -117,7 +117,7 @@ def test_missing_samples_are_masked_out_not_propagated():
     g = rec.channels["g1"].copy()
     bad = [5, 6, 7, 400, 801]
     g[bad] = np.nan
-    masked = MeasuredRecord(rec.t, {"g1": g, "i3": rec.channels["i3"]})
+    masked = Record(rec.t, {"g1": g, "i3": rec.channels["i3"]})
     v = validate(masked, sc, shift=False)
     keep = np.ones(g.size, bool)
     keep[bad] = False
@@ -136,7 +136,7 @@ def test_uneven_record_is_resampled_onto_one_time_base():
     rng = np.random.default_rng(4)
     t = np.sort(np.r_[0.0, rng.uniform(0, 0.6, 1500), 0.6])
     sig = model_signals(fine, ["g2", "i1"])
-    rec = MeasuredRecord(t, {n: np.interp(t, fine.result.t, sig[n]) for n in sig})
+    rec = Record(t, {n: np.interp(t, fine.result.t, sig[n]) for n in sig})
     v = validate(rec, sc)
     assert v.to_json()["time_base"]["resampled"] is True
     assert np.allclose(np.diff(v.t), np.diff(v.t)[0])
@@ -150,9 +150,9 @@ def test_record_shorter_than_the_scenario_and_channel_missing():
     k = run.result.t <= 0.45
     with pytest.raises(RecordError, match=r"the record covers t = 0 s to 0.45 s, shorter than the scenario "
                                           r"\(0 s to 0.6 s\)"):
-        validate(MeasuredRecord(run.result.t[k], {"g1": sig["g1"][k]}), sc)
+        validate(Record(run.result.t[k], {"g1": sig["g1"][k]}), sc)
     with pytest.raises(RecordError, match=r"i2: channel missing from the record \(it has g1\)"):
-        validate(MeasuredRecord(run.result.t, sig), sc, channels=["i2"])
+        validate(Record(run.result.t, sig), sc, channels=["i2"])
 
 
 def test_validate_command_writes_json_figures_and_a_self_contained_report(tmp_path, capsys):

@@ -175,7 +175,8 @@ def cmd_params(args) -> int:
 
 
 def cmd_estimate(args) -> int:
-    from .monitoring import METHODS, read_record
+    from .monitoring import METHODS
+    from .records import load_record
     from .plots import estimate_figure, save_figure
 
     params = _load_params(args.params)
@@ -183,7 +184,7 @@ def cmd_estimate(args) -> int:
     x0 = _quantity("--start", "length")(args.start) if args.start is not None else 0.0
     if speed is not None and speed <= 0:
         raise CliError(f"--speed: expected a speed > 0, got {args.speed!r}")
-    record = read_record(args.measured, speed=speed, x0=x0, mapping=args.map)
+    record = load_record(args.measured, args.map, speed=speed, start=x0)
     estimate = METHODS[args.method](record, params)
     out = Path(args.out)
     estimate.write(out)

@@ -61,7 +61,7 @@ from .io import atomic_write_text
 from .loop import closed_loop
 from .motion import corner_inputs
 from .parameters import PARAMETER_SPEC, Parameters
-from .records import MeasuredRecord
+from .records import Record
 from .scenario import Scenario
 from .simulate import simulate
 from .units import DIMENSIONS, Quantity, parse_quantity
@@ -596,14 +596,14 @@ def _screen(J0: np.ndarray, signal: float, qs: Sequence[FreeQuantity], shown: st
     return status
 
 
-def identify(record: MeasuredRecord, scenario: Scenario, free: Sequence[str], *,
+def identify(record: Record, scenario: Scenario, free: Sequence[str], *,
              bounds: Mapping[str, tuple] | None = None, channels: Sequence[str] | None = None,
              max_nfev: int = 100) -> Identification:
     """Fit free quantities of a scenario to a measured record.
 
     Parameters
     ----------
-    record : MeasuredRecord
+    record : Record
         Channels ``g1..a4``; its time axis is the scenario's (no shift is applied: free
         ``jump.N.start`` to fit the timing of a jump).
     scenario : Scenario

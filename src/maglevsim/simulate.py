@@ -46,10 +46,11 @@ import threadpoolctl
 from .errors import InputError
 from .result import Result
 from .system import LinearSystem
+from .timebase import check_time
 
 __all__ = [
     "simulate", "simulate_stream", "simulate_to_hdf5", "discretize", "Discrete", "Stepper", "StreamState",
-    "check_time", "check_inputs", "propagate_reference",
+    "check_inputs", "propagate_reference",
 ]
 
 DEFAULT_CHUNK = 32768
@@ -98,23 +99,6 @@ def discretize(sys: LinearSystem, dt: float, hold: str = "foh") -> Discrete:
 
 # --------------------------------------------------------------------------------------------
 # input checks
-
-
-def check_time(t: np.ndarray) -> tuple[np.ndarray, float]:
-    """``t`` as a float array and its step; it must be 1-D, finite, increasing, evenly spaced."""
-    t = np.asarray(t, dtype=float)
-    if t.ndim != 1 or t.size < 2:
-        raise InputError(f"t: expected a 1-D time vector of at least 2 samples, got shape {t.shape}")
-    if not np.all(np.isfinite(t)):
-        raise InputError("t: expected finite times, found NaN or infinity")
-    dt = (t[-1] - t[0]) / (t.size - 1)
-    if not dt > 0:
-        raise InputError("t: expected increasing times")
-    steps = np.diff(t)
-    if np.max(np.abs(steps - dt)) > 1e-6 * dt + 1e-12 * max(abs(t[0]), abs(t[-1])):
-        k = int(np.argmax(np.abs(steps - dt)))
-        raise InputError(f"t: expected evenly spaced samples (step {dt:.6g} s), but t[{k + 1}] - t[{k}] = {steps[k]:.6g} s")
-    return t, float(dt)
 
 
 def check_inputs(sys: LinearSystem, t: np.ndarray, h: np.ndarray) -> np.ndarray:
@@ -369,7 +353,7 @@ def simulate(sys: LinearSystem, t: np.ndarray, h: np.ndarray, *, hold: str = "fo
     Result
         ``y`` of shape (N, p) or (B, N, p); ``x_final`` the state at ``t[-1]``.
     """
-    t, dt = check_time(t)
+    t, dt = check_time(t, uniform=True)
     h = check_inputs(sys, t, h)
     names = tuple(sys.outputs if outputs is None else outputs)
     batch = h.shape[0] if h.ndim == 3 else None

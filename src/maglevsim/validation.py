@@ -40,7 +40,7 @@ import scipy.signal
 from . import __version__
 from .errors import InputError, RecordError
 from .io import atomic_write_text
-from .records import CHANNEL_KINDS, CHANNELS, MeasuredRecord
+from .records import CHANNEL_KINDS, CHANNELS, Record
 from .result import Result
 from .scenario import Scenario, ScenarioRun, run_scenario
 from .units import DIMENSIONS
@@ -109,7 +109,7 @@ class TimeBase:
         return float((self.t[-1] - self.t[0]) / (self.t.size - 1))
 
 
-def time_base(record: MeasuredRecord, duration: float, names: Sequence[str] | None = None) -> TimeBase:
+def time_base(record: Record, duration: float, names: Sequence[str] | None = None) -> TimeBase:
     """The record's samples within the scenario's ``[0, duration]``, on one even time base.
 
     Raises
@@ -351,14 +351,14 @@ class Validation:
         }
 
 
-def validate(record: MeasuredRecord, scenario: Scenario, *, channels: Sequence[str] | None = None,
+def validate(record: Record, scenario: Scenario, *, channels: Sequence[str] | None = None,
              shift: bool = True, max_shift: float | None = None, offsets: str = "mean",
              final_window: float = 0.1, run: ScenarioRun | None = None) -> Validation:
     """Compare a measured record with the simulation of its scenario.
 
     Parameters
     ----------
-    record : MeasuredRecord
+    record : Record
     scenario : Scenario
     channels : sequence of str, optional
         Channels to compare; default every signal channel of the record.
@@ -402,7 +402,7 @@ def validate(record: MeasuredRecord, scenario: Scenario, *, channels: Sequence[s
     return Validation(record.source, scenario.where, tau, base.t, measured, simulated, fits, base.resampled, offsets)
 
 
-def _channels(record: MeasuredRecord, channels: Sequence[str] | None) -> list[str]:
+def _channels(record: Record, channels: Sequence[str] | None) -> list[str]:
     if channels is None:
         return list(record.names)
     names = list(channels)

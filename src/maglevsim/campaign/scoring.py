@@ -80,8 +80,9 @@ def _expand_rails(rail: np.ndarray, x: np.ndarray, height: np.ndarray) -> pd.Dat
 
 def _score_one(task: dict) -> dict:
     """Estimate and score one scenario (runs in a worker)."""
-    from ..monitoring import METHODS, Record
+    from ..monitoring import METHODS
     from ..monitoring.score import score_joints, score_profile
+    from ..records import Record
 
     row = {"index": task["index"]}
     meas, truth, joints = task["measured"], task["truth"], task["joints"]

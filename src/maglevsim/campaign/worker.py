@@ -34,7 +34,8 @@ from ..motion import SpeedTable
 from ..noise import measure
 from ..result import Result
 from ..scenario import Scenario, path_joints
-from ..simulate import Stepper, check_time
+from ..simulate import Stepper
+from ..timebase import check_time
 from .draws import derived_seeds, draw_value, scenario_streams
 
 __all__ = ["Job", "Table", "Outcome", "job_from_campaign", "run_batch", "run_one", "simulate_scenario", "draw"]
@@ -173,7 +174,7 @@ def simulate_scenario(scenario: Scenario, clean: tuple[str, ...] = (), timings: 
     t0 = clock()
     inputs = scenario.inputs()
     t1 = clock()
-    t, dt = check_time(inputs.t)
+    t, dt = check_time(inputs.t, uniform=True)
     outputs = tuple(dict.fromkeys(_LOGGED + tuple(clean)))
     A, B, stepper = _system(scenario.params, inputs.separate, dt, outputs)
     u = np.hstack([inputs.h, inputs.hs]) if inputs.separate else inputs.h

@@ -6,7 +6,7 @@ import numpy as np
 import scipy.optimize
 
 from ..errors import InputError
-from ..simulate import check_time
+from ..timebase import check_time
 from .limits import ContactEvent, Threshold
 
 __all__ = ["prepare_inputs", "GapWatch"]
@@ -18,7 +18,7 @@ def prepare_inputs(t, h, hs=None) -> tuple[np.ndarray, float, np.ndarray, np.nda
     ``slopes[j]`` is the first-order-hold rate on ``[t_j, t_j+1]`` (the last row repeats the one
     before it).
     """
-    t, dt = check_time(t)
+    t, dt = check_time(t, uniform=True)
     N = t.size
     arrays = []
     for name, arr in (("h", h), ("hs", h if hs is None else hs)):

@@ -31,8 +31,8 @@ import scipy.ndimage
 import scipy.signal
 
 from ..parameters import Parameters
-from .estimate import Estimate, StepEstimate, robust_std
-from .record import RAIL_CORNERS, Record
+from ..records import RAIL_CORNERS, Record
+from .estimate import Estimate, StepEstimate, onboard, robust_std
 
 __all__ = ["estimate_double_integration", "inertial_displacement"]
 
@@ -113,6 +113,7 @@ def estimate_double_integration(record: Record, params: Parameters | None = None
         Front and rear detections closer than this (after the ``l_v`` shift) are one step.
     """
     started = time.perf_counter()
+    onboard(record)
     p = params or Parameters.paper()
     t, dt = record.t, record.dt
     x_front = record.x_front()

@@ -10,7 +10,34 @@ import numpy as np
 
 from ..io import atomic_write, atomic_write_text
 
-__all__ = ["StepEstimate", "Estimate", "robust_std"]
+__all__ = ["StepEstimate", "Estimate", "robust_std", "onboard", "ONBOARD_MIN_SAMPLES", "ONBOARD_UNIFORM"]
+
+#: Fewest samples of an onboard record.
+ONBOARD_MIN_SAMPLES = 16
+#: Relative tolerance on the evenness of an onboard record's sample steps.
+ONBOARD_UNIFORM = 1e-3
+
+
+def onboard(record):
+    """The record, if an estimator can use it: evenly spaced, complete, with a speed.
+
+    Parameters
+    ----------
+    record : maglevsim.records.Record
+        The onboard record.
+
+    Returns
+    -------
+    maglevsim.records.Record
+        ``record``.
+
+    Raises
+    ------
+    RecordError
+        Fewer than :data:`ONBOARD_MIN_SAMPLES` samples, uneven steps (beyond :data:`ONBOARD_UNIFORM`
+        of the step: resample first), a missing sample, or no speed.
+    """
+    return record.require(uniform=ONBOARD_UNIFORM, min_samples=ONBOARD_MIN_SAMPLES, complete=True, speed=True)
 
 
 def robust_std(x: np.ndarray) -> float:

@@ -42,8 +42,8 @@ import scipy.signal
 from ..errors import RecordError
 from ..inputs import cosine_step
 from ..parameters import Parameters
-from .estimate import Estimate, StepEstimate, robust_std
-from .record import CHANNELS, RAIL_CORNERS, Record
+from ..records import CHANNELS, RAIL_CORNERS, Record
+from .estimate import Estimate, StepEstimate, onboard, robust_std
 from .templates import step_template
 
 __all__ = ["estimate_model"]
@@ -113,6 +113,7 @@ def estimate_model(record: Record, params: Parameters | None = None, *, threshol
     Estimate
     """
     started = time.perf_counter()
+    onboard(record)
     p = params or Parameters.paper()
     if min_separation <= p.l_v:
         raise RecordError(f"min_separation: expected more than l_v = {p.l_v:g} m, got {min_separation:g} m")

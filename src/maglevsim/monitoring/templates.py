@@ -17,8 +17,8 @@ from scipy.interpolate import make_interp_spline
 from ..inputs import cosine_step
 from ..loop import closed_loop
 from ..parameters import Parameters
+from ..records import RAIL_CORNERS
 from ..simulate import simulate
-from .record import RAIL_CORNERS
 
 __all__ = ["StepTemplate", "step_template"]
 
