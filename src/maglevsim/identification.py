@@ -65,7 +65,7 @@ from .records import Record
 from .scenario import Scenario
 from .simulate import simulate
 from .units import DIMENSIONS, Quantity, parse_quantity
-from .validation import _channels, fit_percent, time_base
+from .validation import fit_percent, time_base
 
 __all__ = ["IdentifiabilityWarning", "FreeQuantity", "Estimate", "Identification", "free_quantity", "identify",
            "write_identification", "identification_summary", "noise_level", "COND_LIMIT", "EFFECT_LIMIT",
@@ -636,7 +636,7 @@ def identify(record: Record, scenario: Scenario, free: Sequence[str], *,
         if k not in free:
             raise InputError(f"bounds: {k!r} is not a free quantity (free: {', '.join(free)})")
     qs = [free_quantity(scenario, n, bounds.get(n)) for n in free]
-    names = _channels(record, channels)
+    names = record.select(channels)
     base = time_base(record, scenario.duration, names)
     Y = np.column_stack([base.data[n] for n in names])
     for c, n in enumerate(names):

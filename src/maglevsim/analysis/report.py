@@ -20,6 +20,8 @@ import numpy as np
 
 from .. import __version__
 from ..errors import InputError
+from ..html import CSS as _CSS
+from ..html import html_table as _html_table
 from ..io import atomic_write_text
 from ..loop import closed_loop
 from ..parameters import PARAMETER_SPEC, Parameters
@@ -282,19 +284,6 @@ def _figures(a: Analysis) -> dict[str, object]:
         figs["speed_sweep.png"] = sweep_figure(a.sweep, a.params.c_0, a.margin)
         figs["contact_risk.png"] = contact_risk_figure(a.sweep, a.margin)
     return figs
-
-
-def _html_table(head: Sequence[str], rows: Sequence[Sequence[str]]) -> str:
-    th = "".join(f"<th>{html.escape(h)}</th>" for h in head)
-    body = "".join("<tr>" + "".join(f"<td>{html.escape(c)}</td>" for c in r) + "</tr>" for r in rows)
-    return f"<table><thead><tr>{th}</tr></thead><tbody>{body}</tbody></table>"
-
-
-_CSS = ("body{font-family:sans-serif;max-width:1000px;margin:2em auto;line-height:1.45;color:#222}"
-        "table{border-collapse:collapse;font-size:0.85em;margin:0.8em 0}td,th{border:1px solid #ccc;padding:2px 6px;"
-        "text-align:right}td:first-child,th:first-child{text-align:left}img{max-width:100%}"
-        ".verdict{font-size:1.2em;padding:0.5em;border-left:6px solid}.ok{border-color:#2a2}.bad{border-color:#c22}"
-        "figcaption{font-size:0.9em;color:#555}code{background:#f3f3f3;padding:0 3px}")
 
 
 def _html(a: Analysis, images: Mapping[str, bytes]) -> str:

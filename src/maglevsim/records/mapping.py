@@ -303,7 +303,7 @@ class RecordMap:
         return cls.from_dict(data, where=str(path))
 
 
-def as_map(mapping: "RecordMap | Mapping | str | os.PathLike | None") -> RecordMap:
+def as_map(mapping: RecordMap | Mapping | str | os.PathLike | None) -> RecordMap:
     """A :class:`RecordMap` from what a caller gives.
 
     Parameters

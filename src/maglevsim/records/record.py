@@ -26,7 +26,7 @@ from __future__ import annotations
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Mapping
+from typing import Mapping, Sequence
 
 import numpy as np
 
@@ -134,6 +134,36 @@ class Record:
         """
         return self.mask[name]
 
+    def select(self, channels: Sequence[str] | None = None) -> list[str]:
+        """The channels to use: all of the record's, or the named ones, checked.
+
+        Parameters
+        ----------
+        channels : sequence of str, optional
+            Names from :data:`~maglevsim.records.channels.CHANNELS`; None: every channel of the record.
+
+        Returns
+        -------
+        list of str
+
+        Raises
+        ------
+        RecordError
+            An unknown name, one the record does not carry, or an empty selection.
+        """
+        if channels is None:
+            return list(self.names)
+        names = list(channels)
+        for n in names:
+            if n not in CHANNELS:
+                raise RecordError(f"{self.source}: {n}: unknown channel; expected any of {', '.join(CHANNELS)}")
+            if n not in self.channels:
+                raise RecordError(f"{self.source}: {n}: channel missing from the record (it has "
+                                  f"{', '.join(self.names)})")
+        if not names:
+            raise RecordError(f"{self.source}: no channel to compare")
+        return names
+
     def has(self, *names: str) -> bool:
         """True if the record carries every one of the channels ``names`` (str each)."""
         return all(n in self.channels for n in names)
@@ -219,7 +249,7 @@ def _longest_missing_run(v: np.ndarray) -> tuple[int, int]:
     return int(stops[k] - starts[k]), int(starts[k])
 
 
-def load_record(path: str | os.PathLike, mapping: "RecordMap | Mapping | str | os.PathLike | None" = None, *,
+def load_record(path: str | os.PathLike, mapping: RecordMap | Mapping | str | os.PathLike | None = None, *,
                 speed: object = None, start: object = 0.0, max_nan_run: int | None = None) -> Record:
     """Read and check a record: the one loader of every measured or onboard record.
 
@@ -283,7 +313,7 @@ def load_record(path: str | os.PathLike, mapping: "RecordMap | Mapping | str | o
     return Record(t, raw, v, start, source=where)
 
 
-def read_measured(path: str | os.PathLike, mapping: "RecordMap | Mapping | str | os.PathLike | None" = None
+def read_measured(path: str | os.PathLike, mapping: RecordMap | Mapping | str | os.PathLike | None = None
                   ) -> dict[str, np.ndarray]:
     """A record file as arrays (:func:`load_record`, then :meth:`Record.to_dict`).
 
