@@ -205,3 +205,48 @@ def test_missing_samples_are_masked_out_of_the_fit(nominal, first):
         # 18 of 14,412 samples fewer: the same estimate to a small part of its standard error
         assert abs(ident[name].value - first[name].value) < 0.2 * first[name].std
     assert ident.dof == first.dof - 18
+
+
+TRACK = """
+[run]
+duration = "0.8 s"
+sample_rate = "2 kHz"
+speed = "20 m/s"
+[[guideway.joint]]
+rail = "left"
+position = "4 m"
+height = "0.5 mm"
+[[guideway.joint]]
+rail = "right"
+position = "11 m"
+height = "-0.4 mm"
+"""
+
+
+def test_scenario_quantities_run_speed_and_a_joint_height_are_recovered(tmp_path, capsys):
+    # a known vehicle run over two joints, 1 % faster and with a higher first joint than the nominal
+    # scenario says: the crossing times fix the speed, the responses the height
+    nominal = Scenario.from_text(TRACK + NOISE)
+    truth = nominal.with_values({"run.speed": "20.2 m/s", "guideway.joint.0.height": "0.6 mm"})
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", IdentifiabilityWarning)
+        ident = identify(record(truth), nominal, ["run.speed", "guideway.joint.0.height"])
+    for name, true in (("run.speed", 20.2), ("guideway.joint.0.height", 0.6e-3)):
+        e = ident[name]
+        lo, hi = e.ci95
+        assert e.identifiable and lo < true < hi, (name, e.value, e.ci95)
+        assert hi - lo < 0.05 * abs(true)
+    assert ident.scenario_values()["run.speed"].endswith(" m/s")
+    assert ident.scenario.motion.speed == pytest.approx(ident["run.speed"].value, rel=1e-12)
+    # the command line, where the value used to be written as 'np.float64(20.0) m/s' and refused
+    sc_file, rec_file = tmp_path / "track.toml", tmp_path / "rec.csv"
+    sc_file.write_text(TRACK + NOISE)
+    m = run_scenario(truth).measured
+    np.savetxt(rec_file, np.column_stack([m.t] + [m[n] for n in m.outputs]), delimiter=",",
+               header=",".join(["t"] + [n[:2] for n in m.outputs]), comments="", fmt="%.17g")
+    assert main(["identify", str(rec_file), "--scenario", str(sc_file), "--out", str(tmp_path / "id"),
+                 "--free", "run.speed"]) == 0
+    est = json.loads((tmp_path / "id" / "identified.json").read_text())["estimates"]["run.speed"]
+    lo, hi = est["ci95"]
+    assert lo < 20.2 < hi and est["identifiable"]
+    assert "run.speed" in capsys.readouterr().out
