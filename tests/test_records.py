@@ -252,3 +252,135 @@ def test_csv_options_semicolons_decimal_commas_and_no_header(tmp_path):
     rec = load_record(f, mapping)
     np.testing.assert_allclose(rec.channels["g1"], GAP, atol=1e-15)
     np.testing.assert_allclose(rec.t, T, atol=1e-9)
+
+
+# -- the one record type and the one time check ----------------------------------------------------------
+def test_one_time_check_for_simulations_records_and_files(tmp_path):
+    from maglevsim.errors import InputError
+    from maglevsim.loop import closed_loop
+    from maglevsim.records import Record
+    from maglevsim.simulate import simulate
+
+    t = np.r_[T[:100], T[99:300]]                               # sample 100 repeats sample 99
+    expected = "t: time repeats at sample 100: t[100] = 0.099 s after t[99] = 0.099 s; time must increase strictly"
+    sys = closed_loop()
+    with pytest.raises(InputError) as e_sim:
+        simulate(sys, t, np.zeros((t.size, len(sys.inputs))))
+    with pytest.raises(RecordError) as e_rec:
+        Record(t, {"g1": np.zeros(t.size)}, source="rig")
+    f = _csv(tmp_path / "rep.csv", t, [np.zeros(t.size)], "t,g1")
+    with pytest.raises(RecordError) as e_file:
+        load_record(f)
+    assert str(e_sim.value) == expected
+    assert str(e_rec.value) == f"rig: {expected}" and str(e_file.value) == f"{f}: {expected}"
+    uneven = T ** 1.01
+    Record(uneven, {"g1": GAP})                                # a measured record need not be even ...
+    with pytest.raises(InputError, match=r"t: expected evenly spaced samples"):
+        simulate(sys, uneven, np.zeros((N, len(sys.inputs))))  # ... a simulation's grid must
+
+
+def test_record_takes_quantities_and_knows_its_units():
+    from maglevsim.records import Record
+    from maglevsim.units import Quantity
+
+    rec = Record(T, {"g1": Quantity(1e3 * GAP, "mm"), "i2": CUR}, speed="72 km/h", start=Quantity(1.5, "km"))
+    np.testing.assert_allclose(rec.channels["g1"], GAP, rtol=1e-15, atol=0)
+    np.testing.assert_array_equal(rec.speed, np.full(N, 20.0))
+    assert rec.start == 1500.0 and rec.units == {"t": "s", "g1": "m", "i2": "A", "speed": "m/s"}
+    # front magnets at start + v t (trapezoidal rule exact for constant speed)
+    np.testing.assert_allclose(rec.x_front(), 1500.0 + 20.0 * T, rtol=1e-15)
+    accelerating = Record(T, {"g1": GAP}, speed=10.0 + 5.0 * T)   # x = 10 t + 2.5 t^2, exact for a linear speed
+    np.testing.assert_allclose(accelerating.x_front(), 10.0 * T + 2.5 * T ** 2, rtol=1e-12)
+    with pytest.raises(RecordError, match=r"rec: speed: .*'72 km' has the wrong dimension"):
+        Record(T, {"g1": GAP}, speed="72 km", source="rec")
+    with pytest.raises(RecordError, match=r"g1: expected 401 samples like t"):
+        Record(T, {"g1": GAP[:-1]})
+
+
+def test_what_an_onboard_estimator_requires_is_checked_by_the_record(tmp_path):
+    from maglevsim.monitoring import estimate_model
+    from maglevsim.records import Record
+
+    holed = GAP.copy()
+    holed[5] = np.nan
+    cases = {"evenly spaced samples": Record(T ** 1.01, {"g1": GAP}, speed=20.0),
+             "g1: expected finite values": Record(T, {"g1": holed}, speed=20.0),
+             "no speed: give --speed or a 'speed' column": Record(T, {"g1": GAP}),
+             "at least 16 samples": Record(T[:10], {"g1": GAP[:10]}, speed=20.0)}
+    for message, rec in cases.items():
+        with pytest.raises(RecordError, match=message):
+            estimate_model(rec)
+    # the loader takes the speed from a column before the argument
+    f = _csv(tmp_path / "onboard.csv", T, [GAP, np.full(N, 15.0)], "t,g1,speed")
+    assert load_record(f, speed="20 m/s").speed[0] == 15.0
+    f2 = _csv(tmp_path / "nospeed.csv", T, [GAP], "t,g1")
+    rec = load_record(f2, speed="20 m/s", start="3 m")
+    assert rec.speed[0] == 20.0 and rec.start == 3.0 and rec.x_front()[-1] == pytest.approx(3.0 + 20.0 * T[-1])
+
+
+# -- the house rules for the modules of records, validation and identification -------------------------
+MODULES = ["maglevsim.timebase", "maglevsim.html", "maglevsim.records", "maglevsim.records.channels",
+           "maglevsim.records.mapping", "maglevsim.records.stores", "maglevsim.records.record",
+           "maglevsim.validation", "maglevsim.validation.compare", "maglevsim.validation.metrics",
+           "maglevsim.validation.report", "maglevsim.identification", "maglevsim.identification.quantities",
+           "maglevsim.identification.model", "maglevsim.identification.fit", "maglevsim.identification.judgement",
+           "maglevsim.identification.results", "maglevsim.identification.files"]
+
+
+def _documented(doc: str) -> set[str]:
+    """Names in the 'Parameters' and 'Attributes' sections of a numpydoc docstring."""
+    import re
+
+    names, section = set(), None
+    lines = (doc or "").splitlines()
+    for k, line in enumerate(lines):
+        s = line.strip()
+        if k + 1 < len(lines) and set(lines[k + 1].strip()) == {"-"} and s:
+            section = s
+            continue
+        if section in ("Parameters", "Attributes") and re.match(r"^[A-Za-z_*][\w, *]* :", s) and \
+                len(line) - len(line.lstrip()) <= len(lines[k - 1]) - len(lines[k - 1].lstrip()) + 4:
+            names |= {n.strip().lstrip("*") for n in s.split(" :")[0].split(",")}
+    return names
+
+
+def _params(fn) -> list[str]:
+    import inspect
+
+    try:
+        sig = inspect.signature(fn)
+    except (TypeError, ValueError):
+        return []
+    return [p for p in sig.parameters if p not in ("self", "cls")]
+
+
+@pytest.mark.parametrize("name", MODULES)
+def test_every_parameter_documented_and_no_pint(name):
+    import dataclasses
+    import importlib
+    import inspect
+    from pathlib import Path
+
+    mod = importlib.import_module(name)
+    text = Path(mod.__file__).read_text()
+    assert "import pint" not in text and "._units" not in text
+    assert mod.__all__, name
+    missing = []
+    for public in mod.__all__:
+        obj = getattr(mod, public)
+        if inspect.isfunction(obj):
+            need = [(public, _params(obj), obj.__doc__)]
+        elif inspect.isclass(obj):
+            if issubclass(obj, Warning):
+                continue
+            fields = [f.name for f in dataclasses.fields(obj)] if dataclasses.is_dataclass(obj) else _params(obj)
+            need = [(public, fields, obj.__doc__)]
+            for m, f in vars(obj).items():
+                f = f.__func__ if isinstance(f, (classmethod, staticmethod)) else f
+                if not m.startswith("_") and inspect.isfunction(f) and _params(f):
+                    need.append((f"{public}.{m}", _params(f), inspect.getdoc(getattr(obj, m))))
+        else:
+            continue
+        for where, params, doc in need:
+            missing += [f"{name}.{where}: {p}" for p in params if p not in _documented(doc or "")]
+    assert not missing, missing

@@ -10,6 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from .errors import InputError
+from .units import to_si_array
 
 __all__ = ["check_time", "UNIFORM_TOLERANCE"]
 
@@ -24,8 +25,8 @@ def check_time(t: object, *, name: str = "t", error: type = InputError, uniform:
 
     Parameters
     ----------
-    t : array_like, shape (N,), [s]
-        The times.
+    t : array_like or pint Quantity, shape (N,), [s]
+        The times (a plain array is in seconds).
     name : str
         Name of the vector in messages (``"t"``, ``"time"``).
     error : type
@@ -54,7 +55,7 @@ def check_time(t: object, *, name: str = "t", error: type = InputError, uniform:
         not finite, goes backwards or repeats, or (``uniform``) a step that differs from the mean.
     """
     prefix = f"{where}: " if where else ""
-    t = np.asarray(t, dtype=float)
+    t = np.asarray(to_si_array(t, "time", name=f"{prefix}{name}", error=error), dtype=float)
     min_samples = max(2, int(min_samples))
     if t.ndim != 1 or t.size < min_samples:
         raise error(f"{prefix}{name}: expected a 1-D time vector of at least {min_samples} samples, "

@@ -116,28 +116,80 @@ class FreeQuantity:
     jump: tuple[int, str] | None = None
 
     def to_u(self, x: float) -> float:
-        """The scaled unknown ``u`` of a value ``x`` [SI] (``-inf`` past zero for a log scaling)."""
+        """The scaled unknown of a value.
+
+        Parameters
+        ----------
+        x : float, [SI unit of kind]
+            The value.
+
+        Returns
+        -------
+        float
+            ``u``, dimensionless (``-inf`` past zero for a log scaling).
+        """
         if self.log:
             r = x / self.initial
             return math.log(r) if r > 0 else -math.inf
         return (x - self.initial) / self.scale
 
     def from_u(self, u: float) -> float:
-        """The value [SI] of a scaled unknown ``u`` (float, dimensionless)."""
+        """The value of a scaled unknown.
+
+        Parameters
+        ----------
+        u : float
+            The scaled unknown, dimensionless.
+
+        Returns
+        -------
+        float, [SI unit of kind]
+        """
         return self.initial * math.exp(u) if self.log else self.initial + self.scale * u
 
     def dx_du(self, u: float) -> float:
-        """The derivative ``dx/du`` [SI] at a scaled unknown ``u`` (float, dimensionless)."""
+        """The derivative ``dx/du`` at a scaled unknown.
+
+        Parameters
+        ----------
+        u : float
+            The scaled unknown, dimensionless.
+
+        Returns
+        -------
+        float, [SI unit of kind]
+        """
         return self.from_u(u) if self.log else self.scale
 
     def show(self, x: float | None) -> str:
-        """``x`` [SI] in the display unit, as ``"<number> <unit>"`` (``"n/a"`` for None)."""
+        """A value in the display unit, as ``"<number> <unit>"``.
+
+        Parameters
+        ----------
+        x : float or None, [SI unit of kind]
+            The value (None: ``"n/a"``).
+
+        Returns
+        -------
+        str
+        """
         if x is None or not math.isfinite(x):
             return "n/a" if x is None else str(x)
         return show_quantity(x, self.unit, self.kind)
 
     def written(self, x: float) -> str:
-        """``x`` [SI] as the scenario file takes it (:func:`written_quantity`)."""
+        """A value as the scenario file takes it (:func:`written_quantity`).
+
+        Parameters
+        ----------
+        x : float, [SI unit of kind]
+            The value.
+
+        Returns
+        -------
+        str
+            Such as ``"20.0 m/s"``.
+        """
         return written_quantity(x, self.unit, self.kind)
 
 

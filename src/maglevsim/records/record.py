@@ -165,7 +165,17 @@ class Record:
         return names
 
     def has(self, *names: str) -> bool:
-        """True if the record carries every one of the channels ``names`` (str each)."""
+        """True if the record carries every one of the channels.
+
+        Parameters
+        ----------
+        *names : str
+            Channel names.
+
+        Returns
+        -------
+        bool
+        """
         return all(n in self.channels for n in names)
 
     def x_front(self) -> np.ndarray:

@@ -38,6 +38,7 @@ from .. import __version__
 from ..errors import InputError, RecordError
 from ..records import CHANNELS, Record
 from ..scenario import Scenario, ScenarioRun, run_scenario
+from ..units import to_si
 from .metrics import ChannelFit, channel_fit, estimate_time_shift, shifted
 
 __all__ = ["TimeBase", "time_base", "model_signals", "Validation", "validate"]
@@ -45,6 +46,13 @@ __all__ = ["TimeBase", "time_base", "model_signals", "Validation", "validate"]
 
 def model_signals(run: ScenarioRun, names: Sequence[str] = CHANNELS) -> dict[str, np.ndarray]:
     """The record channels the model predicts, on the scenario's time grid.
+
+    Parameters
+    ----------
+    run : ScenarioRun
+        The scenario's simulation.
+    names : sequence of str
+        Channels (:data:`~maglevsim.records.channels.CHANNELS`).
 
     Returns
     -------
@@ -96,12 +104,27 @@ class TimeBase:
 def time_base(record: Record, duration: float, names: Sequence[str] | None = None) -> TimeBase:
     """The record's samples within the scenario's ``[0, duration]``, on one even time base.
 
+    Parameters
+    ----------
+    record : Record
+        The measured record.
+    duration : float, str or pint Quantity, [s]
+        The scenario's run.
+    names : sequence of str, optional
+        Channels to keep; default all of the record's.
+
+    Returns
+    -------
+    TimeBase
+        Resampled (linearly, at the mean rate) if the record is not evenly spaced.
+
     Raises
     ------
     RecordError
         If the record does not cover the scenario (to within one of its sample steps), or has
         fewer than 16 samples in it.
     """
+    duration = to_si(duration, "time", name="duration", error=InputError)
     t = record.t
     names = list(record.names if names is None else names)
     step = float(np.median(np.diff(t)))
@@ -184,7 +207,7 @@ def validate(record: Record, scenario: Scenario, *, channels: Sequence[str] | No
         Channels to compare; default every signal channel of the record.
     shift : bool
         Estimate the time shift (else 0).
-    max_shift : float, [s], optional
+    max_shift : float, str or pint Quantity, [s], optional
         Largest shift searched; default a tenth of the scenario's duration.
     offsets : {"mean", "initial", "none"}
         Static offsets: the mean difference over the record, over its quiet start (before the
@@ -205,6 +228,7 @@ def validate(record: Record, scenario: Scenario, *, channels: Sequence[str] | No
     sim = model_signals(run, names)
     if max_shift is None:
         max_shift = 0.1 * scenario.duration
+    max_shift = to_si(max_shift, "time", name="max_shift", error=InputError)
     if not (max_shift >= 0 and math.isfinite(max_shift)):
         raise InputError(f"max_shift: expected a time >= 0 s, got {max_shift!r}")
     tau = estimate_time_shift(base.t, base.data, t_sim, sim, max_shift) if shift and max_shift > 0 else 0.0

@@ -28,6 +28,7 @@ import scipy.signal
 
 from ..errors import InputError, RecordError
 from ..records import unit_of
+from ..units import to_si
 
 __all__ = ["OFFSETS", "ChannelFit", "fit_percent", "channel_fit", "estimate_time_shift", "shifted"]
 
@@ -36,7 +37,24 @@ OFFSETS = ("mean", "initial", "none")
 
 
 def shifted(t_sim: np.ndarray, y_sim: np.ndarray, t: np.ndarray, shift: float) -> np.ndarray:
-    """``y_sim(t - shift)``, NaN outside the simulated span (to a rounding tolerance)."""
+    """``y_sim(t - shift)``, NaN outside the simulated span (to a rounding tolerance).
+
+    Parameters
+    ----------
+    t_sim : ndarray, shape (N,), [s]
+        The simulation's times, increasing.
+    y_sim : ndarray, shape (N,)
+        A simulated channel.
+    t : ndarray, shape (n,), [s]
+        The record's times.
+    shift : float, [s]
+        The time shift ``tau`` (the record lags by it).
+
+    Returns
+    -------
+    ndarray, shape (n,)
+        Linear interpolation; NaN outside ``[t_sim[0], t_sim[-1]]``.
+    """
     tq = t - shift
     eps = 1e-9 * (t_sim[-1] - t_sim[0])
     tq = np.where((tq < t_sim[0]) & (tq > t_sim[0] - eps), t_sim[0], tq)
@@ -48,6 +66,20 @@ def fit_percent(y: np.ndarray, y_sim: np.ndarray, mask: np.ndarray | None = None
     """``100 (1 - ||y - y_sim|| / ||y - mean(y)||)`` over the samples in ``mask`` (MATLAB's ``compare``).
 
     100 is a perfect fit; 0 is no better than the mean of the record; it can be negative.
+
+    Parameters
+    ----------
+    y : ndarray, shape (n,)
+        The record's channel.
+    y_sim : ndarray, shape (n,)
+        The simulated channel on the same times (same unit).
+    mask : ndarray of bool, shape (n,), optional
+        Samples to compare; default those where both are finite.
+
+    Returns
+    -------
+    float, [%]
+        NaN if the record is constant over the mask.
     """
     y, y_sim = np.asarray(y, dtype=float), np.asarray(y_sim, dtype=float)
     m = np.isfinite(y) & np.isfinite(y_sim) if mask is None else mask
@@ -96,7 +128,9 @@ def channel_fit(name: str, y: np.ndarray, y_sim: np.ndarray, *, offsets: str = "
 
     Parameters
     ----------
-    y, y_sim : ndarray, shape (n,)
+    name : str
+        The channel (``g1`` ... ``a4``): its unit.
+    y, y_sim : ndarray, shape (n,), [SI unit of the channel]
         Record and simulation on the same times; NaN where missing.
     offsets : {"mean", "initial", "none"}
         The offset: the mean difference over all samples, over those in ``initial``, or none.
@@ -104,6 +138,13 @@ def channel_fit(name: str, y: np.ndarray, y_sim: np.ndarray, *, offsets: str = "
         Fraction of the compared samples, at the end, that the final error averages over.
     initial : ndarray of bool, shape (n,), optional
         The quiet start of the record, for ``offsets="initial"``.
+
+    Returns
+    -------
+    fit : ChannelFit
+        The metrics.
+    measured : ndarray, shape (n,)
+        The record less its offset, NaN where masked.
     """
     if offsets not in OFFSETS:
         raise InputError(f"offsets: expected one of {', '.join(OFFSETS)}, got {offsets!r}")
@@ -163,13 +204,22 @@ def estimate_time_shift(t: np.ndarray, measured: Mapping[str, np.ndarray], t_sim
     ----------
     t : ndarray, shape (n,), [s]
         Even time base of the record.
-    measured : dict name -> ndarray (n,)
+    measured : dict name -> ndarray, shape (n,)
+        The record's channels on ``t``, NaN where missing.
     t_sim : ndarray, shape (N,), [s]
-    simulated : dict name -> ndarray (N,)
-    max_shift : float, [s]
+        The simulation's times.
+    simulated : dict name -> ndarray, shape (N,)
+        The simulated channels (every name of ``measured``).
+    max_shift : float, str or pint Quantity, [s]
         Largest shift searched, either way.
+
+    Returns
+    -------
+    float, [s]
+        ``tau``, to a small fraction of a sample step.
     """
     dt = float((t[-1] - t[0]) / (t.size - 1))
+    max_shift = to_si(max_shift, "time", name="max_shift", error=InputError)
     max_lag = int(min(max(1, math.floor(max_shift / dt)), t.size - 2))
     names = [n for n in measured if np.nanstd(measured[n]) > 0 and np.std(simulated[n]) > 0]
     if not names:
