@@ -182,3 +182,41 @@ def test_validate_command_writes_json_figures_and_a_self_contained_report(tmp_pa
     assert main(["validate", str(tmp_path / "run" / "signals.csv"), "--scenario", str(longer), "--out", str(bad)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "shorter than the scenario" in err[0] and not bad.exists()
+
+
+def test_report_html_reads_back_with_an_independent_parser():
+    # the shared table and page helpers: cells escaped, read back exactly by the stdlib's parser
+    import base64
+    from html.parser import HTMLParser
+
+    from maglevsim.html import CSS, html_figure, html_page, html_table
+
+    class Cells(HTMLParser):
+        def __init__(self):
+            super().__init__(convert_charrefs=True)
+            self.cells, self.style, self.imgs, self._in = [], "", [], None
+
+        def handle_starttag(self, tag, attrs):
+            self._in = tag
+            if tag in ("td", "th"):
+                self.cells.append("")
+            if tag == "img":
+                self.imgs.append(dict(attrs))
+
+        def handle_endtag(self, tag):
+            self._in = None
+
+        def handle_data(self, data):
+            if self._in in ("td", "th"):
+                self.cells[-1] += data
+            elif self._in == "style":
+                self.style += data
+
+    head, rows = ("channel", "a < b & c"), [("g1", "<script>"), ("i2", "\"q\" 'r'")]
+    png = bytes(range(256))
+    page = html_page("t <1>", [html_table(head, rows), html_figure("x.png", png, "cap & tion")], footer="v1")
+    p = Cells()
+    p.feed(page)
+    assert p.cells == [*head, *(c for r in rows for c in r)]
+    assert p.style == CSS and "<script>" not in page
+    assert base64.b64decode(p.imgs[0]["src"].split(",", 1)[1]) == png
