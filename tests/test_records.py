@@ -173,7 +173,7 @@ BAD = {
     "repeats": (lambda p: _csv(p, np.r_[T[:100], T[99:300]], [np.zeros(301)], "t,g1"), None,
                 "t: time repeats at sample 100"),
     "nan time": (lambda p: _csv(p, np.where(np.arange(N) == 7, np.nan, T), [GAP], "t,g1"), None,
-                 "t: sample 7 is nan"),
+                 "t: expected finite times, but sample 7 is nan"),
     "nan run": (lambda p: _csv(p, T, [np.where((T > 0.1) & (T < 0.15), np.nan, GAP)], "t,g1"), None,
                 "g1: 49 missing (NaN) samples in a row from t = 0.101 s; at most 4 are masked"),
     "channel missing": (lambda p: _csv(p, T, [GAP], "t,g1"), '[channels.g2]\ncolumn = "gap_rear"\n',
@@ -262,7 +262,8 @@ def test_one_time_check_for_simulations_records_and_files(tmp_path):
     from maglevsim.simulate import simulate
 
     t = np.r_[T[:100], T[99:300]]                               # sample 100 repeats sample 99
-    expected = "t: time repeats at sample 100: t[100] = 0.099 s after t[99] = 0.099 s; time must increase strictly"
+    expected = ("t: time repeats at sample 100: t[100] = 0.099 s after t[99] = 0.099 s; time must increase "
+                "(expected strictly increasing times)")
     sys = closed_loop()
     with pytest.raises(InputError) as e_sim:
         simulate(sys, t, np.zeros((t.size, len(sys.inputs))))

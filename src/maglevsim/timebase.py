@@ -63,13 +63,14 @@ def check_time(t: object, *, name: str = "t", error: type = InputError, uniform:
     bad = ~np.isfinite(t)
     if bad.any():
         k = int(np.argmax(bad))
-        raise error(f"{prefix}{name}: sample {k} is {float(t[k])}; expected finite times (a time vector has no gaps)")
+        raise error(f"{prefix}{name}: expected finite times, but sample {k} is {float(t[k])} "
+                    f"(a time vector has no gaps)")
     steps = np.diff(t)
     if np.any(steps <= 0):
         k = int(np.argmax(steps <= 0))
         how = "repeats" if steps[k] == 0 else "goes backwards"
         raise error(f"{prefix}{name}: time {how} at sample {k + 1}: {name}[{k + 1}] = {t[k + 1]:.9g} s after "
-                    f"{name}[{k}] = {t[k]:.9g} s; time must increase strictly")
+                    f"{name}[{k}] = {t[k]:.9g} s; time must increase (expected strictly increasing times)")
     dt = float((t[-1] - t[0]) / (t.size - 1))
     if uniform is not False:
         tol = UNIFORM_TOLERANCE if uniform is True else float(uniform)
