@@ -18,7 +18,8 @@ def cmd_estimate(args) -> int:
         ``measured``, ``out``, ``params``, ``speed`` and ``start`` (text with units, or None),
         ``method``, ``map``.
     """
-    from ..monitoring import METHODS, read_record
+    from ..monitoring import METHODS
+    from ..records import load_record
     from ..plots import estimate_figure, save_figure
 
     params = load_params(args.params)
@@ -26,7 +27,7 @@ def cmd_estimate(args) -> int:
     x0 = quantity("--start", "length")(args.start) if args.start is not None else 0.0
     if speed is not None and speed <= 0:
         raise CliError(f"--speed: expected a speed > 0, got {args.speed!r}")
-    record = read_record(args.measured, speed=speed, x0=x0, mapping=args.map)
+    record = load_record(args.measured, args.map, speed=speed, start=x0)
     estimate = METHODS[args.method](record, params)
     out = Path(args.out)
     estimate.write(out)

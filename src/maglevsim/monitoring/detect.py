@@ -16,7 +16,7 @@ import numpy as np
 import scipy.ndimage
 import scipy.signal
 
-from .record import RAIL_CORNERS
+from ..geometry import RAIL_CORNERS
 from .templates import StepTemplate
 from .whiten import fir_apply
 

@@ -41,7 +41,7 @@ Modules
 - :mod:`.result`: :class:`Result`, what a simulation returns.
 """
 
-from .checks import check_inputs, check_time
+from .checks import check_inputs
 from .core import DEFAULT_CHUNK, ProgressCallback, simulate
 from .discrete import Discrete, discretize, propagate_reference
 from .result import Result
@@ -50,5 +50,5 @@ from .streams import simulate_stream, simulate_to_hdf5
 
 __all__ = [
     "simulate", "simulate_stream", "simulate_to_hdf5", "discretize", "Discrete", "Stepper", "StreamState",
-    "check_time", "check_inputs", "propagate_reference", "Result", "DEFAULT_CHUNK", "ProgressCallback",
+    "check_inputs", "propagate_reference", "Result", "DEFAULT_CHUNK", "ProgressCallback",
 ]

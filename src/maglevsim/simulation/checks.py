@@ -1,4 +1,4 @@
-"""Checks of the simulator's inputs: an evenly spaced time vector, and input arrays of the right shape."""
+"""Checks of the simulator's input arrays (the time vector goes through :func:`maglevsim.timebase.check_time`)."""
 
 from __future__ import annotations
 
@@ -6,37 +6,8 @@ import numpy as np
 
 from ..errors import InputError
 from ..system import LinearSystem
-from ..units import to_si_array
 
-__all__ = ["check_time", "check_inputs", "check_finite"]
-
-
-def check_time(t: np.ndarray) -> tuple[np.ndarray, float]:
-    """``t`` as a float array and its step; it must be 1-D, finite, increasing, evenly spaced.
-
-    Parameters
-    ----------
-    t : ndarray, shape (N,), [s], N >= 2
-        Numbers in s or a pint Quantity array.
-
-    Returns
-    -------
-    t : ndarray, shape (N,), [s]
-    dt : float, [s]
-    """
-    t = to_si_array(t, "time", name="t", error=InputError)
-    if t.ndim != 1 or t.size < 2:
-        raise InputError(f"t: expected a 1-D time vector of at least 2 samples, got shape {t.shape}")
-    if not np.all(np.isfinite(t)):
-        raise InputError("t: expected finite times, found NaN or infinity")
-    dt = (t[-1] - t[0]) / (t.size - 1)
-    if not dt > 0:
-        raise InputError("t: expected increasing times")
-    steps = np.diff(t)
-    if np.max(np.abs(steps - dt)) > 1e-6 * dt + 1e-12 * max(abs(t[0]), abs(t[-1])):
-        k = int(np.argmax(np.abs(steps - dt)))
-        raise InputError(f"t: expected evenly spaced samples (step {dt:.6g} s), but t[{k + 1}] - t[{k}] = {steps[k]:.6g} s")
-    return t, float(dt)
+__all__ = ["check_inputs", "check_finite"]
 
 
 def check_inputs(sys: LinearSystem, t: np.ndarray, h: np.ndarray) -> np.ndarray:

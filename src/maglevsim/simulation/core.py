@@ -14,7 +14,8 @@ import threadpoolctl
 
 from ..errors import InputError
 from ..system import LinearSystem
-from .checks import check_inputs, check_time
+from ..timebase import check_time
+from .checks import check_inputs
 from .discrete import discretize, propagate_reference
 from .result import Result
 from .stepper import Stepper, StreamState
@@ -58,7 +59,7 @@ def simulate(sys: LinearSystem, t: np.ndarray, h: np.ndarray, *, hold: str = "fo
     Result
         ``y`` of shape (N, p) or (B, N, p); ``x_final`` the state at ``t[-1]``.
     """
-    t, dt = check_time(t)
+    t, dt = check_time(t, uniform=True)
     h = check_inputs(sys, t, h)
     names = tuple(sys.outputs if outputs is None else outputs)
     batch = h.shape[0] if h.ndim == 3 else None
