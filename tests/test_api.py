@@ -95,7 +95,7 @@ def test_no_public_name_defined_twice_in_the_modules_of_this_change():
 
 
 def test_pint_is_imported_by_units_only():
-    allowed = {"units.py", "records.py"}        # records.py: its owner is replacing pint with units
+    allowed = {"units.py"}
     for path in SRC.rglob("*.py"):
         tree = ast.parse(path.read_text())
         mods = {a.name.split(".")[0] for n in ast.walk(tree) if isinstance(n, ast.Import) for a in n.names}
