@@ -185,13 +185,34 @@ def test_random_profile_variance_is_the_integral_over_the_band(rough_record):
     assert P[(w > 9.0) & (w < 12.0)].max() < 1e-6 * inside
 
 
+def direct_sum(rough, x, which):
+    """The documented synthesis summed term by term: r(x) = sum_n w_n(x) s_n(x), in float64 trig."""
+    T, D = rough.tiling
+    r = np.zeros_like(x)
+    for n in range(int(np.floor(x.min() / T)) - 1, int(np.floor(x.max() / T)) + 1):
+        wv = rough.tile(n)[which]
+        u = (x - n * T) / D
+        fade_in = np.sin(np.pi / 2 * np.sin(np.pi / 2 * np.clip(u, 0, 1)) ** 2)
+        v = (x - (n + 1) * T) / D
+        fade_out = np.cos(np.pi / 2 * np.sin(np.pi / 2 * np.clip(v, 0, 1)) ** 2)
+        w = np.where(u < 0, 0.0, np.where(v <= 0, fade_in, np.where(v <= 1, fade_out, 0.0)))
+        r += w * (np.cos(np.outer(x - n * T, wv.omega) + wv.phase) @ wv.amplitude)
+    return r
+
+
 def test_random_profile_interpolation_matches_the_direct_sum():
     rough = RandomIrregularity(spectrum_preset("fra-4"), (0.5, 50.0), seed=2, rail="left")
-    x = np.random.default_rng(0).uniform(-300.0, 300.0, 2000)
-    wv = rough.waves
-    direct = np.cos(np.outer(x, wv.omega) + wv.phase_a) @ wv.amplitude
-    err = np.abs(rough.profile(x)[:, 0] - direct).max()
+    T, D = rough.tiling
+    assert D >= 4 * 50.0 and T == 8 * D
+    # across a fade (0 .. D) and the tiles on each side, negative x included
+    x = np.random.default_rng(0).uniform(-300.0, D + 300.0, 3000)
+    err = np.abs(rough.profile(x)[:, 0] - direct_sum(rough, x, 0)).max()
     assert err < 1e-3 * math.sqrt(rough.variance)
+    both = RandomIrregularity(spectrum_preset("fra-4"), (0.5, 50.0), seed=2, correlation=0.6)
+    r = both.profile(x)
+    np.testing.assert_allclose(r[:, 0], rough.profile(x)[:, 0], rtol=0, atol=1e-12 * math.sqrt(rough.variance))
+    expected = 0.6 * direct_sum(both, x, 0) + 0.8 * direct_sum(both, x, 1)
+    assert np.abs(r[:, 1] - expected).max() < 1e-3 * math.sqrt(rough.variance)
 
 
 def test_random_profile_is_a_function_of_x_alone():

@@ -275,35 +275,69 @@ _GAUSS_X, _GAUSS_W = np.polynomial.legendre.leggauss(8)
 
 
 _BLOCK = 512        # grid points per block of the random profile's sum
+_FADE = 4.0         # the fade between tiles covers at least this many longest wavelengths
+_TILE = 8           # a tile is this many fades long
 
 
 @dataclass(frozen=True)
 class _Waves:
+    """One realization of one tile: ``s(x) = sum_k a_k cos(Omega_k (x - origin) + phi_k)``."""
+
+    origin: float           # [m], the tile's start
     omega: np.ndarray       # (K,) [rad/m]
     amplitude: np.ndarray   # (K,) [m]
-    phase_a: np.ndarray     # (K,) [rad]
-    phase_b: np.ndarray     # (K,) [rad]
+    phase: np.ndarray       # (K,) [rad]
+
+
+def _fade(u: np.ndarray, length: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The power-complementary fade on ``0 <= u <= 1`` of a fade ``length`` [m] long.
+
+    ``in = sin(pi/2 sin^2(pi u/2))``, ``out = cos(pi/2 sin^2(pi u/2))``: ``in^2 + out^2 = 1``, and
+    both have zero slope at ``u = 0`` and ``u = 1`` (so the profile's slope stays continuous).
+    Returns ``in, out`` and their derivatives along ``x`` [1/m].
+    """
+    p = 0.5 * np.pi * np.sin(0.5 * np.pi * u) ** 2
+    dp = 0.25 * np.pi**2 * np.sin(np.pi * u) / length
+    s, c = np.sin(p), np.cos(p)
+    return s, c, c * dp, -s * dp
 
 
 @dataclass(frozen=True)
 class RandomIrregularity:
     """A seeded random profile whose one-sided PSD is ``spectrum`` over a wavelength band.
 
-    Synthesis (the random-phase sum of cosines, Shinozuka and Jan 1972)::
+    Synthesis: independent tiles of the random-phase sum of cosines (Shinozuka and Jan 1972),
+    cross-faded. In tile ``n``, a realization is::
 
-        r(x) = sum_k a_k cos(Omega_k x + phi_k),   a_k = sqrt(2 integral_{bin k} S(Omega) dOmega)
+        s_n(x) = sum_k a_k cos(Omega_nk (x - n T) + phi_nk),   a_k = sqrt(2 integral_{bin k} S dOmega)
 
     The band ``[2 pi / L_max, 2 pi / L_min]`` is cut into ``K`` bins evenly spaced in
-    ``log Omega`` (``waves_per_octave`` per octave); ``Omega_k`` is drawn uniformly inside bin k
-    and the phases uniformly on ``[0, 2 pi)``. The variance is ``sum a_k^2 / 2`` = the integral of
-    ``S`` over the band, and the PSD averaged over a bin is ``S``. The draws come in a fixed order
-    from ``default_rng(seed)``: bin positions, phases A, phases B.
+    ``log Omega`` (``waves_per_octave`` per octave); ``Omega_nk`` is drawn uniformly inside bin k
+    and ``phi_nk`` uniformly on ``[0, 2 pi)``, afresh for every tile and every realization. Each
+    ``s_n`` has the variance ``sum a_k^2 / 2`` = the integral of ``S`` over the band, and its PSD
+    averaged over a bin is ``S``. The profile is::
+
+        r(x) = sum_n w_n(x) s_n(x),   sum_n w_n(x)^2 = 1
+
+    Tile ``n`` starts at ``n T`` and reaches ``(n + 1) T + D``; over ``n T .. n T + D`` it fades
+    in as tile ``n - 1`` fades out (weights ``sin`` and ``cos`` of ``pi/2 sin^2(pi u / 2)``,
+    ``u = (x - n T) / D``, power-complementary with zero slope at both ends). ``D`` is at least
+    four longest wavelengths and ``T = 8 D`` (both whole blocks of the evaluation grid). As the
+    tiles are independent, the number of independent waves in any band grows with the length
+    of the profile: its statistics (variance, PSD, the correlation and coherence between rails)
+    converge in every realization as the profile grows, as a Gaussian process's do. A bare sum
+    of ``K`` cosines does not: its sample cross-correlation is a fixed random number however
+    long the profile.
+
+    Tile ``n``'s draws come from ``default_rng(SeedSequence([seed, m]))`` (``m = 2 n`` for
+    ``n >= 0``, ``-2 n - 1`` below) in a fixed order: bin positions A, phases A, bin positions B,
+    phases B.
 
     Rails: with ``rail = "both"`` the left rail is realization A and the right rail
-    ``rho A + sqrt(1 - rho^2) B`` (``rho = correlation``; B is independent of A with the same
-    spectrum), so the rails have the same PSD and, at every wavelength, the correlation
-    coefficient ``rho`` (magnitude-squared coherence ``rho^2``). ``rail = "left"`` or ``"right"``
-    puts A on that rail alone.
+    ``rho A + sqrt(1 - rho^2) B`` (``rho = correlation``; B is independent of A, with its own
+    wavenumbers and phases, and the same spectrum), so the rails have the same PSD and, at every
+    wavelength, the correlation coefficient ``rho`` (magnitude-squared coherence ``rho^2``).
+    ``rail = "left"`` or ``"right"`` puts A on that rail alone.
 
     Evaluation: ``r`` and ``r'`` are summed exactly on the grid ``x = j L_min / 8`` (``j``
     integer) covering the query, and interpolated by cubic Hermite polynomials between grid
@@ -321,6 +355,7 @@ class RandomIrregularity:
     correlation : float, [-1, 1]
     rail : {"left", "right", "both"}
     waves_per_octave : int, >= 1
+        Waves per octave in each tile and realization.
     """
 
     spectrum: object
@@ -363,82 +398,125 @@ class RandomIrregularity:
         """Step of the evaluation grid [m]: an eighth of the shortest wavelength."""
         return self.band[0] / 8.0
 
+    @property
+    def _fade_blocks(self) -> int:
+        return max(1, math.ceil(_FADE * self.band[1] / (_BLOCK * self.grid_step)))
+
+    @property
+    def tiling(self) -> tuple[float, float]:
+        """``(T, D)`` [m]: the spacing of the tiles and the length of the fade between two."""
+        block = _BLOCK * self.grid_step
+        return _TILE * self._fade_blocks * block, self._fade_blocks * block
+
     @cached_property
-    def waves(self) -> _Waves:
-        """The realization: frequencies [rad/m], amplitudes [m] and the phases of A and B [rad]."""
+    def _bins(self) -> tuple[np.ndarray, np.ndarray]:
+        """Edges of the ``K`` bins, shape (K + 1,) [rad/m], and the amplitudes ``a_k``, shape (K,) [m]."""
         w_lo, w_hi = self.omega_band
         k = max(1, math.ceil(self.waves_per_octave * math.log2(w_hi / w_lo)))
         edges = w_lo * (w_hi / w_lo) ** (np.arange(k + 1) / k)
-        rng = np.random.default_rng(self.seed)
-        omega = edges[:-1] + rng.random(k) * np.diff(edges)
-        phase_a = rng.uniform(0.0, 2 * math.pi, k)
-        phase_b = rng.uniform(0.0, 2 * math.pi, k)
         half = 0.5 * np.diff(edges)
         mid = 0.5 * (edges[:-1] + edges[1:])
         nodes = mid[:, None] + half[:, None] * _GAUSS_X[None, :]
         power = half * (np.asarray(self.spectrum(nodes), dtype=float) @ _GAUSS_W)   # integral of S over each bin
         if not np.all(np.isfinite(power)) or np.any(power < 0):
             raise InputError("random.spectrum: S(Omega) must be finite and >= 0 over the band")
-        return _Waves(omega, np.sqrt(2.0 * power), phase_a, phase_b)
+        return edges, np.sqrt(2.0 * power)
+
+    def tile(self, n: int) -> tuple[_Waves, _Waves]:
+        """Realizations A and B of tile ``n`` (an integer; tile ``n`` starts at ``n T``)."""
+        n = int(n)
+        edges, amplitude = self._bins
+        k = amplitude.size
+        rng = np.random.default_rng(np.random.SeedSequence([self.seed, 2 * n if n >= 0 else -2 * n - 1]))
+        out = []
+        for _ in range(2):
+            omega = edges[:-1] + rng.random(k) * np.diff(edges)
+            out.append(_Waves(n * self.tiling[0], omega, amplitude, rng.uniform(0.0, 2 * math.pi, k)))
+        return out[0], out[1]
 
     @property
     def variance(self) -> float:
         """Variance of each rail's profile [m^2]: ``sum a_k^2 / 2``, the integral of S over the band."""
-        return float(0.5 * np.sum(self.waves.amplitude**2))
+        return float(0.5 * np.sum(self._bins[1] ** 2))
 
-    @cached_property
-    def _turn(self) -> np.ndarray:
-        """``[cos, sin](Omega dx m)`` for ``m < 512``: shape (512, 2K), shared by both realizations.
+    def _turn(self, omega: np.ndarray) -> np.ndarray:
+        """``[cos, sin](Omega dx m)`` for ``m < 512``: shape (512, 2K), shared by every block of a tile.
 
         Row ``32 a + b`` is the product of the exact ``exp(i Omega dx 32 a)`` and ``exp(i Omega dx b)``
         (one rounding more than ``exp`` itself, for a tenth of its cost).
         """
-        omega, dx = self.waves.omega, self.grid_step
+        dx = self.grid_step
         coarse = np.exp(1j * np.outer(np.arange(0, _BLOCK, 32) * dx, omega))     # (16, K)
         fine = np.exp(1j * np.outer(np.arange(32) * dx, omega))                   # (32, K)
         turn = (coarse[:, None, :] * fine[None, :, :]).reshape(_BLOCK, -1)
         return np.ascontiguousarray(np.hstack([turn.real, turn.imag]))
 
-    def _sum_on_grid(self, j0: int, n: int, phase: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """``r`` [m] and ``r'`` [m/m] of one realization at the grid points ``x = (j0 + i) dx``, i < n.
+    def _sum_on_grid(self, j0: int, n: int, both: bool) -> np.ndarray:
+        """``r, r'`` of A (and of B if ``both``) at the grid points ``x = (j0 + i) dx``, i < n.
 
-        In blocks of ``B = 512`` points aligned on multiples of ``B`` (so a grid point is always
-        computed the same way, whatever the query): ``exp(i (Omega x + phi))`` at the block's
-        first point ``p_k`` times the table ``exp(i Omega dx m)``, m < B, shared by every block; with
-        ``w_k = a_k p_k`` and ``w'_k = a_k Omega_k p_k``, ``r = Re(table w)`` and
-        ``r' = -Im(table w')``: one real matrix product ``[cos, sin] @ [[Re w, -Im w'], [-Im w, -Re w']]``
-        per block instead of a cosine and a sine per term.
+        Returns an array of shape (n, 2) or (n, 4): columns ``r_A`` [m], ``r'_A`` [m/m], ``r_B``,
+        ``r'_B``. In blocks of ``B = 512`` points aligned on multiples of ``B`` (so a grid point is
+        always computed the same way, whatever the query); every block lies within one tile, or
+        within the fade of two. A tile's realization on a block: ``exp(i (Omega (x - nT) + phi))``
+        at the block's first point ``p_k`` times the tile's table ``exp(i Omega dx m)``, m < B,
+        shared by the tile's blocks; with ``w_k = a_k p_k`` and ``w'_k = a_k Omega_k p_k``,
+        ``s = Re(table w)`` and ``s' = -Im(table w')``: one real matrix product
+        ``[cos, sin] @ [[Re w, -Im w'], [-Im w, -Re w']]`` per block and realization, then the
+        fade's weights, ``r = w s`` and ``r' = w' s + w s'``.
         """
-        wv = self.waves
         dx = self.grid_step
-        turn = self._turn
-        slope = wv.amplitude * wv.omega
-        first = (j0 // _BLOCK) * _BLOCK
-        last = j0 + n                                                           # exclusive
-        count = last - first
-        out = np.empty((count, 2))
-        k = wv.omega.size
-        weights = np.empty((2 * k, 2))
-        for s in range(0, count, _BLOCK):
-            m = min(_BLOCK, count - s)
-            start = np.exp(1j * (wv.omega * ((first + s) * dx) + phase))       # (K,)
-            w, wd = wv.amplitude * start, slope * start
-            weights[:k, 0], weights[k:, 0] = w.real, -w.imag
-            weights[:k, 1], weights[k:, 1] = -wd.imag, -wd.real
-            np.matmul(turn[:m], weights, out=out[s:s + m])
-        return out[j0 - first:, 0], out[j0 - first:, 1]
+        nd = self._fade_blocks
+        nt = _TILE * nd
+        _, fade_len = self.tiling
+        b_first = j0 // _BLOCK
+        b_last = (j0 + n - 1) // _BLOCK                                         # inclusive
+        first = b_first * _BLOCK
+        out = np.zeros(((b_last - b_first + 1) * _BLOCK, 4 if both else 2))
+        cache: dict[int, list] = {}
+        part = np.empty((_BLOCK, 2))
+        for b in range(b_first, b_last + 1):
+            tile, within = divmod(b, nt)
+            tiles = [tile - 1, tile] if within < nd else [tile]
+            for key in [t for t in cache if t < tiles[0]]:
+                del cache[key]
+            rows = slice((b - b_first) * _BLOCK, (b - b_first + 1) * _BLOCK)
+            if within < nd:
+                u = (within * _BLOCK + np.arange(_BLOCK)) / (nd * _BLOCK)
+                w_in, w_out, d_in, d_out = _fade(u, fade_len)
+            for t in tiles:
+                if t not in cache:
+                    waves = self.tile(t)[:2 if both else 1]
+                    cache[t] = [(wv, self._turn(wv.omega)) for wv in waves]
+                for r, (wv, turn) in enumerate(cache[t]):
+                    k = wv.omega.size
+                    start = np.exp(1j * (wv.omega * (((b - t * nt) * _BLOCK) * dx) + wv.phase))   # (K,), x - nT
+                    w, wd = wv.amplitude * start, (wv.amplitude * wv.omega) * start
+                    weights = np.empty((2 * k, 2))
+                    weights[:k, 0], weights[k:, 0] = w.real, -w.imag
+                    weights[:k, 1], weights[k:, 1] = -wd.imag, -wd.real
+                    cols = out[rows, 2 * r:2 * r + 2]
+                    if len(tiles) == 1:
+                        np.matmul(turn, weights, out=cols)
+                    else:
+                        np.matmul(turn, weights, out=part)
+                        g, dg = (w_out, d_out) if t < tile else (w_in, d_in)
+                        cols[:, 0] += g * part[:, 0]
+                        cols[:, 1] += dg * part[:, 0] + g * part[:, 1]
+        return out[j0 - first:j0 - first + n]
 
-    def _realization(self, x: np.ndarray, phase: np.ndarray) -> np.ndarray:
+    def _realizations(self, x: np.ndarray, both: bool) -> np.ndarray:
+        """A (and B if ``both``) at ``x``: shape (N, 1) or (N, 2) [m], Hermite-interpolated on the grid."""
         dx = self.grid_step
         u = x / dx
         j = np.floor(u)
         t = u - j
         j0 = int(j.min())
-        f, d = self._sum_on_grid(j0, int(j.max()) - j0 + 2, phase)
+        g = self._sum_on_grid(j0, int(j.max()) - j0 + 2, both)
         i = (j - j0).astype(np.int64)
         t2, t3 = t * t, t * t * t
-        return ((2 * t3 - 3 * t2 + 1) * f[i] + (t3 - 2 * t2 + t) * dx * d[i]
-                + (-2 * t3 + 3 * t2) * f[i + 1] + (t3 - t2) * dx * d[i + 1])
+        h00, h10, h01, h11 = 2 * t3 - 3 * t2 + 1, (t3 - 2 * t2 + t) * dx, -2 * t3 + 3 * t2, (t3 - t2) * dx
+        return np.stack([h00 * g[i, c] + h10 * g[i, c + 1] + h01 * g[i + 1, c] + h11 * g[i + 1, c + 1]
+                         for c in range(0, g.shape[1], 2)], axis=-1)
 
     def profile(self, x: np.ndarray) -> np.ndarray:
         """``r(x)``: ndarray, shape (N, 2) [m]."""
@@ -448,18 +526,19 @@ class RandomIrregularity:
             return out
         if not np.all(np.isfinite(x)):
             raise InputError("random: expected finite positions x")
-        a = self._realization(x.ravel(), self.waves.phase_a).reshape(x.shape)
+        rho = self.correlation
+        both = self.rail == "both" and abs(rho) < 1.0
+        ab = self._realizations(x.ravel(), both)
+        a = ab[:, 0].reshape(x.shape)
         if self.rail == "left":
             out[..., 0] = a
         elif self.rail == "right":
             out[..., 1] = a
         else:
             out[..., 0] = a
-            rho = self.correlation
             right = rho * a
-            if abs(rho) < 1.0:
-                b = self._realization(x.ravel(), self.waves.phase_b).reshape(x.shape)
-                right = right + math.sqrt(1.0 - rho * rho) * b
+            if both:
+                right = right + math.sqrt(1.0 - rho * rho) * ab[:, 1].reshape(x.shape)
             out[..., 1] = right
         return out
 
