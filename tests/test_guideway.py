@@ -203,7 +203,7 @@ def direct_sum(rough, x, which):
 def test_random_profile_interpolation_matches_the_direct_sum():
     rough = RandomIrregularity(spectrum_preset("fra-4"), (0.5, 50.0), seed=2, rail="left")
     T, D = rough.tiling
-    assert D >= 4 * 50.0 and T == 8 * D
+    assert D >= 4 * 50.0 and T == 16 * D
     # across a fade (0 .. D) and the tiles on each side, negative x included
     x = np.random.default_rng(0).uniform(-300.0, D + 300.0, 3000)
     err = np.abs(rough.profile(x)[:, 0] - direct_sum(rough, x, 0)).max()

@@ -276,7 +276,8 @@ _GAUSS_X, _GAUSS_W = np.polynomial.legendre.leggauss(8)
 
 _BLOCK = 512        # grid points per block of the random profile's sum
 _FADE = 4.0         # the fade between tiles covers at least this many longest wavelengths
-_TILE = 8           # a tile is this many fades long
+_TILE = 16          # a tile is this many fades long
+_CHUNK = 64         # blocks per matrix product
 
 
 @dataclass(frozen=True)
@@ -322,7 +323,7 @@ class RandomIrregularity:
     Tile ``n`` starts at ``n T`` and reaches ``(n + 1) T + D``; over ``n T .. n T + D`` it fades
     in as tile ``n - 1`` fades out (weights ``sin`` and ``cos`` of ``pi/2 sin^2(pi u / 2)``,
     ``u = (x - n T) / D``, power-complementary with zero slope at both ends). ``D`` is at least
-    four longest wavelengths and ``T = 8 D`` (both whole blocks of the evaluation grid). As the
+    four longest wavelengths and ``T = 16 D`` (both whole blocks of the evaluation grid). As the
     tiles are independent, the number of independent waves in any band grows with the length
     of the profile: its statistics (variance, PSD, the correlation and coherence between rails)
     converge in every realization as the profile grows, as a Gaussian process's do. A bare sum
@@ -440,69 +441,59 @@ class RandomIrregularity:
         return float(0.5 * np.sum(self._bins[1] ** 2))
 
     def _turn(self, omega: np.ndarray) -> np.ndarray:
-        """``[cos, sin](Omega dx m)`` for ``m < 512``: shape (512, 2K), shared by every block of a tile.
+        """``cos, sin(Omega_k dx m)`` for ``m < 512``, interleaved by ``k``: shape (512, 2K), shared by a tile's blocks.
 
         Row ``32 a + b`` is the product of the exact ``exp(i Omega dx 32 a)`` and ``exp(i Omega dx b)``
-        (one rounding more than ``exp`` itself, for a tenth of its cost).
+        (one rounding more than ``exp`` itself, for a tenth of its cost), read as real pairs.
         """
         dx = self.grid_step
         coarse = np.exp(1j * np.outer(np.arange(0, _BLOCK, 32) * dx, omega))     # (16, K)
         fine = np.exp(1j * np.outer(np.arange(32) * dx, omega))                   # (32, K)
-        turn = (coarse[:, None, :] * fine[None, :, :]).reshape(_BLOCK, -1)
-        return np.ascontiguousarray(np.hstack([turn.real, turn.imag]))
+        return (coarse[:, None, :] * fine[None, :, :]).reshape(_BLOCK, -1).view(float)
 
     def _sum_on_grid(self, j0: int, n: int, both: bool) -> np.ndarray:
         """``r, r'`` of A (and of B if ``both``) at the grid points ``x = (j0 + i) dx``, i < n.
 
-        Returns an array of shape (n, 2) or (n, 4): columns ``r_A`` [m], ``r'_A`` [m/m], ``r_B``,
-        ``r'_B``. In blocks of ``B = 512`` points aligned on multiples of ``B`` (so a grid point is
-        always computed the same way, whatever the query); every block lies within one tile, or
+        Returns an array of shape (1 or 2, n, 2): realization A (and B), then ``r`` [m] and
+        ``r'`` [m/m]. In blocks of ``B = 512`` points aligned on multiples of ``B`` (so a grid point
+        is always computed the same way, whatever the query); every block lies within one tile, or
         within the fade of two. A tile's realization on a block: ``exp(i (Omega (x - nT) + phi))``
         at the block's first point ``p_k`` times the tile's table ``exp(i Omega dx m)``, m < B,
         shared by the tile's blocks; with ``w_k = a_k p_k`` and ``w'_k = a_k Omega_k p_k``,
         ``s = Re(table w)`` and ``s' = -Im(table w')``: one real matrix product
-        ``[cos, sin] @ [[Re w, -Im w'], [-Im w, -Re w']]`` per block and realization, then the
-        fade's weights, ``r = w s`` and ``r' = w' s + w s'``.
+        ``[cos, sin] @ [[Re w, -Im w'], [-Im w, -Re w']]`` per block (of two columns: a product
+        that stays on one thread), then the fade's weights, ``r = w s`` and ``r' = w' s + w s'``.
         """
-        dx = self.grid_step
-        nd = self._fade_blocks
+        dx, nd = self.grid_step, self._fade_blocks
         nt = _TILE * nd
-        _, fade_len = self.tiling
-        b_first = j0 // _BLOCK
-        b_last = (j0 + n - 1) // _BLOCK                                         # inclusive
-        first = b_first * _BLOCK
-        out = np.zeros(((b_last - b_first + 1) * _BLOCK, 4 if both else 2))
-        cache: dict[int, list] = {}
-        part = np.empty((_BLOCK, 2))
-        for b in range(b_first, b_last + 1):
-            tile, within = divmod(b, nt)
-            tiles = [tile - 1, tile] if within < nd else [tile]
-            for key in [t for t in cache if t < tiles[0]]:
-                del cache[key]
-            rows = slice((b - b_first) * _BLOCK, (b - b_first + 1) * _BLOCK)
-            if within < nd:
-                u = (within * _BLOCK + np.arange(_BLOCK)) / (nd * _BLOCK)
-                w_in, w_out, d_in, d_out = _fade(u, fade_len)
-            for t in tiles:
-                if t not in cache:
-                    waves = self.tile(t)[:2 if both else 1]
-                    cache[t] = [(wv, self._turn(wv.omega)) for wv in waves]
-                for r, (wv, turn) in enumerate(cache[t]):
-                    k = wv.omega.size
-                    start = np.exp(1j * (wv.omega * (((b - t * nt) * _BLOCK) * dx) + wv.phase))   # (K,), x - nT
+        b_first, b_last = j0 // _BLOCK, (j0 + n - 1) // _BLOCK                 # blocks, inclusive
+        n_real = 2 if both else 1
+        out = np.zeros((n_real, b_last - b_first + 1, _BLOCK, 2))
+        u = (np.arange(nd * _BLOCK) / (nd * _BLOCK)).reshape(nd, _BLOCK)
+        w_in, w_out, d_in, d_out = _fade(u, self.tiling[1])                    # (nd, B) each
+        # tile t covers the blocks t nt .. (t + 1) nt + nd - 1
+        for t in range(-((nd - 1 - b_first) // nt) - 1, b_last // nt + 1):
+            lo, hi = max(b_first, t * nt), min(b_last, (t + 1) * nt + nd - 1)
+            if lo > hi:
+                continue
+            for r, wv in enumerate(self.tile(t)[:n_real]):
+                turn = self._turn(wv.omega)
+                for c0 in range(lo, hi + 1, _CHUNK):
+                    m = np.arange(c0, min(c0 + _CHUNK, hi + 1)) - t * nt             # block index in the tile
+                    start = np.exp(1j * (np.outer(m * (_BLOCK * dx), wv.omega) + wv.phase))   # (nb, K)
                     w, wd = wv.amplitude * start, (wv.amplitude * wv.omega) * start
-                    weights = np.empty((2 * k, 2))
-                    weights[:k, 0], weights[k:, 0] = w.real, -w.imag
-                    weights[:k, 1], weights[k:, 1] = -wd.imag, -wd.real
-                    cols = out[rows, 2 * r:2 * r + 2]
-                    if len(tiles) == 1:
-                        np.matmul(turn, weights, out=cols)
-                    else:
-                        np.matmul(turn, weights, out=part)
-                        g, dg = (w_out, d_out) if t < tile else (w_in, d_in)
-                        cols[:, 0] += g * part[:, 0]
-                        cols[:, 1] += dg * part[:, 0] + g * part[:, 1]
-        return out[j0 - first:j0 - first + n]
+                    weights = np.empty((m.size, wv.omega.size, 2, 2))
+                    weights[:, :, 0, 0], weights[:, :, 1, 0] = w.real, -w.imag
+                    weights[:, :, 0, 1], weights[:, :, 1, 1] = -wd.imag, -wd.real
+                    part = np.matmul(turn, weights.reshape(m.size, -1, 2))             # (nb, B, 2)
+                    for sel, g, dg, i in ((m < nd, w_in, d_in, m), (m >= nt, w_out, d_out, m - nt)):
+                        if np.any(sel):
+                            s = part[sel, :, 0]
+                            part[sel, :, 1] = dg[i[sel]] * s + g[i[sel]] * part[sel, :, 1]
+                            part[sel, :, 0] = g[i[sel]] * s
+                    out[r, m + t * nt - b_first] += part
+        first = b_first * _BLOCK
+        return out.reshape(n_real, -1, 2)[:, j0 - first:j0 - first + n]
 
     def _realizations(self, x: np.ndarray, both: bool) -> np.ndarray:
         """A (and B if ``both``) at ``x``: shape (N, 1) or (N, 2) [m], Hermite-interpolated on the grid."""
@@ -515,8 +506,7 @@ class RandomIrregularity:
         i = (j - j0).astype(np.int64)
         t2, t3 = t * t, t * t * t
         h00, h10, h01, h11 = 2 * t3 - 3 * t2 + 1, (t3 - 2 * t2 + t) * dx, -2 * t3 + 3 * t2, (t3 - t2) * dx
-        return np.stack([h00 * g[i, c] + h10 * g[i, c + 1] + h01 * g[i + 1, c] + h11 * g[i + 1, c + 1]
-                         for c in range(0, g.shape[1], 2)], axis=-1)
+        return np.stack([h00 * f[i, 0] + h10 * f[i, 1] + h01 * f[i + 1, 0] + h11 * f[i + 1, 1] for f in g], axis=-1)
 
     def profile(self, x: np.ndarray) -> np.ndarray:
         """``r(x)``: ndarray, shape (N, 2) [m]."""
