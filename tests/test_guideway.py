@@ -217,12 +217,18 @@ def test_random_profile_interpolation_matches_the_direct_sum():
 
 def test_random_profile_is_a_function_of_x_alone():
     rough = RandomIrregularity(spectrum_preset("german-high"), (1.0, 80.0), seed=4, correlation=0.3)
+    T, D = rough.tiling
     a = np.linspace(0.0, 100.0, 5001)
     b = np.linspace(400.0, 450.0, 333)
-    both = rough.profile(np.concatenate([a, b]))
+    c = np.linspace(T - 50.0, T + D + 50.0, 777)           # across the fade from tile 0 to tile 1
+    both = rough.profile(np.concatenate([a, b, c]))
     tiny = 1e-14 * math.sqrt(rough.variance)
     np.testing.assert_allclose(both[:a.size], rough.profile(a), rtol=1e-12, atol=tiny)
-    np.testing.assert_allclose(both[a.size:], rough.profile(b), rtol=1e-12, atol=tiny)
+    np.testing.assert_allclose(both[a.size:a.size + b.size], rough.profile(b), rtol=1e-12, atol=tiny)
+    np.testing.assert_allclose(both[a.size + b.size:], rough.profile(c), rtol=1e-12, atol=tiny)
+    # the same position asked twice in one call (a front and a rear corner) gives the same value
+    twice = rough.profile(np.concatenate([c, c[::-1]]))
+    np.testing.assert_array_equal(twice[:c.size], twice[c.size:][::-1])
 
 
 def test_random_profile_reproducible_from_seed():

@@ -277,7 +277,7 @@ _GAUSS_X, _GAUSS_W = np.polynomial.legendre.leggauss(8)
 _BLOCK = 512        # grid points per block of the random profile's sum
 _FADE = 4.0         # the fade between tiles covers at least this many longest wavelengths
 _TILE = 16          # a tile is this many fades long
-_CHUNK = 64         # blocks per matrix product
+_CHUNK = 64         # blocks whose weights are built at once
 
 
 @dataclass(frozen=True)
@@ -326,9 +326,13 @@ class RandomIrregularity:
     four longest wavelengths and ``T = 16 D`` (both whole blocks of the evaluation grid). As the
     tiles are independent, the number of independent waves in any band grows with the length
     of the profile: its statistics (variance, PSD, the correlation and coherence between rails)
-    converge in every realization as the profile grows, as a Gaussian process's do. A bare sum
-    of ``K`` cosines does not: its sample cross-correlation is a fixed random number however
-    long the profile.
+    converge in every realization as the profile grows, as a Gaussian process's do (the spread
+    of the realized correlation over seeds is Bartlett's, falling like ``L^-1/2``: see
+    ``tests/test_rail_correlation.py``). One sum of ``K`` cosines for the whole track, with the
+    two rails' waves at the same wavenumbers, does not: its realized correlation is a fixed
+    random number however long the profile, and its coherence tends to 1 wherever the bins are
+    finer than the analysis's resolution. The amplitudes are fixed, not random: every tile has
+    the exact variance, and the profile is Gaussian through the sum of many waves.
 
     Tile ``n``'s draws come from ``default_rng(SeedSequence([seed, m]))`` (``m = 2 n`` for
     ``n >= 0``, ``-2 n - 1`` below) in a fixed order: bin positions A, phases A, bin positions B,
@@ -424,7 +428,19 @@ class RandomIrregularity:
         return edges, np.sqrt(2.0 * power)
 
     def tile(self, n: int) -> tuple[_Waves, _Waves]:
-        """Realizations A and B of tile ``n`` (an integer; tile ``n`` starts at ``n T``)."""
+        """Realizations A and B of tile ``n``.
+
+        Parameters
+        ----------
+        n : int
+            Tile index; tile ``n`` starts at ``x = n T`` (:attr:`tiling`), ``n < 0`` included.
+
+        Returns
+        -------
+        (A, B) : tuple of two _Waves
+            Each with ``origin = n T`` [m] and ``omega`` [rad/m], ``amplitude`` [m], ``phase`` [rad],
+            shape (K,) each: ``s_n(x) = sum_k amplitude_k cos(omega_k (x - origin) + phase_k)``.
+        """
         n = int(n)
         edges, amplitude = self._bins
         k = amplitude.size
