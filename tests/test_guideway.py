@@ -185,23 +185,50 @@ def test_random_profile_variance_is_the_integral_over_the_band(rough_record):
     assert P[(w > 9.0) & (w < 12.0)].max() < 1e-6 * inside
 
 
+def direct_sum(rough, x, which):
+    """The documented synthesis summed term by term: r(x) = sum_n w_n(x) s_n(x), in float64 trig."""
+    T, D = rough.tiling
+    r = np.zeros_like(x)
+    for n in range(int(np.floor(x.min() / T)) - 1, int(np.floor(x.max() / T)) + 1):
+        wv = rough.tile(n)[which]
+        u = (x - n * T) / D
+        fade_in = np.sin(np.pi / 2 * np.sin(np.pi / 2 * np.clip(u, 0, 1)) ** 2)
+        v = (x - (n + 1) * T) / D
+        fade_out = np.cos(np.pi / 2 * np.sin(np.pi / 2 * np.clip(v, 0, 1)) ** 2)
+        w = np.where(u < 0, 0.0, np.where(v <= 0, fade_in, np.where(v <= 1, fade_out, 0.0)))
+        r += w * (np.cos(np.outer(x - n * T, wv.omega) + wv.phase) @ wv.amplitude)
+    return r
+
+
 def test_random_profile_interpolation_matches_the_direct_sum():
     rough = RandomIrregularity(spectrum_preset("fra-4"), (0.5, 50.0), seed=2, rail="left")
-    x = np.random.default_rng(0).uniform(-300.0, 300.0, 2000)
-    wv = rough.waves
-    direct = np.cos(np.outer(x, wv.omega) + wv.phase_a) @ wv.amplitude
-    err = np.abs(rough.profile(x)[:, 0] - direct).max()
+    T, D = rough.tiling
+    assert D >= 4 * 50.0 and T == 16 * D
+    # across a fade (0 .. D) and the tiles on each side, negative x included
+    x = np.random.default_rng(0).uniform(-300.0, D + 300.0, 3000)
+    err = np.abs(rough.profile(x)[:, 0] - direct_sum(rough, x, 0)).max()
     assert err < 1e-3 * math.sqrt(rough.variance)
+    both = RandomIrregularity(spectrum_preset("fra-4"), (0.5, 50.0), seed=2, correlation=0.6)
+    r = both.profile(x)
+    np.testing.assert_allclose(r[:, 0], rough.profile(x)[:, 0], rtol=0, atol=1e-12 * math.sqrt(rough.variance))
+    expected = 0.6 * direct_sum(both, x, 0) + 0.8 * direct_sum(both, x, 1)
+    assert np.abs(r[:, 1] - expected).max() < 1e-3 * math.sqrt(rough.variance)
 
 
 def test_random_profile_is_a_function_of_x_alone():
     rough = RandomIrregularity(spectrum_preset("german-high"), (1.0, 80.0), seed=4, correlation=0.3)
+    T, D = rough.tiling
     a = np.linspace(0.0, 100.0, 5001)
     b = np.linspace(400.0, 450.0, 333)
-    both = rough.profile(np.concatenate([a, b]))
+    c = np.linspace(T - 50.0, T + D + 50.0, 777)           # across the fade from tile 0 to tile 1
+    both = rough.profile(np.concatenate([a, b, c]))
     tiny = 1e-14 * math.sqrt(rough.variance)
     np.testing.assert_allclose(both[:a.size], rough.profile(a), rtol=1e-12, atol=tiny)
-    np.testing.assert_allclose(both[a.size:], rough.profile(b), rtol=1e-12, atol=tiny)
+    np.testing.assert_allclose(both[a.size:a.size + b.size], rough.profile(b), rtol=1e-12, atol=tiny)
+    np.testing.assert_allclose(both[a.size + b.size:], rough.profile(c), rtol=1e-12, atol=tiny)
+    # the same position asked twice in one call (a front and a rear corner) gives the same value
+    twice = rough.profile(np.concatenate([c, c[::-1]]))
+    np.testing.assert_array_equal(twice[:c.size], twice[c.size:][::-1])
 
 
 def test_random_profile_reproducible_from_seed():
