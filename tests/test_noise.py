@@ -7,6 +7,7 @@ import pytest
 
 from maglevsim import Result
 from maglevsim.errors import InputError
+from maglevsim.logger import Logger
 from maglevsim.noise import NoiseModel, measure
 
 N, RATE = 100_001, 10_000.0
@@ -78,10 +79,11 @@ def test_quantization_rounds_to_the_step():
 
 def test_logging_rate_resamples_the_clean_signals():
     res, hs = clean(10_001)                                                 # 1 s at 10 kHz
-    m = measure(res, hs, NoiseModel(seed=0, logging_rate=2_000.0))
+    none = Logger("none")                                                   # point samples (maglevsim.logger)
+    m = measure(res, hs, NoiseModel(seed=0, logging_rate=2_000.0, logger=none))
     assert m.t.size == 2001 and np.allclose(np.diff(m.t), 5e-4)
     np.testing.assert_allclose(m["i3_meas"], res["i3"][::5], rtol=0, atol=1e-15)
-    odd = measure(res, hs, NoiseModel(seed=0, logging_rate=3_000.0))      # between samples: linear
+    odd = measure(res, hs, NoiseModel(seed=0, logging_rate=3_000.0, logger=none))   # between samples: linear
     np.testing.assert_allclose(odd["a1_meas"], np.interp(odd.t, res.t, res["a1"]), rtol=0, atol=1e-15)
     with pytest.raises(InputError, match="logging_rate"):
         measure(res, hs, NoiseModel(seed=0, logging_rate=20_000.0))

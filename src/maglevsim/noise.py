@@ -7,18 +7,24 @@ Channels measured, per corner k = 1..4:
 - ``i<k>_meas`` [A]: the coil current ``i_k``;
 - ``a<k>_meas`` [m/s^2]: the corner accelerometer ``a_k`` (eq. 18).
 
-The logger samples the clean signals at ``logging_rate`` (linear interpolation between the
-simulation's samples; no resampling when it is not given), then adds::
+The logger (:class:`maglevsim.logger.Logger`, :attr:`NoiseModel.logger`) applies each sensor's
+calibration (gain ``1 + e`` and offset ``o``), filters the clean signals against aliasing and
+samples them at ``logging_rate`` (by default a linear-phase FIR with its delay compensated; no
+resampling when no rate is given; :mod:`maglevsim.logger`), then adds::
 
-    y_meas = y + n                           white noise, RMS gap / current / acceleration
+    y_meas = (1 + e) AA[y] + o + n           white noise, RMS gap / current / acceleration
     a_meas = a + n + b + d(t)                accelerometers: bias b and a slow drift d
     d(t_0) = 0,  d(t_j) - d(t_{j-1}) ~ N(0, q^2 (t_j - t_{j-1}))     (a random walk, q [m/s^2/sqrt(s)])
 
 and finally rounds every channel to its quantization step (``step * round(y / step)``).
 
-Every draw comes from one ``numpy.random.default_rng(seed)``, always in the same order and
-size (gap noise, current noise, acceleration noise, drift increments, each of shape (n, 4)), so
-that changing one RMS never changes the noise of another channel.
+Given the true speed and a logger with a tachometer, the record has ``speed_meas`` [m/s] too:
+``(1 + e_v) v`` sampled like the other channels, plus white noise of RMS ``logger.speed_noise``.
+
+Every noise draw comes from one ``numpy.random.default_rng(seed)``, always in the same order and
+size (gap noise, current noise, acceleration noise, drift increments, each of shape (n, 4), then
+the tachometer's noise of shape (n,)), so that changing one RMS never changes the noise of another
+channel; the calibration comes from its own generator (:func:`maglevsim.logger.draw_calibration`).
 """
 
 from __future__ import annotations
@@ -30,6 +36,7 @@ from typing import Mapping
 import numpy as np
 
 from .errors import InputError
+from .logger import Logger, draw_calibration, log_samples
 from .result import Result
 
 __all__ = ["NoiseModel", "measure", "MEASURED_UNITS"]
@@ -68,6 +75,8 @@ class NoiseModel:
         Step per group (``"gap"``, ``"current"``, ``"acceleration"``); 0 or missing: none.
     logging_rate : float or None, [Hz]
         Samples per second of the logger; None: the simulation's rate.
+    logger : Logger
+        Anti-aliasing filter and calibration errors (default: the FIR filter, no calibration error).
     """
 
     seed: int
@@ -78,6 +87,7 @@ class NoiseModel:
     acceleration_drift: float = 0.0
     quantization: Mapping[str, float] = field(default_factory=dict)
     logging_rate: float | None = None
+    logger: Logger = field(default_factory=Logger)
 
     def __post_init__(self) -> None:
         if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
@@ -105,6 +115,8 @@ class NoiseModel:
             if isinstance(r, bool) or not isinstance(r, (int, float)) or not math.isfinite(r) or r <= 0:
                 raise InputError(f"noise.logging_rate: expected a rate > 0 Hz, got {r!r}")
             object.__setattr__(self, "logging_rate", float(r))
+        if not isinstance(self.logger, Logger):
+            raise InputError(f"noise.logger: expected a maglevsim.logger.Logger, got {type(self.logger).__name__}")
 
     @staticmethod
     def channels() -> tuple[str, ...]:
@@ -121,7 +133,7 @@ class NoiseModel:
         return t[0] + np.arange(n) / self.logging_rate
 
 
-def measure(result: Result, hs: np.ndarray, noise: NoiseModel) -> Result:
+def measure(result: Result, hs: np.ndarray, noise: NoiseModel, *, speed: np.ndarray | None = None) -> Result:
     """The logged, noisy channels of a clean closed-loop result.
 
     Parameters
@@ -131,11 +143,13 @@ def measure(result: Result, hs: np.ndarray, noise: NoiseModel) -> Result:
     hs : ndarray, shape (N, 4), [m]
         Irregularity under the gap sensors (``h`` when ``d_s = 0``).
     noise : NoiseModel
+    speed : ndarray, shape (N,), [m/s], optional
+        The true speed; with a tachometer in ``noise.logger``, the record has ``speed_meas``.
 
     Returns
     -------
     Result
-        ``t`` at the logging rate; channels :meth:`NoiseModel.channels`, SI units.
+        ``t`` at the logging rate; channels :meth:`NoiseModel.channels` (and ``speed_meas``), SI units.
     """
     t = result.t
     hs = np.asarray(hs, dtype=float)
@@ -146,21 +160,28 @@ def measure(result: Result, hs: np.ndarray, noise: NoiseModel) -> Result:
         if noise.logging_rate > rate * (1 + 1e-9):
             raise InputError(f"noise.logging_rate: expected at most the simulation's rate {rate:g} Hz, "
                              f"got {noise.logging_rate:g} Hz")
-    clean = {
-        "gap": np.column_stack([result[f"c{k}"] for k in range(1, 5)]) + hs,
-        "current": np.column_stack([result[f"i{k}"] for k in range(1, 5)]),
-        "acceleration": np.column_stack([result[f"a{k}"] for k in range(1, 5)]),
-    }
+    logger = noise.logger
+    tach = speed is not None and logger.tachometer
+    if tach:
+        speed = np.asarray(speed, dtype=float)
+        if speed.shape != t.shape:
+            raise InputError(f"speed: expected shape {t.shape}, got {speed.shape}")
+    cal = draw_calibration(noise.seed, logger)
+    clean = np.hstack([np.column_stack([result[f"c{k}"] for k in range(1, 5)]) + hs,
+                       np.column_stack([result[f"i{k}"] for k in range(1, 5)]),
+                       np.column_stack([result[f"a{k}"] for k in range(1, 5)])])
+    clean = clean * cal.gain[None, :] + cal.offset[None, :]
+    if tach:
+        clean = np.column_stack([clean, cal.speed_gain * speed])
     tl = noise.logging_times(t)
     n = tl.size
-    if tl is not t:
-        clean = {g: np.column_stack([np.interp(tl, t, y[:, k]) for k in range(4)]) for g, y in clean.items()}
+    logged = log_samples(t, clean, tl, logger, noise.logging_rate)
     rng = np.random.default_rng(noise.seed)
     white = {g: rng.standard_normal((n, 4)) for g in _GROUPS}
     steps = rng.standard_normal((n, 4))
     out = []
-    for g in _GROUPS:
-        y = clean[g] + getattr(noise, g) * white[g]
+    for j, g in enumerate(_GROUPS):
+        y = logged[:, 4 * j:4 * j + 4] + getattr(noise, g) * white[g]
         if g == "acceleration":
             y = y + np.asarray(noise.acceleration_bias)[None, :]
             if noise.acceleration_drift > 0 and n > 1:
@@ -173,4 +194,8 @@ def measure(result: Result, hs: np.ndarray, noise: NoiseModel) -> Result:
         out.append(y)
     names = NoiseModel.channels()
     units = {name: MEASURED_UNITS[g] for g in _GROUPS for name in names if name.startswith(_PREFIX[g])}
+    if tach:
+        out.append((logged[:, 12] + (logger.speed_noise or 0.0) * rng.standard_normal(n))[:, None])
+        names += ("speed_meas",)
+        units["speed_meas"] = "m/s"
     return Result(tl, np.hstack(out), names, units)

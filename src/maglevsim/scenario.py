@@ -16,7 +16,10 @@ A scenario is TOML with a unit on every quantity (:data:`EXAMPLE` is a commented
     [guideway.measured] file (CSV x,left,right in m, relative to the scenario file)
     [[jump]]            corner, height, start, speed; length (default 20 mm)
     [noise]             seed; gap, current, acceleration, acceleration_bias, acceleration_drift,
-                        logging_rate, [noise.quantization] gap, current, acceleration
+                        logging_rate, [noise.quantization] gap, current, acceleration,
+                        [noise.logger] anti_aliasing, passband, attenuation_db, order, corner,
+                        gain_error, gap_offset, current_offset, acceleration_offset,
+                        speed_gain_error, speed_noise (:mod:`maglevsim.logger`)
 
 ``guideway.joints``, ``guideway.sag``, ``guideway.random`` and ``guideway.measured`` may also
 be arrays of tables (``[[guideway.random]]``) for several components of one kind.
@@ -43,6 +46,7 @@ from .errors import InputError, ParameterError, ScenarioError
 from .guideway import RAILS, Fixed, Guideway, Joint, JointSeries, MeasuredProfile, Normal, RandomIrregularity, Sag, Uniform
 from .loop import closed_loop
 from .motion import CornerInputs, Jump, Motion, SpeedTable, corner_inputs
+from .logger import ANTI_ALIASING, Logger
 from .noise import NoiseModel, measure
 from .parameters import PARAMETER_SPEC, Parameters
 from .result import Result
@@ -66,7 +70,7 @@ _KEYS: dict[str, tuple[str, ...]] = {
     "guideway.measured": ("file",),
     "jump": ("corner", "height", "start", "speed", "length"),
     "noise": ("seed", "gap", "current", "acceleration", "acceleration_bias", "acceleration_drift", "logging_rate",
-              "quantization"),
+              "quantization", "logger"),
     "noise.quantization": ("gap", "current", "acceleration"),
 }
 
@@ -351,7 +355,31 @@ def _noise(root: _Reader, sample_rate: float) -> NoiseModel | None:
                       acceleration=r.quantity("acceleration", "acceleration", 0.0, **nonneg),
                       acceleration_bias=bias,
                       acceleration_drift=r.quantity("acceleration_drift", "acceleration_random_walk", 0.0, **nonneg),
-                      quantization=q, logging_rate=rate)
+                      quantization=q, logging_rate=rate, logger=_logger(r))
+
+
+_KEYS["noise.logger"] = ("anti_aliasing", "passband", "attenuation_db", "order", "corner", "gain_error", "gap_offset",
+                         "current_offset", "acceleration_offset", "speed_gain_error", "speed_noise")
+
+
+def _logger(noise: _Reader) -> Logger:
+    """``[noise.logger]`` (:class:`maglevsim.logger.Logger`; default: the FIR anti-aliasing filter)."""
+    if not noise.has("logger"):
+        return Logger()
+    r = _Reader(noise.data["logger"], "noise.logger", noise.where)
+    nonneg = dict(check=lambda v: v >= 0, expected=">= 0")
+    kw = {}
+    if r.has("anti_aliasing"):
+        kw["anti_aliasing"] = r.choice("anti_aliasing", ANTI_ALIASING)
+    if r.has("order"):
+        kw["order"] = r.integer("order", minimum=1)
+    for k, kind in (("passband", "dimensionless"), ("attenuation_db", "dimensionless"), ("corner", "frequency"),
+                    ("gain_error", "dimensionless"), ("gap_offset", "length"), ("current_offset", "current"),
+                    ("acceleration_offset", "acceleration"), ("speed_gain_error", "dimensionless"),
+                    ("speed_noise", "speed")):
+        if r.has(k):
+            kw[k.removesuffix("_db")] = r.quantity(k, kind, **nonneg)
+    return _wrap(r, "noise.logger", lambda: Logger(**kw))
 
 
 # -- dotted paths ---------------------------------------------------------------------------------
@@ -617,7 +645,7 @@ def _finish(scenario: Scenario, inputs, result) -> ScenarioRun:
     measured = None
     if scenario.noise is not None:
         try:
-            measured = measure(result, inputs.hs, scenario.noise)
+            measured = measure(result, inputs.hs, scenario.noise, speed=np.gradient(inputs.x_front, inputs.t))
         except InputError as exc:
             raise ScenarioError(f"{scenario.where}: {exc}") from None
     return ScenarioRun(scenario, result, inputs, joints, measured)
@@ -689,6 +717,15 @@ seed = 5
 [noise.quantization]            # steps; default none
 gap = "0.1 um"
 current = "1 mA"
+
+[noise.logger]                  # the acquisition system (default: FIR anti-aliasing, no calibration error)
+anti_aliasing = "fir"           # fir (linear phase, delay compensated) | butterworth | none (point samples)
+# order = 4                     # butterworth: order and corner (default logging_rate / 4)
+# corner = "500 Hz"
+gain_error = 0.01               # relative std of each sensor's gain
+gap_offset = "5 um"             # std of each sensor's offset; also current_offset, acceleration_offset
+# speed_gain_error = 0.002      # a tachometer: scale error (relative std); adds the channel speed_meas
+# speed_noise = "0.01 m/s"      # its white noise, RMS
 '''
 
 PAPER = '''\

@@ -88,8 +88,9 @@ def _score_one(task: dict) -> dict:
     true = _expand_rails(joints["rail"], joints["x"], joints["height"])
     t = meas["t"]
     try:
-        channels = {name[:-5]: v for name, v in meas.items() if name.endswith("_meas")}
-        speed = np.interp(t, truth["t"], truth["speed"])
+        channels = {name[:-5]: v for name, v in meas.items() if name.endswith("_meas") and name != "speed_meas"}
+        # the logger's tachometer when it has one (maglevsim.logger), else the true speed
+        speed = meas["speed_meas"] if "speed_meas" in meas else np.interp(t, truth["t"], truth["speed"])
         x0 = float(np.interp(t[0], truth["t"], truth["x_front"]))
         record = Record(t, channels, speed, x0, source=f"scenario {task['index']}")
         est = METHODS[task["method"]](record, task["params"])

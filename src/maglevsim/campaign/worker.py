@@ -184,7 +184,7 @@ def simulate_scenario(scenario: Scenario, clean: tuple[str, ...] = (), timings: 
     y, _ = stepper.advance(stepper.initial(x0), u, work=_work(stepper.work_size(u.shape[0])))
     result = Result(t, y, outputs, stepper.units)
     t3 = clock()
-    meas = measure(result, inputs.hs, scenario.noise)
+    meas = measure(result, inputs.hs, scenario.noise, speed=_speed(scenario, inputs.t))
     t4 = clock()
     joints = path_joints(scenario, inputs)
     tables = {
