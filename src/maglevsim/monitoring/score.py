@@ -5,6 +5,33 @@ pairs taken greedily from the closest. Reported: recall (matched / true), precis
 detected), RMS and largest error of the matched heights, RMS and largest position error, and the
 RMS error of the profile over the wavelengths the method claims (both profiles band-passed to
 that band in space, their means removed).
+
+Profiles are also scored by waveband, the same way for every method whatever band it claims
+(:func:`score_bands`): per rail, in EN 13848's D1 (3 to 25 m) and D2 (25 to 70 m) and in the
+short waves below 3 m (:data:`WAVEBANDS`), the RMS error and that error over the RMS of the
+rail's own content in the band. The band filter (:func:`band_filter`) is a zero-phase band-pass
+in the space domain with the response of a Butterworth high-pass at the wavenumber
+``1 / longest`` times a low-pass at ``1 / shortest`` (``scipy.signal.butter``, order ``n = 4``),
+each run forward and backward (so ``|H|^2``): a sinusoid of wavelength ``lambda`` (wavenumber
+``k = 1 / lambda``) comes out in phase, scaled by (:func:`band_gain`)::
+
+    G(k) = G_lp(k; 1 / shortest) G_hp(k; 1 / longest)
+    G_lp(k; k_c) = 1 / (1 + r^(2n)),   G_hp(k; k_c) = r^(2n) / (1 + r^(2n)),
+    r = tan(pi k dx) / tan(pi k_c dx)                (bilinear warping; ~ k / k_c)
+
+It is applied in the profile's DCT-II domain (the Fourier series of its even extension, terms
+``cos(pi m (j + 1/2) / n)`` of wavenumber ``m / (2 n dx)`` on the uniform grid
+``x_j = x_0 + j dx``), so the record's ends add no step. ``G_lp + G_hp = 1`` at each edge:
+the bands of :data:`WAVEBANDS` and the waves longer than D2 add up to the profile (to products
+as small as ``(3/25)^8``), and their powers to its power less the cross terms where neighbouring
+bands overlap (``2 G_b G_{b+1}``, around the edges only). The same filter is applied to the
+estimate and to the truth interpolated onto the estimate's grid. The RMS of a band leaves out
+``trim`` times its longest wavelength at each end of the grid (default 1: 3 m, 25 m, 70 m), where
+the band's response to the record's ends has not died out (to ~1 % of a wave near the band).
+
+Every score states the truth model the records came from (``"linear"``: the closed loop the
+model-based estimator inverts), the vehicle the estimator was told (``"Table 1"``), and the
+mismatch between the two (``0``: none, the inverse crime); callers that know better pass them.
 """
 
 from __future__ import annotations
@@ -16,17 +43,73 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
+import scipy.fft
 import scipy.signal
 
 from ..errors import RecordError
 from ..io import atomic_write_text
 
-__all__ = ["Score", "match_joints", "score_joints", "score_profile", "score_dir", "read_joints", "write_score"]
+__all__ = ["Score", "BandScore", "WAVEBANDS", "band_filter", "band_gain", "score_bands", "match_joints", "score_joints",
+           "score_profile", "score_dir", "read_joints", "write_score"]
+
+#: Wavebands of the profile scores: name, shortest and longest wavelength [m] (EN 13848: D1, D2).
+WAVEBANDS: tuple[tuple[str, float, float], ...] = (("short", 0.0, 3.0), ("D1", 3.0, 25.0), ("D2", 25.0, 70.0))
+
+
+@dataclass(frozen=True)
+class BandScore:
+    """The profile error of one rail in one waveband.
+
+    Attributes
+    ----------
+    rail : str
+        ``"left"`` or ``"right"``.
+    band : str
+        Name of the band (:data:`WAVEBANDS`).
+    shortest, longest : float, [m]
+        Wavelengths of the band, ``[shortest, longest)``.
+    rmse : float, [m]
+        RMS of the band-passed estimate less the band-passed truth.
+    truth_rms : float, [m]
+        RMS of the band-passed truth: the rail's own content in the band.
+    relative : float, [1]
+        ``rmse / truth_rms`` (NaN when the rail has no content there).
+    """
+
+    rail: str
+    band: str
+    shortest: float
+    longest: float
+    rmse: float
+    truth_rms: float
+    relative: float
 
 
 @dataclass(frozen=True)
 class Score:
-    """Scores of one estimate (SI units)."""
+    """Scores of one estimate (SI units).
+
+    Attributes
+    ----------
+    n_true, n_detected, n_matched : int
+        True steps, detected steps, and the pairs matched within ``tolerance``.
+    recall, precision : float, [1]
+    height_rmse, height_max_error : float, [m]
+        Of the matched steps' heights.
+    position_rmse, position_max_error : float, [m]
+        Of the matched steps' positions.
+    profile_rmse : float, [m]
+        Profile error over the band the method claims.
+    tolerance : float, [m]
+    bands : tuple of BandScore
+        Profile errors per rail and waveband (:func:`score_bands`).
+    truth_model : str
+        The model the records came from (``"linear"``, ``"sampled-nonlinear"``, ...).
+    vehicle : str
+        The vehicle the estimator was told (``"Table 1"`` or a parameter file).
+    mismatch : float or str
+        How the truth's vehicle differs from the estimator's (``0``: not at all).
+    """
 
     n_true: int
     n_detected: int
@@ -39,9 +122,29 @@ class Score:
     position_max_error: float
     profile_rmse: float
     tolerance: float
+    bands: tuple[BandScore, ...] = ()
+    truth_model: str = "linear"
+    vehicle: str = "Table 1"
+    mismatch: float | str = 0
+
+    def band(self, rail: str, band: str) -> BandScore:
+        """The :class:`BandScore` of ``rail`` in ``band``."""
+        for b in self.bands:
+            if b.rail == rail and b.band == band:
+                return b
+        raise KeyError(f"{rail}, {band}: not scored; scored: {', '.join(f'{b.rail} {b.band}' for b in self.bands)}")
 
     def to_dict(self) -> dict:
-        return {k: (None if isinstance(v, float) and not math.isfinite(v) else v) for k, v in asdict(self).items()}
+        def clean(v):
+            if isinstance(v, float) and not math.isfinite(v):
+                return None
+            if isinstance(v, dict):
+                return {k: clean(x) for k, x in v.items()}
+            if isinstance(v, (list, tuple)):
+                return [clean(x) for x in v]
+            return v
+
+        return clean(asdict(self))
 
 
 def read_joints(path: str | Path) -> pd.DataFrame:
@@ -126,14 +229,131 @@ def score_profile(x_est: np.ndarray, prof_est: np.ndarray, x_true: np.ndarray, p
     return float(np.sqrt(np.mean(np.concatenate(errs) ** 2)))
 
 
-def score_dir(est_dir: str | Path, truth_dir: str | Path, tolerance: float = 0.1) -> Score:
+def band_gain(wavelength: np.ndarray, band: tuple[float, float], dx: float, order: int = 4) -> np.ndarray:
+    """The analytic amplitude response ``G`` of :func:`band_filter` (module docstring).
+
+    Parameters
+    ----------
+    wavelength : ndarray, [m]
+    band : (float, float), [m]
+        Shortest and longest wavelength; 0 and ``inf`` for no edge.
+    dx : float, [m]
+        Grid step.
+    order : int
+    """
+    k = 1.0 / np.asarray(wavelength, dtype=float)
+    fs = 1.0 / dx
+    g = np.ones_like(k)
+    lo, hi = band
+    if lo > 0 and 1.0 / lo < 0.5 * fs:
+        r = np.tan(np.pi * k / fs) / np.tan(np.pi / (lo * fs))
+        with np.errstate(over="ignore"):
+            g = g / (1 + r ** (2.0 * order))
+    if math.isfinite(hi):
+        r = np.tan(np.pi * k / fs) / np.tan(np.pi / (hi * fs))
+        with np.errstate(divide="ignore", over="ignore"):
+            g = g / (1 + r ** (-2.0 * order))
+    return g
+
+
+def band_filter(x: np.ndarray, y: np.ndarray, band: tuple[float, float], order: int = 4) -> np.ndarray:
+    """The zero-phase band-pass in space of the module docstring.
+
+    Parameters
+    ----------
+    x : ndarray, shape (n,), [m]
+        Uniform grid.
+    y : ndarray, shape (n,) or (n, m), [m]
+        Profile(s) on ``x``.
+    band : (float, float), [m]
+        Shortest and longest wavelength kept; 0 and ``inf`` for no edge (``inf``: the mean too).
+    order : int
+        Of each Butterworth.
+
+    Returns
+    -------
+    ndarray, the shape of ``y``, [m]
+    """
+    x = np.asarray(x, dtype=float)
+    y = np.asarray(y, dtype=float)
+    n = x.size
+    dx = (x[-1] - x[0]) / (n - 1)
+    m = np.arange(n)
+    with np.errstate(divide="ignore"):
+        g = band_gain(2 * n * dx / m, band, dx, order)
+    g[0] = 0.0 if math.isfinite(band[1]) else 1.0
+    c = scipy.fft.dct(y, type=2, norm="ortho", axis=0)
+    return scipy.fft.idct(c * g.reshape((n,) + (1,) * (y.ndim - 1)), type=2, norm="ortho", axis=0)
+
+
+def score_bands(x_est: np.ndarray, prof_est: np.ndarray, x_true: np.ndarray, prof_true: np.ndarray,
+                bands=WAVEBANDS, trim: float = 1.0) -> tuple[BandScore, ...]:
+    """Per-rail profile errors in each waveband (module docstring).
+
+    Parameters
+    ----------
+    x_est : ndarray, shape (n,), [m]
+        The estimate's uniform grid.
+    prof_est : ndarray, shape (n, 2), [m]
+        Estimated left and right profiles.
+    x_true : ndarray, shape (N,), [m]
+        Increasing positions of the truth.
+    prof_true : ndarray, shape (N, 2), [m]
+        True left and right profiles (interpolated linearly onto ``x_est``).
+    bands : sequence of (name, shortest, longest), [m]
+    trim : float, [1]
+        Left out at each end of the RMS: ``trim`` times the band's longest wavelength (its
+        shortest when it has no longest). A band with nothing left scores NaN.
+
+    Returns
+    -------
+    tuple of BandScore, rail by rail, band by band
+    """
+    x_est = np.asarray(x_est, dtype=float)
+    out = []
+    if x_est.size < 32:
+        return ()
+    truth = np.column_stack([np.interp(x_est, x_true, prof_true[:, r]) for r in range(2)])
+    est = np.asarray(prof_est, dtype=float)
+    for name, lo, hi in bands:
+        ft = band_filter(x_est, truth, (lo, hi))
+        fe = band_filter(x_est, est, (lo, hi))
+        edge = trim * (hi if math.isfinite(hi) else lo)
+        inner = (x_est >= x_est[0] + edge) & (x_est <= x_est[-1] - edge)
+        for r, rail in enumerate(("left", "right")):
+            if not inner.any():
+                out.append(BandScore(rail, name, float(lo), float(hi), math.nan, math.nan, math.nan))
+                continue
+            rmse = float(np.sqrt(np.mean((fe[inner, r] - ft[inner, r]) ** 2)))
+            rms = float(np.sqrt(np.mean(ft[inner, r] ** 2)))
+            out.append(BandScore(rail, name, float(lo), float(hi), rmse, rms, rmse / rms if rms > 0 else math.nan))
+    out.sort(key=lambda b: b.rail)                   # rail by rail, band by band (a stable sort)
+    return tuple(out)
+
+
+def score_dir(est_dir: str | Path, truth_dir: str | Path, tolerance: float = 0.1, *, truth_model: str = "linear",
+              vehicle: str = "Table 1", mismatch: float | str = 0) -> Score:
     """Score ``est_dir`` (joints.csv, profile.csv, estimate.json) against ``truth_dir``
-    (joints.csv; truth.csv with ``x_front``, ``h1`` (left front), ``h3`` (right front))."""
+    (joints.csv; truth.csv with ``x_front``, ``h1`` (left front), ``h3`` (right front)).
+
+    Parameters
+    ----------
+    est_dir, truth_dir : str or Path
+    tolerance : float, [m]
+        Matching distance of a detected and a true step.
+    truth_model : str
+        The model the records were simulated with.
+    vehicle : str
+        The vehicle parameters the estimator was given.
+    mismatch : float or str
+        How the truth's vehicle differs from the estimator's (0: not at all).
+    """
     est_dir, truth_dir = Path(est_dir), Path(truth_dir)
     est = read_joints(est_dir / "joints.csv")
     true = read_joints(truth_dir / "joints.csv")
     counts = score_joints(true, est, tolerance)
     prof_rmse = math.nan
+    bands: tuple[BandScore, ...] = ()
     meta_path, prof_path, truth_path = est_dir / "estimate.json", est_dir / "profile.csv", truth_dir / "truth.csv"
     if meta_path.exists() and prof_path.exists() and truth_path.exists():
         meta = json.loads(meta_path.read_text())
@@ -142,8 +362,11 @@ def score_dir(est_dir: str | Path, truth_dir: str | Path, tolerance: float = 0.1
         if {"x_front", "h1", "h3"} <= set(tr.columns):
             prof_rmse = score_profile(pe["x"].to_numpy(), pe[["left", "right"]].to_numpy(),
                                       tr["x_front"].to_numpy(), tr[["h1", "h3"]].to_numpy(), tuple(meta["band_m"]))
-    return Score(*counts, prof_rmse, tolerance)
+            bands = score_bands(pe["x"].to_numpy(), pe[["left", "right"]].to_numpy(), tr["x_front"].to_numpy(),
+                                tr[["h1", "h3"]].to_numpy())
+    return Score(*counts, prof_rmse, tolerance, bands, truth_model, vehicle, mismatch)
 
 
 def write_score(score: Score, path: str | Path) -> None:
+    """``score.json``, atomically (SI units; NaN as null)."""
     atomic_write_text(Path(path), json.dumps(score.to_dict(), indent=2) + "\n")
