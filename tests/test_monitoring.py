@@ -70,7 +70,7 @@ def test_noisy_record_heights_within_their_deviation():
     assert max(df_e.height_std) < 2e-6
 
 
-def test_bias_hurts_the_baseline_not_the_model():
+def test_a_constant_bias_hurts_neither_the_model_nor_the_offline_baseline():
     truth = [("left", 3.0 + 12 * k, 0.5e-3) for k in range(4)]
     err = {}
     for bias in (0.0, 1.0):
@@ -80,7 +80,7 @@ def test_bias_hurts_the_baseline_not_the_model():
             df_e = pd.DataFrame([(j.rail, j.x, j.height) for j in est.joints], columns=["rail", "x", "height"])
             res = score_joints(pd.DataFrame(truth, columns=["rail", "x", "height"]), df_e, 0.1)
             err[name, bias] = res[5]                          # height RMS error
-    assert err["baseline", 1.0] > 1.2 * err["baseline", 0.0]
+    assert err["baseline", 1.0] == pytest.approx(err["baseline", 0.0], rel=0.05)   # the mean removed offline
     assert err["model", 1.0] == pytest.approx(err["model", 0.0], rel=0.05)
     assert err["model", 0.0] < err["baseline", 0.0] / 5
 

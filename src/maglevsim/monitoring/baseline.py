@@ -1,24 +1,54 @@
-"""The established baseline: inertial displacement from double-integrated acceleration, drift
-held down by high-pass filtering, added to the measured gap, and a step detector on the result.
+"""The established baseline: the inertial principle of track recording, band-limited to the
+wavelengths the accelerometer noise allows at the record's speed, and a step detector on it.
 
-Per corner k (MODEL.md: ``g = c + h`` and ``c = -z_k``, so the rail is ``h = g + z_k``)::
+The rail under corner k is the gap sensor's reading plus the corner's own vertical position
+(docs/model.md: ``g = c + h`` and ``c = -W q``, so ``h = g + W q``), and the corner's position is
+the double integral of its acceleration (eq. 18: ``a = W q''``)::
 
-    v_k = HP(int a_k dt),   z_k = HP(int v_k dt),   r_k = g_k + z_k
+    q'' = (W^T W)^-1 W^T a          the body's heave, roll and pitch from the four accelerometers
+    z   = W int int q'' dt dt       the corners' positions (each corner's own ``a_k`` if one is missing)
+    r_k = HP_space(g_k + z_k)       high-passed in space at ``lambda_max`` (below)
 
-with ``HP`` a first-order high-pass at ``f_hp`` (default 0.1 Hz; causal, as on a vehicle) after each trapezoidal
-integration: the usual guard against the drift that double integration makes of every offset.
-It cannot remove the transient an accelerometer bias starts at the beginning of the record, nor
-the wandering of a slow drift: they pass into ``r``, which is this method's weakness (and the
-paper's motivation). Steps are found on ``r_k`` as the difference of the means of two windows
-of ``window`` metres on either side (a guard of the transition length between them), less the
-local slope of the rail taken from two further windows (so long waves do not read as steps), above
-``threshold`` robust deviations, at least ``min_separation`` apart; each position is refined to
-where ``r`` crosses the middle of the two levels (less half the transition length, to give the
-joint's start). The front and rear corners of a rail see the
-same step ``l_v`` apart; their estimates are averaged.
+The rigid geometry of the corners averages the four accelerometers into three motions: the
+noise of each corner's acceleration falls to ``p = (W (W^T W)^-1 W^T)_kk = 3/4`` of its variance.
+The integrals are trapezoidal on the (anti-aliased) record, after the mean of each acceleration
+is removed; a least-squares quadratic in time, the null space of a double integral (unknown
+initial position and velocity, an accelerometer bias), is removed from ``z``. ``g_k + z_k`` goes
+onto a uniform grid in ``x`` (the corner's own position from the record's speed) and is high-passed
+there, zero-phase, at the wavenumber ``1 / lambda_max`` (the Butterworth response of
+:func:`maglevsim.monitoring.score.band_filter`, whatever the speed).
+
+The noise bound (:func:`inertial_noise`). Accelerometer noise white with the one-sided density
+``N`` (``N = sigma / sqrt(fs / 2)`` for RMS ``sigma`` at ``fs``) becomes, after double integration,
+the displacement noise of density ``p N^2 / (2 pi f)^4``. A wavelength ``L`` at speed ``v`` is the
+frequency ``f = v / L``, so in the waveband ``[L1, L2]`` (``f1 = v / L2 < f2 = v / L1``) its variance
+is::
+
+    s^2 = p N^2 / (2 pi)^4  int_f1^f2 f^-4 df = p N^2 / (3 (2 pi)^4) (f1^-3 - f2^-3)
+
+A random-walk drift of intensity ``q`` (``d(t_j) - d(t_i) ~ N(0, q^2 |t_j - t_i|)``, one-sided
+acceleration density ``2 q^2 / (2 pi f)^2``) adds ``2 p q^2 / (5 (2 pi)^6) (f1^-5 - f2^-5)``. With
+``sigma = 0.02 m/s^2`` at 2 kHz (``N = 6.3e-4 m/s^2/sqrt(Hz)``), ``p = 1`` and D1 (3 to 25 m):
+13 um at 20 m/s, 28 um at 12 m/s, 8.6 um at 30 m/s (``p = 3/4``: 11, 24, 7.5 um); D2 (25 to 70 m):
+73 um at 20 m/s, 160 um at 12 m/s, 40 um at 30 m/s (``p = 1``). A gap sensor's white noise adds
+only its own ``sigma_g^2 (f2 - f1) / (fs / 2)`` (2 um at 2 kHz: 0.15 um in D1 at 20 m/s).
+
+``lambda_max`` is the longest wavelength at which the noise in ``[2 v dt, lambda_max]`` stays
+within ``tolerance`` (default 0.1 mm RMS): with the noise alone, ``f1 = (p N^2 / (3 (2 pi)^4
+tolerance^2))^(1/3)`` and ``lambda_max = v_min / f1`` (107 m at 20 m/s for the noise above,
+64 m at 12 m/s). ``N`` is estimated from the record (the floor of the accelerations'
+spectrum's floor, :func:`noise_floor`) unless given. Longer waves are not in the estimate; they are
+the accelerometers', not the rail's, below ``f1``.
+
+Steps are found on ``r_k`` as the difference of the means of two windows of ``window`` metres on
+either side (a guard of the transition length between them), less the local slope of the rail
+taken from two further windows (so long waves do not read as steps), above ``threshold`` robust
+deviations, at least ``min_separation`` apart; each position is refined to where ``r`` crosses the
+middle of the two levels (less half the transition length, to give the joint's start). The front
+and rear corners of a rail see the same step ``l_v`` apart; their estimates are averaged.
 
 The profile is ``r`` of the front corners against position; it holds wavelengths from two
-samples up to about ``v / (2 f_hp)``.
+samples up to ``lambda_max``.
 """
 
 from __future__ import annotations
@@ -28,29 +58,126 @@ import time
 
 import numpy as np
 import scipy.ndimage
+import scipy.optimize
 import scipy.signal
 
+from ..blocks.body import kinematics
 from ..parameters import Parameters
 from .estimate import Estimate, StepEstimate, robust_std
 from .record import RAIL_CORNERS, Record
+from .score import band_filter
 
-__all__ = ["estimate_double_integration", "inertial_displacement"]
+__all__ = ["estimate_double_integration", "inertial_displacement", "inertial_noise", "longest_wavelength",
+           "noise_floor"]
 
 
-def _highpass(x: np.ndarray, f_hp: float, fs: float) -> np.ndarray:
-    b, a = scipy.signal.butter(1, f_hp, btype="highpass", fs=fs)
-    return scipy.signal.lfilter(b, a, x)
+def inertial_noise(density: float, speed: float, band: tuple[float, float], *, drift: float = 0.0,
+                   projection: float = 1.0) -> float:
+    """RMS [m] of the displacement noise of double-integrated accelerations in a waveband.
+
+    ``s^2 = p N^2 / (3 (2 pi)^4) (f1^-3 - f2^-3) + 2 p q^2 / (5 (2 pi)^6) (f1^-5 - f2^-5)``,
+    ``f1 = v / L2``, ``f2 = v / L1`` (module docstring).
+
+    Parameters
+    ----------
+    density : float, [m/s^2/sqrt(Hz)]
+        One-sided density ``N`` of the accelerometers' white noise.
+    speed : float, [m/s]
+    band : (float, float), [m]
+        Shortest and longest wavelength ``(L1, L2)``; ``L1 = 0`` for no short end.
+    drift : float, [m/s^2/sqrt(s)]
+        Random-walk intensity ``q`` of the accelerometers' drift.
+    projection : float, [1]
+        ``p``: the fraction of each accelerometer's noise variance left in the corner's
+        acceleration (3/4 for the four corners of a rigid body, 1 for one accelerometer).
+    """
+    f1 = speed / band[1]
+    f2 = speed / band[0] if band[0] > 0 else math.inf
+    white = density ** 2 / (3 * (2 * math.pi) ** 4) * (f1 ** -3 - f2 ** -3)
+    walk = 2 * drift ** 2 / (5 * (2 * math.pi) ** 6) * (f1 ** -5 - f2 ** -5)
+    return math.sqrt(projection * (white + walk))
+
+
+def longest_wavelength(density: float, speed: float, tolerance: float, *, shortest: float = 0.0,
+                       drift: float = 0.0, projection: float = 1.0) -> float:
+    """The longest wavelength [m] with the inertial noise of ``[shortest, it]`` within ``tolerance``.
+
+    Parameters
+    ----------
+    density : float, [m/s^2/sqrt(Hz)]
+    speed : float, [m/s]
+    tolerance : float, [m]
+        RMS of the noise allowed in the estimate.
+    shortest : float, [m]
+    drift : float, [m/s^2/sqrt(s)]
+    projection : float, [1]
+        As in :func:`inertial_noise`.
+    """
+    if density <= 0 and drift <= 0:
+        return math.inf
+
+    def excess(log_l):
+        return math.log(inertial_noise(density, speed, (shortest, math.exp(log_l)), drift=drift,
+                                       projection=projection) / tolerance)
+
+    lo = math.log(max(shortest, 1e-6) * 1.0001)
+    if excess(lo) >= 0:
+        return math.exp(lo)
+    hi = lo + 1.0
+    while excess(hi) < 0:
+        hi += 1.0
+        if hi > 50:
+            return math.inf
+    return math.exp(scipy.optimize.brentq(excess, lo, hi, xtol=1e-10))
+
+
+def noise_floor(a: np.ndarray, dt: float, nperseg: int = 1024, smooth: int = 8) -> float:
+    """The white-noise density [m/s^2/sqrt(Hz)] of accelerometer records, from their spectrum's floor.
+
+    The one-sided Welch PSD of each channel (``nperseg`` samples, Hann), averaged over the
+    channels and over ``smooth`` neighbouring bins, at its lowest: where the signal is weakest,
+    which on an anti-aliased record is just below the Nyquist frequency (the filter's stop band).
+    Signal left there makes it high (a record without anti-aliasing: too long waves are dropped),
+    never low beyond the spread of the estimate (a few %).
+
+    Parameters
+    ----------
+    a : ndarray, shape (N, m), [m/s^2]
+    dt : float, [s]
+    nperseg : int
+    smooth : int
+    """
+    a = np.asarray(a, dtype=float).reshape(a.shape[0], -1)
+    n = min(nperseg, a.shape[0])
+    _, S = scipy.signal.welch(a - a.mean(axis=0), fs=1.0 / dt, nperseg=n, axis=0)
+    S = S[1:].mean(axis=1)
+    m = max(1, min(smooth, S.size))
+    S = np.convolve(S, np.ones(m) / m, mode="valid")
+    return float(math.sqrt(S.min()))
 
 
 def _integrate(x: np.ndarray, dt: float) -> np.ndarray:
-    return np.concatenate([[0.0], np.cumsum(0.5 * (x[1:] + x[:-1]) * dt)])
+    return np.concatenate([[0.0], np.cumsum(0.5 * (x[1:] + x[:-1]) * dt)], axis=0) if x.ndim == 1 else \
+        np.vstack([np.zeros((1,) + x.shape[1:]), np.cumsum(0.5 * (x[1:] + x[:-1]) * dt, axis=0)])
 
 
-def inertial_displacement(a: np.ndarray, dt: float, f_hp: float = 0.1) -> np.ndarray:
-    """Double integration with a high-pass after each integration: ``a`` [m/s^2] -> ``z`` [m]."""
-    fs = 1.0 / dt
-    v = _highpass(_integrate(a, dt), f_hp, fs)
-    return _highpass(_integrate(v, dt), f_hp, fs)
+def inertial_displacement(a: np.ndarray, dt: float) -> np.ndarray:
+    """Double integration of accelerations ``a`` [m/s^2], shape (N,) or (N, m), to positions [m].
+
+    The mean of ``a`` is removed first and a least-squares quadratic in time after (module
+    docstring): what is left holds every wavelength but the record's longest.
+
+    Parameters
+    ----------
+    a : ndarray, shape (N,) or (N, m), [m/s^2]
+    dt : float, [s]
+    """
+    a = np.asarray(a, dtype=float)
+    z = _integrate(_integrate(a - a.mean(axis=0), dt), dt)
+    s = np.linspace(-1.0, 1.0, a.shape[0])
+    V = np.column_stack([np.ones_like(s), s, s * s])
+    coef, *_ = np.linalg.lstsq(V, z, rcond=None)
+    return z - V @ coef
 
 
 def _corner_steps(r: np.ndarray, t: np.ndarray, x: np.ndarray, speed: float, dt: float, window: float,
@@ -93,7 +220,8 @@ def _corner_steps(r: np.ndarray, t: np.ndarray, x: np.ndarray, speed: float, dt:
     return out
 
 
-def estimate_double_integration(record: Record, params: Parameters | None = None, *, f_hp: float = 0.1,
+def estimate_double_integration(record: Record, params: Parameters | None = None, *, tolerance: float = 1e-4,
+                                acceleration_noise: float | None = None, acceleration_drift: float = 0.0,
                                 window: float = 0.25, threshold: float = 8.0, min_separation: float = 1.0,
                                 match: float = 0.1, length: float = 0.02) -> Estimate:
     """The baseline estimator (module docstring).
@@ -102,8 +230,14 @@ def estimate_double_integration(record: Record, params: Parameters | None = None
     ----------
     record : Record
         Needs ``g<k>`` and ``a<k>`` of a corner to use it.
-    f_hp : float, [Hz]
-        High-pass corner after each integration.
+    params : Parameters, optional
+        The vehicle (its ``w_v`` and ``l_v``; default Table 1).
+    tolerance : float, [m]
+        RMS of accelerometer noise allowed in the profile: sets ``lambda_max``.
+    acceleration_noise : float, [m/s^2/sqrt(Hz)], optional
+        One-sided density of the accelerometers' white noise; default: estimated from the record.
+    acceleration_drift : float, [m/s^2/sqrt(s)]
+        Random-walk intensity of the accelerometers' drift, if known.
     window : float, [m]
         Averaging window on each side of a step.
     threshold : float
@@ -111,6 +245,14 @@ def estimate_double_integration(record: Record, params: Parameters | None = None
     min_separation : float, [m]
     match : float, [m]
         Front and rear detections closer than this (after the ``l_v`` shift) are one step.
+    length : float, [m]
+        Transition length of a joint (eq. 19).
+
+    Returns
+    -------
+    Estimate
+        ``info`` holds ``lambda_max_m``, ``acceleration_noise`` (the density used) and
+        ``noise_d1_m`` (the bound in D1 at the median speed).
     """
     started = time.perf_counter()
     p = params or Parameters.paper()
@@ -118,18 +260,40 @@ def estimate_double_integration(record: Record, params: Parameters | None = None
     x_front = record.x_front()
     v = float(np.median(record.speed))
     notes, used = [], []
-    r_front = {}
+    r_corner = {}
     joints = []
+    have = [k for k in range(1, 5) if record.has(f"a{k}")]
+    # the corners' positions: the rigid body's from all four accelerometers, else each its own
+    a = np.column_stack([record.channels[f"a{k}"] for k in have]) if have else np.zeros((t.size, 0))
+    if len(have) == 4:
+        W = kinematics(p)
+        P = W @ np.linalg.solve(W.T @ W, W.T)
+        a = a @ P.T
+        projection = float(np.mean(np.diag(P)))
+    else:
+        projection = 1.0
+        if have:
+            notes.append(f"accelerometers {', '.join(map(str, have))} only: each corner from its own")
+    z = dict(zip(have, inertial_displacement(a, dt).T)) if have else {}
+    if acceleration_noise is None:
+        acceleration_noise = noise_floor(np.column_stack([record.channels[f"a{k}"] for k in have]), dt) if have else 0.0
+    v_min = float(np.min(record.speed))
+    lam_max = longest_wavelength(acceleration_noise, v_min, tolerance, shortest=2 * v * dt, drift=acceleration_drift,
+                                 projection=projection)
+    lam_max = min(lam_max, float(x_front[-1] - x_front[0]))
+    dx = v * dt
     for rail, corners in RAIL_CORNERS.items():
         found = []
         for k, offset in zip(corners, (0.0, p.l_v)):
-            if not record.has(f"g{k}", f"a{k}"):
+            if not (record.has(f"g{k}") and k in z):
                 notes.append(f"corner {k}: needs g{k} and a{k}; not used")
                 continue
             used += [f"g{k}", f"a{k}"]
-            r = record.channels[f"g{k}"] + inertial_displacement(record.channels[f"a{k}"], dt, f_hp)
-            if offset == 0.0:
-                r_front[rail] = r
+            xk = x_front - offset
+            xg = np.arange(xk[0], xk[-1], dx)
+            rg = band_filter(xg, np.interp(xg, xk, record.channels[f"g{k}"] + z[k]), (0.0, lam_max))
+            r = np.interp(xk, xg, rg)
+            r_corner[k] = (xg, rg)
             # the middle of the cosine transition is lambda/2 past the joint's start
             found.append(_corner_steps(r, t, x_front - offset - 0.5 * length, v, dt, window, length, threshold,
                                        min_separation))
@@ -153,14 +317,16 @@ def estimate_double_integration(record: Record, params: Parameters | None = None
             joints.append(StepEstimate(rail, float(np.mean([g[1] for g in group])), float(np.mean(Hs)),
                                        float(np.sqrt(np.sum(sds**2)) / len(group)), float(min(g[0] for g in group))))
     joints.sort(key=lambda j: (j.rail, j.x))
-    dx = v * dt
     xg = np.arange(x_front[0], x_front[-1], dx)
     prof = np.zeros((xg.size, 2))
-    for r_i, rail in enumerate(RAIL_CORNERS):
-        if rail in r_front:
-            prof[:, r_i] = np.interp(xg, x_front, r_front[rail])
+    for r_i, (rail, (front, _rear)) in enumerate(RAIL_CORNERS.items()):
+        if front in r_corner:
+            prof[:, r_i] = np.interp(xg, *r_corner[front])
         else:
             notes.append(f"{rail} rail profile: needs the front corner's gap and acceleration; left at zero")
-    band = (2 * float(np.max(record.speed)) * dt, float(np.min(record.speed)) / (2 * f_hp))
-    info = {"runtime_s": time.perf_counter() - started}
+    band = (2 * float(np.max(record.speed)) * dt, lam_max)
+    info = {"runtime_s": time.perf_counter() - started, "lambda_max_m": lam_max,
+            "acceleration_noise": acceleration_noise,
+            "noise_d1_m": inertial_noise(acceleration_noise, v, (3.0, 25.0), drift=acceleration_drift,
+                                         projection=projection)}
     return Estimate("double-integration", tuple(joints), xg, prof, band, tuple(notes), tuple(dict.fromkeys(used)), info)
