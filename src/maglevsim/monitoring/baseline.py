@@ -28,16 +28,16 @@ is::
 
 A random-walk drift of intensity ``q`` (``d(t_j) - d(t_i) ~ N(0, q^2 |t_j - t_i|)``, one-sided
 acceleration density ``2 q^2 / (2 pi f)^2``) adds ``2 p q^2 / (5 (2 pi)^6) (f1^-5 - f2^-5)``. With
-``sigma = 0.02 m/s^2`` at 2 kHz (``N = 6.3e-4 m/s^2/sqrt(Hz)``), ``p = 1`` and D1 (3 to 25 m):
-13 um at 20 m/s, 28 um at 12 m/s, 8.6 um at 30 m/s (``p = 3/4``: 11, 24, 7.5 um); D2 (25 to 70 m):
-73 um at 20 m/s, 160 um at 12 m/s, 40 um at 30 m/s (``p = 1``). A gap sensor's white noise adds
-only its own ``sigma_g^2 (f2 - f1) / (fs / 2)`` (2 um at 2 kHz: 0.15 um in D1 at 20 m/s).
+``sigma = 0.02 m/s^2`` at 2 kHz (``N = 6.3e-4 m/s^2/sqrt(Hz)``) and ``p = 1`` (``p = 3/4``), D1
+(3 to 25 m) holds 12.9 (11.2) um at 20 m/s, 27.8 (24.1) um at 12 m/s, 7.0 (6.1) um at 30 m/s;
+D2 (25 to 70 m) 59 (51) um at 20 m/s, 127 (110) um at 12 m/s, 32 (28) um at 30 m/s; the short
+waves below 3 m under 1.2 um. A gap sensor's white noise adds only its own ``sigma_g^2 (f2 - f1) / (fs / 2)`` (2 um at 2 kHz: 0.15 um in D1 at 20 m/s).
 
 ``lambda_max`` is the longest wavelength at which the noise in ``[2 v dt, lambda_max]`` stays
 within ``tolerance`` (default 0.1 mm RMS): with the noise alone, ``f1 = (p N^2 / (3 (2 pi)^4
-tolerance^2))^(1/3)`` and ``lambda_max = v_min / f1`` (107 m at 20 m/s for the noise above,
-64 m at 12 m/s). ``N`` is estimated from the record (the floor of the accelerations'
-spectrum's floor, :func:`noise_floor`) unless given. Longer waves are not in the estimate; they are
+tolerance^2))^(1/3)`` and ``lambda_max = v_min / f1`` (for the noise above and ``p = 3/4``:
+108 m at 20 m/s, 65 m at 12 m/s, 161 m at 30 m/s). ``N`` is estimated from the record (the
+floor of the accelerations' spectrum, :func:`noise_floor`) unless given. Longer waves are not in the estimate; they are
 the accelerometers', not the rail's, below ``f1``.
 
 Steps are found on ``r_k`` as the difference of the means of two windows of ``window`` metres on
