@@ -83,7 +83,8 @@ def test_hdf5_format_holds_the_same_tables(tmp_path):
 
 
 def test_logging_rate_writes_measured_csv(tmp_path):
-    f = write(tmp_path, SHORT + '[noise]\nseed = 1\ncurrent = "10 mA"\nlogging_rate = "500 Hz"\n')
+    f = write(tmp_path, SHORT + '[noise]\nseed = 1\ncurrent = "10 mA"\nlogging_rate = "500 Hz"\n'
+                        '[noise.logger]\nanti_aliasing = "none"\n')         # point samples: the noise alone
     assert main(["run", str(f), "--out", str(tmp_path / "o"), "--no-plots"]) == 0
     sig = pd.read_csv(tmp_path / "o" / "signals.csv")
     meas = pd.read_csv(tmp_path / "o" / "measured.csv")

@@ -217,3 +217,19 @@ speed_noise = "0.05 m/s"
         with pytest.raises(ScenarioError, match=fragment) as info:
             Scenario.from_dict(__import__("tomllib").loads(SCENARIO + "[noise.logger]\n" + extra + "\n"))
         assert len(str(info.value).splitlines()) == 1
+
+
+def test_campaign_paths_reach_the_logger_and_the_seed_draws_the_calibration():
+    """A campaign varies ``noise.logger.*`` by its dotted path, and redraws ``noise.seed`` per scenario:
+    the calibration follows the seed."""
+    import tomllib
+
+    from maglevsim import Scenario
+
+    base = Scenario.from_dict(tomllib.loads(SCENARIO + '[noise.logger]\ngain_error = 0.01\n'))
+    other = base.with_values({"noise.logger.gain_error": 0.02, "noise.seed": 9})
+    assert other.noise.logger.gain_error == pytest.approx(0.02) and other.noise.seed == 9
+    a = draw_calibration(base.noise.seed, base.noise.logger).gain
+    b = draw_calibration(other.noise.seed, base.noise.logger).gain
+    assert np.all(a != b)
+    np.testing.assert_array_equal(a, draw_calibration(base.noise.seed, base.noise.logger).gain)
