@@ -124,7 +124,7 @@ def _finish(scenario: Scenario, inputs: CornerInputs, result: Result) -> Scenari
     measured = None
     if scenario.noise is not None:
         try:
-            measured = measure(result, inputs.hs, scenario.noise)
+            measured = measure(result, inputs.hs, scenario.noise, speed=np.gradient(inputs.x_front, inputs.t))
         except InputError as exc:
             raise ScenarioError(f"{scenario.where}: {exc}") from None
     return ScenarioRun(scenario, result, inputs, joints, measured)

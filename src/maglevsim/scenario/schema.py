@@ -16,7 +16,10 @@ commented example). Tables and keys::
     [guideway.measured] file (CSV x,left,right in m, relative to the scenario file)
     [[jump]]            corner, height, start, speed; length (default 20 mm)
     [noise]             seed; gap, current, acceleration, acceleration_bias, acceleration_drift,
-                        logging_rate, [noise.quantization] gap, current, acceleration
+                        logging_rate, [noise.quantization] gap, current, acceleration,
+                        [noise.logger] anti_aliasing, passband, attenuation_db, order, corner,
+                        gain_error, gap_offset, current_offset, acceleration_offset,
+                        speed_gain_error, speed_noise (:mod:`maglevsim.logger`)
 
 ``guideway.joints``, ``guideway.sag``, ``guideway.random`` and ``guideway.measured`` may also
 be arrays of tables (``[[guideway.random]]``) for several components of one kind.
@@ -38,6 +41,7 @@ from ..geometry import RAILS
 from ..guideway import (FixedHeights, Guideway, Joint, JointSeries, MeasuredProfile, NormalHeights, RandomIrregularity,
                         Sag, UniformHeights)
 from ..motion import Jump, Motion, SpeedTable
+from ..logger import ANTI_ALIASING, Logger
 from ..noise import NoiseModel
 from ..parameters import PARAMETER_SPEC, Parameters
 from ..spectra import SPECTRUM_PRESETS, TableSpectrum
@@ -60,7 +64,7 @@ KEYS: dict[str, tuple[str, ...]] = {
     "guideway.measured": ("file",),
     "jump": ("corner", "height", "start", "speed", "length"),
     "noise": ("seed", "gap", "current", "acceleration", "acceleration_bias", "acceleration_drift", "logging_rate",
-              "quantization"),
+              "quantization", "logger"),
     "noise.quantization": ("gap", "current", "acceleration"),
     "_dist": ("normal", "uniform"),                  # a height's distribution, {normal = [...]}
 }
@@ -343,8 +347,32 @@ def _noise(root: _Reader, sample_rate: float) -> NoiseModel | None:
                       acceleration=r.quantity("acceleration", "acceleration", 0.0, **nonneg),
                       acceleration_bias=bias,
                       acceleration_drift=r.quantity("acceleration_drift", "acceleration_random_walk", 0.0, **nonneg),
-                      quantization=q, logging_rate=rate)
+                      quantization=q, logging_rate=rate, logger=_logger(r))
 
+
+
+KEYS["noise.logger"] = ("anti_aliasing", "passband", "attenuation_db", "order", "corner", "gain_error", "gap_offset",
+                        "current_offset", "acceleration_offset", "speed_gain_error", "speed_noise")
+
+
+def _logger(noise: _Reader) -> Logger:
+    """``[noise.logger]`` (:class:`maglevsim.logger.Logger`; default: the FIR anti-aliasing filter)."""
+    if not noise.has("logger"):
+        return Logger()
+    r = _Reader(noise.data["logger"], "noise.logger", noise.where)
+    nonneg = dict(check=lambda v: v >= 0, expected=">= 0")
+    kw = {}
+    if r.has("anti_aliasing"):
+        kw["anti_aliasing"] = r.choice("anti_aliasing", ANTI_ALIASING)
+    if r.has("order"):
+        kw["order"] = r.integer("order", minimum=1)
+    for k, kind in (("passband", "dimensionless"), ("attenuation_db", "dimensionless"), ("corner", "frequency"),
+                    ("gain_error", "dimensionless"), ("gap_offset", "length"), ("current_offset", "current"),
+                    ("acceleration_offset", "acceleration"), ("speed_gain_error", "dimensionless"),
+                    ("speed_noise", "speed")):
+        if r.has(k):
+            kw[k.removesuffix("_db")] = r.quantity(k, kind, **nonneg)
+    return _wrap(r, "noise.logger", lambda: Logger(**kw))
 
 # -- dotted paths ---------------------------------------------------------------------------------
 def _step(node, part: str, path: str, where: str, create: bool):
