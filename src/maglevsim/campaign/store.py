@@ -37,12 +37,27 @@ If the kill came during the commit's first flush, HDF5 may have written the grou
 children (in place) but not yet the file's new end address, so that the index points past the
 end of the file; such a group cannot be emptied, and the next run first copies the dataset into
 a new file without it (:func:`rebuild_store`, atomic: written beside, then renamed).
+
+Creating, opening, recovering
+-----------------------------
+A new dataset is written whole under a temporary name and linked into place with ``os.link``,
+which fails if the name exists: of two runs started together on a new dataset exactly one
+creates it, and it keeps the file open (HDF5's lock) from the first byte, so the other is told
+that the dataset "is being written by another process". A dataset is opened read-only first,
+and for writing only if a scenario is still to run: a finished dataset on a read-only disk is
+reported complete. A truncated file (an interrupted copy, a full disk) is refused with its sizes;
+:func:`recover_store` copies the scenarios it still holds whole into a new dataset, which the
+same campaign then finishes.
 """
 
 from __future__ import annotations
 
 import datetime
+import errno
 import os
+import re
+import secrets
+import shutil
 from pathlib import Path
 
 import h5py
@@ -54,8 +69,8 @@ from ..io import atomic_write
 from .spec import Campaign
 from .worker import Outcome
 
-__all__ = ["FORMAT", "FORMAT_VERSION", "CampaignStore", "create_store", "rebuild_store", "scenario_name", "read_table",
-           "read_text", "text_attr"]
+__all__ = ["FORMAT", "FORMAT_VERSION", "CampaignStore", "create_store", "rebuild_store", "recover_store",
+           "open_dataset", "check_format", "write_error", "scenario_name", "read_table", "read_text", "text_attr"]
 
 FORMAT = "maglevsim campaign"
 FORMAT_VERSION = 1
@@ -110,37 +125,162 @@ def read_table(group) -> dict[str, np.ndarray]:
     return out
 
 
+# -- opening ------------------------------------------------------------------------------------------
+def open_dataset(path: str | os.PathLike, mode: str = "r") -> h5py.File:
+    """Open a campaign dataset, or fail with one line saying what is wrong with the file.
+
+    Parameters
+    ----------
+    path : path
+        The dataset.
+    mode : {"r", "r+"}
+        Read-only, or read and write.
+
+    Returns
+    -------
+    h5py.File
+
+    Raises
+    ------
+    CampaignError
+        Missing; being written by another process (HDF5's lock is held); truncated or not an HDF5
+        file (with how to recover); not readable or writable (permissions, a read-only disk).
+    """
+    path = Path(path)
+    doing = "reading" if mode == "r" else "writing"
+    try:
+        return h5py.File(path, mode)
+    except FileNotFoundError:
+        raise CampaignError(f"{path}: no such campaign dataset") from None
+    except BlockingIOError:
+        raise CampaignError(f"{path} is being written by another process (a campaign running into it); wait for "
+                            f"it to end, or write to another --out") from None
+    except PermissionError:
+        raise CampaignError(f"{path}: cannot open for {doing} (permission denied)") from None
+    except OSError as exc:
+        text = str(exc)
+        if exc.errno == errno.EROFS or "Read-only file system" in text:
+            raise CampaignError(f"{path}: cannot open for {doing} (on a read-only file system)") from None
+        sizes = _truncated(text)
+        if sizes is not None:
+            raise CampaignError(f"{path}: truncated campaign dataset ({sizes[0]} of its {sizes[1]} bytes; an "
+                                f"interrupted copy or a full disk?); copy the scenarios it still holds into a new "
+                                f"dataset with maglevsim.campaign.recover_store({str(path)!r}, 'NEW.h5'), then run "
+                                f"the campaign into NEW.h5 to redo the rest") from None
+        if "signature not found" in text:
+            empty = path.is_file() and path.stat().st_size == 0
+            raise CampaignError(f"{path}: {'an empty file' if empty else 'not an HDF5 file (corrupt, or another kind of file)'}; "
+                                f"expected a campaign dataset written by 'maglevsim campaign'") from None
+        raise CampaignError(f"{path}: cannot open the campaign dataset for {doing} ({text})") from None
+
+
+def _truncated(text: str) -> tuple[int, int] | None:
+    """``(size, stored end)`` from HDF5's message on a truncated file, else ``None``."""
+    m = re.search(r"truncated file: eof = (\d+).*stored_eof = (\d+)", text)
+    return (int(m.group(1)), int(m.group(2))) if m else None
+
+
+def check_format(f: h5py.File, path: str | os.PathLike) -> None:
+    """Refuse, with one line, a file that is not a campaign dataset of this format version."""
+    a = f.attrs
+    if read_text(a.get("format", b"")) != FORMAT or "scenarios" not in f or "scenarios" not in a:
+        raise CampaignError(f"{path}: not a maglevsim campaign dataset (no format = {FORMAT!r} attribute); expected "
+                            f"a dataset written by 'maglevsim campaign'")
+    version = a.get("format_version")
+    if version is None or int(version) != FORMAT_VERSION:
+        raise CampaignError(f"{path}: campaign dataset format {version if version is None else int(version)}, this "
+                            f"maglevsim reads and writes format {FORMAT_VERSION}; use the maglevsim that wrote it, "
+                            f"or start a new dataset")
+
+
+def write_error(path: str | os.PathLike, exc: OSError) -> CampaignError:
+    """The one-line error of a failed write to a dataset or its spool: the file, why, what to do."""
+    text = exc.strerror or str(exc)
+    full = exc.errno == errno.ENOSPC or "No space left" in str(exc)
+    what = "the disk is full: free space on it" if full else f"{text}: fix that"
+    return CampaignError(f"{path}: cannot write ({what}); the finished scenarios are kept in the dataset: run the "
+                         f"same command again to do the rest")
+
+
 # -- creating ---------------------------------------------------------------------------------------
+def _write_skeleton(f: h5py.File, campaign: Campaign) -> None:
+    """The empty dataset of ``campaign``: its attributes, files, and every scenario pending."""
+    f.attrs["format_version"] = np.int64(FORMAT_VERSION)
+    text_attr(f, "format", FORMAT)
+    text_attr(f, "maglevsim_version", _version())
+    text_attr(f, "created", datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"))
+    f.attrs["seed"] = np.int64(campaign.seed)
+    f.attrs["scenarios"] = np.int64(campaign.scenarios)
+    text_attr(f, "campaign_file", campaign.path)
+    text_attr(f, "base_file", campaign.base_path)
+    text_attr(f, "campaign_sha256", campaign.campaign_sha256)
+    text_attr(f, "base_sha256", campaign.base_sha256)
+    text_attr(f, "vary", [v.path for v in campaign.vary])
+    text_attr(f, "vary_units", [v.unit for v in campaign.vary])
+    text_attr(f, "vary_distributions", [v.text for v in campaign.vary])
+    text_attr(f, "seeds", list(campaign.seed_paths))
+    text_attr(f, "clean", list(campaign.clean))
+    _text_dataset(f, "campaign_toml", campaign.text)
+    _text_dataset(f, "base_toml", campaign.base_text)
+    _text_dataset(f, "base_resolved_toml", tomli_w.dumps(campaign.base.to_dict()))
+    scenarios = f.create_group("scenarios")
+    pending = np.array(b"pending", dtype="S7")
+    for i in range(campaign.scenarios):
+        g = scenarios.create_group(scenario_name(i, campaign.scenarios))
+        g.attrs["index"] = np.int64(i)
+        g.attrs.create("status", pending, dtype=_STATUS_DTYPE)
+
+
 def create_store(path: str | os.PathLike, campaign: Campaign) -> None:
     """Write the empty dataset of ``campaign`` (every scenario pending), atomically."""
-    def write(tmp: Path) -> None:
-        with h5py.File(tmp, "w") as f:
-            f.attrs["format_version"] = np.int64(FORMAT_VERSION)
-            text_attr(f, "format", FORMAT)
-            text_attr(f, "maglevsim_version", _version())
-            text_attr(f, "created", datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"))
-            f.attrs["seed"] = np.int64(campaign.seed)
-            f.attrs["scenarios"] = np.int64(campaign.scenarios)
-            text_attr(f, "campaign_file", campaign.path)
-            text_attr(f, "base_file", campaign.base_path)
-            text_attr(f, "campaign_sha256", campaign.campaign_sha256)
-            text_attr(f, "base_sha256", campaign.base_sha256)
-            text_attr(f, "vary", [v.path for v in campaign.vary])
-            text_attr(f, "vary_units", [v.unit for v in campaign.vary])
-            text_attr(f, "vary_distributions", [v.text for v in campaign.vary])
-            text_attr(f, "seeds", list(campaign.seed_paths))
-            text_attr(f, "clean", list(campaign.clean))
-            _text_dataset(f, "campaign_toml", campaign.text)
-            _text_dataset(f, "base_toml", campaign.base_text)
-            _text_dataset(f, "base_resolved_toml", tomli_w.dumps(campaign.base.to_dict()))
-            scenarios = f.create_group("scenarios")
-            pending = np.array(b"pending", dtype="S7")
-            for i in range(campaign.scenarios):
-                g = scenarios.create_group(scenario_name(i, campaign.scenarios))
-                g.attrs["index"] = np.int64(i)
-                g.attrs.create("status", pending, dtype=_STATUS_DTYPE)
+    atomic_write(path, lambda tmp: _write_skeleton_file(tmp, campaign))
 
-    atomic_write(path, write)
+
+def _write_skeleton_file(tmp: Path, campaign: Campaign) -> None:
+    with h5py.File(tmp, "w") as f:
+        _write_skeleton(f, campaign)
+
+
+def _create_exclusive(path: Path, campaign: Campaign) -> h5py.File | None:
+    """Create the dataset of ``campaign`` at ``path`` unless it exists; return it open for writing.
+
+    Written whole under a temporary name, then linked to ``path`` (``os.link`` fails if ``path``
+    exists, whoever made it in the meantime) while still open, so that HDF5's lock is held from
+    the moment the name exists. ``None`` if another process created ``path`` first.
+    """
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.{secrets.token_hex(4)}.tmp")
+    f = None
+    try:
+        f = h5py.File(tmp, "x")
+        _write_skeleton(f, campaign)
+        f.flush()
+        try:
+            os.link(tmp, path)
+        except FileExistsError:
+            f.close()
+            return None
+        except OSError as exc:
+            if exc.errno not in (errno.EPERM, errno.EOPNOTSUPP, errno.ENOTSUP, errno.EMLINK):
+                raise
+            # no hard links here (some network or FAT file systems): claim the name, then rename over it
+            try:
+                os.close(os.open(path, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o666))
+            except FileExistsError:
+                f.close()
+                return None
+            os.replace(tmp, path)
+        return f
+    except OSError as exc:
+        if f is not None and f.id.valid:
+            f.close()
+        raise write_error(path, exc) from None
+    except BaseException:
+        if f is not None and f.id.valid:
+            f.close()
+        raise
+    finally:
+        tmp.unlink(missing_ok=True)
 
 
 def rebuild_store(path: str | os.PathLike, pending: list[str]) -> None:
@@ -148,69 +288,196 @@ def rebuild_store(path: str | os.PathLike, pending: list[str]) -> None:
     ``/scenarios``) replaced by empty pending groups: how a group a kill left unreadable is
     dropped without reading it. Everything else is copied as it is (HDF5's object copy)."""
     def write(tmp: Path) -> None:
-        with h5py.File(path, "r") as src, h5py.File(tmp, "w") as dst:
-            for key in src.attrs:
-                dst.attrs.create(key, src.attrs[key], dtype=src.attrs.get_id(key).dtype)
-            for key in src:
-                if key != "scenarios":
-                    src.copy(src[key], dst, name=key)
-            out = dst.create_group("scenarios")
-            for name in src["scenarios"]:
-                g = src["scenarios"][name]
-                if name in pending:
-                    h = out.create_group(name)
-                    h.attrs["index"] = np.int64(g.attrs["index"])
-                    h.attrs.create("status", np.array(b"pending", dtype="S7"), dtype=_STATUS_DTYPE)
-                else:
-                    src.copy(g, out, name=name)
+        with h5py.File(path, "r") as src:
+            _copy_store(src, tmp, set(pending))
 
-    atomic_write(path, write)
+    try:
+        atomic_write(path, write)
+    except OSError as exc:
+        raise write_error(path, exc) from None
+
+
+def _copy_store(src: h5py.File, tmp: Path, pending: set[str]) -> None:
+    with h5py.File(tmp, "w") as dst:
+        for key in src.attrs:
+            dst.attrs.create(key, src.attrs[key], dtype=src.attrs.get_id(key).dtype)
+        for key in src:
+            if key != "scenarios":
+                src.copy(src[key], dst, name=key)
+        out = dst.create_group("scenarios")
+        for name in src["scenarios"]:
+            if name in pending:
+                h = out.create_group(name)
+                h.attrs["index"] = np.int64(int(name))
+                h.attrs.create("status", np.array(b"pending", dtype="S7"), dtype=_STATUS_DTYPE)
+            else:
+                src.copy(src["scenarios"][name], out, name=name)
+
+
+def _whole(obj, size: int) -> bool:
+    """Whether every dataset under ``obj`` reads, with its data inside the file's first ``size`` bytes."""
+    datasets = []
+    obj.visititems(lambda name, o: datasets.append(o) if isinstance(o, h5py.Dataset) else None)
+    for ds in datasets:
+        offset = ds.id.get_offset()
+        if offset is not None and offset + ds.id.get_storage_size() > size:
+            return False
+        ds[()]
+        for key in ds.attrs:
+            ds.attrs[key]
+    for key in obj.attrs:
+        obj.attrs[key]
+    return True
+
+
+def recover_store(damaged: str | os.PathLike, out: str | os.PathLike) -> tuple[int, int]:
+    """Copy what a truncated (or partly overwritten) dataset still holds whole into a new dataset.
+
+    The file is read as if its lost end were zeros; a finished scenario is kept only if every
+    dataset and attribute of it reads and its data lies in the bytes that are there; the others
+    become pending, for the same campaign to redo (``run_campaign(campaign, out)``).
+
+    Parameters
+    ----------
+    damaged : path
+        The damaged dataset (left as it is).
+    out : path
+        The new dataset (must not exist); written atomically.
+
+    Returns
+    -------
+    kept, lost : int
+        Finished scenarios copied, and finished ones that could not be (now pending).
+    """
+    damaged, out = Path(damaged), Path(out)
+    if out.exists() or out.resolve() == damaged.resolve():
+        raise CampaignError(f"{out}: exists; recover_store writes a new dataset (give a name that is not taken)")
+    size = damaged.stat().st_size
+    stored = size
+    try:
+        with h5py.File(damaged, "r") as f:
+            pass
+    except OSError as exc:
+        sizes = _truncated(str(exc))
+        if sizes is None:
+            raise CampaignError(f"{damaged}: cannot be read as an HDF5 file ({exc}); nothing to recover") from None
+        stored = sizes[1]
+    out.parent.mkdir(parents=True, exist_ok=True)
+    padded = out.with_name(f".{out.name}.{secrets.token_hex(4)}.damaged")
+    counts = [0, 0]
+
+    def write(tmp: Path) -> None:
+        shutil.copyfile(damaged, padded)
+        os.truncate(padded, max(stored, size))            # the lost end read as zeros
+        try:
+            with h5py.File(padded, "r") as src:
+                check_format(src, damaged)
+                for key in src:
+                    if key == "scenarios":
+                        continue
+                    obj = src[key]
+                    if not (_whole(obj, size) if isinstance(obj, h5py.Group) else _whole_dataset(obj, size)):
+                        raise CampaignError(f"{damaged}: its campaign and base scenario are lost ({key}); nothing to "
+                                            f"recover, start the campaign again")
+                lost = set()
+                for name in src["scenarios"]:
+                    try:
+                        g = src["scenarios"][name]
+                        status = read_text(g.attrs["status"])
+                        keep = status in ("ok", "failed") and _whole(g, size)
+                    except (KeyError, OSError, RuntimeError, ValueError):
+                        status, keep = "unreadable", False
+                    if not keep:
+                        lost.add(name)
+                        counts[1] += status != "pending"
+                    else:
+                        counts[0] += 1
+                _copy_store(src, tmp, lost)
+        finally:
+            padded.unlink(missing_ok=True)
+
+    try:
+        atomic_write(out, write)
+    except OSError as exc:
+        raise write_error(out, exc) from None
+    return counts[0], counts[1]
+
+
+def _whole_dataset(ds, size: int) -> bool:
+    offset = ds.id.get_offset()
+    if offset is not None and offset + ds.id.get_storage_size() > size:
+        return False
+    ds[()]
+    return True
 
 
 # -- running --------------------------------------------------------------------------------------
 class CampaignStore:
     """The dataset of a campaign, open for a run (the only writer).
 
-    Opening creates the file if it is not there, checks that an existing one belongs to the
-    same campaign (file, base scenario and package version), and clears any scenario left
-    half-written by an interrupted run.
+    Opening creates the file if it is not there (exclusively: see the module's docstring),
+    checks that an existing one belongs to the same campaign (file, base scenario and package
+    version), and clears any scenario left half-written by an interrupted run. A dataset with
+    nothing left to run is only read (it may be on a read-only disk): :attr:`writable` is false.
     """
 
     def __init__(self, path: str | os.PathLike, campaign: Campaign):
         self.path = Path(path)
         self.campaign = campaign
+        self.file = None
         if not self.path.exists():
-            create_store(self.path, campaign)
-        self.file = self._open()
+            self.file = _create_exclusive(self.path, campaign)
         try:
+            if self.file is None:                          # an existing dataset: read it first
+                self.file = open_dataset(self.path, "r")
+                self._check()
+                self.status = self._statuses()
+                if "pending" not in self.status.values():
+                    return
+                self.file.close()
+                try:
+                    self.file = open_dataset(self.path, "r+")
+                except CampaignError as exc:
+                    if "cannot open for writing" not in str(exc):
+                        raise
+                    left = sum(1 for s in self.status.values() if s == "pending")
+                    raise CampaignError(f"{exc}; {left} of its {campaign.scenarios} scenarios are still to run: copy "
+                                        f"it to a writable folder and run the campaign into the copy") from None
             self._check()
             self.status, broken = self._scan()
             if broken:
                 self.file.close()
                 rebuild_store(self.path, broken)
-                self.file = self._open()
+                self.file = open_dataset(self.path, "r+")
                 self.status, broken = self._scan()
         except BaseException:
-            self.file.close()
+            if self.file is not None:
+                self.file.close()
             raise
 
-    def _open(self):
+    @property
+    def writable(self) -> bool:
+        """Whether the dataset is open for writing (it has scenarios to run)."""
+        return self.file.mode == "r+"
+
+    def _statuses(self) -> dict[int, str]:
+        scenarios = self.file["scenarios"]
+        n = self.campaign.scenarios
         try:
-            return h5py.File(self.path, "r+")
-        except OSError as exc:
-            text = str(exc)
-            if "lock" in text:
-                raise CampaignError(f"{self.path}: open in another process (is this campaign already running?): "
-                                    f"{text}") from None
-            raise CampaignError(f"{self.path}: cannot open as an HDF5 file for writing ({text})") from None
+            return {i: read_text(scenarios[scenario_name(i, n)].attrs["status"]) for i in range(n)}
+        except (KeyError, OSError, RuntimeError, ValueError) as exc:
+            raise CampaignError(f"{self.path}: a scenario's group cannot be read ({exc}); copy the others out with "
+                                f"maglevsim.campaign.recover_store({str(self.path)!r}, 'NEW.h5')") from None
 
     def _check(self) -> None:
         a, c, p = self.file.attrs, self.campaign, self.path
-        if read_text(a.get("format", b"")) != FORMAT:
-            raise CampaignError(f"{p}: not a maglevsim campaign dataset; choose another --out")
-        if int(a["format_version"]) != FORMAT_VERSION:
-            raise CampaignError(f"{p}: campaign dataset format {int(a['format_version'])}, this maglevsim writes "
-                                f"{FORMAT_VERSION}; start a new dataset")
+        try:
+            check_format(self.file, p)
+        except CampaignError as exc:
+            raise CampaignError(f"{exc}; choose another --out") from None
+        if int(a["scenarios"]) != c.scenarios:
+            raise CampaignError(f"{p}: holds {int(a['scenarios'])} scenarios, the campaign {c.scenarios}; write to a "
+                                f"new --out")
         if read_text(a["campaign_sha256"]) != c.campaign_sha256:
             old = read_text(a["campaign_sha256"])[:12]
             raise CampaignError(f"{p}: was started from another campaign file (sha256 {old}, {c.path} now "
@@ -266,7 +533,19 @@ class CampaignStore:
         if self.status.get(i) != "pending":
             raise CampaignError(f"{self.path}: scenario {i} is {self.status.get(i, 'not in this campaign')}; "
                                 f"not writing it twice")
-        g = self.file["scenarios"][scenario_name(i, self.campaign.scenarios)]
+        if self.broken:
+            raise CampaignError(f"{self.path}: a write failed; not writing scenario {i} after it")
+        if not self.writable:
+            raise CampaignError(f"{self.path}: opened read-only (nothing was left to run); not writing scenario {i}")
+        try:
+            self._write(outcome)
+        except OSError as exc:
+            self.broken = True
+            raise write_error(self.path, exc) from None
+        self.status[i] = outcome.status
+
+    def _write(self, outcome: Outcome) -> None:
+        g = self.file["scenarios"][scenario_name(outcome.index, self.campaign.scenarios)]
         drawn = g.create_group("drawn")
         for path, value in outcome.drawn.items():
             if isinstance(value, str):
@@ -288,14 +567,24 @@ class CampaignStore:
         self.file.flush()
         g.attrs.modify("status", outcome.status.encode("utf-8"))
         self.file.flush()
-        self.status[i] = outcome.status
+
+    broken = False
 
     def close(self) -> None:
-        if self.file.id.valid:
-            self.file.close()
+        """Close the file; a failed write at closing (a full disk) is a :class:`CampaignError`."""
+        if self.file is not None and self.file.id.valid:
+            try:
+                self.file.close()
+            except OSError as exc:
+                raise write_error(self.path, exc) from None
 
     def __enter__(self) -> "CampaignStore":
         return self
 
-    def __exit__(self, *exc) -> None:
-        self.close()
+    def __exit__(self, kind, exc, tb) -> None:
+        try:
+            self.close()
+        except CampaignError:
+            if exc is None:
+                raise                  # else the error already on its way says it first
+
