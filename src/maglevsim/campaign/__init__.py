@@ -17,7 +17,7 @@ monitoring estimator over it.
 from .execute import CampaignSummary, run_campaign
 from .scoring import CampaignScores, score_campaign
 from .spec import Campaign, Vary, campaign_from_text, load_campaign
-from .store import CampaignStore, read_table, read_text
+from .store import CampaignStore, read_table, read_text, recover_store
 
 __all__ = ["Campaign", "Vary", "load_campaign", "campaign_from_text", "run_campaign", "CampaignSummary",
-           "CampaignStore", "read_table", "read_text", "score_campaign", "CampaignScores"]
+           "CampaignStore", "read_table", "read_text", "recover_store", "score_campaign", "CampaignScores"]

@@ -7,12 +7,20 @@ seed (:mod:`~maglevsim.campaign.draws`), and the workers return its tables to be
 - ``workers=1``: in this process.
 - default, or ``workers=N``: ``N`` worker processes (``concurrent.futures`` on the
   ``forkserver`` start method; default one per core). Their outcomes come back through files
-  of a spool folder beside the dataset, and only the files' names through the pool's pipes. A
+  of a spool folder beside the dataset, and only the files' names through the pool's pipes. The
+  folder is this user's alone (mode 0700; one that is not is refused), and the files hold
+  arrays and JSON (``numpy.savez``, read without pickle), so a planted file cannot run code. A
   worker that dies (killed, out of memory) takes its batch with it; the pool is started again
   and the batch redone, up to :data:`RESTARTS` times. Workers end when this process does.
 - ``scheduler="tcp://host:8786"``: the workers of an existing Dask distributed cluster
   (``distributed.Client(address)``), which need only maglevsim installed: the job they get holds
-  the base scenario and the files it reads. Dask itself reruns the tasks of a lost worker.
+  the base scenario and the files it reads. Dask itself reruns the tasks of a lost worker. The
+  address is checked first (``tcp|tls|ws|wss://host:port``, the host resolved, the scheduler
+  answering within a few seconds). Dask pickles the work: run only on a scheduler you trust.
+
+Before anything is written, the size of the dataset is estimated from the base scenario
+(:func:`estimate_size`); a campaign of more than :data:`MAX_SCENARIOS` scenarios, or one that
+would not fit on the disk, is refused with the numbers.
 
 Interrupted (Ctrl-C, a kill, workers lost for good), a run leaves every finished scenario in
 the file; running the same campaign into the same file again does only the rest.
@@ -21,13 +29,15 @@ the file; running the same campaign into the same file again does only the rest.
 from __future__ import annotations
 
 import concurrent.futures as cf
+import errno
+import json
 import math
 import multiprocessing
 import os
-import pickle
 import select
 import shutil
 import signal
+import stat
 import tempfile
 import threading
 import time
@@ -36,15 +46,24 @@ from collections import deque
 from dataclasses import dataclass
 from typing import Callable
 
+import numpy as np
+
 from ..errors import CampaignError
 from .spec import Campaign
-from .store import CampaignStore
-from .worker import Job, job_from_campaign, run_batch
+from .store import CampaignStore, write_error
+from .worker import Job, Outcome, Table, job_from_campaign, run_batch
 
-__all__ = ["run_campaign", "CampaignSummary", "RESTARTS", "default_workers", "watch_parent"]
+__all__ = ["run_campaign", "CampaignSummary", "RESTARTS", "MAX_SCENARIOS", "default_workers", "watch_parent",
+           "estimate_size", "check_scheduler", "make_spool", "write_outcomes", "read_outcomes"]
 
 #: How many times a local pool whose worker died is started again before the run gives up.
 RESTARTS = 3
+
+#: The most scenarios one dataset holds (its index alone is then about a gigabyte).
+MAX_SCENARIOS = 1_000_000
+
+#: Seconds to connect to a Dask scheduler, and for it to answer, before the run gives up.
+CONNECT_TIMEOUT = 3.0
 
 Progress = Callable[[int, int, int], None]
 
@@ -162,23 +181,115 @@ def _worker_batch(indices, spool: str) -> str:
     that the pool would wait on for ever (as it would for megabytes of arrays).
     """
     outcomes = run_batch(_WORKER_JOB, indices)
-    fd, path = tempfile.mkstemp(dir=spool, prefix=f"batch-{indices[0]}-", suffix=".pickle")
-    with os.fdopen(fd, "wb") as f:
-        pickle.dump(outcomes, f, protocol=pickle.HIGHEST_PROTOCOL)
+    fd, path = tempfile.mkstemp(dir=spool, prefix=f"batch-{indices[0]}-", suffix=".npz")
+    try:
+        with os.fdopen(fd, "wb") as f:
+            write_outcomes(f, outcomes)
+    except OSError as exc:
+        Path(path).unlink(missing_ok=True)
+        raise write_error(spool, exc) from None
     return os.path.basename(path)
+
+
+def write_outcomes(file, outcomes: list[Outcome]) -> None:
+    """Write outcomes as arrays and JSON (``numpy.savez``): a format that cannot hold code.
+
+    Parameters
+    ----------
+    file : binary file
+    outcomes : list of Outcome
+    """
+    arrays, meta = {}, []
+    for k, o in enumerate(outcomes):
+        tables = {}
+        for name, table in o.tables.items():
+            for j, column in enumerate(table.columns):
+                arrays[f"{k}.{name}.{j}"] = column
+            tables[name] = {"names": list(table.names), "units": list(table.units)}
+        meta.append({"index": int(o.index), "status": o.status, "reason": o.reason,
+                     "drawn": {p: (v if isinstance(v, str) else float(v)) for p, v in o.drawn.items()},
+                     "seeds": {p: int(v) for p, v in o.seeds.items()}, "scenario": o.scenario, "tables": tables,
+                     "timings": {p: float(v) for p, v in o.timings.items()}})
+    arrays["meta"] = np.frombuffer(json.dumps(meta).encode("utf-8"), dtype=np.uint8)
+    np.savez(file, **arrays)
+
+
+def read_outcomes(path: str | os.PathLike) -> list[Outcome]:
+    """Read what :func:`write_outcomes` wrote (never unpickling: ``allow_pickle=False``).
+
+    Parameters
+    ----------
+    path : path
+
+    Raises
+    ------
+    CampaignError
+        The file is not such a file (it names the file).
+    """
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            meta = json.loads(z["meta"].tobytes().decode("utf-8"))
+            out = []
+            for k, m in enumerate(meta):
+                tables = {name: Table(tuple(t["names"]), tuple(z[f"{k}.{name}.{j}"] for j in range(len(t["names"]))),
+                                      tuple(t["units"])) for name, t in m["tables"].items()}
+                out.append(Outcome(int(m["index"]), m["status"], m["reason"], m["drawn"], m["seeds"], m["scenario"],
+                                   tables, m["timings"]))
+            return out
+    except (OSError, ValueError, KeyError, TypeError, EOFError) as exc:
+        raise CampaignError(f"{path}: not a batch of outcomes written by a worker ({type(exc).__name__}: {exc}); "
+                            f"was the spool folder tampered with?") from None
+
+
+def make_spool(spool: Path) -> None:
+    """Create the spool folder private to this user, or empty the one a killed run of ours left.
+
+    Parameters
+    ----------
+    spool : Path
+
+    Raises
+    ------
+    CampaignError
+        ``spool`` exists and is not a folder of this user's that only this user can open
+        (anyone who can write there could hand the campaign files of their own).
+    """
+    try:
+        os.mkdir(spool, 0o700)
+        return
+    except FileExistsError:
+        pass
+    except OSError as exc:
+        raise write_error(spool, exc) from None
+    st = os.lstat(spool)
+    why = None
+    if not stat.S_ISDIR(st.st_mode):
+        why = "it is not a folder" + (" (a symbolic link)" if stat.S_ISLNK(st.st_mode) else "")
+    elif st.st_uid != os.getuid():
+        why = f"it belongs to user id {st.st_uid}, not to this user ({os.getuid()})"
+    elif st.st_mode & 0o077:
+        why = f"its mode {stat.S_IMODE(st.st_mode):04o} lets other users in (expected 0700)"
+    if why:
+        raise CampaignError(f"{spool}: refusing this spool folder of the campaign's workers: {why}; remove it (and "
+                            f"check who made it), then run again")
+    for entry in os.scandir(spool):                 # a killed run's batches: they were never committed
+        if entry.is_dir(follow_symlinks=False):
+            shutil.rmtree(entry.path, ignore_errors=True)
+        else:
+            os.unlink(entry.path)
 
 
 class _Local:
     """A pool of worker processes on this machine (forkserver: no inherited HDF5 handles or threads).
 
     Outcomes come back through files in a spool folder beside the dataset (``.NAME.spool``),
-    emptied at the start and removed at the end of a run.
+    private to this user (:func:`make_spool`), emptied at the start and removed at the end of a run.
     """
 
     def __init__(self, job: Job, workers: int, spool: Path):
         self.job, self.capacity, self.spool = job, workers, spool
         self.restarts = 0
-        spool.mkdir(parents=True, exist_ok=True)
+        make_spool(spool)
         self._start()
 
     def _start(self) -> None:
@@ -216,10 +327,12 @@ class _Spooled:
         self.future, self.spool = future, spool
 
     def result(self):
-        path = self.spool / self.future.result()
+        name = self.future.result()
+        if os.path.basename(name) != name or not name.startswith("batch-"):
+            raise CampaignError(f"{self.spool}: a worker named the file {name!r}, not one of its batches")
+        path = self.spool / name
         try:
-            with open(path, "rb") as f:
-                return pickle.load(f)
+            return read_outcomes(path)
         finally:
             path.unlink(missing_ok=True)
 
@@ -233,15 +346,19 @@ class _Dask:
         except ImportError:                       # pragma: no cover (a dependency)
             raise CampaignError("--scheduler needs the 'distributed' package") from None
         self.distributed = distributed
-        _reachable(address)
+        self.address = address                   # checked by run_campaign (check_scheduler)
         try:
-            self.client = distributed.Client(address, timeout="20s", set_as_default=False)
+            self.client = distributed.Client(address, timeout=f"{3 * CONNECT_TIMEOUT:g}s", set_as_default=False)
         except (OSError, TimeoutError, ValueError) as exc:
+            _close_failed_client(exc)
             raise CampaignError(f"--scheduler {address}: cannot reach the Dask scheduler ({exc})") from None
-        self.address = address
-        workers = self.client.scheduler_info(n_workers=-1)["workers"].values()
-        self.capacity = max(1, sum(int(w.get("nthreads", 1)) for w in workers))
-        self.job = self.client.scatter(job, broadcast=True, hash=False)
+        try:
+            workers = self.client.scheduler_info(n_workers=-1)["workers"].values()
+            self.capacity = max(1, sum(int(w.get("nthreads", 1)) for w in workers))
+            self.job = self.client.scatter(job, broadcast=True, hash=False)
+        except BaseException:
+            self.client.close()
+            raise
 
     def submit(self, indices):
         return self.client.submit(run_batch, self.job, list(indices), pure=False)
@@ -259,19 +376,98 @@ class _Dask:
             self.client.close()
 
 
-def _reachable(address: str) -> None:
-    """Fail at once, with one line, if nothing listens at a ``tcp://host:port`` address."""
+def _close_failed_client(exc: BaseException) -> None:
+    """Close the half-made ``Client`` a failed constructor leaves (else its ``__del__`` prints at exit)."""
+    import distributed
+
+    tb = exc.__traceback__
+    while tb is not None:
+        obj = tb.tb_frame.f_locals.get("self")
+        if isinstance(obj, distributed.Client):
+            try:
+                obj.close()
+            except Exception:                          # noqa: BLE001 (it never started)
+                pass
+            return
+        tb = tb.tb_next
+
+
+_SCHEMES = ("tcp", "tls", "ws", "wss")
+
+
+def check_scheduler(address: str) -> None:
+    """Check a Dask scheduler's address before connecting, failing within seconds with one line.
+
+    The address must be ``scheme://host:port`` (scheme ``tcp``, ``tls``, ``ws`` or ``wss``; a bare
+    ``host:port`` is ``tcp``; ``inproc://`` addresses are this process's own) with a host that
+    resolves and a port in 1-65535; something must accept a connection there within
+    :data:`CONNECT_TIMEOUT` seconds, and for ``tcp``, answer as a Dask scheduler.
+
+    Parameters
+    ----------
+    address : str
+
+    Raises
+    ------
+    CampaignError
+        Naming ``--scheduler``, the address, and what is wrong.
+    """
     import socket
     from urllib.parse import urlsplit
 
+    def fail(why: str) -> CampaignError:
+        return CampaignError(f"--scheduler {address}: {why}")
+
+    if not isinstance(address, str) or not address.strip():
+        raise fail("expected the address of a Dask scheduler, such as tcp://host:8786")
+    if address.startswith("inproc://"):
+        return
     parts = urlsplit(address if "://" in address else f"tcp://{address}")
-    if parts.scheme != "tcp" or parts.port is None:
-        return                                  # other protocols: let distributed judge
+    if parts.scheme not in _SCHEMES:
+        raise fail(f"unknown protocol {parts.scheme!r}; expected tcp://host:port (or tls://, ws://, wss://)")
     try:
-        socket.create_connection((parts.hostname, parts.port), timeout=10).close()
+        port = parts.port
+    except ValueError:
+        port = -1
+    host = parts.hostname
+    if not host or any(c.isspace() for c in parts.netloc) or parts.path not in ("", "/") or parts.query:
+        raise fail("expected scheme://host:port, such as tcp://10.0.0.5:8786")
+    if port is None or not 1 <= port <= 65535:
+        raise fail("expected a port number 1-65535 after the host, such as tcp://10.0.0.5:8786")
+    try:
+        socket.getaddrinfo(host, port, type=socket.SOCK_STREAM)
+    except (socket.gaierror, UnicodeError) as exc:
+        raise fail(f"unknown host {host!r} ({getattr(exc, 'strerror', None) or exc})") from None
+    try:
+        socket.create_connection((host, port), timeout=CONNECT_TIMEOUT).close()
     except OSError as exc:
-        raise CampaignError(f"--scheduler {address}: cannot reach the Dask scheduler "
-                            f"({exc.strerror or exc})") from None
+        why = "no answer" if isinstance(exc, TimeoutError) else (exc.strerror or str(exc))
+        raise fail(f"cannot reach the Dask scheduler ({why} within {CONNECT_TIMEOUT:g} s)") from None
+    if parts.scheme == "tcp":
+        _identify(address if "://" in address else f"tcp://{address}", fail)
+
+
+def _identify(address: str, fail) -> None:
+    """Ask what listens at ``address``: a Dask scheduler answers ``identity`` with ``type = Scheduler``."""
+    import asyncio
+
+    from distributed.comm import connect
+
+    async def ask():
+        comm = await connect(address, timeout=CONNECT_TIMEOUT)
+        try:
+            await comm.write({"op": "identity", "reply": True})
+            return await comm.read()
+        finally:
+            comm.abort()
+
+    try:
+        reply = asyncio.run(asyncio.wait_for(ask(), 2 * CONNECT_TIMEOUT))
+    except (OSError, asyncio.TimeoutError, TimeoutError, ValueError, TypeError) as exc:
+        raise fail(f"something listens there but does not answer as a Dask scheduler within "
+                   f"{2 * CONNECT_TIMEOUT:g} s ({type(exc).__name__}{': ' + str(exc) if str(exc) else ''})") from None
+    if not (isinstance(reply, dict) and reply.get("type") == "Scheduler"):
+        raise fail(f"answers, but not as a Dask scheduler (it says it is {reply.get('type') if isinstance(reply, dict) else reply!r})")
 
 
 # -- the run ----------------------------------------------------------------------------------------
@@ -279,6 +475,85 @@ def _batches(pending: list[int], capacity: int, batch: int | None) -> list[list[
     if batch is None:
         batch = max(1, min(16, len(pending) // (4 * capacity)))
     return [pending[k:k + batch] for k in range(0, len(pending), batch)]
+
+
+#: Bytes of one scenario's group in the empty dataset, and of a finished one's metadata beside its
+#: columns (HDF5 headers of about 35 objects, the scenario's TOML, drawn values), as measured on
+#: datasets of this format (tests/test_campaign_faults.py checks the estimate against real files).
+GROUP_BYTES = 1_000
+SCENARIO_OVERHEAD = 16_000
+
+
+def estimate_size(campaign: Campaign) -> tuple[int, int]:
+    """The bytes a campaign's dataset will take: its empty index, and one finished scenario.
+
+    A scenario's columns are 8-byte numbers: the 13 measured channels with their time at the
+    logging rate, the 7 (11 with ``d_s != 0``) truth columns and the clean outputs at the
+    simulation's rate, for the longest record among the base and the representative values of
+    ``[vary]`` (run.duration, run.sample_rate, noise.logging_rate and vehicle.sensor_offset).
+
+    Parameters
+    ----------
+    campaign : Campaign
+
+    Returns
+    -------
+    index, per_scenario : int, [byte]
+    """
+    from .draws import representative_values
+
+    variants = [campaign.base]
+    for v in campaign.vary:
+        if v.path in ("run.duration", "run.sample_rate", "noise.logging_rate", "vehicle.sensor_offset"):
+            for value in representative_values(v.distribution):
+                variants.append(campaign.base.with_values({v.path: value}))
+    per = 0
+    for sc in variants:
+        n = sc.n_samples
+        rate = sc.noise.logging_rate if sc.noise is not None else None
+        n_log = n if rate is None else int(math.floor(sc.duration * rate * (1 + 1e-12))) + 1
+        truth = 7 + (4 if sc.sensor_offset != 0 else 0)
+        clean = (1 + len(campaign.clean)) if campaign.clean else 0
+        per = max(per, 8 * (13 * n_log + (truth + clean) * n))
+    return GROUP_BYTES * campaign.scenarios, per + SCENARIO_OVERHEAD
+
+
+def _size(n: float) -> str:
+    for unit, scale in (("TB", 1e12), ("GB", 1e9), ("MB", 1e6), ("kB", 1e3)):
+        if n >= scale:
+            return f"{n / scale:.3g} {unit}"
+    return f"{n:.0f} B"
+
+
+def _check_size(campaign: Campaign, out: Path, todo: int, new: bool) -> None:
+    """Refuse a campaign too big for one dataset, or for the free space of its disk."""
+    index, per = estimate_size(campaign)
+    n = campaign.scenarios
+    if n > MAX_SCENARIOS:
+        raise CampaignError(f"{campaign.path}: campaign.scenarios = {n}: more than {MAX_SCENARIOS} scenarios in one "
+                            f"dataset (about {_size(index + n * per)}, its empty index alone {_size(index)}); split it "
+                            f"into campaigns of at most {MAX_SCENARIOS} with different seeds, one dataset each")
+    need = (index if new else 0) + todo * per
+    folder = out.parent if out.parent.exists() else Path(".")
+    try:
+        free = shutil.disk_usage(folder).free
+    except OSError:
+        return
+    if need > free:
+        raise CampaignError(f"{out}: the campaign needs about {_size(need)} ({todo} scenarios of about {_size(per)}), "
+                            f"the disk of {folder} has {_size(free)} free; free space, write to another disk, split "
+                            f"the campaign (fewer scenarios each), or record less (a shorter run.duration, a lower "
+                            f"noise.logging_rate)")
+
+
+def _clear_spool(spool: Path) -> None:
+    """Remove the spool a killed run of this user left (any other is left alone, for :func:`make_spool` to refuse)."""
+    try:
+        st = os.lstat(spool)
+    except FileNotFoundError:
+        return
+    if stat.S_ISDIR(st.st_mode) and st.st_uid == os.getuid() and not st.st_mode & 0o077:
+        shutil.rmtree(spool, ignore_errors=True)
 
 
 def run_campaign(campaign: Campaign, out: str | os.PathLike, *, workers: int | None = None,
@@ -290,11 +565,13 @@ def run_campaign(campaign: Campaign, out: str | os.PathLike, *, workers: int | N
     ----------
     campaign : Campaign
     out : path
-        Created if missing; an existing dataset of the same campaign is finished.
+        Created if missing; an existing dataset of the same campaign is finished (one with
+        nothing left to run is only read, and may be read-only).
     workers : int, optional
         Local worker processes (default: one per core; 1 runs in this process).
     scheduler : str, optional
-        Address of a Dask distributed scheduler to run on instead.
+        Address of a Dask distributed scheduler to run on instead (checked first:
+        :func:`check_scheduler`). Dask pickles the work: use only a scheduler you trust.
     batch : int, optional
         Scenarios per task (default: up to 16, so that every worker gets several tasks).
     progress : callable ``progress(done, total, failed)``, optional
@@ -304,6 +581,13 @@ def run_campaign(campaign: Campaign, out: str | os.PathLike, *, workers: int | N
     Returns
     -------
     CampaignSummary
+
+    Raises
+    ------
+    CampaignError
+        Bad arguments; a dataset of another campaign, being written by another process, or
+        damaged; a campaign too big (:func:`estimate_size`); an unreachable scheduler; a failed
+        write (a full disk: the finished scenarios are kept).
     """
     if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
         raise CampaignError(f"--workers: expected a number of processes >= 1, got {workers!r}")
@@ -312,11 +596,18 @@ def run_campaign(campaign: Campaign, out: str | os.PathLike, *, workers: int | N
     start = time.perf_counter()
     out = Path(out)
     spool = out.with_name(f".{out.name}.spool")
+    new = not out.exists()
+    if new:
+        _check_size(campaign, out, campaign.scenarios, True)
+    if scheduler is not None:
+        check_scheduler(scheduler)                        # before a file is written
     with CampaignStore(out, campaign) as store:           # holds the file's lock: the only run of it
-        shutil.rmtree(spool, ignore_errors=True)          # the batches of a run that was killed
         pending = store.pending()
         ex = None
         if pending:
+            if not new:
+                _check_size(campaign, out, len(pending), False)
+            _clear_spool(spool)                           # the batches of a run that was killed
             job = job_from_campaign(campaign)
             if scheduler is not None:
                 ex = _Dask(job, scheduler)
@@ -380,7 +671,7 @@ def _drive(ex, queue: deque, commit: Callable, scheduler: str | None) -> None:
                 for future in ex.wait(list(inflight)):
                     try:
                         outcomes = future.result()
-                    except cf.process.BrokenProcessPool:
+                    except (cf.process.BrokenProcessPool, CampaignError):
                         raise
                     except Exception as exc:                      # noqa: BLE001
                         raise _infrastructure(exc, scheduler) from None

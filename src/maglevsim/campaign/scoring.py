@@ -24,13 +24,12 @@ import tomllib
 from dataclasses import dataclass
 from typing import Callable
 
-import h5py
 import numpy as np
 import pandas as pd
 
 from ..errors import CampaignError, MaglevError
 from ..parameters import PARAMETER_SPEC, Parameters
-from .store import FORMAT, read_table, read_text, scenario_name
+from .store import check_format, open_dataset, read_table, read_text, scenario_name
 
 __all__ = ["CampaignScores", "score_campaign", "vehicle_parameters", "METRICS"]
 
@@ -157,18 +156,16 @@ def score_campaign(path: str | os.PathLike, method: str, *, params: str | Parame
         raise CampaignError(f"--workers: expected a number of processes >= 1, got {workers!r}")
     if not (isinstance(params, Parameters) or params in ("base", "scenario")):
         raise CampaignError(f"--params: expected 'base', 'scenario' or a parameter file, got {params!r}")
-    try:
-        f = h5py.File(path, "r")
-    except OSError as exc:
-        raise CampaignError(f"{path}: cannot open the campaign dataset ({exc})") from None
-    with f:
-        if read_text(f.attrs.get("format", b"")) != FORMAT:
-            raise CampaignError(f"{path}: not a maglevsim campaign dataset")
+    with open_dataset(path, "r") as f:                   # read-only: the dataset may be on a read-only disk
+        check_format(f, path)
         vary = read_text(f.attrs["vary"])
         units = dict(zip(vary, read_text(f.attrs["vary_units"])))
         count = int(f.attrs["scenarios"])
         groups = [f["scenarios"][scenario_name(i, count)] for i in range(count)]
-        ok = [i for i, g in enumerate(groups) if read_text(g.attrs["status"]) == "ok"]
+        status = [read_text(g.attrs["status"]) for g in groups]
+        ok = [i for i, s in enumerate(status) if s == "ok"]
+        if not ok:
+            raise CampaignError(_nothing_to_score(path, groups, status))
         drawn = pd.DataFrame([{"index": i, **{_column(p, units[p]): _attr(groups[i]["drawn"].attrs[p]) for p in vary}}
                               for i in ok], columns=["index"] + [_column(p, units[p]) for p in vary])
         fixed = vehicle_parameters(read_text(f["base_resolved_toml"])) if params == "base" else params
@@ -184,6 +181,19 @@ def score_campaign(path: str | os.PathLike, method: str, *, params: str | Parame
     per = pd.DataFrame(rows, columns=["index", *METRICS, "error"])
     per = drawn.merge(per, on="index", how="right")
     return CampaignScores(method, per, _by_quantity(per, units, bins), count - len(ok))
+
+
+def _nothing_to_score(path, groups, status: list[str]) -> str:
+    """Why no scenario can be scored: none ran, or every one failed (with the first reasons)."""
+    failed = [i for i, s in enumerate(status) if s == "failed"]
+    if not failed:
+        return f"{path}: no scenario has run yet ({len(status)} pending); run the campaign into it first"
+    reasons = "; ".join(f"scenario {i}: {read_text(groups[i]['reason']) if 'reason' in groups[i] else '?'}"
+                        for i in failed[:3])
+    more = f"; ... and {len(failed) - 3} more" if len(failed) > 3 else ""
+    pending = len(status) - len(failed)
+    return (f"{path}: no scenario succeeded, nothing to score ({len(failed)} failed"
+            f"{f', {pending} not run' if pending else ''}): {reasons}{more}")
 
 
 def _column(path: str, unit: str) -> str:

@@ -537,12 +537,34 @@ class CampaignStore:
             raise CampaignError(f"{self.path}: a write failed; not writing scenario {i} after it")
         if not self.writable:
             raise CampaignError(f"{self.path}: opened read-only (nothing was left to run); not writing scenario {i}")
+        self._room(outcome)
+        error = None
         try:
             self._write(outcome)
         except OSError as exc:
+            error = write_error(self.path, exc)
+            exc.__traceback__ = None        # _write's HDF5 objects must go before the file closes (HDF5 crashes else)
+        if error is not None:
             self.broken = True
-            raise write_error(self.path, exc) from None
+            raise error
         self.status[i] = outcome.status
+
+    #: Bytes kept free on the dataset's disk beyond what a commit writes: HDF5 does not recover from a
+    #: write that fails half-way (its cache cannot be flushed, and closing the file can crash the process).
+    MARGIN = 4 << 20
+
+    def _room(self, outcome: Outcome) -> None:
+        """Refuse a commit for which the disk has no room, before HDF5 writes any of it."""
+        need = sum(c.nbytes for t in outcome.tables.values() for c in t.columns) + len(outcome.scenario) + (64 << 10)
+        try:
+            free = shutil.disk_usage(self.path.parent).free
+        except OSError:
+            return
+        if free < need + self.MARGIN:
+            raise CampaignError(f"{self.path}: cannot write (the disk is full: {free} bytes free, scenario "
+                                f"{outcome.index} needs about {need} and {self.MARGIN} are kept free): free space on "
+                                f"it; the finished scenarios are kept in the dataset: run the same command again to "
+                                f"do the rest")
 
     def _write(self, outcome: Outcome) -> None:
         g = self.file["scenarios"][scenario_name(outcome.index, self.campaign.scenarios)]
