@@ -599,7 +599,7 @@ def run_campaign(campaign: Campaign, out: str | os.PathLike, *, workers: int | N
     new = not out.exists()
     if new:
         _check_size(campaign, out, campaign.scenarios, True)
-    if scheduler is not None:
+    if scheduler is not None and new:
         check_scheduler(scheduler)                        # before a file is written
     with CampaignStore(out, campaign) as store:           # holds the file's lock: the only run of it
         pending = store.pending()
@@ -607,6 +607,8 @@ def run_campaign(campaign: Campaign, out: str | os.PathLike, *, workers: int | N
         if pending:
             if not new:
                 _check_size(campaign, out, len(pending), False)
+                if scheduler is not None:
+                    check_scheduler(scheduler)
             _clear_spool(spool)                           # the batches of a run that was killed
             job = job_from_campaign(campaign)
             if scheduler is not None:

@@ -181,7 +181,19 @@ def _truncated(text: str) -> tuple[int, int] | None:
 
 
 def check_format(f: h5py.File, path: str | os.PathLike) -> None:
-    """Refuse, with one line, a file that is not a campaign dataset of this format version."""
+    """Refuse, with one line, a file that is not a campaign dataset of this format version.
+
+    Parameters
+    ----------
+    f : h5py.File
+        The open file.
+    path : path
+        Its name, in the message.
+
+    Raises
+    ------
+    CampaignError
+    """
     a = f.attrs
     if read_text(a.get("format", b"")) != FORMAT or "scenarios" not in f or "scenarios" not in a:
         raise CampaignError(f"{path}: not a maglevsim campaign dataset (no format = {FORMAT!r} attribute); expected "
@@ -194,7 +206,19 @@ def check_format(f: h5py.File, path: str | os.PathLike) -> None:
 
 
 def write_error(path: str | os.PathLike, exc: OSError) -> CampaignError:
-    """The one-line error of a failed write to a dataset or its spool: the file, why, what to do."""
+    """The one-line error of a failed write to a dataset or its spool: the file, why, what to do.
+
+    Parameters
+    ----------
+    path : path
+        The file or folder written.
+    exc : OSError
+        What the write raised (``ENOSPC``: the disk is full).
+
+    Returns
+    -------
+    CampaignError
+    """
     text = exc.strerror or str(exc)
     full = exc.errno == errno.ENOSPC or "No space left" in str(exc)
     what = "the disk is full: free space on it" if full else f"{text}: fix that"
