@@ -232,6 +232,8 @@ def test_finished_dataset_on_a_read_only_mount_is_reported_complete(fault_refere
     with read_only_view(folder) as view:
         done = run_campaign(load_campaign(c), view / "d.h5", workers=2)
         assert (done.ran, done.ok, done.failed) == (0, summary.ok, summary.failed)
+        done = run_campaign(load_campaign(c), view / "d.h5", scheduler="tcp://127.0.0.1:9")   # nothing to run on it
+        assert (done.ran, done.ok, done.failed) == (0, summary.ok, summary.failed)
         scores = score_campaign(view / "d.h5", "double-integration", workers=1)
         assert len(scores.per_scenario) == summary.ok
         with pytest.raises(CampaignError) as info:

@@ -29,7 +29,6 @@ the file; running the same campaign into the same file again does only the rest.
 from __future__ import annotations
 
 import concurrent.futures as cf
-import errno
 import json
 import math
 import multiprocessing
