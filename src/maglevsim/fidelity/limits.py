@@ -155,6 +155,38 @@ class Remainder:
                 out.append(Threshold("singularity", sing, True))
         return sorted(out, key=lambda th: -th.gap)
 
+    def kernel_parameters(self) -> tuple[np.ndarray, int, np.ndarray]:
+        """What the compiled stepping (:mod:`.kernels`) needs of the remainder.
+
+        Returns
+        -------
+        prm : ndarray, shape (13,)
+            ``[has_law, F_0, I_b, gap_eq, K_z, K_i, I_max, S_max, penalty, contact_gap, k_c, c_c, c_0]``
+            (``I_max``, ``S_max`` infinite where off).
+        r_active : int
+            Remainder components that can be non-zero: 0 (linear), 4 (forces) or 8 (and rates).
+        rows : ndarray of int
+            The local variables ``[g, g', i, i']`` (16 rows) the remainder reads.
+        """
+        law = self.law
+        inf = math.inf
+        prm = np.array([law is not None, law.F_0 if law else 0.0, law.I_b if law else 1.0,
+                        law.gap_eq if law else 1.0, self.K_z, self.K_i,
+                        inf if self.I_max is None else self.I_max, inf if self.S_max is None else self.S_max,
+                        self.penalty, self.options.contact_gap or 0.0, self.k_c, self.c_c, self.p.c_0], dtype=float)
+        rates = self.I_max is not None or self.S_max is not None
+        r_active = 0 if not self.active else (8 if rates else 4)
+        rows = list(range(4)) + list(range(8, 12))
+        if self.penalty:
+            rows += list(range(4, 8))
+        if rates:
+            rows += list(range(12, 16))
+        return prm, r_active, np.array(sorted(rows), dtype=np.int64)
+
+    def local_matrices(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(Lx (16, n), Lw (16, m), Lwd (16, m))``: ``[g, g', i, i'] = Lx x + Lw w + Lwd w'``."""
+        return self._Lx, self._Lw, self._Lwd
+
     # -- local variables -----------------------------------------------------------------------
     def gap(self, x: np.ndarray, w: np.ndarray) -> np.ndarray:
         """Physical gaps ``c_0 + g`` [m], shape (..., 4)."""
@@ -226,12 +258,15 @@ class Remainder:
         """Linear outputs ``y`` (N, p) made exact: delivered currents, accelerations with ``df``."""
         if not self.active:
             return y
-        y = y.copy()
-        n = self.value(X, W, WD)
-        a_cols = [outputs.index(f"a{k}") for k in range(1, 5) if f"a{k}" in outputs]
-        if len(a_cols) == 4:
-            y[:, a_cols] += n[:, :4] @ self.a_from_df.T
-        i_cols = [outputs.index(f"i{k}") for k in range(1, 5) if f"i{k}" in outputs]
-        if len(i_cols) == 4:
-            y[:, i_cols] = self.delivered(y[:, i_cols])
+        return self.apply_remainder(y.copy(), outputs, self.value(X, W, WD))
+
+    def apply_remainder(self, y: np.ndarray, outputs: tuple[str, ...], n: np.ndarray) -> np.ndarray:
+        """In place: linear outputs ``y`` (N, p) made exact with the remainder ``n`` (N, 8) at the
+        same instants (accelerations with ``df``, currents as delivered); returns ``y``."""
+        for k in range(4):
+            if f"a{k + 1}" in outputs:
+                y[:, outputs.index(f"a{k + 1}")] += n[:, :4] @ self.a_from_df[k]
+            if f"i{k + 1}" in outputs:
+                col = outputs.index(f"i{k + 1}")
+                y[:, col] = self.delivered(y[:, col])
         return y

@@ -4,14 +4,21 @@
 model                  controller and delay               magnet; how it is simulated
 =====================  =================================  ======================================
 ``linear``             continuous PD, Pade delay (paper)  eq. 2; exact (:func:`maglevsim.simulate`)
-``sampled``            digital PD, hold, exact delay      eq. 2; exact piecewise exponentials
-``nonlinear``          continuous PD, Pade delay          MODEL.md law; Radau/BDF (``solve_ivp``)
+``sampled``            digital PD, hold, exact delay      eq. 2; exact modal stepping (compiled)
+``nonlinear``          continuous PD, Pade delay          MODEL.md law; exponential stepping
 ``sampled-nonlinear``  digital PD, hold, exact delay      MODEL.md law; exponential stepping
 =====================  =================================  ======================================
 
+The exponential stepping (:mod:`.stepping`, compiled in :mod:`.kernels`) propagates the linear
+part exactly and the remainder (the magnet beyond eq. 2, limits, contact) by a second-order
+exponential trapezoidal rule on sub-steps of at most ``max_step`` (default 0.1 ms).
+``method="reference"`` selects the previous integrators instead: scipy's Radau/BDF for the
+continuous models (``solver``, ``rtol``, ``atol``), the cached piecewise Van Loan exponentials with
+an implicit remainder for the sampled ones.
+
 Limits (current saturation, slew limit, contact) apply to every model: with one of them active,
-``linear`` runs through the stiff integrator with eq. 2 and ``sampled`` through the stepping with
-a remainder. Contact is watched in every model (``contact_gap``, default 0 m).
+``linear`` runs through the continuous stepping with eq. 2 and ``sampled`` through the stepping
+with a remainder. Contact is watched in every model (``contact_gap``, default 0 m).
 """
 
 from __future__ import annotations
@@ -27,7 +34,7 @@ from ..simulate import discretize, simulate
 from .common import GapWatch, prepare_inputs
 from .limits import Remainder
 from .magnet import magnet_law
-from .nonlinear import simulate_continuous
+from .nonlinear import METHODS, simulate_continuous
 from .options import MODELS, ModelOptions
 from .result import FidelityResult
 from .sampled import simulate_sampled
@@ -43,7 +50,7 @@ def resolve_options(options: ModelOptions | None = None, **overrides) -> ModelOp
 
 def simulate_model(model: str, params: Parameters | None, t: np.ndarray, h: np.ndarray, hs: np.ndarray | None = None,
                    *, options: ModelOptions | None = None, outputs: Sequence[str] | None = None,
-                   **overrides) -> FidelityResult:
+                   method: str = "exponential", **overrides) -> FidelityResult:
     """Simulate one record with the model named ``model``, from rest (the operating point).
 
     Parameters
@@ -60,6 +67,9 @@ def simulate_model(model: str, params: Parameters | None, t: np.ndarray, h: np.n
     options : ModelOptions, optional
     outputs : sequence of str, optional
         Channels (default :data:`maglevsim.OUTPUTS`, the linear loop's names and units).
+    method : {"exponential", "reference"}
+        The compiled exponential stepping (default), or the reference integrators (module
+        docstring). The ``linear`` model without limits is exact either way.
     **overrides
         Fields of :class:`ModelOptions` in SI units (``sample_rate=4000.0``, ``current_limit=5.0``).
 
@@ -70,23 +80,25 @@ def simulate_model(model: str, params: Parameters | None, t: np.ndarray, h: np.n
     """
     if model not in MODELS:
         raise InputError(f"model: expected one of {', '.join(MODELS)}, got {model!r}")
+    if method not in METHODS:
+        raise InputError(f"method: expected one of {', '.join(METHODS)}, got {method!r}")
     p = params or Parameters.paper()
     opt = resolve_options(options, **overrides)
     names = tuple(OUTPUTS if outputs is None else outputs)
     law = magnet_law(p, opt.static_load, gravity=opt.gravity) if model in ("nonlinear", "sampled-nonlinear") else None
     if model in ("sampled", "sampled-nonlinear"):
-        return simulate_sampled(p, t, h, hs, options=opt, law=law, outputs=names)
+        return simulate_sampled(p, t, h, hs, options=opt, law=law, outputs=names, method=method)
     if model == "nonlinear":
-        return simulate_continuous(p, t, h, hs, options=opt, law=law, outputs=names)
-    return _linear(p, t, h, hs, opt, names)
+        return simulate_continuous(p, t, h, hs, options=opt, law=law, outputs=names, method=method)
+    return _linear(p, t, h, hs, opt, names, method)
 
 
-def _linear(p: Parameters, t, h, hs, opt: ModelOptions, names) -> FidelityResult:
+def _linear(p: Parameters, t, h, hs, opt: ModelOptions, names, method: str = "exponential") -> FidelityResult:
     """The paper's loop: exact, with the contact watch; through the stiff integrator if limited."""
     sys = closed_loop(p, separate_sensor_input=hs is not None)
     rem = Remainder(sys, sys.state_scale, p, opt, None)
     if rem.active:
-        return simulate_continuous(p, t, h, hs, options=opt, law=None, outputs=names)
+        return simulate_continuous(p, t, h, hs, options=opt, law=None, outputs=names, method=method)
     t, dt, w, slopes = prepare_inputs(t, h, hs)
     if hs is None:                       # the paper's loop itself: h feeds magnets and sensors
         w, slopes = w[:, :4], slopes[:, :4]

@@ -1,4 +1,5 @@
-"""The continuous loop with the nonlinear magnet and the limits, by a stiff integrator.
+"""The continuous loop with the nonlinear magnet and the limits: compiled exponential stepping
+(default) or a stiff integrator (``method="reference"``).
 
 The state and the linear part are those of the paper's closed loop
 (:func:`maglevsim.closed_loop`, balanced realization, inputs ``h`` and ``hs``); the magnet's
@@ -10,7 +11,11 @@ remainder of :mod:`.limits`::
     body (eq. 6, forces relative to the static load, gravity balanced by F_0 at g = i = 0):
         M q'' = W^T (f(g, i*) - F_0 + f_contact)
 
-integrated with scipy's ``solve_ivp`` (Radau by default, or BDF) with the exact Jacobian
+By default (``method="exponential"``) the linear part is propagated exactly in modal coordinates
+and the remainder by the compiled exponential trapezoidal rule of :mod:`.stepping`, at a fixed
+sub-step dividing the output step (``max_step``, default 0.1 ms): second order, with an error that
+is a fraction of the remainder's effect (no floor set by tolerances). ``method="reference"``
+integrates with scipy's ``solve_ivp`` (Radau by default, or BDF) with the exact Jacobian
 ``A + E dn/dx``, ``rtol`` (default 1e-8) and ``atol`` per state (default 1e-8 times the state's
 natural scale: ``c_0`` for positions and so on, see :class:`~maglevsim.fidelity.ModelOptions`),
 and a largest step of 10 output steps unless set. Contacts are ``solve_ivp`` events. Measured
@@ -34,8 +39,13 @@ from .limits import ContactEvent, Remainder
 from .magnet import MagnetLaw
 from .options import ModelOptions
 from .result import FidelityResult
+from .stepping import exponential_run
 
-__all__ = ["simulate_continuous", "state_scales", "IntegrationError"]
+__all__ = ["simulate_continuous", "state_scales", "IntegrationError", "METHODS"]
+
+#: How the fidelity models are integrated: the compiled exponential stepping, or the reference
+#: (scipy's Radau/BDF for the continuous loop, the piecewise Van Loan stepping for the sampled one).
+METHODS: tuple[str, ...] = ("exponential", "reference")
 
 #: Reference rate for the natural scale of velocity states [1/s].
 RATE_SCALE = 100.0
@@ -66,7 +76,7 @@ def state_scales(states: Sequence[str], p: Parameters) -> np.ndarray:
 
 def simulate_continuous(p: Parameters, t: np.ndarray, h: np.ndarray, hs: np.ndarray | None = None, *,
                         options: ModelOptions | None = None, law: MagnetLaw | None = None,
-                        outputs: Sequence[str] | None = None) -> FidelityResult:
+                        outputs: Sequence[str] | None = None, method: str = "exponential") -> FidelityResult:
     """The continuous-time loop with a remainder (nonlinear magnet and/or limits), from rest.
 
     Parameters
@@ -80,12 +90,18 @@ def simulate_continuous(p: Parameters, t: np.ndarray, h: np.ndarray, hs: np.ndar
     law : MagnetLaw, optional
         The nonlinear magnet; None keeps eq. 2 (the linear model with limits).
     outputs : sequence of str, optional
+    method : {"exponential", "reference"}
+        The compiled exponential stepping (sub-step ``options.max_step``, default 0.1 ms), or
+        scipy's stiff integrator (``options.solver``, ``rtol``, ``atol``, ``max_step``).
 
     Returns
     -------
     FidelityResult
-        ``info``: solver, tolerances, steps (``nfev``, ``njev``, ``nlu``).
+        ``info``: method, sub-step (exponential); solver, tolerances, steps (``nfev``, ``njev``,
+        ``nlu``) for the reference.
     """
+    if method not in METHODS:
+        raise InputError(f"method: expected one of {', '.join(METHODS)}, got {method!r}")
     opt = options or ModelOptions()
     t, dt, w_all, slopes = prepare_inputs(t, h, hs)
     names = tuple(OUTPUTS if outputs is None else outputs)
@@ -95,6 +111,8 @@ def simulate_continuous(p: Parameters, t: np.ndarray, h: np.ndarray, hs: np.ndar
     sys = closed_loop(p, separate_sensor_input=True)
     scale = sys.state_scale
     rem = Remainder(sys, scale, p, opt, law)
+    if method == "exponential":
+        return _exponential(sys, rem, p, t, w_all, slopes, hs is None, opt, law, names)
     A, B, E = sys.A, sys.B, rem.E
     N = t.size
     t0 = t[0]
@@ -165,6 +183,36 @@ def simulate_continuous(p: Parameters, t: np.ndarray, h: np.ndarray, hs: np.ndar
             "nfev": int(sol.nfev), "njev": int(sol.njev), "nlu": int(sol.nlu)}
     return FidelityResult(t[:M], y, names, {o: sys.units[o] for o in names}, x_final, _name(law), tuple(events),
                           stopped, info)
+
+
+def _exponential(sys, rem: Remainder, p: Parameters, t, w_all, slopes, same_sensor: bool, opt: ModelOptions,
+                 law, names) -> FidelityResult:
+    """The compiled exponential stepping of :mod:`.stepping` on the continuous loop."""
+    Lx, Lw, Lwd = rem.local_matrices()
+    B, D = sys.B, sys.D
+    if same_sensor:                          # h feeds magnets and sensors: four inputs
+        fold = lambda M: M[:, :4] + M[:, 4:8]                                # noqa: E731
+        B, D, Lw, Lwd = fold(B), fold(D), fold(Lw), fold(Lwd)
+        w, wd = w_all[:, :4], slopes[:, :4]
+    else:
+        w, wd = w_all, slopes
+    watch = GapWatch(rem.thresholds())
+    events, stopped = watch.start(rem.gap(np.zeros(sys.n_states), w_all[0]), t[0])
+    idx = [sys.outputs.index(o) for o in names]
+    units = {o: sys.units[o] for o in names}
+    if stopped:
+        y = rem.apply_remainder((D[idx] @ w[0])[None, :], names, np.zeros((1, 8)))
+        return FidelityResult(t[:1], y, names, units, np.zeros(sys.n_states), _name(law), tuple(events), True,
+                              {"method": "exponential"})
+    run = exponential_run(sys.A, B, None, rem, (Lx, Lw, Lwd, np.zeros((16, 4))), t, w, wd, watch,
+                          max_step=opt.max_step)
+    M = run.Z.shape[0]
+    y = run.Z @ run.modal.output_matrix(sys.C[idx]) + w[:M] @ D[idx].T
+    y = rem.apply_remainder(y, names, run.N)
+    info = {"method": "exponential", "sub_step": (t[1] - t[0]) / run.sub_steps, "sub_steps": run.sub_steps,
+            "stepping": "exponential trapezoidal (PECE), linear part exact" if rem.active else "exact"}
+    return FidelityResult(t[:M], y, names, units, run.x_final, _name(law), tuple(events + run.events),
+                          run.stopped, info)
 
 
 def _name(law) -> str:

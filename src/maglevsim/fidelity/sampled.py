@@ -50,7 +50,7 @@ from .limits import Remainder
 from .magnet import MagnetLaw
 from .options import DISCRETIZATIONS, ModelOptions
 from .result import FidelityResult
-from .stepping import PieceStepper
+from .stepping import PieceStepper, SampledSpec, exponential_run
 
 __all__ = ["sampled_plant", "DiscretePD", "discrete_pd", "simulate_sampled", "DiscreteSystem", "discrete_plant",
            "sampled_loop", "Margins", "loop_margins", "sampled_margins", "LOOP_DIRECTIONS"]
@@ -173,7 +173,7 @@ def _schedule(t: np.ndarray, T: float, tau: float) -> tuple[np.ndarray, np.ndarr
 
 def simulate_sampled(p: Parameters, t: np.ndarray, h: np.ndarray, hs: np.ndarray | None = None, *,
                      options: ModelOptions | None = None, law: MagnetLaw | None = None,
-                     outputs: Sequence[str] | None = None) -> FidelityResult:
+                     outputs: Sequence[str] | None = None, method: str = "exponential") -> FidelityResult:
     """Simulate the sampled-data loop from rest (the operating point) on the output times ``t``.
 
     Parameters
@@ -192,12 +192,19 @@ def simulate_sampled(p: Parameters, t: np.ndarray, h: np.ndarray, hs: np.ndarray
         The nonlinear magnet (the ``sampled-nonlinear`` model); default the linear eq. 2.
     outputs : sequence of str, optional
         Channels; default :data:`maglevsim.OUTPUTS`.
+    method : {"exponential", "reference"}
+        The compiled exponential stepping of :mod:`.stepping` (modal, pieces cut at the samples
+        and command changes, the remainder on sub-steps of at most ``options.max_step``, default
+        0.1 ms), or the reference stepping by cached Van Loan exponentials (:class:`.PieceStepper`).
 
     Returns
     -------
     FidelityResult
-        ``info`` holds the number of samples and matrix exponentials.
+        ``info`` holds the method and the number of samples (and of matrix exponentials for the
+        reference).
     """
+    if method not in ("exponential", "reference"):
+        raise InputError(f"method: expected one of exponential, reference, got {method!r}")
     opt = options or ModelOptions()
     t, dt, w_hh, slopes_hh = prepare_inputs(t, h, hs)
     names = tuple(OUTPUTS if outputs is None else outputs)
@@ -207,6 +214,8 @@ def simulate_sampled(p: Parameters, t: np.ndarray, h: np.ndarray, hs: np.ndarray
     plant = sampled_plant(p)
     rem = Remainder(plant, np.ones(plant.n_states), p, opt, law)
     pd = discrete_pd(p, opt.sample_rate, opt.discretization)
+    if method == "exponential":
+        return _sampled_exponential(plant, rem, pd, p, t, dt, w_hh, slopes_hh, hs is None, opt, law, names)
     stepper = PieceStepper(plant.A, plant.B, rem.E, rem.value_and_jacobian if rem.active else None, rem.n_scale,
                            quantum=dt * 2.0**-30, value=rem.value)
     Cs = plant.C[plant.output_index(series_names("s"))]
@@ -299,6 +308,49 @@ def simulate_sampled(p: Parameters, t: np.ndarray, h: np.ndarray, hs: np.ndarray
             "stepping": "exact" if not rem.active else "exponential trapezoidal (remainder)"}
     model = "sampled-nonlinear" if law is not None else "sampled"
     return FidelityResult(t[:M], y, names, {o: units[o] for o in names}, x.copy(), model, tuple(events), stopped, info)
+
+
+def _sampled_exponential(plant: LinearSystem, rem: Remainder, pd: DiscretePD, p: Parameters, t, dt, w_hh, slopes_hh,
+                         same_sensor: bool, opt: ModelOptions, law, names) -> FidelityResult:
+    """The sampled loop by the compiled exponential stepping (:func:`.stepping.exponential_run`)."""
+    Lx, Lw, Lwd = rem.local_matrices()
+    B, D = plant.B, plant.D
+    s_rows = plant.output_index(series_names("s"))
+    if np.any(D[s_rows][:, 8:] != 0):
+        raise InputError("sampled plant: the filter output must not feed through from the command")
+    fold = (lambda M: M[:, :4] + M[:, 4:8]) if same_sensor else (lambda M: M[:, :8])     # noqa: E731
+    Bw, Dw, Lw_g, Lwd_g = fold(B), fold(D), fold(Lw), fold(Lwd)
+    w, wd = (w_hh[:, :4], slopes_hh[:, :4]) if same_sensor else (w_hh, slopes_hh)
+    watch = GapWatch(rem.thresholds())
+    x0 = np.zeros(plant.n_states)
+    events, stopped = watch.start(rem.gap(x0, np.r_[w_hh[0], np.zeros(4)]), t[0])
+    spec = SampledSpec(pd.dt, p.tau_s, plant.C[s_rows], Dw[s_rows], (pd.a, pd.b, pd.c, pd.d),
+                       1e-9 * min(pd.dt, dt))
+    if stopped:
+        Z, U, Nr, x_final, modal = None, np.zeros((1, 4)), np.zeros((1, 8)), x0, None
+        M = 1
+    else:
+        run = exponential_run(plant.A, Bw, B[:, 8:12], rem, (Lx, Lw_g, Lwd_g, Lw[:, 8:12]), t, w, wd, watch,
+                              max_step=opt.max_step, sampled=spec)
+        Z, U, Nr, x_final, modal = run.Z, run.U, run.N, run.x_final, run.modal
+        events, stopped = events + run.events, run.stopped
+        M = Z.shape[0]
+    plant_names = [o for o in names if o in plant.outputs]
+    idx = plant.output_index(plant_names)
+    y_plant = w[:M] @ Dw[idx].T + U[:M] @ D[idx][:, 8:12].T
+    if Z is not None:
+        y_plant += Z @ modal.output_matrix(plant.C[idx])
+    y_plant = rem.apply_remainder(y_plant, tuple(plant_names), Nr)
+    columns = {name: y_plant[:, k] for k, name in enumerate(plant_names)}
+    columns.update({f"u{k}": U[:M, k - 1] for k in range(1, 5)})
+    y = np.column_stack([columns[o] for o in names]) if M else np.empty((0, len(names)))
+    units = output_units()
+    info = {"method": "exponential", "sample_rate_hz": opt.sample_rate, "discretization": opt.discretization,
+            "samples": run.samples if Z is not None else 1, "sub_steps": run.sub_steps if Z is not None else 1,
+            "stepping": "exact (modal)" if not rem.active else
+            "exponential trapezoidal (PECE) on sub-steps, linear part exact (modal)"}
+    model = "sampled-nonlinear" if law is not None else "sampled"
+    return FidelityResult(t[:M], y, names, {o: units[o] for o in names}, x_final, model, tuple(events), stopped, info)
 
 
 # ----------------------------------------------------------------------------------------------

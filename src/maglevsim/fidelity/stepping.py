@@ -1,5 +1,22 @@
-"""Exact propagation over pieces of arbitrary length, with a remainder handled implicitly.
+"""Propagation of ``x' = A x + B w + E n(x, w, w')``: the compiled exponential stepping of the
+fidelity models (:func:`exponential_run`, the default), and the reference stepping over pieces
+(:class:`PieceStepper`, ``method="reference"``).
 
+Compiled exponential stepping
+-----------------------------
+The linear part is propagated exactly in modal coordinates (``A = V diag(lam) V^-1``, one mode of
+each complex pair kept, as :func:`maglevsim.simulate` does), the inputs on a first-order hold;
+the remainder ``n`` (the magnet beyond eq. 2, limits, contact) is treated as an input, linear over
+each step of fixed length ``h`` (the output step divided into ``m`` equal sub-steps), predicted by
+linear extrapolation and corrected once at the step's end (exponential trapezoidal rule, PECE):
+second order in ``h``, exact where ``n = 0``. Because the linear part is exact, the error is a
+fraction of the remainder's effect, and falls with it: small jumps are as accurate, relative to
+their signals, as large ones. The sampled models' sampling instants and command changes cut the
+steps into pieces whose exponentials are computed on the spot (:mod:`.kernels`). Gap thresholds
+are checked at every step's end and located inside it by root-finding on the replayed step.
+
+Reference stepping over pieces
+------------------------------
 Over a piece ``[a, a + l]`` the inputs ``w`` are linear (``w_a + w' r``: a first-order hold on
 the guideway inputs, a constant command) and the system is ``x' = A x + B w + E n``. With the
 Van Loan exponential of ``[[A l, [B E] l, 0], [0, 0, I], [0, 0, 0]]`` (blocks ``Phi, Ga, Gb``)::
@@ -14,12 +31,252 @@ reference step (a shift of the piece's end by at most 5e-10 of that step).
 
 from __future__ import annotations
 
+import math
 from collections import OrderedDict
+from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg
 
-__all__ = ["PieceStepper"]
+from ..errors import InputError
+
+__all__ = ["PieceStepper", "ModalForm", "SampledSpec", "StepRun", "exponential_run", "sub_steps", "DEFAULT_STEP"]
+
+#: Largest sub-step of the exponential stepping by default [s] (the output step is divided into
+#: equal sub-steps no longer than this).
+DEFAULT_STEP = 1e-4
+
+#: Largest condition number of the eigenvector matrix for the modal form.
+_COND_LIMIT = 1e8
+
+
+def sub_steps(dt: float, max_step: float | None) -> int:
+    """Number of equal sub-steps of an output step ``dt`` [s], each at most ``max_step`` [s]."""
+    h_max = DEFAULT_STEP if max_step is None else max_step
+    return max(1, int(math.ceil(dt / h_max * (1 - 1e-12))))
+
+
+@dataclass(frozen=True, eq=False)
+class ModalForm:
+    """Complex modal coordinates of a real matrix ``A``: ``xi = U x`` and ``x = Re(Vh xi)``.
+
+    Attributes
+    ----------
+    lam : ndarray, shape (nm,), complex
+        One eigenvalue of each complex-conjugate pair (positive imaginary part), then the real ones.
+    Vh : ndarray, shape (n, nm), complex
+        Eigenvectors, doubled for the pairs (their conjugates are implied).
+    U : ndarray, shape (nm, n), complex
+        The matching rows of ``V^-1``.
+    """
+
+    lam: np.ndarray
+    Vh: np.ndarray
+    U: np.ndarray
+
+    @classmethod
+    def build(cls, A: np.ndarray) -> "ModalForm":
+        """Eigen-decomposition of ``A`` (n, n); InputError if the eigenvectors are ill-conditioned."""
+        lam, V = np.linalg.eig(A)
+        if np.linalg.cond(V) > _COND_LIMIT:
+            raise InputError(f"exponential stepping: the system's eigenvectors are ill-conditioned "
+                             f"(cond {np.linalg.cond(V):.3g}); use method='reference'")
+        pair, real = np.flatnonzero(lam.imag > 0), np.flatnonzero(lam.imag == 0)
+        if 2 * pair.size + real.size != lam.size:
+            raise InputError("exponential stepping: eigenvalues not in conjugate pairs; use method='reference'")
+        Vinv = np.linalg.inv(V)
+        keep = np.concatenate([pair, real])
+        Vh = V[:, keep].astype(complex)
+        Vh[:, :pair.size] *= 2.0
+        return cls(lam[keep].astype(complex), Vh, Vinv[keep].astype(complex))
+
+    @property
+    def n_modes(self) -> int:
+        return self.lam.size
+
+    def output_matrix(self, C: np.ndarray) -> np.ndarray:
+        """``K`` (2 nm, p) with ``C x = [Re xi, Im xi] @ K``."""
+        CV = C @ self.Vh
+        return np.vstack([CV.real.T, -CV.imag.T])
+
+
+@dataclass(frozen=True, eq=False)
+class SampledSpec:
+    """The digital controller of the sampled models, for :func:`exponential_run`.
+
+    Attributes
+    ----------
+    period : float, [s]
+    delay : float, [s]
+        From a sample to its command's change (``tau_s``).
+    Cs : ndarray, shape (4, n)
+        The sampled signals from the state.
+    Ds : ndarray, shape (4, mw)
+        ... and from the guideway inputs.
+    pd : tuple of 4 float
+        ``(a, b, c, d)`` of :class:`~maglevsim.fidelity.sampled.DiscretePD`.
+    eps : float, [s]
+        Events closer than this are simultaneous (samples, then changes, then outputs).
+    """
+
+    period: float
+    delay: float
+    Cs: np.ndarray
+    Ds: np.ndarray
+    pd: tuple
+    eps: float
+
+
+@dataclass(frozen=True, eq=False)
+class StepRun:
+    """What :func:`exponential_run` gives back.
+
+    Attributes
+    ----------
+    Z : ndarray, shape (M, 2 nm)
+        ``[Re xi, Im xi]`` at the output times reached (``x = Z @ modal.output_matrix(I)``).
+    U : ndarray, shape (M, 4)
+        The command acting at each output time (zeros for the continuous loop).
+    N : ndarray, shape (M, 8)
+        The remainder there.
+    x_final : ndarray, shape (n,)
+        The state at the end (at the terminal event if stopped).
+    events : list of ContactEvent
+    stopped : bool
+    modal : ModalForm
+    sub_steps : int
+    samples : int
+    """
+
+    Z: np.ndarray
+    U: np.ndarray
+    N: np.ndarray
+    x_final: np.ndarray
+    events: list
+    stopped: bool
+    modal: ModalForm
+    sub_steps: int
+    samples: int
+
+
+def exponential_run(A: np.ndarray, Bw: np.ndarray, Bu: np.ndarray | None, remainder, L: tuple, t: np.ndarray,
+                    w: np.ndarray, slopes: np.ndarray, watch, *, max_step: float | None = None,
+                    sampled: SampledSpec | None = None, corrections: int = 1) -> StepRun:
+    """Run ``x' = A x + Bw w + Bu u + E n`` from rest on the output times ``t`` (compiled).
+
+    Parameters
+    ----------
+    A : ndarray, shape (n, n)
+    Bw : ndarray, shape (n, mw)
+        Guideway inputs ``w`` (first-order hold between output times).
+    Bu : ndarray, shape (n, 4) or None
+        The held command (sampled models); None for the continuous loop.
+    remainder : Remainder
+        Gives ``E`` and the remainder's parameters (:meth:`~.limits.Remainder.kernel_parameters`).
+    L : tuple of ndarray
+        ``(Lx (16, n), Lw (16, mw), Lwd (16, mw), Lu (16, 4))``: the local variables ``[g, g', i, i']``.
+    t : ndarray, shape (N,), [s]
+        Evenly spaced output times.
+    w, slopes : ndarray, shape (N, mw)
+        Guideway inputs at the output times and their rates on the following interval.
+    watch : GapWatch
+        Thresholds (already started at ``t[0]``); its state follows the run.
+    max_step : float, [s], optional
+        Largest sub-step (default :data:`DEFAULT_STEP`).
+    sampled : SampledSpec, optional
+        The digital controller; None for the continuous loop.
+    corrections : int
+        Corrector evaluations per step (1: PECE).
+
+    Returns
+    -------
+    StepRun
+    """
+    from . import kernels
+    from .limits import ContactEvent  # noqa: F401  (events are built by the watch)
+
+    N = t.size
+    dt = (t[-1] - t[0]) / (N - 1)
+    m = sub_steps(dt, max_step)
+    h = dt / m
+    modal = ModalForm.build(A)
+    nm = modal.n_modes
+    lam = modal.lam
+    mu, c1, c2 = kernels.phi_functions(lam, h)
+    U = modal.U
+    Uw = np.ascontiguousarray(U @ Bw)
+    Uu = np.ascontiguousarray(U @ (np.zeros((A.shape[0], 4)) if Bu is None else Bu))
+    UE = np.ascontiguousarray(U @ remainder.E)
+    prm, r_act, rows = remainder.kernel_parameters()
+    Lx, Lw, Lwd, Lu = (np.ascontiguousarray(a, dtype=float) for a in L)
+    Lm = np.ascontiguousarray(Lx @ modal.Vh)
+    thresholds = watch.thresholds
+    th = np.array([tr.gap for tr in thresholds], dtype=float)
+
+    def below_array():
+        return np.array([watch.below[tr.kind] for tr in thresholds], dtype=np.int64).reshape(len(thresholds), 4)
+
+    below = below_array()
+    if sampled is not None:
+        Ls = np.ascontiguousarray(sampled.Cs @ modal.Vh)
+        Lsw = np.ascontiguousarray(sampled.Ds, dtype=float)
+        pd = np.array(sampled.pd, dtype=float)
+        T, tau, eps = sampled.period, sampled.delay, sampled.eps
+        Q = int(math.floor(tau / T)) + 3
+    else:
+        Ls, Lsw = np.zeros((4, nm), complex), np.zeros((4, Bw.shape[1]))
+        pd, T, tau, eps, Q = np.zeros(4), 1.0, 0.0, 0.0, 1
+    xi = np.zeros(nm, complex)
+    bn, bn_prev = np.zeros(nm, complex), np.zeros(nm, complex)
+    n_a, u, xc = np.zeros(8), np.zeros(4), np.zeros(4)
+    pending = np.zeros((Q, 4))
+    ints = np.zeros(6, dtype=np.int64)
+    Z = np.empty((N, 2 * nm))
+    Uo = np.empty((N, 4))
+    No = np.empty((N, 8))
+    rep_xi, rep_beta, rep_dbeta = (np.zeros(nm, complex) for _ in range(3))
+    rep_off, rep_du, rep_int = np.zeros(8), np.zeros((8, 4)), np.zeros(1, dtype=np.int64)
+    rep_gap = np.zeros(4)
+    w = np.ascontiguousarray(w, dtype=float)
+    slopes = np.ascontiguousarray(slopes, dtype=float)
+    S = (N - 1) * m
+    c0 = remainder.p.c_0
+    Lg, Lgw = Lm[:4], Lw[:4]
+    events, stopped, M = [], False, N
+    x_final = None
+    while True:
+        status = kernels.run_steps(S, m, h, float(t[0]), dt, lam, mu, c1, c2, Uw, Uu, UE, r_act, Lm, Lw, Lwd, Lu,
+                                   rows, corrections, w, slopes, prm, sampled is not None, T, tau, eps, Ls, Lsw,
+                                   pd, Q, th, below, xi, bn, bn_prev, n_a, u, xc, pending, ints, Z, Uo, No,
+                                   rep_xi, rep_beta, rep_dbeta, rep_off, rep_du, rep_int, rep_gap)
+        if status == 0:
+            break
+        s = int(ints[0])
+        j, i = divmod(s, m)
+        tau_a = t[0] + j * dt + i * h
+        w_a = w[j] + (i * h) * slopes[j]
+        nch = int(rep_int[0])
+        snap = (rep_xi.copy(), rep_beta.copy(), rep_dbeta.copy(), nch, rep_off.copy(), rep_du.copy())
+
+        def state_at(sigma, snap=snap):
+            xa, ba, db, nc, off, du = snap
+            return kernels.replay_state(float(sigma), lam, xa, ba, db, nc, off, du, Uu)
+
+        def gap_at(sigma, w_a=w_a, j=j):
+            z = state_at(sigma)
+            return c0 + (Lg @ z).real + Lgw @ (w_a + sigma * slopes[j])
+
+        evs, stop = watch.check(rep_gap.copy(), tau_a, h, gap_at)
+        events += evs
+        below = below_array()
+        if stop:
+            stopped = True
+            M = j + 1
+            x_final = (modal.Vh @ state_at(evs[-1].time - tau_a)).real
+            break
+    if x_final is None:
+        x_final = (modal.Vh @ xi).real
+    return StepRun(Z[:M], Uo[:M], No[:M], x_final, events, stopped, modal, m, int(ints[4]))
 
 
 class PieceStepper:
