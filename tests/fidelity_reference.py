@@ -1,9 +1,12 @@
-"""An independent brute-force implementation of the sampled-data loop, for the fidelity tests.
+"""Independent brute-force implementations of the sampled-data loop and of the continuous loop,
+for the fidelity tests.
 
 Written from the paper's equations and MODEL.md directly, in natural units, without the
-package's blocks, realizations or stepping: states ``[q (3), q' (3), i (4), i' (4), sf (4)]``,
-integrated with scipy's DOP853 at tight tolerances between events (output times, samples and
-command changes), the PD discretized from its transfer function with scipy's ``cont2discrete``.
+package's blocks, realizations or stepping: states ``[q (3), q' (3), i (4), i' (4), sf (4)]``
+(plus, for the continuous loop, the Pade delay (eq. 13) and the PD (eq. 17) of each corner,
+realized from their transfer functions by scipy's ``tf2ss``), integrated with scipy's DOP853 at
+tight tolerances between events (output times, samples and command changes), the PD of the
+sampled loop discretized from its transfer function with scipy's ``cont2discrete``.
 """
 
 import numpy as np
@@ -101,3 +104,68 @@ def brute_force_sampled(p, t, h, hs=None, *, sample_rate, method="bilinear", for
     if contact_gap is not None:
         return C, I, first_contact
     return C, I
+
+
+def brute_force_continuous(p, t, h, hs=None, *, force=None, rtol=1e-11):
+    """The paper's continuous loop: clearances ``c``, currents ``i`` and corner accelerations
+    ``a = W q''`` (each (N, 4)) at the output times ``t``, from rest.
+
+    The linear blocks are assembled here into one matrix (natural units: states ``q, q', i,
+    i'/w_a, sf, delay (3 per corner), PD (1 per corner)``); the magnet force is ``force(g, i)``.
+    """
+    hs = h if hs is None else hs
+    force = force or linear_force(p)
+    W = corner_matrix(p)
+    Minv = np.diag([1 / p.m, 1 / p.I_xx, 1 / p.I_yy])
+    wa, wf = 2 * np.pi * p.f_amp, 2 * np.pi * p.f_af
+    T = p.tau_s
+    # the Pade delay (eq. 13) in the scaled variable x = s T (well conditioned), then back to s
+    Ad, Bd, Cd, Dd = scipy.signal.tf2ss([-1.0, 12.0, -60.0, 120.0], [1.0, 12.0, 60.0, 120.0])
+    Ad, Bd = Ad / T, Bd / T
+    Ac, Bc, Cc, Dc = (np.atleast_2d(m) for m in scipy.signal.tf2ss([p.K_p * p.tau_D + p.K_D, p.K_p], [p.tau_D, 1.0]))
+    nd = Ad.shape[0]
+    I4 = np.eye(4)
+    # state layout
+    sl = {"q": slice(0, 3), "qd": slice(3, 6), "i": slice(6, 10), "r": slice(10, 14), "sf": slice(14, 18)}
+    o_d, o_c = 18, 18 + 4 * nd
+    n = o_c + 4
+    A = np.zeros((n, n))
+    Bs = np.zeros((n, 4))                                    # the sensor irregularity hs
+    A[sl["q"], sl["qd"]] = np.eye(3)
+    A[sl["i"], sl["r"]] = wa * I4
+    A[sl["r"], sl["i"]] = -wa * I4
+    A[sl["r"], sl["r"]] = -2 * p.zeta_amp * wa * I4
+    A[sl["sf"], sl["q"]] = -wf * p.K_sense * W
+    A[sl["sf"], sl["sf"]] = -wf * I4
+    Bs[sl["sf"]] = wf * p.K_sense * I4
+    for k in range(4):
+        d = slice(o_d + nd * k, o_d + nd * (k + 1))
+        A[d, d] = Ad
+        A[d, 14 + k] = Bd[:, 0]
+        # sig_k = Cd xd + Dd sf_k; u_k = Cc xc_k + Dc sig_k; PD state xc' = Ac xc + Bc sig
+        A[o_c + k, d] = Bc[0, 0] * Cd[0]
+        A[o_c + k, 14 + k] += Bc[0, 0] * Dd[0, 0]
+        A[o_c + k, o_c + k] = Ac[0, 0]
+        A[10 + k, d] += wa * p.K_amp * Dc[0, 0] * Cd[0]
+        A[10 + k, 14 + k] += wa * p.K_amp * Dc[0, 0] * Dd[0, 0]
+        A[10 + k, o_c + k] += wa * p.K_amp * Cc[0, 0]
+    F = Minv @ W.T
+
+    def rhs(tt, x, a, b, ha, hb):
+        frac = (tt - a) / (b - a)
+        hm = ha[0] + frac * (hb[0] - ha[0])
+        hsn = ha[1] + frac * (hb[1] - ha[1])
+        dx = A @ x + Bs @ hsn
+        dx[3:6] += F @ force(-W @ x[:3] + hm, x[6:10])
+        return dx
+
+    x = np.zeros(n)
+    Cout, Iout, Aout = np.empty((t.size, 4)), np.empty((t.size, 4)), np.empty((t.size, 4))
+    for j in range(t.size):
+        Cout[j], Iout[j] = -W @ x[:3], x[6:10]
+        Aout[j] = W @ (F @ force(-W @ x[:3] + h[j], x[6:10]))
+        if j + 1 < t.size:
+            sol = scipy.integrate.solve_ivp(rhs, (t[j], t[j + 1]), x, method="DOP853", rtol=rtol, atol=1e-20,
+                                            args=(t[j], t[j + 1], (h[j], hs[j]), (h[j + 1], hs[j + 1])))
+            x = sol.y[:, -1]
+    return Cout, Iout, Aout

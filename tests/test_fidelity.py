@@ -2,11 +2,13 @@
 
 References used: analytic results (the magnet's linearization, the discretization formulas, a
 contact time predicted from the input alone, the static equilibrium by a direct root-find),
-independent implementations (a brute-force sampled loop in ``fidelity_reference.py`` with
-scipy's DOP853, python-control's margins, scipy's ``lsim``, closed-loop eigenvalues) and
-convergence laws (sampling rate, jump height, sub-step).
+independent implementations (brute-force sampled and continuous loops in ``fidelity_reference.py``
+with scipy's DOP853, python-control's margins, scipy's ``lsim``, closed-loop eigenvalues, the
+exact linear simulator) and convergence laws (sampling rate, jump height, sub-step: the order of
+the compiled stepping measured).
 """
 
+import functools
 import math
 import warnings
 
@@ -25,7 +27,7 @@ from maglevsim.fidelity import (MODELS, ModelOptions, UnphysicalMagnetWarning, d
 from maglevsim.fidelity.sampled import loop_margins
 from maglevsim.system import connect, series_names
 
-from fidelity_reference import brute_force_sampled, corner_matrix, nonlinear_force
+from fidelity_reference import brute_force_continuous, brute_force_sampled, corner_matrix, nonlinear_force
 
 
 @pytest.fixture(autouse=True)
@@ -185,16 +187,87 @@ def test_sampled_converges_to_continuous(params):
 
 
 def test_sampled_nonlinear_stepping_converges_to_brute_force(params):
+    """The compiled stepping of the sampled loop with the nonlinear magnet against the brute force:
+    small at the default sub-step, and second order as the sub-step shrinks (slope measured)."""
     t = np.arange(0, 0.03, 1e-4)
     h = ms.jump(t, 2, 1e-3, 0.002, 1.0)
     law = magnet_law(params, warn=False)
     C, _ = brute_force_sampled(params, t, h, sample_rate=1820.0, force=nonlinear_force(params, law.F_0))
+    default = simulate_model("sampled-nonlinear", params, t, h)
+    assert default.info["method"] == "exponential"
+    assert np.max(np.abs(default.y[:, :4] - C)) < 1e-5 * np.max(np.abs(C))     # BENCHMARKS.md had 1.7e-5
+    steps = np.array([2.5e-5, 1.25e-5, 6.25e-6, 3.125e-6])
     errs = []
-    for sub in (None, 5e-5, 2.5e-5):
+    for sub in steps:
         res = simulate_model("sampled-nonlinear", params, t, h, max_step=sub)
         errs.append(np.max(np.abs(res.y[:, :4] - C)) / np.max(np.abs(C)))
-    assert errs[0] < 1e-4
-    assert errs[1] < errs[0] / 4 and errs[2] < errs[1] / 4   # at least second order in the sub-step
+    assert np.all(np.diff(errs) < 0)
+    assert fit_slope(steps, np.array(errs)) == pytest.approx(2.0, abs=0.3)
+
+
+def test_sampled_reference_method_agrees(params):
+    """The previous stepping (cached Van Loan exponentials) stays selectable, and the linear sampled
+    loop is exact by both."""
+    t = np.arange(0, 0.02, 1e-4)
+    h = ms.jump(t, 2, 1e-3, 0.002, 1.0)
+    fast = simulate_model("sampled", params, t, h, sample_rate=1823.7)
+    ref = simulate_model("sampled", params, t, h, sample_rate=1823.7, method="reference")
+    assert "matrix_exponentials" in ref.info and fast.info["method"] == "exponential"
+    assert np.max(np.abs(fast.y - ref.y) / np.max(np.abs(ref.y), axis=0)) < 1e-9
+    with pytest.raises(InputError, match="method: expected one of exponential, reference"):
+        simulate_model("sampled", params, t, h, method="rk4")
+
+
+def test_linear_loop_through_the_stepping_is_exact(params):
+    """With a current limit never reached, the linear model runs through the compiled stepping of
+    the continuous loop (remainder identically zero): it must give the exact solution."""
+    t = np.arange(0, 0.05, 1e-4)
+    h = ms.jump(t, 2, 1e-3, 0.005, 1.0)
+    exact = ms.simulate(ms.closed_loop(params), t, h)
+    res = simulate_model("linear", params, t, h, current_limit=1e6)
+    assert res.info["method"] == "exponential"
+    assert np.max(np.abs(res.y - exact.y) / np.max(np.abs(exact.y), axis=0)) < 1e-10
+
+
+@functools.lru_cache(maxsize=None)
+def _continuous_case(height):
+    """A jump at corner 2 passing at 4 m/s (a 5 ms transition), 15 ms: the brute force's c, i, a."""
+    p = ms.Parameters.paper()
+    t = np.arange(0, 0.015, 1e-4)
+    h = ms.jump(t, 2, height, 0.002, 4.0)
+    law = magnet_law(p, warn=False)
+    return t, h, brute_force_continuous(p, t, h, force=nonlinear_force(p, law.F_0), rtol=1e-10)
+
+
+def _errors(res, refs):
+    out = []
+    for prefix, R in zip("cia", refs):
+        cols = [res.outputs.index(f"{prefix}{k}") for k in range(1, 5)]
+        out.append(np.max(np.abs(res.y[:, cols] - R)) / np.max(np.abs(R)))
+    return np.array(out)
+
+
+def test_nonlinear_stepping_converges_to_dop853(params):
+    """The continuous loop with the nonlinear magnet against the independent DOP853 loop: the
+    clearances, currents and accelerations converge at second order in the sub-step."""
+    t, h, refs = _continuous_case(1e-3)
+    steps = np.array([1e-4, 5e-5, 2.5e-5])
+    errs = np.array([_errors(simulate_model("nonlinear", params, t, h, max_step=st), refs) for st in steps])
+    for k in range(3):
+        assert fit_slope(steps, errs[:, k]) == pytest.approx(2.0, abs=0.15)
+    assert np.all(errs[-1] < 5e-6)
+
+
+def test_nonlinear_small_jump_has_no_floor(params):
+    """The linear part is exact and the error a fraction of the remainder's effect, so a jump 100
+    times smaller is simulated at least 30 times more accurately relative to its signals (a
+    tolerance set on the states' scales would give a floor instead)."""
+    t, h_big, refs_big = _continuous_case(1e-3)
+    _, h_small, refs_small = _continuous_case(1e-5)
+    big = _errors(simulate_model("nonlinear", params, t, h_big), refs_big)
+    small = _errors(simulate_model("nonlinear", params, t, h_small), refs_small)
+    assert np.all(small < 1e-6)
+    assert np.all(small < big / 30)
 
 
 # ----------------------------------------------------------------------------------------------
@@ -302,8 +375,8 @@ def test_radau_and_bdf_agree(params):
     """Two stiff integrators of scipy on the nonlinear loop, at the stated tolerances."""
     t = np.arange(0, 0.1, 1e-4)
     h = ms.jump(t, 2, 1e-3, 0.005, 1.0)
-    radau = simulate_model("nonlinear", params, t, h, outputs=series_names("c"))
-    bdf = simulate_model("nonlinear", params, t, h, outputs=series_names("c"), solver="BDF")
+    radau = simulate_model("nonlinear", params, t, h, outputs=series_names("c"), method="reference")
+    bdf = simulate_model("nonlinear", params, t, h, outputs=series_names("c"), solver="BDF", method="reference")
     assert radau.info["solver"] == "Radau" and bdf.info["solver"] == "BDF"
     assert np.max(np.abs(radau.y - bdf.y)) < 1e-6 * np.max(np.abs(radau.y))
 

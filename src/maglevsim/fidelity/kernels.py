@@ -20,77 +20,132 @@ The sampled models' events (a sample of the filter outputs at ``t0 + k T``, a co
 without an event use the multipliers precomputed for the regular sub-step ``h``.
 
 Gap thresholds (contact, singularity) are checked at the end of every step; on a crossing the
-loop returns with everything needed to replay the step to any point inside it
-(:func:`replay_state`), so that the caller can locate the crossing and then resume or stop.
+loop returns with everything needed to integrate the step afresh to any point inside it
+(:func:`refine_state`), so that the caller can locate the crossing and then resume or stop.
+
+Layout: a complex vector of the modes is a real array of shape (2, nm) (real parts, imaginary
+parts), a complex matrix acting on real inputs is stored transposed as (2, m, nm), so that the
+loops over the modes run over contiguous reals and vectorize.
 """
 
 from __future__ import annotations
 
 import cmath
+import math
 
 import numba
 import numpy as np
 
-__all__ = ["phi_functions", "run_steps", "replay_state", "local_values"]
+__all__ = ["phi_functions", "run_steps", "refine_state", "local_values"]
+
+#: Floating-point licences of the compiled loops: reassociation (vectorized sums) and fused
+#: multiply-adds; no assumption about NaN or infinity (the limits that are off are infinite).
+_FAST = {"reassoc", "contract"}
 
 #: Below this ``|lam l|`` the p-functions are summed as their Taylor series (no cancellation).
 _SERIES = 0.5
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True, nogil=True, fastmath=_FAST)
 def _phi(z):
     """``(e^z, p1(z), p2(z))`` for a complex ``z``, accurate near 0."""
     if abs(z) < _SERIES:
-        # p1 = sum z^k / (k+1)!, p2 = sum z^k / (k+2)!
-        term1 = 1.0 + 0.0j
-        term2 = 0.5 + 0.0j
-        p1 = term1
-        p2 = term2
+        # p_j = sum_k z^k / (k + j)!
+        t1 = 1.0 + 0.0j
+        t2 = 0.5 + 0.0j
+        p1, p2 = t1, t2
         for k in range(1, 18):
-            term1 = term1 * z / (k + 1)
-            term2 = term2 * z / (k + 2)
-            p1 += term1
-            p2 += term2
-        e = 1.0 + z * p1
-        return e, p1, p2
+            t1 = t1 * z / (k + 1)
+            t2 = t2 * z / (k + 2)
+            p1 += t1
+            p2 += t2
+        return 1.0 + z * p1, p1, p2
     e = cmath.exp(z)
     p1 = (e - 1.0) / z
-    p2 = (p1 - 1.0) / z
-    return e, p1, p2
+    return e, p1, (p1 - 1.0) / z
+
+
+@numba.njit(cache=True, nogil=True, fastmath=_FAST)
+def _phi_real(z):
+    """:func:`_phi` for a real ``z``."""
+    if abs(z) < _SERIES:
+        t1 = 1.0
+        t2 = 0.5
+        p1, p2 = t1, t2
+        for k in range(1, 18):
+            t1 = t1 * z / (k + 1)
+            t2 = t2 * z / (k + 2)
+            p1 += t1
+            p2 += t2
+        return 1.0 + z * p1, p1, p2
+    e = math.exp(z)
+    p1 = (e - 1.0) / z
+    return e, p1, (p1 - 1.0) / z
 
 
 @numba.njit(cache=True)
 def phi_functions(lam, length):
-    """``(exp(lam l), l p1(lam l), l^2 p2(lam l))`` per mode, shape (nm,) each (complex)."""
-    nm = lam.size
-    mu = np.empty(nm, np.complex128)
-    c1 = np.empty(nm, np.complex128)
-    c2 = np.empty(nm, np.complex128)
+    """``(exp(lam l), l p1(lam l), l^2 p2(lam l))`` per mode for ``lam`` (2, nm): each (2, nm)."""
+    nm = lam.shape[1]
+    mu = np.empty((2, nm))
+    c1 = np.empty((2, nm))
+    c2 = np.empty((2, nm))
     for q in range(nm):
-        e, p1, p2 = _phi(lam[q] * length)
-        mu[q] = e
-        c1[q] = length * p1
-        c2[q] = length * length * p2
+        e, p1, p2 = _phi(complex(lam[0, q], lam[1, q]) * length)
+        a, b = length * p1, length * length * p2
+        mu[0, q], mu[1, q] = e.real, e.imag
+        c1[0, q], c1[1, q] = a.real, a.imag
+        c2[0, q], c2[1, q] = b.real, b.imag
     return mu, c1, c2
 
 
-@numba.njit(cache=True, nogil=True)
-def _piece(xi, lam, length, beta, dbeta):
-    """In place: ``xi`` over a piece of ``length`` with drive ``beta + r dbeta`` (exponentials on the spot)."""
-    for q in range(xi.size):
-        e, p1, p2 = _phi(lam[q] * length)
-        xi[q] = e * xi[q] + length * p1 * beta[q] + length * length * p2 * dbeta[q]
+@numba.njit(cache=True, nogil=True, fastmath=_FAST)
+def _piece(X, lam, length, B, D):
+    """In place: ``X`` over a piece of ``length`` with the drive ``B + r D`` (exponentials on the
+    spot); ``B`` is moved to the piece's end."""
+    for q in range(X.shape[1]):
+        if lam[1, q] == 0.0:                  # a real mode: real arithmetic
+            e, p1, p2 = _phi_real(lam[0, q] * length)
+            X[0, q] = e * X[0, q] + length * p1 * B[0, q] + length * length * p2 * D[0, q]
+            X[1, q] = e * X[1, q] + length * p1 * B[1, q] + length * length * p2 * D[1, q]
+            B[0, q] += length * D[0, q]
+            B[1, q] += length * D[1, q]
+            continue
+        e, p1, p2 = _phi(complex(lam[0, q], lam[1, q]) * length)
+        xq = complex(X[0, q], X[1, q])
+        bq = complex(B[0, q], B[1, q])
+        dq = complex(D[0, q], D[1, q])
+        v = e * xq + length * p1 * bq + length * length * p2 * dq
+        X[0, q], X[1, q] = v.real, v.imag
+        B[0, q] += length * D[0, q]
+        B[1, q] += length * D[1, q]
 
 
-@numba.njit(cache=True, nogil=True)
-def _local(loc, rows, Lm, xi, Lw, w, Lwd, wd, Lu, u):
-    """``loc[r] = Re(Lm[r] xi) + Lw[r] w + Lwd[r] wd + Lu[r] u`` for the rows asked."""
-    nm = xi.size
+@numba.njit(cache=True, nogil=True, fastmath=_FAST)
+def _proj(out, UT, v, count, add):
+    """``out (2, nm) (+)= sum_c UT[:, c, :] v[c]`` over the first ``count`` entries of ``v``."""
+    nm = out.shape[1]
+    if not add:
+        for q in range(nm):
+            out[0, q] = 0.0
+            out[1, q] = 0.0
+    for c in range(count):
+        vc = v[c]
+        if vc != 0.0:
+            for q in range(nm):
+                out[0, q] += UT[0, c, q] * vc
+                out[1, q] += UT[1, c, q] * vc
+
+
+@numba.njit(cache=True, nogil=True, fastmath=_FAST)
+def _local(loc, rows, Lm, X, Lw, w, Lwd, wd, Lu, u):
+    """``loc[r] = Re(Lm[r] xi) + Lw[r] w + Lwd[r] wd + Lu[r] u`` for the rows asked (``Lm`` (2, 16, nm))."""
+    nm = X.shape[1]
     for a in range(rows.size):
         r = rows[a]
         acc = 0.0
         for q in range(nm):
-            acc += Lm[r, q].real * xi[q].real - Lm[r, q].imag * xi[q].imag
+            acc += Lm[0, r, q] * X[0, q] - Lm[1, r, q] * X[1, q]
         for c in range(w.size):
             acc += Lw[r, c] * w[c] + Lwd[r, c] * wd[c]
         for c in range(u.size):
@@ -99,14 +154,14 @@ def _local(loc, rows, Lm, xi, Lw, w, Lwd, wd, Lu, u):
 
 
 @numba.njit(cache=True)
-def local_values(rows, Lm, xi, Lw, w, Lwd, wd, Lu, u):
+def local_values(rows, Lm, X, Lw, w, Lwd, wd, Lu, u):
     """The local variables ``[g, g', i, i']`` (16,) at one state (rows not asked are zero)."""
     loc = np.zeros(16)
-    _local(loc, rows, Lm, xi, Lw, w, Lwd, wd, Lu, u)
+    _local(loc, rows, Lm, X, Lw, w, Lwd, wd, Lu, u)
     return loc
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True, nogil=True, fastmath=_FAST)
 def _remainder(loc, prm, n):
     """The remainder ``n = [df_1..4, dr_1..4]`` of :mod:`~maglevsim.fidelity.limits` at ``loc``.
 
@@ -153,25 +208,32 @@ def _remainder(loc, prm, n):
         n[4 + k] = ipa - ip
 
 
-@numba.njit(cache=True, nogil=True)
-def _inject(out, UE, n, r_act):
-    for q in range(out.size):
-        acc = 0.0 + 0.0j
-        for c in range(r_act):
-            acc += UE[q, c] * n[c]
-        out[q] = acc
+@numba.njit(cache=True, nogil=True, fastmath=_FAST)
+def _sample(sv, Ls, Lsw, X, w_a, wd, a):
+    """The four sampled signals at the state ``X`` and the inputs ``w_a + a wd``."""
+    nm = X.shape[1]
+    for k in range(4):
+        acc = 0.0
+        for q in range(nm):
+            acc += Ls[0, k, q] * X[0, q] - Ls[1, k, q] * X[1, q]
+        for c in range(w_a.size):
+            acc += Lsw[k, c] * (w_a[c] + a * wd[c])
+        sv[k] = acc
 
 
-@numba.njit(cache=True, nogil=True)
-def _project(out, U, v):
-    for q in range(out.size):
-        acc = 0.0 + 0.0j
-        for c in range(v.size):
-            acc += U[q, c] * v[c]
-        out[q] = acc
+@numba.njit(cache=True, nogil=True, fastmath=_FAST)
+def _record(Zout, Uout, Nout, jo, X, u, n_a):
+    nm = X.shape[1]
+    for q in range(nm):
+        Zout[jo, q] = X[0, q]
+        Zout[jo, nm + q] = X[1, q]
+    for k in range(4):
+        Uout[jo, k] = u[k]
+    for c in range(8):
+        Nout[jo, c] = n_a[c]
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True, nogil=True, fastmath=_FAST)
 def run_steps(S, m, h, t0, dt,
               lam, mu, c1, c2,
               Uw, Uu, UE, r_act,
@@ -179,42 +241,46 @@ def run_steps(S, m, h, t0, dt,
               Wg, Wd, prm,
               sampled, T, tau, eps, Ls, Lsw, pd, Q,
               th, below,
-              xi, bn, bn_prev, n_a, u, xc, pending, ints,
+              X, bn, bn_prev, n_a, u, xc, pending, ints,
               Zout, Uout, Nout,
-              rep_xi, rep_beta, rep_dbeta, rep_off, rep_du, rep_int, rep_gap):
+              rep_x, rep_off, rep_du, rep_int, rep_gap, rep_u, rep_n):
     """Steps ``ints[0] .. S - 1`` of length ``h`` (``m`` per output step ``dt``), in place.
 
-    Carry (read and written): ``xi`` (nm,) complex state; ``bn``, ``bn_prev`` (nm,) the projected
-    remainder at this and the previous step's end; ``n_a`` (8,) the remainder; ``u`` (4,) the
-    command; ``xc`` (4,) the controller's states; ``pending`` (Q, 4) commands waiting for their
-    change; ``ints = [step, started, post_pending, have_prev, next_sample, next_change]``.
+    Modal arrays: ``lam``, ``mu``, ``c1``, ``c2`` (2, nm) (the eigenvalues and the regular step's
+    ``exp(lam h)``, ``h p1``, ``h^2 p2``); drives transposed, ``Uw`` (2, mw, nm), ``Uu`` (2, 4, nm),
+    ``UE`` (2, 8, nm); the local variables ``Lm`` (2, 16, nm) and the sampled signals ``Ls``
+    (2, 4, nm) from the state.
+
+    Carry (read and written): ``X`` (2, nm) the modal state; ``bn``, ``bn_prev`` (2, nm) the
+    projected remainder at this and the previous step's end; ``n_a`` (8,) the remainder; ``u``
+    (4,) the command; ``xc`` (4,) the controller's states; ``pending`` (Q, 4) commands waiting for
+    their change; ``ints = [step, started, post_pending, have_prev, next_sample, next_change]``.
 
     Outputs at output ``j``: ``Zout[j] = [Re xi, Im xi]``, ``Uout[j] = u``, ``Nout[j] = n``.
 
     Returns 0 when done, 1 when a gap threshold was crossed in the step ``ints[0]`` (its output not
-    yet recorded; ``rep_gap`` the four physical gaps at its end; ``rep_*`` hold the step's start, drive, slope and command changes for
-    :func:`replay_state`; call again to go on).
+    yet recorded; ``rep_gap`` the four physical gaps at its end; ``rep_x``, ``rep_n``, ``rep_u`` the
+    state, remainder and command at its start and ``rep_off``, ``rep_du`` its command changes, for
+    :func:`refine_state`; call again to go on).
     """
-    nm = xi.size
+    nm = X.shape[1]
     mw = Wg.shape[1]
     loc = np.zeros(16)
     n1 = np.zeros(8)
     w_a = np.empty(mw)
     w_b = np.empty(mw)
     wd = np.empty(mw)
-    bu = np.empty(nm, np.complex128)
-    bw = np.empty(nm, np.complex128)
-    bwd = np.empty(nm, np.complex128)
-    beta = np.empty(nm, np.complex128)
-    dbeta = np.empty(nm, np.complex128)
-    beta_a = np.empty(nm, np.complex128)
-    bn1 = np.empty(nm, np.complex128)
-    bnp = np.empty(nm, np.complex128)
-    xi_a = np.empty(nm, np.complex128)
+    bu = np.empty((2, nm))
+    bw = np.empty((2, nm))
+    B = np.empty((2, nm))
+    D = np.empty((2, nm))
+    bn1 = np.empty((2, nm))
+    bnp = np.empty((2, nm))
+    X_a = np.empty((2, nm))
     sv = np.empty(4)
     du = np.empty(4)
     nth = th.size
-    _project(bu, Uu, u)
+    _proj(bu, Uu, u, 4, False)
     s = ints[0]
     if ints[1] == 0:
         # the start: the remainder at rest, events at t0, output 0
@@ -222,9 +288,9 @@ def run_steps(S, m, h, t0, dt,
             w_a[c] = Wg[0, c]
             wd[c] = Wd[0, c]
         if r_act > 0:
-            _local(loc, rows, Lm, xi, Lw, w_a, Lwd, wd, Lu, u)
+            _local(loc, rows, Lm, X, Lw, w_a, Lwd, wd, Lu, u)
             _remainder(loc, prm, n_a)
-            _inject(bn, UE, n_a, r_act)
+            _proj(bn, UE, n_a, r_act, False)
         if sampled:
             while True:
                 ts = t0 + ints[4] * T
@@ -232,28 +298,17 @@ def run_steps(S, m, h, t0, dt,
                 if min(ts, tc) > t0 + eps:
                     break
                 if ts <= tc + eps:
-                    _local(loc, rows, Lm, xi, Lw, w_a, Lwd, wd, Lu, u)
+                    _sample(sv, Ls, Lsw, X, w_a, wd, 0.0)
                     for k in range(4):
-                        acc = 0.0
-                        for q in range(nm):
-                            acc += Ls[k, q].real * xi[q].real - Ls[k, q].imag * xi[q].imag
-                        for c in range(mw):
-                            acc += Lsw[k, c] * w_a[c]
-                        pending[ints[4] % Q, k] = pd[2] * xc[k] + pd[3] * acc
-                        xc[k] = pd[0] * xc[k] + pd[1] * acc
+                        pending[ints[4] % Q, k] = pd[2] * xc[k] + pd[3] * sv[k]
+                        xc[k] = pd[0] * xc[k] + pd[1] * sv[k]
                     ints[4] += 1
                 else:
                     for k in range(4):
                         u[k] = pending[ints[5] % Q, k]
-                    _project(bu, Uu, u)
+                    _proj(bu, Uu, u, 4, False)
                     ints[5] += 1
-        for q in range(nm):
-            Zout[0, q] = xi[q].real
-            Zout[0, nm + q] = xi[q].imag
-        for k in range(4):
-            Uout[0, k] = u[k]
-        for c in range(8):
-            Nout[0, c] = n_a[c]
+        _record(Zout, Uout, Nout, 0, X, u, n_a)
         ints[1] = 1
     while s < S:
         j = s // m
@@ -265,17 +320,23 @@ def run_steps(S, m, h, t0, dt,
                 wd[c] = Wd[j, c]
                 w_a[c] = Wg[j, c] + (i * h) * wd[c]
                 w_b[c] = w_a[c] + h * wd[c]
-            _project(bw, Uw, w_a)
-            _project(bwd, Uw, wd)
+            # drive at the step's start B and its slope D
+            _proj(B, Uw, w_a, mw, False)
+            _proj(D, Uw, wd, mw, False)
+            for k in range(4):
+                rep_u[k] = u[k]
+            for c in range(8):
+                rep_n[c] = n_a[c]
             for q in range(nm):
-                beta[q] = bw[q] + bu[q] + bn[q]
-                beta_a[q] = beta[q]
-                xi_a[q] = xi[q]
-                if r_act > 0 and ints[3] != 0:
-                    bnp[q] = 2.0 * bn[q] - bn_prev[q]
-                else:
-                    bnp[q] = bn[q]
-                dbeta[q] = bwd[q] + (bnp[q] - bn[q]) / h
+                for z in range(2):
+                    B[z, q] += bu[z, q] + bn[z, q]
+                    X_a[z, q] = X[z, q]
+            # the remainder predicted at the step's end by extrapolation
+            if r_act > 0:
+                for q in range(nm):
+                    for z in range(2):
+                        bnp[z, q] = 2.0 * bn[z, q] - bn_prev[z, q] if ints[3] != 0 else bn[z, q]
+                        D[z, q] += (bnp[z, q] - bn[z, q]) / h
             nch = 0
             regular = True
             if sampled:
@@ -284,7 +345,12 @@ def run_steps(S, m, h, t0, dt,
                 regular = min(ts, tc) > tau_b + eps
             if regular:
                 for q in range(nm):
-                    xi[q] = mu[q] * xi[q] + c1[q] * beta[q] + c2[q] * dbeta[q]
+                    xr = (mu[0, q] * X[0, q] - mu[1, q] * X[1, q] + c1[0, q] * B[0, q] - c1[1, q] * B[1, q]
+                          + c2[0, q] * D[0, q] - c2[1, q] * D[1, q])
+                    xm = (mu[0, q] * X[1, q] + mu[1, q] * X[0, q] + c1[0, q] * B[1, q] + c1[1, q] * B[0, q]
+                          + c2[0, q] * D[1, q] + c2[1, q] * D[0, q])
+                    X[0, q] = xr
+                    X[1, q] = xm
             else:
                 a = 0.0
                 while True:
@@ -299,18 +365,10 @@ def run_steps(S, m, h, t0, dt,
                     if off < a:
                         off = a
                     if off > a:
-                        _piece(xi, lam, off - a, beta, dbeta)
-                        for q in range(nm):
-                            beta[q] += (off - a) * dbeta[q]
+                        _piece(X, lam, off - a, B, D)
                         a = off
                     if ts <= tc + eps:
-                        for k in range(4):
-                            acc = 0.0
-                            for q in range(nm):
-                                acc += Ls[k, q].real * xi[q].real - Ls[k, q].imag * xi[q].imag
-                            for c in range(mw):
-                                acc += Lsw[k, c] * (w_a[c] + a * wd[c])
-                            sv[k] = acc
+                        _sample(sv, Ls, Lsw, X, w_a, wd, a)
                         for k in range(4):
                             pending[ints[4] % Q, k] = pd[2] * xc[k] + pd[3] * sv[k]
                             xc[k] = pd[0] * xc[k] + pd[1] * sv[k]
@@ -319,10 +377,8 @@ def run_steps(S, m, h, t0, dt,
                         for k in range(4):
                             du[k] = pending[ints[5] % Q, k] - u[k]
                             u[k] = pending[ints[5] % Q, k]
-                        _project(bw, Uu, du)
-                        for q in range(nm):
-                            beta[q] += bw[q]
-                            bu[q] += bw[q]
+                        _proj(B, Uu, du, 4, True)
+                        _proj(bu, Uu, du, 4, True)
                         if nch < rep_off.size:
                             rep_off[nch] = a
                             for k in range(4):
@@ -330,26 +386,29 @@ def run_steps(S, m, h, t0, dt,
                         nch += 1
                         ints[5] += 1
                 if h > a:
-                    _piece(xi, lam, h - a, beta, dbeta)
+                    _piece(X, lam, h - a, B, D)
             if r_act > 0:
                 # PECE: the remainder at the predicted end, the correction of its slope, once more
                 for it in range(n_iter):
-                    _local(loc, rows, Lm, xi, Lw, w_b, Lwd, wd, Lu, u)
+                    _local(loc, rows, Lm, X, Lw, w_b, Lwd, wd, Lu, u)
                     _remainder(loc, prm, n1)
-                    _inject(bn1, UE, n1, r_act)
+                    _proj(bn1, UE, n1, r_act, False)
                     for q in range(nm):
-                        corr = bn1[q] - bnp[q]
-                        xi[q] += (c2[q] / h) * corr
-                        dbeta[q] += corr / h
-                        bnp[q] = bn1[q]
-                _local(loc, rows, Lm, xi, Lw, w_b, Lwd, wd, Lu, u)
+                        cr = (bn1[0, q] - bnp[0, q]) / h
+                        ci = (bn1[1, q] - bnp[1, q]) / h
+                        X[0, q] += c2[0, q] * cr - c2[1, q] * ci
+                        X[1, q] += c2[0, q] * ci + c2[1, q] * cr
+                        bnp[0, q] = bn1[0, q]
+                        bnp[1, q] = bn1[1, q]
+                _local(loc, rows, Lm, X, Lw, w_b, Lwd, wd, Lu, u)
                 _remainder(loc, prm, n_a)
                 for q in range(nm):
-                    bn_prev[q] = bn[q]
-                _inject(bn, UE, n_a, r_act)
+                    bn_prev[0, q] = bn[0, q]
+                    bn_prev[1, q] = bn[1, q]
+                _proj(bn, UE, n_a, r_act, False)
                 ints[3] = 1
             elif nth > 0:
-                _local(loc, rows, Lm, xi, Lw, w_b, Lwd, wd, Lu, u)
+                _local(loc, rows, Lm, X, Lw, w_b, Lwd, wd, Lu, u)
             if nth > 0:
                 hit = False
                 for a_ in range(nth):
@@ -359,9 +418,8 @@ def run_steps(S, m, h, t0, dt,
                             hit = True
                 if hit:
                     for q in range(nm):
-                        rep_xi[q] = xi_a[q]
-                        rep_beta[q] = beta_a[q]
-                        rep_dbeta[q] = dbeta[q]
+                        rep_x[0, q] = X_a[0, q]
+                        rep_x[1, q] = X_a[1, q]
                     rep_int[0] = min(nch, rep_off.size)
                     for k in range(4):
                         rep_gap[k] = prm[12] + loc[k]
@@ -370,37 +428,69 @@ def run_steps(S, m, h, t0, dt,
                     return 1
         ints[2] = 0
         if i == m - 1:
-            jo = j + 1
-            for q in range(nm):
-                Zout[jo, q] = xi[q].real
-                Zout[jo, nm + q] = xi[q].imag
-            for k in range(4):
-                Uout[jo, k] = u[k]
-            for c in range(8):
-                Nout[jo, c] = n_a[c]
+            _record(Zout, Uout, Nout, j + 1, X, u, n_a)
         s += 1
         ints[0] = s
     return 0
 
 
 @numba.njit(cache=True)
-def replay_state(sigma, lam, xi_a, beta_a, dbeta, nch, off, du, Uu):
-    """The state ``sigma`` [s] into the step :func:`run_steps` stopped at (its ``rep_*`` buffers)."""
-    xi = xi_a.copy()
-    beta = beta_a.copy()
-    bjump = np.empty(xi.size, np.complex128)
-    a = 0.0
-    for c in range(nch):
-        if off[c] >= sigma:
-            break
-        if off[c] > a:
-            _piece(xi, lam, off[c] - a, beta, dbeta)
-            for q in range(xi.size):
-                beta[q] += (off[c] - a) * dbeta[q]
-            a = off[c]
-        _project(bjump, Uu, du[c])
-        for q in range(xi.size):
-            beta[q] += bjump[q]
-    if sigma > a:
-        _piece(xi, lam, sigma - a, beta, dbeta)
-    return xi
+def refine_state(sigma, K, lam, X_a, n_a, u_a, w_a, wd, nch, off, du, Uw, Uu, UE, r_act, Lm, Lw, Lwd, Lu, rows, prm):
+    """The modal state (2, nm) ``sigma`` [s] into the step :func:`run_steps` stopped at, integrated
+    afresh in ``K`` equal pieces by the same PECE rule (for locating a crossing where the remainder
+    varies fast, near the magnet's singularity, without the step's own end value)."""
+    nm = X_a.shape[1]
+    X = X_a.copy()
+    n = n_a.copy()
+    u = u_a.copy()
+    n1 = np.zeros(8)
+    loc = np.zeros(16)
+    bn = np.empty((2, nm))
+    bn1 = np.empty((2, nm))
+    bwd = np.empty((2, nm))
+    bu = np.empty((2, nm))
+    B = np.empty((2, nm))
+    D = np.empty((2, nm))
+    w0 = np.empty(w_a.size)
+    w1 = np.empty(w_a.size)
+    _proj(bn, UE, n, r_act, False)
+    _proj(bwd, Uw, wd, wd.size, False)
+    _proj(bu, Uu, u, 4, False)
+    l = sigma / K
+    c = 0
+    for piece in range(K):
+        r0 = piece * l
+        r1 = r0 + l
+        for k in range(w_a.size):
+            w0[k] = w_a[k] + r0 * wd[k]
+            w1[k] = w_a[k] + r1 * wd[k]
+        _proj(B, Uw, w0, w0.size, False)
+        for q in range(nm):
+            for z in range(2):
+                B[z, q] += bu[z, q] + bn[z, q]
+                D[z, q] = bwd[z, q]
+        a = r0
+        while c < nch and off[c] < r1:
+            if off[c] > a:
+                _piece(X, lam, off[c] - a, B, D)
+                a = off[c]
+            for k in range(4):
+                u[k] += du[c, k]
+            _proj(B, Uu, du[c], 4, True)
+            _proj(bu, Uu, du[c], 4, True)
+            c += 1
+        if r1 > a:
+            _piece(X, lam, r1 - a, B, D)
+        if r_act > 0:
+            _local(loc, rows, Lm, X, Lw, w1, Lwd, wd, Lu, u)
+            _remainder(loc, prm, n1)
+            _proj(bn1, UE, n1, r_act, False)
+            for q in range(nm):
+                e, p1, p2 = _phi(complex(lam[0, q], lam[1, q]) * l)
+                v = l * p2 * complex(bn1[0, q] - bn[0, q], bn1[1, q] - bn[1, q])
+                X[0, q] += v.real
+                X[1, q] += v.imag
+            _local(loc, rows, Lm, X, Lw, w1, Lwd, wd, Lu, u)
+            _remainder(loc, prm, n)
+            _proj(bn, UE, n, r_act, False)
+    return X

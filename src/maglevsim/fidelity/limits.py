@@ -260,13 +260,26 @@ class Remainder:
             return y
         return self.apply_remainder(y.copy(), outputs, self.value(X, W, WD))
 
+    def force_outputs(self, outputs: tuple[str, ...]) -> np.ndarray:
+        """``Ka`` (4, p): the outputs' share of the force remainder, ``y += df @ Ka`` (the corner
+        accelerations, eq. 18; zero columns for the other outputs)."""
+        Ka = np.zeros((4, len(outputs)))
+        for k in range(4):
+            if f"a{k + 1}" in outputs:
+                Ka[:, outputs.index(f"a{k + 1}")] = self.a_from_df[k]
+        return Ka
+
+    def clip_currents(self, y: np.ndarray, outputs: tuple[str, ...]) -> np.ndarray:
+        """In place: the current outputs of ``y`` (N, p) as delivered (clipped); returns ``y``."""
+        if self.I_max is not None:
+            for k in range(4):
+                if f"i{k + 1}" in outputs:
+                    col = outputs.index(f"i{k + 1}")
+                    y[:, col] = self.delivered(y[:, col])
+        return y
+
     def apply_remainder(self, y: np.ndarray, outputs: tuple[str, ...], n: np.ndarray) -> np.ndarray:
         """In place: linear outputs ``y`` (N, p) made exact with the remainder ``n`` (N, 8) at the
         same instants (accelerations with ``df``, currents as delivered); returns ``y``."""
-        for k in range(4):
-            if f"a{k + 1}" in outputs:
-                y[:, outputs.index(f"a{k + 1}")] += n[:, :4] @ self.a_from_df[k]
-            if f"i{k + 1}" in outputs:
-                col = outputs.index(f"i{k + 1}")
-                y[:, col] = self.delivered(y[:, col])
-        return y
+        y += n[:, :4] @ self.force_outputs(outputs)
+        return self.clip_currents(y, outputs)

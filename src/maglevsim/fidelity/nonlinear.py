@@ -30,6 +30,7 @@ from typing import Sequence
 
 import numpy as np
 import scipy.integrate
+import threadpoolctl
 
 from ..errors import InputError, MaglevError
 from ..loop import OUTPUTS, closed_loop
@@ -204,11 +205,15 @@ def _exponential(sys, rem: Remainder, p: Parameters, t, w_all, slopes, same_sens
         y = rem.apply_remainder((D[idx] @ w[0])[None, :], names, np.zeros((1, 8)))
         return FidelityResult(t[:1], y, names, units, np.zeros(sys.n_states), _name(law), tuple(events), True,
                               {"method": "exponential"})
-    run = exponential_run(sys.A, B, None, rem, (Lx, Lw, Lwd, np.zeros((16, 4))), t, w, wd, watch,
-                          max_step=opt.max_step)
-    M = run.Z.shape[0]
-    y = run.Z @ run.modal.output_matrix(sys.C[idx]) + w[:M] @ D[idx].T
-    y = rem.apply_remainder(y, names, run.N)
+    with threadpoolctl.threadpool_limits(1, user_api="blas"):      # small matrices, skinny products
+        run = exponential_run(sys.A, B, None, rem, (Lx, Lw, Lwd, np.zeros((16, 4))), t, w, wd, watch,
+                              max_step=opt.max_step)
+        M = run.Z.shape[0]
+        y = run.Z @ run.modal.output_matrix(sys.C[idx])
+        y += w[:M] @ D[idx].T
+        if rem.active:
+            y += run.N[:, :4] @ rem.force_outputs(names)
+            rem.clip_currents(y, names)
     info = {"method": "exponential", "sub_step": (t[1] - t[0]) / run.sub_steps, "sub_steps": run.sub_steps,
             "stepping": "exponential trapezoidal (PECE), linear part exact" if rem.active else "exact"}
     return FidelityResult(t[:M], y, names, units, run.x_final, _name(law), tuple(events + run.events),

@@ -39,6 +39,7 @@ from typing import Sequence
 import numpy as np
 import scipy.optimize
 import scipy.signal
+import threadpoolctl
 
 from ..blocks import amplifier, anti_aliasing_filter, body, pd_controller
 from ..errors import InputError, ParameterError
@@ -327,26 +328,37 @@ def _sampled_exponential(plant: LinearSystem, rem: Remainder, pd: DiscretePD, p:
     spec = SampledSpec(pd.dt, p.tau_s, plant.C[s_rows], Dw[s_rows], (pd.a, pd.b, pd.c, pd.d),
                        1e-9 * min(pd.dt, dt))
     if stopped:
-        Z, U, Nr, x_final, modal = None, np.zeros((1, 4)), np.zeros((1, 8)), x0, None
-        M = 1
+        run = None
+        M, U, x_final = 1, np.zeros((1, 4)), x0
     else:
-        run = exponential_run(plant.A, Bw, B[:, 8:12], rem, (Lx, Lw_g, Lwd_g, Lw[:, 8:12]), t, w, wd, watch,
-                              max_step=opt.max_step, sampled=spec)
-        Z, U, Nr, x_final, modal = run.Z, run.U, run.N, run.x_final, run.modal
+        with threadpoolctl.threadpool_limits(1, user_api="blas"):    # small matrices, skinny products
+            run = exponential_run(plant.A, Bw, B[:, 8:12], rem, (Lx, Lw_g, Lwd_g, Lw[:, 8:12]), t, w, wd, watch,
+                                  max_step=opt.max_step, sampled=spec)
+        U, x_final = run.U, run.x_final
         events, stopped = events + run.events, run.stopped
-        M = Z.shape[0]
-    plant_names = [o for o in names if o in plant.outputs]
-    idx = plant.output_index(plant_names)
-    y_plant = w[:M] @ Dw[idx].T + U[:M] @ D[idx][:, 8:12].T
-    if Z is not None:
-        y_plant += Z @ modal.output_matrix(plant.C[idx])
-    y_plant = rem.apply_remainder(y_plant, tuple(plant_names), Nr)
-    columns = {name: y_plant[:, k] for k, name in enumerate(plant_names)}
-    columns.update({f"u{k}": U[:M, k - 1] for k in range(1, 5)})
-    y = np.column_stack([columns[o] for o in names]) if M else np.empty((0, len(names)))
+        M = U.shape[0]
+    # y = Z K_z + w K_w + u K_u + df K_a in the order of ``names`` (the commands u are their own outputs)
+    p_out = len(names)
+    K_w, K_u = np.zeros((Dw.shape[1], p_out)), np.zeros((4, p_out))
+    K_z = np.zeros((plant.n_states, p_out))
+    for col, name in enumerate(names):
+        if name in plant.outputs:
+            r = plant.outputs.index(name)
+            K_z[:, col], K_w[:, col], K_u[:, col] = plant.C[r], Dw[r], D[r, 8:12]
+        else:
+            K_u[int(name[1:]) - 1, col] = 1.0                   # u1..u4
+    plant_names = tuple(o if o in plant.outputs else "" for o in names)
+    with threadpoolctl.threadpool_limits(1, user_api="blas"):
+        y = w[:M] @ K_w
+        y += U @ K_u
+        if run is not None:
+            y += run.Z @ run.modal.output_matrix(K_z.T)
+            if rem.active:
+                y += run.N[:, :4] @ rem.force_outputs(plant_names)
+        rem.clip_currents(y, plant_names)
     units = output_units()
     info = {"method": "exponential", "sample_rate_hz": opt.sample_rate, "discretization": opt.discretization,
-            "samples": run.samples if Z is not None else 1, "sub_steps": run.sub_steps if Z is not None else 1,
+            "samples": run.samples if run is not None else 1, "sub_steps": run.sub_steps if run is not None else 1,
             "stepping": "exact (modal)" if not rem.active else
             "exponential trapezoidal (PECE) on sub-steps, linear part exact (modal)"}
     model = "sampled-nonlinear" if law is not None else "sampled"

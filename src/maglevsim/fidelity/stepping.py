@@ -9,7 +9,9 @@ each complex pair kept, as :func:`maglevsim.simulate` does), the inputs on a fir
 the remainder ``n`` (the magnet beyond eq. 2, limits, contact) is treated as an input, linear over
 each step of fixed length ``h`` (the output step divided into ``m`` equal sub-steps), predicted by
 linear extrapolation and corrected once at the step's end (exponential trapezoidal rule, PECE):
-second order in ``h``, exact where ``n = 0``. Because the linear part is exact, the error is a
+second order in ``h``, exact where ``n = 0``. (A quadratic interpolation of ``n`` gains little:
+the guideway inputs' first-order hold, which ``n`` follows through the gap, has a kink at every
+output time, and it measured 30 % less error, still of second order.) Because the linear part is exact, the error is a
 fraction of the remainder's effect, and falls with it: small jumps are as accurate, relative to
 their signals, as large ones. The sampled models' sampling instants and command changes cut the
 steps into pieces whose exponentials are computed on the spot (:mod:`.kernels`). Gap thresholds
@@ -45,6 +47,14 @@ __all__ = ["PieceStepper", "ModalForm", "SampledSpec", "StepRun", "exponential_r
 #: Largest sub-step of the exponential stepping by default [s] (the output step is divided into
 #: equal sub-steps no longer than this).
 DEFAULT_STEP = 1e-4
+
+#: Pieces of a step integrated afresh to locate a gap crossing inside it.
+REFINE = 32
+
+#: Default largest sub-step with a slew limit [s]: the limit clips the amplifier's fast rate,
+#: which the remainder's linear interpolation follows only on short steps (1 us: the limited
+#: slope within 1e-5 of the limit).
+SLEW_STEP = 1e-6
 
 #: Largest condition number of the eigenvector matrix for the modal form.
 _COND_LIMIT = 1e8
@@ -182,7 +192,7 @@ def exponential_run(A: np.ndarray, Bw: np.ndarray, Bu: np.ndarray | None, remain
     watch : GapWatch
         Thresholds (already started at ``t[0]``); its state follows the run.
     max_step : float, [s], optional
-        Largest sub-step (default :data:`DEFAULT_STEP`).
+        Largest sub-step (default :data:`DEFAULT_STEP`, :data:`SLEW_STEP` with a slew limit).
     sampled : SampledSpec, optional
         The digital controller; None for the continuous loop.
     corrections : int
@@ -197,19 +207,30 @@ def exponential_run(A: np.ndarray, Bw: np.ndarray, Bu: np.ndarray | None, remain
 
     N = t.size
     dt = (t[-1] - t[0]) / (N - 1)
+    if max_step is None and remainder.S_max is not None:
+        max_step = SLEW_STEP
     m = sub_steps(dt, max_step)
     h = dt / m
     modal = ModalForm.build(A)
     nm = modal.n_modes
-    lam = modal.lam
+    lam = np.ascontiguousarray(np.stack([modal.lam.real, modal.lam.imag]))
     mu, c1, c2 = kernels.phi_functions(lam, h)
     U = modal.U
-    Uw = np.ascontiguousarray(U @ Bw)
-    Uu = np.ascontiguousarray(U @ (np.zeros((A.shape[0], 4)) if Bu is None else Bu))
-    UE = np.ascontiguousarray(U @ remainder.E)
+
+    def drive(Bm):                           # (n, k) -> transposed real layout (2, k, nm)
+        M = U @ Bm
+        return np.ascontiguousarray(np.stack([M.real.T, M.imag.T]))
+
+    def rows_of(L):                          # (k, n) -> (2, k, nm)
+        M = L @ modal.Vh
+        return np.ascontiguousarray(np.stack([M.real, M.imag]))
+
+    Uw = drive(Bw)
+    Uu = drive(np.zeros((A.shape[0], 4)) if Bu is None else Bu)
+    UE = drive(remainder.E)
     prm, r_act, rows = remainder.kernel_parameters()
     Lx, Lw, Lwd, Lu = (np.ascontiguousarray(a, dtype=float) for a in L)
-    Lm = np.ascontiguousarray(Lx @ modal.Vh)
+    Lm = rows_of(Lx)
     thresholds = watch.thresholds
     th = np.array([tr.gap for tr in thresholds], dtype=float)
 
@@ -218,37 +239,41 @@ def exponential_run(A: np.ndarray, Bw: np.ndarray, Bu: np.ndarray | None, remain
 
     below = below_array()
     if sampled is not None:
-        Ls = np.ascontiguousarray(sampled.Cs @ modal.Vh)
+        Ls = rows_of(sampled.Cs)
         Lsw = np.ascontiguousarray(sampled.Ds, dtype=float)
         pd = np.array(sampled.pd, dtype=float)
         T, tau, eps = sampled.period, sampled.delay, sampled.eps
         Q = int(math.floor(tau / T)) + 3
     else:
-        Ls, Lsw = np.zeros((4, nm), complex), np.zeros((4, Bw.shape[1]))
+        Ls, Lsw = np.zeros((2, 4, nm)), np.zeros((4, Bw.shape[1]))
         pd, T, tau, eps, Q = np.zeros(4), 1.0, 0.0, 0.0, 1
-    xi = np.zeros(nm, complex)
-    bn, bn_prev = np.zeros(nm, complex), np.zeros(nm, complex)
+    X = np.zeros((2, nm))
+    bn, bn_prev = np.zeros((2, nm)), np.zeros((2, nm))
     n_a, u, xc = np.zeros(8), np.zeros(4), np.zeros(4)
     pending = np.zeros((Q, 4))
     ints = np.zeros(6, dtype=np.int64)
     Z = np.empty((N, 2 * nm))
     Uo = np.empty((N, 4))
     No = np.empty((N, 8))
-    rep_xi, rep_beta, rep_dbeta = (np.zeros(nm, complex) for _ in range(3))
+    rep_x = np.zeros((2, nm))
     rep_off, rep_du, rep_int = np.zeros(8), np.zeros((8, 4)), np.zeros(1, dtype=np.int64)
-    rep_gap = np.zeros(4)
+    rep_gap, rep_u, rep_n = np.zeros(4), np.zeros(4), np.zeros(8)
     w = np.ascontiguousarray(w, dtype=float)
     slopes = np.ascontiguousarray(slopes, dtype=float)
     S = (N - 1) * m
     c0 = remainder.p.c_0
-    Lg, Lgw = Lm[:4], Lw[:4]
+    Lg, Lgw = Lx[:4] @ modal.Vh, Lw[:4]
+
+    def to_x(Xm):
+        return (modal.Vh @ (Xm[0] + 1j * Xm[1])).real
+
     events, stopped, M = [], False, N
     x_final = None
     while True:
         status = kernels.run_steps(S, m, h, float(t[0]), dt, lam, mu, c1, c2, Uw, Uu, UE, r_act, Lm, Lw, Lwd, Lu,
                                    rows, corrections, w, slopes, prm, sampled is not None, T, tau, eps, Ls, Lsw,
-                                   pd, Q, th, below, xi, bn, bn_prev, n_a, u, xc, pending, ints, Z, Uo, No,
-                                   rep_xi, rep_beta, rep_dbeta, rep_off, rep_du, rep_int, rep_gap)
+                                   pd, Q, th, below, X, bn, bn_prev, n_a, u, xc, pending, ints, Z, Uo, No,
+                                   rep_x, rep_off, rep_du, rep_int, rep_gap, rep_u, rep_n)
         if status == 0:
             break
         s = int(ints[0])
@@ -256,15 +281,21 @@ def exponential_run(A: np.ndarray, Bw: np.ndarray, Bu: np.ndarray | None, remain
         tau_a = t[0] + j * dt + i * h
         w_a = w[j] + (i * h) * slopes[j]
         nch = int(rep_int[0])
-        snap = (rep_xi.copy(), rep_beta.copy(), rep_dbeta.copy(), nch, rep_off.copy(), rep_du.copy())
+        snap = (rep_x.copy(), rep_n.copy(), rep_u.copy(), w_a.copy(), slopes[j].copy(), nch, rep_off.copy(),
+                rep_du.copy())
 
         def state_at(sigma, snap=snap):
-            xa, ba, db, nc, off, du = snap
-            return kernels.replay_state(float(sigma), lam, xa, ba, db, nc, off, du, Uu)
+            # integrated afresh over [0, sigma] in REFINE pieces: near the singularity the remainder
+            # varies too fast within a step for the step's own interpolation
+            xa, na, ua, wa, wda, nc, off, du = snap
+            if sigma <= 0:
+                return xa.copy()
+            return kernels.refine_state(float(sigma), REFINE, lam, xa, na, ua, wa, wda, nc, off, du, Uw, Uu, UE,
+                                        r_act, Lm, Lw, Lwd, Lu, rows, prm)
 
         def gap_at(sigma, w_a=w_a, j=j):
-            z = state_at(sigma)
-            return c0 + (Lg @ z).real + Lgw @ (w_a + sigma * slopes[j])
+            Xs = state_at(sigma)
+            return c0 + (Lg @ (Xs[0] + 1j * Xs[1])).real + Lgw @ (w_a + sigma * slopes[j])
 
         evs, stop = watch.check(rep_gap.copy(), tau_a, h, gap_at)
         events += evs
@@ -272,10 +303,10 @@ def exponential_run(A: np.ndarray, Bw: np.ndarray, Bu: np.ndarray | None, remain
         if stop:
             stopped = True
             M = j + 1
-            x_final = (modal.Vh @ state_at(evs[-1].time - tau_a)).real
+            x_final = to_x(state_at(evs[-1].time - tau_a))
             break
     if x_final is None:
-        x_final = (modal.Vh @ xi).real
+        x_final = to_x(X)
     return StepRun(Z[:M], Uo[:M], No[:M], x_final, events, stopped, modal, m, int(ints[4]))
 
 
