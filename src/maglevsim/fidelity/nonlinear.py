@@ -207,13 +207,10 @@ def _exponential(sys, rem: Remainder, p: Parameters, t, w_all, slopes, same_sens
                               {"method": "exponential"})
     with threadpoolctl.threadpool_limits(1, user_api="blas"):      # small matrices, skinny products
         run = exponential_run(sys.A, B, None, rem, (Lx, Lw, Lwd, np.zeros((16, 4))), t, w, wd, watch,
+                              (sys.C[idx], D[idx].T, np.zeros((4, len(names))), rem.force_outputs(names)),
                               max_step=opt.max_step)
-        M = run.Z.shape[0]
-        y = run.Z @ run.modal.output_matrix(sys.C[idx])
-        y += w[:M] @ D[idx].T
-        if rem.active:
-            y += run.N[:, :4] @ rem.force_outputs(names)
-            rem.clip_currents(y, names)
+    y = rem.clip_currents(run.y, names)
+    M = y.shape[0]
     info = {"method": "exponential", "sub_step": (t[1] - t[0]) / run.sub_steps, "sub_steps": run.sub_steps,
             "stepping": "exponential trapezoidal (PECE), linear part exact" if rem.active else "exact"}
     return FidelityResult(t[:M], y, names, units, run.x_final, _name(law), tuple(events + run.events),

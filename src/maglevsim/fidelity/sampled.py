@@ -327,35 +327,29 @@ def _sampled_exponential(plant: LinearSystem, rem: Remainder, pd: DiscretePD, p:
     events, stopped = watch.start(rem.gap(x0, np.r_[w_hh[0], np.zeros(4)]), t[0])
     spec = SampledSpec(pd.dt, p.tau_s, plant.C[s_rows], Dw[s_rows], (pd.a, pd.b, pd.c, pd.d),
                        1e-9 * min(pd.dt, dt))
-    if stopped:
-        run = None
-        M, U, x_final = 1, np.zeros((1, 4)), x0
-    else:
-        with threadpoolctl.threadpool_limits(1, user_api="blas"):    # small matrices, skinny products
-            run = exponential_run(plant.A, Bw, B[:, 8:12], rem, (Lx, Lw_g, Lwd_g, Lw[:, 8:12]), t, w, wd, watch,
-                                  max_step=opt.max_step, sampled=spec)
-        U, x_final = run.U, run.x_final
-        events, stopped = events + run.events, run.stopped
-        M = U.shape[0]
-    # y = Z K_z + w K_w + u K_u + df K_a in the order of ``names`` (the commands u are their own outputs)
+    # y = C x + w K_w + u K_u + df K_a in the order of ``names`` (the commands u are their own outputs)
     p_out = len(names)
     K_w, K_u = np.zeros((Dw.shape[1], p_out)), np.zeros((4, p_out))
-    K_z = np.zeros((plant.n_states, p_out))
+    C_out = np.zeros((p_out, plant.n_states))
     for col, name in enumerate(names):
         if name in plant.outputs:
             r = plant.outputs.index(name)
-            K_z[:, col], K_w[:, col], K_u[:, col] = plant.C[r], Dw[r], D[r, 8:12]
+            C_out[col], K_w[:, col], K_u[:, col] = plant.C[r], Dw[r], D[r, 8:12]
         else:
             K_u[int(name[1:]) - 1, col] = 1.0                   # u1..u4
     plant_names = tuple(o if o in plant.outputs else "" for o in names)
-    with threadpoolctl.threadpool_limits(1, user_api="blas"):
-        y = w[:M] @ K_w
-        y += U @ K_u
-        if run is not None:
-            y += run.Z @ run.modal.output_matrix(K_z.T)
-            if rem.active:
-                y += run.N[:, :4] @ rem.force_outputs(plant_names)
-        rem.clip_currents(y, plant_names)
+    if stopped:
+        run, M, x_final = None, 1, x0
+        y = w[:1] @ K_w
+    else:
+        with threadpoolctl.threadpool_limits(1, user_api="blas"):    # small matrices, skinny products
+            run = exponential_run(plant.A, Bw, B[:, 8:12], rem, (Lx, Lw_g, Lwd_g, Lw[:, 8:12]), t, w, wd, watch,
+                                  (C_out, K_w, K_u, rem.force_outputs(plant_names)), max_step=opt.max_step,
+                                  sampled=spec)
+        y, x_final = run.y, run.x_final
+        events, stopped = events + run.events, run.stopped
+        M = y.shape[0]
+    rem.clip_currents(y, plant_names)
     units = output_units()
     info = {"method": "exponential", "sample_rate_hz": opt.sample_rate, "discretization": opt.discretization,
             "samples": run.samples if run is not None else 1, "sub_steps": run.sub_steps if run is not None else 1,

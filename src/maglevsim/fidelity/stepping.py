@@ -35,6 +35,7 @@ from __future__ import annotations
 
 import math
 from collections import OrderedDict
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
@@ -143,12 +144,8 @@ class StepRun:
 
     Attributes
     ----------
-    Z : ndarray, shape (M, 2 nm)
-        ``[Re xi, Im xi]`` at the output times reached (``x = Z @ modal.output_matrix(I)``).
-    U : ndarray, shape (M, 4)
-        The command acting at each output time (zeros for the continuous loop).
-    N : ndarray, shape (M, 8)
-        The remainder there.
+    y : ndarray, shape (M, p)
+        The outputs at the output times reached (``M = N`` unless stopped).
     x_final : ndarray, shape (n,)
         The state at the end (at the terminal event if stopped).
     events : list of ContactEvent
@@ -158,9 +155,7 @@ class StepRun:
     samples : int
     """
 
-    Z: np.ndarray
-    U: np.ndarray
-    N: np.ndarray
+    y: np.ndarray
     x_final: np.ndarray
     events: list
     stopped: bool
@@ -170,9 +165,13 @@ class StepRun:
 
 
 def exponential_run(A: np.ndarray, Bw: np.ndarray, Bu: np.ndarray | None, remainder, L: tuple, t: np.ndarray,
-                    w: np.ndarray, slopes: np.ndarray, watch, *, max_step: float | None = None,
-                    sampled: SampledSpec | None = None, corrections: int = 1) -> StepRun:
+                    w: np.ndarray, slopes: np.ndarray, watch, outputs: tuple, *, max_step: float | None = None,
+                    sampled: SampledSpec | None = None, corrections: int = 1, chunk: int = 16384) -> StepRun:
     """Run ``x' = A x + Bw w + Bu u + E n`` from rest on the output times ``t`` (compiled).
+
+    The outputs ``y = C x + w Kw + u Ku + df Ka`` are formed chunk by chunk in a second thread
+    while the compiled loop (which releases the GIL) runs the next chunk, as
+    :func:`maglevsim.simulate` does.
 
     Parameters
     ----------
@@ -191,12 +190,17 @@ def exponential_run(A: np.ndarray, Bw: np.ndarray, Bu: np.ndarray | None, remain
         Guideway inputs at the output times and their rates on the following interval.
     watch : GapWatch
         Thresholds (already started at ``t[0]``); its state follows the run.
+    outputs : tuple of ndarray
+        ``(C (p, n), Kw (mw, p), Ku (4, p), Ka (4, p))``: the outputs from the state, the guideway
+        inputs, the command and the force remainder ``df``.
     max_step : float, [s], optional
         Largest sub-step (default :data:`DEFAULT_STEP`, :data:`SLEW_STEP` with a slew limit).
     sampled : SampledSpec, optional
         The digital controller; None for the continuous loop.
     corrections : int
         Corrector evaluations per step (1: PECE).
+    chunk : int
+        Output samples per chunk of the pipeline.
 
     Returns
     -------
@@ -250,7 +254,7 @@ def exponential_run(A: np.ndarray, Bw: np.ndarray, Bu: np.ndarray | None, remain
     X = np.zeros((2, nm))
     bn, bn_prev = np.zeros((2, nm)), np.zeros((2, nm))
     n_a, u, xc = np.zeros(8), np.zeros(4), np.zeros(4)
-    pending = np.zeros((Q, 4))
+    pending_u = np.zeros((Q, 4))
     ints = np.zeros(6, dtype=np.int64)
     Z = np.empty((N, 2 * nm))
     Uo = np.empty((N, 4))
@@ -267,47 +271,71 @@ def exponential_run(A: np.ndarray, Bw: np.ndarray, Bu: np.ndarray | None, remain
     def to_x(Xm):
         return (modal.Vh @ (Xm[0] + 1j * Xm[1])).real
 
+    Cz, Kw, Ku, Ka = outputs
+    Kz = modal.output_matrix(Cz)
+    y = np.empty((N, Cz.shape[0]))
+
+    def consume(j0, j1):
+        out = y[j0:j1]
+        np.matmul(Z[j0:j1], Kz, out=out)
+        out += w[j0:j1] @ Kw
+        out += Uo[j0:j1] @ Ku
+        out += No[j0:j1, :4] @ Ka
+
     events, stopped, M = [], False, N
     x_final = None
-    while True:
-        status = kernels.run_steps(S, m, h, float(t[0]), dt, lam, mu, c1, c2, Uw, Uu, UE, r_act, Lm, Lw, Lwd, Lu,
-                                   rows, corrections, w, slopes, prm, sampled is not None, T, tau, eps, Ls, Lsw,
-                                   pd, Q, th, below, X, bn, bn_prev, n_a, u, xc, pending, ints, Z, Uo, No,
-                                   rep_x, rep_off, rep_du, rep_int, rep_gap, rep_u, rep_n)
-        if status == 0:
-            break
-        s = int(ints[0])
-        j, i = divmod(s, m)
-        tau_a = t[0] + j * dt + i * h
-        w_a = w[j] + (i * h) * slopes[j]
-        nch = int(rep_int[0])
-        snap = (rep_x.copy(), rep_n.copy(), rep_u.copy(), w_a.copy(), slopes[j].copy(), nch, rep_off.copy(),
-                rep_du.copy())
+    j_done, S_to = 0, min(S, chunk * m)
+    with ThreadPoolExecutor(1) as pool:
+        pending = []
+        while True:
+            status = kernels.run_steps(S_to, m, h, float(t[0]), dt, lam, mu, c1, c2, Uw, Uu, UE, r_act, Lm, Lw, Lwd,
+                                       Lu, rows, corrections, w, slopes, prm, sampled is not None, T, tau, eps, Ls,
+                                       Lsw, pd, Q, th, below, X, bn, bn_prev, n_a, u, xc, pending_u, ints, Z, Uo, No,
+                                       rep_x, rep_off, rep_du, rep_int, rep_gap, rep_u, rep_n)
+            if status == 0:
+                j_new = S_to // m + 1                      # outputs 0 .. S_to / m are recorded
+                pending.append(pool.submit(consume, j_done, j_new))
+                j_done = j_new
+                if S_to == S:
+                    break
+                S_to = min(S, S_to + chunk * m)
+                continue
+            s = int(ints[0])
+            j, i = divmod(s, m)
+            tau_a = t[0] + j * dt + i * h
+            w_a = w[j] + (i * h) * slopes[j]
+            nch = int(rep_int[0])
+            snap = (rep_x.copy(), rep_n.copy(), rep_u.copy(), w_a.copy(), slopes[j].copy(), nch, rep_off.copy(),
+                    rep_du.copy())
 
-        def state_at(sigma, snap=snap):
-            # integrated afresh over [0, sigma] in REFINE pieces: near the singularity the remainder
-            # varies too fast within a step for the step's own interpolation
-            xa, na, ua, wa, wda, nc, off, du = snap
-            if sigma <= 0:
-                return xa.copy()
-            return kernels.refine_state(float(sigma), REFINE, lam, xa, na, ua, wa, wda, nc, off, du, Uw, Uu, UE,
-                                        r_act, Lm, Lw, Lwd, Lu, rows, prm)
+            def state_at(sigma, snap=snap):
+                # integrated afresh over [0, sigma] in REFINE pieces: near the singularity the remainder
+                # varies too fast within a step for the step's own interpolation
+                xa, na, ua, wa, wda, nc, off, du = snap
+                if sigma <= 0:
+                    return xa.copy()
+                return kernels.refine_state(float(sigma), REFINE, lam, xa, na, ua, wa, wda, nc, off, du, Uw, Uu,
+                                            UE, r_act, Lm, Lw, Lwd, Lu, rows, prm)
 
-        def gap_at(sigma, w_a=w_a, j=j):
-            Xs = state_at(sigma)
-            return c0 + (Lg @ (Xs[0] + 1j * Xs[1])).real + Lgw @ (w_a + sigma * slopes[j])
+            def gap_at(sigma, w_a=w_a, j=j):
+                Xs = state_at(sigma)
+                return c0 + (Lg @ (Xs[0] + 1j * Xs[1])).real + Lgw @ (w_a + sigma * slopes[j])
 
-        evs, stop = watch.check(rep_gap.copy(), tau_a, h, gap_at)
-        events += evs
-        below = below_array()
-        if stop:
-            stopped = True
-            M = j + 1
-            x_final = to_x(state_at(evs[-1].time - tau_a))
-            break
+            evs, stop = watch.check(rep_gap.copy(), tau_a, h, gap_at)
+            events += evs
+            below[:] = below_array()
+            if stop:
+                stopped = True
+                M = j + 1
+                x_final = to_x(state_at(evs[-1].time - tau_a))
+                if M > j_done:
+                    pending.append(pool.submit(consume, j_done, M))
+                break
+        for f in pending:
+            f.result()
     if x_final is None:
         x_final = to_x(X)
-    return StepRun(Z[:M], Uo[:M], No[:M], x_final, events, stopped, modal, m, int(ints[4]))
+    return StepRun(y[:M], x_final, events, stopped, modal, m, int(ints[4]))
 
 
 class PieceStepper:
