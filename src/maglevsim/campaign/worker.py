@@ -155,11 +155,15 @@ def _speed(scenario: Scenario, t: np.ndarray) -> np.ndarray:
     return v.speed(t) if isinstance(v, SpeedTable) else np.full(t.shape, float(v))
 
 
-def simulate_scenario(scenario: Scenario, clean: tuple[str, ...] = (), timings: dict | None = None) -> dict:
+def simulate_scenario(scenario: Scenario, clean: tuple[str, ...] = (), timings: dict | None = None, *,
+                      model: str = "linear") -> dict:
     """The tables of one scenario with noise: ``measured``, ``truth``, ``joints`` (and ``clean``).
 
     The same signals as :func:`maglevsim.run_scenario` (the closed loop from the steady state of
     the inputs at ``t = 0``, exact for the first-order hold, the noise of ``scenario.noise``).
+    ``model`` other than ``"linear"`` simulates with :func:`maglevsim.fidelity.simulate_model`
+    (its compiled stepping, default options, from its equilibrium at the first input sample)
+    instead.
 
     Returns
     -------
@@ -175,14 +179,22 @@ def simulate_scenario(scenario: Scenario, clean: tuple[str, ...] = (), timings: 
     t1 = clock()
     t, dt = check_time(inputs.t)
     outputs = tuple(dict.fromkeys(_LOGGED + tuple(clean)))
-    A, B, stepper = _system(scenario.params, inputs.separate, dt, outputs)
-    u = np.hstack([inputs.h, inputs.hs]) if inputs.separate else inputs.h
-    if not np.all(np.isfinite(u)):
-        raise MaglevError(f"{scenario.where}: the guideway gives non-finite inputs")
-    x0 = np.linalg.solve(A, -B @ u[0]) if np.any(u[0] != 0) else None
-    t2 = clock()
-    y, _ = stepper.advance(stepper.initial(x0), u, work=_work(stepper.work_size(u.shape[0])))
-    result = Result(t, y, outputs, stepper.units)
+    if model == "linear":
+        A, B, stepper = _system(scenario.params, inputs.separate, dt, outputs)
+        u = np.hstack([inputs.h, inputs.hs]) if inputs.separate else inputs.h
+        if not np.all(np.isfinite(u)):
+            raise MaglevError(f"{scenario.where}: the guideway gives non-finite inputs")
+        x0 = np.linalg.solve(A, -B @ u[0]) if np.any(u[0] != 0) else None
+        t2 = clock()
+        y, _ = stepper.advance(stepper.initial(x0), u, work=_work(stepper.work_size(u.shape[0])))
+        result = Result(t, y, outputs, stepper.units)
+    else:
+        from ..fidelity import simulate_model
+
+        t2 = clock()
+        result = simulate_model(model, scenario.params, t, inputs.h, inputs.hs if inputs.separate else None,
+                                outputs=outputs, initial="steady")
+        y = result.y
     t3 = clock()
     meas = measure(result, inputs.hs, scenario.noise)
     t4 = clock()
@@ -199,7 +211,7 @@ def simulate_scenario(scenario: Scenario, clean: tuple[str, ...] = (), timings: 
     if clean:
         k = [outputs.index(name) for name in clean]
         tables["clean"] = Table(("t",) + tuple(clean), (t,) + tuple(np.ascontiguousarray(y[:, k].T)),
-                                ("s",) + tuple(stepper.units[name] for name in clean))
+                                ("s",) + tuple(result.units[name] for name in clean))
     if timings is not None:
         timings.update(inputs=t1 - t0, loop=t2 - t1, simulate=t3 - t2, noise=t4 - t3, pack=clock() - t4)
     return tables

@@ -222,6 +222,54 @@ def _sample(sv, Ls, Lsw, X, w_a, wd, a):
 
 
 @numba.njit(cache=True, nogil=True, fastmath=_FAST)
+def _add_step(X, lam, length, Bc):
+    """In place: ``X += length p1(lam length) Bc`` (a constant drive ``Bc`` over the last ``length``)."""
+    if length <= 0.0:
+        return
+    for q in range(X.shape[1]):
+        if lam[1, q] == 0.0:
+            e, p1, p2 = _phi_real(lam[0, q] * length)
+            X[0, q] += length * p1 * Bc[0, q]
+            X[1, q] += length * p1 * Bc[1, q]
+        else:
+            e, p1, p2 = _phi(complex(lam[0, q], lam[1, q]) * length)
+            v = length * p1 * complex(Bc[0, q], Bc[1, q])
+            X[0, q] += v.real
+            X[1, q] += v.imag
+
+
+@numba.njit(cache=True, nogil=True, fastmath=_FAST)
+def _sample_at(sv, Ls, Lsw, lam, X_a, B, D, off, w_a, wd, nch, offs, dBu):
+    """The four sampled signals ``off`` into the step: the state propagated from the step's start
+    ``X_a`` with the drive ``B + r D`` and the step's earlier command changes ``dBu`` (at ``offs``)."""
+    nm = X_a.shape[1]
+    for k in range(4):
+        acc = 0.0
+        for c in range(w_a.size):
+            acc += Lsw[k, c] * (w_a[c] + off * wd[c])
+        sv[k] = acc
+    for q in range(nm):
+        if lam[1, q] == 0.0:
+            e, p1, p2 = _phi_real(lam[0, q] * off)
+            xr = e * X_a[0, q] + off * p1 * B[0, q] + off * off * p2 * D[0, q]
+            xm = e * X_a[1, q] + off * p1 * B[1, q] + off * off * p2 * D[1, q]
+        else:
+            e, p1, p2 = _phi(complex(lam[0, q], lam[1, q]) * off)
+            v = (e * complex(X_a[0, q], X_a[1, q]) + off * p1 * complex(B[0, q], B[1, q])
+                 + off * off * p2 * complex(D[0, q], D[1, q]))
+            xr, xm = v.real, v.imag
+        for c in range(nch):
+            if offs[c] < off:
+                l = off - offs[c]
+                e2, p1c, p2c = _phi(complex(lam[0, q], lam[1, q]) * l)
+                v2 = l * p1c * complex(dBu[c, 0, q], dBu[c, 1, q])
+                xr += v2.real
+                xm += v2.imag
+        for k in range(4):
+            sv[k] += Ls[0, k, q] * xr - Ls[1, k, q] * xm
+
+
+@numba.njit(cache=True, nogil=True, fastmath=_FAST)
 def _record(Zout, Uout, Nout, jo, X, u, n_a):
     nm = X.shape[1]
     for q in range(nm):
@@ -272,6 +320,8 @@ def run_steps(S, m, h, t0, dt,
     wd = np.empty(mw)
     bu = np.empty((2, nm))
     bw = np.empty((2, nm))
+    bwd = np.empty((2, nm))
+    j_proj = -1
     B = np.empty((2, nm))
     D = np.empty((2, nm))
     bn1 = np.empty((2, nm))
@@ -279,6 +329,7 @@ def run_steps(S, m, h, t0, dt,
     X_a = np.empty((2, nm))
     sv = np.empty(4)
     du = np.empty(4)
+    dBu = np.empty((rep_off.size, 2, nm))
     nth = th.size
     _proj(bu, Uu, u, 4, False)
     s = ints[0]
@@ -320,9 +371,15 @@ def run_steps(S, m, h, t0, dt,
                 wd[c] = Wd[j, c]
                 w_a[c] = Wg[j, c] + (i * h) * wd[c]
                 w_b[c] = w_a[c] + h * wd[c]
-            # drive at the step's start B and its slope D
-            _proj(B, Uw, w_a, mw, False)
-            _proj(D, Uw, wd, mw, False)
+            # drive at the step's start B and its slope D (the guideway's, projected once per output step)
+            if j != j_proj:
+                _proj(bw, Uw, Wg[j], mw, False)
+                _proj(bwd, Uw, wd, mw, False)
+                j_proj = j
+            for q in range(nm):
+                for z in range(2):
+                    D[z, q] = bwd[z, q]
+                    B[z, q] = bw[z, q] + (i * h) * bwd[z, q]
             for k in range(4):
                 rep_u[k] = u[k]
             for c in range(8):
@@ -343,16 +400,17 @@ def run_steps(S, m, h, t0, dt,
                 ts = t0 + ints[4] * T
                 tc = t0 + ints[5] * T + tau
                 regular = min(ts, tc) > tau_b + eps
-            if regular:
-                for q in range(nm):
-                    xr = (mu[0, q] * X[0, q] - mu[1, q] * X[1, q] + c1[0, q] * B[0, q] - c1[1, q] * B[1, q]
-                          + c2[0, q] * D[0, q] - c2[1, q] * D[1, q])
-                    xm = (mu[0, q] * X[1, q] + mu[1, q] * X[0, q] + c1[0, q] * B[1, q] + c1[1, q] * B[0, q]
-                          + c2[0, q] * D[1, q] + c2[1, q] * D[0, q])
-                    X[0, q] = xr
-                    X[1, q] = xm
-            else:
-                a = 0.0
+            # the whole step at the command of its start (precomputed multipliers) ...
+            for q in range(nm):
+                xr = (mu[0, q] * X[0, q] - mu[1, q] * X[1, q] + c1[0, q] * B[0, q] - c1[1, q] * B[1, q]
+                      + c2[0, q] * D[0, q] - c2[1, q] * D[1, q])
+                xm = (mu[0, q] * X[1, q] + mu[1, q] * X[0, q] + c1[0, q] * B[1, q] + c1[1, q] * B[0, q]
+                      + c2[0, q] * D[1, q] + c2[1, q] * D[0, q])
+                X[0, q] = xr
+                X[1, q] = xm
+            if not regular:
+                # ... plus each command change's step from its instant on; a sample reads the state
+                # at its instant from the step's start (one set of exponentials per event)
                 while True:
                     ts = t0 + ints[4] * T
                     tc = t0 + ints[5] * T + tau
@@ -362,13 +420,10 @@ def run_steps(S, m, h, t0, dt,
                     off = nxt - tau_a
                     if off > h:
                         off = h
-                    if off < a:
-                        off = a
-                    if off > a:
-                        _piece(X, lam, off - a, B, D)
-                        a = off
+                    if off < 0.0:
+                        off = 0.0
                     if ts <= tc + eps:
-                        _sample(sv, Ls, Lsw, X, w_a, wd, a)
+                        _sample_at(sv, Ls, Lsw, lam, X_a, B, D, off, w_a, wd, nch, rep_off, dBu)
                         for k in range(4):
                             pending[ints[4] % Q, k] = pd[2] * xc[k] + pd[3] * sv[k]
                             xc[k] = pd[0] * xc[k] + pd[1] * sv[k]
@@ -377,16 +432,17 @@ def run_steps(S, m, h, t0, dt,
                         for k in range(4):
                             du[k] = pending[ints[5] % Q, k] - u[k]
                             u[k] = pending[ints[5] % Q, k]
-                        _proj(B, Uu, du, 4, True)
-                        _proj(bu, Uu, du, 4, True)
-                        if nch < rep_off.size:
-                            rep_off[nch] = a
-                            for k in range(4):
-                                rep_du[nch, k] = du[k]
-                        nch += 1
+                        c_ = min(nch, rep_off.size - 1)
+                        _proj(dBu[c_], Uu, du, 4, False)
+                        _add_step(X, lam, h - off, dBu[c_])
+                        for q in range(nm):
+                            bu[0, q] += dBu[c_, 0, q]
+                            bu[1, q] += dBu[c_, 1, q]
+                        rep_off[c_] = off
+                        for k in range(4):
+                            rep_du[c_, k] = du[k]
+                        nch = c_ + 1
                         ints[5] += 1
-                if h > a:
-                    _piece(X, lam, h - a, B, D)
             if r_act > 0:
                 # PECE: the remainder at the predicted end, the correction of its slope, once more
                 for it in range(n_iter):

@@ -50,8 +50,9 @@ def resolve_options(options: ModelOptions | None = None, **overrides) -> ModelOp
 
 def simulate_model(model: str, params: Parameters | None, t: np.ndarray, h: np.ndarray, hs: np.ndarray | None = None,
                    *, options: ModelOptions | None = None, outputs: Sequence[str] | None = None,
-                   method: str = "exponential", **overrides) -> FidelityResult:
-    """Simulate one record with the model named ``model``, from rest (the operating point).
+                   method: str = "exponential", initial: str = "rest", **overrides) -> FidelityResult:
+    """Simulate one record with the model named ``model``, from rest (the operating point) or
+    from the equilibrium at the first input sample.
 
     Parameters
     ----------
@@ -70,6 +71,10 @@ def simulate_model(model: str, params: Parameters | None, t: np.ndarray, h: np.n
     method : {"exponential", "reference"}
         The compiled exponential stepping (default), or the reference integrators (module
         docstring). The ``linear`` model without limits is exact either way.
+    initial : {"rest", "steady"}
+        Start at the operating point (default), or at the model's equilibrium with the inputs
+        held at their first sample (a record that starts on an uneven guideway; exponential
+        method only).
     **overrides
         Fields of :class:`ModelOptions` in SI units (``sample_rate=4000.0``, ``current_limit=5.0``).
 
@@ -87,22 +92,28 @@ def simulate_model(model: str, params: Parameters | None, t: np.ndarray, h: np.n
     names = tuple(OUTPUTS if outputs is None else outputs)
     law = magnet_law(p, opt.static_load, gravity=opt.gravity) if model in ("nonlinear", "sampled-nonlinear") else None
     if model in ("sampled", "sampled-nonlinear"):
-        return simulate_sampled(p, t, h, hs, options=opt, law=law, outputs=names, method=method)
+        return simulate_sampled(p, t, h, hs, options=opt, law=law, outputs=names, method=method, initial=initial)
     if model == "nonlinear":
-        return simulate_continuous(p, t, h, hs, options=opt, law=law, outputs=names, method=method)
-    return _linear(p, t, h, hs, opt, names, method)
+        return simulate_continuous(p, t, h, hs, options=opt, law=law, outputs=names, method=method,
+                                   initial=initial)
+    return _linear(p, t, h, hs, opt, names, method, initial)
 
 
-def _linear(p: Parameters, t, h, hs, opt: ModelOptions, names, method: str = "exponential") -> FidelityResult:
+def _linear(p: Parameters, t, h, hs, opt: ModelOptions, names, method: str = "exponential",
+            initial: str = "rest") -> FidelityResult:
     """The paper's loop: exact, with the contact watch; through the stiff integrator if limited."""
     sys = closed_loop(p, separate_sensor_input=hs is not None)
     rem = Remainder(sys, sys.state_scale, p, opt, None)
     if rem.active:
-        return simulate_continuous(p, t, h, hs, options=opt, law=None, outputs=names, method=method)
+        return simulate_continuous(p, t, h, hs, options=opt, law=None, outputs=names, method=method,
+                                   initial=initial)
     t, dt, w, slopes = prepare_inputs(t, h, hs)
     if hs is None:                       # the paper's loop itself: h feeds magnets and sensors
         w, slopes = w[:, :4], slopes[:, :4]
-    res = simulate(sys, t, w, hold="foh")
+    if initial not in ("rest", "steady"):
+        raise InputError(f"initial: expected 'rest' or 'steady', got {initial!r}")
+    x0 = np.zeros(sys.n_states) if initial == "rest" else np.linalg.solve(sys.A, -sys.B @ w[0])
+    res = simulate(sys, t, w, hold="foh", x0=x0)
     watch = GapWatch(rem.thresholds())
     events, stopped, M, x_final = [], False, t.size, res.x_final
     if watch.enabled:
@@ -114,7 +125,7 @@ def _linear(p: Parameters, t, h, hs, opt: ModelOptions, names, method: str = "ex
             hits = np.flatnonzero(np.any(gaps[1:] <= threshold, axis=1))
             if hits.size:
                 j = int(hits[0]) + 1                    # first sample at or below; crossing in (t_j-1, t_j]
-                x_a = simulate(sys, t[:j], w[:j], hold="foh").x_final if j > 1 else np.zeros(sys.n_states)
+                x_a = simulate(sys, t[:j], w[:j], hold="foh", x0=x0).x_final if j > 1 else x0
 
                 def state_at(sigma):
                     d = discretize(sys, sigma, "foh")

@@ -40,9 +40,9 @@ from .limits import ContactEvent, Remainder
 from .magnet import MagnetLaw
 from .options import ModelOptions
 from .result import FidelityResult
-from .stepping import exponential_run
+from .stepping import equilibrium, exponential_run
 
-__all__ = ["simulate_continuous", "state_scales", "IntegrationError", "METHODS"]
+__all__ = ["simulate_continuous", "state_scales", "IntegrationError", "METHODS", "check_initial"]
 
 #: How the fidelity models are integrated: the compiled exponential stepping, or the reference
 #: (scipy's Radau/BDF for the continuous loop, the piecewise Van Loan stepping for the sampled one).
@@ -77,7 +77,8 @@ def state_scales(states: Sequence[str], p: Parameters) -> np.ndarray:
 
 def simulate_continuous(p: Parameters, t: np.ndarray, h: np.ndarray, hs: np.ndarray | None = None, *,
                         options: ModelOptions | None = None, law: MagnetLaw | None = None,
-                        outputs: Sequence[str] | None = None, method: str = "exponential") -> FidelityResult:
+                        outputs: Sequence[str] | None = None, method: str = "exponential",
+                        initial: str = "rest") -> FidelityResult:
     """The continuous-time loop with a remainder (nonlinear magnet and/or limits), from rest.
 
     Parameters
@@ -94,6 +95,9 @@ def simulate_continuous(p: Parameters, t: np.ndarray, h: np.ndarray, hs: np.ndar
     method : {"exponential", "reference"}
         The compiled exponential stepping (sub-step ``options.max_step``, default 0.1 ms), or
         scipy's stiff integrator (``options.solver``, ``rtol``, ``atol``, ``max_step``).
+    initial : {"rest", "steady"}
+        Start at the operating point, or at the model's equilibrium with the inputs held at their
+        first sample (exponential method only).
 
     Returns
     -------
@@ -103,6 +107,7 @@ def simulate_continuous(p: Parameters, t: np.ndarray, h: np.ndarray, hs: np.ndar
     """
     if method not in METHODS:
         raise InputError(f"method: expected one of {', '.join(METHODS)}, got {method!r}")
+    check_initial(initial, method)
     opt = options or ModelOptions()
     t, dt, w_all, slopes = prepare_inputs(t, h, hs)
     names = tuple(OUTPUTS if outputs is None else outputs)
@@ -113,7 +118,7 @@ def simulate_continuous(p: Parameters, t: np.ndarray, h: np.ndarray, hs: np.ndar
     scale = sys.state_scale
     rem = Remainder(sys, scale, p, opt, law)
     if method == "exponential":
-        return _exponential(sys, rem, p, t, w_all, slopes, hs is None, opt, law, names)
+        return _exponential(sys, rem, p, t, w_all, slopes, hs is None, opt, law, names, initial)
     A, B, E = sys.A, sys.B, rem.E
     N = t.size
     t0 = t[0]
@@ -186,8 +191,16 @@ def simulate_continuous(p: Parameters, t: np.ndarray, h: np.ndarray, hs: np.ndar
                           stopped, info)
 
 
+def check_initial(initial: str, method: str) -> None:
+    """InputError unless ``initial`` is "rest", or "steady" with the exponential method."""
+    if initial not in ("rest", "steady"):
+        raise InputError(f"initial: expected 'rest' or 'steady', got {initial!r}")
+    if initial == "steady" and method != "exponential":
+        raise InputError("initial: 'steady' needs method='exponential'")
+
+
 def _exponential(sys, rem: Remainder, p: Parameters, t, w_all, slopes, same_sensor: bool, opt: ModelOptions,
-                 law, names) -> FidelityResult:
+                 law, names, initial: str = "rest") -> FidelityResult:
     """The compiled exponential stepping of :mod:`.stepping` on the continuous loop."""
     Lx, Lw, Lwd = rem.local_matrices()
     B, D = sys.B, sys.D
@@ -197,18 +210,20 @@ def _exponential(sys, rem: Remainder, p: Parameters, t, w_all, slopes, same_sens
         w, wd = w_all[:, :4], slopes[:, :4]
     else:
         w, wd = w_all, slopes
+    x0 = np.zeros(sys.n_states) if initial == "rest" else equilibrium(sys.A, sys.B, rem, w_all[0])
     watch = GapWatch(rem.thresholds())
-    events, stopped = watch.start(rem.gap(np.zeros(sys.n_states), w_all[0]), t[0])
+    events, stopped = watch.start(rem.gap(x0, w_all[0]), t[0])
     idx = [sys.outputs.index(o) for o in names]
     units = {o: sys.units[o] for o in names}
     if stopped:
-        y = rem.apply_remainder((D[idx] @ w[0])[None, :], names, np.zeros((1, 8)))
-        return FidelityResult(t[:1], y, names, units, np.zeros(sys.n_states), _name(law), tuple(events), True,
+        y = rem.apply_remainder((sys.C[idx] @ x0 + D[idx] @ w[0])[None, :], names,
+                                rem.value(x0, w_all[0], slopes[0])[None, :])
+        return FidelityResult(t[:1], y, names, units, x0, _name(law), tuple(events), True,
                               {"method": "exponential"})
     with threadpoolctl.threadpool_limits(1, user_api="blas"):      # small matrices, skinny products
         run = exponential_run(sys.A, B, None, rem, (Lx, Lw, Lwd, np.zeros((16, 4))), t, w, wd, watch,
                               (sys.C[idx], D[idx].T, np.zeros((4, len(names))), rem.force_outputs(names)),
-                              max_step=opt.max_step)
+                              max_step=opt.max_step, x0=x0)
     y = rem.clip_currents(run.y, names)
     M = y.shape[0]
     info = {"method": "exponential", "sub_step": (t[1] - t[0]) / run.sub_steps, "sub_steps": run.sub_steps,

@@ -51,7 +51,8 @@ from .limits import Remainder
 from .magnet import MagnetLaw
 from .options import DISCRETIZATIONS, ModelOptions
 from .result import FidelityResult
-from .stepping import PieceStepper, SampledSpec, exponential_run
+from .nonlinear import check_initial
+from .stepping import PieceStepper, SampledSpec, equilibrium, exponential_run
 
 __all__ = ["sampled_plant", "DiscretePD", "discrete_pd", "simulate_sampled", "DiscreteSystem", "discrete_plant",
            "sampled_loop", "Margins", "loop_margins", "sampled_margins", "LOOP_DIRECTIONS"]
@@ -174,7 +175,8 @@ def _schedule(t: np.ndarray, T: float, tau: float) -> tuple[np.ndarray, np.ndarr
 
 def simulate_sampled(p: Parameters, t: np.ndarray, h: np.ndarray, hs: np.ndarray | None = None, *,
                      options: ModelOptions | None = None, law: MagnetLaw | None = None,
-                     outputs: Sequence[str] | None = None, method: str = "exponential") -> FidelityResult:
+                     outputs: Sequence[str] | None = None, method: str = "exponential",
+                     initial: str = "rest") -> FidelityResult:
     """Simulate the sampled-data loop from rest (the operating point) on the output times ``t``.
 
     Parameters
@@ -197,6 +199,9 @@ def simulate_sampled(p: Parameters, t: np.ndarray, h: np.ndarray, hs: np.ndarray
         The compiled exponential stepping of :mod:`.stepping` (modal, pieces cut at the samples
         and command changes, the remainder on sub-steps of at most ``options.max_step``, default
         0.1 ms), or the reference stepping by cached Van Loan exponentials (:class:`.PieceStepper`).
+    initial : {"rest", "steady"}
+        Start at the operating point, or at the loop's equilibrium with the inputs held at their
+        first sample (the controller at DC; exponential method only).
 
     Returns
     -------
@@ -206,6 +211,7 @@ def simulate_sampled(p: Parameters, t: np.ndarray, h: np.ndarray, hs: np.ndarray
     """
     if method not in ("exponential", "reference"):
         raise InputError(f"method: expected one of exponential, reference, got {method!r}")
+    check_initial(initial, method)
     opt = options or ModelOptions()
     t, dt, w_hh, slopes_hh = prepare_inputs(t, h, hs)
     names = tuple(OUTPUTS if outputs is None else outputs)
@@ -216,7 +222,7 @@ def simulate_sampled(p: Parameters, t: np.ndarray, h: np.ndarray, hs: np.ndarray
     rem = Remainder(plant, np.ones(plant.n_states), p, opt, law)
     pd = discrete_pd(p, opt.sample_rate, opt.discretization)
     if method == "exponential":
-        return _sampled_exponential(plant, rem, pd, p, t, dt, w_hh, slopes_hh, hs is None, opt, law, names)
+        return _sampled_exponential(plant, rem, pd, p, t, dt, w_hh, slopes_hh, hs is None, opt, law, names, initial)
     stepper = PieceStepper(plant.A, plant.B, rem.E, rem.value_and_jacobian if rem.active else None, rem.n_scale,
                            quantum=dt * 2.0**-30, value=rem.value)
     Cs = plant.C[plant.output_index(series_names("s"))]
@@ -312,7 +318,7 @@ def simulate_sampled(p: Parameters, t: np.ndarray, h: np.ndarray, hs: np.ndarray
 
 
 def _sampled_exponential(plant: LinearSystem, rem: Remainder, pd: DiscretePD, p: Parameters, t, dt, w_hh, slopes_hh,
-                         same_sensor: bool, opt: ModelOptions, law, names) -> FidelityResult:
+                         same_sensor: bool, opt: ModelOptions, law, names, initial: str = "rest") -> FidelityResult:
     """The sampled loop by the compiled exponential stepping (:func:`.stepping.exponential_run`)."""
     Lx, Lw, Lwd = rem.local_matrices()
     B, D = plant.B, plant.D
@@ -323,8 +329,16 @@ def _sampled_exponential(plant: LinearSystem, rem: Remainder, pd: DiscretePD, p:
     Bw, Dw, Lw_g, Lwd_g = fold(B), fold(D), fold(Lw), fold(Lwd)
     w, wd = (w_hh[:, :4], slopes_hh[:, :4]) if same_sensor else (w_hh, slopes_hh)
     watch = GapWatch(rem.thresholds())
-    x0 = np.zeros(plant.n_states)
-    events, stopped = watch.start(rem.gap(x0, np.r_[w_hh[0], np.zeros(4)]), t[0])
+    w0 = np.r_[w_hh[0], np.zeros(4)]
+    x0, u0, xc0 = np.zeros(plant.n_states), np.zeros(4), np.zeros(4)
+    if initial == "steady":                  # the controller at DC: u = G_d(1) s
+        k_dc = pd.d + pd.c * pd.b / (1.0 - pd.a)
+        Cs, Ds = plant.C[s_rows], D[s_rows]
+        x0 = equilibrium(plant.A, B, rem, w0, K=k_dc * Cs, Kw=k_dc * Ds)
+        s0 = Cs @ x0 + Ds @ w0
+        u0, xc0 = k_dc * s0, pd.b * s0 / (1.0 - pd.a)
+        w0[8:] = u0
+    events, stopped = watch.start(rem.gap(x0, w0), t[0])
     spec = SampledSpec(pd.dt, p.tau_s, plant.C[s_rows], Dw[s_rows], (pd.a, pd.b, pd.c, pd.d),
                        1e-9 * min(pd.dt, dt))
     # y = C x + w K_w + u K_u + df K_a in the order of ``names`` (the commands u are their own outputs)
@@ -340,12 +354,12 @@ def _sampled_exponential(plant: LinearSystem, rem: Remainder, pd: DiscretePD, p:
     plant_names = tuple(o if o in plant.outputs else "" for o in names)
     if stopped:
         run, M, x_final = None, 1, x0
-        y = w[:1] @ K_w
+        y = w[:1] @ K_w + u0[None, :] @ K_u + (C_out @ x0)[None, :]
     else:
         with threadpoolctl.threadpool_limits(1, user_api="blas"):    # small matrices, skinny products
             run = exponential_run(plant.A, Bw, B[:, 8:12], rem, (Lx, Lw_g, Lwd_g, Lw[:, 8:12]), t, w, wd, watch,
                                   (C_out, K_w, K_u, rem.force_outputs(plant_names)), max_step=opt.max_step,
-                                  sampled=spec)
+                                  sampled=spec, x0=x0, u0=u0, xc0=xc0)
         y, x_final = run.y, run.x_final
         events, stopped = events + run.events, run.stopped
         M = y.shape[0]

@@ -43,7 +43,8 @@ import scipy.linalg
 
 from ..errors import InputError
 
-__all__ = ["PieceStepper", "ModalForm", "SampledSpec", "StepRun", "exponential_run", "sub_steps", "DEFAULT_STEP"]
+__all__ = ["PieceStepper", "ModalForm", "SampledSpec", "StepRun", "exponential_run", "sub_steps", "DEFAULT_STEP",
+           "equilibrium"]
 
 #: Largest sub-step of the exponential stepping by default [s] (the output step is divided into
 #: equal sub-steps no longer than this).
@@ -164,9 +165,52 @@ class StepRun:
     samples: int
 
 
+def equilibrium(A: np.ndarray, B: np.ndarray, remainder, w0: np.ndarray, *, K: np.ndarray | None = None,
+                Kw: np.ndarray | None = None, iterations: int = 30) -> np.ndarray:
+    """The state where ``A x + B v + E n(x, v, 0) = 0`` with the inputs ``v`` held at ``w0``
+    (Newton's method from the linear equilibrium; the remainder's exact Jacobian).
+
+    Parameters
+    ----------
+    A : ndarray, shape (n, n)
+    B : ndarray, shape (n, m)
+    remainder : Remainder
+    w0 : ndarray, shape (m,)
+        The inputs; for a sampled loop the command entries are replaced by the feedback below.
+    K, Kw : ndarray, shape (4, n) and (4, m), optional
+        A static feedback of the command (the last 4 inputs): ``u = K x + Kw w0`` (the digital
+        controller at DC).
+    """
+    w = np.array(w0, dtype=float)
+    if K is not None:
+        Bu = B[:, -4:]
+        Aeff = A + Bu @ K
+        w[-4:] = 0.0
+        b0 = B @ w + Bu @ (Kw @ w)
+    else:
+        Aeff, b0 = A, B @ w
+    x = np.linalg.solve(Aeff, -b0)
+    if not remainder.active:
+        return x
+    zero = np.zeros_like(w)
+    for _ in range(iterations):
+        v = w.copy()
+        if K is not None:
+            v[-4:] = K @ x + Kw @ w
+        n, J = remainder.value_and_jacobian(x, v, zero)
+        F = Aeff @ x + b0 + remainder.E @ n
+        dx = np.linalg.solve(Aeff + remainder.E @ J, -F)
+        x = x + dx
+        if np.max(np.abs(dx)) <= 1e-15 * max(1.0, np.max(np.abs(x))):
+            break
+    return x
+
+
 def exponential_run(A: np.ndarray, Bw: np.ndarray, Bu: np.ndarray | None, remainder, L: tuple, t: np.ndarray,
                     w: np.ndarray, slopes: np.ndarray, watch, outputs: tuple, *, max_step: float | None = None,
-                    sampled: SampledSpec | None = None, corrections: int = 1, chunk: int = 16384) -> StepRun:
+                    sampled: SampledSpec | None = None, corrections: int = 1, chunk: int = 16384,
+                    x0: np.ndarray | None = None, u0: np.ndarray | None = None,
+                    xc0: np.ndarray | None = None) -> StepRun:
     """Run ``x' = A x + Bw w + Bu u + E n`` from rest on the output times ``t`` (compiled).
 
     The outputs ``y = C x + w Kw + u Ku + df Ka`` are formed chunk by chunk in a second thread
@@ -201,6 +245,10 @@ def exponential_run(A: np.ndarray, Bw: np.ndarray, Bu: np.ndarray | None, remain
         Corrector evaluations per step (1: PECE).
     chunk : int
         Output samples per chunk of the pipeline.
+    x0 : ndarray, shape (n,), optional
+        Initial state (default rest).
+    u0, xc0 : ndarray, shape (4,), optional
+        Initial command and controller states of the sampled loop (default zero).
 
     Returns
     -------
@@ -252,8 +300,13 @@ def exponential_run(A: np.ndarray, Bw: np.ndarray, Bu: np.ndarray | None, remain
         Ls, Lsw = np.zeros((2, 4, nm)), np.zeros((4, Bw.shape[1]))
         pd, T, tau, eps, Q = np.zeros(4), 1.0, 0.0, 0.0, 1
     X = np.zeros((2, nm))
+    if x0 is not None:
+        xi0 = U @ np.asarray(x0, dtype=float)
+        X = np.ascontiguousarray(np.stack([xi0.real, xi0.imag]))
     bn, bn_prev = np.zeros((2, nm)), np.zeros((2, nm))
-    n_a, u, xc = np.zeros(8), np.zeros(4), np.zeros(4)
+    n_a = np.zeros(8)
+    u = np.zeros(4) if u0 is None else np.array(u0, dtype=float)
+    xc = np.zeros(4) if xc0 is None else np.array(xc0, dtype=float)
     pending_u = np.zeros((Q, 4))
     ints = np.zeros(6, dtype=np.int64)
     Z = np.empty((N, 2 * nm))
