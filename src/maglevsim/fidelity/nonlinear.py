@@ -13,15 +13,18 @@ remainder of :mod:`.limits`::
 
 By default (``method="exponential"``) the linear part is propagated exactly in modal coordinates
 and the remainder by the compiled exponential trapezoidal rule of :mod:`.stepping`, at a fixed
-sub-step dividing the output step (``max_step``, default 0.1 ms): second order, with an error that
-is a fraction of the remainder's effect (no floor set by tolerances). ``method="reference"``
-integrates with scipy's ``solve_ivp`` (Radau by default, or BDF) with the exact Jacobian
-``A + E dn/dx``, ``rtol`` (default 1e-8) and ``atol`` per state (default 1e-8 times the state's
-natural scale: ``c_0`` for positions and so on, see :class:`~maglevsim.fidelity.ModelOptions`),
-and a largest step of 10 output steps unless set. Contacts are ``solve_ivp`` events. Measured
-against the exact linear solution (the linear magnet through this path, a 1 mm jump): clearances
-to 1e-7, currents to 3e-6 and accelerations to 1e-4 of their peaks; ``atol=1e-10`` gains a
-factor 10 to 40 for four times the cost.
+sub-step dividing the output step (``max_step``, default 0.1 ms; 1 us with a slew limit): second
+order, with an error that is a fraction of the remainder's effect, so no floor set by tolerances.
+Against an independent DOP853 loop (``tests/fidelity_reference.py``; a jump passing in 5 ms,
+0.1 ms steps) the clearances, currents and accelerations are within 2.5e-5, 3.8e-5, 5.7e-5 of
+their peaks for a 1 mm jump and 3e-7, 5e-7, 8e-7 for a 0.01 mm jump (BENCHMARKS.md).
+``method="reference"`` integrates with scipy's ``solve_ivp`` (Radau by default, or BDF) with the
+exact Jacobian ``A + E dn/dx``, ``rtol`` (default 1e-8) and ``atol`` per state (default 1e-8
+times the state's natural scale: ``c_0`` for positions and so on, see
+:class:`~maglevsim.fidelity.ModelOptions`), and a largest step of 10 output steps unless set;
+contacts are ``solve_ivp`` events. Its absolute tolerance follows the states' scales, not the
+signal: on the same 1 mm jump it is within 5e-8, 5e-7, 8e-7, but on the 0.01 mm jump only
+2e-6, 3e-5, 4e-5 of the peaks (the floor).
 """
 
 from __future__ import annotations

@@ -11,18 +11,20 @@
 
 The continuous part (amplifier, body, anti-aliasing filter; no Pade delay) is simulated exactly:
 time is cut at every output time, sampling instant ``t_k`` and command change ``t_k + tau_s``,
-and each piece is propagated with its matrix exponential (:mod:`.stepping`), the guideway inputs
+and each piece is propagated with its exponential (:mod:`.stepping`), the guideway inputs
 on a first-order hold between output times and the command constant. The command computed from
 the sample at ``t_k`` acts from ``t_k + tau_s`` (an exact delay, of any length) until the next
 one. The output channels are those of the linear loop; here ``s`` is the filter's output (what the
 converter samples) and ``u`` the command acting on the amplifier.
 
-Cost: one matrix exponential per distinct piece length (cached). With the output rate and the
-sampling rate in a simple ratio (10 kHz and 1.82 kHz: 500/91) there are few (183 for the
-paper's 5 s run); otherwise nearly every piece is distinct (about 0.1 ms each). With the nonlinear
-magnet or the limits, the remainder is integrated over each piece by the implicit trapezoidal rule
-of :mod:`.stepping` (second order; ``max_step`` refines it: 2e-5 of the peak clearance with the
-pieces of a 0.1 ms output grid, 3e-7 with 25 us, against a brute force; see BENCHMARKS.md).
+Cost: by default (``method="exponential"``) the compiled modal stepping of :mod:`.stepping`:
+one multiplier per mode for each regular sub-step, and one set of exponentials per sampling
+instant or command change inside a step; with the nonlinear magnet or the limits, the remainder
+by the exponential trapezoidal rule on sub-steps of at most ``max_step`` (default 0.1 ms): 1.6e-6
+of the peak clearance against the brute force for a 1 mm jump on a 0.1 ms output grid, second
+order in the sub-step (BENCHMARKS.md). ``method="reference"`` is the previous stepping: one matrix
+exponential per distinct piece length (cached) and the implicit trapezoidal rule per piece
+(1.7e-5 on the same case).
 
 Margins at the sampling instants: the loop is cut at the plant input (the command ``u_k``) along
 one corner or one body mode, with the other loops closed, giving a discrete-time loop transfer

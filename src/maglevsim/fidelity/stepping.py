@@ -100,7 +100,12 @@ class ModalForm:
         keep = np.concatenate([pair, real])
         Vh = V[:, keep].astype(complex)
         Vh[:, :pair.size] *= 2.0
-        return cls(lam[keep].astype(complex), Vh, Vinv[keep].astype(complex))
+        U = Vinv[keep].astype(complex)
+        # a real mode is real: its rounding-level imaginary parts would be driven and, for an
+        # unstable mode of the open-loop plant (the sampled models), grow to overflow
+        Vh[:, pair.size:] = Vh[:, pair.size:].real
+        U[pair.size:] = U[pair.size:].real
+        return cls(lam[keep].astype(complex), Vh, U)
 
     @property
     def n_modes(self) -> int:
