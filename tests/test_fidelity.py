@@ -159,6 +159,21 @@ def test_sampled_matches_brute_force(params, fs):
     assert np.all(phase < 1e-4 / T + 1e-9)                   # each change in the output step after t_k + tau_s
 
 
+@pytest.mark.parametrize("model", ["sampled", "sampled-nonlinear"])
+def test_sampled_long_record_settles_to_the_statics(params, model):
+    """10 s after a jump the sampled loop rests where MODEL.md's statics put it (the body takes
+    the least-squares fit, c = -W (W^T W)^-1 W^T h); an open-loop mode of the plant (+131/s) must
+    not grow in the modal coordinates over the record."""
+    t = np.arange(0, 10.0 + 1e-9, 1e-3)
+    H = 0.1e-3
+    h = ms.jump(t, 2, H, 0.5, 1.0)
+    res = simulate_model(model, params, t, h, outputs=series_names("c"))
+    assert np.all(np.isfinite(res.y))
+    c_static = H * np.array([-0.25, -0.75, 0.25, -0.25])
+    tol = 1e-9 * H if model == "sampled" else 2e-3 * H            # the magnet's square law moves it
+    assert np.allclose(res.y[-1], c_static, rtol=0, atol=tol)
+
+
 def test_sampled_separate_sensor_input_and_delay_longer_than_a_period(params):
     p = params.replace(tau_s=0.8e-3)                          # 1.46 sampling periods
     t = np.arange(0, 0.02, 1e-4)

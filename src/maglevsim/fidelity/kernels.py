@@ -12,12 +12,15 @@ multiplier per mode over any length ``l``::
 for a drive ``beta(a + r) = beta(a) + r beta'`` that is linear over the piece (the guideway
 inputs on a first-order hold, the held command, and the remainder ``n`` interpolated linearly
 over the step: ``beta = U (B_w w + B_u u + E n)``). That is exact for the linear model and, with
-the remainder predicted by linear extrapolation and corrected once at the step's end (PECE), the
-second-order exponential trapezoidal rule for ``n``.
+the remainder predicted by linear extrapolation and corrected with its value at the predicted
+end (PEC: the corrected end is not evaluated again; re-evaluating it, PECE, measured the same
+accuracy to three digits for twice the evaluations), the second-order exponential trapezoidal
+rule for ``n``.
 
-The sampled models' events (a sample of the filter outputs at ``t0 + k T``, a command change at
-``t0 + k T + tau``) cut the step into pieces whose exponentials are computed on the spot; steps
-without an event use the multipliers precomputed for the regular sub-step ``h``.
+Every step uses the multipliers precomputed for the regular sub-step ``h``; the sampled models'
+events inside it add their share: a command change at ``t0 + k T + tau`` its drive from its
+instant to the step's end, a sample at ``t0 + k T`` reads the filter outputs at its instant from
+the step's start (one set of exponentials per event, computed on the spot).
 
 Gap thresholds (contact, singularity) are checked at the end of every step; on a crossing the
 loop returns with everything needed to integrate the step afresh to any point inside it
@@ -330,6 +333,7 @@ def run_steps(S, m, h, t0, dt,
     sv = np.empty(4)
     du = np.empty(4)
     dBu = np.empty((rep_off.size, 2, nm))
+    grows = np.arange(4)
     nth = th.size
     _proj(bu, Uu, u, 4, False)
     s = ints[0]
@@ -444,7 +448,7 @@ def run_steps(S, m, h, t0, dt,
                         nch = c_ + 1
                         ints[5] += 1
             if r_act > 0:
-                # PECE: the remainder at the predicted end, the correction of its slope, once more
+                # PEC: the remainder at the predicted end corrects the slope (n_iter times); it is carried
                 for it in range(n_iter):
                     _local(loc, rows, Lm, X, Lw, w_b, Lwd, wd, Lu, u)
                     _remainder(loc, prm, n1)
@@ -456,12 +460,15 @@ def run_steps(S, m, h, t0, dt,
                         X[1, q] += c2[0, q] * ci + c2[1, q] * cr
                         bnp[0, q] = bn1[0, q]
                         bnp[1, q] = bn1[1, q]
-                _local(loc, rows, Lm, X, Lw, w_b, Lwd, wd, Lu, u)
-                _remainder(loc, prm, n_a)
                 for q in range(nm):
                     bn_prev[0, q] = bn[0, q]
                     bn_prev[1, q] = bn[1, q]
-                _proj(bn, UE, n_a, r_act, False)
+                    bn[0, q] = bn1[0, q]
+                    bn[1, q] = bn1[1, q]
+                for c in range(8):
+                    n_a[c] = n1[c]
+                if nth > 0:
+                    _local(loc, grows, Lm, X, Lw, w_b, Lwd, wd, Lu, u)
                 ints[3] = 1
             elif nth > 0:
                 _local(loc, rows, Lm, X, Lw, w_b, Lwd, wd, Lu, u)
@@ -493,7 +500,7 @@ def run_steps(S, m, h, t0, dt,
 @numba.njit(cache=True)
 def refine_state(sigma, K, lam, X_a, n_a, u_a, w_a, wd, nch, off, du, Uw, Uu, UE, r_act, Lm, Lw, Lwd, Lu, rows, prm):
     """The modal state (2, nm) ``sigma`` [s] into the step :func:`run_steps` stopped at, integrated
-    afresh in ``K`` equal pieces by the same PECE rule (for locating a crossing where the remainder
+    afresh in ``K`` equal pieces by the same rule (with the end re-evaluated) (for locating a crossing where the remainder
     varies fast, near the magnet's singularity, without the step's own end value)."""
     nm = X_a.shape[1]
     X = X_a.copy()

@@ -230,7 +230,7 @@ def _exponential(sys, rem: Remainder, p: Parameters, t, w_all, slopes, same_sens
     y = rem.clip_currents(run.y, names)
     M = y.shape[0]
     info = {"method": "exponential", "sub_step": (t[1] - t[0]) / run.sub_steps, "sub_steps": run.sub_steps,
-            "stepping": "exponential trapezoidal (PECE), linear part exact" if rem.active else "exact"}
+            "stepping": "exponential trapezoidal (PEC), linear part exact" if rem.active else "exact"}
     return FidelityResult(t[:M], y, names, units, run.x_final, _name(law), tuple(events + run.events),
                           run.stopped, info)
 

@@ -370,7 +370,7 @@ def _sampled_exponential(plant: LinearSystem, rem: Remainder, pd: DiscretePD, p:
     info = {"method": "exponential", "sample_rate_hz": opt.sample_rate, "discretization": opt.discretization,
             "samples": run.samples if run is not None else 1, "sub_steps": run.sub_steps if run is not None else 1,
             "stepping": "exact (modal)" if not rem.active else
-            "exponential trapezoidal (PECE) on sub-steps, linear part exact (modal)"}
+            "exponential trapezoidal (PEC) on sub-steps, linear part exact (modal)"}
     model = "sampled-nonlinear" if law is not None else "sampled"
     return FidelityResult(t[:M], y, names, {o: units[o] for o in names}, x_final, model, tuple(events), stopped, info)
 

@@ -8,7 +8,7 @@ The linear part is propagated exactly in modal coordinates (``A = V diag(lam) V^
 each complex pair kept, as :func:`maglevsim.simulate` does), the inputs on a first-order hold;
 the remainder ``n`` (the magnet beyond eq. 2, limits, contact) is treated as an input, linear over
 each step of fixed length ``h`` (the output step divided into ``m`` equal sub-steps), predicted by
-linear extrapolation and corrected once at the step's end (exponential trapezoidal rule, PECE):
+linear extrapolation and corrected once at the step's end (exponential trapezoidal rule, PEC):
 second order in ``h``, exact where ``n = 0``. (A quadratic interpolation of ``n`` gains little:
 the guideway inputs' first-order hold, which ``n`` follows through the gap, has a kink at every
 output time, and it measured 30 % less error, still of second order.) Because the linear part is exact, the error is a
@@ -247,7 +247,7 @@ def exponential_run(A: np.ndarray, Bw: np.ndarray, Bu: np.ndarray | None, remain
     sampled : SampledSpec, optional
         The digital controller; None for the continuous loop.
     corrections : int
-        Corrector evaluations per step (1: PECE).
+        Corrector evaluations per step (1: PEC).
     chunk : int
         Output samples per chunk of the pipeline.
     x0 : ndarray, shape (n,), optional
