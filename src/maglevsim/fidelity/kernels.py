@@ -39,7 +39,7 @@ import math
 import numba
 import numpy as np
 
-__all__ = ["phi_functions", "run_steps", "refine_state", "local_values"]
+__all__ = ["phi_functions", "run_steps", "refine_state"]
 
 #: Floating-point licences of the compiled loops: reassociation (vectorized sums) and fused
 #: multiply-adds; no assumption about NaN or infinity (the limits that are off are infinite).
@@ -154,14 +154,6 @@ def _local(loc, rows, Lm, X, Lw, w, Lwd, wd, Lu, u):
         for c in range(u.size):
             acc += Lu[r, c] * u[c]
         loc[r] = acc
-
-
-@numba.njit(cache=True)
-def local_values(rows, Lm, X, Lw, w, Lwd, wd, Lu, u):
-    """The local variables ``[g, g', i, i']`` (16,) at one state (rows not asked are zero)."""
-    loc = np.zeros(16)
-    _local(loc, rows, Lm, X, Lw, w, Lwd, wd, Lu, u)
-    return loc
 
 
 @numba.njit(cache=True, nogil=True, fastmath=_FAST)

@@ -15,7 +15,8 @@ output time, and it measured 30 % less error, still of second order.) Because th
 fraction of the remainder's effect, and falls with it: small jumps are as accurate, relative to
 their signals, as large ones. The sampled models' sampling instants and command changes cut the
 steps into pieces whose exponentials are computed on the spot (:mod:`.kernels`). Gap thresholds
-are checked at every step's end and located inside it by root-finding on the replayed step.
+are checked at every step's end and located inside it by root-finding on the step integrated
+afresh in finer pieces.
 
 Reference stepping over pieces
 ------------------------------
@@ -63,7 +64,15 @@ _COND_LIMIT = 1e8
 
 
 def sub_steps(dt: float, max_step: float | None) -> int:
-    """Number of equal sub-steps of an output step ``dt`` [s], each at most ``max_step`` [s]."""
+    """Number of equal sub-steps of an output step, each at most ``max_step``.
+
+    Parameters
+    ----------
+    dt : float, [s]
+        The output step.
+    max_step : float or None, [s]
+        The largest sub-step; None for :data:`DEFAULT_STEP`.
+    """
     h_max = DEFAULT_STEP if max_step is None else max_step
     return max(1, int(math.ceil(dt / h_max * (1 - 1e-12))))
 
@@ -185,6 +194,12 @@ def equilibrium(A: np.ndarray, B: np.ndarray, remainder, w0: np.ndarray, *, K: n
     K, Kw : ndarray, shape (4, n) and (4, m), optional
         A static feedback of the command (the last 4 inputs): ``u = K x + Kw w0`` (the digital
         controller at DC).
+    iterations : int
+        Most Newton steps.
+
+    Returns
+    -------
+    ndarray, shape (n,)
     """
     w = np.array(w0, dtype=float)
     if K is not None:
@@ -260,7 +275,6 @@ def exponential_run(A: np.ndarray, Bw: np.ndarray, Bu: np.ndarray | None, remain
     StepRun
     """
     from . import kernels
-    from .limits import ContactEvent  # noqa: F401  (events are built by the watch)
 
     N = t.size
     dt = (t[-1] - t[0]) / (N - 1)
