@@ -45,6 +45,10 @@ __all__ = ["phi_functions", "run_steps", "refine_state"]
 #: multiply-adds; no assumption about NaN or infinity (the limits that are off are infinite).
 _FAST = {"reassoc", "contract"}
 
+#: Event offsets inside a step are rounded to multiples of this [s] (2^-44 s, 5.7e-14 s: a shift of
+#: the state by at most 3e-14 s times its rate) for the cache of their exponentials.
+QUANTUM = 2.0 ** -44
+
 #: Below this ``|lam l|`` the p-functions are summed as their Taylor series (no cancellation).
 _SERIES = 0.5
 
@@ -217,26 +221,45 @@ def _sample(sv, Ls, Lsw, X, w_a, wd, a):
 
 
 @numba.njit(cache=True, nogil=True, fastmath=_FAST)
-def _add_step(X, lam, length, Bc):
-    """In place: ``X += length p1(lam length) Bc`` (a constant drive ``Bc`` over the last ``length``)."""
-    if length <= 0.0:
-        return
-    for q in range(X.shape[1]):
-        if lam[1, q] == 0.0:
-            e, p1, p2 = _phi_real(lam[0, q] * length)
-            X[0, q] += length * p1 * Bc[0, q]
-            X[1, q] += length * p1 * Bc[1, q]
-        else:
-            e, p1, p2 = _phi(complex(lam[0, q], lam[1, q]) * length)
-            v = length * p1 * complex(Bc[0, q], Bc[1, q])
-            X[0, q] += v.real
-            X[1, q] += v.imag
+def _coefficients(cache_key, cache_val, lam, length):
+    """Slot of ``cache_val`` holding ``[exp(lam l), l p1(lam l), l^2 p2(lam l)]`` (each (2, nm)) for
+    the length ``l`` rounded to :data:`QUANTUM` (the sampling instants of a rate in a simple ratio
+    to the output rate repeat: 91 distinct offsets for 1.82 kHz on a 0.1 ms grid)."""
+    key = int(length / QUANTUM + 0.5)
+    slot = key % cache_key.size
+    if cache_key[slot] != key:
+        l = key * QUANTUM
+        for q in range(lam.shape[1]):
+            if lam[1, q] == 0.0:
+                e, p1, p2 = _phi_real(lam[0, q] * l)
+                cache_val[slot, 0, 0, q], cache_val[slot, 0, 1, q] = e, 0.0
+                cache_val[slot, 1, 0, q], cache_val[slot, 1, 1, q] = l * p1, 0.0
+                cache_val[slot, 2, 0, q], cache_val[slot, 2, 1, q] = l * l * p2, 0.0
+            else:
+                ec, p1c, p2c = _phi(complex(lam[0, q], lam[1, q]) * l)
+                v1, v2 = l * p1c, l * l * p2c
+                cache_val[slot, 0, 0, q], cache_val[slot, 0, 1, q] = ec.real, ec.imag
+                cache_val[slot, 1, 0, q], cache_val[slot, 1, 1, q] = v1.real, v1.imag
+                cache_val[slot, 2, 0, q], cache_val[slot, 2, 1, q] = v2.real, v2.imag
+        cache_key[slot] = key
+    return slot
 
 
 @numba.njit(cache=True, nogil=True, fastmath=_FAST)
-def _sample_at(sv, Ls, Lsw, lam, X_a, B, D, off, w_a, wd, nch, offs, dBu):
-    """The four sampled signals ``off`` into the step: the state propagated from the step's start
-    ``X_a`` with the drive ``B + r D`` and the step's earlier command changes ``dBu`` (at ``offs``)."""
+def _add_step(X, cf, Bc):
+    """In place: ``X += l p1(lam l) Bc`` (a constant drive ``Bc`` over the step's last ``l``; ``cf``
+    the coefficients of ``l``)."""
+    for q in range(X.shape[1]):
+        ar, ai = cf[1, 0, q], cf[1, 1, q]
+        X[0, q] += ar * Bc[0, q] - ai * Bc[1, q]
+        X[1, q] += ar * Bc[1, q] + ai * Bc[0, q]
+
+
+@numba.njit(cache=True, nogil=True, fastmath=_FAST)
+def _sample_at(sv, Ls, Lsw, lam, X_a, B, D, off, cf, w_a, wd, nch, offs, dBu):
+    """The four sampled signals ``off`` into the step (``cf`` the coefficients of ``off``): the state
+    propagated from the step's start ``X_a`` with the drive ``B + r D`` and the step's earlier
+    command changes ``dBu`` (at ``offs``)."""
     nm = X_a.shape[1]
     for k in range(4):
         acc = 0.0
@@ -244,15 +267,11 @@ def _sample_at(sv, Ls, Lsw, lam, X_a, B, D, off, w_a, wd, nch, offs, dBu):
             acc += Lsw[k, c] * (w_a[c] + off * wd[c])
         sv[k] = acc
     for q in range(nm):
-        if lam[1, q] == 0.0:
-            e, p1, p2 = _phi_real(lam[0, q] * off)
-            xr = e * X_a[0, q] + off * p1 * B[0, q] + off * off * p2 * D[0, q]
-            xm = e * X_a[1, q] + off * p1 * B[1, q] + off * off * p2 * D[1, q]
-        else:
-            e, p1, p2 = _phi(complex(lam[0, q], lam[1, q]) * off)
-            v = (e * complex(X_a[0, q], X_a[1, q]) + off * p1 * complex(B[0, q], B[1, q])
-                 + off * off * p2 * complex(D[0, q], D[1, q]))
-            xr, xm = v.real, v.imag
+        er, ei = cf[0, 0, q], cf[0, 1, q]
+        ar, ai = cf[1, 0, q], cf[1, 1, q]
+        br, bi = cf[2, 0, q], cf[2, 1, q]
+        xr = er * X_a[0, q] - ei * X_a[1, q] + ar * B[0, q] - ai * B[1, q] + br * D[0, q] - bi * D[1, q]
+        xm = er * X_a[1, q] + ei * X_a[0, q] + ar * B[1, q] + ai * B[0, q] + br * D[1, q] + bi * D[0, q]
         for c in range(nch):
             if offs[c] < off:
                 l = off - offs[c]
@@ -286,7 +305,7 @@ def run_steps(S, m, h, t0, dt,
               th, below,
               X, bn, bn_prev, n_a, u, xc, pending, ints,
               Zout, Uout, Nout,
-              rep_x, rep_off, rep_du, rep_int, rep_gap, rep_u, rep_n):
+              rep_x, rep_off, rep_du, rep_int, rep_gap, rep_u, rep_n, cache_key, cache_val):
     """Steps ``ints[0] .. S - 1`` of length ``h`` (``m`` per output step ``dt``), in place.
 
     Modal arrays: ``lam``, ``mu``, ``c1``, ``c2`` (2, nm) (the eigenvalues and the regular step's
@@ -298,6 +317,9 @@ def run_steps(S, m, h, t0, dt,
     projected remainder at this and the previous step's end; ``n_a`` (8,) the remainder; ``u``
     (4,) the command; ``xc`` (4,) the controller's states; ``pending`` (Q, 4) commands waiting for
     their change; ``ints = [step, started, post_pending, have_prev, next_sample, next_change]``.
+
+    ``cache_key`` (K,) int64 (start at -1), ``cache_val`` (K, 3, 2, nm): the exponentials of the
+    events' offsets (:func:`_coefficients`).
 
     Outputs at output ``j``: ``Zout[j] = [Re xi, Im xi]``, ``Uout[j] = u``, ``Nout[j] = n``.
 
@@ -419,7 +441,8 @@ def run_steps(S, m, h, t0, dt,
                     if off < 0.0:
                         off = 0.0
                     if ts <= tc + eps:
-                        _sample_at(sv, Ls, Lsw, lam, X_a, B, D, off, w_a, wd, nch, rep_off, dBu)
+                        slot = _coefficients(cache_key, cache_val, lam, off)
+                        _sample_at(sv, Ls, Lsw, lam, X_a, B, D, off, cache_val[slot], w_a, wd, nch, rep_off, dBu)
                         for k in range(4):
                             pending[ints[4] % Q, k] = pd[2] * xc[k] + pd[3] * sv[k]
                             xc[k] = pd[0] * xc[k] + pd[1] * sv[k]
@@ -430,7 +453,9 @@ def run_steps(S, m, h, t0, dt,
                             u[k] = pending[ints[5] % Q, k]
                         c_ = min(nch, rep_off.size - 1)
                         _proj(dBu[c_], Uu, du, 4, False)
-                        _add_step(X, lam, h - off, dBu[c_])
+                        if h > off:
+                            slot = _coefficients(cache_key, cache_val, lam, h - off)
+                            _add_step(X, cache_val[slot], dBu[c_])
                         for q in range(nm):
                             bu[0, q] += dBu[c_, 0, q]
                             bu[1, q] += dBu[c_, 1, q]

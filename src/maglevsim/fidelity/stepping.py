@@ -334,6 +334,7 @@ def exponential_run(A: np.ndarray, Bw: np.ndarray, Bu: np.ndarray | None, remain
     rep_x = np.zeros((2, nm))
     rep_off, rep_du, rep_int = np.zeros(8), np.zeros((8, 4)), np.zeros(1, dtype=np.int64)
     rep_gap, rep_u, rep_n = np.zeros(4), np.zeros(4), np.zeros(8)
+    cache_key, cache_val = np.full(512, -1, dtype=np.int64), np.zeros((512, 3, 2, nm))
     w = np.ascontiguousarray(w, dtype=float)
     slopes = np.ascontiguousarray(slopes, dtype=float)
     S = (N - 1) * m
@@ -363,7 +364,8 @@ def exponential_run(A: np.ndarray, Bw: np.ndarray, Bu: np.ndarray | None, remain
             status = kernels.run_steps(S_to, m, h, float(t[0]), dt, lam, mu, c1, c2, Uw, Uu, UE, r_act, Lm, Lw, Lwd,
                                        Lu, rows, corrections, w, slopes, prm, sampled is not None, T, tau, eps, Ls,
                                        Lsw, pd, Q, th, below, X, bn, bn_prev, n_a, u, xc, pending_u, ints, Z, Uo, No,
-                                       rep_x, rep_off, rep_du, rep_int, rep_gap, rep_u, rep_n)
+                                       rep_x, rep_off, rep_du, rep_int, rep_gap, rep_u, rep_n, cache_key,
+                                       cache_val)
             if status == 0:
                 j_new = S_to // m + 1                      # outputs 0 .. S_to / m are recorded
                 pending.append(pool.submit(consume, j_done, j_new))
