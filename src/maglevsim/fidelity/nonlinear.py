@@ -1,4 +1,5 @@
-"""The continuous loop with the nonlinear magnet and the limits, by a stiff integrator.
+"""The continuous loop with the nonlinear magnet and the limits: compiled exponential stepping
+(default) or a stiff integrator (``method="reference"``).
 
 The state and the linear part are those of the paper's closed loop
 (:func:`maglevsim.closed_loop`, balanced realization, inputs ``h`` and ``hs``); the magnet's
@@ -10,13 +11,20 @@ remainder of :mod:`.limits`::
     body (eq. 6, forces relative to the static load, gravity balanced by F_0 at g = i = 0):
         M q'' = W^T (f(g, i*) - F_0 + f_contact)
 
-integrated with scipy's ``solve_ivp`` (Radau by default, or BDF) with the exact Jacobian
-``A + E dn/dx``, ``rtol`` (default 1e-8) and ``atol`` per state (default 1e-8 times the state's
-natural scale: ``c_0`` for positions and so on, see :class:`~maglevsim.fidelity.ModelOptions`),
-and a largest step of 10 output steps unless set. Contacts are ``solve_ivp`` events. Measured
-against the exact linear solution (the linear magnet through this path, a 1 mm jump): clearances
-to 1e-7, currents to 3e-6 and accelerations to 1e-4 of their peaks; ``atol=1e-10`` gains a
-factor 10 to 40 for four times the cost.
+By default (``method="exponential"``) the linear part is propagated exactly in modal coordinates
+and the remainder by the compiled exponential trapezoidal rule of :mod:`.stepping`, at a fixed
+sub-step dividing the output step (``max_step``, default 0.1 ms; 1 us with a slew limit): second
+order, with an error that is a fraction of the remainder's effect, so no floor set by tolerances.
+Against an independent DOP853 loop (``tests/fidelity_reference.py``; a jump passing in 5 ms,
+0.1 ms steps) the clearances, currents and accelerations are within 2.5e-5, 3.8e-5, 5.7e-5 of
+their peaks for a 1 mm jump and 3e-7, 5e-7, 8e-7 for a 0.01 mm jump (BENCHMARKS.md).
+``method="reference"`` integrates with scipy's ``solve_ivp`` (Radau by default, or BDF) with the
+exact Jacobian ``A + E dn/dx``, ``rtol`` (default 1e-8) and ``atol`` per state (default 1e-8
+times the state's natural scale: ``c_0`` for positions and so on, see
+:class:`~maglevsim.fidelity.ModelOptions`), and a largest step of 10 output steps unless set;
+contacts are ``solve_ivp`` events. Its absolute tolerance follows the states' scales, not the
+signal: on the same 1 mm jump it is within 5e-8, 5e-7, 8e-7, but on the 0.01 mm jump only
+2e-6, 3e-5, 4e-5 of the peaks (the floor).
 """
 
 from __future__ import annotations
@@ -25,6 +33,7 @@ from typing import Sequence
 
 import numpy as np
 import scipy.integrate
+import threadpoolctl
 
 from ..errors import InputError, MaglevError
 from ..loop import OUTPUTS, closed_loop
@@ -34,8 +43,13 @@ from .limits import ContactEvent, Remainder
 from .magnet import MagnetLaw
 from .options import ModelOptions
 from .result import FidelityResult
+from .stepping import equilibrium, exponential_run
 
-__all__ = ["simulate_continuous", "state_scales", "IntegrationError"]
+__all__ = ["simulate_continuous", "state_scales", "IntegrationError", "METHODS", "check_initial"]
+
+#: How the fidelity models are integrated: the compiled exponential stepping, or the reference
+#: (scipy's Radau/BDF for the continuous loop, the piecewise Van Loan stepping for the sampled one).
+METHODS: tuple[str, ...] = ("exponential", "reference")
 
 #: Reference rate for the natural scale of velocity states [1/s].
 RATE_SCALE = 100.0
@@ -66,7 +80,8 @@ def state_scales(states: Sequence[str], p: Parameters) -> np.ndarray:
 
 def simulate_continuous(p: Parameters, t: np.ndarray, h: np.ndarray, hs: np.ndarray | None = None, *,
                         options: ModelOptions | None = None, law: MagnetLaw | None = None,
-                        outputs: Sequence[str] | None = None) -> FidelityResult:
+                        outputs: Sequence[str] | None = None, method: str = "exponential",
+                        initial: str = "rest") -> FidelityResult:
     """The continuous-time loop with a remainder (nonlinear magnet and/or limits), from rest.
 
     Parameters
@@ -80,12 +95,22 @@ def simulate_continuous(p: Parameters, t: np.ndarray, h: np.ndarray, hs: np.ndar
     law : MagnetLaw, optional
         The nonlinear magnet; None keeps eq. 2 (the linear model with limits).
     outputs : sequence of str, optional
+    method : {"exponential", "reference"}
+        The compiled exponential stepping (sub-step ``options.max_step``, default 0.1 ms), or
+        scipy's stiff integrator (``options.solver``, ``rtol``, ``atol``, ``max_step``).
+    initial : {"rest", "steady"}
+        Start at the operating point, or at the model's equilibrium with the inputs held at their
+        first sample (exponential method only).
 
     Returns
     -------
     FidelityResult
-        ``info``: solver, tolerances, steps (``nfev``, ``njev``, ``nlu``).
+        ``info``: method, sub-step (exponential); solver, tolerances, steps (``nfev``, ``njev``,
+        ``nlu``) for the reference.
     """
+    if method not in METHODS:
+        raise InputError(f"method: expected one of {', '.join(METHODS)}, got {method!r}")
+    check_initial(initial, method)
     opt = options or ModelOptions()
     t, dt, w_all, slopes = prepare_inputs(t, h, hs)
     names = tuple(OUTPUTS if outputs is None else outputs)
@@ -95,6 +120,8 @@ def simulate_continuous(p: Parameters, t: np.ndarray, h: np.ndarray, hs: np.ndar
     sys = closed_loop(p, separate_sensor_input=True)
     scale = sys.state_scale
     rem = Remainder(sys, scale, p, opt, law)
+    if method == "exponential":
+        return _exponential(sys, rem, p, t, w_all, slopes, hs is None, opt, law, names, initial)
     A, B, E = sys.A, sys.B, rem.E
     N = t.size
     t0 = t[0]
@@ -165,6 +192,47 @@ def simulate_continuous(p: Parameters, t: np.ndarray, h: np.ndarray, hs: np.ndar
             "nfev": int(sol.nfev), "njev": int(sol.njev), "nlu": int(sol.nlu)}
     return FidelityResult(t[:M], y, names, {o: sys.units[o] for o in names}, x_final, _name(law), tuple(events),
                           stopped, info)
+
+
+def check_initial(initial: str, method: str) -> None:
+    """InputError unless ``initial`` is "rest", or "steady" with the exponential method."""
+    if initial not in ("rest", "steady"):
+        raise InputError(f"initial: expected 'rest' or 'steady', got {initial!r}")
+    if initial == "steady" and method != "exponential":
+        raise InputError("initial: 'steady' needs method='exponential'")
+
+
+def _exponential(sys, rem: Remainder, p: Parameters, t, w_all, slopes, same_sensor: bool, opt: ModelOptions,
+                 law, names, initial: str = "rest") -> FidelityResult:
+    """The compiled exponential stepping of :mod:`.stepping` on the continuous loop."""
+    Lx, Lw, Lwd = rem.local_matrices()
+    B, D = sys.B, sys.D
+    if same_sensor:                          # h feeds magnets and sensors: four inputs
+        fold = lambda M: M[:, :4] + M[:, 4:8]                                # noqa: E731
+        B, D, Lw, Lwd = fold(B), fold(D), fold(Lw), fold(Lwd)
+        w, wd = w_all[:, :4], slopes[:, :4]
+    else:
+        w, wd = w_all, slopes
+    x0 = np.zeros(sys.n_states) if initial == "rest" else equilibrium(sys.A, sys.B, rem, w_all[0])
+    watch = GapWatch(rem.thresholds())
+    events, stopped = watch.start(rem.gap(x0, w_all[0]), t[0])
+    idx = [sys.outputs.index(o) for o in names]
+    units = {o: sys.units[o] for o in names}
+    if stopped:
+        y = rem.apply_remainder((sys.C[idx] @ x0 + D[idx] @ w[0])[None, :], names,
+                                rem.value(x0, w_all[0], slopes[0])[None, :])
+        return FidelityResult(t[:1], y, names, units, x0, _name(law), tuple(events), True,
+                              {"method": "exponential"})
+    with threadpoolctl.threadpool_limits(1, user_api="blas"):      # small matrices, skinny products
+        run = exponential_run(sys.A, B, None, rem, (Lx, Lw, Lwd, np.zeros((16, 4))), t, w, wd, watch,
+                              (sys.C[idx], D[idx].T, np.zeros((4, len(names))), rem.force_outputs(names)),
+                              max_step=opt.max_step, x0=x0)
+    y = rem.clip_currents(run.y, names)
+    M = y.shape[0]
+    info = {"method": "exponential", "sub_step": (t[1] - t[0]) / run.sub_steps, "sub_steps": run.sub_steps,
+            "stepping": "exponential trapezoidal (PEC), linear part exact" if rem.active else "exact"}
+    return FidelityResult(t[:M], y, names, units, run.x_final, _name(law), tuple(events + run.events),
+                          run.stopped, info)
 
 
 def _name(law) -> str:

@@ -11,18 +11,20 @@
 
 The continuous part (amplifier, body, anti-aliasing filter; no Pade delay) is simulated exactly:
 time is cut at every output time, sampling instant ``t_k`` and command change ``t_k + tau_s``,
-and each piece is propagated with its matrix exponential (:mod:`.stepping`), the guideway inputs
+and each piece is propagated with its exponential (:mod:`.stepping`), the guideway inputs
 on a first-order hold between output times and the command constant. The command computed from
 the sample at ``t_k`` acts from ``t_k + tau_s`` (an exact delay, of any length) until the next
 one. The output channels are those of the linear loop; here ``s`` is the filter's output (what the
 converter samples) and ``u`` the command acting on the amplifier.
 
-Cost: one matrix exponential per distinct piece length (cached). With the output rate and the
-sampling rate in a simple ratio (10 kHz and 1.82 kHz: 500/91) there are few (183 for the
-paper's 5 s run); otherwise nearly every piece is distinct (about 0.1 ms each). With the nonlinear
-magnet or the limits, the remainder is integrated over each piece by the implicit trapezoidal rule
-of :mod:`.stepping` (second order; ``max_step`` refines it: 2e-5 of the peak clearance with the
-pieces of a 0.1 ms output grid, 3e-7 with 25 us, against a brute force; see BENCHMARKS.md).
+Cost: by default (``method="exponential"``) the compiled modal stepping of :mod:`.stepping`:
+one multiplier per mode for each regular sub-step, and one set of exponentials per sampling
+instant or command change inside a step; with the nonlinear magnet or the limits, the remainder
+by the exponential trapezoidal rule on sub-steps of at most ``max_step`` (default 0.1 ms): 1.6e-6
+of the peak clearance against the brute force for a 1 mm jump on a 0.1 ms output grid, second
+order in the sub-step (BENCHMARKS.md). ``method="reference"`` is the previous stepping: one matrix
+exponential per distinct piece length (cached) and the implicit trapezoidal rule per piece
+(1.7e-5 on the same case).
 
 The loop at the sampling instants: :func:`discrete_plant` is the continuous part seen from the
 held commands ``u_k`` to the samples ``s_k``, :func:`discrete_pd` the controller; their loops
@@ -37,6 +39,7 @@ from typing import Sequence
 
 import numpy as np
 import scipy.signal
+import threadpoolctl
 
 from ..blocks import amplifier, anti_aliasing_filter, body, pd_controller
 from ..errors import InputError, ParameterError
@@ -48,7 +51,8 @@ from .limits import Remainder
 from .magnet import MagnetLaw
 from .options import DISCRETIZATIONS, ModelOptions
 from .result import FidelityResult
-from .stepping import PieceStepper
+from .nonlinear import check_initial
+from .stepping import PieceStepper, SampledSpec, equilibrium, exponential_run
 
 __all__ = ["sampled_plant", "DiscretePD", "discrete_pd", "simulate_sampled", "DiscreteSystem", "discrete_plant"]
 
@@ -160,7 +164,8 @@ def _schedule(t: np.ndarray, T: float, tau: float) -> tuple[np.ndarray, np.ndarr
 
 def simulate_sampled(p: Parameters, t: np.ndarray, h: np.ndarray, hs: np.ndarray | None = None, *,
                      options: ModelOptions | None = None, law: MagnetLaw | None = None,
-                     outputs: Sequence[str] | None = None) -> FidelityResult:
+                     outputs: Sequence[str] | None = None, method: str = "exponential",
+                     initial: str = "rest") -> FidelityResult:
     """Simulate the sampled-data loop from rest (the operating point) on the output times ``t``.
 
     Parameters
@@ -179,12 +184,23 @@ def simulate_sampled(p: Parameters, t: np.ndarray, h: np.ndarray, hs: np.ndarray
         The nonlinear magnet (the ``sampled-nonlinear`` model); default the linear eq. 2.
     outputs : sequence of str, optional
         Channels; default :data:`maglevsim.OUTPUTS`.
+    method : {"exponential", "reference"}
+        The compiled exponential stepping of :mod:`.stepping` (modal, pieces cut at the samples
+        and command changes, the remainder on sub-steps of at most ``options.max_step``, default
+        0.1 ms), or the reference stepping by cached Van Loan exponentials (:class:`.PieceStepper`).
+    initial : {"rest", "steady"}
+        Start at the operating point, or at the loop's equilibrium with the inputs held at their
+        first sample (the controller at DC; exponential method only).
 
     Returns
     -------
     FidelityResult
-        ``info`` holds the number of samples and matrix exponentials.
+        ``info`` holds the method and the number of samples (and of matrix exponentials for the
+        reference).
     """
+    if method not in ("exponential", "reference"):
+        raise InputError(f"method: expected one of exponential, reference, got {method!r}")
+    check_initial(initial, method)
     opt = options or ModelOptions()
     t, dt, w_hh, slopes_hh = prepare_inputs(t, h, hs)
     names = tuple(OUTPUTS if outputs is None else outputs)
@@ -194,6 +210,8 @@ def simulate_sampled(p: Parameters, t: np.ndarray, h: np.ndarray, hs: np.ndarray
     plant = sampled_plant(p)
     rem = Remainder(plant, np.ones(plant.n_states), p, opt, law)
     pd = discrete_pd(p, opt.sample_rate, opt.discretization)
+    if method == "exponential":
+        return _sampled_exponential(plant, rem, pd, p, t, dt, w_hh, slopes_hh, hs is None, opt, law, names, initial)
     stepper = PieceStepper(plant.A, plant.B, rem.E, rem.value_and_jacobian if rem.active else None, rem.n_scale,
                            quantum=dt * 2.0**-30, value=rem.value)
     Cs = plant.C[plant.output_index(series_names("s"))]
@@ -286,6 +304,62 @@ def simulate_sampled(p: Parameters, t: np.ndarray, h: np.ndarray, hs: np.ndarray
             "stepping": "exact" if not rem.active else "exponential trapezoidal (remainder)"}
     model = "sampled-nonlinear" if law is not None else "sampled"
     return FidelityResult(t[:M], y, names, {o: units[o] for o in names}, x.copy(), model, tuple(events), stopped, info)
+
+
+def _sampled_exponential(plant: LinearSystem, rem: Remainder, pd: DiscretePD, p: Parameters, t, dt, w_hh, slopes_hh,
+                         same_sensor: bool, opt: ModelOptions, law, names, initial: str = "rest") -> FidelityResult:
+    """The sampled loop by the compiled exponential stepping (:func:`.stepping.exponential_run`)."""
+    Lx, Lw, Lwd = rem.local_matrices()
+    B, D = plant.B, plant.D
+    s_rows = plant.output_index(series_names("s"))
+    if np.any(D[s_rows][:, 8:] != 0):
+        raise InputError("sampled plant: the filter output must not feed through from the command")
+    fold = (lambda M: M[:, :4] + M[:, 4:8]) if same_sensor else (lambda M: M[:, :8])     # noqa: E731
+    Bw, Dw, Lw_g, Lwd_g = fold(B), fold(D), fold(Lw), fold(Lwd)
+    w, wd = (w_hh[:, :4], slopes_hh[:, :4]) if same_sensor else (w_hh, slopes_hh)
+    watch = GapWatch(rem.thresholds())
+    w0 = np.r_[w_hh[0], np.zeros(4)]
+    x0, u0, xc0 = np.zeros(plant.n_states), np.zeros(4), np.zeros(4)
+    if initial == "steady":                  # the controller at DC: u = G_d(1) s
+        k_dc = pd.d + pd.c * pd.b / (1.0 - pd.a)
+        Cs, Ds = plant.C[s_rows], D[s_rows]
+        x0 = equilibrium(plant.A, B, rem, w0, K=k_dc * Cs, Kw=k_dc * Ds)
+        s0 = Cs @ x0 + Ds @ w0
+        u0, xc0 = k_dc * s0, pd.b * s0 / (1.0 - pd.a)
+        w0[8:] = u0
+    events, stopped = watch.start(rem.gap(x0, w0), t[0])
+    spec = SampledSpec(pd.dt, p.tau_s, plant.C[s_rows], Dw[s_rows], (pd.a, pd.b, pd.c, pd.d),
+                       1e-9 * min(pd.dt, dt))
+    # y = C x + w K_w + u K_u + df K_a in the order of ``names`` (the commands u are their own outputs)
+    p_out = len(names)
+    K_w, K_u = np.zeros((Dw.shape[1], p_out)), np.zeros((4, p_out))
+    C_out = np.zeros((p_out, plant.n_states))
+    for col, name in enumerate(names):
+        if name in plant.outputs:
+            r = plant.outputs.index(name)
+            C_out[col], K_w[:, col], K_u[:, col] = plant.C[r], Dw[r], D[r, 8:12]
+        else:
+            K_u[int(name[1:]) - 1, col] = 1.0                   # u1..u4
+    plant_names = tuple(o if o in plant.outputs else "" for o in names)
+    if stopped:
+        run, M, x_final = None, 1, x0
+        y = w[:1] @ K_w + u0[None, :] @ K_u + (C_out @ x0)[None, :]
+    else:
+        with threadpoolctl.threadpool_limits(1, user_api="blas"):    # small matrices, skinny products
+            run = exponential_run(plant.A, Bw, B[:, 8:12], rem, (Lx, Lw_g, Lwd_g, Lw[:, 8:12]), t, w, wd, watch,
+                                  (C_out, K_w, K_u, rem.force_outputs(plant_names)), max_step=opt.max_step,
+                                  sampled=spec, x0=x0, u0=u0, xc0=xc0)
+        y, x_final = run.y, run.x_final
+        events, stopped = events + run.events, run.stopped
+        M = y.shape[0]
+    rem.clip_currents(y, plant_names)
+    units = output_units()
+    info = {"method": "exponential", "sample_rate_hz": opt.sample_rate, "discretization": opt.discretization,
+            "samples": run.samples if run is not None else 1, "sub_steps": run.sub_steps if run is not None else 1,
+            "stepping": "exact (modal)" if not rem.active else
+            "exponential trapezoidal (PEC) on sub-steps, linear part exact (modal)"}
+    model = "sampled-nonlinear" if law is not None else "sampled"
+    return FidelityResult(t[:M], y, names, {o: units[o] for o in names}, x_final, model, tuple(events), stopped, info)
 
 
 # ----------------------------------------------------------------------------------------------
