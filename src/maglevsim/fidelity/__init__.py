@@ -15,7 +15,7 @@ exponentials), :mod:`.sampled` (the sampled-data loop; its margins are in
 """
 
 from .limits import ContactEvent
-from .magnet import MagnetLaw, UnphysicalMagnetWarning, magnet_law
+from .magnet import MagnetLaw, OperatingPoint, UnphysicalMagnetWarning, magnet_law, operating_point, pd_equilibrium
 from .model import simulate_model
 from .nonlinear import IntegrationError
 from .options import DISCRETIZATIONS, MODELS, ModelOptions
@@ -24,6 +24,7 @@ from .sampled import DiscretePD, DiscreteSystem, discrete_pd, discrete_plant, sa
 
 __all__ = [
     "simulate_model", "MODELS", "DISCRETIZATIONS", "ModelOptions", "FidelityResult", "ContactEvent", "events_table",
-    "MagnetLaw", "magnet_law", "UnphysicalMagnetWarning", "IntegrationError",
+    "MagnetLaw", "magnet_law", "UnphysicalMagnetWarning", "IntegrationError", "OperatingPoint", "operating_point",
+    "pd_equilibrium",
     "DiscretePD", "discrete_pd", "sampled_plant", "discrete_plant", "DiscreteSystem",
 ]

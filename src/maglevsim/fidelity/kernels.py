@@ -164,14 +164,15 @@ def _local(loc, rows, Lm, X, Lw, w, Lwd, wd, Lu, u):
 def _remainder(loc, prm, n):
     """The remainder ``n = [df_1..4, dr_1..4]`` of :mod:`~maglevsim.fidelity.limits` at ``loc``.
 
-    ``prm = [has_law, F_0, I_b, gap_eq, K_z, K_i, I_max, S_max, penalty, contact_gap, k_c, c_c, c_0]``
-    (``I_max``, ``S_max`` infinite when off).
+    ``prm = [has_law, F_0, I_b, gap_eq, K_z, K_i, I_max, S_max, penalty, contact_gap, k_c, c_c, c_0, load]``
+    (``I_max``, ``S_max`` infinite when off; ``load`` the vehicle's weight per magnet, ``m g / 4``).
     """
     has_law = prm[0] != 0.0
     F0, Ib, Geq, Kz, Ki = prm[1], prm[2], prm[3], prm[4], prm[5]
     Imax, Smax = prm[6], prm[7]
     pen = prm[8] != 0.0
     cgap, kc, cc, c0 = prm[9], prm[10], prm[11], prm[12]
+    load = prm[13]
     for k in range(4):
         g = loc[k]
         gd = loc[4 + k]
@@ -188,7 +189,7 @@ def _remainder(loc, prm, n):
             if den < 1e-3 * Geq:              # past the singularity (a run stops well before it)
                 den = 1e-3 * Geq
             b = Geq / den
-            df = F0 * a * a * b * b - F0 - Kz * g - Ki * i
+            df = F0 * a * a * b * b - load - Kz * g - Ki * i
         else:
             df = Ki * (idel - i)
         if pen:

@@ -8,9 +8,13 @@ Every fidelity model is its linear counterpart plus this remainder::
 with ``n = [df_1..df_4, dr_1..dr_4]``:
 
 - ``df_k`` [N]: the force of corner k beyond eq. 2,
-  ``f(g_k, i_k*) - F_0 - K_z g_k - K_i i_k + f_contact,k``, where ``f`` is the nonlinear law of
-  :mod:`~maglevsim.fidelity.magnet` (or ``F_0 + K_z g + K_i i*`` for the linear magnet) and
-  ``i_k*`` is the delivered current. It enters the body as ``M^-1 W^T df`` (eq. 6).
+  ``f(g_k, i_k*) - m g / 4 - K_z g_k - K_i i_k + f_contact,k``, where ``f`` is the nonlinear law of
+  :mod:`~maglevsim.fidelity.magnet` (or ``m g / 4 + K_z g + K_i i*`` for the linear magnet) and
+  ``i_k*`` is the delivered current. It enters the body as ``M^-1 W^T df`` (eq. 6). The law's
+  hardware comes from its design load ``F_0`` (``static_load``); the weight it carries is the
+  vehicle's own, ``m g / 4`` per magnet (``p.m``, ``options.gravity``). On design (``F_0 = m g / 4``)
+  ``df`` vanishes at ``g = i = 0``; off design it is the constant ``F_0 - m g / 4`` there, and the
+  loop settles away from the nominal gap (:func:`~maglevsim.fidelity.magnet.pd_equilibrium`).
 - ``dr_k`` [A/s]: the correction of the amplifier's current rate ``i_k'`` (eq. 11).
 
 Current saturation ``+-I_max`` is a clip of the amplifier's *state* (a hard stop): while the
@@ -128,6 +132,7 @@ class Remainder:
         self.E = E
         self.a_from_df = W @ Minv @ W.T                      # corner accelerations from df (eq. 18)
         self.K_z, self.K_i = p.K_z, p.K_i
+        self.load = p.m * options.gravity / 4.0            # the vehicle's weight per magnet [N]
         self.I_max = options.current_limit
         self.S_max = options.slew_limit
         self.penalty = options.contact_gap is not None and options.on_contact == "continue"
@@ -160,9 +165,9 @@ class Remainder:
 
         Returns
         -------
-        prm : ndarray, shape (13,)
-            ``[has_law, F_0, I_b, gap_eq, K_z, K_i, I_max, S_max, penalty, contact_gap, k_c, c_c, c_0]``
-            (``I_max``, ``S_max`` infinite where off).
+        prm : ndarray, shape (14,)
+            ``[has_law, F_0, I_b, gap_eq, K_z, K_i, I_max, S_max, penalty, contact_gap, k_c, c_c, c_0, load]``
+            (``I_max``, ``S_max`` infinite where off; ``load = m g / 4``).
         r_active : int
             Remainder components that can be non-zero: 0 (linear), 4 (forces) or 8 (and rates).
         rows : ndarray of int
@@ -173,7 +178,8 @@ class Remainder:
         prm = np.array([law is not None, law.F_0 if law else 0.0, law.I_b if law else 1.0,
                         law.gap_eq if law else 1.0, self.K_z, self.K_i,
                         inf if self.I_max is None else self.I_max, inf if self.S_max is None else self.S_max,
-                        self.penalty, self.options.contact_gap or 0.0, self.k_c, self.c_c, self.p.c_0], dtype=float)
+                        self.penalty, self.options.contact_gap or 0.0, self.k_c, self.c_c, self.p.c_0, self.load],
+                       dtype=float)
         rates = self.I_max is not None or self.S_max is not None
         r_active = 0 if not self.active else (8 if rates else 4)
         rows = list(range(4)) + list(range(8, 12))
@@ -207,7 +213,7 @@ class Remainder:
         # force beyond eq. 2, and its partial derivatives (only where asked)
         if self.law is not None:
             f, f_g, f_i = self.law.partials(g, i_del)
-            df = f - self.law.F_0 - self.K_z * g - self.K_i * i
+            df = f - self.load - self.K_z * g - self.K_i * i
             if jac:
                 ddf_dg = f_g - self.K_z
                 ddf_di = (f_i if inside is None else np.where(inside, f_i, 0.0)) - self.K_i

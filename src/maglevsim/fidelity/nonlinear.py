@@ -8,8 +8,9 @@ remainder of :mod:`.limits`::
 
     x' = A x + B w(t) + E n(x, w, w'),       w = [h, hs] on a first-order hold
 
-    body (eq. 6, forces relative to the static load, gravity balanced by F_0 at g = i = 0):
-        M q'' = W^T (f(g, i*) - F_0 + f_contact)
+    body (eq. 6, forces relative to the vehicle's weight per magnet m g / 4; on design F_0 = m g / 4
+    balances it at g = i = 0):
+        M q'' = W^T (f(g, i*) - m g / 4 + f_contact)
 
 By default (``method="exponential"``) the linear part is propagated exactly in modal coordinates
 and the remainder by the compiled exponential trapezoidal rule of :mod:`.stepping`, at a fixed
