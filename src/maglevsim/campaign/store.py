@@ -10,7 +10,8 @@ so that h5py, pandas and MATLAB's ``h5read``/``h5readatt`` read all of it)::
                                paths), clean (clean outputs stored)
     /campaign_toml, /base_toml scalar strings: the campaign file and the base scenario, as read
     /base_resolved_toml        scalar string: the base as used (its parameter file's keys inline)
-    /scenarios/000042          attributes: index = 42, status = "pending" | "ok" | "failed"
+    /scenarios/000042          attributes: index = 42, status = "pending" | "ok" | "failed"; once ran:
+                               truth_model (the model that simulated it), m, design_mass [kg]
         drawn                  attributes: each [vary] path -> its value (float64 in the unit of
                                /vary_units, or the chosen text), each derived seed path -> int64
         scenario               scalar string: the scenario as simulated (TOML, a valid scenario file)
@@ -600,6 +601,11 @@ class CampaignStore:
                 drawn.attrs[path] = np.float64(value)
         for path, value in outcome.seeds.items():
             drawn.attrs[path] = np.int64(value)
+        for key, value in outcome.attributes.items():
+            if isinstance(value, str):
+                text_attr(g, key, value)
+            else:
+                g.attrs[key] = np.float64(value)
         if outcome.scenario:
             _text_dataset(g, "scenario", outcome.scenario)
         if outcome.reason:

@@ -30,10 +30,11 @@ import tomli_w
 
 from ..errors import MaglevError
 from ..loop import closed_loop
-from ..motion import SpeedTable
+from ..motion import CornerInputs, SpeedTable
 from ..noise import measure
 from ..simulation import Result
 from ..scenario import Scenario, path_joints
+from ..scenario.run import limits_active, truth_model
 from ..simulation import Stepper
 from ..timebase import check_time
 from .draws import derived_seeds, draw_value, scenario_streams
@@ -107,6 +108,9 @@ class Outcome:
     timings : dict stage -> seconds
         CPU time of the worker's stages (not stored): ``scenario`` (draw, build, check),
         ``inputs``, ``loop`` (closed loop and stepper), ``simulate``, ``noise``, ``pack``.
+    attributes : dict name -> str or float
+        Stored as attributes of the scenario's group: ``truth_model`` (the model that simulated
+        it), ``m`` and ``design_mass`` [kg] (the vehicle and its magnets' design point).
     """
 
     index: int
@@ -117,6 +121,7 @@ class Outcome:
     scenario: str
     tables: dict
     timings: dict = field(default_factory=dict)
+    attributes: dict = field(default_factory=dict)
 
 
 # -- the draws --------------------------------------------------------------------------------------
@@ -157,14 +162,26 @@ def _speed(scenario: Scenario, t: np.ndarray) -> np.ndarray:
 
 
 def simulate_scenario(scenario: Scenario, clean: tuple[str, ...] = (), timings: dict | None = None, *,
-                      model: str = "linear") -> dict:
+                      model: str | None = None) -> dict:
     """The tables of one scenario with noise: ``measured``, ``truth``, ``joints`` (and ``clean``).
 
-    The same signals as :func:`maglevsim.run_scenario` (the closed loop from the steady state of
-    the inputs at ``t = 0``, exact for the first-order hold, the noise of ``scenario.noise``).
-    ``model`` other than ``"linear"`` simulates with :func:`maglevsim.fidelity.simulate_model`
-    (its compiled stepping, default options, from its equilibrium at the first input sample)
-    instead.
+    The same signals as :func:`maglevsim.run_scenario` (the scenario's truth model,
+    :func:`maglevsim.scenario.run.truth_model`, from the steady state of the inputs at ``t = 0``;
+    the noise of ``scenario.noise``). The linear model without limits is the closed loop, exact
+    for the first-order hold, by a cached stepper; the others are
+    :func:`maglevsim.fidelity.simulate_model`'s compiled stepping with the scenario's settings,
+    from the model's equilibrium at the first input sample.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    clean : tuple of str
+        Clean outputs to store too (:data:`maglevsim.OUTPUTS`).
+    timings : dict, optional
+        Filled with the CPU seconds of the stages (``inputs``, ``loop``, ``simulate``, ``noise``,
+        ``pack``).
+    model : {"linear", "sampled", "nonlinear", "sampled-nonlinear"}, optional
+        Overrides the scenario's ``[model] kind``.
 
     Returns
     -------
@@ -180,8 +197,9 @@ def simulate_scenario(scenario: Scenario, clean: tuple[str, ...] = (), timings: 
     t1 = clock()
     t, dt = check_time(inputs.t, uniform=True)
     outputs = tuple(dict.fromkeys(_LOGGED + tuple(clean)))
-    if model == "linear":
-        A, B, stepper = _system(scenario.params, inputs.separate, dt, outputs)
+    kind, params, opt = truth_model(scenario, model)
+    if kind == "linear" and not limits_active(opt):
+        A, B, stepper = _system(params, inputs.separate, dt, outputs)
         u = np.hstack([inputs.h, inputs.hs]) if inputs.separate else inputs.h
         if not np.all(np.isfinite(u)):
             raise MaglevError(f"{scenario.where}: the guideway gives non-finite inputs")
@@ -193,9 +211,13 @@ def simulate_scenario(scenario: Scenario, clean: tuple[str, ...] = (), timings: 
         from ..fidelity import simulate_model
 
         t2 = clock()
-        result = simulate_model(model, scenario.params, t, inputs.h, inputs.hs if inputs.separate else None,
-                                outputs=outputs, initial="steady")
+        result = simulate_model(kind, params, t, inputs.h, inputs.hs if inputs.separate else None,
+                                options=opt, outputs=outputs, initial="steady")
         y = result.y
+        if result.t.size < t.size:                  # stopped at a contact: the truth to the same end
+            m = result.t.size
+            t = t[:m]
+            inputs = CornerInputs(inputs.t[:m], inputs.x_front[:m], inputs.h[:m], inputs.hs[:m])
     t3 = clock()
     meas = measure(result, inputs.hs, scenario.noise, speed=_speed(scenario, inputs.t))
     t4 = clock()
@@ -273,12 +295,13 @@ def run_one(job: Job, index: int) -> Outcome:
         text = tomli_w.dumps(scenario.to_dict())
         timings["scenario"] = time.thread_time() - start
         tables = simulate_scenario(scenario, job.clean, timings)
+        attributes = {"truth_model": scenario.model, "m": scenario.params.m, "design_mass": scenario.design_mass}
     except MaglevError as exc:
         return Outcome(index, "failed", str(exc).replace("\n", " "), drawn, seeds, text, {}, timings)
     except Exception as exc:            # a failing scenario must not stop the campaign
         return Outcome(index, "failed", f"{type(exc).__name__}: {exc}".replace("\n", " "), drawn, seeds, text, {},
                        timings)
-    return Outcome(index, "ok", "", drawn, seeds, text, tables, timings)
+    return Outcome(index, "ok", "", drawn, seeds, text, tables, timings, attributes)
 
 
 def run_batch(job: Job, indices) -> list[Outcome]:

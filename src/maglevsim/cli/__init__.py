@@ -85,8 +85,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--format", choices=("auto", "csv", "h5"), default="auto",
                    help="signals and truth as CSV or HDF5; auto: HDF5 above 1,000,000 samples")
     p.add_argument("--no-plots", action="store_true", help="skip time.png and position.png")
-    p.add_argument("--model", default="linear", choices=("linear", "sampled", "nonlinear", "sampled-nonlinear"),
-                   help="model to simulate (default linear); the others start from rest and record contacts")
+    p.add_argument("--model", default=None, choices=("linear", "sampled", "nonlinear", "sampled-nonlinear"),
+                   help="model to simulate (default the scenario's [model] kind, else linear); given here, the "
+                        "others start from rest and record contacts")
     p.set_defaults(func=cmd_run)
 
     p = sub.add_parser("scenario", help="print a commented scenario file")

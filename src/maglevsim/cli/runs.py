@@ -25,15 +25,16 @@ def cmd_run(args) -> int:
 
     scenario = Scenario.from_toml(args.scenario)
     n = scenario.n_samples
-    if args.model == "linear":
+    model = args.model or scenario.model
+    if model == "linear" and scenario.model_options is None:
         with progress_bar("simulating", min_total=PROGRESS_SAMPLES + 1, leave=True) as bar:
-            run = run_scenario(scenario, progress=bar)
+            run = run_scenario(scenario, progress=bar, model=args.model)
     else:
         from ..fidelity import events_table
 
         with notes(args.command):
             run = run_scenario(scenario, model=args.model)
-        print(f"model {args.model}; contact: {events_table(run.result.events)}")
+        print(f"model {model}; contact: {events_table(run.result.events)}")
     written = write_run(run, args.out, format=args.format, plots=not args.no_plots)
     x = run.inputs.x_front
     print(f"ran {args.scenario}: {scenario.duration:g} s at {scenario.sample_rate:g} Hz ({n} samples), front magnets "

@@ -13,7 +13,7 @@ import os
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Mapping
+from typing import TYPE_CHECKING, Mapping
 
 import numpy as np
 
@@ -23,6 +23,9 @@ from ..motion import CornerInputs, Jump, Motion, corner_inputs
 from ..noise import NoiseModel
 from ..parameters import Parameters
 from .schema import get_path, read_scenario, set_path
+
+if TYPE_CHECKING:
+    from ..fidelity.options import ModelOptions
 
 __all__ = ["Scenario"]
 
@@ -42,6 +45,14 @@ class Scenario:
     guideway : Guideway
     jumps : tuple of Jump
     noise : NoiseModel or None
+    design_mass : float, [kg]
+        The mass the magnets were made for (``vehicle.design_mass``; default ``params.m``). Another
+        mass than ``params.m`` is a vehicle off its design point (docs/model.md).
+    model : {"linear", "sampled", "nonlinear", "sampled-nonlinear"}
+        The model that generates the truth (``[model] kind``; default ``"linear"``).
+    model_options : ModelOptions or None
+        Its settings (``[model]``, with ``static_load`` from ``design_mass``); None without a
+        ``[model]`` table (the defaults).
     base_dir : Path
         Folder that file names in the scenario are relative to.
     where : str
@@ -56,6 +67,9 @@ class Scenario:
     guideway: Guideway
     jumps: tuple[Jump, ...]
     noise: NoiseModel | None
+    design_mass: float
+    model: str
+    model_options: "ModelOptions | None"
     base_dir: Path
     where: str
     _data: dict = field(repr=False)

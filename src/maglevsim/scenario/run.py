@@ -12,11 +12,12 @@ from ..guideway import Joint
 from ..loop import closed_loop
 from ..motion import CornerInputs
 from ..noise import measure
+from ..parameters import Parameters
 from ..simulation import Result
 from ..simulation import simulate
 from .model import Scenario
 
-__all__ = ["ScenarioRun", "run_scenario", "path_joints"]
+__all__ = ["ScenarioRun", "run_scenario", "path_joints", "truth_model", "limits_active"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -64,13 +65,70 @@ def path_joints(scenario: Scenario, inputs: CornerInputs) -> tuple[Joint, ...]:
     return tuple(j for j in scenario.guideway.joints(lo - 1.0, hi) if j.position + j.length >= lo)
 
 
-def run_scenario(scenario: Scenario, progress: Callable[[int, int], None] | None = None, *, model: str = "linear",
-                 options=None, chunk: int | None = None) -> ScenarioRun:
-    """Simulate a scenario: inputs from the guideway, the closed loop, then the noise.
+def truth_model(scenario: Scenario, model: str | None = None, options=None) -> tuple[str, Parameters, object]:
+    """The model that simulates a scenario's truth: its kind, the parameters it takes, its settings.
 
-    ``model`` other than ``"linear"`` (``"sampled"``, ``"nonlinear"``, ``"sampled-nonlinear"``)
-    simulates with :func:`maglevsim.fidelity.simulate_model`, from rest at the operating point;
-    the result then carries the contact events (``result.events``).
+    A vehicle off its design point (``vehicle.design_mass`` other than ``m``) keeps the magnets of
+    its design load: the nonlinear models get the vehicle's parameters as given and
+    ``static_load = design_mass g / 4`` (the hardware; the weight is ``m g / 4``); the models with
+    the linear magnet (``linear``, ``sampled``) get the linearization at the moved operating point
+    (:func:`maglevsim.fidelity.operating_point`: ``K_z``, ``K_i`` at the nominal gap with the current
+    ``i_0`` that carries the vehicle; their current channels are deviations from ``i_0``).
+
+    Parameters
+    ----------
+    scenario : Scenario
+    model : {"linear", "sampled", "nonlinear", "sampled-nonlinear"}, optional
+        Overrides the scenario's ``[model] kind``.
+    options : ModelOptions, optional
+        Overrides the scenario's ``[model]`` settings (a ``static_load`` of None is the design load).
+
+    Returns
+    -------
+    kind : str
+    params : Parameters
+    options : ModelOptions or None
+        None for the linear model of a scenario without ``[model]`` or ``options`` (no settings).
+    """
+    kind = scenario.model if model is None else model
+    opt = scenario.model_options if options is None else options
+    off_design = scenario.design_mass != scenario.params.m
+    if opt is None and (kind != "linear" or off_design):
+        from ..fidelity.options import ModelOptions
+
+        opt = ModelOptions()
+    if opt is not None and opt.static_load is None:
+        opt = opt.replace(static_load=scenario.design_mass * opt.gravity / 4.0)
+    params = scenario.params
+    if off_design and kind in ("linear", "sampled"):
+        from ..fidelity.magnet import operating_point
+
+        params = operating_point(params, scenario.design_mass, gravity=opt.gravity).params
+    return kind, params, opt
+
+
+def limits_active(options) -> bool:
+    """True where the settings ``options`` (ModelOptions or None) change the linear model: a current or
+    slew limit, or the penalty contact.
+
+    Parameters
+    ----------
+    options : ModelOptions or None
+    """
+    return options is not None and (options.current_limit is not None or options.slew_limit is not None
+                                    or (options.contact_gap is not None and options.on_contact == "continue"))
+
+
+def run_scenario(scenario: Scenario, progress: Callable[[int, int], None] | None = None, *, model: str | None = None,
+                 options=None, chunk: int | None = None) -> ScenarioRun:
+    """Simulate a scenario: inputs from the guideway, the truth model, then the noise.
+
+    The truth model is the scenario's (``[model]``, default ``linear``; :func:`truth_model`),
+    started in the steady state of the inputs at ``t = 0``. ``model`` overrides its kind: a model
+    other than ``"linear"`` given here (``"sampled"``, ``"nonlinear"``, ``"sampled-nonlinear"``)
+    simulates with :func:`maglevsim.fidelity.simulate_model` from rest at the operating point, as
+    ``maglevsim run --model`` does. The other models' results carry the contact events
+    (``result.events``); the linear one watches contact when the scenario has a ``[model]`` table.
 
     The linear loop has separate magnet and sensor inputs when they differ (``d_s != 0``). It
     starts in the steady state of the inputs at ``t = 0``, ``x0 = -A^-1 B u(0)``: the vehicle has
@@ -83,10 +141,11 @@ def run_scenario(scenario: Scenario, progress: Callable[[int, int], None] | None
     progress : callable ``progress(done, total)``, optional
         Called as the linear simulation advances, with the samples done (cumulative) of the total;
         the other models do not report progress.
-    model : {"linear", "sampled", "nonlinear", "sampled-nonlinear"}
-        The model simulated (:data:`maglevsim.fidelity.MODELS`).
+    model : {"linear", "sampled", "nonlinear", "sampled-nonlinear"}, optional
+        The model simulated (:data:`maglevsim.fidelity.MODELS`); default the scenario's.
     options : ModelOptions, optional
-        Settings of the other models (:class:`maglevsim.fidelity.ModelOptions`); default its defaults.
+        Settings of the models (:class:`maglevsim.fidelity.ModelOptions`); default the scenario's
+        ``[model]`` settings, or the defaults.
     chunk : int, optional
         Samples per chunk of the linear simulation (:func:`maglevsim.simulate.simulate`'s
         ``chunk``; each chunk continues from the last state of the one before); default its own.
@@ -96,20 +155,22 @@ def run_scenario(scenario: Scenario, progress: Callable[[int, int], None] | None
     ScenarioRun
     """
     inputs = scenario.inputs()
-    if model != "linear":
+    kind, params, opt = truth_model(scenario, model, options)
+    if kind != "linear" or scenario.model_options is not None or options is not None:
         from ..fidelity import simulate_model
 
-        result = simulate_model(model, scenario.params, inputs.t, inputs.h, inputs.hs if inputs.separate else None,
-                                options=options)
+        initial = "steady" if model is None or kind == "linear" else "rest"
+        result = simulate_model(kind, params, inputs.t, inputs.h, inputs.hs if inputs.separate else None,
+                                options=opt, initial=initial)
         if result.t.size < inputs.t.size:           # stopped at a contact: the truth to the same end
             m = result.t.size
             inputs = CornerInputs(inputs.t[:m], inputs.x_front[:m], inputs.h[:m], inputs.hs[:m])
         return _finish(scenario, inputs, result)
     if inputs.separate:
-        sys = closed_loop(scenario.params, separate_sensor_input=True)
+        sys = closed_loop(params, separate_sensor_input=True)
         u = np.hstack([inputs.h, inputs.hs])
     else:
-        sys = closed_loop(scenario.params)
+        sys = closed_loop(params)
         u = inputs.h
     # start in the steady state of the input at t = 0 (zero, the operating point, if it is zero)
     x0 = np.linalg.solve(sys.A, -sys.B @ u[0]) if np.any(u[0] != 0) else None

@@ -4,7 +4,12 @@ A scenario is TOML with a unit on every quantity (``maglevsim scenario --example
 commented example). Tables and keys::
 
     [vehicle]           params = "file" (relative to the scenario file), parameter keys inline
-                        (override the file), sensor_offset (d_s, default 0 m)
+                        (override the file), sensor_offset (d_s, default 0 m), design_mass
+                        (the mass the magnets were made for; default m: on design)
+    [model]             kind (linear | sampled | nonlinear | sampled-nonlinear; default linear),
+                        the settings of :class:`maglevsim.fidelity.ModelOptions` with units
+                        (sample_rate, discretization, current_limit, slew_limit, contact_gap,
+                        on_contact, ...; "off" switches an optional limit off): the truth model
     [run]               duration, sample_rate (required); speed (a quantity or a table of
                         [time, speed] pairs; default 0 m/s); start (default 0 m)
     [[guideway.joint]]  rail, position, height, length (default 20 mm)
@@ -53,8 +58,8 @@ _REQUIRED = object()
 
 #: The keys allowed in each table of a scenario, by dotted path of the table (``""``: the root).
 KEYS: dict[str, tuple[str, ...]] = {
-    "": ("vehicle", "run", "guideway", "jump", "noise"),
-    "vehicle": ("params", "sensor_offset") + tuple(PARAMETER_SPEC),
+    "": ("vehicle", "run", "guideway", "jump", "noise", "model"),
+    "vehicle": ("params", "sensor_offset", "design_mass") + tuple(PARAMETER_SPEC),
     "run": ("duration", "sample_rate", "speed", "start"),
     "guideway": ("joint", "joints", "sag", "random", "measured"),
     "guideway.joint": ("rail", "position", "height", "length"),
@@ -163,10 +168,12 @@ def _wrap(reader: _Reader, key: str, build: Callable):
 
 
 # -- the parts of a scenario --------------------------------------------------------------------
-def _vehicle(root: _Reader, base_dir: Path) -> tuple[Parameters, float]:
-    """Parameters: Table 1, then the keys of ``params = "file"``, then the keys inline."""
+def _vehicle(root: _Reader, base_dir: Path) -> tuple[Parameters, float, float]:
+    """Parameters: Table 1, then the keys of ``params = "file"``, then the keys inline; ``d_s``;
+    the design mass (default ``m``)."""
     if not root.has("vehicle"):
-        return Parameters.paper(), 0.0
+        p = Parameters.paper()
+        return p, 0.0, p.m
     r = _Reader(root.data["vehicle"], "vehicle", root.where)
     keys: dict = {}
     if r.has("params"):
@@ -191,7 +198,8 @@ def _vehicle(root: _Reader, base_dir: Path) -> tuple[Parameters, float]:
             key, _, message = str(exc).partition(": ")      # ParameterError names the key first
             raise r.error(f"vehicle.{key}", message or key) from None
     d_s = r.quantity("sensor_offset", "length", 0.0)
-    return params, d_s
+    design = r.quantity("design_mass", "mass", params.m, check=lambda v: v > 0, expected="a mass > 0 kg")
+    return params, d_s, design
 
 
 def _speed(r: _Reader) -> float | SpeedTable:
@@ -374,6 +382,50 @@ def _logger(noise: _Reader) -> Logger:
             kw[k.removesuffix("_db")] = r.quantity(k, kind, **nonneg)
     return _wrap(r, "noise.logger", lambda: Logger(**kw))
 
+#: Settings of :class:`maglevsim.fidelity.ModelOptions` a scenario's ``[model]`` may give (the
+#: design load comes from ``vehicle.design_mass``): key -> kind ("choice" or a quantity's kind).
+_MODEL_KINDS = ("linear", "sampled", "nonlinear", "sampled-nonlinear")   # fidelity.MODELS, checked by a test
+_MODEL_OPTIONS = {"sample_rate": "frequency", "discretization": "choice", "gravity": "acceleration",
+                  "current_limit": "current", "slew_limit": "current_rate", "contact_gap": "length",
+                  "on_contact": "choice", "contact_stiffness": "stiffness", "contact_damping_ratio": "dimensionless",
+                  "solver": "choice", "rtol": "dimensionless", "atol": "dimensionless", "max_step": "time"}
+_MODEL_OFF = ("current_limit", "slew_limit", "contact_gap", "max_step")
+KEYS["model"] = ("kind",) + tuple(_MODEL_OPTIONS)
+
+
+def _model(root: _Reader, params: Parameters, design_mass: float) -> tuple[str, object]:
+    """``[model]``: the truth model's kind and its :class:`~maglevsim.fidelity.ModelOptions`
+    (``static_load`` from the design mass); ``("linear", None)`` without the table."""
+    if not root.has("model"):
+        return "linear", None
+    r = _Reader(root.data["model"], "model", root.where)
+    kind = r.choice("kind", _MODEL_KINDS, "linear")
+    values: dict = {}
+    for k, q in _MODEL_OPTIONS.items():
+        if not r.has(k):
+            continue
+        v = r.raw(k)
+        if q == "choice":
+            if not isinstance(v, str):
+                raise r.error(r.key(k), f"expected a name, got {_describe(v)}")
+            values[k] = v
+        elif k in _MODEL_OFF and isinstance(v, str) and v.strip().lower() == "off":
+            values[k] = None
+        else:
+            values[k] = r.quantity(k, q)
+    if values.get("contact_gap") is not None and not values["contact_gap"] < params.c_0:
+        raise r.error("model.contact_gap", f"expected a physical gap below the nominal gap c_0 = "
+                                           f"{params.c_0 * 1e3:g} mm, got {r.raw('contact_gap')!r}")
+    from ..fidelity.options import ModelOptions            # not at import: the fidelity package loads numba
+
+    gravity = values.get("gravity", ModelOptions.gravity)
+    try:
+        return kind, ModelOptions(**values, static_load=design_mass * gravity / 4.0)
+    except ParameterError as exc:
+        key, _, message = str(exc).partition(": ")
+        raise r.error(f"model.{key}", message or key) from None
+
+
 # -- dotted paths ---------------------------------------------------------------------------------
 def _step(node, part: str, path: str, where: str, create: bool):
     prefix = f"{where}: " if where else ""
@@ -466,8 +518,9 @@ def read_scenario(data: dict, *, base_dir: Path, where: str) -> dict:
     -------
     dict
         ``params`` (Parameters), ``sensor_offset`` [m], ``duration`` [s], ``sample_rate`` [Hz],
-        ``motion`` (Motion), ``guideway`` (Guideway), ``jumps`` (tuple of Jump) and ``noise``
-        (NoiseModel or None).
+        ``motion`` (Motion), ``guideway`` (Guideway), ``jumps`` (tuple of Jump), ``noise``
+        (NoiseModel or None), ``design_mass`` [kg], ``model`` (str) and ``model_options``
+        (ModelOptions or None).
 
     Raises
     ------
@@ -475,7 +528,8 @@ def read_scenario(data: dict, *, base_dir: Path, where: str) -> dict:
         One line naming ``where`` and the dotted key, and what was expected.
     """
     root = _Reader(data, "", where)
-    params, d_s = _vehicle(root, base_dir)
+    params, d_s, design_mass = _vehicle(root, base_dir)
+    model, model_options = _model(root, params, design_mass)
     if not root.has("run"):
         raise root.error("run", "missing; a scenario needs [run] with duration and sample_rate")
     run = _Reader(data["run"], "run", where)
@@ -486,4 +540,5 @@ def read_scenario(data: dict, *, base_dir: Path, where: str) -> dict:
                                            f"for {duration:g} s")
     motion = Motion(_speed(run), run.quantity("start", "length", 0.0))
     return dict(params=params, sensor_offset=d_s, duration=duration, sample_rate=rate, motion=motion,
-                guideway=_guideway(root, base_dir), jumps=_jumps(root), noise=_noise(root, rate))
+                guideway=_guideway(root, base_dir), jumps=_jumps(root), noise=_noise(root, rate),
+                design_mass=design_mass, model=model, model_options=model_options)
