@@ -1,6 +1,10 @@
 """Benchmark of maglevsim campaigns: scenarios per minute into the dataset, locally and on Dask.
 
 Run: ``python benchmarks/campaign.py`` (``--scenarios N``, default 1200; ``--quick`` for 200).
+``--realistic`` instead runs the example bench campaign (``examples/bench_campaign.toml``: a
+sampled-nonlinear truth, vehicles drawn off their design point, the anti-aliased logger with
+calibration errors and a tachometer; default 200 scenarios) with ``--workers`` local workers,
+next to the linear campaign above (the same base, ``[model]`` removed) on the same machine.
 
 The campaign is the issue's example: ``run.speed`` uniform 5..30 m/s, one joint height per
 scenario ``N(0, 0.5 mm)``, ``noise.gap`` one of 1, 2, 5 um, ``vehicle.K_z`` within 5 % (so every
@@ -236,6 +240,61 @@ def per_scenario(summary) -> dict:
     return {k: v / summary.ran * 1e3 for k, v in (summary.timings or {}).items()}
 
 
+def realistic(args) -> int:
+    """The example bench campaign (sampled-nonlinear truth) against the same campaign with a linear truth."""
+    import tomllib
+
+    import tomli_w
+
+    from maglevsim.campaign import load_campaign, run_campaign
+
+    examples = Path(__file__).resolve().parent.parent / "examples"
+    folder = Path(args.dir) if args.dir else Path(tempfile.mkdtemp(prefix="maglevsim-bench-"))
+    folder.mkdir(parents=True, exist_ok=True)
+    n = args.scenarios if args.scenarios_given else 200
+    text = (examples / "bench_campaign.toml").read_text().replace("scenarios = 200", f"scenarios = {n}")
+    base = tomllib.loads((examples / "bench_base.toml").read_text())
+    (folder / "bench_base.toml").write_text(tomli_w.dumps(base))
+    (folder / "bench_campaign.toml").write_text(text)
+    base.pop("model")
+    (folder / "linear_base.toml").write_text(tomli_w.dumps(base))
+    (folder / "linear_campaign.toml").write_text(text.replace("bench_base.toml", "linear_base.toml"))
+    report: dict = {"machine": machine(), "scenarios": n, "workers": args.workers}
+    print(report["machine"])
+    print(f"example bench campaign: 10 s at 2 kHz, {n} scenarios, {args.workers} local workers; "
+          f"load average before: {load()}")
+    rows = []
+    for name, file in (("sampled-nonlinear truth (examples/bench_campaign.toml)", "bench_campaign.toml"),
+                       ("linear truth (the same, [model] removed)", "linear_campaign.toml")):
+        out = folder / (file.removesuffix(".toml") + ".h5")
+        meter = CoreMeter()
+        summary = run_campaign(load_campaign(folder / file), out, workers=args.workers, progress=meter.sample)
+        with h5py.File(out, "r") as f:
+            models = {f["scenarios"][g].attrs["truth_model"].decode() for g in f["scenarios"]
+                      if "truth_model" in f["scenarios"][g].attrs}
+        rows.append((name, summary, meter.cores, models))
+        out.unlink()
+        print(f"load average after: {load()}")
+    print()
+    print(f"{'run':58s} {'ran':>5s} {'failed':>6s} {'seconds':>8s} {'per minute':>10s} {'cores':>6s}  truth")
+    report["runs"] = []
+    for name, s, cores, models in rows:
+        rate = 60 * s.ran / s.seconds
+        print(f"{name:58s} {s.ran:5d} {s.failed:6d} {s.seconds:8.1f} {rate:10.0f} {cores:6.2f}  {','.join(sorted(models))}")
+        stages = per_scenario(s)
+        print("    CPU ms per scenario: " + ", ".join(f"{k} {v:.1f}" for k, v in stages.items()))
+        report["runs"].append({"run": name, "ran": s.ran, "failed": s.failed, "seconds": s.seconds,
+                               "per_minute": rate, "cores": cores, "cpu_ms_per_scenario": stages})
+    ratio = report["runs"][1]["per_minute"] / report["runs"][0]["per_minute"]
+    print(f"linear / sampled-nonlinear rate: {ratio:.2f}")
+    report.update(ratio=ratio, load_after=load())
+    if args.json:
+        Path(args.json).write_text(json.dumps(report, indent=2) + "\n")
+    if not args.dir:
+        shutil.rmtree(folder, ignore_errors=True)
+    return 0 if all(s.failed == 0 for _, s, _, _ in rows) else 1
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--scenarios", type=int, default=1200, help="scenarios of runs (c) and (d)")
@@ -244,7 +303,12 @@ def main(argv=None) -> int:
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--dir", help="folder for the datasets (default: a temporary one, removed)")
     ap.add_argument("--json", help="also write the figures here")
+    ap.add_argument("--realistic", action="store_true",
+                    help="the example bench campaign (sampled-nonlinear truth) against its linear twin")
     args = ap.parse_args(argv)
+    args.scenarios_given = any(a.startswith("--scenarios") for a in (argv if argv is not None else sys.argv[1:]))
+    if args.realistic:
+        return realistic(args)
     if args.quick:
         args.scenarios, args.subset = 200, 20
 
