@@ -270,8 +270,7 @@ def realistic(args) -> int:
         meter = CoreMeter()
         summary = run_campaign(load_campaign(folder / file), out, workers=args.workers, progress=meter.sample)
         with h5py.File(out, "r") as f:
-            models = {f["scenarios"][g].attrs["truth_model"].decode() for g in f["scenarios"]
-                      if "truth_model" in f["scenarios"][g].attrs}
+            models = {g["truth"].attrs["truth_model"].decode() for g in f["scenarios"].values() if "truth" in g}
         rows.append((name, summary, meter.cores, models))
         out.unlink()
         print(f"load average after: {load()}")

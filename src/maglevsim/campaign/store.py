@@ -10,15 +10,15 @@ so that h5py, pandas and MATLAB's ``h5read``/``h5readatt`` read all of it)::
                                paths), clean (clean outputs stored)
     /campaign_toml, /base_toml scalar strings: the campaign file and the base scenario, as read
     /base_resolved_toml        scalar string: the base as used (its parameter file's keys inline)
-    /scenarios/000042          attributes: index = 42, status = "pending" | "ok" | "failed"; once ran:
-                               truth_model (the model that simulated it), m, design_mass [kg]
+    /scenarios/000042          attributes: index = 42, status = "pending" | "ok" | "failed"
         drawn                  attributes: each [vary] path -> its value (float64 in the unit of
                                /vary_units, or the chosen text), each derived seed path -> int64
         scenario               scalar string: the scenario as simulated (TOML, a valid scenario file)
         reason                 scalar string (failed only): why, one line
         measured/              t [s] at the logging rate, g1_meas..g4_meas [m], i1_meas..i4_meas [A],
                                a1_meas..a4_meas [m/s^2]
-        truth/                 t [s], h1..h4 [m] (and hs1..hs4 when d_s != 0), x_front [m], speed [m/s]
+        truth/                 t [s], h1..h4 [m] (and hs1..hs4 when d_s != 0), x_front [m], speed [m/s];
+                               attributes truth_model (the model that simulated it), m, design_mass [kg]
         joints/                rail ("left" | "right" | "both"), x, height, length [m]
         clean/                 t and the clean outputs of ``clean`` (only if asked)
 
@@ -601,11 +601,6 @@ class CampaignStore:
                 drawn.attrs[path] = np.float64(value)
         for path, value in outcome.seeds.items():
             drawn.attrs[path] = np.int64(value)
-        for key, value in outcome.attributes.items():
-            if isinstance(value, str):
-                text_attr(g, key, value)
-            else:
-                g.attrs[key] = np.float64(value)
         if outcome.scenario:
             _text_dataset(g, "scenario", outcome.scenario)
         if outcome.reason:
@@ -616,6 +611,12 @@ class CampaignStore:
             for col, data, unit in zip(table.names, table.columns, table.units):
                 ds = tg.create_dataset(col, data=data)
                 text_attr(ds, "unit", unit)
+            if name == "truth":       # on the new child group: the scenario's own header is never grown
+                for key, value in outcome.attributes.items():
+                    if isinstance(value, str):
+                        text_attr(tg, key, value)
+                    else:
+                        tg.attrs[key] = np.float64(value)
         self.file.flush()
         g.attrs.modify("status", outcome.status.encode("utf-8"))
         self.file.flush()

@@ -109,8 +109,8 @@ class Outcome:
         CPU time of the worker's stages (not stored): ``scenario`` (draw, build, check),
         ``inputs``, ``loop`` (closed loop and stepper), ``simulate``, ``noise``, ``pack``.
     attributes : dict name -> str or float
-        Stored as attributes of the scenario's group: ``truth_model`` (the model that simulated
-        it), ``m`` and ``design_mass`` [kg] (the vehicle and its magnets' design point).
+        Stored as attributes of the scenario's ``truth`` group: ``truth_model`` (the model that
+        simulated it), ``m`` and ``design_mass`` [kg] (the vehicle and its magnets' design point).
     """
 
     index: int
@@ -168,9 +168,10 @@ def simulate_scenario(scenario: Scenario, clean: tuple[str, ...] = (), timings: 
     The same signals as :func:`maglevsim.run_scenario` (the scenario's truth model,
     :func:`maglevsim.scenario.run.truth_model`, from the steady state of the inputs at ``t = 0``;
     the noise of ``scenario.noise``). The linear model without limits is the closed loop, exact
-    for the first-order hold, by a cached stepper; the others are
+    for the first-order hold, by a cached stepper (contact is not watched); the others are
     :func:`maglevsim.fidelity.simulate_model`'s compiled stepping with the scenario's settings,
-    from the model's equilibrium at the first input sample.
+    from the model's equilibrium at the first input sample; a run that stops at a contact keeps
+    its record and truth up to it.
 
     Parameters
     ----------

@@ -169,7 +169,7 @@ def magnet_law(p: Parameters, static_load: float | None = None, *, gravity: floa
 class OperatingPoint:
     """A vehicle's operating point at the nominal gap, with the magnets of its design load.
 
-    Attributes
+    Parameters
     ----------
     params : Parameters
         The vehicle with ``K_z``, ``K_i`` linearized at this point (the rest as given).
