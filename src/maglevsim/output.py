@@ -29,7 +29,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import InputError
-from .io import atomic_write, atomic_write_text
+from .io import atomic_write, atomic_write_text, output_folder
 from .simulation import Result
 from .scenario import ScenarioRun
 
@@ -155,13 +155,14 @@ def _joints_csv(run: ScenarioRun) -> str:
 
 
 def write_run(run: ScenarioRun, out: str | os.PathLike, *, format: str = "auto", plots: bool = True) -> list[Path]:
-    """Write the files of a run into folder ``out``; each file atomically. Returns the paths.
+    """Write the files of a run into folder ``out``, with its ``manifest.json``, as one folder
+    (:func:`maglevsim.io.output_folder`: built aside and put in place complete). Returns the paths.
 
     Parameters
     ----------
     run : ScenarioRun
     out : str or path-like
-        Output folder (created).
+        Output folder: new, empty or a previous output folder (replaced).
     format : {"auto", "csv", "h5"}
         ``"auto"``: CSV up to :data:`H5_ROWS` rows, HDF5 above.
     plots : bool
@@ -181,16 +182,17 @@ def write_run(run: ScenarioRun, out: str | os.PathLike, *, format: str = "auto",
 
         figures = [("time.png", time_figure(run)), ("position.png", position_figure(run))]
     written = []
-    for stem, (names, table, units) in tables:
-        written.append(write_table(out / f"{stem}.{fmt}", names, table, units, fmt))
-    atomic_write_text(out / "joints.csv", _joints_csv(run))
-    written.append(out / "joints.csv")
-    if figures:
-        from .plots import save_figure
+    with output_folder(out, "run"):
+        for stem, (names, table, units) in tables:
+            written.append(write_table(out / f"{stem}.{fmt}", names, table, units, fmt))
+        atomic_write_text(out / "joints.csv", _joints_csv(run))
+        written.append(out / "joints.csv")
+        if figures:
+            from .plots import save_figure
 
-        for name, fig in figures:
-            save_figure(fig, out / name)
-            written.append(out / name)
+            for name, fig in figures:
+                save_figure(fig, out / name)
+                written.append(out / name)
     return written
 
 

@@ -25,7 +25,7 @@ from .. import __version__
 from ..errors import InputError
 from ..html import CSS as _CSS
 from ..html import html_table as _html_table
-from ..io import atomic_write_text
+from ..io import atomic_write_text, output_folder, staged
 from ..loop import closed_loop
 from ..parameters import PARAMETER_SPEC, Parameters
 from ..plots import save_figure
@@ -419,13 +419,13 @@ def _html(a: Analysis, images: Mapping[str, bytes]) -> str:
 def write_report(a: Analysis, out: str | Path) -> list[Path]:
     """Write ``analysis.json``, ``speed_sweep.csv`` (if swept), the PNG figures and ``report.html``.
 
-    Every file is written atomically.
+    The folder is written as one, with its ``manifest.json`` (:func:`maglevsim.io.output_folder`).
 
     Parameters
     ----------
     a : Analysis
     out : str or Path
-        Folder, created if missing.
+        Folder: new, empty or a previous output folder (replaced).
 
     Returns
     -------
@@ -433,19 +433,19 @@ def write_report(a: Analysis, out: str | Path) -> list[Path]:
         The files written.
     """
     out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
     written = []
     images: dict[str, bytes] = {}
-    for name, figure in _figures(a).items():
-        path = out / name
-        save_figure(figure, path)
-        images[name] = path.read_bytes()
-        written.append(path)
-    if a.sweep:
-        atomic_write_text(out / "speed_sweep.csv", sweep_table(a.sweep))
-        written.append(out / "speed_sweep.csv")
-    atomic_write_text(out / "analysis.json", json.dumps(a.to_json(), indent=2, allow_nan=False) + "\n")
-    written.append(out / "analysis.json")
-    atomic_write_text(out / "report.html", _html(a, images))
-    written.append(out / "report.html")
+    with output_folder(out, "analyze"):
+        for name, figure in _figures(a).items():
+            path = out / name
+            save_figure(figure, path)
+            images[name] = staged(path).read_bytes()
+            written.append(path)
+        if a.sweep:
+            atomic_write_text(out / "speed_sweep.csv", sweep_table(a.sweep))
+            written.append(out / "speed_sweep.csv")
+        atomic_write_text(out / "analysis.json", json.dumps(a.to_json(), indent=2, allow_nan=False) + "\n")
+        written.append(out / "analysis.json")
+        atomic_write_text(out / "report.html", _html(a, images))
+        written.append(out / "report.html")
     return written

@@ -171,6 +171,10 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+#: The commands whose --out is a file (the others' is a folder).
+_FILE_OUTPUTS = {"params": "file", "score-campaign": "file", "campaign": "file"}
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run one command; its exit code.
 
@@ -188,6 +192,10 @@ def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
+        if getattr(args, "out", None) is not None:       # before any work: never onto a device or a foreign tree
+            from ..io import check_target
+
+            check_target(args.out, _FILE_OUTPUTS.get(args.command, "folder"), "--out")
         return args.func(args)
     except (MaglevError, OSError) as exc:
         text = str(exc).replace("\n", " ")

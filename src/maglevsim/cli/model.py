@@ -42,11 +42,14 @@ def cmd_paper(args) -> int:
             result = run_scenario(scenario, model=args.model).result
         note += f", model {args.model}"
         print(f"contact: {events_table(result.events)}")
+    from ..io import output_folder
+
     out = Path(args.out)
-    result.to_csv(out / "paper.csv")
-    save_figure(corner_figure(result, "c", scale=1e3, unit="mm", title=f"Clearances (Fig. 6): {note}"),
-                out / "clearances.png")
-    save_figure(corner_figure(result, "i", unit="A", title=f"Coil currents (Fig. 7): {note}"), out / "currents.png")
+    with output_folder(out, "paper", label="--out"):
+        result.to_csv(out / "paper.csv")
+        save_figure(corner_figure(result, "c", scale=1e3, unit="mm", title=f"Clearances (Fig. 6): {note}"),
+                    out / "clearances.png")
+        save_figure(corner_figure(result, "i", unit="A", title=f"Coil currents (Fig. 7): {note}"), out / "currents.png")
     print(f"paper run: {note}")
     print(summary_table(result))
     print(f"wrote {out / 'paper.csv'}, {out / 'clearances.png'}, {out / 'currents.png'}")
@@ -186,7 +189,9 @@ def cmd_compare_models(args) -> int:
             heights = tuple(quantity("--heights", "length")(x) for x in args.heights.split(",") if x.strip())
             if not heights or min(heights) <= 0:
                 raise CliError(f"--heights: expected jump heights > 0 such as '0.5 mm,1 mm', got {args.heights!r}")
-    with notes(args.command):
+    from ..io import output_folder
+
+    with notes(args.command), output_folder(args.out, "compare-models", label="--out"):
         report = compare_models(params, args.out, models=models, options=options, joint=joint, heights=heights,
                                 scenario=scenario)
     second = f"scenario {args.scenario}" if scenario is not None else f"joint {joint.height * 1e3:g} mm at {joint.speed:g} m/s"

@@ -29,9 +29,12 @@ def cmd_estimate(args) -> int:
         raise CliError(f"--speed: expected a speed > 0, got {args.speed!r}")
     record = load_record(args.measured, args.map, speed=speed, start=x0)
     estimate = METHODS[args.method](record, params)
+    from ..io import output_folder
+
     out = Path(args.out)
-    estimate.write(out)
-    save_figure(estimate_figure(record, estimate), out / "estimate.png")
+    with output_folder(out, "estimate", label="--out"):
+        estimate.write(out)
+        save_figure(estimate_figure(record, estimate), out / "estimate.png")
     lo, hi = estimate.band
     print(f"{args.method}: {len(estimate.joints)} steps ({len(estimate.joints_on('left'))} left, "
           f"{len(estimate.joints_on('right'))} right) from {', '.join(estimate.channels)}")
@@ -53,7 +56,10 @@ def cmd_score(args) -> int:
     from ..monitoring.score import score_dir, write_score
 
     tol = quantity("--tolerance", "length")(args.tolerance) if args.tolerance else 0.1
-    score = score_dir(args.dir, args.truth, tol)
+    from .common import notes
+
+    with notes(args.command):
+        score = score_dir(args.dir, args.truth, tol)
     write_score(score, Path(args.dir) / "score.json")
     d = score.to_dict()
     fmt = lambda v, s=1.0, u="": "n/a" if v is None else f"{v * s:.4g}{u}"  # noqa: E731

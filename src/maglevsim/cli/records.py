@@ -22,6 +22,9 @@ def cmd_validate(args) -> int:
     from ..scenario import Scenario
     from ..validation import validate, validation_summary, write_validation
 
+    from ..io import check_source
+
+    check_source(args.measured, "record")
     scenario = Scenario.from_toml(args.scenario)
     record = load_record(args.measured, args.map)
     max_shift = quantity("--max-shift", "time")(args.max_shift) if args.max_shift is not None else None
@@ -62,6 +65,9 @@ def cmd_identify(args) -> int:
     from ..records import load_record
     from ..scenario import Scenario
 
+    from ..io import check_source
+
+    check_source(args.measured, "record")
     scenario = Scenario.from_toml(args.scenario)
     record = load_record(args.measured, args.map)
     free = names("--free", args.free)

@@ -6,7 +6,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from ..io import atomic_write_text
+from ..io import atomic_write_text, output_folder
 from ..parameters import PARAMETER_SPEC
 from .results import Identification
 
@@ -64,7 +64,8 @@ def _scenario_file(ident: Identification) -> str:
 
 
 def write_identification(ident: Identification, out: str | Path) -> list[Path]:
-    """Write ``identified.json``, ``params.toml`` and ``scenario.toml`` into ``out``, each atomically.
+    """Write ``identified.json``, ``params.toml`` and ``scenario.toml`` into ``out``, as one folder
+    with its ``manifest.json`` (:func:`maglevsim.io.output_folder`).
 
     Parameters
     ----------
@@ -81,7 +82,8 @@ def write_identification(ident: Identification, out: str | Path) -> list[Path]:
     out = Path(out)
     text = json.dumps(ident.to_json(), indent=2, allow_nan=False) + "\n"
     scenario_text = _scenario_file(ident)
-    ident.params.to_toml(out / "params.toml")
-    atomic_write_text(out / "scenario.toml", scenario_text)
-    atomic_write_text(out / "identified.json", text)
+    with output_folder(out, "identify"):
+        ident.params.to_toml(out / "params.toml")
+        atomic_write_text(out / "scenario.toml", scenario_text)
+        atomic_write_text(out / "identified.json", text)
     return [out / "identified.json", out / "params.toml", out / "scenario.toml"]

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..io import atomic_write, atomic_write_text
+from ..io import atomic_write, atomic_write_text, output_folder
 
 __all__ = ["StepEstimate", "Estimate", "robust_std", "onboard", "ONBOARD_MIN_SAMPLES", "ONBOARD_UNIFORM"]
 
@@ -129,23 +129,26 @@ class Estimate:
 
     def write(self, out: str | Path) -> None:
         """Write ``joints.csv`` (rail, x, height, height_std), ``profile.csv`` (x, left, right) and
-        ``estimate.json`` (method, band, notes), each atomically.
+        ``estimate.json`` (method, band, notes), as one folder with its ``manifest.json``
+        (:func:`maglevsim.io.output_folder`; inside an ``output_folder`` block of ``out``, into the
+        folder being built).
 
         Parameters
         ----------
         out : str or Path
-            An existing folder.
+            Folder: new, empty or a previous output folder (replaced).
         """
         out = Path(out)
         lines = ["rail,x,height,height_std"]
         lines += [f"{j.rail},{j.x:.6f},{j.height:.9e},{j.height_std:.3e}" for j in self.joints]
-        atomic_write_text(out / "joints.csv", "\n".join(lines) + "\n")
         table = np.column_stack([self.x, self.profile])
 
         def write_profile(tmp):
             np.savetxt(tmp, table, delimiter=",", header="x,left,right", comments="", fmt="%.9g")
 
-        atomic_write(out / "profile.csv", write_profile)
         meta = {"method": self.method, "band_m": list(self.band), "notes": list(self.notes),
                 "channels": list(self.channels), "joints": len(self.joints), **self.info}
-        atomic_write_text(out / "estimate.json", json.dumps(meta, indent=2) + "\n")
+        with output_folder(out, "estimate"):
+            atomic_write_text(out / "joints.csv", "\n".join(lines) + "\n")
+            atomic_write(out / "profile.csv", write_profile)
+            atomic_write_text(out / "estimate.json", json.dumps(meta, indent=2) + "\n")

@@ -47,7 +47,7 @@ import scipy.fft
 import scipy.signal
 
 from ..errors import RecordError
-from ..io import atomic_write_text
+from ..io import MANIFEST, atomic_write_text, output_folder, require_output
 
 __all__ = ["Score", "BandScore", "WAVEBANDS", "band_filter", "band_gain", "score_bands", "match_joints", "score_joints",
            "score_profile", "score_dir", "read_joints", "write_score"]
@@ -347,8 +347,20 @@ def score_dir(est_dir: str | Path, truth_dir: str | Path, tolerance: float = 0.1
         The vehicle parameters the estimator was given.
     mismatch : float or str
         How the truth's vehicle differs from the estimator's (0: not at all).
+
+    Raises
+    ------
+    maglevsim.io.OutputError
+        Either folder is an incomplete or mixed maglevsim output (:func:`maglevsim.io.require_output`).
+
+    Warns
+    -----
+    maglevsim.io.OutputWarning
+        Either folder has no ``manifest.json`` (its files are read unchecked).
     """
     est_dir, truth_dir = Path(est_dir), Path(truth_dir)
+    require_output(est_dir, "estimate folder")
+    require_output(truth_dir, "truth folder")
     est = read_joints(est_dir / "joints.csv")
     true = read_joints(truth_dir / "joints.csv")
     counts = score_joints(true, est, tolerance)
@@ -368,5 +380,23 @@ def score_dir(est_dir: str | Path, truth_dir: str | Path, tolerance: float = 0.1
 
 
 def write_score(score: Score, path: str | Path) -> None:
-    """``score.json``, atomically (SI units; NaN as null)."""
-    atomic_write_text(Path(path), json.dumps(score.to_dict(), indent=2) + "\n")
+    """``score.json`` (SI units; NaN as null), atomically.
+
+    Into a maglevsim output folder (an estimate folder with its ``manifest.json``), the folder is
+    updated as one (:func:`maglevsim.io.output_folder` with ``update=True``): its manifest then
+    lists ``score.json`` beside the estimate's files. Elsewhere, the file alone.
+
+    Parameters
+    ----------
+    score : Score
+        The scores.
+    path : str or Path
+        The file written, usually ``ESTIMATE_DIR/score.json``.
+    """
+    path = Path(path)
+    text = json.dumps(score.to_dict(), indent=2) + "\n"
+    if (path.parent / MANIFEST).exists():
+        with output_folder(path.parent, "score", update=True):
+            atomic_write_text(path, text)
+    else:
+        atomic_write_text(path, text)

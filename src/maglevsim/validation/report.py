@@ -13,7 +13,7 @@ import numpy as np
 
 from .. import __version__
 from ..html import html_figure, html_page, html_table
-from ..io import atomic_write_text
+from ..io import atomic_write_text, output_folder, staged
 from ..simulation import Result
 from .compare import Validation
 
@@ -97,7 +97,8 @@ def _html(v: Validation, images: Mapping[str, bytes]) -> str:
 
 
 def write_validation(v: Validation, out: str | Path) -> list[Path]:
-    """Write ``validation.json``, the overlay figures and ``report.html`` into ``out``, each atomically.
+    """Write ``validation.json``, the overlay figures and ``report.html`` into ``out``, as one
+    folder with its ``manifest.json`` (:func:`maglevsim.io.output_folder`).
 
     Parameters
     ----------
@@ -117,10 +118,11 @@ def write_validation(v: Validation, out: str | Path) -> list[Path]:
     text = json.dumps(v.to_json(), indent=2, allow_nan=False) + "\n"
     figs = _figures(v)
     written, images = [], {}
-    for name, fig in figs.items():
-        save_figure(fig, out / name)
-        images[name] = (out / name).read_bytes()
-        written.append(out / name)
-    atomic_write_text(out / "validation.json", text)
-    atomic_write_text(out / "report.html", _html(v, images))
+    with output_folder(out, "validate"):
+        for name, fig in figs.items():
+            save_figure(fig, out / name)
+            images[name] = staged(out / name).read_bytes()
+            written.append(out / name)
+        atomic_write_text(out / "validation.json", text)
+        atomic_write_text(out / "report.html", _html(v, images))
     return written + [out / "validation.json", out / "report.html"]
