@@ -514,10 +514,13 @@ def _remove_stale_folders(parent: Path, name: str, target: Path) -> None:
         if not (m and m["name"] == name) or _alive(int(m["pid"])):
             continue
         p = parent / entry
-        if m["kind"] == "old" and not os.path.lexists(target):
-            os.rename(p, target)
-        else:
-            shutil.rmtree(p, ignore_errors=True)
+        try:
+            if m["kind"] == "old" and not os.path.lexists(target):
+                os.rename(p, target)
+            else:
+                shutil.rmtree(p)
+        except OSError as exc:
+            raise _error(p, exc, "cannot remove the temporary folder of an interrupted command") from None
 
 
 def _refuse_foreign(folder: Path, listed: set[str], label: str) -> None:
@@ -619,8 +622,9 @@ def output_folder(path: str | os.PathLike, command: str, *, update: bool = False
     if nested is not None:
         yield nested
         return
-    check_target(path, "folder", label, update=update)
     parent, name = target.parent, target.name
+    _remove_stale_folders(parent, name, target)          # first: a previous output moved aside comes back
+    check_target(path, "folder", label, update=update)
     previous, history = None, []
     if target.is_dir():
         check = check_output(target)
@@ -633,7 +637,6 @@ def output_folder(path: str | os.PathLike, command: str, *, update: bool = False
                                                                                             "created")}]
     try:
         parent.mkdir(parents=True, exist_ok=True)
-        _remove_stale_folders(parent, name, target)
         tmp = parent / f".{name}.tmp-{os.getpid()}-{secrets.token_hex(4)}"
         tmp.mkdir()
     except OSError as exc:
@@ -682,5 +685,9 @@ def _put_in_place(tmp: Path, target: Path) -> None:
         return
     aside = target.parent / f".{target.name}.old-{os.getpid()}-{secrets.token_hex(4)}"
     os.rename(target, aside)
-    os.rename(tmp, target)
+    try:
+        os.rename(tmp, target)
+    except BaseException:
+        os.rename(aside, target)          # the previous folder back (a kill here: the next command does it)
+        raise
     shutil.rmtree(aside, ignore_errors=True)
