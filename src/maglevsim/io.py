@@ -684,10 +684,11 @@ def _put_in_place(tmp: Path, target: Path) -> None:
         shutil.rmtree(tmp, ignore_errors=True)            # tmp now holds the previous folder
         return
     aside = target.parent / f".{target.name}.old-{os.getpid()}-{secrets.token_hex(4)}"
-    os.rename(target, aside)
     try:
+        os.rename(target, aside)
         os.rename(tmp, target)
     except BaseException:
-        os.rename(aside, target)          # the previous folder back (a kill here: the next command does it)
+        if os.path.lexists(aside) and not os.path.lexists(target):
+            os.rename(aside, target)      # the previous folder back (killed here: the next command does it)
         raise
     shutil.rmtree(aside, ignore_errors=True)
