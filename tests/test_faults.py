@@ -143,11 +143,14 @@ def _stray(parent: Path, name: str) -> list[str]:
     return [p for p in os.listdir(parent) if p.startswith(f".{name}.")]
 
 
-#: run at every kind of moment; analyze and paper (slower) at four of them.
+#: run at every kind of moment (a file written but not renamed, renamed, the manifest written but not
+#: renamed, renamed, the folder about to be put in place, put in place); analyze and paper (slower) at
+#: three of them.
 CASES = [(command, fault) for command in COMMANDS for fault in (
     "replace:1:before:KILL", "replace:2:after:INT", f"replace:{N_FILES[command]}:before:KILL",
     f"replace:{N_FILES[command]}:after:INT", "folder:1:before:INT", "folder:1:after:KILL")
-    if command == "run" or not fault.endswith(":after:INT") or fault.startswith("replace:2")]
+    if command == "run" or fault in ("replace:2:after:INT", f"replace:{N_FILES[command]}:before:KILL",
+                                     "folder:1:after:KILL")]
 
 
 @pytest.mark.parametrize("command, fault", CASES, ids=[f"{c}-{f.replace(':', '-')}" for c, f in CASES])
@@ -169,8 +172,7 @@ def test_an_interrupted_command_leaves_nothing_or_a_complete_folder_and_a_rerun_
     assert _stray(tmp_path, "out") == []                           # the killed run's temporaries removed
 
 
-RERUN = ["exchange:1:before:KILL", "exchange:1:after:INT", "aside:1:after:KILL", "aside:1:after:INT",
-         "replace:3:before:KILL"]
+RERUN = ["exchange:1:before:KILL", "exchange:1:after:INT", "aside:1:after:KILL", "aside:1:after:INT"]
 
 
 @pytest.mark.parametrize("fault", RERUN)

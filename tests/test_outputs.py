@@ -247,3 +247,16 @@ def test_validate_refuses_a_record_from_a_mixed_run_folder(tmp_path, capsys):
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "record" in err and "signals.csv" in err
     assert not (tmp_path / "v").exists()
+
+
+def test_an_out_that_is_a_link_to_a_folder_writes_that_folder_and_keeps_the_link(tmp_path):
+    real = tmp_path / "real"
+    real.mkdir()
+    link = tmp_path / "link"
+    link.symlink_to(real, target_is_directory=True)
+    assert _run(tmp_path, link) == 0
+    assert _run(tmp_path, link) == 0                      # a rerun replaces the folder behind the link
+    assert link.is_symlink() and os.readlink(link) == str(real)
+    assert check_output(real).complete and sorted(os.listdir(real)) == ["joints.csv", MANIFEST, "signals.csv",
+                                                                         "truth.csv"]
+    assert sorted(p for p in os.listdir(tmp_path) if p.startswith(".")) == []

@@ -517,6 +517,8 @@ def _remove_stale_folders(parent: Path, name: str, target: Path) -> None:
         try:
             if m["kind"] == "old" and not os.path.lexists(target):
                 os.rename(p, target)
+            elif p.is_symlink() or not p.is_dir():
+                p.unlink()
             else:
                 shutil.rmtree(p)
         except OSError as exc:
@@ -611,10 +613,11 @@ def output_folder(path: str | os.PathLike, command: str, *, update: bool = False
         maglevsim output, or (``update``) is not a complete output; or any ``OSError`` while
         writing, named by file.
     """
-    target = _abs(Path(path))
+    given = _abs(Path(path))
+    target = Path(os.path.realpath(given)) if os.path.islink(given) else given     # a link: its folder
     with _LOCK:
         for t, tmp in _STAGING.items():
-            if target == t or target == tmp:
+            if given in (t, tmp) or target in (t, tmp):
                 nested = tmp
                 break
         else:
@@ -642,12 +645,13 @@ def output_folder(path: str | os.PathLike, command: str, *, update: bool = False
     except OSError as exc:
         raise _error(target, exc, "cannot create the output folder") from None
     with _LOCK:
-        _STAGING[target] = tmp
+        _STAGING[given] = _STAGING[target] = tmp
     try:
         try:
             yield tmp
         finally:
             with _LOCK:
+                _STAGING.pop(given, None)
                 _STAGING.pop(target, None)
         try:
             drop = set() if update else {r["name"] for r in (previous or {}).get("files", [])}
