@@ -173,7 +173,8 @@ def _remove_stale_files(folder: Path, name: str) -> None:
 
 # --- files ---------------------------------------------------------------------------------------
 
-def check_target(path: str | os.PathLike, kind: str, label: str = "out", *, update: bool = False) -> Path:
+def check_target(path: str | os.PathLike, kind: str, label: str = "out", *, update: bool = False,
+                 new_folder: bool = True) -> Path:
     """Refuse an output target that exists and is not of the right kind.
 
     Parameters
@@ -187,6 +188,8 @@ def check_target(path: str | os.PathLike, kind: str, label: str = "out", *, upda
         The name of the option or argument, put in front of the message (``"--out"``).
     update : bool
         (Folders) the folder will be updated by :func:`output_folder` rather than replaced.
+    new_folder : bool
+        (Files) a missing folder of the file may be created; False: refuse it (a mistyped path).
 
     A folder is also refused when it is the current folder (or holds it), or when it holds
     subfolders or special files without being a previous maglevsim output
@@ -201,6 +204,9 @@ def check_target(path: str | os.PathLike, kind: str, label: str = "out", *, upda
     try:
         st = os.stat(path)
     except FileNotFoundError:
+        if kind == "file" and not new_folder and not _abs(path).parent.is_dir():
+            raise OutputError(f"{label} {path}: the folder {path.parent} does not exist; create it or choose "
+                              f"another {label}", _errno.ENOENT) from None
         return path
     except NotADirectoryError:
         raise OutputError(f"{label} {path}: a part of the path is a file, not a folder; choose another {label}",
