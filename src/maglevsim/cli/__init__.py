@@ -195,7 +195,8 @@ def main(argv: list[str] | None = None) -> int:
         if getattr(args, "out", None) is not None:       # before any work: never onto a device or a foreign tree
             from ..io import check_target
 
-            check_target(args.out, _FILE_OUTPUTS.get(args.command, "folder"), "--out", new_folder=False)
+            check_target(args.out, _FILE_OUTPUTS.get(args.command, "folder"), "--out",
+                         new_folder=args.command == "campaign")
         return args.func(args)
     except (MaglevError, OSError) as exc:
         text = str(exc).replace("\n", " ")
