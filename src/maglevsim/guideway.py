@@ -90,7 +90,7 @@ class Joint:
     Lengths are SI floats [m], pint Quantities or strings with a unit (``"0.5 mm"``), converted
     once here.
 
-    Attributes
+    Parameters
     ----------
     rail : {"left", "right", "both"}
     position : float, [m]
@@ -144,7 +144,7 @@ _DRAW_DOC = """Heights of ``n`` joints, drawn from ``rng``.
 class NormalHeights:
     """Joint heights from a normal distribution.
 
-    Attributes
+    Parameters
     ----------
     mean : float, [m]
     std : float, [m], >= 0
@@ -169,7 +169,7 @@ class NormalHeights:
 class UniformHeights:
     """Joint heights uniform on ``[low, high]``.
 
-    Attributes
+    Parameters
     ----------
     low, high : float, [m], low <= high
     """
@@ -192,7 +192,7 @@ class UniformHeights:
 class FixedHeights:
     """Every joint of the same height.
 
-    Attributes
+    Parameters
     ----------
     value : float, [m]
     """
@@ -221,7 +221,7 @@ class JointSeries:
     after joint ``n`` is the sum of the heights of joints ``0..n`` (for independent heights, a
     random walk of girder levels).
 
-    Attributes
+    Parameters
     ----------
     spacing : float, [m], > 0
         Girder length.
@@ -343,7 +343,7 @@ class Sag:
     A half sine over each span between supports at ``first + n span``; ``amplitude`` is ``r`` at
     midspan (so a girder sagging down under magnets below the rail has ``amplitude < 0``).
 
-    Attributes
+    Parameters
     ----------
     span : float, [m], > 0
     amplitude : float, [m]
@@ -460,7 +460,7 @@ class RandomIrregularity:
     interpolant on each grid interval depends only on its two ends, so ``r(x)`` depends only on
     ``x`` (to rounding), not on what else is asked.
 
-    Attributes
+    Parameters
     ----------
     spectrum : callable ``S(Omega)``, [m^2/(rad/m)] of [rad/m]
         A :mod:`maglevsim.spectra` spectrum (a preset or a table).
@@ -664,7 +664,7 @@ class RandomIrregularity:
 class MeasuredProfile:
     """A measured profile: a table ``x, left, right`` [m], interpolated linearly; not extrapolated.
 
-    Attributes
+    Parameters
     ----------
     x : ndarray, shape (n,), [m], strictly increasing
     left, right : ndarray, shape (n,), [m]
@@ -750,7 +750,7 @@ _COMPONENTS = (Joint, JointSeries, Sag, RandomIrregularity, MeasuredProfile)
 class Guideway:
     """Two rails, the sum of ``components``.
 
-    Attributes
+    Parameters
     ----------
     components : tuple of Joint, JointSeries, Sag, RandomIrregularity, MeasuredProfile
     """

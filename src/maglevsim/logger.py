@@ -68,7 +68,7 @@ def _number(key: str, v, *, positive: bool = False, optional: bool = False) -> f
 class Logger:
     """The acquisition system: anti-aliasing filter and calibration errors (module docstring).
 
-    Attributes
+    Parameters
     ----------
     anti_aliasing : str
         ``"fir"`` (default), ``"butterworth"`` or ``"none"``.
@@ -138,7 +138,7 @@ class Logger:
 class Calibration:
     """One draw of the sensors' calibration errors.
 
-    Attributes
+    Parameters
     ----------
     gain : ndarray, shape (12,), [1]
         Gains of ``g1..g4, i1..i4, a1..a4`` (1 + error).

@@ -45,7 +45,7 @@ def _array(value: object, kind: str, name: str) -> np.ndarray:
 class SpeedTable:
     """A speed-time table: ``v`` linear between the points, constant before the first and after the last.
 
-    Attributes
+    Parameters
     ----------
     t : tuple of float, [s], strictly increasing
     v : tuple of float, [m/s], >= 0
@@ -116,7 +116,7 @@ class SpeedTable:
 class Motion:
     """Constant speed or a speed table; the front magnets at ``start`` at ``t = 0``.
 
-    Attributes
+    Parameters
     ----------
     speed : float [m/s] (>= 0) or SpeedTable
     start : float, [m]
@@ -157,7 +157,7 @@ class Motion:
 class Jump:
     """The paper's rig input: a jump at one corner in time (eq. 19; :func:`maglevsim.jump`).
 
-    Attributes
+    Parameters
     ----------
     corner : int, 1..4
     height : float, [m]
@@ -198,7 +198,7 @@ class Jump:
 class CornerInputs:
     """Per-corner irregularity inputs of a run, the ground truth beside the signals.
 
-    Attributes
+    Parameters
     ----------
     t : ndarray, shape (N,), [s]
     x_front : ndarray, shape (N,), [m]

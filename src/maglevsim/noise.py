@@ -64,7 +64,7 @@ def _nonneg(key: str, v: object, kind: str) -> float:
 class NoiseModel:
     """Measurement noise, all seeded.
 
-    Attributes
+    Parameters
     ----------
     seed : int, >= 0
     gap : float, [m]

@@ -24,7 +24,7 @@ _PAPER = paper_scenario()
 class PaperRun:
     """The jump and the record of the paper's run (SI units); defaults from ``paper.toml``.
 
-    Attributes
+    Parameters
     ----------
     corner : int
         The corner under which the jump is (1..4).

@@ -78,7 +78,7 @@ class Parameters:
     (``K_z="-215 N/mm"``), converted once here (kind from :data:`PARAMETER_SPEC`); a wrong
     dimension raises :class:`~maglevsim.ParameterError` naming the key.
 
-    Attributes
+    Parameters
     ----------
     m : float, [kg]
     w_v, l_v : float, [m]

@@ -62,7 +62,7 @@ FRA_CLASSES: dict[int, tuple[float, float]] = {
 class GermanSpectrum:
     """``S = A_v Omega_c^2 / ((Omega^2 + Omega_r^2)(Omega^2 + Omega_c^2))`` [m^2/(rad/m)], one-sided.
 
-    Attributes
+    Parameters
     ----------
     A_v : float, [m^2 rad/m]
     Omega_c, Omega_r : float, [rad/m]
@@ -87,7 +87,7 @@ class GermanSpectrum:
 class FRASpectrum:
     """FRA vertical profile: ``S = k A_v Omega_c^2 / (Omega^2 (Omega^2 + Omega_c^2))`` [m^2/(rad/m)].
 
-    Attributes
+    Parameters
     ----------
     track_class : int, 1..6
     A_v : float, [m^2 rad/m]
@@ -127,7 +127,7 @@ class FRASpectrum:
 class TableSpectrum:
     """A user's spectrum: ``S`` at the points ``omega``, log-log interpolation, no extrapolation.
 
-    Attributes
+    Parameters
     ----------
     omega : tuple of float, [rad/m]
         Strictly increasing, > 0.

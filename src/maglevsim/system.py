@@ -39,7 +39,7 @@ def series_names(prefix: str, n: int = 4) -> tuple[str, ...]:
 class LinearSystem:
     """A continuous-time LTI system with named signals.
 
-    Attributes
+    Parameters
     ----------
     A : ndarray, shape (n, n)
     B : ndarray, shape (n, m)

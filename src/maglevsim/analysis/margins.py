@@ -61,7 +61,7 @@ _EPS = np.finfo(float).eps
 class LoopMargins:
     """Margins of one loop. ``None`` where a margin is unbounded (no crossing of that kind).
 
-    Attributes
+    Parameters
     ----------
     loop : str
     gain_margin_db : float or None, [dB]

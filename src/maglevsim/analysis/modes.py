@@ -59,7 +59,7 @@ _P4 = np.array([CORNER_PATTERNS[k] for k in _PATTERN_NAMES], dtype=float) / 2.0 
 class Mode:
     """One closed-loop pole and what moves in it.
 
-    Attributes
+    Parameters
     ----------
     pole : complex, [rad/s]
     freq_hz : float, [Hz]

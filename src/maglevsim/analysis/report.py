@@ -62,7 +62,7 @@ _CONVENTION = ("L(s) is the loop transfer that closes as 1/(1+L): the signal inj
 class Analysis:
     """Everything the report shows (SI units, frequencies in Hz).
 
-    Attributes
+    Parameters
     ----------
     params : Parameters
     stable : bool

@@ -56,7 +56,7 @@ _CSV_COLUMNS = ("case", "speed_m_s", "height_m", "peak_gap_deviation_m", "min_ga
 class SweepPoint:
     """One joint crossing (SI units).
 
-    Attributes
+    Parameters
     ----------
     case : str
         A key of :data:`SWEEP_CASES`.

@@ -71,7 +71,7 @@ CONNECT_TIMEOUT = 3.0
 class CampaignSummary:
     """How a run went.
 
-    Attributes
+    Parameters
     ----------
     total : int
         Scenarios in the campaign.

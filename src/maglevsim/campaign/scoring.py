@@ -43,7 +43,7 @@ METRICS = ("n_true", "n_detected", "n_matched", "recall", "precision", "height_r
 class CampaignScores:
     """Scores of one method over a campaign.
 
-    Attributes
+    Parameters
     ----------
     method : str
     per_scenario : DataFrame

@@ -72,7 +72,7 @@ class Vary:
 class Campaign:
     """A validated campaign.
 
-    Attributes
+    Parameters
     ----------
     path : str
         The campaign file (or ``"campaign"``), in front of error messages.

@@ -47,7 +47,7 @@ _LOGGED = tuple(f"{p}{k}" for p in "cia" for k in range(1, 5))
 class Job:
     """A campaign as the workers need it (picklable, self-contained).
 
-    Attributes
+    Parameters
     ----------
     mapping : dict
         The base scenario's TOML mapping, vehicle parameters inline.
@@ -90,7 +90,7 @@ class Table:
 class Outcome:
     """One scenario's result.
 
-    Attributes
+    Parameters
     ----------
     index : int
     status : {"ok", "failed"}

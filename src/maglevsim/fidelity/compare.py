@@ -49,7 +49,7 @@ _CHANNELS = (("c", 1e3, "mm"), ("i", 1.0, "A"))
 class JointRun:
     """A guideway joint passed at speed (SI units).
 
-    Attributes
+    Parameters
     ----------
     height : float, [m]
         Step height (positive widens the gap: the rail steps away from the magnets).

@@ -51,7 +51,7 @@ SINGULAR_MARGIN = 0.05
 class ContactEvent:
     """A corner's physical gap crossing a threshold.
 
-    Attributes
+    Parameters
     ----------
     time : float, [s]
     corner : int, 1..4

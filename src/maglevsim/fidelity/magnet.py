@@ -47,7 +47,7 @@ class UnphysicalMagnetWarning(UserWarning):
 class MagnetLaw:
     """The force law of one magnet (module docstring).
 
-    Attributes
+    Parameters
     ----------
     F_0 : float, [N]
         Static load per magnet, balanced at ``g = i = 0``.

@@ -64,7 +64,7 @@ class ModelOptions:
     (``sample_rate="1.82 kHz"``), converted once here (kind from :data:`OPTION_SPEC`); a wrong
     dimension raises :class:`~maglevsim.ParameterError` naming the key.
 
-    Attributes
+    Parameters
     ----------
     sample_rate : float, [Hz]
         The digital controller's rate; the rig's is 1.82 kHz (MODEL.md).

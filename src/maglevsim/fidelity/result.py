@@ -16,7 +16,7 @@ __all__ = ["FidelityResult", "events_table"]
 class FidelityResult(Result):
     """Outputs of one model run, the same channels and units as the linear closed loop.
 
-    Attributes
+    Parameters
     ----------
     model : str
         ``"linear"``, ``"sampled"``, ``"nonlinear"`` or ``"sampled-nonlinear"``.

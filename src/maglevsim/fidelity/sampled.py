@@ -82,7 +82,7 @@ class DiscretePD:
     ``x[k+1] = a x[k] + b s[k]``, ``u[k] = c x[k] + d s[k]`` with ``s`` [V] the sample and ``u`` [V]
     the command, sign ``u = +G_PD s`` (MODEL.md).
 
-    Attributes
+    Parameters
     ----------
     a, b, c, d : float
     dt : float, [s]
@@ -372,7 +372,7 @@ class DiscreteSystem:
     Its frequency response and margins: :class:`maglevsim.analysis.DiscreteEvaluator`,
     :func:`maglevsim.analysis.loop_margins`.
 
-    Attributes
+    Parameters
     ----------
     A : ndarray, shape (n, n)
     B : ndarray, shape (n, m)

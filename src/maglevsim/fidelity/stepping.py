@@ -81,7 +81,7 @@ def sub_steps(dt: float, max_step: float | None) -> int:
 class ModalForm:
     """Complex modal coordinates of a real matrix ``A``: ``xi = U x`` and ``x = Re(Vh xi)``.
 
-    Attributes
+    Parameters
     ----------
     lam : ndarray, shape (nm,), complex
         One eigenvalue of each complex-conjugate pair (positive imaginary part), then the real ones.
@@ -130,7 +130,7 @@ class ModalForm:
 class SampledSpec:
     """The digital controller of the sampled models, for :func:`exponential_run`.
 
-    Attributes
+    Parameters
     ----------
     period : float, [s]
     delay : float, [s]
@@ -157,7 +157,7 @@ class SampledSpec:
 class StepRun:
     """What :func:`exponential_run` gives back.
 
-    Attributes
+    Parameters
     ----------
     y : ndarray, shape (M, p)
         The outputs at the output times reached (``M = N`` unless stopped).

@@ -84,7 +84,7 @@ def written_quantity(x: float, unit: str, kind: str) -> str:
 class FreeQuantity:
     """A quantity to fit, its scaling and bounds (SI).
 
-    Attributes
+    Parameters
     ----------
     name : str
         As given: a parameter key or a dotted scenario path.

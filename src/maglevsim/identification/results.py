@@ -24,7 +24,7 @@ class QuantityEstimate:
     Not to be confused with :class:`maglevsim.monitoring.Estimate` (the joints and profiles of a
     guideway monitoring run).
 
-    Attributes
+    Parameters
     ----------
     quantity : FreeQuantity
         What was fitted, its scaling and bounds.
@@ -65,7 +65,7 @@ class QuantityEstimate:
 class Identification:
     """The result of :func:`maglevsim.identification.identify`.
 
-    Attributes
+    Parameters
     ----------
     estimates : tuple of QuantityEstimate
         One per free quantity, in the order given.

@@ -61,7 +61,7 @@ def robust_std(x: np.ndarray) -> float:
 class StepEstimate:
     """One detected joint step.
 
-    Attributes
+    Parameters
     ----------
     rail : str
         ``"left"`` (corners 1, 2) or ``"right"`` (corners 3, 4).
@@ -86,7 +86,7 @@ class StepEstimate:
 class Estimate:
     """The result of an estimator.
 
-    Attributes
+    Parameters
     ----------
     method : str
     joints : tuple of StepEstimate, sorted by rail then position

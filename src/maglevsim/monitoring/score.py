@@ -60,7 +60,7 @@ WAVEBANDS: tuple[tuple[str, float, float], ...] = (("short", 0.0, 3.0), ("D1", 3
 class BandScore:
     """The profile error of one rail in one waveband.
 
-    Attributes
+    Parameters
     ----------
     rail : str
         ``"left"`` or ``"right"``.
@@ -89,7 +89,7 @@ class BandScore:
 class Score:
     """Scores of one estimate (SI units).
 
-    Attributes
+    Parameters
     ----------
     n_true, n_detected, n_matched : int
         True steps, detected steps, and the pairs matched within ``tolerance``.

@@ -29,7 +29,7 @@ __all__ = ["StepTemplate", "step_template"]
 class StepTemplate:
     """The response to a unit step on one rail, per channel.
 
-    Attributes
+    Parameters
     ----------
     rail : str
     channels : tuple of str

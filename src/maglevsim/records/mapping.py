@@ -57,7 +57,7 @@ _CSV_KEYS = ("delimiter", "decimal", "skip_rows", "header")
 class ChannelSource:
     """Where one signal is stored, and how its stored numbers become SI.
 
-    Attributes
+    Parameters
     ----------
     name : str
         The project's name (``t``, ``g1``, ..., ``speed``).
@@ -204,7 +204,7 @@ def _default_time() -> ChannelSource:
 class RecordMap:
     """Which stored column is which signal (see the module docstring for the file).
 
-    Attributes
+    Parameters
     ----------
     time : ChannelSource
         Where the time is (default: a column ``t`` in seconds).

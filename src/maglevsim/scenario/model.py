@@ -31,7 +31,7 @@ __all__ = ["Scenario"]
 class Scenario:
     """A validated scenario (SI units inside).
 
-    Attributes
+    Parameters
     ----------
     params : Parameters
     sensor_offset : float, [m]

@@ -23,7 +23,7 @@ __all__ = ["ScenarioRun", "run_scenario", "path_joints"]
 class ScenarioRun:
     """A simulated scenario: clean signals, noisy channels, and the ground truth.
 
-    Attributes
+    Parameters
     ----------
     scenario : Scenario
     result : Result

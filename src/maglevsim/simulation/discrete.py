@@ -28,7 +28,7 @@ __all__ = ["Discrete", "discretize", "propagate_reference"]
 class Discrete:
     """Exact discretization ``x[k+1] = Phi x[k] + G0 u[k] + G1 u[k+1]`` (G1 = 0 for zoh).
 
-    Attributes
+    Parameters
     ----------
     Phi : ndarray, shape (n, n)
     G0, G1 : ndarray, shape (n, m)

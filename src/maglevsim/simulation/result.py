@@ -18,7 +18,7 @@ __all__ = ["Result"]
 class Result:
     """Outputs of a simulation.
 
-    Attributes
+    Parameters
     ----------
     t : ndarray, shape (N,), [s]
     y : ndarray, shape (N, p) or (B, N, p)

@@ -27,7 +27,7 @@ _COND_LIMIT = 1e8
 class StreamState:
     """Where a stream stands: the state at the last sample given, and that sample's input.
 
-    Attributes
+    Parameters
     ----------
     z : ndarray, shape (n,) or (B, n)
         State in the stepper's real coordinates (modal or the system's own).

@@ -82,7 +82,7 @@ def _resample(t_src: np.ndarray, v: np.ndarray, t_new: np.ndarray) -> np.ndarray
 class TimeBase:
     """The record on the time base of the comparison.
 
-    Attributes
+    Parameters
     ----------
     t : ndarray, shape (n,), [s]
         Within ``[0, duration]`` of the scenario.
@@ -151,7 +151,7 @@ def time_base(record: Record, duration: float, names: Sequence[str] | None = Non
 class Validation:
     """A record laid over its scenario's simulation.
 
-    Attributes
+    Parameters
     ----------
     source, scenario : str
         The record and the scenario (file names).

@@ -94,7 +94,7 @@ def fit_percent(y: np.ndarray, y_sim: np.ndarray, mask: np.ndarray | None = None
 class ChannelFit:
     """How one channel fits (SI units of the channel).
 
-    Attributes
+    Parameters
     ----------
     name, unit : str
     fit_percent : float, [%]
