@@ -76,8 +76,11 @@ def plant(p: Parameters, *, separate_sensor_input: bool = False) -> LinearSystem
     separate_sensor_input : bool
         Give the sensors their own inputs ``hs1..hs4`` [m].
 
-    Inputs ``h1..h4`` [m] (and ``hs1..hs4`` [m] if ``separate_sensor_input``), ``u1..u4`` [V].
-    Outputs: as :data:`OUTPUTS` less ``u``; ``s1..s4`` [V] is the plant output ``y`` of eq. 15.
+    Returns
+    -------
+    LinearSystem
+        Inputs ``h1..h4`` [m] (and ``hs1..hs4`` [m] if ``separate_sensor_input``), ``u1..u4`` [V].
+        Outputs as :data:`OUTPUTS` less ``u``; ``s1..s4`` [V] is the plant output ``y`` of eq. 15.
     """
     irr, wiring = _irregularity_inputs(separate_sensor_input)
     blocks = [body(p)] + [amplifier(p, k) for k in range(1, 5)] + [sensor(p, k) for k in range(1, 5)]

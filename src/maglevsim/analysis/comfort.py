@@ -37,7 +37,27 @@ __all__ = ["Weighting", "WK", "weighting_response", "weighting_filter", "running
 
 @dataclass(frozen=True)
 class Weighting:
-    """Constants of an ISO 2631-1 / ISO 8041 frequency weighting (frequencies in Hz)."""
+    """Constants of an ISO 2631-1 / ISO 8041 frequency weighting (frequencies in Hz).
+
+    The weighting is ``K * H_h * H_l * H_t * H_s`` (see :func:`weighting_response`).
+
+    Parameters
+    ----------
+    f1 : float, [Hz]
+        Corner of the second-order Butterworth high-pass ``H_h``.
+    f2 : float, [Hz]
+        Corner of the second-order Butterworth low-pass ``H_l``.
+    f3, f4 : float, [Hz]
+        Numerator and denominator frequencies of the acceleration-velocity transition ``H_t``.
+    Q4 : float, [-]
+        Quality factor of ``H_t``'s denominator.
+    f5, f6 : float, [Hz]
+        Numerator and denominator frequencies of the upward step ``H_s``.
+    Q5, Q6 : float, [-]
+        Quality factors of ``H_s``'s numerator and denominator.
+    K : float, [-]
+        Overall gain.
+    """
 
     f1: float
     f2: float

@@ -24,6 +24,15 @@ def mode_map(modes: Sequence[Mode]):
     """Natural frequency against damping ratio of every mode, coloured by the block that moves.
 
     Modes of equal pole (roll and pitch with the plate inertias) share one marker and one label.
+
+    Parameters
+    ----------
+    modes : sequence of Mode
+        As from :func:`~maglevsim.analysis.modes.modes`; those with ``Im(pole) < 0`` are skipped.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
     """
     fig, ax = plt.subplots(figsize=(9, 4.8))
     clusters: dict[tuple[float, float], list[Mode]] = {}
@@ -56,7 +65,20 @@ def mode_map(modes: Sequence[Mode]):
 
 
 def loop_bode(f_hz: np.ndarray, responses: Mapping[str, np.ndarray], margins: Sequence[LoopMargins] = ()):
-    """Bode diagram of each loop transfer ``L`` (closing as ``1/(1+L)``), crossovers marked."""
+    """Bode diagram of each loop transfer ``L`` (closing as ``1/(1+L)``), crossovers marked.
+
+    Parameters
+    ----------
+    f_hz : ndarray, shape (n_f,), [Hz]
+    responses : mapping of str to ndarray, complex, shape (n_f,), [-]
+        Loop name -> ``L(j 2 pi f)``.
+    margins : sequence of LoopMargins
+        Their gain crossovers are marked on the magnitude plot, coloured by ``loop``.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
     fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(9, 7), sharex=True)
     for name, L in responses.items():
         colour, style = _STYLES.get(name, ("C7", "-"))
@@ -82,7 +104,18 @@ def loop_bode(f_hz: np.ndarray, responses: Mapping[str, np.ndarray], margins: Se
 
 
 def sensitivity_figure(f_hz: np.ndarray, responses: Mapping[str, np.ndarray]):
-    """``|S| = |1/(1+L)|`` and ``|T| = |L/(1+L)|`` of each loop."""
+    """``|S| = |1/(1+L)|`` and ``|T| = |L/(1+L)|`` of each loop.
+
+    Parameters
+    ----------
+    f_hz : ndarray, shape (n_f,), [Hz]
+    responses : mapping of str to ndarray, complex, shape (n_f,), [-]
+        Loop name -> ``L(j 2 pi f)``.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
     fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(9, 6.5), sharex=True)
     for name, L in responses.items():
         colour, style = _STYLES.get(name, ("C7", "-"))
@@ -102,7 +135,18 @@ def sensitivity_figure(f_hz: np.ndarray, responses: Mapping[str, np.ndarray]):
 
 
 def transmissibility_figure(f_hz: np.ndarray, trans: Mapping[str, Mapping[str, np.ndarray]]):
-    """Gap and acceleration transmissibility of each jump pattern."""
+    """Gap and acceleration transmissibility of each jump pattern.
+
+    Parameters
+    ----------
+    f_hz : ndarray, shape (n_f,), [Hz]
+    trans : mapping of str to mapping of str to ndarray, complex, shape (n_f,)
+        Pattern name -> ``{"gap": g/h [m/m], "acceleration": a/h [m/s^2 per m]}``.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
     fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(9, 6.5), sharex=True)
     styles = ("-", "-", "--", ":")
     for n, (pattern, t) in enumerate(trans.items()):
@@ -130,7 +174,21 @@ def _by_case(points: Sequence[SweepPoint]) -> dict[str, list[SweepPoint]]:
 
 
 def sweep_figure(points: Sequence[SweepPoint], c_0: float, margin: float):
-    """Peak gap deviation, smallest gap, peak corner acceleration and Wk MTVV against speed."""
+    """Peak gap deviation, smallest gap, peak corner acceleration and Wk MTVV against speed.
+
+    Parameters
+    ----------
+    points : sequence of SweepPoint
+        One line per ``case``.
+    c_0 : float, [m]
+        Nominal clearance, drawn as a reference line on the smallest-gap plot.
+    margin : float, [m]
+        Clearance margin, drawn as a red dashed line on the smallest-gap plot.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
     fig, axes = plt.subplots(2, 2, figsize=(10, 7), sharex=True)
     height = points[0].height if points else 0.0
     for n, (case, pts) in enumerate(_by_case(points).items()):
@@ -158,7 +216,19 @@ def sweep_figure(points: Sequence[SweepPoint], c_0: float, margin: float):
 
 
 def contact_risk_figure(points: Sequence[SweepPoint], margin: float):
-    """Largest joint height that keeps the gap above the margin, against speed; risk region shaded."""
+    """Largest joint height that keeps the gap above the margin, against speed; risk region shaded.
+
+    Parameters
+    ----------
+    points : sequence of SweepPoint
+        One pair of lines (narrowing, widening joint) per ``case``.
+    margin : float, [m]
+        The clearance margin, quoted in the title.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
     fig, ax = plt.subplots(figsize=(9, 4.8))
     cases = _by_case(points)
     for n, (case, pts) in enumerate(cases.items()):

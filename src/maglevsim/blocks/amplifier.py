@@ -19,7 +19,20 @@ __all__ = ["amplifier"]
 
 
 def amplifier(p: Parameters, corner: int) -> LinearSystem:
-    """Amplifier of corner ``corner`` (1..4): input ``u<k>`` [V], output ``i<k>`` [A]."""
+    """Amplifier of corner ``corner`` (1..4): input ``u<k>`` [V], output ``i<k>`` [A].
+
+    Parameters
+    ----------
+    p : Parameters
+        Its ``K_amp`` [A/V], ``f_amp`` [Hz] and ``zeta_amp`` [-] are used.
+    corner : int
+        Corner number 1..4; names the signals ``u<k>``, ``i<k>`` and the states.
+
+    Returns
+    -------
+    LinearSystem
+        States ``i<k>`` [A] and ``i<k>_rate`` [A/s].
+    """
     w, z = p.w_amp, p.zeta_amp
     A = w * np.array([[0.0, 1.0], [-1.0, -2.0 * z]])
     B = np.array([[0.0], [w * p.K_amp]])

@@ -22,7 +22,23 @@ __all__ = ["pd_controller"]
 
 
 def pd_controller(p: Parameters, corner: int, sign: float = 1.0) -> LinearSystem:
-    """PD controller of corner ``corner``: input ``s<k>`` [V], output ``u<k>`` [V]."""
+    """PD controller of corner ``corner``: input ``s<k>`` [V], output ``u<k>`` [V].
+
+    Parameters
+    ----------
+    p : Parameters
+        Its ``K_p`` [V/V], ``K_D`` [V s/V] and ``tau_D`` [s] are used.
+    corner : int
+        Corner number 1..4; names the signals ``s<k>``, ``u<k>`` and the state ``pd<k>``.
+    sign : float
+        Multiplies the output: ``+1`` closes ``u = +G_PD s`` (the model's sign), ``-1`` the
+        printed ``u = -G_PD s``.
+
+    Returns
+    -------
+    LinearSystem
+        One state, the derivative filter's.
+    """
     k, tau = corner, p.tau_D
     A = np.array([[-1.0 / tau]])
     B = np.array([[1.0 / tau]])

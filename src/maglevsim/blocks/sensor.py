@@ -19,6 +19,13 @@ def anti_aliasing_filter(p: Parameters, corner: int) -> LinearSystem:
     """``K_sense w_af / (s + w_af)`` on ``c<k> + hs<k>`` (eq. 12); output ``sf<k>`` [V].
 
     State: the filtered voltage itself [V].
+
+    Parameters
+    ----------
+    p : Parameters
+        Its ``K_sense`` [V/m] and ``f_af`` [Hz] are used.
+    corner : int
+        Corner number 1..4; names the inputs ``c<k>``, ``hs<k>`` [m] and the output.
     """
     k, w = corner, p.w_af
     A = np.array([[-w]])
@@ -45,6 +52,13 @@ def sampling_delay(p: Parameters, corner: int) -> LinearSystem:
     in the normalized variable ``p = tau_s s``, diagonally balanced (scipy ``matrix_balance``
     of ``[[A, B], [C, D]]``) so that its entries are O(10), then divided by ``tau_s``. The companion
     form in ``s`` would carry ``120 / tau_s^3 ~ 1e15`` and ruin the closed loop's conditioning.
+
+    Parameters
+    ----------
+    p : Parameters
+        Its ``tau_s`` [s] is used.
+    corner : int
+        Corner number 1..4; names the input ``sf<k>``, the output ``s<k>`` and the three states.
     """
     k, T = corner, p.tau_s
     Ac = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [-120.0, -60.0, -12.0]])
@@ -65,7 +79,15 @@ def sampling_delay(p: Parameters, corner: int) -> LinearSystem:
 
 
 def sensor(p: Parameters, corner: int) -> LinearSystem:
-    """Filter then delay (eq. 14): inputs ``c<k>, hs<k>`` [m], output ``s<k>`` [V]."""
+    """Filter then delay (eq. 14): inputs ``c<k>, hs<k>`` [m], output ``s<k>`` [V].
+
+    Parameters
+    ----------
+    p : Parameters
+        Its ``K_sense``, ``f_af`` and ``tau_s`` are used.
+    corner : int
+        Corner number 1..4.
+    """
     k = corner
     return connect([anti_aliasing_filter(p, k), sampling_delay(p, k)], (f"c{k}", f"hs{k}"), (f"s{k}",),
                    name=f"sensor {k}")

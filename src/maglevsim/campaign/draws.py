@@ -82,7 +82,15 @@ def _text(magnitude: float, unit: str):
 
 @dataclass(frozen=True)
 class Uniform:
-    """Uniform on ``[low, high]``, magnitudes in ``unit``."""
+    """Uniform on ``[low, high]``, magnitudes in ``unit``.
+
+    Parameters
+    ----------
+    low, high : float, [unit]
+        The bounds.
+    unit : str
+        Unit of the magnitudes as written in the scenario (``""``: a bare number).
+    """
 
     low: float
     high: float
@@ -108,7 +116,16 @@ class Uniform:
 
 @dataclass(frozen=True)
 class Normal:
-    """Normal with ``mean`` and standard deviation ``std``, magnitudes in ``unit``."""
+    """Normal with ``mean`` and standard deviation ``std``, magnitudes in ``unit``.
+
+    Parameters
+    ----------
+    mean : float, [unit]
+    std : float, [unit]
+        Standard deviation.
+    unit : str
+        Unit of the magnitudes as written in the scenario (``""``: a bare number).
+    """
 
     mean: float
     std: float
@@ -134,7 +151,16 @@ class Normal:
 
 @dataclass(frozen=True)
 class LogNormal:
-    """``median * exp(sigma N(0, 1))``: median in ``unit`` (> 0), ``sigma`` the std of the log."""
+    """``median * exp(sigma N(0, 1))``: median in ``unit`` (> 0), ``sigma`` the std of the log.
+
+    Parameters
+    ----------
+    median : float, [unit], > 0
+    sigma : float, [-]
+        Standard deviation of the natural logarithm.
+    unit : str
+        Unit of the magnitudes as written in the scenario (``""``: a bare number).
+    """
 
     median: float
     sigma: float
@@ -165,6 +191,14 @@ class Choice:
     ``unit`` and ``magnitudes``: when every option is a number or a quantity of one dimension,
     their magnitudes in the first option's unit (recorded in the dataset); otherwise ``None``
     and the option's text is recorded.
+
+    Parameters
+    ----------
+    options : tuple
+        The options as written in the campaign file.
+    unit : str
+        The first option's unit, the unit of ``magnitudes``.
+    magnitudes : tuple of float, shape (n_options,), [unit], or None
     """
 
     options: tuple
@@ -190,6 +224,17 @@ class Relative:
     """A relative spread around the base scenario's value: ``base (1 + spread X)``.
 
     ``X ~ N(0, 1)`` (``mode = "normal"``) or ``U(-1, 1)`` (``"uniform"``); ``base`` in ``unit``.
+
+    Parameters
+    ----------
+    mode : {"normal", "uniform"}
+        The distribution of ``X``.
+    spread : float, [-]
+        Relative spread.
+    base : float, [unit]
+        The base scenario's value.
+    unit : str
+        Unit of the magnitudes as written in the scenario (``""``: a bare number).
     """
 
     mode: str

@@ -64,7 +64,18 @@ class CampaignScores:
 
 
 def vehicle_parameters(scenario_text: str) -> Parameters:
-    """The vehicle of a stored scenario (its parameter keys are inline)."""
+    """The vehicle of a stored scenario (its parameter keys are inline).
+
+    Parameters
+    ----------
+    scenario_text : str
+        The scenario's TOML text as stored in the dataset; its ``[vehicle]`` keys that are
+        parameters are read, Table 1 when there are none.
+
+    Returns
+    -------
+    Parameters
+    """
     vehicle = tomllib.loads(scenario_text).get("vehicle", {})
     keys = {k: v for k, v in vehicle.items() if k in PARAMETER_SPEC}
     return Parameters.from_mapping(keys) if keys else Parameters.paper()

@@ -56,7 +56,16 @@ _FILE_KEYS = ("vehicle.params", "guideway.measured.file")
 
 @dataclass(frozen=True)
 class Vary:
-    """One ``[vary]`` entry: a dotted path, its distribution, and the entry as written."""
+    """One ``[vary]`` entry: a dotted path, its distribution, and the entry as written.
+
+    Parameters
+    ----------
+    path : str
+        Dotted path of the scenario key it varies (``"motion.speed"``).
+    distribution : Uniform, Normal, LogNormal, Choice or Relative
+    text : str
+        The entry as written in the campaign file.
+    """
 
     path: str
     distribution: Uniform | Normal | LogNormal | Choice | Relative
@@ -117,7 +126,22 @@ class Campaign:
 
 
 def load_campaign(path: str | os.PathLike) -> Campaign:
-    """Read and check a campaign file (and its base scenario)."""
+    """Read and check a campaign file (and its base scenario).
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The campaign TOML file; its base scenario is found relative to its folder.
+
+    Returns
+    -------
+    Campaign
+
+    Raises
+    ------
+    CampaignError
+        The file cannot be read, or its content is wrong (the message names the key).
+    """
     path = Path(path)
     try:
         text = path.read_text(encoding="utf-8")
@@ -127,7 +151,26 @@ def load_campaign(path: str | os.PathLike) -> Campaign:
 
 
 def campaign_from_text(text: str, *, base_dir: str | os.PathLike = ".", where: str = "campaign") -> Campaign:
-    """Check campaign TOML text; the base scenario's name is relative to ``base_dir``."""
+    """Check campaign TOML text; the base scenario's name is relative to ``base_dir``.
+
+    Parameters
+    ----------
+    text : str
+        The campaign file's TOML text.
+    base_dir : str or os.PathLike
+        Folder against which the base scenario's path is resolved.
+    where : str
+        Name of the source, used at the head of error messages.
+
+    Returns
+    -------
+    Campaign
+
+    Raises
+    ------
+    CampaignError
+        Not valid TOML, or a wrong key or value (the message names it).
+    """
     def fail(key: str, message: str) -> CampaignError:
         return CampaignError(f"{where}: {key}: {message}")
 

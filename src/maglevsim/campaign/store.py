@@ -85,7 +85,19 @@ def _version() -> str:
 
 
 def scenario_name(index: int, count: int) -> str:
-    """``"000042"``: the group name of scenario ``index`` (at least 6 digits)."""
+    """``"000042"``: the group name of scenario ``index`` (at least 6 digits).
+
+    Parameters
+    ----------
+    index : int
+        The scenario's index, from 0.
+    count : int
+        Number of scenarios in the campaign; sets the width when it needs more than 6 digits.
+
+    Returns
+    -------
+    str
+    """
     return f"{index:0{max(6, len(str(count - 1)))}d}"
 
 
@@ -97,7 +109,17 @@ def _fixed(texts: list[str]) -> tuple[np.ndarray, object]:
 
 
 def text_attr(obj, name: str, text: str | list[str]) -> None:
-    """Write a fixed-length UTF-8 string attribute (or a 1-D array of them)."""
+    """Write a fixed-length UTF-8 string attribute (or a 1-D array of them).
+
+    Parameters
+    ----------
+    obj : h5py.Group or h5py.Dataset or h5py.File
+        The object that gets the attribute.
+    name : str
+        The attribute's name.
+    text : str or list of str
+        One string, or a list written as a 1-D array.
+    """
     data, dtype = _fixed([text] if isinstance(text, str) else list(text))
     obj.attrs.create(name, data[0] if isinstance(text, str) else data, dtype=dtype)
 
@@ -108,7 +130,17 @@ def _text_dataset(group, name: str, text: str) -> None:
 
 
 def read_text(value) -> str | list[str]:
-    """A string attribute or dataset value as ``str`` (or a list of ``str``)."""
+    """A string attribute or dataset value as ``str`` (or a list of ``str``).
+
+    Parameters
+    ----------
+    value : h5py.Dataset, bytes, str or ndarray
+        An attribute's value or a string dataset (read whole); a 1-D array gives a list.
+
+    Returns
+    -------
+    str or list of str
+    """
     if isinstance(value, h5py.Dataset):
         value = value[()]
     if isinstance(value, np.ndarray) and value.ndim:
@@ -117,7 +149,17 @@ def read_text(value) -> str | list[str]:
 
 
 def read_table(group) -> dict[str, np.ndarray]:
-    """The columns of a table group, in order; string columns as ``str`` arrays."""
+    """The columns of a table group, in order; string columns as ``str`` arrays.
+
+    Parameters
+    ----------
+    group : h5py.Group
+        A table group: one dataset per column, their order in its ``columns`` attribute.
+
+    Returns
+    -------
+    dict of str to ndarray, shape (n_rows,)
+    """
     out = {}
     for name in read_text(group.attrs["columns"]):
         v = group[name][()]
@@ -256,7 +298,14 @@ def _write_skeleton(f: h5py.File, campaign: Campaign) -> None:
 
 
 def create_store(path: str | os.PathLike, campaign: Campaign) -> None:
-    """Write the empty dataset of ``campaign`` (every scenario pending), atomically."""
+    """Write the empty dataset of ``campaign`` (every scenario pending), atomically.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The HDF5 file to write (replaced if it exists).
+    campaign : Campaign
+    """
     atomic_write(path, lambda tmp: _write_skeleton_file(tmp, campaign))
 
 
@@ -310,7 +359,20 @@ def _create_exclusive(path: Path, campaign: Campaign) -> h5py.File | None:
 def rebuild_store(path: str | os.PathLike, pending: list[str]) -> None:
     """Copy a dataset into a new file, atomically, with the groups ``pending`` (names in
     ``/scenarios``) replaced by empty pending groups: how a group a kill left unreadable is
-    dropped without reading it. Everything else is copied as it is (HDF5's object copy)."""
+    dropped without reading it. Everything else is copied as it is (HDF5's object copy).
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The dataset, replaced by the copy.
+    pending : list of str
+        Names of the groups under ``/scenarios`` to replace by empty pending ones.
+
+    Raises
+    ------
+    CampaignError
+        The copy cannot be written.
+    """
     def write(tmp: Path) -> None:
         with h5py.File(path, "r") as src:
             _copy_store(src, tmp, set(pending))
@@ -443,6 +505,13 @@ class CampaignStore:
     checks that an existing one belongs to the same campaign (file, base scenario and package
     version), and clears any scenario left half-written by an interrupted run. A dataset with
     nothing left to run is only read (it may be on a read-only disk): :attr:`writable` is false.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The dataset's HDF5 file.
+    campaign : Campaign
+        The campaign it holds (or is to hold).
     """
 
     def __init__(self, path: str | os.PathLike, campaign: Campaign):
@@ -545,14 +614,37 @@ class CampaignStore:
 
     # -- queries ------------------------------------------------------------------------------
     def pending(self) -> list[int]:
+        """Indices of the scenarios still to run, in order."""
         return [i for i, s in self.status.items() if s == "pending"]
 
     def count(self, status: str) -> int:
+        """Number of scenarios with ``status``.
+
+        Parameters
+        ----------
+        status : {"pending", "ok", "failed"}
+
+        Returns
+        -------
+        int
+        """
         return sum(1 for s in self.status.values() if s == status)
 
     # -- commit -------------------------------------------------------------------------------
     def commit(self, outcome: Outcome) -> None:
-        """Write one scenario into its group, then mark it done (see the module's docstring)."""
+        """Write one scenario into its group, then mark it done (see the module's docstring).
+
+        Parameters
+        ----------
+        outcome : Outcome
+            The scenario's result; its ``index`` must be pending.
+
+        Raises
+        ------
+        CampaignError
+            The scenario is not pending, an earlier write failed, the dataset is read-only, the
+            disk has no room for it, or the write fails.
+        """
         i = outcome.index
         if self.status.get(i) != "pending":
             raise CampaignError(f"{self.path}: scenario {i} is {self.status.get(i, 'not in this campaign')}; "

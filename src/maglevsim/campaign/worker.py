@@ -79,7 +79,16 @@ class Job:
 
 @dataclass(frozen=True, eq=False)
 class Table:
-    """Named 1-D columns with units (one HDF5 group: a dataset per column)."""
+    """Named 1-D columns with units (one HDF5 group: a dataset per column).
+
+    Parameters
+    ----------
+    names : tuple of str
+        Column names, in order.
+    columns : tuple of ndarray, each shape (n_rows,)
+    units : tuple of str
+        Each column's unit (``""`` for none).
+    """
 
     names: tuple[str, ...]
     columns: tuple[np.ndarray, ...]
@@ -122,7 +131,23 @@ class Outcome:
 # -- the draws --------------------------------------------------------------------------------------
 def draw(job: Job, index: int) -> tuple[dict, dict, dict]:
     """Scenario ``index``'s changes to the base (path -> value as in a file), its recorded
-    ``[vary]`` values, and its derived seeds."""
+    ``[vary]`` values, and its derived seeds.
+
+    Parameters
+    ----------
+    job : Job
+    index : int
+        The scenario's index in the campaign, from 0.
+
+    Returns
+    -------
+    changes : dict
+        Dotted path -> value as written in a scenario file.
+    drawn : dict
+        ``[vary]`` path -> magnitude in its unit, or the option's text.
+    seeds : dict
+        Seed path -> derived seed.
+    """
     rng, seed_rng = scenario_streams(job.seed, index)
     changes, drawn = {}, {}
     for path, dist in job.vary:
@@ -165,6 +190,17 @@ def simulate_scenario(scenario: Scenario, clean: tuple[str, ...] = (), timings: 
     ``model`` other than ``"linear"`` simulates with :func:`maglevsim.fidelity.simulate_model`
     (its compiled stepping, default options, from its equilibrium at the first input sample)
     instead.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    clean : tuple of str
+        Output names (``g1``, ...) to store noise-free as the ``clean`` table; none when empty.
+    timings : dict or None
+        When given, CPU seconds of the stages are added to it (``inputs``, ``loop``,
+        ``simulate``, ``noise``, ``pack``).
+    model : str
+        ``"linear"``, or a model name of :func:`maglevsim.fidelity.simulate_model`.
 
     Returns
     -------
@@ -263,7 +299,19 @@ def _files_dir(job: Job) -> str:
 
 
 def run_one(job: Job, index: int) -> Outcome:
-    """Draw, build and simulate scenario ``index``; a failure is returned, not raised."""
+    """Draw, build and simulate scenario ``index``; a failure is returned, not raised.
+
+    Parameters
+    ----------
+    job : Job
+    index : int
+        The scenario's index in the campaign, from 0.
+
+    Returns
+    -------
+    Outcome
+        ``status`` ``"ok"``, or ``"failed"`` with the error as ``reason``.
+    """
     timings: dict = {}
     start = time.thread_time()
     changes, drawn, seeds = draw(job, index)
@@ -282,13 +330,34 @@ def run_one(job: Job, index: int) -> Outcome:
 
 
 def run_batch(job: Job, indices) -> list[Outcome]:
-    """Scenarios ``indices`` of ``job``, one after the other, with BLAS on one thread."""
+    """Scenarios ``indices`` of ``job``, one after the other, with BLAS on one thread.
+
+    Parameters
+    ----------
+    job : Job
+    indices : iterable of int
+        Scenario indices.
+
+    Returns
+    -------
+    list of Outcome
+        In the order of ``indices``.
+    """
     with threadpoolctl.threadpool_limits(1, user_api="blas"):
         return [run_one(job, int(i)) for i in indices]
 
 
 def job_from_campaign(campaign) -> Job:
-    """The :class:`Job` of a :class:`~maglevsim.campaign.spec.Campaign`."""
+    """The :class:`Job` of a :class:`~maglevsim.campaign.spec.Campaign`.
+
+    Parameters
+    ----------
+    campaign : Campaign
+
+    Returns
+    -------
+    Job
+    """
     base = campaign.base
     vary = tuple((v.path, v.distribution) for v in campaign.vary)
     return Job(copy.deepcopy(base.to_dict()), str(base.base_dir), base.where, dict(campaign.files), campaign.seed,
