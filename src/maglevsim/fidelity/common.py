@@ -17,6 +17,27 @@ def prepare_inputs(t, h, hs=None) -> tuple[np.ndarray, float, np.ndarray, np.nda
 
     ``slopes[j]`` is the first-order-hold rate on ``[t_j, t_j+1]`` (the last row repeats the one
     before it).
+
+    Parameters
+    ----------
+    t : array_like, shape (N,), [s]
+        Uniform time grid.
+    h : array_like, shape (N, 4), [m]
+        Guideway irregularity under the magnets, corners 1..4.
+    hs : array_like, shape (N, 4), [m], optional
+        Under the gap sensors; ``h`` when ``None``.
+
+    Returns
+    -------
+    t : ndarray, shape (N,), [s]
+    dt : float, [s]
+    w : ndarray, shape (N, 8), [m]
+    slopes : ndarray, shape (N, 8), [m/s]
+
+    Raises
+    ------
+    InputError
+        A wrong shape or a non-finite value (the message names ``h`` or ``hs``), or a bad grid.
     """
     t, dt = check_time(t, uniform=True)
     N = t.size
@@ -52,7 +73,20 @@ class GapWatch:
         return bool(self.thresholds)
 
     def start(self, gap: np.ndarray, time: float) -> tuple[list[ContactEvent], bool]:
-        """Gaps already at or below a threshold at the start count as events at ``time``."""
+        """Gaps already at or below a threshold at the start count as events at ``time``.
+
+        Parameters
+        ----------
+        gap : ndarray, shape (4,), [m]
+            The physical gaps at the start, corners 1..4.
+        time : float, [s]
+
+        Returns
+        -------
+        events : list of ContactEvent
+        stop : bool
+            Whether one of them is terminal.
+        """
         events, stop = [], False
         for th in self.thresholds:
             hit = gap <= th.gap
@@ -65,8 +99,24 @@ class GapWatch:
     def check(self, gap_new: np.ndarray, t_a: float, length: float, gap_at) -> tuple[list[ContactEvent], bool]:
         """Events in ``(t_a, t_a + length]``, located by root-finding ``gap_at(sigma)`` (shape (4,)).
 
-        Returns the events in time order (up to and including the first terminal one) and whether
-        the run stops there.
+        Parameters
+        ----------
+        gap_new : ndarray, shape (4,), [m]
+            The physical gaps at the end of the step.
+        t_a : float, [s]
+            Time at the start of the step.
+        length : float, [s]
+            The step's length.
+        gap_at : callable
+            ``gap_at(sigma)`` -> ndarray, shape (4,), [m]: the gaps at ``t_a + sigma``,
+            ``0 <= sigma <= length``.
+
+        Returns
+        -------
+        events : list of ContactEvent
+            In time order, up to and including the first terminal one.
+        stop : bool
+            Whether the run stops there.
         """
         found = []
         for th in self.thresholds:

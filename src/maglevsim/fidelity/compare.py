@@ -327,7 +327,19 @@ def linearization_figure(rows: list[dict]):
 
 @dataclass(frozen=True)
 class ComparisonReport:
-    """What :func:`compare_models` computed and wrote."""
+    """What :func:`compare_models` computed and wrote.
+
+    Parameters
+    ----------
+    differences : list of dict
+        The rows of :func:`difference_rows` for every case (also in ``comparison.csv``).
+    linearization : list of dict
+        The rows of :func:`linearization_sweep` (empty without heights).
+    files : tuple of pathlib.Path
+        Every file written.
+    events : dict
+        Case -> model -> that run's contact events.
+    """
 
     differences: list = field(default_factory=list)
     linearization: list = field(default_factory=list)

@@ -71,7 +71,16 @@ class ContactEvent:
 
 @dataclass(frozen=True)
 class Threshold:
-    """A physical-gap threshold watched by the simulators."""
+    """A physical-gap threshold watched by the simulators.
+
+    Parameters
+    ----------
+    kind : {"contact", "singularity"}
+    gap : float, [m]
+        The physical gap at or below which the threshold is crossed.
+    terminal : bool
+        Whether crossing it stops the run.
+    """
 
     kind: str          # "contact" or "singularity"
     gap: float         # [m]
@@ -189,7 +198,15 @@ class Remainder:
 
     # -- local variables -----------------------------------------------------------------------
     def gap(self, x: np.ndarray, w: np.ndarray) -> np.ndarray:
-        """Physical gaps ``c_0 + g`` [m], shape (..., 4)."""
+        """Physical gaps ``c_0 + g`` [m], shape (..., 4).
+
+        Parameters
+        ----------
+        x : ndarray, shape (..., n)
+            State(s) of the realization.
+        w : ndarray, shape (..., m), [m]
+            Input(s) (guideway irregularities).
+        """
         return self.p.c_0 + x @ self.Cg.T + w @ self.Dg.T
 
     def _local(self, x, w, wd):
@@ -197,7 +214,17 @@ class Remainder:
         return v[..., 0:4], v[..., 4:8], v[..., 8:12], v[..., 12:16]
 
     def delivered(self, i: np.ndarray) -> np.ndarray:
-        """The current the magnet sees: the state clipped to ``+-I_max`` [A]."""
+        """The current the magnet sees: the state clipped to ``+-I_max`` [A].
+
+        Parameters
+        ----------
+        i : ndarray, any shape, [A]
+            Amplifier currents (deviations from the bias).
+
+        Returns
+        -------
+        ndarray, shape of ``i``, [A]
+        """
         return i if self.I_max is None else np.clip(i, -self.I_max, self.I_max)
 
     def _terms(self, x, w, wd, *, jac: bool):
@@ -246,23 +273,82 @@ class Remainder:
         return n, J
 
     def value(self, x: np.ndarray, w: np.ndarray, wd: np.ndarray) -> np.ndarray:
-        """``n`` at state(s) ``x`` (..., n), input ``w`` (..., m) and its rate ``wd``: shape (..., 8)."""
+        """``n`` at state(s) ``x`` (..., n), input ``w`` (..., m) and its rate ``wd``: shape (..., 8).
+
+        Parameters
+        ----------
+        x : ndarray, shape (..., n)
+            State(s) of the realization.
+        w : ndarray, shape (..., m), [m]
+            Input(s) (guideway irregularities).
+        wd : ndarray, shape (..., m), [m/s]
+            The inputs' time rate.
+
+        Returns
+        -------
+        ndarray, shape (..., 8)
+            Force remainders ``df`` [N] of corners 1..4, then current-rate remainders [A/s].
+        """
         return self._terms(x, w, wd, jac=False)[0]
 
     def value_and_jacobian(self, x: np.ndarray, w: np.ndarray, wd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """``n`` (8,) and ``dn/dx`` (8, n) at one state."""
+        """``n`` (8,) and ``dn/dx`` (8, n) at one state.
+
+        Parameters
+        ----------
+        x : ndarray, shape (n,)
+            The state of the realization.
+        w : ndarray, shape (m,), [m]
+            The input (guideway irregularities).
+        wd : ndarray, shape (m,), [m/s]
+            The input's time rate.
+
+        Returns
+        -------
+        n : ndarray, shape (8,)
+        J : ndarray, shape (8, n)
+        """
         return self._terms(x, w, wd, jac=True)
 
     def correct_outputs(self, y: np.ndarray, outputs: tuple[str, ...], X: np.ndarray, W: np.ndarray,
                         WD: np.ndarray) -> np.ndarray:
-        """Linear outputs ``y`` (N, p) made exact: delivered currents, accelerations with ``df``."""
+        """Linear outputs ``y`` (N, p) made exact: delivered currents, accelerations with ``df``.
+
+        Parameters
+        ----------
+        y : ndarray, shape (N, p)
+            Outputs of the linear realization (SI).
+        outputs : tuple of str, length p
+            Their names.
+        X : ndarray, shape (N, n)
+            The states at the same instants.
+        W : ndarray, shape (N, m), [m]
+            The inputs there.
+        WD : ndarray, shape (N, m), [m/s]
+            Their rates.
+
+        Returns
+        -------
+        ndarray, shape (N, p)
+            A corrected copy (``y`` itself when the remainder is inactive).
+        """
         if not self.active:
             return y
         return self.apply_remainder(y.copy(), outputs, self.value(X, W, WD))
 
     def force_outputs(self, outputs: tuple[str, ...]) -> np.ndarray:
         """``Ka`` (4, p): the outputs' share of the force remainder, ``y += df @ Ka`` (the corner
-        accelerations, eq. 18; zero columns for the other outputs)."""
+        accelerations, eq. 18; zero columns for the other outputs).
+
+        Parameters
+        ----------
+        outputs : tuple of str, length p
+            Output names.
+
+        Returns
+        -------
+        ndarray, shape (4, p), [m/s^2 per N]
+        """
         Ka = np.zeros((4, len(outputs)))
         for k in range(4):
             if f"a{k + 1}" in outputs:
@@ -270,7 +356,15 @@ class Remainder:
         return Ka
 
     def clip_currents(self, y: np.ndarray, outputs: tuple[str, ...]) -> np.ndarray:
-        """In place: the current outputs of ``y`` (N, p) as delivered (clipped); returns ``y``."""
+        """In place: the current outputs of ``y`` (N, p) as delivered (clipped); returns ``y``.
+
+        Parameters
+        ----------
+        y : ndarray, shape (N, p)
+            Outputs of the linear realization (SI).
+        outputs : tuple of str, length p
+            Their names.
+        """
         if self.I_max is not None:
             for k in range(4):
                 if f"i{k + 1}" in outputs:
@@ -280,6 +374,16 @@ class Remainder:
 
     def apply_remainder(self, y: np.ndarray, outputs: tuple[str, ...], n: np.ndarray) -> np.ndarray:
         """In place: linear outputs ``y`` (N, p) made exact with the remainder ``n`` (N, 8) at the
-        same instants (accelerations with ``df``, currents as delivered); returns ``y``."""
+        same instants (accelerations with ``df``, currents as delivered); returns ``y``.
+
+        Parameters
+        ----------
+        y : ndarray, shape (N, p)
+            Outputs of the linear realization (SI).
+        outputs : tuple of str, length p
+            Their names.
+        n : ndarray, shape (N, 8)
+            The remainder, as from :meth:`value`.
+        """
         y += n[:, :4] @ self.force_outputs(outputs)
         return self.clip_currents(y, outputs)

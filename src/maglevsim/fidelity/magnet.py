@@ -85,13 +85,39 @@ class MagnetLaw:
         return 2.0 * self.F_0 / self.I_b
 
     def force(self, g: np.ndarray, i: np.ndarray) -> np.ndarray:
-        """Total force [N] (upward, attractive) at gap deviation ``g`` [m] and current ``i`` [A]."""
+        """Total force [N] (upward, attractive) at gap deviation ``g`` [m] and current ``i`` [A].
+
+        Parameters
+        ----------
+        g : ndarray, [m]
+            Gap deviation from ``gap_eq`` (positive widens the gap).
+        i : ndarray, [A]
+            Current deviation from ``I_b``; broadcast with ``g``.
+
+        Returns
+        -------
+        ndarray, broadcast shape of ``g`` and ``i``, [N]
+        """
         a = (self.I_b + np.asarray(i, dtype=float)) / self.I_b
         b = self.gap_eq / (self.gap_eq + np.asarray(g, dtype=float))
         return self.F_0 * a * a * b * b
 
     def partials(self, g: np.ndarray, i: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """``(f, df/dg, df/di)`` [N, N/m, N/A] at ``(g, i)``."""
+        """``(f, df/dg, df/di)`` [N, N/m, N/A] at ``(g, i)``.
+
+        Parameters
+        ----------
+        g : ndarray, [m]
+            Gap deviation from ``gap_eq``.
+        i : ndarray, [A]
+            Current deviation from ``I_b``; broadcast with ``g``.
+
+        Returns
+        -------
+        f : ndarray, [N]
+        df_dg : ndarray, [N/m]
+        df_di : ndarray, [N/A]
+        """
         g = np.asarray(g, dtype=float)
         i = np.asarray(i, dtype=float)
         a = (self.I_b + i) / self.I_b

@@ -43,7 +43,19 @@ __all__ = ["simulate_model", "resolve_options"]
 
 
 def resolve_options(options: ModelOptions | None = None, **overrides) -> ModelOptions:
-    """``options`` (default :class:`ModelOptions`) with keyword overrides in SI units."""
+    """``options`` (default :class:`ModelOptions`) with keyword overrides in SI units.
+
+    Parameters
+    ----------
+    options : ModelOptions, optional
+        Default ``ModelOptions()``.
+    **overrides : object
+        Fields of :class:`ModelOptions` to replace (``current_limit=5.0``), SI units.
+
+    Returns
+    -------
+    ModelOptions
+    """
     base = options or ModelOptions()
     return base.replace(**overrides) if overrides else base
 
@@ -75,7 +87,7 @@ def simulate_model(model: str, params: Parameters | None, t: np.ndarray, h: np.n
         Start at the operating point (default), or at the model's equilibrium with the inputs
         held at their first sample (a record that starts on an uneven guideway; exponential
         method only).
-    **overrides
+    **overrides : object
         Fields of :class:`ModelOptions` in SI units (``sample_rate=4000.0``, ``current_limit=5.0``).
 
     Returns

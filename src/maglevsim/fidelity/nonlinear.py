@@ -60,7 +60,20 @@ class IntegrationError(MaglevError, RuntimeError):
 
 
 def state_scales(states: Sequence[str], p: Parameters) -> np.ndarray:
-    """Natural size of each named state of the loop (natural units), for absolute tolerances."""
+    """Natural size of each named state of the loop (natural units), for absolute tolerances.
+
+    Parameters
+    ----------
+    states : sequence of str
+        State names of the loop (``z``, ``phi_dot``, ``i1``, ...).
+    p : Parameters
+        Its ``c_0``, ``w_v``, ``l_v``, ``K_sense``, ``K_z`` and ``K_i`` set the sizes.
+
+    Returns
+    -------
+    ndarray, shape (len(states),)
+        In each state's natural unit.
+    """
     c0 = p.c_0
     volts = p.K_sense * c0
     amps = abs(p.K_z) * c0 / p.K_i
@@ -195,7 +208,20 @@ def simulate_continuous(p: Parameters, t: np.ndarray, h: np.ndarray, hs: np.ndar
 
 
 def check_initial(initial: str, method: str) -> None:
-    """InputError unless ``initial`` is "rest", or "steady" with the exponential method."""
+    """InputError unless ``initial`` is "rest", or "steady" with the exponential method.
+
+    Parameters
+    ----------
+    initial : str
+        The requested start, ``"rest"`` or ``"steady"``.
+    method : str
+        The stepping method, ``"exponential"`` or ``"reference"``.
+
+    Raises
+    ------
+    InputError
+        Naming ``initial``.
+    """
     if initial not in ("rest", "steady"):
         raise InputError(f"initial: expected 'rest' or 'steady', got {initial!r}")
     if initial == "steady" and method != "exponential":

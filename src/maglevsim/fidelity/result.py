@@ -18,6 +18,13 @@ class FidelityResult(Result):
 
     Parameters
     ----------
+    t : ndarray, shape (N,), [s]
+    y : ndarray, shape (N, p)
+        The selected outputs, SI units.
+    outputs : tuple of str, length p
+    units : dict str -> str
+    x_final : ndarray, shape (n,), or None
+        State at ``t[-1]``, as in :class:`~maglevsim.simulation.result.Result`.
     model : str
         ``"linear"``, ``"sampled"``, ``"nonlinear"`` or ``"sampled-nonlinear"``.
     events : tuple of ContactEvent
@@ -35,7 +42,17 @@ class FidelityResult(Result):
 
 
 def events_table(events) -> str:
-    """A few lines listing contact events (or "no contact")."""
+    """A few lines listing contact events (or "no contact").
+
+    Parameters
+    ----------
+    events : sequence of ContactEvent
+
+    Returns
+    -------
+    str
+        One line per event: time [s], corner, kind and gap [mm], under a header.
+    """
     if not events:
         return "no contact"
     lines = [f"{'time [s]':>12}  corner  {'kind':<12}  gap [mm]"]
