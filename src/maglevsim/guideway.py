@@ -635,7 +635,18 @@ class RandomIrregularity:
         return np.stack([h00 * f[i, 0] + h10 * f[i, 1] + h01 * f[i + 1, 0] + h11 * f[i + 1, 1] for f in g], axis=-1)
 
     def profile(self, x: np.ndarray) -> np.ndarray:
-        """``r(x)``: ndarray, shape (N, 2) [m]."""
+        """``r(x)``: ndarray, shape (N, 2) [m].
+
+        Parameters
+        ----------
+        x : ndarray, shape (N,) (any shape), [m]
+            Positions along the guideway.
+
+        Returns
+        -------
+        ndarray, shape x.shape + (2,), [m]
+            The irregularity of the left and right rail (zero on a rail it does not act on).
+        """
         x = np.asarray(x, dtype=float)
         out = np.zeros(x.shape + (2,))
         if x.size == 0:

@@ -14,6 +14,13 @@ def atomic_write(path: str | os.PathLike, write: Callable[[Path], None]) -> None
     """Call ``write(tmp_path)`` on a temporary file in ``path``'s folder, then rename it to ``path``.
 
     On any exception the temporary file is removed and ``path`` is left as it was.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The target file; its folder is created if missing.
+    write : callable
+        ``write(tmp_path)`` writes the whole content to ``tmp_path`` (a :class:`pathlib.Path`).
     """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -39,5 +46,12 @@ _UMASK = _read_umask()     # read once, at import: os.umask is process-wide, not
 
 
 def atomic_write_text(path: str | os.PathLike, text: str) -> None:
-    """Write ``text`` (UTF-8) to ``path`` atomically."""
+    """Write ``text`` (UTF-8) to ``path`` atomically.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The target file.
+    text : str
+    """
     atomic_write(path, lambda p: p.write_text(text, encoding="utf-8"))

@@ -130,7 +130,16 @@ class Logger:
         return self.speed_gain_error is not None or self.speed_noise is not None
 
     def corner_for(self, logging_rate: float) -> float:
-        """The Butterworth corner [Hz]: :attr:`corner`, or a quarter of ``logging_rate`` [Hz]."""
+        """The Butterworth corner [Hz]: :attr:`corner`, or a quarter of ``logging_rate`` [Hz].
+
+        Parameters
+        ----------
+        logging_rate : float, [Hz]
+
+        Returns
+        -------
+        float, [Hz]
+        """
         return self.corner if self.corner is not None else 0.25 * logging_rate
 
 

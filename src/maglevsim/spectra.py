@@ -80,7 +80,13 @@ class GermanSpectrum:
         return self.A_v * self.Omega_c**2 / ((w2 + self.Omega_r**2) * (w2 + self.Omega_c**2))
 
     def check_band(self, omega_lo: float, omega_hi: float) -> None:
-        """Every band of positive frequencies is fine."""
+        """Every band of positive frequencies is fine.
+
+        Parameters
+        ----------
+        omega_lo, omega_hi : float, [rad/m]
+            The band of spatial frequencies to be synthesized.
+        """
 
 
 @dataclass(frozen=True)
@@ -104,7 +110,21 @@ class FRASpectrum:
 
     @classmethod
     def of_class(cls, track_class: int) -> "FRASpectrum":
-        """The spectrum of FRA track class 1..6 (:data:`FRA_CLASSES`)."""
+        """The spectrum of FRA track class 1..6 (:data:`FRA_CLASSES`).
+
+        Parameters
+        ----------
+        track_class : int, 1..6
+
+        Returns
+        -------
+        FRASpectrum
+
+        Raises
+        ------
+        InputError
+            Another class.
+        """
         if track_class not in FRA_CLASSES:
             raise InputError(f"FRA track class: expected 1..6, got {track_class!r}")
         a_v_cm2, omega_c = FRA_CLASSES[track_class]
@@ -120,7 +140,13 @@ class FRASpectrum:
         return self.k * self.A_v * self.Omega_c**2 / (w2 * (w2 + self.Omega_c**2))
 
     def check_band(self, omega_lo: float, omega_hi: float) -> None:
-        """Every band of positive frequencies is fine (the band keeps ``Omega`` away from 0)."""
+        """Every band of positive frequencies is fine (the band keeps ``Omega`` away from 0).
+
+        Parameters
+        ----------
+        omega_lo, omega_hi : float, [rad/m]
+            The band of spatial frequencies to be synthesized.
+        """
 
 
 @dataclass(frozen=True)
@@ -133,6 +159,8 @@ class TableSpectrum:
         Strictly increasing, > 0.
     S : tuple of float, [m^2/(rad/m)]
         > 0.
+    name : str
+        Name shown in reports.
     """
 
     omega: tuple[float, ...]
@@ -161,7 +189,13 @@ class TableSpectrum:
         return np.exp(np.interp(np.log(w), np.log(self.omega), np.log(self.S)))
 
     def check_band(self, omega_lo: float, omega_hi: float) -> None:
-        """Raise :class:`InputError` unless the table covers ``[omega_lo, omega_hi]`` [rad/m]."""
+        """Raise :class:`InputError` unless the table covers ``[omega_lo, omega_hi]`` [rad/m].
+
+        Parameters
+        ----------
+        omega_lo, omega_hi : float, [rad/m]
+            The band of spatial frequencies to be synthesized.
+        """
         lo, hi = self.omega[0], self.omega[-1]
         if omega_lo < lo * (1 - 1e-12) or omega_hi > hi * (1 + 1e-12):
             raise InputError(f"the band {omega_lo:.6g}..{omega_hi:.6g} rad/m (wavelengths "
@@ -177,7 +211,22 @@ SPECTRUM_PRESETS: dict[str, object] = {
 
 
 def spectrum_preset(name: str):
-    """The preset spectrum called ``name`` (``"german-low"``, ``"fra-4"``, ...: :data:`SPECTRUM_PRESETS`)."""
+    """The preset spectrum called ``name`` (``"german-low"``, ``"fra-4"``, ...: :data:`SPECTRUM_PRESETS`).
+
+    Parameters
+    ----------
+    name : str
+        A key of :data:`SPECTRUM_PRESETS`.
+
+    Returns
+    -------
+    GermanSpectrum or FRASpectrum
+
+    Raises
+    ------
+    InputError
+        An unknown name.
+    """
     try:
         return SPECTRUM_PRESETS[name]
     except KeyError:

@@ -65,6 +65,14 @@ def sampled_plant(p: Parameters) -> LinearSystem:
     Inputs ``h1..h4`` [m] (under the magnets), ``hs1..hs4`` [m] (under the sensors), ``u1..u4``
     [V] (the held command). Outputs ``c, g, i, s, a`` (corners 1..4) and ``z, phi, theta``, where
     ``s`` [V] is the filter's output (eq. 12), the signal the converter samples.
+
+    Parameters
+    ----------
+    p : Parameters
+
+    Returns
+    -------
+    LinearSystem
     """
     blocks = ([body(p)] + [amplifier(p, k) for k in range(1, 5)] + [anti_aliasing_filter(p, k) for k in range(1, 5)])
     outs = series_names("c") + series_names("g") + series_names("i") + series_names("sf") + series_names("a") \
@@ -98,7 +106,16 @@ class DiscretePD:
     method: str
 
     def freqresp(self, f_hz: np.ndarray) -> np.ndarray:
-        """``G_d(e^{j 2 pi f dt})``, shape like ``f_hz``, complex."""
+        """``G_d(e^{j 2 pi f dt})``, shape like ``f_hz``, complex.
+
+        Parameters
+        ----------
+        f_hz : ndarray, any shape, [Hz]
+
+        Returns
+        -------
+        ndarray, complex, shape of ``f_hz``, [V/V]
+        """
         z = np.exp(1j * 2 * np.pi * np.asarray(f_hz, dtype=float) * self.dt)
         return self.d + self.c * self.b / (z - self.a)
 
@@ -110,6 +127,22 @@ def discrete_pd(p: Parameters, sample_rate: float = 1820.0, method: str = "tusti
     zoh, euler, backward_diff) of the realization of :func:`maglevsim.blocks.pd_controller`.
     ``"matched"``: pole and zero mapped by ``z = exp(s T)``, gain matched at DC (at Nyquist if
     ``K_p = 0`` puts the zero at DC).
+
+    Parameters
+    ----------
+    p : Parameters
+        Its ``K_p`` [V/V], ``K_D`` [V s/V] and ``tau_D`` [s] are used.
+    sample_rate : float, [Hz]
+    method : {"tustin", "zoh", "forward", "backward", "matched"}
+
+    Returns
+    -------
+    DiscretePD
+
+    Raises
+    ------
+    ParameterError
+        An unknown ``method`` (named as ``discretization``) or a rate that is not finite and > 0.
     """
     if method not in DISCRETIZATIONS:
         raise ParameterError(f"discretization: expected one of {', '.join(DISCRETIZATIONS)}, got {method!r}")

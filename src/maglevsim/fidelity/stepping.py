@@ -97,7 +97,17 @@ class ModalForm:
 
     @classmethod
     def build(cls, A: np.ndarray) -> "ModalForm":
-        """Eigen-decomposition of ``A`` (n, n); InputError if the eigenvectors are ill-conditioned."""
+        """Eigen-decomposition of ``A`` (n, n); InputError if the eigenvectors are ill-conditioned.
+
+        Parameters
+        ----------
+        A : ndarray, shape (n, n)
+            A real matrix; its eigenvalues must come in conjugate pairs.
+
+        Returns
+        -------
+        ModalForm
+        """
         lam, V = np.linalg.eig(A)
         if np.linalg.cond(V) > _COND_LIMIT:
             raise InputError(f"exponential stepping: the system's eigenvectors are ill-conditioned "
@@ -121,7 +131,17 @@ class ModalForm:
         return self.lam.size
 
     def output_matrix(self, C: np.ndarray) -> np.ndarray:
-        """``K`` (2 nm, p) with ``C x = [Re xi, Im xi] @ K``."""
+        """``K`` (2 nm, p) with ``C x = [Re xi, Im xi] @ K``.
+
+        Parameters
+        ----------
+        C : ndarray, shape (p, n)
+            Output matrix in the original coordinates.
+
+        Returns
+        -------
+        ndarray, shape (2 nm, p)
+        """
         CV = C @ self.Vh
         return np.vstack([CV.real.T, -CV.imag.T])
 
@@ -428,6 +448,8 @@ class PieceStepper:
         Typical size of each remainder component (Newton's convergence test).
     quantum : float, [s]
         Piece lengths are rounded to multiples of it for the cache.
+    cache_size : int
+        Most piece lengths whose matrices are kept (least recently used dropped first).
     """
 
     def __init__(self, A, B, E=None, remainder=None, n_scale=None, *, quantum: float, value=None,
@@ -460,7 +482,21 @@ class PieceStepper:
         return Phi, Ga[:, :mw], Gb[:, :mw], Ga[:, mw:], Gb[:, mw:]
 
     def matrices(self, length: float, *, cached: bool = True):
-        """``(Phi, Ga_w, Gb_w, Ga_E, Gb_E, length_used)`` for a piece of ``length`` [s]."""
+        """``(Phi, Ga_w, Gb_w, Ga_E, Gb_E, length_used)`` for a piece of ``length`` [s].
+
+        Parameters
+        ----------
+        length : float, [s]
+        cached : bool
+            Round ``length`` to a multiple of ``quantum`` and keep the matrices (default);
+            otherwise compute them for ``length`` exactly.
+
+        Returns
+        -------
+        tuple of ndarray and float
+            ``Phi`` (n, n), ``Ga_w``, ``Gb_w`` (n, m), ``Ga_E``, ``Gb_E`` (n, r), and the
+            length used [s].
+        """
         if not cached:
             return self._exact(length) + (length,)
         key = int(round(length / self.quantum))
@@ -491,6 +527,15 @@ class PieceStepper:
         length : float, [s]
         n_a : ndarray, shape (r,), optional
             Remainder at the start (computed if not given).
+        cached : bool
+            Use the piece-length cache of :meth:`matrices` (``length`` rounded to ``quantum``).
+
+        Returns
+        -------
+        x_b : ndarray, shape (n,)
+            State at the end.
+        n_b : ndarray, shape (r,), or None
+            Remainder there; ``None`` without one.
         """
         Phi, Ga, Gb, GaE, GbE, ell = self.matrices(length, cached=cached)
         x_free = Phi @ x + Ga @ w + Gb @ (ell * wd)

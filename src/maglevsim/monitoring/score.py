@@ -128,13 +128,30 @@ class Score:
     mismatch: float | str = 0
 
     def band(self, rail: str, band: str) -> BandScore:
-        """The :class:`BandScore` of ``rail`` in ``band``."""
+        """The :class:`BandScore` of ``rail`` in ``band``.
+
+        Parameters
+        ----------
+        rail : {"left", "right"}
+        band : str
+            Name of the waveband (:data:`WAVEBANDS`).
+
+        Returns
+        -------
+        BandScore
+
+        Raises
+        ------
+        KeyError
+            That rail and band were not scored.
+        """
         for b in self.bands:
             if b.rail == rail and b.band == band:
                 return b
         raise KeyError(f"{rail}, {band}: not scored; scored: {', '.join(f'{b.rail} {b.band}' for b in self.bands)}")
 
     def to_dict(self) -> dict:
+        """The fields as a JSON-ready dict (``bands`` as a list of dicts), non-finite floats as ``None``."""
         def clean(v):
             if isinstance(v, float) and not math.isfinite(v):
                 return None
@@ -148,7 +165,23 @@ class Score:
 
 
 def read_joints(path: str | Path) -> pd.DataFrame:
-    """A ``joints.csv`` (``rail, x, height`` [, ``height_std``]); ``both`` rows become two."""
+    """A ``joints.csv`` (``rail, x, height`` [, ``height_std``]); ``both`` rows become two.
+
+    Parameters
+    ----------
+    path : str or Path
+        The CSV file (``#`` starts a comment); ``x`` and ``height`` in [m].
+
+    Returns
+    -------
+    pandas.DataFrame
+        Sorted by rail, then ``x``.
+
+    Raises
+    ------
+    RecordError
+        The file is missing or not CSV, lacks a column, or has an unknown rail.
+    """
     path = Path(path)
     try:
         df = pd.read_csv(path, comment="#")
@@ -168,7 +201,22 @@ def read_joints(path: str | Path) -> pd.DataFrame:
 
 
 def match_joints(true: pd.DataFrame, est: pd.DataFrame, tolerance: float = 0.1) -> list[tuple[int, int]]:
-    """Greedy closest-first matching on the same rail within ``tolerance`` [m]: (true, est) pairs."""
+    """Greedy closest-first matching on the same rail within ``tolerance`` [m]: (true, est) pairs.
+
+    Parameters
+    ----------
+    true : pandas.DataFrame
+        True steps, columns ``rail``, ``x`` [m], ``height`` [m] (as from :func:`read_joints`).
+    est : pandas.DataFrame
+        Detected steps, the same columns.
+    tolerance : float, [m]
+        Largest distance in ``x`` of a matched pair.
+
+    Returns
+    -------
+    list of (int, int)
+        Index labels of ``true`` and ``est`` of each pair; each step in one pair at most.
+    """
     pairs = []
     for rail in ("left", "right"):
         ti = true.index[true["rail"] == rail].to_numpy()
@@ -190,6 +238,24 @@ def match_joints(true: pd.DataFrame, est: pd.DataFrame, tolerance: float = 0.1) 
 
 
 def score_joints(true: pd.DataFrame, est: pd.DataFrame, tolerance: float = 0.1):
+    """Counts and errors of the detected steps against the true ones (pairs of :func:`match_joints`).
+
+    Parameters
+    ----------
+    true : pandas.DataFrame
+        True steps, columns ``rail``, ``x`` [m], ``height`` [m] (as from :func:`read_joints`).
+    est : pandas.DataFrame
+        Detected steps, the same columns.
+    tolerance : float, [m]
+        Largest distance in ``x`` of a matched pair.
+
+    Returns
+    -------
+    tuple
+        ``(n_true, n_detected, n_matched, recall, precision, height_rmse, height_max_error,
+        position_rmse, position_max_error)``, the first fields of :class:`Score`; errors in [m],
+        NaN without a pair (recall, precision NaN without true, detected steps).
+    """
     pairs = match_joints(true, est, tolerance)
     n_t, n_e, n_m = len(true), len(est), len(pairs)
     if pairs:
@@ -217,7 +283,28 @@ def _bandpass(x: np.ndarray, y: np.ndarray, band: tuple[float, float]) -> np.nda
 
 def score_profile(x_est: np.ndarray, prof_est: np.ndarray, x_true: np.ndarray, prof_true: np.ndarray,
                   band: tuple[float, float]) -> float:
-    """RMS error [m] of the profiles (n, 2) over the claimed band, on the estimate's grid."""
+    """RMS error [m] of the profiles (n, 2) over the claimed band, on the estimate's grid.
+
+    Both rails, band-passed (4th-order Butterworth, zero phase), a twentieth of the grid left out
+    at each end; NaN with fewer than 32 points.
+
+    Parameters
+    ----------
+    x_est : ndarray, shape (n,), [m]
+        The estimate's uniform grid.
+    prof_est : ndarray, shape (n, 2), [m]
+        Estimated left and right profiles.
+    x_true : ndarray, shape (N,), [m]
+        Increasing positions of the truth.
+    prof_true : ndarray, shape (N, 2), [m]
+        True left and right profiles (interpolated linearly onto ``x_est``).
+    band : (float, float), [m]
+        Shortest and longest wavelength the method claims.
+
+    Returns
+    -------
+    float, [m]
+    """
     if x_est.size < 32:
         return math.nan
     errs = []
@@ -368,5 +455,12 @@ def score_dir(est_dir: str | Path, truth_dir: str | Path, tolerance: float = 0.1
 
 
 def write_score(score: Score, path: str | Path) -> None:
-    """``score.json``, atomically (SI units; NaN as null)."""
+    """``score.json``, atomically (SI units; NaN as null).
+
+    Parameters
+    ----------
+    score : Score
+    path : str or Path
+        The JSON file to write.
+    """
     atomic_write_text(Path(path), json.dumps(score.to_dict(), indent=2) + "\n")

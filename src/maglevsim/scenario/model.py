@@ -46,6 +46,9 @@ class Scenario:
         Folder that file names in the scenario are relative to.
     where : str
         The file name (or ``"scenario"``), put in front of error messages.
+    _data : dict
+        The mapping it was validated from (private: :meth:`to_dict` and :meth:`value` read copies
+        of it); :meth:`from_dict` sets it.
     """
 
     params: Parameters

@@ -53,6 +53,30 @@ class Stepper:
     ``w`` of ``A``. A pair ``(a_j, b_j)`` of ``z`` (``x = a_j Re v_j + b_j Im v_j + ...``)
     advances as the complex number ``a_j + i b_j`` times ``conj(exp(lambda_j dt))``; a real mode
     by ``exp(lambda dt)``.
+
+    Parameters
+    ----------
+    method : {"modal", "dense"}
+        The recurrence used.
+    n_inputs, n_states : int
+        ``m`` and ``n`` of the system.
+    outputs : tuple of str, length p
+        The outputs computed.
+    units : dict str -> str
+        Their units.
+    mu_re, mu_im : ndarray, shape (nc,)
+        Real and imaginary parts of the multipliers of the complex pairs (modal method; empty
+        for dense).
+    mu_real : ndarray, shape (nr,)
+        Multipliers ``exp(lambda dt)`` of the real modes.
+    P : ndarray, shape (2m, n)
+        Drive of ``[u[k-1], u[k]]`` into ``z[k] - mu z[k-1]``.
+    CD : ndarray, shape (n + m, p)
+        ``y = [z, u] @ CD``.
+    T, Tinv : ndarray, shape (n, n)
+        ``x = T z`` and ``z = Tinv x`` (identity for dense).
+    Phi : ndarray, shape (n, n), or None
+        The transition matrix, dense method only.
     """
 
     method: str

@@ -29,8 +29,14 @@ def simulate_stream(sys: LinearSystem, dt: float, chunks: Iterable[np.ndarray], 
         Sample step (an SI float, a pint Quantity or a string with its unit).
     chunks : iterable of ndarray, each shape (K_j, m) (or (B, K_j, m), the same B throughout)
         Consecutive input samples; chunk lengths may vary.
-    hold, x0, outputs, method
-        As for :func:`simulate`.
+    hold : {"foh", "zoh"}
+        Input between samples, as for :func:`simulate`.
+    x0 : ndarray, shape (n,) or (B, n), optional
+        Initial state in the system's realization; default zero.
+    outputs : sequence of str, optional
+        Outputs computed; default all of ``sys``.
+    method : {"auto", "modal", "dense"}
+        The recurrence, as for :meth:`Stepper.build`.
 
     Yields
     ------
@@ -82,8 +88,12 @@ def simulate_to_hdf5(path: str | os.PathLike, sys: LinearSystem, dt: float, chun
         Consecutive input samples of one record.
     n_samples : int
         Total number of samples the chunks hold.
-    hold, x0, outputs
-        As for :func:`~maglevsim.simulate`.
+    hold : {"foh", "zoh"}
+        Input between samples, as for :func:`~maglevsim.simulate`.
+    x0 : ndarray, shape (n,), optional
+        Initial state in the system's realization; default zero.
+    outputs : sequence of str, optional
+        Outputs stored; default all of ``sys``.
     dtype : str
         Type of the stored signals.
     t0 : float, [s]

@@ -98,9 +98,9 @@ class ChannelFit:
     ----------
     name, unit : str
     fit_percent : float, [%]
-    rms_error, peak_error, final_error : float
+    rms_error, peak_error, final_error : float, [unit]
         After the offset is removed; ``final_error`` the mean error over the final window.
-    offset : float
+    offset : float, [unit]
         Static offset removed from the record (record minus simulation, mean).
     samples, masked : int
         Samples compared, and samples left out (missing, or outside the shifted run).
@@ -117,6 +117,7 @@ class ChannelFit:
     masked: int
 
     def to_dict(self) -> dict:
+        """The fields but ``name`` as a JSON-ready dict, non-finite floats as ``None``."""
         d = {k: getattr(self, k) for k in ("unit", "fit_percent", "rms_error", "peak_error", "final_error", "offset",
                                            "samples", "masked")}
         return {k: (None if isinstance(v, float) and not math.isfinite(v) else v) for k, v in d.items()}
