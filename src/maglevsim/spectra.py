@@ -99,7 +99,7 @@ class FRASpectrum:
     A_v : float, [m^2 rad/m]
         Already converted from the published cm^2 rad/m.
     Omega_c : float, [rad/m]
-    k : float
+    k : float, [-]
         0.25, the safety factor of the published formula.
     """
 

@@ -30,7 +30,7 @@ def pd_controller(p: Parameters, corner: int, sign: float = 1.0) -> LinearSystem
         Its ``K_p`` [V/V], ``K_D`` [V s/V] and ``tau_D`` [s] are used.
     corner : int
         Corner number 1..4; names the signals ``s<k>``, ``u<k>`` and the state ``pd<k>``.
-    sign : float
+    sign : float, [-]
         Multiplies the output: ``+1`` closes ``u = +G_PD s`` (the model's sign), ``-1`` the
         printed ``u = -G_PD s``.
 

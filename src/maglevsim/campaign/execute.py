@@ -79,7 +79,7 @@ class CampaignSummary:
         Scenarios in the dataset with each status (this run and earlier ones).
     ran : int
         Scenarios this run committed.
-    seconds : float
+    seconds : float, [s]
         Wall time of this run, from opening the dataset to the last commit.
     failures : tuple of (int, str)
         Index and reason of the scenarios that failed in this run.

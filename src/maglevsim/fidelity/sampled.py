@@ -93,6 +93,7 @@ class DiscretePD:
     Parameters
     ----------
     a, b, c, d : float
+        The scalar difference equation's coefficients (``a`` [-], ``d`` [V/V]).
     dt : float, [s]
         Sampling period.
     method : str
