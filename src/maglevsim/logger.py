@@ -68,7 +68,7 @@ def _number(key: str, v, *, positive: bool = False, optional: bool = False) -> f
 class Logger:
     """The acquisition system: anti-aliasing filter and calibration errors (module docstring).
 
-    Attributes
+    Parameters
     ----------
     anti_aliasing : str
         ``"fir"`` (default), ``"butterworth"`` or ``"none"``.
@@ -130,7 +130,16 @@ class Logger:
         return self.speed_gain_error is not None or self.speed_noise is not None
 
     def corner_for(self, logging_rate: float) -> float:
-        """The Butterworth corner [Hz]: :attr:`corner`, or a quarter of ``logging_rate`` [Hz]."""
+        """The Butterworth corner [Hz]: :attr:`corner`, or a quarter of ``logging_rate`` [Hz].
+
+        Parameters
+        ----------
+        logging_rate : float, [Hz]
+
+        Returns
+        -------
+        float, [Hz]
+        """
         return self.corner if self.corner is not None else 0.25 * logging_rate
 
 
@@ -138,7 +147,7 @@ class Logger:
 class Calibration:
     """One draw of the sensors' calibration errors.
 
-    Attributes
+    Parameters
     ----------
     gain : ndarray, shape (12,), [1]
         Gains of ``g1..g4, i1..i4, a1..a4`` (1 + error).
