@@ -50,7 +50,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--params", help="parameter file of the vehicle; default Table 1")
     p.add_argument("--speed", help="vehicle speed with unit, if the record has no 'speed' column")
     p.add_argument("--start", help="position of the front magnets at the first sample, with unit (default '0 m')")
-    p.add_argument("--method", choices=["model", "double-integration"], default="model")
+    p.add_argument("--method", help="model (default), double-integration, or a plug-in: module:function or "
+                                    "path/file.py:function (README: putting your estimator on the bench)")
+    p.add_argument("--method-command", dest="method_command", help="a program as the estimator: it gets a folder "
+                                                                   "(record.csv, params.toml, run.json) as its last "
+                                                                   "argument and writes joints.csv, profile.csv there")
+    p.add_argument("--method-timeout", dest="method_timeout", help="time a --method-command may take per record, "
+                                                                   "with unit (default '10 min')")
     p.add_argument("--map", help="mapping file (TOML) for other column names or .mat records")
     p.set_defaults(func=cmd_estimate)
 
@@ -155,9 +161,16 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("score-campaign", help="score a monitoring estimator over every scenario of a campaign dataset")
     p.add_argument("dataset", help="campaign dataset (HDF5) written by 'maglevsim campaign'")
-    p.add_argument("--method", choices=["model", "double-integration"], required=True)
-    p.add_argument("--out", help="table per scenario (CSV; default DATASET.METHOD.csv); the table by drawn "
-                                 "quantity goes beside it, named *_by_quantity.csv")
+    p.add_argument("--method", action="append", help="model, double-integration, module:function or "
+                                                     "path/file.py:function; repeat it or give a comma list for "
+                                                     "several methods side by side")
+    p.add_argument("--method-command", dest="method_command", action="append",
+                   help="a program as an estimator (see estimate); may be repeated")
+    p.add_argument("--method-timeout", dest="method_timeout", help="time a --method-command may take per scenario, "
+                                                                   "with unit (default '10 min')")
+    p.add_argument("--out", help="table per scenario (CSV; default DATASET.METHOD.csv, DATASET.methods.csv for "
+                                 "several); the table by drawn quantity goes beside it, named *_by_quantity.csv, "
+                                 "and the HTML report, named *.html")
     p.add_argument("--params", default="base", help="vehicle the estimator assumes: 'base' (the base scenario's, "
                                                      "default), 'scenario' (each scenario's own) or a parameter file")
     p.add_argument("--tolerance", help="largest position difference of a match, with unit (default '0.1 m')")

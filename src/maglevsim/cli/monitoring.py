@@ -6,7 +6,29 @@ from pathlib import Path
 
 from .common import CliError, load_params, quantity
 
-__all__ = ["cmd_estimate", "cmd_score"]
+__all__ = ["cmd_estimate", "cmd_score", "method_timeout"]
+
+
+def method_timeout(text: str | None) -> float:
+    """``--method-timeout`` in seconds (default :data:`maglevsim.monitoring.plugins.DEFAULT_TIMEOUT`).
+
+    Parameters
+    ----------
+    text : str or None
+        A duration with its unit (``"30 s"``).
+
+    Returns
+    -------
+    float, [s]
+    """
+    from ..monitoring.plugins import DEFAULT_TIMEOUT
+
+    if text is None:
+        return DEFAULT_TIMEOUT
+    value = quantity("--method-timeout", "time")(text)
+    if not value > 0:
+        raise CliError(f"--method-timeout: expected a duration > 0, got {text!r}")
+    return value
 
 
 def cmd_estimate(args) -> int:
@@ -16,26 +38,27 @@ def cmd_estimate(args) -> int:
     ----------
     args : argparse.Namespace
         ``measured``, ``out``, ``params``, ``speed`` and ``start`` (text with units, or None),
-        ``method``, ``map``.
+        ``method`` (a name or ``module:function``), ``method_command``, ``method_timeout``, ``map``.
     """
-    from ..monitoring import METHODS
+    from ..monitoring.plugins import resolve_method
     from ..records import load_record
     from ..plots import estimate_figure, save_figure
 
+    method = resolve_method(args.method, command=args.method_command, timeout=method_timeout(args.method_timeout))
     params = load_params(args.params)
     speed = quantity("--speed", "speed")(args.speed) if args.speed is not None else None
     x0 = quantity("--start", "length")(args.start) if args.start is not None else 0.0
     if speed is not None and speed <= 0:
         raise CliError(f"--speed: expected a speed > 0, got {args.speed!r}")
     record = load_record(args.measured, args.map, speed=speed, start=x0)
-    estimate = METHODS[args.method](record, params)
+    estimate = method(record, params)
     out = Path(args.out)
     estimate.write(out)
     save_figure(estimate_figure(record, estimate), out / "estimate.png")
     lo, hi = estimate.band
-    print(f"{args.method}: {len(estimate.joints)} steps ({len(estimate.joints_on('left'))} left, "
+    print(f"{method.label}: {len(estimate.joints)} steps ({len(estimate.joints_on('left'))} left, "
           f"{len(estimate.joints_on('right'))} right) from {', '.join(estimate.channels)}")
-    print(f"profile: wavelengths {lo:.3g} m to {hi:.3g} m" + (" plus the steps" if args.method == "model" else ""))
+    print(f"profile: wavelengths {lo:.3g} m to {hi:.3g} m" + (" plus the steps" if method.label == "model" else ""))
     for note in estimate.notes:
         print(f"note: {note}")
     print(f"wrote {out / 'joints.csv'}, {out / 'profile.csv'}, {out / 'estimate.json'}, {out / 'estimate.png'}")

@@ -1,0 +1,588 @@
+"""Any estimator on the bench: the built-in methods, a Python function, or any program.
+
+A method is named by a text (:func:`resolve_method`):
+
+- ``"model"``, ``"double-integration"``: the built-in estimators (:data:`METHODS`);
+- ``"package.module:function"`` or ``"path/to/file.py:function"``: a Python callable
+  ``function(record, params)`` (:class:`FunctionMethod`), imported where it runs (so a worker
+  process, local or remote, imports it itself; a file path is taken relative to the folder the
+  bench was started in, and resolved before it is handed to a worker);
+- a command line (:class:`CommandMethod`): any program, run once per record.
+
+**A function** gets the record (:class:`maglevsim.records.Record`: ``t`` [s], ``channels``
+``g1..g4`` [m], ``i1..i4`` [A], ``a1..a4`` [m/s^2] as deviations from the operating point,
+``speed`` [m/s] per sample, ``start`` [m]) and the nominal vehicle (:class:`maglevsim.Parameters`,
+SI); if it accepts a keyword ``run`` it also gets the run's metadata (the dict of ``run.json``
+below). It returns either an :class:`~maglevsim.monitoring.Estimate`, or a dict with
+
+- ``"joints"``: a pandas DataFrame (or a mapping column -> sequence) with columns ``rail``
+  (``"left"``, ``"right"`` or ``"both"``: one on each rail), ``x`` [m] (the joint's start in the
+  guideway coordinate of the front magnets), ``height`` [m] (positive widens the gap) and
+  optionally ``height_std`` [m] (one standard deviation, >= 0); no rows when none were found;
+- ``"profile"``: a DataFrame (or mapping) with ``x`` [m] (at least 2 rows, strictly increasing and
+  evenly spaced, within 1e-3 of the step: the band scores filter on a uniform grid), ``left`` and
+  ``right`` [m] (each rail's profile, relative: its mean is arbitrary) and optionally
+  ``left_std``, ``right_std`` [m];
+- optionally ``"band"``: (shortest, longest) wavelength [m] the profile claims (default: two
+  grid steps to the profile's length), ``"notes"`` (sequence of str) and ``"info"`` (a dict of
+  JSON values, written to ``estimate.json``).
+
+A pair ``(joints, profile)`` is the dict without the optional keys.
+
+**A program** is the command split like a shell would (:func:`shlex.split`, no shell), run in
+the bench's working folder with a fresh folder appended as its last argument, and named again by
+the environment variable ``MAGLEVSIM_BENCH_DIR``. In the folder it finds
+
+- ``record.csv``: the columns ``t`` [s], the record's channels (``g1..g4`` [m], ``i1..i4`` [A],
+  ``a1..a4`` [m/s^2]) and ``speed`` [m/s], SI, numbers with 17 significant digits (a float reads
+  back exactly);
+- ``params.toml``: the nominal vehicle as a parameter file (``maglevsim params``'s keys), every
+  value in its SI unit with 17 significant digits (``K_z = "-215000 N/m"``);
+- ``run.json``: ``speed_mps`` (median), ``start_m``, ``samples``, ``sample_rate_hz``,
+  ``channels`` (name -> unit), ``source`` (the record's name) and ``noise`` (what it was told of
+  the record's white noise, SI: ``gap`` [m], ``current`` [A], ``acceleration`` [m/s^2],
+  ``acceleration_drift`` [m/s^2/sqrt(s)]; ``null`` when not told);
+
+and it writes there ``joints.csv`` and ``profile.csv`` with the columns of the dict above (a
+header line, then comma-separated rows) and, optionally, ``estimate.json`` with ``band_m``
+``[shortest, longest]`` and ``notes``. It has ``timeout`` seconds (default :data:`DEFAULT_TIMEOUT`).
+
+What comes back is checked and converted to an :class:`~maglevsim.monitoring.Estimate`;
+every fault (an import that fails, a name that is not callable, a return of the wrong type, a
+missing or non-numeric column, a non-zero exit, a timeout, a missing or unreadable file) raises
+:class:`PluginError`, one line naming the plug-in, and the column or file.
+"""
+
+from __future__ import annotations
+
+import importlib
+import importlib.util
+import inspect
+import json
+import math
+import os
+import shlex
+import subprocess
+import sys
+import tempfile
+import shutil
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Mapping
+
+import numpy as np
+import pandas as pd
+
+from ..errors import MaglevError
+from ..parameters import PARAMETER_SPEC, Parameters
+from ..records import Record
+from .baseline import estimate_double_integration
+from .estimate import Estimate, StepEstimate
+from .model import estimate_model
+
+__all__ = ["METHODS", "PluginError", "BuiltinMethod", "FunctionMethod", "CommandMethod", "resolve_method",
+           "estimate_from_tables", "write_inputs", "read_outputs", "DEFAULT_TIMEOUT", "BENCH_DIR_VARIABLE"]
+
+#: The built-in estimators, by name.
+METHODS = {"model": estimate_model, "double-integration": estimate_double_integration}
+#: Seconds a program may take per record, unless told otherwise.
+DEFAULT_TIMEOUT = 600.0
+#: The environment variable that names a program's folder.
+BENCH_DIR_VARIABLE = "MAGLEVSIM_BENCH_DIR"
+#: Relative tolerance on the evenness of a profile's grid.
+PROFILE_UNIFORM = 1e-3
+
+
+class PluginError(MaglevError, ValueError):
+    """A plug-in estimator failed, or gave something the bench cannot score."""
+
+
+# -- the methods -------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class BuiltinMethod:
+    """One of :data:`METHODS`.
+
+    Attributes
+    ----------
+    name : str
+        ``"model"`` or ``"double-integration"``.
+    """
+
+    name: str
+
+    @property
+    def label(self) -> str:
+        """The method's name in tables and file names."""
+        return self.name
+
+    def __call__(self, record: Record, params: Parameters, run: Mapping | None = None) -> Estimate:
+        """Estimate.
+
+        Parameters
+        ----------
+        record : Record
+            The onboard record.
+        params : Parameters
+            The nominal vehicle.
+        run : dict, optional
+            The run's metadata (unused by the built-in methods).
+
+        Returns
+        -------
+        Estimate
+        """
+        return METHODS[self.name](record, params)
+
+
+@dataclass(frozen=True)
+class FunctionMethod:
+    """A Python callable ``module:function`` or ``file.py:function`` (module docstring).
+
+    Attributes
+    ----------
+    spec : str
+        As given (the label).
+    target : str
+        The module's dotted name, or the file's absolute path.
+    function : str
+        The callable's name in it (dotted for an attribute of an attribute).
+    """
+
+    spec: str
+    target: str
+    function: str
+
+    @property
+    def label(self) -> str:
+        """The method's name in tables and file names: the spec as given."""
+        return self.spec
+
+    def load(self):
+        """The callable, imported.
+
+        Returns
+        -------
+        callable
+
+        Raises
+        ------
+        PluginError
+            The module or file cannot be imported, the name is missing or not callable.
+        """
+        where = f"plug-in {self.spec}"
+        try:
+            if self.target.endswith(".py"):
+                path = Path(self.target)
+                if not path.is_file():
+                    raise PluginError(f"{where}: {path}: no such file")
+                name = f"maglevsim_plugin_{abs(hash(str(path))):x}"
+                module = sys.modules.get(name)
+                if module is None:
+                    spec = importlib.util.spec_from_file_location(name, path)
+                    module = importlib.util.module_from_spec(spec)
+                    sys.modules[name] = module
+                    try:
+                        spec.loader.exec_module(module)
+                    except BaseException:
+                        del sys.modules[name]
+                        raise
+            else:
+                module = importlib.import_module(self.target)
+        except PluginError:
+            raise
+        except Exception as exc:
+            raise PluginError(f"{where}: cannot import {self.target} ({type(exc).__name__}: "
+                              f"{str(exc).splitlines()[0] if str(exc) else ''})") from None
+        obj = module
+        for part in self.function.split("."):
+            if not hasattr(obj, part):
+                raise PluginError(f"{where}: {self.target} has no attribute {self.function!r}")
+            obj = getattr(obj, part)
+        if not callable(obj):
+            raise PluginError(f"{where}: {self.function} is a {type(obj).__name__}, not a callable")
+        return obj
+
+    def __call__(self, record: Record, params: Parameters, run: Mapping | None = None) -> Estimate:
+        """Import the callable, call it, check and convert what it returns.
+
+        Parameters
+        ----------
+        record : Record
+            The onboard record.
+        params : Parameters
+            The nominal vehicle.
+        run : dict, optional
+            The run's metadata (:func:`run_metadata`), passed as ``run=`` if the callable takes it.
+
+        Returns
+        -------
+        Estimate
+        """
+        fn = self.load()
+        kwargs = {}
+        if _accepts_run(fn):
+            kwargs["run"] = dict(run) if run is not None else run_metadata(record)
+        try:
+            out = fn(record, params, **kwargs)
+        except MaglevError as exc:
+            raise PluginError(f"plug-in {self.spec}: {str(exc).splitlines()[0]}") from None
+        except Exception as exc:
+            raise PluginError(f"plug-in {self.spec}: raised {type(exc).__name__}: "
+                              f"{str(exc).splitlines()[0] if str(exc) else ''}") from None
+        if isinstance(out, Estimate):
+            return _checked_estimate(out, f"plug-in {self.spec}")
+        if isinstance(out, tuple) and len(out) == 2:
+            out = {"joints": out[0], "profile": out[1]}
+        if not isinstance(out, Mapping) or not {"joints", "profile"} <= set(out):
+            raise PluginError(f"plug-in {self.spec}: returned a {type(out).__name__}; expected an Estimate, a dict "
+                              f"with 'joints' and 'profile' tables, or a pair (joints, profile)")
+        return estimate_from_tables(out["joints"], out["profile"], record, method=self.spec, band=out.get("band"),
+                                    notes=out.get("notes", ()), info=out.get("info"), where=f"plug-in {self.spec}")
+
+
+@dataclass(frozen=True)
+class CommandMethod:
+    """Any program (module docstring).
+
+    Attributes
+    ----------
+    command : str
+        The command line, as given (the label).
+    timeout : float, [s]
+        Per record.
+    """
+
+    command: str
+    timeout: float = DEFAULT_TIMEOUT
+
+    @property
+    def label(self) -> str:
+        """The method's name in tables and file names: the command as given."""
+        return self.command
+
+    def __call__(self, record: Record, params: Parameters, run: Mapping | None = None) -> Estimate:
+        """Write the inputs into a fresh folder, run the program, read and check its outputs.
+
+        Parameters
+        ----------
+        record : Record
+            The onboard record.
+        params : Parameters
+            The nominal vehicle.
+        run : dict, optional
+            The run's metadata (default :func:`run_metadata` of the record).
+
+        Returns
+        -------
+        Estimate
+        """
+        where = f"--method-command {self.command!r}"
+        argv = shlex.split(self.command)
+        folder = Path(tempfile.mkdtemp(prefix="maglevsim-bench-"))
+        try:
+            write_inputs(folder, record, params, run)
+            env = {**os.environ, BENCH_DIR_VARIABLE: str(folder)}
+            try:
+                proc = subprocess.run([*argv, str(folder)], env=env, stdin=subprocess.DEVNULL,
+                                      capture_output=True, timeout=self.timeout)
+            except subprocess.TimeoutExpired:
+                raise PluginError(f"{where}: no result within --method-timeout {self.timeout:g} s (killed)") from None
+            except OSError as exc:
+                raise PluginError(f"{where}: cannot start {argv[0]!r} ({exc.strerror or exc})") from None
+            if proc.returncode != 0:
+                last = [ln for ln in proc.stderr.decode("utf-8", "replace").splitlines() if ln.strip()]
+                tail = f": {last[-1].strip()}" if last else ""
+                raise PluginError(f"{where}: exit code {proc.returncode}{tail}")
+            return read_outputs(folder, record, method=self.command, where=where)
+        finally:
+            shutil.rmtree(folder, ignore_errors=True)
+
+
+def resolve_method(spec: str | None = None, *, command: str | None = None,
+                   timeout: float = DEFAULT_TIMEOUT) -> BuiltinMethod | FunctionMethod | CommandMethod:
+    """The method a text names (module docstring).
+
+    Parameters
+    ----------
+    spec : str, optional
+        ``"model"``, ``"double-integration"``, ``"module:function"`` or ``"path/file.py:function"``.
+    command : str, optional
+        A command line instead (not both).
+    timeout : float, [s]
+        Of a command, per record (> 0).
+
+    Returns
+    -------
+    BuiltinMethod, FunctionMethod or CommandMethod
+        Picklable: a worker process runs it as it is.
+
+    Raises
+    ------
+    PluginError
+        Naming ``--method`` or ``--method-command`` and what was expected.
+    """
+    if command is not None:
+        if spec is not None:
+            raise PluginError("--method-command: give it or --method, not both")
+        if not command.strip():
+            raise PluginError("--method-command: expected a command line, got an empty one")
+        try:
+            shlex.split(command)
+        except ValueError as exc:
+            raise PluginError(f"--method-command: cannot split {command!r} ({exc})") from None
+        if isinstance(timeout, bool) or not isinstance(timeout, (int, float)) or not timeout > 0 \
+                or not math.isfinite(timeout):
+            raise PluginError(f"--method-timeout: expected a duration > 0, got {timeout!r}")
+        return CommandMethod(command, float(timeout))
+    spec = "model" if spec is None else spec
+    if spec in METHODS:
+        return BuiltinMethod(spec)
+    target, colon, function = spec.rpartition(":")
+    if not colon or not target or not function:
+        raise PluginError(f"--method: expected {', '.join(METHODS)}, module:function or path/file.py:function, "
+                          f"got {spec!r}")
+    if target.endswith(".py"):
+        path = Path(target).expanduser()
+        if not path.is_file():
+            raise PluginError(f"--method {spec}: {target}: no such file")
+        target = str(path.resolve())
+    elif not all(part.isidentifier() for part in target.split(".")):
+        raise PluginError(f"--method {spec}: {target!r} is neither a module's dotted name nor a .py file")
+    if not all(part.isidentifier() for part in function.split(".")):
+        raise PluginError(f"--method {spec}: {function!r} is not a Python name")
+    return FunctionMethod(spec, target, function)
+
+
+def _accepts_run(fn) -> bool:
+    try:
+        sig = inspect.signature(fn)
+    except (TypeError, ValueError):
+        return False
+    return "run" in sig.parameters or any(p.kind is p.VAR_KEYWORD for p in sig.parameters.values())
+
+
+# -- what a method is given ---------------------------------------------------------------------------------
+def run_metadata(record: Record, noise: Mapping[str, float] | None = None) -> dict:
+    """The run's metadata a plug-in is told (``run.json``, module docstring).
+
+    Parameters
+    ----------
+    record : Record
+        With a speed.
+    noise : dict, optional
+        White noise RMS per channel group, SI (``gap`` [m], ``current`` [A], ``acceleration``
+        [m/s^2], ``acceleration_drift`` [m/s^2/sqrt(s)]); None: not told.
+
+    Returns
+    -------
+    dict
+    """
+    speed = record.speed
+    return {"speed_mps": float(np.median(speed)) if speed is not None else None, "start_m": float(record.start),
+            "samples": int(record.t.size), "sample_rate_hz": 1.0 / record.dt,
+            "channels": {n: u for n, u in record.units.items() if n not in ("t",)}, "source": record.source,
+            "noise": None if noise is None else {k: float(v) for k, v in noise.items()}}
+
+
+def write_inputs(folder: str | os.PathLike, record: Record, params: Parameters, run: Mapping | None = None) -> None:
+    """``record.csv``, ``params.toml`` and ``run.json`` in ``folder`` (module docstring).
+
+    Parameters
+    ----------
+    folder : path
+        An existing folder.
+    record : Record
+        With a speed.
+    params : Parameters
+        The nominal vehicle.
+    run : dict, optional
+        The metadata (default :func:`run_metadata` of the record, noise not told).
+    """
+    folder = Path(folder)
+    names = ["t", *record.names, "speed"]
+    speed = record.speed if record.speed is not None else np.full(record.t.shape, np.nan)
+    table = np.column_stack([record.t, *(record.channels[n] for n in record.names), speed])
+    np.savetxt(folder / "record.csv", table, delimiter=",", header=",".join(names), comments="", fmt="%.17g")
+    lines = ["# the nominal vehicle, every value in its SI unit (maglevsim parameter file)"]
+    for key, (kind, unit, _) in PARAMETER_SPEC.items():
+        si = {"mm": "m", "N/mm": "N/m", "ms": "s", "V/V": "", "V*s/V": "s"}.get(unit, unit)
+        value = repr(float(getattr(params, key)))
+        lines.append(f'{key} = "{value} {si}"' if si else f'{key} = "{value}"')
+    (folder / "params.toml").write_text("\n".join(lines) + "\n", encoding="utf-8")
+    meta = dict(run) if run is not None else run_metadata(record)
+    (folder / "run.json").write_text(json.dumps(meta, indent=2) + "\n", encoding="utf-8")
+
+
+# -- what a method gives back -------------------------------------------------------------------------------
+def read_outputs(folder: str | os.PathLike, record: Record, *, method: str, where: str) -> Estimate:
+    """The :class:`Estimate` a program left in ``folder`` (``joints.csv``, ``profile.csv``,
+    optionally ``estimate.json``).
+
+    Parameters
+    ----------
+    folder : path
+    record : Record
+        The record it was given (for the joints' times).
+    method : str
+        The method's label.
+    where : str
+        The plug-in, for messages.
+
+    Returns
+    -------
+    Estimate
+    """
+    folder = Path(folder)
+    tables = {}
+    for name in ("joints.csv", "profile.csv"):
+        path = folder / name
+        if not path.is_file():
+            raise PluginError(f"{where}: wrote no {name}")
+        try:
+            tables[name] = pd.read_csv(path, float_precision="round_trip", skipinitialspace=True)
+        except pd.errors.EmptyDataError:
+            raise PluginError(f"{where}: {name}: empty file; expected a header line") from None
+        except (ValueError, UnicodeDecodeError, pd.errors.ParserError) as exc:
+            raise PluginError(f"{where}: {name}: not a CSV table ({str(exc).splitlines()[0]})") from None
+    band, notes = None, ()
+    meta_path = folder / "estimate.json"
+    if meta_path.is_file():
+        try:
+            meta = json.loads(meta_path.read_text(encoding="utf-8"))
+        except (ValueError, UnicodeDecodeError) as exc:
+            raise PluginError(f"{where}: estimate.json: not JSON ({exc})") from None
+        if not isinstance(meta, dict):
+            raise PluginError(f"{where}: estimate.json: expected an object with band_m and notes")
+        band, notes = meta.get("band_m"), meta.get("notes", ())
+    return estimate_from_tables(tables["joints.csv"], tables["profile.csv"], record, method=method, band=band,
+                                notes=notes, where=where, files=("joints.csv", "profile.csv", "estimate.json"))
+
+
+def _column(df: pd.DataFrame, col: str, where: str, table: str, *, required: bool = True) -> np.ndarray | None:
+    if col not in df.columns:
+        if not required:
+            return None
+        raise PluginError(f"{where}: {table}: missing column {col!r} (has {', '.join(map(str, df.columns)) or 'none'})")
+    try:
+        v = pd.to_numeric(df[col], errors="raise").to_numpy(dtype=float)
+    except (ValueError, TypeError):
+        raise PluginError(f"{where}: {table}: column {col!r}: expected numbers") from None
+    if not np.all(np.isfinite(v)):
+        raise PluginError(f"{where}: {table}: column {col!r}: expected finite numbers (found NaN or infinity)")
+    return v
+
+
+def _table(obj, where: str, table: str) -> pd.DataFrame:
+    if isinstance(obj, pd.DataFrame):
+        return obj
+    if isinstance(obj, Mapping):
+        try:
+            return pd.DataFrame({k: np.atleast_1d(np.asarray(v)) for k, v in obj.items()})
+        except ValueError as exc:
+            raise PluginError(f"{where}: {table}: columns of different lengths ({exc})") from None
+    raise PluginError(f"{where}: {table}: expected a pandas DataFrame or a mapping column -> values, "
+                      f"got a {type(obj).__name__}")
+
+
+def estimate_from_tables(joints, profile, record: Record, *, method: str, band=None, notes=(), info=None,
+                         where: str = "", files: tuple[str, str, str] = ("joints", "profile", "band")) -> Estimate:
+    """Check a plug-in's joints and profile tables (module docstring) and make an Estimate.
+
+    Parameters
+    ----------
+    joints : DataFrame or mapping column -> sequence
+        ``rail, x, height[, height_std]`` (SI).
+    profile : DataFrame or mapping column -> sequence
+        ``x, left, right[, left_std, right_std]`` (SI).
+    record : Record
+        The record estimated (the joints' times from its positions).
+    method : str
+        The method's label.
+    band : (float, float), [m], optional
+        Shortest and longest wavelength of the profile; default two grid steps to its length.
+    notes : sequence of str
+    info : dict, optional
+        JSON values for ``estimate.json``.
+    where : str
+        The plug-in, for messages.
+    files : (str, str, str)
+        How messages name the joints, the profile and the band.
+
+    Returns
+    -------
+    Estimate
+    """
+    tj, tp, tb = files
+    j = _table(joints, where, tj)
+    p = _table(profile, where, tp)
+    x = _column(j, "x", where, tj)
+    height = _column(j, "height", where, tj)
+    std = _column(j, "height_std", where, tj, required=False) if len(j) else None
+    if "rail" not in j.columns:
+        raise PluginError(f"{where}: {tj}: missing column 'rail' (has {', '.join(map(str, j.columns)) or 'none'})")
+    rails = j["rail"].astype(str).str.strip().to_numpy() if len(j) else np.array([], dtype=str)
+    bad = sorted(set(rails) - {"left", "right", "both"})
+    if bad:
+        raise PluginError(f"{where}: {tj}: column 'rail': expected left, right or both, got {bad[0]!r}")
+    if std is not None and np.any(std < 0):
+        raise PluginError(f"{where}: {tj}: column 'height_std': expected values >= 0")
+    std = np.full(x.shape, math.nan) if std is None else std
+    px = _column(p, "x", where, tp)
+    prof = np.column_stack([_column(p, c, where, tp) for c in ("left", "right")])
+    for c in ("left_std", "right_std"):
+        s = _column(p, c, where, tp, required=False)
+        if s is not None and np.any(s < 0):
+            raise PluginError(f"{where}: {tp}: column {c!r}: expected values >= 0")
+    if px.size < 2:
+        raise PluginError(f"{where}: {tp}: expected at least 2 rows, got {px.size}")
+    step = np.diff(px)
+    if np.any(step <= 0):
+        raise PluginError(f"{where}: {tp}: column 'x': expected strictly increasing positions")
+    dx = (px[-1] - px[0]) / (px.size - 1)
+    if np.max(np.abs(step - dx)) > PROFILE_UNIFORM * dx:
+        raise PluginError(f"{where}: {tp}: column 'x': expected evenly spaced positions (a uniform grid, within "
+                          f"{PROFILE_UNIFORM:g} of the step)")
+    if band is None:
+        band = (2.0 * dx, float(px[-1] - px[0]))
+    try:
+        lo, hi = (float(b) for b in band)
+    except (TypeError, ValueError):
+        raise PluginError(f"{where}: {tb}: expected (shortest, longest) wavelengths in m, got {band!r}") from None
+    if not (0 <= lo < hi):
+        raise PluginError(f"{where}: {tb}: expected 0 <= shortest < longest, got ({lo!r}, {hi!r})")
+    if isinstance(notes, str) or not all(isinstance(n, str) for n in notes):
+        raise PluginError(f"{where}: notes: expected a list of texts")
+    if info is not None and not isinstance(info, Mapping):
+        raise PluginError(f"{where}: info: expected a dict")
+    x_front = record.x_front() if record.speed is not None else None
+    steps = []
+    for r, xi, hi_, si in zip(rails, x, height, std):
+        t = float(np.interp(xi, x_front, record.t)) if x_front is not None else math.nan
+        for rail in (("left", "right") if r == "both" else (r,)):
+            steps.append(StepEstimate(rail, float(xi), float(hi_), float(si), t))
+    steps.sort(key=lambda s: (s.rail, s.x))
+    return Estimate(method, tuple(steps), px, prof, (lo, hi), tuple(notes), tuple(record.names), dict(info or {}))
+
+
+def _checked_estimate(est: Estimate, where: str) -> Estimate:
+    """An Estimate a plug-in made, checked like the tables are."""
+    x = np.asarray(est.x, dtype=float)
+    prof = np.asarray(est.profile, dtype=float)
+    if prof.shape != (x.size, 2):
+        raise PluginError(f"{where}: Estimate.profile: expected shape ({x.size}, 2) like x, got {prof.shape}")
+    joints = {"rail": [s.rail for s in est.joints], "x": [s.x for s in est.joints],
+              "height": [s.height for s in est.joints], "height_std": [s.height_std for s in est.joints]}
+    j = pd.DataFrame(joints)
+    if len(j) and not np.all(np.isfinite(j["height_std"].to_numpy(dtype=float))):
+        j = j.drop(columns="height_std")
+    checked_x = _column(pd.DataFrame({"x": x}), "x", where, "Estimate.x")
+    if checked_x.size < 2 or np.any(np.diff(checked_x) <= 0):
+        raise PluginError(f"{where}: Estimate.x: expected at least 2 strictly increasing positions")
+    _column(pd.DataFrame({"left": prof[:, 0], "right": prof[:, 1]}), "left", where, "Estimate.profile")
+    _column(pd.DataFrame({"left": prof[:, 0], "right": prof[:, 1]}), "right", where, "Estimate.profile")
+    _column(j, "x", where, "Estimate.joints") if len(j) else None
+    _column(j, "height", where, "Estimate.joints") if len(j) else None
+    bad = sorted(set(j["rail"]) - {"left", "right"}) if len(j) else []
+    if bad:
+        raise PluginError(f"{where}: Estimate.joints: rail: expected left or right, got {bad[0]!r}")
+    return est
