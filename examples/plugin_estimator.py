@@ -16,7 +16,7 @@ with ``z_k`` the corner's own vertical position, up positive):
 3. High-passed in space, zero-phase (a 4th-order Butterworth run forward and backward), at the
    wavenumber ``1 / LONGEST``: longer waves are the accelerometers' noise and drift, not the rail.
 4. Steps: the difference of the means of two windows of ``WINDOW`` metres either side of each
-   point; a peak of it above ``THRESHOLD`` robust deviations (and above ``MIN_HEIGHT``), at least
+   point, less the local slope (from the next two windows out) times their distance; a peak of it above ``THRESHOLD`` robust deviations (and above ``MIN_HEIGHT``), at least
    ``MIN_SEPARATION`` from a larger one, is a joint: height the difference, position the peak
    less half the joint's transition ``LENGTH``.
 
@@ -120,10 +120,15 @@ def estimate_arrays(t: np.ndarray, channels: dict, speed: np.ndarray, start: flo
         # the step statistic: mean after less mean before, a guard of the transition between
         c = np.concatenate([[0.0], np.cumsum(r)])
         stat = np.zeros(n)
-        idx = np.arange(w + guard, n - w - guard)
-        after = (c[idx + guard + w] - c[idx + guard]) / w
-        before = (c[idx - guard] - c[idx - guard - w]) / w
-        stat[idx] = after - before
+        idx = np.arange(2 * w + guard, n - 2 * w - guard)
+
+        def mean(a, b):                                   # mean of r[i + a : i + b] for every i of idx
+            return (c[idx + b] - c[idx + a]) / (b - a)
+
+        after, before = mean(guard, guard + w), mean(-guard - w, -guard)
+        # the local slope from the next windows out on each side, so long waves do not read as steps
+        slope = 0.5 * ((mean(guard + w, guard + 2 * w) - after) + (before - mean(-guard - 2 * w, -guard - w))) / w
+        stat[idx] = after - before - slope * (2 * guard + w)
         sigma = 1.4826 * np.median(np.abs(stat[idx] - np.median(stat[idx])))
         level = max(THRESHOLD * sigma, MIN_HEIGHT)
         sep = max(1, int(round(MIN_SEPARATION / dx)))

@@ -4,8 +4,8 @@ A campaign file (:mod:`~maglevsim.campaign.spec`) names a base scenario, a count
 distributions of any scenario quantity by its dotted path; every scenario draws from its own seed
 (:mod:`~maglevsim.campaign.draws`), runs with measurement noise (:mod:`~maglevsim.campaign.worker`),
 and is committed to one HDF5 dataset (:mod:`~maglevsim.campaign.store`) by the process that runs
-the campaign (:mod:`~maglevsim.campaign.execute`); :mod:`~maglevsim.campaign.scoring` scores a
-monitoring estimator over it.
+the campaign (:mod:`~maglevsim.campaign.execute`); :mod:`~maglevsim.campaign.scoring` scores
+monitoring estimators over it, side by side, and :mod:`~maglevsim.campaign.report` reports them.
 
 ::
 
@@ -15,9 +15,11 @@ monitoring estimator over it.
 """
 
 from .execute import CampaignSummary, run_campaign
-from .scoring import CampaignScores, score_campaign
+from .report import campaign_report
+from .scoring import CampaignScores, score_campaign, score_campaign_methods
 from .spec import Campaign, Vary, campaign_from_text, load_campaign
 from .store import CampaignStore, read_table, read_text, recover_store
 
 __all__ = ["Campaign", "Vary", "load_campaign", "campaign_from_text", "run_campaign", "CampaignSummary",
-           "CampaignStore", "read_table", "read_text", "recover_store", "score_campaign", "CampaignScores"]
+           "CampaignStore", "read_table", "read_text", "recover_store", "score_campaign", "score_campaign_methods", "CampaignScores",
+           "campaign_report"]

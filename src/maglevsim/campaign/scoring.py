@@ -1,17 +1,32 @@
-"""Scoring a monitoring estimator over a campaign dataset.
+"""Scoring monitoring estimators over a campaign dataset, several side by side.
 
-For every scenario that ran, the estimator (:data:`maglevsim.monitoring.METHODS`) gets a
-:class:`~maglevsim.monitoring.Record` of the stored noisy channels (``g1_meas..a4_meas`` as
-``g1..a4``), the speed of the scenario's motion at the logged times and the front magnets'
-start position; its steps are scored against the stored joints and its profile against the
-stored rail inputs (:mod:`maglevsim.monitoring.score`: matched within a tolerance on the same
-rail, heights and positions compared).
+For every scenario that ran, each estimator (a built-in one, a Python function or a program:
+:func:`maglevsim.monitoring.resolve_method`) gets a :class:`~maglevsim.monitoring.Record` of the
+stored noisy channels (``g1_meas..a4_meas`` as ``g1..a4``), the speed of the scenario's motion at
+the logged times and the front magnets' start position, and the vehicle it is told (the base
+scenario's, each scenario's own, or a given one); a plug-in is also told the scenario's white
+noise (``run.json``'s ``noise``). Its steps are scored against the stored joints and its profile
+against the stored rail inputs (:mod:`maglevsim.monitoring.score`: matched within a tolerance on
+the same rail, heights and positions compared; the profile over the band the method claims, and
+in the wavebands of :data:`~maglevsim.monitoring.score.WAVEBANDS` the same way for every method:
+``short_rmse_m`` below 3 m, ``d1_rmse_m`` 3 to 25 m, ``d2_rmse_m`` 25 to 70 m, each the RMS
+over both rails, ``sqrt((e_left^2 + e_right^2) / 2)``).
+
+Every row says what it scored against what (:data:`CONDITIONS`): ``truth_model`` (the model the
+scenario was simulated with: its ``[model]`` table's name, else ``"linear"``), ``told`` (the
+vehicle the estimator was given: ``base``, ``scenario`` or the file), ``mismatch`` (the largest
+relative difference of a parameter between the scenario's vehicle and the told one,
+``max_k |told_k / true_k - 1|``; 0: none) and ``mismatch_keys`` (those that differ, with the told
+value's relative difference, and a sensor offset, which no estimator is told); ``case`` is
+:data:`INVERSE_CRIME` when the truth is the estimator's own model (a linear truth, told the
+exact vehicle, the sensor over its magnet) and :data:`REALISTIC` otherwise.
 
 The table per scenario has the drawn values beside the scores. The table by quantity pools
 the scenarios of each bin of each drawn quantity (equal-count bins of a numeric quantity, one
-bin per value of a choice): recall = matched / true and precision = matched / detected over the
-bin, RMS errors over every matched step of the bin, the largest error, and the RMS of the
-scenarios' profile errors.
+bin per value of a choice; ``truth_model`` and ``mismatch`` too where they vary), and of each
+``case``: recall = matched / true and precision =
+matched / detected over the bin, RMS errors over every matched step of the bin, the largest
+error, and the RMS of the scenarios' profile and waveband errors.
 """
 
 from __future__ import annotations
@@ -32,11 +47,18 @@ from ..geometry import RAIL_CORNERS
 from ..parameters import PARAMETER_SPEC, Parameters
 from .store import check_format, open_dataset, read_table, read_text, scenario_name
 
-__all__ = ["CampaignScores", "score_campaign", "vehicle_parameters", "METRICS"]
+__all__ = ["CampaignScores", "score_campaign", "score_campaign_methods", "vehicle_parameters", "truth_model",
+           "mismatch", "METRICS", "BAND_COLUMNS", "CONDITIONS", "INVERSE_CRIME", "REALISTIC"]
 
 #: Score columns of the table per scenario (SI units in the names).
 METRICS = ("n_true", "n_detected", "n_matched", "recall", "precision", "height_rmse_m", "height_max_error_m",
-           "position_rmse_m", "position_max_error_m", "profile_rmse_m")
+           "position_rmse_m", "position_max_error_m", "profile_rmse_m", "short_rmse_m", "d1_rmse_m", "d2_rmse_m")
+#: Waveband columns: column -> band of :data:`maglevsim.monitoring.score.WAVEBANDS`.
+BAND_COLUMNS = {"short_rmse_m": "short", "d1_rmse_m": "D1", "d2_rmse_m": "D2"}
+#: Columns that say what was scored against what.
+CONDITIONS = ("truth_model", "told", "mismatch", "mismatch_keys", "case")
+#: ``case`` of a scenario whose truth is the estimator's own model, and of every other one.
+INVERSE_CRIME, REALISTIC = "inverse crime", "realistic"
 
 
 @dataclass(frozen=True, eq=False)
@@ -46,13 +68,16 @@ class CampaignScores:
     Attributes
     ----------
     method : str
+        The method's label (its name, ``module:function`` or the command line).
     per_scenario : DataFrame
-        One row per scenario that ran: ``index``, the drawn values (columns ``"path [unit]"``),
-        :data:`METRICS`, and ``error`` (why the estimator gave nothing, or ``""``).
+        One row per scenario that ran: ``index``, ``method``, the drawn values (columns
+        ``"path [unit]"``), :data:`CONDITIONS`, :data:`METRICS`, and ``error`` (why the estimator
+        gave nothing, or ``""``).
     by_quantity : DataFrame
-        ``quantity, bin, low, high, scenarios, estimated``, the pooled ``n_*``, ``recall``,
+        ``method, quantity, bin, low, high, scenarios, estimated``, the pooled ``n_*``, ``recall``,
         ``precision``, ``height_rmse_m``, ``height_max_error_m``, ``position_rmse_m``,
-        ``profile_rmse_m``; first the row ``quantity = "all"``.
+        ``profile_rmse_m`` and the waveband errors; first the row ``quantity = "all"``, then
+        ``quantity = "case"`` (inverse crime, realistic), then each drawn quantity.
     skipped : int
         Scenarios not scored (failed or not yet run).
     """
@@ -78,36 +103,130 @@ def _expand_rails(rail: np.ndarray, x: np.ndarray, height: np.ndarray) -> pd.Dat
     return df.sort_values(["rail", "x"]).reset_index(drop=True)
 
 
-def _score_one(task: dict) -> dict:
-    """Estimate and score one scenario (runs in a worker)."""
-    from ..monitoring import METHODS
-    from ..monitoring.score import score_joints, score_profile
+def truth_model(scenario: dict) -> str:
+    """The model a stored scenario was simulated with: its ``[model]`` table's ``name`` (or
+    ``kind``), a ``model = "..."`` key, else ``"linear"``.
+
+    Parameters
+    ----------
+    scenario : dict
+        The scenario file as read (TOML).
+
+    Returns
+    -------
+    str
+    """
+    m = scenario.get("model")
+    if isinstance(m, str):
+        return m
+    if isinstance(m, dict):
+        for key in ("name", "kind", "model", "type"):
+            if isinstance(m.get(key), str):
+                return m[key]
+    return "linear"
+
+
+def mismatch(true: Parameters, told: Parameters, sensor_offset: float = 0.0) -> tuple[float, str]:
+    """How the vehicle an estimator was told differs from the truth's.
+
+    Parameters
+    ----------
+    true : Parameters
+        The scenario's vehicle.
+    told : Parameters
+        The vehicle the estimator was given.
+    sensor_offset : float, [m]
+        The scenario's sensor offset (no estimator is told it: it assumes 0).
+
+    Returns
+    -------
+    (float, str)
+        ``max_k |told_k / true_k - 1|`` over :data:`~maglevsim.parameters.PARAMETER_SPEC` (0:
+        the same vehicle), and the keys that differ, largest first, each with its relative
+        difference (``"K_z +3.1 %; m -0.5 %"``; ``""``: none).
+    """
+    diffs = []
+    for key in PARAMETER_SPEC:
+        a, b = float(getattr(true, key)), float(getattr(told, key))
+        rel = (b / a - 1.0) if a != 0 else (b - a)
+        if abs(rel) > 1e-12:
+            diffs.append((abs(rel), f"{key} {100 * rel:+.3g} %"))
+    diffs.sort(key=lambda d: -d[0])
+    words = [w for _, w in diffs]
+    if sensor_offset != 0:
+        words.append(f"sensor_offset {1e3 * sensor_offset:.4g} mm (told 0)")
+    return (diffs[0][0] if diffs else 0.0), "; ".join(words)
+
+
+def _noise(scenario: dict) -> dict | None:
+    """The white noise of a stored scenario, SI (what a plug-in is told)."""
+    from ..units import to_si
+
+    table = scenario.get("noise")
+    if not isinstance(table, dict):
+        return None
+    kinds = {"gap": "length", "current": "current", "acceleration": "acceleration",
+             "acceleration_drift": "acceleration_random_walk"}
+    return {k: to_si(table.get(k, 0.0), kind, name=f"noise.{k}") for k, kind in kinds.items()}
+
+
+def _sensor_offset(scenario: dict) -> float:
+    from ..units import to_si
+
+    value = scenario.get("vehicle", {}).get("sensor_offset", 0.0)
+    return to_si(value, "length", name="vehicle.sensor_offset")
+
+
+def _failed_row(row: dict, n_true: int, exc: Exception) -> dict:
+    counts = (n_true, 0, 0, 0.0 if n_true else math.nan, math.nan) + (math.nan,) * 4
+    row.update(zip(METRICS, counts + (math.nan,) * (len(METRICS) - len(counts))))
+    row["error"] = str(exc).replace("\n", " ")
+    return row
+
+
+def _score_one(task: dict) -> list[dict]:
+    """Estimate and score one scenario with every method of the task (runs in a worker)."""
+    from ..monitoring.plugins import run_metadata
+    from ..monitoring.score import score_bands, score_joints, score_profile
     from ..records import Record
 
-    row = {"index": task["index"]}
     meas, truth, joints = task["measured"], task["truth"], task["joints"]
     true = _expand_rails(joints["rail"], joints["x"], joints["height"])
     t = meas["t"]
+    rows = []
+    record = error = None
     try:
         channels = {name[:-5]: v for name, v in meas.items() if name.endswith("_meas") and name != "speed_meas"}
         # the logger's tachometer when it has one (maglevsim.logger), else the true speed
         speed = meas["speed_meas"] if "speed_meas" in meas else np.interp(t, truth["t"], truth["speed"])
         x0 = float(np.interp(t[0], truth["t"], truth["x_front"]))
         record = Record(t, channels, speed, x0, source=f"scenario {task['index']}")
-        est = METHODS[task["method"]](record, task["params"])
     except MaglevError as exc:
-        counts = (len(true), 0, 0, 0.0 if len(true) else math.nan, math.nan) + (math.nan,) * 4
-        row.update(zip(METRICS, counts + (math.nan,)))
-        row["error"] = str(exc).replace("\n", " ")
-        return row
-    found = pd.DataFrame({"rail": [j.rail for j in est.joints], "x": [j.x for j in est.joints],
-                          "height": [j.height for j in est.joints]})
-    counts = score_joints(true, found, task["tolerance"])
+        error = exc
     h = np.column_stack([truth["h1"], truth["h3"]])        # the front magnets of the left and right rail
-    profile = score_profile(est.x, est.profile, truth["x_front"], h, tuple(est.band))
-    row.update(zip(METRICS, tuple(counts) + (profile,)))
-    row["error"] = ""
-    return row
+    for method in task["methods"]:
+        row = {"index": task["index"], "method": method.label, **task["conditions"]}
+        if error is not None:
+            rows.append(_failed_row(row, len(true), error))
+            continue
+        try:
+            est = method(record, task["params"], run_metadata(record, task["noise"]))
+        except MaglevError as exc:
+            rows.append(_failed_row(row, len(true), exc))
+            continue
+        found = pd.DataFrame({"rail": [j.rail for j in est.joints], "x": [j.x for j in est.joints],
+                              "height": [j.height for j in est.joints]})
+        counts = score_joints(true, found, task["tolerance"])
+        profile = score_profile(est.x, est.profile, truth["x_front"], h, tuple(est.band))
+        bands = score_bands(est.x, est.profile, truth["x_front"], h)
+        pooled = []
+        for col, name in BAND_COLUMNS.items():
+            e = np.array([b.rmse for b in bands if b.band == name], dtype=float)
+            pooled.append(float(np.sqrt(np.mean(e**2))) if e.size else math.nan)
+        row.update(zip(METRICS, tuple(counts) + (profile, *pooled)))
+        row["error"] = ""
+        rows.append(row)
+    return rows
 
 
 def _init_scorer(parent: int) -> None:
@@ -123,9 +242,9 @@ def _init_scorer(parent: int) -> None:
 _LIMITS = None
 
 
-def score_campaign(path: str | os.PathLike, method: str, *, params: str | Parameters = "base",
+def score_campaign(path: str | os.PathLike, method, *, params: str | Parameters = "base",
                    tolerance: float = 0.1, bins: int = 5, workers: int | None = None,
-                   progress: Callable[[int, int], None] | None = None) -> CampaignScores:
+                   progress: Callable[[int, int], None] | None = None, told: str | None = None) -> CampaignScores:
     """Run ``method`` over every scenario of a campaign dataset and score it.
 
     Scenarios are read one at a time as workers free up (memory stays bounded, whatever the
@@ -135,7 +254,10 @@ def score_campaign(path: str | os.PathLike, method: str, *, params: str | Parame
     ----------
     path : path
         The dataset (``maglevsim campaign``).
-    method : {"model", "double-integration"}
+    method : str or a resolved method
+        ``"model"``, ``"double-integration"``, ``"module:function"``, ``"file.py:function"``
+        (:func:`maglevsim.monitoring.resolve_method`), or what that returns (a program:
+        :class:`~maglevsim.monitoring.plugins.CommandMethod`).
     params : "base", "scenario" or Parameters
         The vehicle the estimator assumes: the base scenario's (default: the spread of drawn
         vehicle parameters then tests its robustness), each scenario's own, or a given one.
@@ -146,12 +268,63 @@ def score_campaign(path: str | os.PathLike, method: str, *, params: str | Parame
     workers : int, optional
         Processes (default one per core; 1: this one).
     progress : callable ``progress(done, total)``, optional
+    told : str, optional
+        How the ``told`` column names given Parameters (a file name); default ``"given"``.
+
+    Returns
+    -------
+    CampaignScores
     """
-    from ..monitoring import METHODS
+    return score_campaign_methods(path, [method], params=params, tolerance=tolerance, bins=bins, workers=workers,
+                                  progress=progress, told=told)[0]
+
+
+def score_campaign_methods(path: str | os.PathLike, methods, *, params: str | Parameters = "base",
+                           tolerance: float = 0.1, bins: int = 5, workers: int | None = None,
+                           progress: Callable[[int, int], None] | None = None,
+                           told: str | None = None) -> tuple[CampaignScores, ...]:
+    """Several methods over every scenario of a dataset, each scenario read once for all of them.
+
+    Parameters
+    ----------
+    path : path
+        The dataset.
+    methods : sequence of str or resolved methods
+        As ``method`` of :func:`score_campaign`; their labels must differ.
+    params : "base", "scenario" or Parameters
+        The vehicle every method is told (:func:`score_campaign`).
+    tolerance : float, [m]
+        Largest position difference of a matched step.
+    bins : int
+        Bins per numeric drawn quantity.
+    workers : int, optional
+        Processes (default one per core; 1: this one).
+    progress : callable ``progress(done, total)``, optional
+        Scenarios done, of all.
+    told : str, optional
+        How the ``told`` column names given Parameters.
+
+    Returns
+    -------
+    tuple of CampaignScores
+        One per method, in order.
+    """
+    from ..monitoring.plugins import FunctionMethod, resolve_method
     from .execute import default_workers
 
-    if method not in METHODS:
-        raise CampaignError(f"--method: expected one of {', '.join(METHODS)}, got {method!r}")
+    resolved = []
+    for m in methods:
+        m = resolve_method(m) if isinstance(m, str) else m
+        if not hasattr(m, "label") or not callable(m):
+            raise CampaignError(f"--method: expected a method name or resolve_method's result, got {m!r}")
+        if isinstance(m, FunctionMethod):
+            m.load()                                      # an import that fails: one line, before any work
+        resolved.append(m)
+    if not resolved:
+        raise CampaignError("--method: expected at least one method")
+    labels = [m.label for m in resolved]
+    if len(set(labels)) != len(labels):
+        raise CampaignError(f"--method: {next(x for x in labels if labels.count(x) > 1)!r} given twice")
     if isinstance(bins, bool) or not isinstance(bins, int) or bins < 1:
         raise CampaignError(f"--bins: expected a number of bins >= 1, got {bins!r}")
     workers = default_workers() if workers is None else workers
@@ -159,6 +332,7 @@ def score_campaign(path: str | os.PathLike, method: str, *, params: str | Parame
         raise CampaignError(f"--workers: expected a number of processes >= 1, got {workers!r}")
     if not (isinstance(params, Parameters) or params in ("base", "scenario")):
         raise CampaignError(f"--params: expected 'base', 'scenario' or a parameter file, got {params!r}")
+    told_label = params if isinstance(params, str) else (told or "given")
     with open_dataset(path, "r") as f:                   # read-only: the dataset may be on a read-only disk
         check_format(f, path)
         vary = read_text(f.attrs["vary"])
@@ -175,15 +349,30 @@ def score_campaign(path: str | os.PathLike, method: str, *, params: str | Parame
 
         def task(i: int) -> dict:
             g = groups[i]
-            own = vehicle_parameters(read_text(g["scenario"])) if params == "scenario" else fixed
-            return {"index": i, "method": method, "tolerance": tolerance, "params": own,
+            text = read_text(g["scenario"])
+            scenario = tomllib.loads(text)
+            true = vehicle_parameters(text)
+            own = true if params == "scenario" else fixed
+            worst, keys = mismatch(true, own, _sensor_offset(scenario))
+            model = truth_model(scenario)
+            conditions = {"truth_model": model, "told": told_label, "mismatch": worst, "mismatch_keys": keys,
+                          "case": INVERSE_CRIME if model == "linear" and not keys else REALISTIC}
+            return {"index": i, "methods": resolved, "tolerance": tolerance, "params": own,
+                    "noise": _noise(scenario), "conditions": conditions,
                     "measured": read_table(g["measured"]), "truth": read_table(g["truth"]),
                     "joints": read_table(g["joints"])}
 
-        rows = _run(task, ok, workers, progress)
-    per = pd.DataFrame(rows, columns=["index", *METRICS, "error"])
-    per = drawn.merge(per, on="index", how="right")
-    return CampaignScores(method, per, _by_quantity(per, units, bins), count - len(ok))
+        rows = [r for rs in _run(task, ok, workers, progress) for r in rs]
+    out = []
+    columns = ["index", "method", *CONDITIONS, *METRICS, "error"]
+    for label in labels:
+        per = pd.DataFrame([r for r in rows if r["method"] == label], columns=columns)
+        per = drawn.merge(per, on="index", how="right")
+        per = per[["index", "method", *drawn.columns[1:], *columns[2:]]]
+        by = _by_quantity(per, units, bins)
+        by.insert(0, "method", label)
+        out.append(CampaignScores(label, per, by, count - len(ok)))
+    return tuple(out)
 
 
 def _nothing_to_score(path, groups, status: list[str]) -> str:
@@ -207,8 +396,8 @@ def _attr(value):
     return read_text(value) if isinstance(value, (bytes, np.bytes_)) else float(value)
 
 
-def _run(task: Callable[[int], dict], indices: list[int], workers: int, progress) -> list[dict]:
-    """Score ``task(i)`` for every index, ``2 * workers`` at most in flight; rows by index."""
+def _run(task: Callable[[int], dict], indices: list[int], workers: int, progress) -> list[list[dict]]:
+    """Score ``task(i)`` for every index, ``2 * workers`` at most in flight; each one's rows, by index."""
     rows = []
     if workers == 1 or len(indices) <= 1:
         import threadpoolctl
@@ -236,7 +425,7 @@ def _run(task: Callable[[int], dict], indices: list[int], workers: int, progress
             for fut in inflight:
                 fut.cancel()
             raise
-    return sorted(rows, key=lambda r: r["index"])
+    return sorted(rows, key=lambda r: r[0]["index"])
 
 
 # -- pooling ------------------------------------------------------------------------------------------
@@ -248,21 +437,29 @@ def _pool(df: pd.DataFrame) -> dict:
     def rms(col):
         return float(np.sqrt(np.sum(w * m[col].to_numpy() ** 2) / w.sum())) if w.size else math.nan
 
-    prof = df["profile_rmse_m"].to_numpy(dtype=float)
-    prof = prof[np.isfinite(prof)]
+    def rms_of_scenarios(col):
+        v = df[col].to_numpy(dtype=float)
+        v = v[np.isfinite(v)]
+        return float(np.sqrt(np.mean(v**2))) if v.size else math.nan
+
     return {"scenarios": len(df), "estimated": int((df["error"] == "").sum()), "n_true": int(n_t),
             "n_detected": int(n_d), "n_matched": int(n_m),
             "recall": n_m / n_t if n_t else math.nan, "precision": n_m / n_d if n_d else math.nan,
             "height_rmse_m": rms("height_rmse_m"),
             "height_max_error_m": float(m["height_max_error_m"].max()) if len(m) else math.nan,
             "position_rmse_m": rms("position_rmse_m"),
-            "profile_rmse_m": float(np.sqrt(np.mean(prof**2))) if prof.size else math.nan}
+            **{c: rms_of_scenarios(c) for c in ("profile_rmse_m", *BAND_COLUMNS)}}
 
 
 def _by_quantity(per: pd.DataFrame, units: dict, bins: int) -> pd.DataFrame:
     rows = [{"quantity": "all", "bin": "all", "low": math.nan, "high": math.nan, **_pool(per)}] if len(per) else []
-    for path, unit in units.items():
-        col = _column(path, unit)
+    for case in (INVERSE_CRIME, REALISTIC):
+        sel = per[per["case"] == case]
+        if len(sel):
+            rows.append({"quantity": "case", "bin": case, "low": math.nan, "high": math.nan, **_pool(sel)})
+    quantities = [_column(path, unit) for path, unit in units.items()]
+    quantities += [c for c in ("truth_model", "mismatch") if c not in quantities and per[c].nunique() > 1]
+    for col in quantities:
         values = per[col]
         numeric = pd.api.types.is_numeric_dtype(values)
         if numeric and values.nunique() > bins:

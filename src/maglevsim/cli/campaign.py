@@ -2,11 +2,12 @@
 
 from __future__ import annotations
 
+import re
 import signal
 import sys
 from pathlib import Path
 
-from .common import load_params, progress_bar, quantity
+from .common import CliError, load_params, progress_bar, quantity
 
 __all__ = ["cmd_campaign", "cmd_score_campaign"]
 
@@ -68,44 +69,81 @@ def _score_view(df) -> str:
     view = df.copy()
     for col, scale, unit in (("recall", 100, "%"), ("precision", 100, "%"), ("height_rmse_m", 1e6, "um"),
                              ("height_max_error_m", 1e6, "um"), ("position_rmse_m", 1e3, "mm"),
-                             ("position_max_error_m", 1e3, "mm"), ("profile_rmse_m", 1e6, "um")):
+                             ("position_max_error_m", 1e3, "mm"), ("profile_rmse_m", 1e6, "um"),
+                             ("short_rmse_m", 1e6, "um"), ("d1_rmse_m", 1e6, "um"), ("d2_rmse_m", 1e6, "um")):
         if col in view:
             view[f"{col.removesuffix('_m')} [{unit}]"] = view.pop(col) * scale
     if "error" in view:
         view["error"] = view.pop("error")
-    return view.drop(columns=[c for c in ("low", "high") if c in view]).to_string(index=False, float_format="%.4g")
+    drop = ("low", "high", "method", "told", "mismatch_keys")
+    return view.drop(columns=[c for c in drop if c in view]).to_string(index=False, float_format="%.4g")
+
+
+def _methods(args) -> list:
+    """The methods of ``--method`` (repeated or comma lists) and ``--method-command``, resolved."""
+    from ..monitoring.plugins import resolve_method
+    from .monitoring import method_timeout
+
+    timeout = method_timeout(args.method_timeout)
+    names = [m.strip() for text in (args.method or []) for m in text.split(",")]
+    if any(not m for m in names):
+        raise CliError(f"--method: expected method names separated by commas, got {','.join(args.method)!r}")
+    methods = [resolve_method(m) for m in names]
+    methods += [resolve_method(command=c, timeout=timeout) for c in (args.method_command or [])]
+    if not methods:
+        raise CliError("--method: expected at least one method (or --method-command)")
+    return methods
+
+
+def _slug(label: str) -> str:
+    """A method's label as part of a file name."""
+    stem = label.rsplit("/", 1)[-1].replace(".py:", ".").replace(":", ".").replace(" ", "_")
+    return re.sub(r"[^A-Za-z0-9._-]+", "_", stem).strip("._") or "method"
 
 
 def cmd_score_campaign(args) -> int:
-    """``maglevsim score-campaign``: score an estimator over every scenario of a dataset.
+    """``maglevsim score-campaign``: score one or more estimators over every scenario of a dataset.
 
     Parameters
     ----------
     args : argparse.Namespace
-        ``dataset``, ``method``, ``out``, ``params`` (``base``, ``scenario`` or a file),
-        ``tolerance`` (a length with unit, or None), ``bins``, ``workers``.
+        ``dataset``, ``method`` (a list of names, each possibly a comma list), ``method_command``
+        (a list of commands), ``method_timeout``, ``out``, ``params`` (``base``, ``scenario`` or a
+        file), ``tolerance`` (a length with unit, or None), ``bins``, ``workers``.
     """
-    from ..campaign import score_campaign
+    import pandas as pd
+
+    from ..campaign import campaign_report, score_campaign_methods
     from ..io import atomic_write_text
 
+    methods = _methods(args)
     tol = quantity("--tolerance", "length")(args.tolerance) if args.tolerance else 0.1
     params = args.params if args.params in ("base", "scenario") else load_params(args.params)
     with progress_bar("scoring", unit="scenario", min_total=2, unit_scale=False) as bar:
-        scores = score_campaign(args.dataset, args.method, params=params, tolerance=tol, bins=args.bins,
-                                workers=args.workers, progress=bar)
+        all_scores = score_campaign_methods(args.dataset, methods, params=params, tolerance=tol, bins=args.bins,
+                                            workers=args.workers, progress=bar,
+                                            told=None if isinstance(params, str) else str(args.params))
     data = Path(args.dataset)
-    out = Path(args.out) if args.out else data.with_name(f"{data.stem}.{args.method}.csv")
+    name = _slug(methods[0].label) if len(methods) == 1 else "methods"
+    out = Path(args.out) if args.out else data.with_name(f"{data.stem}.{name}.csv")
     bins_out = out.with_name(f"{out.stem}_by_quantity.csv")
-    atomic_write_text(out, scores.per_scenario.to_csv(index=False))
-    atomic_write_text(bins_out, scores.by_quantity.to_csv(index=False))
-    per = scores.per_scenario
-    print(f"{args.method}: {len(per)} scenarios scored ({scores.skipped} failed or not run), "
-          f"steps matched within {tol:g} m")
-    if len(per) <= 40:
-        print(_score_view(per))
-    else:
-        print(f"(the {len(per)} rows per scenario are in {out})")
-    print()
-    print(_score_view(scores.by_quantity))
-    print(f"wrote {out}, {bins_out}")
+    report_out = out.with_name(f"{out.stem}.html")
+    per = pd.concat([s.per_scenario for s in all_scores], ignore_index=True)
+    by = pd.concat([s.by_quantity for s in all_scores], ignore_index=True)
+    atomic_write_text(out, per.to_csv(index=False))
+    atomic_write_text(bins_out, by.to_csv(index=False))
+    atomic_write_text(report_out, campaign_report(all_scores, dataset=data.name, tolerance=tol))
+    for scores in all_scores:
+        one = scores.per_scenario
+        failed = int((one["error"] != "").sum())
+        print(f"{scores.method}: {len(one)} scenarios scored ({scores.skipped} failed or not run"
+              f"{f', the estimator gave nothing for {failed}' if failed else ''}), steps matched within {tol:g} m")
+        if len(one) <= 40 and len(all_scores) == 1:
+            print(_score_view(one))
+        print()
+        print(_score_view(scores.by_quantity))
+        print()
+    if len(per) > 40 or len(all_scores) > 1:
+        print(f"(the rows per scenario are in {out})")
+    print(f"wrote {out}, {bins_out}, {report_out}")
     return 0
