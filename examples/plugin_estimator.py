@@ -11,8 +11,9 @@ with ``z_k`` the corner's own vertical position, up positive):
 1. ``z_k``: the corner's acceleration ``a_k``, its mean removed, integrated twice (trapezoidal);
    a least-squares quadratic in time (the unknown initial position and velocity, a bias) removed.
    Without ``a_k`` the corner is taken as still (``z_k = 0``: the gap alone).
-2. ``r_k = g_k + z_k`` onto a uniform grid of guideway positions; on each rail the front corner's
-   and the rear corner's (``l_v`` behind) are averaged where both saw the rail.
+2. ``r_k = g_k + z_k`` onto a uniform grid of guideway positions, where every corner saw the rail
+   (the rear corners are ``l_v`` behind the front ones); on each rail the front and the rear
+   corner's are averaged.
 3. High-passed in space, zero-phase (a 4th-order Butterworth run forward and backward), at the
    wavenumber ``1 / LONGEST``: longer waves are the accelerometers' noise and drift, not the rail.
 4. Steps: the difference of the means of two windows of ``WINDOW`` metres either side of each
@@ -89,7 +90,9 @@ def estimate_arrays(t: np.ndarray, channels: dict, speed: np.ndarray, start: flo
     """
     x_front = start + np.concatenate([[0.0], np.cumsum(0.5 * (speed[1:] + speed[:-1]) * np.diff(t))])
     n = t.size
-    grid = np.linspace(x_front[0], x_front[-1], n)
+    # where every corner with a gap sensor saw the rail: the rear ones l_v behind the front ones
+    rear = any(f"g{k}" in channels for _, k in RAILS.values())
+    grid = np.linspace(x_front[0], x_front[-1] - (l_v if rear else 0.0), n)
     dx = grid[1] - grid[0]
     sos = scipy.signal.butter(4, 1.0 / LONGEST, btype="highpass", fs=1.0 / dx, output="sos")
     w = max(2, int(round(WINDOW / dx)))

@@ -19,10 +19,10 @@ below). It returns either an :class:`~maglevsim.monitoring.Estimate`, or a dict 
   (``"left"``, ``"right"`` or ``"both"``: one on each rail), ``x`` [m] (the joint's start in the
   guideway coordinate of the front magnets), ``height`` [m] (positive widens the gap) and
   optionally ``height_std`` [m] (one standard deviation, >= 0); no rows when none were found;
-- ``"profile"``: a DataFrame (or mapping) with ``x`` [m] (at least 2 rows, strictly increasing and
+- ``"profile"``: a DataFrame (or mapping) with ``x`` [m] (at least 4 rows, strictly increasing and
   evenly spaced, within 1e-3 of the step: the band scores filter on a uniform grid), ``left`` and
   ``right`` [m] (each rail's profile, relative: its mean is arbitrary) and optionally
-  ``left_std``, ``right_std`` [m];
+  ``left_std``, ``right_std`` [m] (checked, >= 0; not scored);
 - optionally ``"band"``: (shortest, longest) wavelength [m] the profile claims (default: two
   grid steps to the profile's length), ``"notes"`` (sequence of str) and ``"info"`` (a dict of
   JSON values, written to ``estimate.json``).
@@ -62,6 +62,7 @@ import json
 import math
 import os
 import shlex
+import signal
 import subprocess
 import sys
 import tempfile
@@ -91,6 +92,10 @@ DEFAULT_TIMEOUT = 600.0
 BENCH_DIR_VARIABLE = "MAGLEVSIM_BENCH_DIR"
 #: Relative tolerance on the evenness of a profile's grid.
 PROFILE_UNIFORM = 1e-3
+
+
+# pandas 3 reads floats back exactly by default; before, only with float_precision="round_trip"
+_EXACT = {} if int(pd.__version__.split(".")[0]) >= 3 else {"float_precision": "round_trip"}
 
 
 class PluginError(MaglevError, ValueError):
@@ -283,19 +288,35 @@ class CommandMethod:
             write_inputs(folder, record, params, run)
             env = {**os.environ, BENCH_DIR_VARIABLE: str(folder)}
             try:
-                proc = subprocess.run([*argv, str(folder)], env=env, stdin=subprocess.DEVNULL,
-                                      capture_output=True, timeout=self.timeout)
-            except subprocess.TimeoutExpired:
-                raise PluginError(f"{where}: no result within --method-timeout {self.timeout:g} s (killed)") from None
+                # a session of its own, so that a timeout ends the program and whatever it started
+                proc = subprocess.Popen([*argv, str(folder)], env=env, stdin=subprocess.DEVNULL,
+                                        stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True)
             except OSError as exc:
                 raise PluginError(f"{where}: cannot start {argv[0]!r} ({exc.strerror or exc})") from None
+            try:
+                _, stderr = proc.communicate(timeout=self.timeout)
+            except subprocess.TimeoutExpired:
+                _end(proc)
+                raise PluginError(f"{where}: no result within --method-timeout {self.timeout:g} s (killed)") from None
+            except BaseException:
+                _end(proc)
+                raise
             if proc.returncode != 0:
-                last = [ln for ln in proc.stderr.decode("utf-8", "replace").splitlines() if ln.strip()]
+                last = [ln for ln in stderr.decode("utf-8", "replace").splitlines() if ln.strip()]
                 tail = f": {last[-1].strip()}" if last else ""
                 raise PluginError(f"{where}: exit code {proc.returncode}{tail}")
             return read_outputs(folder, record, method=self.command, where=where)
         finally:
             shutil.rmtree(folder, ignore_errors=True)
+
+
+def _end(proc: subprocess.Popen) -> None:
+    """Kill a program's process group (it was started in a session of its own) and reap it."""
+    try:
+        os.killpg(proc.pid, signal.SIGKILL)
+    except (ProcessLookupError, PermissionError):
+        pass
+    proc.communicate()
 
 
 def resolve_method(spec: str | None = None, *, command: str | None = None,
@@ -439,7 +460,7 @@ def read_outputs(folder: str | os.PathLike, record: Record, *, method: str, wher
         if not path.is_file():
             raise PluginError(f"{where}: wrote no {name}")
         try:
-            tables[name] = pd.read_csv(path, float_precision="round_trip", skipinitialspace=True)
+            tables[name] = pd.read_csv(path, skipinitialspace=True, **_EXACT)
         except pd.errors.EmptyDataError:
             raise PluginError(f"{where}: {name}: empty file; expected a header line") from None
         except (ValueError, UnicodeDecodeError, pd.errors.ParserError) as exc:
@@ -533,8 +554,8 @@ def estimate_from_tables(joints, profile, record: Record, *, method: str, band=N
         s = _column(p, c, where, tp, required=False)
         if s is not None and np.any(s < 0):
             raise PluginError(f"{where}: {tp}: column {c!r}: expected values >= 0")
-    if px.size < 2:
-        raise PluginError(f"{where}: {tp}: expected at least 2 rows, got {px.size}")
+    if px.size < 4:
+        raise PluginError(f"{where}: {tp}: expected at least 4 rows (a profile), got {px.size}")
     step = np.diff(px)
     if np.any(step <= 0):
         raise PluginError(f"{where}: {tp}: column 'x': expected strictly increasing positions")
@@ -548,8 +569,8 @@ def estimate_from_tables(joints, profile, record: Record, *, method: str, band=N
         lo, hi = (float(b) for b in band)
     except (TypeError, ValueError):
         raise PluginError(f"{where}: {tb}: expected (shortest, longest) wavelengths in m, got {band!r}") from None
-    if not (0 <= lo < hi):
-        raise PluginError(f"{where}: {tb}: expected 0 <= shortest < longest, got ({lo!r}, {hi!r})")
+    if not (0 < lo < hi):
+        raise PluginError(f"{where}: {tb}: expected 0 < shortest < longest, got ({lo!r}, {hi!r})")
     if isinstance(notes, str) or not all(isinstance(n, str) for n in notes):
         raise PluginError(f"{where}: notes: expected a list of texts")
     if info is not None and not isinstance(info, Mapping):
