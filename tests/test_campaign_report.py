@@ -1,0 +1,234 @@
+"""Estimators side by side over a campaign: the per-scenario conditions (truth model, the vehicle
+told, the mismatch, inverse crime or realistic), the waveband columns, and the HTML report (it
+parses, its numbers are the CSV's, a plug-in beside a built-in method)."""
+
+import base64
+import math
+from html.parser import HTMLParser
+from pathlib import Path
+
+import h5py
+import numpy as np
+import pandas as pd
+import pytest
+
+from maglevsim import Parameters
+from maglevsim.campaign import read_table, score_campaign
+from maglevsim.campaign.report import CASE_LABELS, COLUMNS
+from maglevsim.campaign.store import scenario_name
+from maglevsim.cli import main
+from maglevsim.monitoring import Record, estimate_double_integration
+from maglevsim.monitoring.score import score_bands
+
+EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "plugin_estimator.py"
+
+BASE = """
+[run]
+duration = "4 s"
+sample_rate = "2 kHz"
+speed = "15 m/s"
+
+[[guideway.joint]]
+rail = "left"
+position = "20 m"
+height = "1 mm"
+
+[[guideway.joint]]
+rail = "right"
+position = "35 m"
+height = "-0.6 mm"
+
+[guideway.random]
+spectrum = "german-low"
+band = ["1 m", "40 m"]
+seed = 1
+
+[noise]
+gap = "1 um"
+current = "5 mA"
+acceleration = "0.01 m/s^2"
+seed = 1
+"""
+CAMPAIGN = """
+[campaign]
+base = "base.toml"
+scenarios = 6
+seed = 11
+
+[vary]
+"run.speed" = { uniform = ["15 m/s", "20 m/s"] }
+"vehicle.K_z" = { choice = ["-215 N/mm", "-200 N/mm"] }
+"noise.gap" = { choice = ["1 um", "3 um"] }
+"""
+
+
+@pytest.fixture(scope="module")
+def dataset(tmp_path_factory):
+    root = tmp_path_factory.mktemp("report")
+    (root / "base.toml").write_text(BASE)
+    (root / "c.toml").write_text(CAMPAIGN)
+    assert main(["campaign", str(root / "c.toml"), "--out", str(root / "d.h5"), "--workers", "1"]) == 0
+    return root / "d.h5"
+
+
+class Page(HTMLParser):
+    """The tables (header cells, rows of cell texts), the headings and the images of a page."""
+
+    def __init__(self):
+        super().__init__()
+        self.tables, self.headings, self.images = [], [], []
+        self._cell = self._row = self._heading = None
+        self._in_head = False
+
+    def handle_starttag(self, tag, attrs):
+        if tag == "table":
+            self.tables.append({"head": [], "rows": []})
+        elif tag == "thead":
+            self._in_head = True
+        elif tag == "tr":
+            self._row = []
+        elif tag in ("td", "th"):
+            self._cell = ""
+        elif tag in ("h1", "h2"):
+            self._heading = ""
+        elif tag == "img":
+            self.images.append(dict(attrs)["src"])
+
+    def handle_endtag(self, tag):
+        if tag in ("td", "th"):
+            self._row.append(self._cell)
+            self._cell = None
+        elif tag == "thead":
+            self._in_head = False
+        elif tag == "tr":
+            if self._in_head:
+                self.tables[-1]["head"] = self._row
+            else:
+                self.tables[-1]["rows"].append(self._row)
+            self._row = None
+        elif tag in ("h1", "h2"):
+            self.headings.append(self._heading)
+            self._heading = None
+
+    def handle_data(self, data):
+        if self._cell is not None:
+            self._cell += data
+        if self._heading is not None:
+            self._heading += data
+
+
+def parse(path):
+    page = Page()
+    page.feed(Path(path).read_text(encoding="utf-8"))
+    page.close()
+    return page
+
+
+def same(cell: str, value: float) -> bool:
+    """A report cell (4 significant digits) against the CSV's value in the report's unit."""
+    if cell == "n/a":
+        return not math.isfinite(value)
+    return math.isclose(float(cell), value, rel_tol=5e-4, abs_tol=1e-12)
+
+
+@pytest.fixture(scope="module")
+def side_by_side(dataset):
+    out = dataset.with_name("both.csv")
+    assert main(["score-campaign", str(dataset), "--method", "double-integration", "--method",
+                 f"{EXAMPLE}:estimate", "--workers", "2", "--out", str(out)]) == 0
+    return out
+
+
+def test_the_conditions_of_every_row(side_by_side, dataset):
+    per = pd.read_csv(side_by_side, keep_default_na=False, na_values=[""])
+    assert set(per["method"]) == {"double-integration", f"{EXAMPLE}:estimate"} and len(per) == 12
+    assert (per["truth_model"] == "linear").all() and (per["told"] == "base").all()
+    for _, row in per.iterrows():
+        if row["vehicle.K_z [N/mm]"] == -200:
+            # the estimator is told the base's -215 N/mm: 215 / 200 - 1
+            assert row["mismatch"] == pytest.approx(0.075, rel=1e-12)
+            assert row["mismatch_keys"] == "K_z +7.5 %" and row["case"] == "realistic"
+        else:
+            assert row["mismatch"] == 0 and pd.isna(row["mismatch_keys"]) and row["case"] == "inverse crime"
+    assert {"short_rmse_m", "d1_rmse_m", "d2_rmse_m"} <= set(per.columns)
+
+
+def test_the_waveband_columns_are_both_rails_pooled(side_by_side, dataset):
+    per = pd.read_csv(side_by_side)
+    row = per[per["method"] == "double-integration"].iloc[0]
+    with h5py.File(dataset) as f:
+        g = f["scenarios"][scenario_name(int(row["index"]), 6)]
+        meas, truth = read_table(g["measured"]), read_table(g["truth"])
+    record = Record(meas["t"], {k[:-5]: v for k, v in meas.items() if k.endswith("_meas")},
+                    np.interp(meas["t"], truth["t"], truth["speed"]), float(np.interp(meas["t"][0], truth["t"],
+                                                                                       truth["x_front"])))
+    est = estimate_double_integration(record, Parameters.paper())
+    bands = score_bands(est.x, est.profile, truth["x_front"], np.column_stack([truth["h1"], truth["h3"]]))
+    for col, name in (("short_rmse_m", "short"), ("d1_rmse_m", "D1"), ("d2_rmse_m", "D2")):
+        e = np.array([b.rmse for b in bands if b.band == name])
+        expected = float(np.sqrt(np.mean(e**2)))
+        assert (math.isnan(expected) and math.isnan(row[col])) or row[col] == pytest.approx(expected, rel=1e-9)
+    assert math.isfinite(row["d1_rmse_m"]) and math.isfinite(row["short_rmse_m"])
+    # pooled over the scenarios of a bin: the RMS of theirs
+    bins = pd.read_csv(side_by_side.with_name("both_by_quantity.csv"))
+    for method, rows in per.groupby("method"):
+        everything = bins[(bins["method"] == method) & (bins["quantity"] == "all")].iloc[0]
+        assert everything["d1_rmse_m"] == pytest.approx(np.sqrt(np.mean(rows["d1_rmse_m"] ** 2)), rel=1e-12)
+
+
+def test_the_report_parses_and_its_numbers_are_the_csvs(side_by_side):
+    report = side_by_side.with_name("both.html")
+    page = parse(report)
+    bins = pd.read_csv(side_by_side.with_name("both_by_quantity.csv"), keep_default_na=False, na_values=[""])
+    assert "Methods against conditions" in page.headings and "Inverse crime against realistic" in page.headings
+    table = next(t for t in page.tables if t["head"][:3] == ["quantity", "bin", "method"])
+    assert table["head"][3:] == [h for h, _ in COLUMNS.values()]
+    assert len(table["rows"]) == len(bins)
+    labels = {v: k for k, v in CASE_LABELS.items()}
+    seen = {}
+    for cells in table["rows"]:
+        q, b, method = cells[:3]
+        b = labels.get(b, b) if q == "case" else b
+        sel = bins[(bins["quantity"] == q) & (bins["bin"].astype(str) == b) & (bins["method"] == method)]
+        assert len(sel) == 1, (q, b, method)
+        for cell, (col, (_, scale)) in zip(cells[3:], COLUMNS.items()):
+            assert same(cell, float(sel.iloc[0][col]) * scale), (q, b, method, col, cell)
+        seen.setdefault((q, b), set()).add(method)
+    # the plug-in and the built-in method side by side in every bin
+    assert all(m == {"double-integration", f"{EXAMPLE}:estimate"} for m in seen.values())
+    cases = next(t for t in page.tables if t["head"][:2] == ["case", "method"])
+    assert {(r[0], r[1]) for r in cases["rows"]} == {(CASE_LABELS[c], m) for c in ("inverse crime", "realistic")
+                                                      for m in ("double-integration", f"{EXAMPLE}:estimate")}
+    # one embedded figure per drawn quantity (and the mismatch, which varies here), each a PNG
+    quantities = [q for q in dict.fromkeys(bins["quantity"]) if q not in ("all", "case")]
+    assert len(page.images) == len(quantities) == 4
+    for src in page.images:
+        assert src.startswith("data:image/png;base64,")
+        assert base64.b64decode(src.split(",", 1)[1])[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_one_method_keeps_its_files(dataset, capsys):
+    assert main(["score-campaign", str(dataset), "--method", "double-integration", "--workers", "1"]) == 0
+    for name in ("d.double-integration.csv", "d.double-integration_by_quantity.csv", "d.double-integration.html"):
+        assert (dataset.with_name(name)).is_file(), name
+    assert "double-integration: 6 scenarios scored" in capsys.readouterr().out
+
+
+def test_told_each_scenarios_vehicle_every_case_is_the_inverse_crime(dataset):
+    scores = score_campaign(dataset, "double-integration", params="scenario", workers=1)
+    per = scores.per_scenario
+    assert (per["told"] == "scenario").all() and (per["mismatch"] == 0).all()
+    assert (per["case"] == "inverse crime").all()
+    assert list(scores.by_quantity.loc[scores.by_quantity["quantity"] == "case", "bin"]) == ["inverse crime"]
+
+
+def test_a_given_vehicle_is_named_and_its_mismatch_measured(dataset, tmp_path):
+    p = Parameters.paper().replace(m="165 kg")
+    scores = score_campaign(dataset, "double-integration", params=p, workers=1, told="heavy.toml")
+    per = scores.per_scenario
+    assert (per["told"] == "heavy.toml").all() and (per["case"] == "realistic").all()
+    # the told mass 10 % above every scenario's; K_z 7.5 % off where the scenario drew -200 N/mm
+    light = per["vehicle.K_z [N/mm]"] == -215
+    assert np.allclose(per.loc[light, "mismatch"], 0.1, rtol=1e-12)
+    assert np.allclose(per.loc[~light, "mismatch"], 0.1, rtol=1e-12)
+    assert all(k.startswith("m +10 %") for k in per.loc[light, "mismatch_keys"])
