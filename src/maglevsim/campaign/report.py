@@ -20,6 +20,7 @@ from __future__ import annotations
 import html
 import io
 import math
+import textwrap
 from typing import Sequence
 
 import numpy as np
@@ -154,7 +155,7 @@ def _figure(scores: Sequence[CampaignScores], quantity: str) -> bytes:
                 ax.set_xticks(range(len(cats)), cats, fontsize=7)
     axes[-1].axis("off")
     handles, labels = axes[0].get_legend_handles_labels()
-    axes[-1].legend(handles, labels, loc="center", fontsize=8)
+    axes[-1].legend(handles, [textwrap.fill(t, 34) for t in labels], loc="center", fontsize=7)
     fig.suptitle(f"errors against {quantity} (dots: scenarios; lines: pooled bins)", fontsize=10)
     fig.tight_layout()
     buf = io.BytesIO()
