@@ -65,7 +65,7 @@ INVERSE_CRIME, REALISTIC = "inverse crime", "realistic"
 class CampaignScores:
     """Scores of one method over a campaign.
 
-    Attributes
+    Parameters
     ----------
     method : str
         The method's label (its name, ``module:function`` or the command line).
@@ -89,7 +89,18 @@ class CampaignScores:
 
 
 def vehicle_parameters(scenario_text: str) -> Parameters:
-    """The vehicle of a stored scenario (its parameter keys are inline)."""
+    """The vehicle of a stored scenario (its parameter keys are inline).
+
+    Parameters
+    ----------
+    scenario_text : str
+        The scenario file (TOML), as the dataset stores it.
+
+    Returns
+    -------
+    Parameters
+        Table 1 where it sets no key.
+    """
     vehicle = tomllib.loads(scenario_text).get("vehicle", {})
     keys = {k: v for k, v in vehicle.items() if k in PARAMETER_SPEC}
     return Parameters.from_mapping(keys) if keys else Parameters.paper()

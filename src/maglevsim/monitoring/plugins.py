@@ -107,7 +107,7 @@ class PluginError(MaglevError, ValueError):
 class BuiltinMethod:
     """One of :data:`METHODS`.
 
-    Attributes
+    Parameters
     ----------
     name : str
         ``"model"`` or ``"double-integration"``.
@@ -143,7 +143,7 @@ class BuiltinMethod:
 class FunctionMethod:
     """A Python callable ``module:function`` or ``file.py:function`` (module docstring).
 
-    Attributes
+    Parameters
     ----------
     spec : str
         As given (the label).
@@ -249,7 +249,7 @@ class FunctionMethod:
 class CommandMethod:
     """Any program (module docstring).
 
-    Attributes
+    Parameters
     ----------
     command : str
         The command line, as given (the label).
