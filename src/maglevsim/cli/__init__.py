@@ -161,7 +161,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("score-campaign", help="score a monitoring estimator over every scenario of a campaign dataset")
     p.add_argument("dataset", help="campaign dataset (HDF5) written by 'maglevsim campaign'")
-    p.add_argument("--method", action="append", help="model, double-integration, module:function or "
+    p.add_argument("--method", action="append", help="model (default), double-integration, module:function or "
                                                      "path/file.py:function; repeat it or give a comma list for "
                                                      "several methods side by side")
     p.add_argument("--method-command", dest="method_command", action="append",

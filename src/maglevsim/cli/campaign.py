@@ -80,7 +80,8 @@ def _score_view(df) -> str:
 
 
 def _methods(args) -> list:
-    """The methods of ``--method`` (repeated or comma lists) and ``--method-command``, resolved."""
+    """The methods of ``--method`` (repeated or comma lists) and ``--method-command``, resolved
+    (``model`` if neither is given)."""
     from ..monitoring.plugins import resolve_method
     from .monitoring import method_timeout
 
@@ -90,9 +91,7 @@ def _methods(args) -> list:
         raise CliError(f"--method: expected method names separated by commas, got {','.join(args.method)!r}")
     methods = [resolve_method(m) for m in names]
     methods += [resolve_method(command=c, timeout=timeout) for c in (args.method_command or [])]
-    if not methods:
-        raise CliError("--method: expected at least one method (or --method-command)")
-    return methods
+    return methods or [resolve_method("model")]
 
 
 def _slug(label: str) -> str:
