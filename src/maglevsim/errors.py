@@ -12,6 +12,7 @@ __all__ = [
     "ScenarioError",
     "RecordError",
     "CampaignError",
+    "RangeWarning",
 ]
 
 
@@ -41,3 +42,11 @@ class RecordError(MaglevError, ValueError):
 
 class CampaignError(MaglevError, ValueError):
     """A campaign file is malformed, or a campaign dataset does not belong to the campaign."""
+
+
+class RangeWarning(UserWarning):
+    """A value that is possible but outside the linear model's validity (a step taller than ``c_0``).
+
+    The limits are in :mod:`maglevsim.ranges`; the command line prints each as one line,
+    ``maglevsim CMD: warning: ...``.
+    """

@@ -22,6 +22,8 @@ from dataclasses import dataclass, fields
 from pathlib import Path
 
 from .errors import ParameterError
+from .ranges import MASS_MAX
+from .textfiles import read_utf8
 from .io import atomic_write_text
 from .units import format_quantity, parse_quantity, to_si
 
@@ -50,7 +52,7 @@ PARAMETER_SPEC: dict[str, tuple[str, str, str]] = {
 
 # (key, test, expectation) checked in __post_init__.
 _PHYSICAL = [
-    ("m", lambda v: v > 0, "> 0"),
+    ("m", lambda v: 0 < v <= MASS_MAX, f"> 0 and at most {MASS_MAX:g} kg (heavier than any maglev train)"),
     ("w_v", lambda v: v > 0, "> 0"),
     ("l_v", lambda v: v > 0, "> 0"),
     ("c_0", lambda v: v > 0, "> 0"),
@@ -211,10 +213,7 @@ class Parameters:
         Parameters
         """
         path = Path(path)
-        try:
-            text = path.read_text(encoding="utf-8")
-        except OSError as exc:
-            raise ParameterError(f"{path}: cannot read parameter file ({exc.strerror or exc})") from None
+        text = read_utf8(path, what="parameter file", error=ParameterError)
         try:
             data = tomllib.loads(text)
         except tomllib.TOMLDecodeError as exc:

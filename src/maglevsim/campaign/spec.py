@@ -40,6 +40,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from ..errors import CampaignError, ScenarioError
+from ..textfiles import read_utf8
 from ..loop import OUTPUTS
 from ..parameters import PARAMETER_SPEC
 from ..scenario import Scenario
@@ -119,10 +120,7 @@ class Campaign:
 def load_campaign(path: str | os.PathLike) -> Campaign:
     """Read and check a campaign file (and its base scenario)."""
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise CampaignError(f"{path}: cannot read campaign file ({exc.strerror or exc})") from None
+    text = read_utf8(path, what="campaign file", error=CampaignError)
     return campaign_from_text(text, base_dir=path.parent, where=str(path))
 
 
@@ -164,10 +162,8 @@ def campaign_from_text(text: str, *, base_dir: str | os.PathLike = ".", where: s
 
     base_path = Path(base_dir) / base_name
     try:
-        base_text = base_path.read_text(encoding="utf-8")
+        base_text = read_utf8(base_path, what="scenario file", error=ScenarioError)
         original = Scenario.from_text(base_text, base_dir=base_path.parent, where=str(base_path))
-    except OSError as exc:
-        raise fail("campaign.base", f"cannot read scenario file {base_path} ({exc.strerror or exc})") from None
     except ScenarioError as exc:
         raise fail("campaign.base", str(exc)) from None
     if original.noise is None:

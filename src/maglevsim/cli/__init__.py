@@ -9,11 +9,12 @@ share. The library never imports this package (tests/test_cli.py checks it).
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 
 from ..errors import MaglevError
 from .campaign import cmd_campaign, cmd_score_campaign
-from .common import CliError
+from .common import CliError, warnings_as_lines
 from .model import cmd_analyze, cmd_compare_models, cmd_paper, cmd_params
 from .monitoring import cmd_estimate, cmd_score
 from .records import cmd_identify, cmd_validate
@@ -186,9 +187,19 @@ def main(argv: list[str] | None = None) -> int:
         line on stderr, no traceback), 130 when interrupted. Bad options exit 2 from argparse.
     """
     parser = build_parser()
+    argv = list(sys.argv[1:] if argv is None else argv)
+    _refuse_unknown_options(parser, argv)
     args = parser.parse_args(argv)
     try:
-        return args.func(args)
+        if sys.stdout is None:                      # started with stdout closed: `maglevsim ... >&-`
+            sys.stderr.write(f"maglevsim {args.command}: error: standard output is closed\n")
+            return 1
+        with warnings_as_lines(args.command):
+            code = args.func(args)
+        sys.stdout.flush()                          # a closed pipe fails here, not at exit
+        return code
+    except BrokenPipeError:
+        return _closed_stdout()
     except (MaglevError, OSError) as exc:
         text = str(exc).replace("\n", " ")
         sys.stderr.write(f"maglevsim {args.command}: error: {text}\n")
@@ -196,3 +207,38 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         sys.stderr.write(f"maglevsim {args.command}: interrupted\n")
         return 130
+
+
+def _refuse_unknown_options(parser: argparse.ArgumentParser, argv: list[str]) -> None:
+    """An unknown ``--option`` of a command is reported before its missing required arguments.
+
+    argparse names the missing required options first (``the following arguments are required:
+    --out``), which hides a misspelt one; this names the unknown option instead.
+    """
+    sub = next((a for a in parser._actions if isinstance(a, argparse._SubParsersAction)), None)
+    if sub is None or not argv or argv[0] not in sub.choices:
+        return
+    command = sub.choices[argv[0]]
+    known = [o for action in command._actions for o in action.option_strings]
+    for token in argv[1:]:
+        if token == "--":
+            return
+        if token.startswith("--"):
+            name = token.partition("=")[0]
+            if name not in known and not any(o.startswith(name) for o in known):
+                command.error(f"unrecognized arguments: {token}")
+
+
+def _closed_stdout() -> int:
+    """A closed standard output (``maglevsim scenario --example | head -1``): quietly, exit 0.
+
+    As the shell's own tools do with a pipe whose reader has gone, nothing more is written;
+    stdout is pointed at /dev/null so Python's own flush at exit does not fail a second time.
+    """
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        os.close(devnull)
+    except (OSError, ValueError, AttributeError):
+        pass
+    return 0

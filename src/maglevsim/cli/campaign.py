@@ -6,7 +6,7 @@ import signal
 import sys
 from pathlib import Path
 
-from .common import load_params, progress_bar, quantity
+from .common import CliError, load_params, positive, progress_bar
 
 __all__ = ["cmd_campaign", "cmd_score_campaign"]
 
@@ -21,6 +21,8 @@ def cmd_campaign(args) -> int:
     """
     from ..campaign import load_campaign, run_campaign
 
+    if Path(args.out).is_dir():
+        raise CliError(f"--out: {args.out} is a folder; expected the campaign dataset's file name (HDF5)")
     campaign = load_campaign(args.campaign)
     state = {"interrupted": False}
 
@@ -88,7 +90,7 @@ def cmd_score_campaign(args) -> int:
     from ..campaign import score_campaign
     from ..io import atomic_write_text
 
-    tol = quantity("--tolerance", "length")(args.tolerance) if args.tolerance else 0.1
+    tol = positive("--tolerance", "length", args.tolerance) if args.tolerance is not None else 0.1
     params = args.params if args.params in ("base", "scenario") else load_params(args.params)
     with progress_bar("scoring", unit="scenario", min_total=2, unit_scale=False) as bar:
         scores = score_campaign(args.dataset, args.method, params=params, tolerance=tol, bins=args.bins,

@@ -13,10 +13,12 @@ import warnings
 from contextlib import contextmanager
 from typing import Callable, Iterator, TextIO
 
-from ..errors import MaglevError
+from ..errors import MaglevError, RangeWarning
+from ..ranges import HEIGHT_MAX, SPEED_MAX
 from ..units import parse_quantity
 
-__all__ = ["CliError", "quantity", "load_params", "names", "notes", "progress_bar"]
+__all__ = ["CliError", "quantity", "speed", "height", "positive", "load_params", "names", "notes", "warnings_as_lines",
+           "check_out_folder", "progress_bar"]
 
 
 class CliError(MaglevError):
@@ -43,6 +45,77 @@ def quantity(option: str, kind: str) -> Callable[[str], float]:
     return parse
 
 
+def speed(option: str, text: str) -> float:
+    """A speed option's value [m/s], refused outside ``0 < v <= SPEED_MAX`` (:mod:`maglevsim.ranges`).
+
+    Parameters
+    ----------
+    option : str
+        The option's name, put in front of error messages.
+    text : str
+        The value with its unit (``"20 m/s"``).
+    """
+    v = parse_quantity(option, text, "speed", error=CliError)
+    if not 0 < v <= SPEED_MAX:
+        raise CliError(f"{option}: expected a speed > 0 and at most {SPEED_MAX:g} m/s (faster than any maglev), "
+                       f"got {text!r}")
+    return v
+
+
+def height(option: str, text: str) -> float:
+    """A joint or jump height option's value [m], refused above ``HEIGHT_MAX`` (:mod:`maglevsim.ranges`).
+
+    Parameters
+    ----------
+    option : str
+        The option's name, put in front of error messages.
+    text : str
+        The value with its unit (``"1 mm"``).
+    """
+    v = parse_quantity(option, text, "length", error=CliError)
+    if not abs(v) <= HEIGHT_MAX:
+        raise CliError(f"{option}: expected a height of at most {HEIGHT_MAX * 1e3:g} mm in size (the nominal gap is "
+                       f"a few mm), got {text!r}")
+    return v
+
+
+def positive(option: str, kind: str, text: str, *, zero: bool = False) -> float:
+    """An option's quantity [SI], refused unless > 0 (or >= 0 with ``zero``).
+
+    Parameters
+    ----------
+    option : str
+        The option's name, put in front of error messages.
+    kind : str
+        The physical kind expected (:mod:`maglevsim.units`).
+    text : str
+        The value with its unit.
+    zero : bool
+        Accept 0.
+    """
+    v = parse_quantity(option, text, kind, error=CliError)
+    if not (v >= 0 if zero else v > 0):
+        raise CliError(f"{option}: expected a value {'>= 0' if zero else '> 0'}, got {text!r}")
+    return v
+
+
+def check_out_folder(option: str, path: str) -> None:
+    """Refuse an output folder that exists and is not a folder (a file, /dev/null).
+
+    Parameters
+    ----------
+    option : str
+        The option's name (``"--out"``).
+    path : str
+        The folder the command would write.
+    """
+    from pathlib import Path
+
+    p = Path(path)
+    if p.exists() and not p.is_dir():
+        raise CliError(f"{option}: {path} exists and is not a folder; expected an output folder")
+
+
 def load_params(path: str | None):
     """The vehicle's parameters: a parameter file, or Table 1 without one.
 
@@ -57,6 +130,10 @@ def load_params(path: str | None):
     """
     from ..parameters import Parameters
 
+    from pathlib import Path
+
+    if path and Path(path).is_dir():
+        raise CliError(f"--params: {path} is a folder; expected a parameter file (TOML)")
     return Parameters.from_toml(path) if path else Parameters.paper()
 
 
@@ -103,11 +180,40 @@ class notes:
         self._cm.__exit__(*exc)
         seen = set()
         for w in self._caught:
+            if issubclass(w.category, RangeWarning):      # printed as a warning by warnings_as_lines
+                warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+                continue
             text = str(w.message).replace("\n", " ")
             if text not in seen:
                 seen.add(text)
                 sys.stderr.write(f"maglevsim {self.command}: note: {text}\n")
         return False
+
+
+@contextmanager
+def warnings_as_lines(command: str) -> Iterator[None]:
+    """Print the library's :class:`~maglevsim.errors.RangeWarning` as one line each on stderr.
+
+    ``maglevsim COMMAND: warning: ...``, each distinct message once, when the command finishes
+    (a command that fails prints only its error). Other warnings pass through unchanged.
+
+    Parameters
+    ----------
+    command : str
+        The command's name, put in front of each warning.
+    """
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        yield
+    seen = set()
+    for w in caught:
+        if issubclass(w.category, RangeWarning):
+            text = str(w.message).replace("\n", " ")
+            if text not in seen:
+                seen.add(text)
+                sys.stderr.write(f"maglevsim {command}: warning: {text}\n")
+        else:
+            warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
 
 
 @contextmanager

@@ -4,9 +4,12 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from .common import CliError, load_params, notes, quantity
+from .common import CliError, check_out_folder, height, load_params, notes, positive, quantity, speed
 
-__all__ = ["cmd_paper", "cmd_params", "cmd_analyze", "cmd_compare_models"]
+__all__ = ["cmd_paper", "cmd_params", "cmd_analyze", "cmd_compare_models", "MAX_SWEEP_SPEEDS"]
+
+#: Most speeds ``analyze --speeds`` takes (each is a simulated joint crossing and a row of the report).
+MAX_SWEEP_SPEEDS = 10_000
 
 
 def cmd_paper(args) -> int:
@@ -23,13 +26,12 @@ def cmd_paper(args) -> int:
     from ..plots import corner_figure, save_figure
     from ..scenario import paper_scenario, run_scenario
 
-    speed = quantity("--speed", "speed")(args.speed) if args.speed is not None else None
-    height = quantity("--height", "length")(args.height) if args.height is not None else None
-    if speed is not None and speed <= 0:
-        raise CliError(f"--speed: expected a speed > 0, got {args.speed!r}")
+    check_out_folder("--out", args.out)
+    v = speed("--speed", args.speed) if args.speed is not None else None
+    h = height("--height", args.height) if args.height is not None else None
     if args.params:
         load_params(args.params)           # a bad parameter file is reported as such
-    scenario = paper_scenario(params=args.params, height=height, speed=speed)
+    scenario = paper_scenario(params=args.params, height=h, speed=v)
     (jump,) = scenario.jumps
     note = (f"{jump.height * 1e3:g} mm jump at corner {jump.corner}, t0 = {jump.start:g} s, {jump.speed:g} m/s "
             f"(assumed speed)")
@@ -78,6 +80,8 @@ def _speeds(text: str) -> list[float]:
     """
     import numpy as np
 
+    from ..ranges import SPEED_MAX
+
     parse = quantity("--speeds", "speed")
     if ":" in text:
         parts = text.split(":")
@@ -88,12 +92,18 @@ def _speeds(text: str) -> list[float]:
             count = int(parts[2])
         except ValueError:
             raise CliError(f"--speeds: expected a whole number of speeds after the second ':', got {parts[2]!r}") from None
-        if not (first > 0 and last > 0 and count >= 1):
-            raise CliError(f"--speeds: expected speeds > 0 and a count >= 1, got {text!r}")
+        if not (0 < first <= SPEED_MAX and 0 < last <= SPEED_MAX and count >= 1):
+            raise CliError(f"--speeds: expected speeds > 0 and at most {SPEED_MAX:g} m/s and a count >= 1, "
+                           f"got {text!r}")
+        if count > MAX_SWEEP_SPEEDS:
+            raise CliError(f"--speeds: {count} speeds is more than the {MAX_SWEEP_SPEEDS} a sweep plots and tabulates "
+                           f"(each simulates a joint crossing); give fewer")
         return [float(v) for v in np.geomspace(first, last, count)]
     out = [parse(part) for part in text.split(",") if part.strip()]
-    if not out or min(out) <= 0:
-        raise CliError(f"--speeds: expected one or more speeds > 0, got {text!r}")
+    if not out or min(out) <= 0 or max(out) > SPEED_MAX:
+        raise CliError(f"--speeds: expected one or more speeds > 0 and at most {SPEED_MAX:g} m/s, got {text!r}")
+    if len(out) > MAX_SWEEP_SPEEDS:
+        raise CliError(f"--speeds: {len(out)} speeds is more than the {MAX_SWEEP_SPEEDS} a sweep takes; give fewer")
     return out
 
 
@@ -109,18 +119,17 @@ def cmd_analyze(args) -> int:
     from ..analysis import DEFAULT_SPEEDS, analyze, summary_table, write_report
 
     params = load_params(args.params)
-    height = quantity("--height", "length")(args.height)
+    check_out_folder("--out", args.out)
+    h = height("--height", args.height)
     margin = quantity("--margin", "length")(args.margin)
     sweep_speeds = _speeds(args.speeds) if args.speeds is not None else list(DEFAULT_SPEEDS)
-    if height == 0:
+    if h == 0:
         raise CliError(f"--height: expected a non-zero joint height, got {args.height!r}")
     if not 0 <= margin < params.c_0:
         raise CliError(f"--margin: expected a clearance margin from 0 up to c_0 = {params.c_0 * 1e3:g} mm, "
                        f"got {args.margin!r}")
-    rate = quantity("--sample-rate", "frequency")(args.sample_rate) if args.sample_rate else 1820.0
-    if rate <= 0:
-        raise CliError(f"--sample-rate: expected a rate > 0, got {args.sample_rate!r}")
-    analysis = analyze(params, speeds=sweep_speeds, height=height, margin=margin, sweep=not args.no_sweep,
+    rate = _rate("--sample-rate", args.sample_rate) if args.sample_rate else 1820.0
+    analysis = analyze(params, speeds=sweep_speeds, height=h, margin=margin, sweep=not args.no_sweep,
                        model=args.model, sample_rate=rate, discretization=args.discretization)
     paths = write_report(analysis, Path(args.out))
     print(summary_table(analysis))
@@ -128,17 +137,29 @@ def cmd_analyze(args) -> int:
     return 0 if analysis.stable else 1
 
 
+def _rate(option: str, text: str) -> float:
+    """A sample rate option [Hz], refused outside ``0 < f <= SAMPLE_RATE_MAX`` (:mod:`maglevsim.ranges`)."""
+    from ..ranges import SAMPLE_RATE_MAX
+
+    f = quantity(option, "frequency")(text)
+    if not 0 < f <= SAMPLE_RATE_MAX:
+        raise CliError(f"{option}: expected a rate > 0 and at most {SAMPLE_RATE_MAX / 1e6:g} MHz, got {text!r}")
+    return f
+
+
 def _model_options(args):
     """The :class:`~maglevsim.fidelity.ModelOptions` of compare-models' options."""
     from ..fidelity import ModelOptions
 
     opts = {}
-    for option, key, kind in (("--sample-rate", "sample_rate", "frequency"), ("--static-load", "static_load", "force"),
-                              ("--current-limit", "current_limit", "current"),
-                              ("--contact-gap", "contact_gap", "length")):
+    if args.sample_rate is not None:
+        opts["sample_rate"] = _rate("--sample-rate", args.sample_rate)
+    for option, key, kind, zero in (("--static-load", "static_load", "force", False),
+                                    ("--current-limit", "current_limit", "current", False),
+                                    ("--contact-gap", "contact_gap", "length", True)):
         value = getattr(args, key)
         if value is not None:
-            opts[key] = quantity(option, kind)(value)
+            opts[key] = positive(option, kind, value, zero=zero)
     for key in ("discretization", "on_contact"):
         if getattr(args, key) is not None:
             opts[key] = getattr(args, key)
@@ -166,24 +187,26 @@ def cmd_compare_models(args) -> int:
         params = scenario.params if not args.params else load_params(args.params)
     else:
         params = load_params(args.params)
-    models = tuple(m.strip() for m in args.models.split(",")) if args.models else MODELS
+    check_out_folder("--out", args.out)
+    models = tuple(m.strip() for m in args.models.split(",")) if args.models is not None else MODELS
     if not models or any(m not in MODELS for m in models):
         raise CliError(f"--models: expected a comma-separated list of {', '.join(MODELS)}, got {args.models!r}")
+    if len(set(models)) != len(models):
+        twice = next(m for m in models if models.count(m) > 1)
+        raise CliError(f"--models: {twice!r} is given twice in {args.models!r}; name each model once")
     options = _model_options(args)
-    speed, height = JointRun().speed, JointRun().height
     if args.joint_speed is not None:
-        speed = quantity("--joint-speed", "speed")(args.joint_speed)
-        if speed <= 0:
-            raise CliError(f"--joint-speed: expected a speed > 0, got {args.joint_speed!r}")
-    if args.joint_height is not None:
-        height = quantity("--joint-height", "length")(args.joint_height)
-    joint = JointRun(height=height, speed=speed)
+        v = speed("--joint-speed", args.joint_speed)
+    else:
+        v = JointRun().speed
+    h = height("--joint-height", args.joint_height) if args.joint_height is not None else JointRun().height
+    joint = JointRun(height=h, speed=v)
     heights = DEFAULT_HEIGHTS
     if args.heights is not None:
         if args.heights.strip().lower() == "off":
             heights = ()
         else:
-            heights = tuple(quantity("--heights", "length")(x) for x in args.heights.split(",") if x.strip())
+            heights = tuple(height("--heights", x) for x in args.heights.split(",") if x.strip())
             if not heights or min(heights) <= 0:
                 raise CliError(f"--heights: expected jump heights > 0 such as '0.5 mm,1 mm', got {args.heights!r}")
     with notes(args.command):

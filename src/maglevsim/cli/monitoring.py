@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from .common import CliError, load_params, quantity
+from .common import CliError, check_out_folder, load_params, positive, quantity, speed
 
 __all__ = ["cmd_estimate", "cmd_score"]
 
@@ -23,11 +23,10 @@ def cmd_estimate(args) -> int:
     from ..plots import estimate_figure, save_figure
 
     params = load_params(args.params)
-    speed = quantity("--speed", "speed")(args.speed) if args.speed is not None else None
+    check_out_folder("--out", args.out)
+    v = speed("--speed", args.speed) if args.speed is not None else None
     x0 = quantity("--start", "length")(args.start) if args.start is not None else 0.0
-    if speed is not None and speed <= 0:
-        raise CliError(f"--speed: expected a speed > 0, got {args.speed!r}")
-    record = load_record(args.measured, args.map, speed=speed, start=x0)
+    record = load_record(args.measured, args.map, speed=v, start=x0)
     estimate = METHODS[args.method](record, params)
     out = Path(args.out)
     estimate.write(out)
@@ -52,7 +51,7 @@ def cmd_score(args) -> int:
     """
     from ..monitoring.score import score_dir, write_score
 
-    tol = quantity("--tolerance", "length")(args.tolerance) if args.tolerance else 0.1
+    tol = positive("--tolerance", "length", args.tolerance) if args.tolerance is not None else 0.1
     score = score_dir(args.dir, args.truth, tol)
     write_score(score, Path(args.dir) / "score.json")
     d = score.to_dict()

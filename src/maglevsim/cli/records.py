@@ -27,12 +27,46 @@ def cmd_validate(args) -> int:
     max_shift = quantity("--max-shift", "time")(args.max_shift) if args.max_shift is not None else None
     if max_shift is not None and max_shift < 0:
         raise CliError(f"--max-shift: expected a time >= 0 s, got {args.max_shift!r}")
-    v = validate(record, scenario, channels=names("--channels", args.channels), shift=not args.no_shift,
+    v = validate(record, scenario, channels=_channels(args.channels), shift=not args.no_shift,
                  max_shift=max_shift, offsets=args.offsets)
     written = write_validation(v, args.out)
     print(validation_summary(v))
     print("wrote " + ", ".join(str(p) for p in written))
     return 0
+
+
+def _channels(text: str | None) -> list[str] | None:
+    """The channels of ``--channels``, each one of :data:`maglevsim.records.CHANNELS`."""
+    from ..records.channels import CHANNELS
+
+    chosen = names("--channels", text)
+    for name in chosen or []:
+        if name not in CHANNELS:
+            raise CliError(f"--channels: {name!r} is not a channel; expected any of {', '.join(CHANNELS)}")
+    return chosen
+
+
+def _free(scenario, free: list[str], bounds: dict) -> None:
+    """Refuse a ``--free`` name twice, unknown to the scenario, or a ``--bounds`` that does not fit it."""
+    from ..errors import MaglevError
+    from ..identification.quantities import free_quantity
+
+    for name in free:
+        if free.count(name) > 1:
+            raise CliError(f"--free: {name!r} is given twice; name each quantity once")
+    for name in bounds:
+        if name not in free:
+            raise CliError(f"--bounds: {name!r} is not a free quantity (free: {', '.join(free)})")
+    for name in free:
+        try:
+            free_quantity(scenario, name)
+        except MaglevError as exc:
+            raise CliError(f"--free: {exc}") from None
+        if name in bounds:
+            try:
+                free_quantity(scenario, name, bounds[name])
+            except MaglevError as exc:
+                raise CliError(f"--bounds: {exc}") from None
 
 
 def _bounds(items: list[str] | None) -> dict[str, tuple[str | None, str | None]]:
@@ -65,10 +99,11 @@ def cmd_identify(args) -> int:
     scenario = Scenario.from_toml(args.scenario)
     record = load_record(args.measured, args.map)
     free = names("--free", args.free)
+    bounds = _bounds(args.bounds)
+    _free(scenario, free, bounds)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", IdentifiabilityWarning)     # printed below, once, from the result
-        ident = identify(record, scenario, free, bounds=_bounds(args.bounds),
-                         channels=names("--channels", args.channels))
+        ident = identify(record, scenario, free, bounds=bounds, channels=_channels(args.channels))
     written = write_identification(ident, args.out)
     print(identification_summary(ident))
     for note in ident.notes:

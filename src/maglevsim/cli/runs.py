@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import sys
 
-from .common import notes, progress_bar
+from .common import CliError, check_out_folder, notes, progress_bar
 
 __all__ = ["cmd_run", "cmd_scenario", "PROGRESS_SAMPLES"]
 
@@ -23,6 +23,11 @@ def cmd_run(args) -> int:
     from ..output import write_run
     from ..scenario import Scenario, run_scenario
 
+    from pathlib import Path
+
+    if Path(args.scenario).is_dir():
+        raise CliError(f"SCENARIO: {args.scenario} is a folder; expected a scenario file (see --help)")
+    check_out_folder("--out", args.out)
     scenario = Scenario.from_toml(args.scenario)
     n = scenario.n_samples
     if args.model == "linear":

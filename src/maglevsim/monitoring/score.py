@@ -36,6 +36,7 @@ mismatch between the two (``0``: none, the inverse crime); callers that know bet
 
 from __future__ import annotations
 
+import io
 import json
 import math
 from dataclasses import asdict, dataclass
@@ -47,6 +48,7 @@ import scipy.fft
 import scipy.signal
 
 from ..errors import RecordError
+from ..textfiles import read_utf8
 from ..io import atomic_write_text
 
 __all__ = ["Score", "BandScore", "WAVEBANDS", "band_filter", "band_gain", "score_bands", "match_joints", "score_joints",
@@ -147,18 +149,43 @@ class Score:
         return clean(asdict(self))
 
 
+def _read_table(path: Path) -> pd.DataFrame:
+    """A small CSV table of UTF-8 text whose rows all have the header's number of fields."""
+    text = read_utf8(path, what="CSV table", error=RecordError)
+    lines = [(k, line) for k, line in enumerate(text.splitlines(), 1) if line.strip() and not line.startswith("#")]
+    if not lines:
+        raise RecordError(f"{path}: empty; expected a header line and rows")
+    width = lines[0][1].count(",")
+    for k, line in lines[1:]:
+        if line.count(",") != width:
+            raise RecordError(f"{path}: line {k} has {line.count(',') + 1} fields, the header {width + 1} "
+                              f"(a row cut short?)")
+    try:
+        return pd.read_csv(io.StringIO(text), comment="#")
+    except ValueError as exc:
+        raise RecordError(f"{path}: cannot read as CSV ({str(exc).splitlines()[0]})") from None
+
+
+def _numeric(df: pd.DataFrame, path: Path, columns) -> None:
+    """Refuse a column of ``columns`` that is not all finite numbers, naming the file and the column."""
+    for col in columns:
+        values = pd.to_numeric(df[col], errors="coerce").to_numpy(dtype=float)
+        if not np.all(np.isfinite(values)):
+            k = int(np.argmax(~np.isfinite(values)))
+            raise RecordError(f"{path}: {col}: expected finite numbers, got {df[col].iloc[k]!r} in row {k + 1}")
+        df[col] = values
+
+
 def read_joints(path: str | Path) -> pd.DataFrame:
     """A ``joints.csv`` (``rail, x, height`` [, ``height_std``]); ``both`` rows become two."""
     path = Path(path)
-    try:
-        df = pd.read_csv(path, comment="#")
-    except FileNotFoundError:
-        raise RecordError(f"{path}: no such file") from None
-    except (OSError, ValueError) as exc:
-        raise RecordError(f"{path}: cannot read as CSV ({exc})") from None
+    if not path.exists():
+        raise RecordError(f"{path}: no such file")
+    df = _read_table(path)
     for col in ("rail", "x", "height"):
         if col not in df.columns:
             raise RecordError(f"{path}: missing column {col!r} (expected rail, x, height)")
+    _numeric(df, path, ("x", "height"))
     bad = set(df["rail"]) - {"left", "right", "both"}
     if bad:
         raise RecordError(f"{path}: rail: expected left, right or both, got {sorted(bad)[0]!r}")
@@ -356,12 +383,20 @@ def score_dir(est_dir: str | Path, truth_dir: str | Path, tolerance: float = 0.1
     bands: tuple[BandScore, ...] = ()
     meta_path, prof_path, truth_path = est_dir / "estimate.json", est_dir / "profile.csv", truth_dir / "truth.csv"
     if meta_path.exists() and prof_path.exists() and truth_path.exists():
-        meta = json.loads(meta_path.read_text())
-        pe = pd.read_csv(prof_path)
+        try:
+            meta = json.loads(read_utf8(meta_path, what="JSON file", error=RecordError))
+            band = tuple(float(b) for b in meta["band_m"])
+        except (ValueError, TypeError, KeyError) as exc:
+            raise RecordError(f"{meta_path}: not an estimate's JSON with band_m ({str(exc).splitlines()[0]})") from None
+        pe = _read_table(prof_path)
+        for col in ("x", "left", "right"):
+            if col not in pe.columns:
+                raise RecordError(f"{prof_path}: missing column {col!r} (expected x, left, right)")
+        _numeric(pe, prof_path, ("x", "left", "right"))
         tr = pd.read_csv(truth_path, comment="#")
         if {"x_front", "h1", "h3"} <= set(tr.columns):
             prof_rmse = score_profile(pe["x"].to_numpy(), pe[["left", "right"]].to_numpy(),
-                                      tr["x_front"].to_numpy(), tr[["h1", "h3"]].to_numpy(), tuple(meta["band_m"]))
+                                      tr["x_front"].to_numpy(), tr[["h1", "h3"]].to_numpy(), band)
             bands = score_bands(pe["x"].to_numpy(), pe[["left", "right"]].to_numpy(), tr["x_front"].to_numpy(),
                                 tr[["h1", "h3"]].to_numpy())
     return Score(*counts, prof_rmse, tolerance, bands, truth_model, vehicle, mismatch)

@@ -43,6 +43,7 @@ from typing import Mapping
 import numpy as np
 
 from ..errors import RecordError
+from ..textfiles import read_utf8
 from ..units import DIMENSIONS, Quantity
 from .channels import CHANNEL_KINDS, CHANNELS
 
@@ -292,10 +293,7 @@ class RecordMap:
             The file cannot be read, is not TOML, or a key is wrong (one line naming it).
         """
         path = Path(path)
-        try:
-            text = path.read_text(encoding="utf-8")
-        except OSError as exc:
-            raise RecordError(f"{path}: cannot read mapping file ({exc.strerror or exc})") from None
+        text = read_utf8(path, what="mapping file", error=RecordError)
         try:
             data = tomllib.loads(text)
         except tomllib.TOMLDecodeError as exc:

@@ -18,6 +18,7 @@ from typing import Mapping
 import numpy as np
 
 from ..errors import InputError, ScenarioError
+from ..textfiles import read_utf8
 from ..guideway import Guideway
 from ..motion import CornerInputs, Jump, Motion, corner_inputs
 from ..noise import NoiseModel
@@ -99,10 +100,7 @@ class Scenario:
             When the file cannot be read, is not TOML, or fails the schema.
         """
         path = Path(path)
-        try:
-            text = path.read_text(encoding="utf-8")
-        except OSError as exc:
-            raise ScenarioError(f"{path}: cannot read scenario file ({exc.strerror or exc})") from None
+        text = read_utf8(path, what="scenario file", error=ScenarioError)
         return cls.from_text(text, base_dir=path.parent, where=str(path))
 
     @classmethod

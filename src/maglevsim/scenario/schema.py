@@ -37,6 +37,7 @@ from pathlib import Path
 from typing import Callable
 
 from ..errors import InputError, ParameterError, ScenarioError
+from ..textfiles import read_utf8
 from ..geometry import RAILS
 from ..guideway import (FixedHeights, Guideway, Joint, JointSeries, MeasuredProfile, NormalHeights, RandomIrregularity,
                         Sag, UniformHeights)
@@ -178,7 +179,7 @@ def _vehicle(root: _Reader, base_dir: Path) -> tuple[Parameters, float]:
             Parameters.from_toml(path)                   # the file's own errors, naming the file
         except ParameterError as exc:
             raise r.error("vehicle.params", str(exc)) from None
-        keys = tomllib.loads(path.read_text(encoding="utf-8"))
+        keys = tomllib.loads(read_utf8(path, what="parameter file", error=ScenarioError))
         if isinstance(keys.get("parameters"), dict) and len(keys) == 1:
             keys = keys["parameters"]
     inline = {k: v for k, v in r.data.items() if k in PARAMETER_SPEC}

@@ -1,0 +1,129 @@
+"""The physical ranges of the package's inputs, in one place: what is refused, what is warned.
+
+A value outside a *refused* range is impossible for an EMS maglev vehicle (a speed above any
+maglev's, a joint taller than a hand); it is refused with a one-line error naming the key and the
+limit. A value inside it but outside the *linear model's validity* (a step taller than the nominal
+gap ``c_0``) runs, with a :class:`~maglevsim.errors.RangeWarning` that says so; the command line
+prints it as one line, ``maglevsim CMD: warning: ...``.
+
+=========================  =====================  ===============================================
+quantity                   refused outside        why
+=========================  =====================  ===============================================
+speed                      0 < v <= 200 m/s       the record maglev run is 168 m/s (603 km/h)
+joint or jump height       abs(h) <= 100 mm       the paper's nominal gap is 4 mm; warned above c_0
+sensor offset d_s          abs(d_s) <= 1 m        the sensor sits beside its magnet
+vehicle mass m             0 < m <= 1e6 kg        heavier than any whole maglev train
+sample rate                0 < f <= 10 MHz        a gap sensor's logger; faster is a unit mistake
+duration                   > 0 s
+held in memory             <= a quarter of the    a run holds its inputs and outputs as float64
+                           available memory       (see :func:`memory_limit`)
+=========================  =====================  ===============================================
+"""
+
+from __future__ import annotations
+
+import os
+import warnings
+
+from .errors import RangeWarning
+
+__all__ = ["SPEED_MAX", "HEIGHT_MAX", "SENSOR_OFFSET_MAX", "MASS_MAX", "SAMPLE_RATE_MAX", "MEMORY_FRACTION",
+           "MEMORY_FALLBACK", "memory_limit", "check_memory", "warn_height", "format_bytes"]
+
+#: Largest speed accepted [m/s] (the record maglev run: 168 m/s, L0 Series, 2015).
+SPEED_MAX = 200.0
+#: Largest joint, jump or step height accepted, in absolute value [m]; above ``c_0`` warned.
+HEIGHT_MAX = 0.1
+#: Largest sensor offset ``abs(d_s)`` accepted [m].
+SENSOR_OFFSET_MAX = 1.0
+#: Largest vehicle mass accepted [kg].
+MASS_MAX = 1e6
+#: Largest sample rate accepted [Hz].
+SAMPLE_RATE_MAX = 10e6
+#: Fraction of the available memory (``MemAvailable`` of /proc/meminfo) a command may plan to hold.
+MEMORY_FRACTION = 0.25
+#: The memory limit [bytes] where the available memory cannot be read: 8 GB.
+MEMORY_FALLBACK = 8e9
+
+
+def memory_limit() -> float:
+    """The largest size [bytes] a command plans to hold: a quarter of the available memory.
+
+    Returns
+    -------
+    float, [bytes]
+        :data:`MEMORY_FRACTION` of ``MemAvailable`` (Linux), else of the physical memory
+        (``os.sysconf``), else :data:`MEMORY_FALLBACK`.
+    """
+    try:
+        with open("/proc/meminfo", encoding="ascii") as fh:
+            for line in fh:
+                if line.startswith("MemAvailable:"):
+                    return MEMORY_FRACTION * float(line.split()[1]) * 1024.0
+    except (OSError, ValueError, IndexError):
+        pass
+    try:
+        return MEMORY_FRACTION * float(os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES"))
+    except (ValueError, OSError, AttributeError):
+        return MEMORY_FALLBACK
+
+
+def format_bytes(n: float) -> str:
+    """A size for a message: ``"75 GB"``, ``"512 MB"``.
+
+    Parameters
+    ----------
+    n : float, [bytes]
+    """
+    for unit, scale in (("TB", 1e12), ("GB", 1e9), ("MB", 1e6), ("kB", 1e3)):
+        if n >= scale:
+            return f"{n / scale:.3g} {unit}"
+    return f"{n:.0f} B"
+
+
+def check_memory(nbytes: float, *, key: str, advice: str, error: type, limit: float | None = None) -> None:
+    """Refuse a job that would hold more than ``limit`` bytes, before it starts.
+
+    Parameters
+    ----------
+    nbytes : float, [bytes]
+        What the job would hold in memory.
+    key : str
+        The key or option at fault, put in front of the message (``"s.toml: run.duration"``).
+    advice : str
+        What to do instead (``"shorten the run or lower the rate"``).
+    error : type
+        Exception class raised (a subclass of :class:`~maglevsim.errors.MaglevError`).
+    limit : float, optional, [bytes]
+        The limit; default :func:`memory_limit`.
+
+    Raises
+    ------
+    error
+        ``"KEY: would hold 75 GB in memory, more than the limit of 3 GB (a quarter of the
+        available memory); ADVICE"``.
+    """
+    limit = memory_limit() if limit is None else float(limit)
+    if nbytes > limit:
+        raise error(f"{key}: would hold {format_bytes(nbytes)} in memory, more than the limit of "
+                    f"{format_bytes(limit)} (a quarter of the available memory); {advice}")
+
+
+def warn_height(height: float, c_0: float, *, key: str, stacklevel: int = 2) -> None:
+    """Warn (:class:`RangeWarning`) when a step height is larger than the nominal gap.
+
+    Parameters
+    ----------
+    height : float, [m]
+        The joint's or jump's height.
+    c_0 : float, [m]
+        The nominal clearance.
+    key : str
+        The key, for the message.
+    stacklevel : int
+        Passed to :func:`warnings.warn`.
+    """
+    if abs(height) > c_0:
+        warnings.warn(f"{key}: a height of {height * 1e3:g} mm is larger than the nominal gap c_0 = {c_0 * 1e3:g} mm; "
+                      f"the linear model says nothing there (use --model nonlinear)", RangeWarning,
+                      stacklevel=stacklevel + 1)
