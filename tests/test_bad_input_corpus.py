@@ -193,7 +193,7 @@ EXTRA_TABLES = [
      ("guideway.joints.height",)),
     ("joints-uniform-reversed", '[guideway.joints]\nspacing = "12 m"\nheight = { uniform = ["1 mm", "0 mm"] }\n',
      ("guideway.joints.height",)),
-    ("joints-count-negative", '[guideway.joints]\nspacing = "12 m"\nheight = "0.2 mm"\ncount = -3\n',
+    ("joints-count-negative", '[guideway.joints]\nspacing = "12 m"\nheight = "0.2 mm"\nseed = 1\ncount = -3\n',
      ("guideway.joints.count",)),
     ("random-spectrum-unknown", '[guideway.random]\nspectrum = "swiss-cheese"\nband = ["1 m", "80 m"]\nseed = 1\n',
      ("guideway.random.spectrum",)),
@@ -434,6 +434,8 @@ for tag, extra, files, names in [
     ("missing", [], {}, ("x.h5",)),
     ("method-unknown", ["--method", "oracle"], {}, ("--method",)),
 ]:
+    if tag != "method-unknown":
+        extra = ["--method", "model"]         # the dataset is at fault, not a missing --method
     add(case(f"score-campaign-{tag}", ["score-campaign", "{d}/x.h5" if tag != "method-unknown" else "{ds}", *extra],
              files, names=names))
 for tag, extra, names in [("bins-zero", ["--bins", "0"], ("--bins",)), ("tolerance-negative",

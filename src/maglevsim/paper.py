@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .scenario import paper_scenario
+from .timebase import sample_times
 
 __all__ = ["PaperRun"]
 
@@ -49,5 +50,4 @@ class PaperRun:
 
     def time(self) -> np.ndarray:
         """The record's times, shape (N,), [s]: as :meth:`maglevsim.scenario.Scenario.time`."""
-        n = int(round(self.duration * self.sample_rate)) + 1
-        return np.linspace(0.0, self.duration, n)
+        return sample_times(self.duration, self.sample_rate)

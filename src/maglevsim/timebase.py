@@ -12,7 +12,7 @@ import numpy as np
 from .errors import InputError
 from .units import to_si_array
 
-__all__ = ["check_time", "UNIFORM_TOLERANCE"]
+__all__ = ["check_time", "sample_count", "sample_times", "UNIFORM_TOLERANCE"]
 
 #: Relative tolerance of ``uniform=True``: the largest deviation of a step from the mean step,
 #: over the mean step (plus 1e-12 of the largest time, for rounding in long records).
@@ -80,3 +80,43 @@ def check_time(t: object, *, name: str = "t", error: type = InputError, uniform:
             raise error(f"{prefix}{name}: expected evenly spaced samples (step {dt:.6g} s), but {name}[{k + 1}] - "
                         f"{name}[{k}] = {steps[k]:.6g} s")
     return t, dt
+
+
+def sample_count(duration: float, rate: float) -> int:
+    """Samples of a run of ``duration`` at ``rate``: ``floor(duration * rate) + 1``.
+
+    The last sample is the last one at or before ``duration`` (to a relative 1e-12, so that
+    ``0.3 s`` at ``10 Hz`` has its sample at 0.3 s); the step is exactly ``1 / rate``.
+
+    Parameters
+    ----------
+    duration : float, [s]
+        The run's length, >= 0.
+    rate : float, [Hz]
+        The sample rate, > 0.
+
+    Returns
+    -------
+    int
+    """
+    return int(np.floor(duration * rate * (1 + 1e-12))) + 1
+
+
+def sample_times(duration: float, rate: float) -> np.ndarray:
+    """The sample times of a run: ``t_k = k / rate`` for ``k = 0 .. sample_count - 1``.
+
+    The grid keeps the exact rate: a run at 3.7 Hz has samples 1/3.7 s apart (the last one at or
+    before ``duration``), never an evenly spaced grid stretched to end at ``duration``.
+
+    Parameters
+    ----------
+    duration : float, [s]
+        The run's length, >= 0.
+    rate : float, [Hz]
+        The sample rate, > 0.
+
+    Returns
+    -------
+    ndarray, shape (sample_count(duration, rate),), [s]
+    """
+    return np.arange(sample_count(duration, rate)) / rate

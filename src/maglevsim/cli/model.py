@@ -65,6 +65,9 @@ def cmd_params(args) -> int:
     """
     from ..parameters import Parameters
 
+    folder = Path(args.out).parent
+    if not folder.is_dir():
+        raise CliError(f"--out: the folder {folder} of {args.out} does not exist; create it first")
     Parameters.paper().to_toml(args.out)
     print(f"wrote {args.out}")
     return 0

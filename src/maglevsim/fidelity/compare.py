@@ -26,6 +26,7 @@ from typing import Mapping, Sequence
 import numpy as np
 
 from ..errors import InputError
+from ..timebase import sample_times
 from ..geometry import CORNER_NAMES
 from ..inputs import joint_inputs, jump
 from ..io import atomic_write
@@ -86,8 +87,7 @@ class JointRun:
         t : ndarray, shape (N,), [s]
             From 0 to ``duration`` at ``sample_rate``.
         """
-        n = int(round(self.duration * self.sample_rate)) + 1
-        return np.linspace(0.0, self.duration, n)
+        return sample_times(self.duration, self.sample_rate)
 
     def inputs(self, t: np.ndarray, p: Parameters) -> np.ndarray:
         """The crossing across both rails (:func:`maglevsim.inputs.joint_inputs`).

@@ -117,6 +117,9 @@ def estimate_model(record: Record, params: Parameters | None = None, *, threshol
         raise RecordError(f"min_separation: expected more than l_v = {p.l_v:g} m, got {min_separation:g} m")
     chans, rails, notes = _usable(record)
     t, dt = record.t, record.dt
+    if t[-1] - t[0] < pre + post:
+        raise RecordError(f"{record.source}: the record is {t[-1] - t[0]:g} s long, shorter than the step template's "
+                          f"window pre + post = {pre + post:g} s; the model method needs a longer record")
     Y = np.column_stack([record.channels[c] for c in chans])             # (N, n_ch)
     sigma_d = np.array([robust_std(np.diff(Y[:, j])) for j in range(len(chans))])
     # a floor of 1e-6 of each channel's peak: the precision of a simulated, noise-free record

@@ -266,7 +266,7 @@ class RecordMap:
         for k, v in csv.items():
             if k not in _CSV_KEYS:
                 raise RecordError(f"{where}: csv.{k}: unknown key; expected one of {', '.join(_CSV_KEYS)}")
-            ok, expected = {"delimiter": (isinstance(v, str) and len(v) >= 1, "a string"),
+            ok, expected = {"delimiter": (isinstance(v, str) and len(v) == 1, "one character such as \";\" or \"\\t\""),
                             "decimal": (isinstance(v, str) and len(v) == 1, "one character"),
                             "skip_rows": (isinstance(v, int) and not isinstance(v, bool) and v >= 0, "an integer >= 0"),
                             "header": (isinstance(v, bool), "true or false")}[k]

@@ -58,6 +58,25 @@ class Store:
         """Release the file."""
 
 
+def _refuse_repeated_columns(path: Path, options: Mapping, width: int) -> None:
+    """Refuse a CSV header that names a column twice (pandas would rename the second ``g1.1``)."""
+    sep = options.get("delimiter", ",")
+    with open(path, encoding="utf-8", errors="replace") as fh:
+        skipped = 0
+        for line in fh:
+            if skipped < options.get("skip_rows", 0):
+                skipped += 1
+                continue
+            if line.lstrip().startswith("#") or not line.strip():
+                continue
+            names = [n.strip() for n in line.rstrip("\r\n").split(sep)]
+            for k, name in enumerate(names):
+                if name in names[:k]:
+                    raise RecordError(f"{path}: column {name!r} appears twice in the header (columns {names.index(name) + 1} "
+                                      f"and {k + 1}); expected each column once")
+            return
+
+
 class CsvStore(Store):
     """A CSV file (see :class:`Store`).
 
@@ -83,6 +102,8 @@ class CsvStore(Store):
         except (OSError, ValueError, UnicodeDecodeError) as exc:
             raise RecordError(f"{path}: cannot read as CSV ({str(exc).splitlines()[0]})") from None
         self.df.columns = [str(c).strip() for c in self.df.columns]
+        if header:
+            _refuse_repeated_columns(path, options, len(self.df.columns))
 
     def names(self) -> list[str]:
         return list(self.df.columns)

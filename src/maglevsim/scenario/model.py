@@ -19,6 +19,7 @@ import numpy as np
 
 from ..errors import InputError, ScenarioError
 from ..textfiles import read_utf8
+from ..timebase import sample_count, sample_times
 from ..guideway import Guideway
 from ..motion import CornerInputs, Jump, Motion, corner_inputs
 from ..noise import NoiseModel
@@ -166,12 +167,12 @@ class Scenario:
     # -- derived --------------------------------------------------------------------------------
     @property
     def n_samples(self) -> int:
-        """Samples of the run: ``round(duration * sample_rate) + 1``."""
-        return int(round(self.duration * self.sample_rate)) + 1
+        """Samples of the run: ``floor(duration * sample_rate) + 1`` (:func:`maglevsim.timebase.sample_count`)."""
+        return sample_count(self.duration, self.sample_rate)
 
     def time(self) -> np.ndarray:
-        """The simulation's times, shape (n_samples,), [s]: evenly from 0 to ``duration``."""
-        return np.linspace(0.0, self.duration, self.n_samples)
+        """The simulation's times, shape (n_samples,), [s]: ``k / sample_rate``, the last at or before ``duration``."""
+        return sample_times(self.duration, self.sample_rate)
 
     def inputs(self) -> CornerInputs:
         """The magnet and sensor inputs of the run (guideway, motion and jumps)."""

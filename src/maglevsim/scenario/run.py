@@ -2,21 +2,23 @@
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 from typing import Callable
 
 import numpy as np
 
-from ..errors import InputError, ScenarioError
+from ..errors import InputError, RangeWarning, ScenarioError
 from ..guideway import Joint
 from ..loop import closed_loop
 from ..motion import CornerInputs
 from ..noise import measure
+from ..ranges import check_memory
 from ..simulation import Result
 from ..simulation import simulate
 from .model import Scenario
 
-__all__ = ["ScenarioRun", "run_scenario", "path_joints"]
+__all__ = ["ScenarioRun", "run_scenario", "run_bytes", "path_joints"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -64,8 +66,23 @@ def path_joints(scenario: Scenario, inputs: CornerInputs) -> tuple[Joint, ...]:
     return tuple(j for j in scenario.guideway.joints(lo - 1.0, hi) if j.position + j.length >= lo)
 
 
+def run_bytes(scenario: Scenario) -> float:
+    """What a run of ``scenario`` holds in memory [bytes], as float64: inputs, outputs and noise.
+
+    Per sample: the time and the front position, the magnet and sensor inputs (2 x 4), the
+    closed loop's input (8), every output (:data:`maglevsim.OUTPUTS`) and the 12 measured channels.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    """
+    from ..loop import OUTPUTS
+
+    return 8.0 * scenario.n_samples * (2 + 8 + 8 + len(OUTPUTS) + 12)
+
+
 def run_scenario(scenario: Scenario, progress: Callable[[int, int], None] | None = None, *, model: str = "linear",
-                 options=None, chunk: int | None = None) -> ScenarioRun:
+                 options=None, chunk: int | None = None, memory_limit: float | None = None) -> ScenarioRun:
     """Simulate a scenario: inputs from the guideway, the closed loop, then the noise.
 
     ``model`` other than ``"linear"`` (``"sampled"``, ``"nonlinear"``, ``"sampled-nonlinear"``)
@@ -90,11 +107,23 @@ def run_scenario(scenario: Scenario, progress: Callable[[int, int], None] | None
     chunk : int, optional
         Samples per chunk of the linear simulation (:func:`maglevsim.simulate.simulate`'s
         ``chunk``; each chunk continues from the last state of the one before); default its own.
+    memory_limit : float, optional, [bytes]
+        The most the run may hold in memory (:func:`run_bytes`); default
+        :func:`maglevsim.ranges.memory_limit`, a quarter of the available memory.
 
     Returns
     -------
     ScenarioRun
+
+    Raises
+    ------
+    ScenarioError
+        Before anything is computed, when the run would hold more than ``memory_limit``
+        (naming ``run.duration`` and ``run.sample_rate``).
     """
+    check_memory(run_bytes(scenario), key=f"{scenario.where}: run.duration", error=ScenarioError, limit=memory_limit,
+                 advice=f"{scenario.duration:g} s at run.sample_rate {scenario.sample_rate:g} Hz is "
+                        f"{scenario.n_samples:,} samples: shorten the run or lower the rate")
     inputs = scenario.inputs()
     if model != "linear":
         from ..fidelity import simulate_model
@@ -115,7 +144,20 @@ def run_scenario(scenario: Scenario, progress: Callable[[int, int], None] | None
     x0 = np.linalg.solve(sys.A, -sys.B @ u[0]) if np.any(u[0] != 0) else None
     result = simulate(sys, inputs.t, u, hold="foh", x0=x0, progress=progress,
                       **({} if chunk is None else {"chunk": chunk}))
+    _warn_closed_gap(scenario, result)
     return _finish(scenario, inputs, result)
+
+
+def _warn_closed_gap(scenario: Scenario, result: Result) -> None:
+    """A :class:`~maglevsim.errors.RangeWarning` when the linear clearance deviation passes ``-c_0``."""
+    c_0 = scenario.params.c_0
+    c = np.stack([result[f"c{k}"] for k in range(1, 5)], axis=-1)
+    closed = np.any(c <= -c_0, axis=-1)
+    if closed.any():
+        k = int(np.argmax(closed))
+        warnings.warn(f"{scenario.where}: the linear model's clearance passes c_0 = {c_0 * 1e3:g} mm at "
+                      f"t = {result.t[k]:.6g} s, the physical gap would be closed: use --model nonlinear",
+                      RangeWarning, stacklevel=3)
 
 
 def _finish(scenario: Scenario, inputs: CornerInputs, result: Result) -> ScenarioRun:

@@ -32,9 +32,12 @@ change the mapping by dotted path (``"run.speed"``, ``"jump.0.height"``). Every 
 
 from __future__ import annotations
 
+import math
 import tomllib
 from pathlib import Path
 from typing import Callable
+
+import numpy as np
 
 from ..errors import InputError, ParameterError, ScenarioError
 from ..textfiles import read_utf8
@@ -45,6 +48,7 @@ from ..motion import Jump, Motion, SpeedTable
 from ..logger import ANTI_ALIASING, Logger
 from ..noise import NoiseModel
 from ..parameters import PARAMETER_SPEC, Parameters
+from ..ranges import HEIGHT_MAX, SAMPLE_RATE_MAX, SENSOR_OFFSET_MAX, SPEED_MAX, warn_height
 from ..spectra import SPECTRUM_PRESETS, TableSpectrum
 from ..units import parse_quantity
 
@@ -191,7 +195,8 @@ def _vehicle(root: _Reader, base_dir: Path) -> tuple[Parameters, float]:
         except ParameterError as exc:
             key, _, message = str(exc).partition(": ")      # ParameterError names the key first
             raise r.error(f"vehicle.{key}", message or key) from None
-    d_s = r.quantity("sensor_offset", "length", 0.0)
+    d_s = r.quantity("sensor_offset", "length", 0.0, check=lambda v: abs(v) <= SENSOR_OFFSET_MAX,
+                     expected=f"an offset of at most {SENSOR_OFFSET_MAX:g} m in size (the sensor is beside its magnet)")
     return params, d_s
 
 
@@ -206,14 +211,20 @@ def _speed(r: _Reader) -> float | SpeedTable:
             if not (isinstance(row, list) and len(row) == 2):
                 raise r.error(key, f"expected a [time, speed] pair such as [\"5 s\", \"20 m/s\"], got {row!r}")
             ts.append(r.quantity("speed", "time", value=row[0], key=f"{key}.0"))
-            vs.append(r.quantity("speed", "speed", value=row[1], key=f"{key}.1",
-                                 check=lambda s: s >= 0, expected="a speed >= 0 m/s"))
+            vs.append(r.quantity("speed", "speed", value=row[1], key=f"{key}.1", **_SPEED))
         if not ts:
             raise r.error("run.speed", "expected at least one [time, speed] pair")
         if any(b <= a for a, b in zip(ts, ts[1:])):
             raise r.error("run.speed", "expected the times of the speed table strictly increasing")
         return SpeedTable(tuple(ts), tuple(vs))
-    return r.quantity("speed", "speed", check=lambda s: s >= 0, expected="a speed >= 0 m/s")
+    return r.quantity("speed", "speed", **_SPEED)
+
+
+#: The range checks of a speed and of a step height (:mod:`maglevsim.ranges`).
+_SPEED = dict(check=lambda v: 0 <= v <= SPEED_MAX, expected=f"a speed >= 0 and at most {SPEED_MAX:g} m/s "
+                                                             f"(faster than any maglev)")
+_HEIGHT = dict(check=lambda v: abs(v) <= HEIGHT_MAX, expected=f"a height of at most {HEIGHT_MAX * 1e3:g} mm in size "
+                                                               f"(the nominal gap is a few mm)")
 
 
 def _height_distribution(r: _Reader, k: str):
@@ -233,7 +244,7 @@ def _height_distribution(r: _Reader, k: str):
         if b < a:
             raise r.error(f"{key}.uniform", f"expected [low, high] with low <= high, got {pair!r}")
         return UniformHeights(a, b)
-    return FixedHeights(r.quantity(k, "length"))
+    return FixedHeights(r.quantity(k, "length", **_HEIGHT))
 
 
 def _unit_mentions_angle(value: object) -> bool:
@@ -274,7 +285,8 @@ def _guideway(root: _Reader, base_dir: Path) -> Guideway:
     positive = dict(check=lambda v: v > 0, expected="> 0")
     for r in g.tables("joint"):
         rail = r.choice("rail", RAILS)
-        comps.append(_wrap(r, r.path, lambda: Joint(rail, r.quantity("position", "length"), r.quantity("height", "length"),
+        comps.append(_wrap(r, r.path, lambda: Joint(rail, r.quantity("position", "length"),
+                                                      r.quantity("height", "length", **_HEIGHT),
                                                       r.quantity("length", "length", 0.02, **positive))))
     for r in g.tables("joints"):
         spacing = r.quantity("spacing", "length", **positive)
@@ -314,7 +326,7 @@ def _guideway(root: _Reader, base_dir: Path) -> Guideway:
 def _jumps(root: _Reader) -> tuple[Jump, ...]:
     out = []
     for r in root.tables("jump"):
-        out.append(Jump(r.integer("corner", choices=(1, 2, 3, 4)), r.quantity("height", "length"),
+        out.append(Jump(r.integer("corner", choices=(1, 2, 3, 4)), r.quantity("height", "length", **_HEIGHT),
                         r.quantity("start", "time"),
                         r.quantity("speed", "speed", check=lambda v: v > 0, expected="a speed > 0 m/s"),
                         r.quantity("length", "length", 0.02, check=lambda v: v > 0, expected="> 0")))
@@ -481,10 +493,35 @@ def read_scenario(data: dict, *, base_dir: Path, where: str) -> dict:
         raise root.error("run", "missing; a scenario needs [run] with duration and sample_rate")
     run = _Reader(data["run"], "run", where)
     duration = run.quantity("duration", "time", check=lambda v: v > 0, expected="a duration > 0 s")
-    rate = run.quantity("sample_rate", "frequency", check=lambda v: v > 0, expected="a rate > 0 Hz")
-    if round(duration * rate) < 1:
+    rate = run.quantity("sample_rate", "frequency", check=lambda v: 0 < v <= SAMPLE_RATE_MAX,
+                        expected=f"a rate > 0 Hz and at most {SAMPLE_RATE_MAX / 1e6:g} MHz")
+    if math.floor(duration * rate * (1 + 1e-12)) < 1:
         raise run.error("run.sample_rate", f"expected at least 2 samples in run.duration, got a rate of {rate:g} Hz "
                                            f"for {duration:g} s")
     motion = Motion(_speed(run), run.quantity("start", "length", 0.0))
+    guideway, jumps = _guideway(root, base_dir), _jumps(root)
+    _within_the_run(root, params, d_s, duration, rate, motion, jumps)
     return dict(params=params, sensor_offset=d_s, duration=duration, sample_rate=rate, motion=motion,
-                guideway=_guideway(root, base_dir), jumps=_jumps(root), noise=_noise(root, rate))
+                guideway=guideway, jumps=jumps, noise=_noise(root, rate))
+
+
+def _within_the_run(root: _Reader, params: Parameters, d_s: float, duration: float, rate: float, motion: Motion,
+                    jumps: tuple[Jump, ...]) -> None:
+    """Refuse a jump that starts after the run ends, or a joint ahead of the path's end; warn of a
+    step taller than the nominal gap ``c_0`` (:func:`maglevsim.ranges.warn_height`)."""
+    end = (int(math.floor(duration * rate * (1 + 1e-12)))) / rate         # the last sample's time
+    for i, jump in enumerate(jumps):
+        if jump.start > end:
+            raise root.error(f"jump.{i}.start", f"{jump.start:g} s is after the run's end at {end:g} s (run.duration)")
+        warn_height(jump.height, params.c_0, key=f"{root.where}: jump.{i}.height", stacklevel=3)
+    x_end = float(motion.x_front(np.array([0.0, end]))[-1])
+    ahead = x_end + max(d_s, 0.0)
+    joints = root.data.get("guideway", {}).get("joint", []) if isinstance(root.data.get("guideway"), dict) else []
+    for i, raw in enumerate(joints if isinstance(joints, list) else [joints]):
+        key = f"guideway.joint.{i}" if isinstance(joints, list) else "guideway.joint"
+        position = parse_quantity(f"{key}.position", raw["position"], "length", error=ScenarioError, where=root.where)
+        if position > ahead:
+            raise root.error(f"{key}.position", f"{position:g} m is beyond the run's path, which ends at x = {ahead:g} m "
+                                                f"(run.start, run.speed and run.duration)")
+        height = parse_quantity(f"{key}.height", raw["height"], "length", error=ScenarioError, where=root.where)
+        warn_height(height, params.c_0, key=f"{root.where}: {key}.height", stacklevel=3)
