@@ -143,7 +143,7 @@ def test_paper_scenario_is_the_paper_run(params):
     jump and simulated from the operating point, is what the scenario file gives."""
     s = scenario(PAPER)
     run = run_scenario(s)
-    t = np.linspace(0.0, 5.0, 50_001)
+    t = np.arange(50_001) / 10_000.0            # t_k = k / rate, the exact 10 kHz grid
     ref = simulate(closed_loop(params), t, jump(t, 2, 1e-3, 2.5, 0.2, 0.02), hold="foh")
     np.testing.assert_array_equal(run.result.t, t)
     np.testing.assert_array_equal(run.result.y, ref.y)
@@ -196,7 +196,7 @@ def test_progress_runs_in_exact_chunks():
 
 
 def test_scenarios_reproducible_from_their_seeds():
-    text = EXAMPLE.replace('"10 s"', '"1 s"').replace('"10 kHz"', '"1 kHz"')
+    text = EXAMPLE.replace('"10 s"', '"1 s"').replace('"10 kHz"', '"1 kHz"').replace('"2.5 s"', '"0.5 s"')
     a, b = run_scenario(scenario(text)), run_scenario(scenario(text))
     np.testing.assert_array_equal(a.inputs.h, b.inputs.h)
     np.testing.assert_array_equal(a.result.y, b.result.y)
@@ -211,7 +211,7 @@ def test_scenarios_reproducible_from_their_seeds():
 
 
 def test_run_lists_the_joints_it_passes():
-    s = scenario(EXAMPLE.replace('"10 s"', '"1 s"').replace('"10 kHz"', '"1 kHz"'))
+    s = scenario(EXAMPLE.replace('"10 s"', '"1 s"').replace('"10 kHz"', '"1 kHz"').replace('"2.5 s"', '"0.5 s"'))
     run = run_scenario(s)                 # front from 0 to 20 m, rear from -0.5 m
     assert [(j.rail, j.position) for j in run.joints] == [("left", 5.0), ("both", 12.0)]
     series = s.guideway.components[1]

@@ -5,7 +5,7 @@ Validation of 3DOF Dynamics of Maglev Vehicle Considering Guideway", as pinned d
 """
 
 from . import geometry, simulation
-from .errors import (CampaignError, InputError, MaglevError, ParameterError, RecordError, ScenarioError,
+from .errors import (CampaignError, InputError, MaglevError, ParameterError, RangeWarning, RecordError, ScenarioError,
                      StabilityError)
 from .inputs import joint_inputs, jump
 from .loop import OUTPUTS, closed_loop, plant
@@ -19,6 +19,6 @@ __all__ = [
     "Parameters", "LinearSystem", "Result", "closed_loop", "plant", "connect", "jump", "joint_inputs", "simulate",
     "discretize", "Guideway", "Scenario", "run_scenario", "simulation", "geometry",
     "OUTPUTS", "MaglevError", "ParameterError", "StabilityError", "InputError", "ScenarioError", "RecordError",
-    "CampaignError",
+    "CampaignError", "RangeWarning",
 ]
 __version__ = "0.1.0"

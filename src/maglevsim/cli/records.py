@@ -40,7 +40,9 @@ def _channels(text: str | None) -> list[str] | None:
     from ..records.channels import CHANNELS
 
     chosen = names("--channels", text)
-    for name in chosen or []:
+    for k, name in enumerate(chosen or []):
+        if name in chosen[:k]:
+            raise CliError(f"--channels: {name!r} is given twice; name each channel once")
         if name not in CHANNELS:
             raise CliError(f"--channels: {name!r} is not a channel; expected any of {', '.join(CHANNELS)}")
     return chosen
