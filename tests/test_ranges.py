@@ -103,29 +103,30 @@ def test_a_step_taller_than_the_gap_is_warned_not_refused(params):
         Scenario.from_text(text.replace('"5 mm"', '"4 mm"'))             # c_0 itself: no warning
 
 
-def test_a_linear_clearance_past_c0_is_warned_with_its_time(params):
-    # a jump of 6 mm: the linear clearance deviation of corner 2 reaches -4.57 mm on the way, past -c_0
-    text = run_text("0.5 s", "10 kHz", extra='[[jump]]\ncorner = 2\nheight = "6 mm"\nstart = "0.1 s"\n'
-                                            'speed = "0.2 m/s"\n')
+def test_a_linear_gap_past_c0_is_warned_with_its_time(params):
+    # a jump of -6 mm crossed at 20 m/s (a 1 ms ramp): the effective gap deviation g_k = c_k + h_k
+    # of corner 2 reaches about -6 mm, past -c_0: the physical gap c_0 + g_k would be closed
+    text = run_text("0.5 s", "10 kHz", extra='[[jump]]\ncorner = 2\nheight = "-6 mm"\nstart = "0.1 s"\n'
+                                            'speed = "20 m/s"\n')
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RangeWarning)
         s = Scenario.from_text(text)
     with pytest.warns(RangeWarning) as caught:
         run = run_scenario(s)
-    c = np.stack([run.result[f"c{k}"] for k in range(1, 5)], axis=1)
-    first = int(np.argmax((c <= -params.c_0).any(axis=1)))              # the first sample past -c_0, by hand
-    assert first > 0 and run.result.t[first] > 0.1
-    (w,) = [w for w in caught if "passes c_0" in str(w.message)]
+    g = np.stack([run.result[f"g{k}"] for k in range(1, 5)], axis=1)
+    first = int(np.argmax((g <= -params.c_0).any(axis=1)))              # the first sample past -c_0, by hand
+    assert first > 0 and run.result.t[first] >= 0.1
+    (w,) = [w for w in caught if "passes -c_0" in str(w.message)]
     assert f"t = {run.result.t[first]:.6g} s" in str(w.message) and "--model nonlinear" in str(w.message)
     with warnings.catch_warnings():
         warnings.simplefilter("error", RangeWarning)
-        run_scenario(Scenario.from_text(text.replace('"6 mm"', '"1 mm"')))     # 1 mm: no warning
+        run_scenario(Scenario.from_text(text.replace('"-6 mm"', '"-1 mm"')))    # -1 mm: no warning
 
 
 def test_the_command_line_prints_a_warning_as_one_line(tmp_path, capsys):
     f = tmp_path / "s.toml"
-    f.write_text(run_text("0.5 s", "2 kHz", extra='[[jump]]\ncorner = 2\nheight = "6 mm"\nstart = "0.1 s"\n'
-                                                 'speed = "0.2 m/s"\n'))
+    f.write_text(run_text("0.5 s", "10 kHz", extra='[[jump]]\ncorner = 2\nheight = "-6 mm"\nstart = "0.1 s"\n'
+                                                  'speed = "20 m/s"\n'))
     assert main(["run", str(f), "--out", str(tmp_path / "out"), "--no-plots"]) == 0
     err = [line for line in capsys.readouterr().err.splitlines() if line.strip()]
     assert err and all(line.startswith("maglevsim run: warning: ") for line in err)

@@ -149,13 +149,17 @@ def run_scenario(scenario: Scenario, progress: Callable[[int, int], None] | None
 
 
 def _warn_closed_gap(scenario: Scenario, result: Result) -> None:
-    """A :class:`~maglevsim.errors.RangeWarning` when the linear clearance deviation passes ``-c_0``."""
+    """A :class:`~maglevsim.errors.RangeWarning` when the linear gap deviation ``g_k`` passes ``-c_0``.
+
+    The physical magnet-to-rail gap is ``c_0 + g_k`` (``g_k = c_k + h_k``, docs/model.md): where it
+    would be closed, the linear model is far outside its validity.
+    """
     c_0 = scenario.params.c_0
-    c = np.stack([result[f"c{k}"] for k in range(1, 5)], axis=-1)
-    closed = np.any(c <= -c_0, axis=-1)
+    g = np.stack([result[f"g{k}"] for k in range(1, 5)], axis=-1)
+    closed = np.any(g <= -c_0, axis=-1)
     if closed.any():
         k = int(np.argmax(closed))
-        warnings.warn(f"{scenario.where}: the linear model's clearance passes c_0 = {c_0 * 1e3:g} mm at "
+        warnings.warn(f"{scenario.where}: the linear model's gap deviation passes -c_0 = {-c_0 * 1e3:g} mm at "
                       f"t = {result.t[k]:.6g} s, the physical gap would be closed: use --model nonlinear",
                       RangeWarning, stacklevel=3)
 
