@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from .common import CliError, load_params, quantity
+from .common import CliError, check_out_folder, load_params, positive, quantity, speed
 
 __all__ = ["cmd_estimate", "cmd_score", "method_timeout"]
 
@@ -46,11 +46,10 @@ def cmd_estimate(args) -> int:
 
     method = resolve_method(args.method, command=args.method_command, timeout=method_timeout(args.method_timeout))
     params = load_params(args.params)
-    speed = quantity("--speed", "speed")(args.speed) if args.speed is not None else None
+    check_out_folder("--out", args.out)
+    v = speed("--speed", args.speed) if args.speed is not None else None
     x0 = quantity("--start", "length")(args.start) if args.start is not None else 0.0
-    if speed is not None and speed <= 0:
-        raise CliError(f"--speed: expected a speed > 0, got {args.speed!r}")
-    record = load_record(args.measured, args.map, speed=speed, start=x0)
+    record = load_record(args.measured, args.map, speed=v, start=x0)
     estimate = method(record, params)
     from ..io import output_folder
 
@@ -78,7 +77,7 @@ def cmd_score(args) -> int:
     """
     from ..monitoring.score import score_dir, write_score
 
-    tol = quantity("--tolerance", "length")(args.tolerance) if args.tolerance else 0.1
+    tol = positive("--tolerance", "length", args.tolerance) if args.tolerance is not None else 0.1
     from .common import notes
 
     with notes(args.command):

@@ -43,6 +43,7 @@ from typing import Mapping
 import numpy as np
 
 from ..errors import RecordError
+from ..textfiles import read_utf8
 from ..units import DIMENSIONS, Quantity
 from .channels import CHANNEL_KINDS, CHANNELS
 
@@ -265,7 +266,7 @@ class RecordMap:
         for k, v in csv.items():
             if k not in _CSV_KEYS:
                 raise RecordError(f"{where}: csv.{k}: unknown key; expected one of {', '.join(_CSV_KEYS)}")
-            ok, expected = {"delimiter": (isinstance(v, str) and len(v) >= 1, "a string"),
+            ok, expected = {"delimiter": (isinstance(v, str) and len(v) == 1, "one character such as \";\" or \"\\t\""),
                             "decimal": (isinstance(v, str) and len(v) == 1, "one character"),
                             "skip_rows": (isinstance(v, int) and not isinstance(v, bool) and v >= 0, "an integer >= 0"),
                             "header": (isinstance(v, bool), "true or false")}[k]
@@ -292,10 +293,7 @@ class RecordMap:
             The file cannot be read, is not TOML, or a key is wrong (one line naming it).
         """
         path = Path(path)
-        try:
-            text = path.read_text(encoding="utf-8")
-        except OSError as exc:
-            raise RecordError(f"{path}: cannot read mapping file ({exc.strerror or exc})") from None
+        text = read_utf8(path, what="mapping file", error=RecordError)
         try:
             data = tomllib.loads(text)
         except tomllib.TOMLDecodeError as exc:
