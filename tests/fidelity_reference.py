@@ -1,7 +1,7 @@
 """Independent brute-force implementations of the sampled-data loop and of the continuous loop,
 for the fidelity tests.
 
-Written from the paper's equations and MODEL.md directly, in natural units, without the
+Written from the paper's equations and docs/model.md directly, in natural units, without the
 package's blocks, realizations or stepping: states ``[q (3), q' (3), i (4), i' (4), sf (4)]``
 (plus, for the continuous loop, the Pade delay (eq. 13) and the PD (eq. 17) of each corner,
 realized from their transfer functions by scipy's ``tf2ss``), integrated with scipy's DOP853 at

@@ -22,7 +22,7 @@ def test_paper_command(tmp_path, params):
     df = pd.read_csv(tmp_path / "o" / "paper.csv")
     assert list(df.columns[:5]) == ["t", "c1", "c2", "c3", "c4"] and df.columns[-1] == "theta"
     assert df["t"].iloc[-1] == pytest.approx(5.0)
-    # statics of MODEL.md at the end of the record
+    # statics of docs/model.md at the end of the record
     assert df["c2"].iloc[-1] == pytest.approx(-0.75e-3, rel=1e-5)
     assert df["i2"].iloc[-1] == pytest.approx(params.K_p * params.K_sense * 0.25e-3, rel=1e-5)
     for name in ("clearances.png", "currents.png"):

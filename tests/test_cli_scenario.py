@@ -39,7 +39,7 @@ def test_example_prints_parses_and_runs(tmp_path, capsys):
     truth = pd.read_csv(out / "truth.csv")
     assert list(truth.columns) == ["t", "h1", "h2", "h3", "h4", "x_front"]           # d_s = 0: no hs columns
     np.testing.assert_allclose(truth["x_front"], 20.0 * truth["t"], rtol=1e-9, atol=1e-12)
-    # the effective gap is the clearance plus the input (MODEL.md), from the two files
+    # the effective gap is the clearance plus the input (docs/model.md), from the two files
     np.testing.assert_allclose(sig["g2"], sig["c2"] + truth["h2"], rtol=0, atol=3e-12)   # 10 digits in CSV
     joints = pd.read_csv(out / "joints.csv")
     assert list(joints.columns) == ["rail", "x", "height"]
@@ -60,7 +60,7 @@ def test_paper_command_and_run_of_the_paper_scenario_agree(tmp_path, capsys):
     b = pd.read_csv(tmp_path / "run" / "signals.csv")
     assert list(a.columns) == list(b.columns)
     np.testing.assert_array_equal(a.to_numpy(), b.to_numpy())
-    assert a["c2"].iloc[-1] == pytest.approx(-0.75e-3, rel=1e-5)          # MODEL.md statics
+    assert a["c2"].iloc[-1] == pytest.approx(-0.75e-3, rel=1e-5)          # docs/model.md statics
     assert not (tmp_path / "run" / "time.png").exists()
 
 

@@ -161,7 +161,10 @@ def test_an_interrupted_command_leaves_nothing_or_a_complete_folder_and_a_rerun_
     code, err = _interrupted(d, COMMANDS[command](d, out), fault)
     _check_interrupted(code, err, fault.rsplit(":", 1)[1], command)
     if fault.startswith("folder:1:after"):
-        assert _files(out) == refs[command]                        # in place before the signal: complete
+        # in place before the signal: complete (its manifest's checksums hold) with the reference's files;
+        # the bytes are compared after the rerun below, in this process like the reference (a child's
+        # BLAS may round the last digit of a margin differently)
+        assert check_output(out).complete and _files(out).keys() == refs[command].keys()
     else:
         assert not out.exists()
     if fault.endswith("INT"):

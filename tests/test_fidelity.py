@@ -44,7 +44,7 @@ def fit_slope(x, y):
 # ----------------------------------------------------------------------------------------------
 def test_magnet_law_linearizes_to_table1(params):
     law = magnet_law(params, warn=False)
-    # MODEL.md's numbers
+    # docs/model.md's numbers
     assert law.F_0 == pytest.approx(150 * 9.81 / 4)
     assert law.I_b == pytest.approx(7.71, abs=5e-3)
     assert law.gap_eq == pytest.approx(3.42e-3, abs=5e-6)
@@ -158,7 +158,7 @@ def test_sampled_matches_brute_force(params, fs):
 
 @pytest.mark.parametrize("model", ["sampled", "sampled-nonlinear"])
 def test_sampled_long_record_settles_to_the_statics(params, model):
-    """10 s after a jump the sampled loop rests where MODEL.md's statics put it (the body takes
+    """10 s after a jump the sampled loop rests where docs/model.md's statics put it (the body takes
     the least-squares fit, c = -W (W^T W)^-1 W^T h); an open-loop mode of the plant (+131/s) must
     not grow in the modal coordinates over the record."""
     t = np.arange(0, 10.0 + 1e-9, 1e-3)

@@ -20,7 +20,7 @@ def test_compare_models_command(tmp_path, capsys, params):
     table = pd.read_csv(out / "comparison.csv")
     assert set(table["model"]) == {"linear", "sampled"} and set(table["case"]) == {"paper", "joint"}
     row = table[(table.case == "paper") & (table.model == "sampled") & (table.channel == "c2")].iloc[0]
-    assert row["final"] == pytest.approx(-0.75, rel=1e-6)      # MODEL.md statics, in mm
+    assert row["final"] == pytest.approx(-0.75, rel=1e-6)      # docs/model.md statics, in mm
     assert row["unit"] == "mm" and abs(row["d_peak"]) < 1e-3
     lin = table[table.model == "linear"]
     assert np.all(lin["d_peak"] == 0) and np.all(lin["d_final"] == 0)

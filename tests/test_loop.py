@@ -1,4 +1,4 @@
-"""The closed loop: statics of MODEL.md, stability and the loop sign, conditioning, and an
+"""The closed loop: statics of docs/model.md, stability and the loop sign, conditioning, and an
 independent assembly with python-control's interconnect."""
 
 import control
@@ -20,7 +20,7 @@ def test_names_and_units(loop):
 
 
 def test_static_response_least_squares(loop, params):
-    """A constant jump settles at the least-squares body fit q = (W^T W)^-1 W^T h (MODEL.md)."""
+    """A constant jump settles at the least-squares body fit q = (W^T W)^-1 W^T h (docs/model.md)."""
     G = loop.dcgain()
     W = kinematics(params)
     col = {name: G[loop.outputs.index(name)] for name in loop.outputs}

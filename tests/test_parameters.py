@@ -15,7 +15,7 @@ def test_table1_values_in_si():
     assert p.K_z == pytest.approx(-215e3)          # -215 N/mm in N/m
     assert p.f_amp == 1500 and p.f_af == 500        # cycles per second
     assert p.tau_s == pytest.approx(5e-5) and p.tau_D == pytest.approx(1.1e-3)
-    # plate inertias of MODEL.md
+    # plate inertias of docs/model.md
     assert p.I_xx == pytest.approx(150 * 0.2**2 / 12) == pytest.approx(0.5)
     assert p.I_yy == pytest.approx(3.125)
 

@@ -158,7 +158,7 @@ def test_paper_scenario_is_the_paper_run(params):
 
 def test_run_starts_in_the_steady_state_of_its_input(params):
     """A vehicle standing on a rail already 1 mm off its nominal level under every corner stays at rest,
-    at the statics of MODEL.md: the body follows the rail (c = -h), the effective gap is 0."""
+    at the statics of docs/model.md: the body follows the rail (c = -h), the effective gap is 0."""
     s = scenario('[run]\nduration = "0.2 s"\nsample_rate = "1 kHz"\n'
                  '[[guideway.joint]]\nrail = "both"\nposition = "-5 m"\nheight = "1 mm"\n')
     run = run_scenario(s)

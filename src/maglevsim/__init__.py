@@ -1,7 +1,7 @@
 """maglevsim: suspension dynamics of EMS maglev vehicles over real guideways.
 
 The model is the 3-DOF state-space model of Park, Noh, Kang, Han, Kim and Park, "Modeling and
-Validation of 3DOF Dynamics of Maglev Vehicle Considering Guideway", as pinned down in MODEL.md.
+Validation of 3DOF Dynamics of Maglev Vehicle Considering Guideway", as pinned down in docs/model.md.
 """
 
 from . import geometry, simulation

@@ -5,7 +5,7 @@
     left  rail  (corners 1, 2)   r_left(x)
     right rail  (corners 3, 4)   r_right(x)           x -->  (direction of travel)
 
-A positive ``r`` widens the gap (MODEL.md, "Moving over a guideway"), like the jump ``h`` of
+A positive ``r`` widens the gap (docs/model.md, "Moving over a guideway"), like the jump ``h`` of
 eq. 2: a joint of height ``H > 0`` is a step that widens the gap by ``H`` after it. Under an EMS
 vehicle, whose magnets sit below the rail, a rail that moves *down* narrows the gap: its ``r`` is
 negative.

@@ -7,7 +7,7 @@
      u_k ─> amplifier ─> i_k ─> body ──> c_k ──> sensor (filter, delay) ──> s_k ─> PD ─> u_k
             (eq. 11)            (eqs. 4-10, 18)      (eqs. 12-14)                 (eq. 17)
 
-Conditioning (MODEL.md): every block is realized in natural, well-scaled states (the amplifier in
+Conditioning (docs/model.md): every block is realized in natural, well-scaled states (the amplifier in
 ``[i, i'/w_a]``, the filter in volts, the Pade delay balanced in ``p = tau_s s``, the PD's lag in
 volts, the body in m, rad and their rates). The assembled loop is then scaled by one diagonal
 similarity computed by ``scipy.linalg.matrix_balance`` (powers of two, so it is exact); the
@@ -103,7 +103,7 @@ def closed_loop(p: Parameters | None = None, *, separate_sensor_input: bool = Fa
         What to do if a pole has ``Re >= 0``: raise :class:`~maglevsim.StabilityError`, warn, or
         nothing.
     loop_sign : {"model", "literal"}
-        ``"model"`` closes ``u = +G_PD s`` (MODEL.md); ``"literal"`` the printed ``u = -G_PD s``,
+        ``"model"`` closes ``u = +G_PD s`` (docs/model.md); ``"literal"`` the printed ``u = -G_PD s``,
         which is unstable with Table 1.
 
     Returns

@@ -1,6 +1,6 @@
 """The vehicle's motion over the guideway, and the per-corner inputs it produces.
 
-MODEL.md, "Moving over a guideway"::
+docs/model.md, "Moving over a guideway"::
 
     x_f(t) = x_0 + integral_0^t v dt          front magnets (corners 1, 3)
     x_f(t) - l_v                              rear magnets (corners 2, 4)

@@ -139,7 +139,7 @@ class Parameters:
     # -- constructors -------------------------------------------------------------------------
     @classmethod
     def paper(cls) -> "Parameters":
-        """Table 1 of the paper, with the plate inertias of MODEL.md."""
+        """Table 1 of the paper, with the plate inertias of docs/model.md."""
         return cls()
 
     def replace(self, **changes: object) -> "Parameters":

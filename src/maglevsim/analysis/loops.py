@@ -1,7 +1,7 @@
 """Loops broken for margins: at one corner's control input, or in one modal channel.
 
 Sign convention: a loop transfer ``L(s)`` here is the one that closes as ``1 / (1 + L)``, the
-critical point is ``-1``. The controller closes ``u = +G_PD s`` (MODEL.md), so cutting the wire
+critical point is ``-1``. The controller closes ``u = +G_PD s`` (docs/model.md), so cutting the wire
 into ``u_k`` and injecting ``e`` there, the signal that returns from the controller is
 ``v_k = -L e``::
 

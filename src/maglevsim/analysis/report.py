@@ -55,7 +55,7 @@ FIGURES: dict[str, str] = {
     "contact_risk.png": "Largest joint height that keeps the clearance margin, against speed.",
 }
 _CONVENTION = ("L(s) is the loop transfer that closes as 1/(1+L): the signal injected at the break, e, returns "
-               "from the controller as -L e (the controller closes u = +G_PD s, MODEL.md).")
+               "from the controller as -L e (the controller closes u = +G_PD s, docs/model.md).")
 
 
 @dataclass(frozen=True, eq=False)
@@ -411,7 +411,7 @@ def _html(a: Analysis, images: Mapping[str, bytes]) -> str:
                   "max joint: largest joint of either sign that keeps the physical gap above the margin "
                   "(the model is linear, so the gap scales with the height).</p>",
                   _html_table(_SWEEP_HEAD, _sweep_rows(a.sweep)), fig("speed_sweep.png"), fig("contact_risk.png")]
-    s.append(f"<p style='color:#888;font-size:0.8em'>maglevsim {__version__}; linear model of MODEL.md.</p>"
+    s.append(f"<p style='color:#888;font-size:0.8em'>maglevsim {__version__}; linear model of docs/model.md.</p>"
              "</body></html>")
     return "\n".join(s)
 

@@ -1,6 +1,6 @@
 """Crossing a rail joint at a range of speeds: gaps, accelerations, comfort, and the contact risk.
 
-A joint is a step of height ``H`` on a rail (positive widens the gap, MODEL.md) with the cosine
+A joint is a step of height ``H`` on a rail (positive widens the gap, docs/model.md) with the cosine
 transition of eq. 19 over ``lambda`` (the sensor diameter, 20 mm). Travelling at ``v``, the
 front corners (1, 3) meet it at ``t0`` and the rear corners (2, 4) at ``t0 + l_v / v``
 (``docs/model.md``, "Moving over a guideway"). The per-corner inputs are those of

@@ -3,7 +3,7 @@
 ``G_PD(s) = K_p + K_D s / (tau_D s + 1)``; its gain rises from ``K_p`` at DC to
 ``K_p + K_D / tau_D`` at high frequency.
 
-Loop sign (MODEL.md): the paper writes ``-u/y = G_PD``; with the sensor output growing with the gap
+Loop sign (docs/model.md): the paper writes ``-u/y = G_PD``; with the sensor output growing with the gap
 and ``K_i > 0``, the stable loop is ``u = +G_PD s``. ``sign=-1`` gives the literal reading.
 
 Realization: one state ``x`` [V], the sensor signal low-passed by ``1/(tau_D s + 1)``::

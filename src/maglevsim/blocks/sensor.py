@@ -39,7 +39,7 @@ def anti_aliasing_filter(p: Parameters, corner: int) -> LinearSystem:
 def pade3() -> tuple[np.ndarray, np.ndarray]:
     """Numerator and denominator of the 3rd-order Pade approximant of ``exp(-p)``.
 
-    ``(120 - 60 p + 12 p^2 - p^3) / (120 + 60 p + 12 p^2 + p^3)`` (eq. 13 with MODEL.md's
+    ``(120 - 60 p + 12 p^2 - p^3) / (120 + 60 p + 12 p^2 + p^3)`` (eq. 13 with docs/model.md's
     correction: the printed ``24 tau_s s^2`` is ``24 tau_s^2 s^2``). Coefficients highest power first.
     """
     return np.array([-1.0, 12.0, -60.0, 120.0]), np.array([1.0, 12.0, 60.0, 120.0])

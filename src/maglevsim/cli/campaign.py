@@ -28,10 +28,10 @@ def cmd_campaign(args) -> int:
     state = {"interrupted": False}
 
     def interrupt(signum, frame):
-        # remembered as well as raised: a KeyboardInterrupt raised inside a finalizer (an h5py handle
-        # collected mid-commit) is swallowed by Python, so the next commit's callback raises it again
+        # only remembered: raised here, a KeyboardInterrupt can land inside a finalizer (an h5py
+        # handle or a weak reference collected mid-commit), where Python prints a traceback and
+        # swallows it; the next commit's progress callback raises it at a safe point instead
         state["interrupted"] = True
-        raise KeyboardInterrupt
 
     previous = None
     if signal.getsignal(signal.SIGINT) is signal.default_int_handler:

@@ -159,7 +159,8 @@ class notes:
     """Print the library's warnings (an unphysical magnet, ...) as one-line notes on stderr.
 
     A context manager: the warnings raised inside are caught, and each distinct message is
-    written once on exit as ``maglevsim COMMAND: note: ...``.
+    written once on a normal exit as ``maglevsim COMMAND: note: ...`` (on an error, nothing: the
+    command's one line is its error).
 
     Parameters
     ----------
@@ -178,6 +179,8 @@ class notes:
 
     def __exit__(self, *exc):
         self._cm.__exit__(*exc)
+        if exc[0] is not None:                             # a command that fails prints only its error
+            return False
         seen = set()
         for w in self._caught:
             if issubclass(w.category, RangeWarning):      # printed as a warning by warnings_as_lines

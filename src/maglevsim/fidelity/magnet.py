@@ -1,4 +1,4 @@
-"""A nonlinear magnet consistent with Table 1 (MODEL.md, "A nonlinear magnet").
+"""A nonlinear magnet consistent with Table 1 (docs/model.md, "A nonlinear magnet").
 
 The force of one magnet at effective gap deviation ``g`` [m] and coil current ``i`` [A]::
 

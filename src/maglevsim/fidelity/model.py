@@ -5,8 +5,8 @@ model                  controller and delay               magnet; how it is simu
 =====================  =================================  ======================================
 ``linear``             continuous PD, Pade delay (paper)  eq. 2; exact (:func:`maglevsim.simulate`)
 ``sampled``            digital PD, hold, exact delay      eq. 2; exact modal stepping (compiled)
-``nonlinear``          continuous PD, Pade delay          MODEL.md law; exponential stepping
-``sampled-nonlinear``  digital PD, hold, exact delay      MODEL.md law; exponential stepping
+``nonlinear``          continuous PD, Pade delay          docs/model.md law; exponential stepping
+``sampled-nonlinear``  digital PD, hold, exact delay      docs/model.md law; exponential stepping
 =====================  =================================  ======================================
 
 The exponential stepping (:mod:`.stepping`, compiled in :mod:`.kernels`) propagates the linear

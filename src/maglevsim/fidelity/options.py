@@ -67,7 +67,7 @@ class ModelOptions:
     Parameters
     ----------
     sample_rate : float, [Hz]
-        The digital controller's rate; the rig's is 1.82 kHz (MODEL.md).
+        The digital controller's rate; the rig's is 1.82 kHz (docs/model.md).
     discretization : str
         How the PD controller (eq. 17) becomes a difference equation: ``"tustin"`` (bilinear,
         default), ``"zoh"``, ``"forward"`` or ``"backward"`` Euler, ``"matched"`` pole-zero.

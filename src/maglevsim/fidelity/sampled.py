@@ -88,7 +88,7 @@ class DiscretePD:
     """The PD controller of eq. 17 as a difference equation, one per corner (SISO).
 
     ``x[k+1] = a x[k] + b s[k]``, ``u[k] = c x[k] + d s[k]`` with ``s`` [V] the sample and ``u`` [V]
-    the command, sign ``u = +G_PD s`` (MODEL.md).
+    the command, sign ``u = +G_PD s`` (docs/model.md).
 
     Parameters
     ----------
