@@ -25,8 +25,11 @@ import pytest
 from maglevsim.cli import main
 from maglevsim.io import MANIFEST, check_output
 
+pytestmark = pytest.mark.slow          # real processes, signals and file systems: seconds each
+
 FAULT = """\
 import os, re, signal
+
 _spec = os.environ.get("MAGLEVSIM_TEST_FAULT")
 if _spec:
     _where, _k, _when, _sig = _spec.split(":")

@@ -413,6 +413,7 @@ def big_reference(tmp_path_factory):
     return c, folder / "reference.h5"
 
 
+@pytest.mark.slow
 def test_campaign_interrupted_then_killed_then_rerun_gives_the_same_dataset(big_reference, tmp_path):
     import psutil
 
@@ -506,6 +507,7 @@ def _apply(buf: bytearray, entry) -> None:
     buf[offset:end] = data
 
 
+@pytest.mark.slow
 def test_a_kill_after_any_write_of_a_commit_leaves_a_file_the_next_run_finishes(tmp_path, monkeypatch):
     """Every state a kill can leave the file in: the opening, the commit of one scenario and the
     closing are recorded write by write (through h5py's file-object driver; HDF5's metadata cache
@@ -556,6 +558,7 @@ def test_a_kill_after_any_write_of_a_commit_leaves_a_file_the_next_run_finishes(
         <= kinds
 
 
+@pytest.mark.slow
 def test_lost_worker_process_is_replaced(reference, tmp_path):
     import psutil
 
@@ -588,6 +591,7 @@ def test_changed_campaign_or_base_is_refused(reference, tmp_path):
         run_campaign(load_campaign(other), out)
 
 
+@pytest.mark.slow
 def test_dask_local_cluster_gives_the_same_dataset(reference, tmp_path):
     from distributed import LocalCluster
 
@@ -639,6 +643,7 @@ seed = 7
 """
 
 
+@pytest.mark.slow
 def test_score_campaign_finds_the_drawn_joints(tmp_path, capsys):
     c = write_campaign(tmp_path, SCORE_CAMPAIGN, SCORE_BASE)
     data = tmp_path / "d.h5"

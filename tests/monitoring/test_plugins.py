@@ -18,7 +18,7 @@ from maglevsim.monitoring import PluginError, resolve_method
 from maglevsim.monitoring.plugins import _EXACT, BENCH_DIR_VARIABLE, CommandMethod, FunctionMethod
 from maglevsim.records import load_record
 
-EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "plugin_estimator.py"
+EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "plugin_estimator.py"
 PY = shlex.quote(sys.executable)
 
 SCENARIO = """

@@ -96,7 +96,7 @@ from maglevsim.loop import closed_loop  # noqa: E402
 from maglevsim.scenario import Scenario, run_scenario  # noqa: E402
 from maglevsim.scenario.schema import KEYS, _MODEL_KINDS  # noqa: E402
 
-EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
+EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
 
 FLAT = """
 [vehicle]

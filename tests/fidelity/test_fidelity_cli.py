@@ -7,6 +7,7 @@ import pytest
 from maglevsim.cli import main
 
 
+@pytest.mark.slow
 def test_compare_models_command(tmp_path, capsys, params):
     out = tmp_path / "cmp"
     code = main(["compare-models", "--out", str(out), "--models", "linear,sampled", "--heights", "0.5 mm,1 mm"])
@@ -34,6 +35,7 @@ def test_compare_models_command(tmp_path, capsys, params):
     assert "linearization error" in captured.out and "sampled" in captured.out
 
 
+@pytest.mark.slow
 def test_paper_with_a_model(tmp_path, params):
     assert main(["paper", "--out", str(tmp_path), "--model", "sampled"]) == 0
     df = pd.read_csv(tmp_path / "paper.csv")

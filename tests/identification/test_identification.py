@@ -77,6 +77,7 @@ def test_recovers_each_quantity_within_its_interval(first):
     assert np.allclose(corr, corr.T) and np.allclose(np.diag(corr), 1.0)
 
 
+@pytest.mark.slow
 def test_intervals_are_calibrated_over_noise_seeds(nominal):
     # z = (estimate - true) / std over independent noise draws has RMS 1 if the intervals are right
     z = []

@@ -20,7 +20,7 @@ from maglevsim.cli import main
 from maglevsim.monitoring import Record, estimate_double_integration
 from maglevsim.monitoring.score import score_bands
 
-EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "plugin_estimator.py"
+EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "plugin_estimator.py"
 
 BASE = """
 [run]

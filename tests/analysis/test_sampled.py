@@ -227,6 +227,7 @@ def test_analyze_cli_sampled_verdict(tmp_path, capsys, rate, code):
         assert printed.startswith("sampled closed loop STABLE")
 
 
+@pytest.mark.slow
 def test_analyze_with_the_sampled_model(tmp_path):
     """`analyze --model sampled` reports the digital loop's margins at the sampling instants, the
     same record as a continuous loop's; they equal the library's, and approach the continuous

@@ -243,7 +243,7 @@ def test_shipped_scenarios_are_package_data():
     data = Path(pkg.__file__).parent / "data"
     files = sorted(p.name for p in data.iterdir() if p.is_file())
     assert files == ["example.toml", "paper.toml"]
-    pyproject = tomllib.loads((Path(__file__).parents[1] / "pyproject.toml").read_text(encoding="utf-8"))
+    pyproject = tomllib.loads((Path(__file__).parents[2] / "pyproject.toml").read_text(encoding="utf-8"))
     globs = pyproject["tool"]["setuptools"]["package-data"]["maglevsim.scenario"]
     assert all(any(fnmatch.fnmatch(f"data/{f}", g) for g in globs) for f in files)
     assert (data / "example.toml").read_text(encoding="utf-8") == EXAMPLE

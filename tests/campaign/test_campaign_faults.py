@@ -25,9 +25,11 @@ from maglevsim.campaign import execute, store
 from maglevsim.cli import main
 from maglevsim.errors import CampaignError
 
+pytestmark = pytest.mark.slow          # real processes, signals and file systems: seconds each
+
 from test_campaign import BASE, assert_same_dataset, write_campaign
 
-SRC = str(Path(__file__).resolve().parents[1] / "src")
+SRC = str(Path(__file__).resolve().parents[2] / "src")
 
 FAULT_BASE = BASE.replace('duration = "1 s"', 'duration = "0.5 s"')
 FAULT_CAMPAIGN = """
@@ -85,6 +87,7 @@ def _writable_again(tmp_path):
 # has tried and failed, whatever the timing.
 BARRIER = """\
 import os, time
+
 _gate = os.environ.get("MAGLEVSIM_TEST_BARRIER")
 if _gate:
     open(os.path.join(_gate, f"arrived-{os.getpid()}"), "w").close()

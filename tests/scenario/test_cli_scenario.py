@@ -23,6 +23,7 @@ def write(tmp_path, text, name="s.toml"):
     return f
 
 
+@pytest.mark.slow
 def test_example_prints_parses_and_runs(tmp_path, capsys):
     assert main(["scenario", "--example"]) == 0
     text = capsys.readouterr().out

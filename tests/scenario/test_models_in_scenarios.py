@@ -22,6 +22,7 @@ height = "0.8 mm"
 """
 
 
+@pytest.mark.slow
 def test_run_scenario_model_equals_simulate_model_on_its_inputs():
     sc = Scenario.from_text(SHORT)
     run = run_scenario(sc, model="sampled")
@@ -35,6 +36,7 @@ def test_run_scenario_model_equals_simulate_model_on_its_inputs():
     assert 1e-6 * peak < diff < 0.2 * peak
 
 
+@pytest.mark.slow
 def test_paper_and_run_agree_under_a_model(tmp_path):
     (tmp_path / "paper.toml").write_text(PAPER)
     assert main(["run", str(tmp_path / "paper.toml"), "--out", str(tmp_path / "r"), "--model", "nonlinear",
@@ -47,6 +49,7 @@ def test_paper_and_run_agree_under_a_model(tmp_path):
     np.testing.assert_array_equal(a.to_numpy(), b.to_numpy())
 
 
+@pytest.mark.slow
 def test_compare_models_with_a_scenario(tmp_path):
     (tmp_path / "s.toml").write_text(SHORT)
     assert main(["compare-models", "--scenario", str(tmp_path / "s.toml"), "--out", str(tmp_path / "o"),
