@@ -25,9 +25,9 @@ from maglevsim.campaign import execute, store
 from maglevsim.cli import main
 from maglevsim.errors import CampaignError
 
-pytestmark = pytest.mark.slow          # real processes, signals and file systems: seconds each
-
 from test_campaign import BASE, assert_same_dataset, write_campaign
+
+pytestmark = pytest.mark.slow          # real processes, signals and file systems: seconds each
 
 SRC = str(Path(__file__).resolve().parents[2] / "src")
 
