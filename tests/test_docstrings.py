@@ -217,6 +217,6 @@ def test_the_check_finds_the_callables():
     names = {q for q, _ in CASES}
     # a function, a dataclass, a method and a command-line module's function are all among them
     assert {"maglevsim.simulation.core.simulate", "maglevsim.parameters.Parameters",
-            "maglevsim.guideway.RandomIrregularity.profile"} <= names
+            "maglevsim.guideway.roughness.RandomIrregularity.profile"} <= names
     assert any(q.startswith("maglevsim.cli.") for q in names)
     assert len(CASES) > 400

@@ -1,0 +1,113 @@
+"""The guideway: two rails, each a surface profile ``r(x)`` [m] along the track coordinate ``x`` [m].
+
+::
+
+    left  rail  (corners 1, 2)   r_left(x)
+    right rail  (corners 3, 4)   r_right(x)           x -->  (direction of travel)
+
+A positive ``r`` widens the gap (docs/model.md, "Moving over a guideway"), like the jump ``h`` of
+eq. 2: a joint of height ``H > 0`` is a step that widens the gap by ``H`` after it. Under an EMS
+vehicle, whose magnets sit below the rail, a rail that moves *down* narrows the gap: its ``r`` is
+negative.
+
+A :class:`Guideway` is a sum of components, each a frozen description from which ``r(x)`` is a
+pure function of ``x`` (the same ``x`` always gives the same value, whatever else is asked):
+
+- :class:`Joint`: one step with the cosine transition of eq. 19 over ``length``;
+- :class:`JointSeries`: regular girder joints, heights drawn from a seeded distribution;
+- :class:`Sag`: periodic girder sag, a half sine per span;
+- :class:`RandomIrregularity`: a seeded random profile with a given one-sided PSD
+  (:mod:`maglevsim.spectra`) over a wavelength band, rails independent or correlated;
+- :class:`MeasuredProfile`: a measured ``x, left, right`` table, interpolated linearly.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import os
+from dataclasses import dataclass, field
+from functools import cached_property
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import InputError
+from ..geometry import rail_flags
+from ..inputs import cosine_step
+from ..units import to_si, to_si_array
+from .common import _finite, _is_inf, _length, _lengths, _on_rails, _rails  # noqa: F401
+from .joints import FixedHeights, Joint, JointSeries, NormalHeights, UniformHeights
+from .measured import MeasuredProfile
+from .roughness import RandomIrregularity
+from .sag import Sag
+
+__all__ = [
+    "Joint", "NormalHeights", "UniformHeights", "FixedHeights", "JointSeries", "Sag", "RandomIrregularity",
+    "MeasuredProfile", "Guideway",
+]
+
+
+_COMPONENTS = (Joint, JointSeries, Sag, RandomIrregularity, MeasuredProfile)
+
+
+@dataclass(frozen=True)
+class Guideway:
+    """Two rails, the sum of ``components``.
+
+    Parameters
+    ----------
+    components : tuple of Joint, JointSeries, Sag, RandomIrregularity, MeasuredProfile
+    """
+
+    components: tuple = field(default_factory=tuple)
+
+    def __post_init__(self) -> None:
+        comps = tuple(self.components)
+        for c in comps:
+            if not isinstance(c, _COMPONENTS):
+                raise InputError(f"guideway: expected components of type {', '.join(t.__name__ for t in _COMPONENTS)}, "
+                                 f"got {type(c).__name__}")
+        object.__setattr__(self, "components", comps)
+
+    def profile(self, x: np.ndarray) -> np.ndarray:
+        """Both rails at ``x``.
+
+        Parameters
+        ----------
+        x : ndarray, shape (N,), [m]
+
+        Returns
+        -------
+        r : ndarray, shape (N, 2), [m]
+            Column 0 the left rail (corners 1, 2), column 1 the right rail (corners 3, 4).
+        """
+        x = to_si_array(x, "length", name="x", error=InputError)
+        if x.ndim != 1:
+            raise InputError(f"x: expected a 1-D array of positions, got shape {x.shape}")
+        r = np.zeros((x.size, 2))
+        for c in self.components:
+            r += c.profile(x)
+        return r
+
+    def joints(self, x_min: float = -math.inf, x_max: float = math.inf) -> list[Joint]:
+        """Every joint with ``x_min <= position <= x_max``, explicit and from series, by position.
+
+        Parameters
+        ----------
+        x_min, x_max : float, [m]
+
+        Returns
+        -------
+        list of Joint
+        """
+        x_min = to_si(x_min, "length", name="x_min", error=InputError) if not _is_inf(x_min) else x_min
+        x_max = to_si(x_max, "length", name="x_max", error=InputError) if not _is_inf(x_max) else x_max
+        out: list[Joint] = []
+        for c in self.components:
+            if isinstance(c, Joint):
+                if x_min <= c.position <= x_max:
+                    out.append(c)
+            elif isinstance(c, JointSeries):
+                out.extend(c.joints(x_min, x_max))
+        return sorted(out, key=lambda j: (j.position, j.rail))
