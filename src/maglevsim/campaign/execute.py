@@ -50,10 +50,12 @@ import numpy as np
 from ..errors import CampaignError
 from .spec import Campaign
 from .store import CampaignStore, write_error
+from .scheduler import _Dask, check_scheduler
+from .spool import _clear_spool, make_spool, read_outcomes, write_outcomes
 from .worker import Job, Outcome, Table, job_from_campaign, run_batch
 
 __all__ = ["run_campaign", "CampaignSummary", "RESTARTS", "MAX_SCENARIOS", "default_workers", "watch_parent",
-           "estimate_size", "check_scheduler", "make_spool", "write_outcomes", "read_outcomes"]
+           "estimate_size"]
 
 #: How many times a local pool whose worker died is started again before the run gives up.
 RESTARTS = 3
@@ -62,9 +64,6 @@ RESTARTS = 3
 CampaignProgress = Callable[[int, int, int], None]
 #: The most scenarios one dataset holds (its index alone is then about a gigabyte).
 MAX_SCENARIOS = 1_000_000
-
-#: Seconds to connect to a Dask scheduler, and for it to answer, before the run gives up.
-CONNECT_TIMEOUT = 3.0
 
 
 @dataclass(frozen=True)
@@ -194,95 +193,6 @@ def _worker_batch(indices, spool: str) -> str:
     return os.path.basename(path)
 
 
-def write_outcomes(file, outcomes: list[Outcome]) -> None:
-    """Write outcomes as arrays and JSON (``numpy.savez``): a format that cannot hold code.
-
-    Parameters
-    ----------
-    file : binary file
-    outcomes : list of Outcome
-    """
-    arrays, meta = {}, []
-    for k, o in enumerate(outcomes):
-        tables = {}
-        for name, table in o.tables.items():
-            for j, column in enumerate(table.columns):
-                arrays[f"{k}.{name}.{j}"] = column
-            tables[name] = {"names": list(table.names), "units": list(table.units)}
-        meta.append({"index": int(o.index), "status": o.status, "reason": o.reason,
-                     "drawn": {p: (v if isinstance(v, str) else float(v)) for p, v in o.drawn.items()},
-                     "seeds": {p: int(v) for p, v in o.seeds.items()}, "scenario": o.scenario, "tables": tables,
-                     "timings": {p: float(v) for p, v in o.timings.items()},
-                     "attributes": {p: (v if isinstance(v, str) else float(v)) for p, v in o.attributes.items()}})
-    arrays["meta"] = np.frombuffer(json.dumps(meta).encode("utf-8"), dtype=np.uint8)
-    np.savez(file, **arrays)
-
-
-def read_outcomes(path: str | os.PathLike) -> list[Outcome]:
-    """Read what :func:`write_outcomes` wrote (never unpickling: ``allow_pickle=False``).
-
-    Parameters
-    ----------
-    path : path
-
-    Raises
-    ------
-    CampaignError
-        The file is not such a file (it names the file).
-    """
-    try:
-        with np.load(path, allow_pickle=False) as z:
-            meta = json.loads(z["meta"].tobytes().decode("utf-8"))
-            out = []
-            for k, m in enumerate(meta):
-                tables = {name: Table(tuple(t["names"]), tuple(z[f"{k}.{name}.{j}"] for j in range(len(t["names"]))),
-                                      tuple(t["units"])) for name, t in m["tables"].items()}
-                out.append(Outcome(int(m["index"]), m["status"], m["reason"], m["drawn"], m["seeds"], m["scenario"],
-                                   tables, m["timings"], m.get("attributes", {})))
-            return out
-    except (OSError, ValueError, KeyError, TypeError, EOFError) as exc:
-        raise CampaignError(f"{path}: not a batch of outcomes written by a worker ({type(exc).__name__}: {exc}); "
-                            f"was the spool folder tampered with?") from None
-
-
-def make_spool(spool: Path) -> None:
-    """Create the spool folder private to this user, or empty the one a killed run of ours left.
-
-    Parameters
-    ----------
-    spool : Path
-
-    Raises
-    ------
-    CampaignError
-        ``spool`` exists and is not a folder of this user's that only this user can open
-        (anyone who can write there could hand the campaign files of their own).
-    """
-    try:
-        os.mkdir(spool, 0o700)
-        return
-    except FileExistsError:
-        pass
-    except OSError as exc:
-        raise write_error(spool, exc) from None
-    st = os.lstat(spool)
-    why = None
-    if not stat.S_ISDIR(st.st_mode):
-        why = "it is not a folder" + (" (a symbolic link)" if stat.S_ISLNK(st.st_mode) else "")
-    elif st.st_uid != os.getuid():
-        why = f"it belongs to user id {st.st_uid}, not to this user ({os.getuid()})"
-    elif st.st_mode & 0o077:
-        why = f"its mode {stat.S_IMODE(st.st_mode):04o} lets other users in (expected 0700)"
-    if why:
-        raise CampaignError(f"{spool}: refusing this spool folder of the campaign's workers: {why}; remove it (and "
-                            f"check who made it), then run again")
-    for entry in os.scandir(spool):                 # a killed run's batches: they were never committed
-        if entry.is_dir(follow_symlinks=False):
-            shutil.rmtree(entry.path, ignore_errors=True)
-        else:
-            os.unlink(entry.path)
-
-
 class _Local:
     """A pool of worker processes on this machine (forkserver: no inherited HDF5 handles or threads).
 
@@ -341,140 +251,6 @@ class _Spooled:
             path.unlink(missing_ok=True)
 
 
-class _Dask:
-    """The workers of a Dask distributed cluster."""
-
-    def __init__(self, job: Job, address: str):
-        try:
-            import distributed
-        except ImportError:                       # pragma: no cover (a dependency)
-            raise CampaignError("--scheduler needs the 'distributed' package") from None
-        self.distributed = distributed
-        self.address = address                   # checked by run_campaign (check_scheduler)
-        try:
-            self.client = distributed.Client(address, timeout=f"{3 * CONNECT_TIMEOUT:g}s", set_as_default=False)
-        except (OSError, TimeoutError, ValueError) as exc:
-            _close_failed_client(exc)
-            raise CampaignError(f"--scheduler {address}: cannot reach the Dask scheduler ({exc})") from None
-        try:
-            workers = self.client.scheduler_info(n_workers=-1)["workers"].values()
-            self.capacity = max(1, sum(int(w.get("nthreads", 1)) for w in workers))
-            self.job = self.client.scatter(job, broadcast=True, hash=False)
-        except BaseException:
-            self.client.close()
-            raise
-
-    def submit(self, indices):
-        return self.client.submit(run_batch, self.job, list(indices), pure=False)
-
-    def wait(self, futures):
-        with self.client.as_current():
-            done, _ = self.distributed.wait(futures, return_when="FIRST_COMPLETED")
-        return list(done)
-
-    def close(self, cancel: bool, futures=()) -> None:
-        try:
-            if cancel and futures:
-                self.client.cancel(list(futures))
-        finally:
-            self.client.close()
-
-
-def _close_failed_client(exc: BaseException) -> None:
-    """Close the half-made ``Client`` a failed constructor leaves (else its ``__del__`` prints at exit)."""
-    import distributed
-
-    tb = exc.__traceback__
-    while tb is not None:
-        obj = tb.tb_frame.f_locals.get("self")
-        if isinstance(obj, distributed.Client):
-            try:
-                obj.close()
-            except Exception:                          # noqa: BLE001 (it never started)
-                pass
-            return
-        tb = tb.tb_next
-
-
-_SCHEMES = ("tcp", "tls", "ws", "wss")
-
-
-def check_scheduler(address: str) -> None:
-    """Check a Dask scheduler's address before connecting, failing within seconds with one line.
-
-    The address must be ``scheme://host:port`` (scheme ``tcp``, ``tls``, ``ws`` or ``wss``; a bare
-    ``host:port`` is ``tcp``; ``inproc://`` addresses are this process's own) with a host that
-    resolves and a port in 1-65535; something must accept a connection there within
-    :data:`CONNECT_TIMEOUT` seconds, and for ``tcp``, answer as a Dask scheduler.
-
-    Parameters
-    ----------
-    address : str
-
-    Raises
-    ------
-    CampaignError
-        Naming ``--scheduler``, the address, and what is wrong.
-    """
-    import socket
-    from urllib.parse import urlsplit
-
-    def fail(why: str) -> CampaignError:
-        return CampaignError(f"--scheduler {address}: {why}")
-
-    if not isinstance(address, str) or not address.strip():
-        raise fail("expected the address of a Dask scheduler, such as tcp://host:8786")
-    if address.startswith("inproc://"):
-        return
-    parts = urlsplit(address if "://" in address else f"tcp://{address}")
-    if parts.scheme not in _SCHEMES:
-        raise fail(f"unknown protocol {parts.scheme!r}; expected tcp://host:port (or tls://, ws://, wss://)")
-    try:
-        port = parts.port
-    except ValueError:
-        port = -1
-    host = parts.hostname
-    if not host or any(c.isspace() for c in parts.netloc) or parts.path not in ("", "/") or parts.query:
-        raise fail("expected scheme://host:port, such as tcp://10.0.0.5:8786")
-    if port is None or not 1 <= port <= 65535:
-        raise fail("expected a port number 1-65535 after the host, such as tcp://10.0.0.5:8786")
-    try:
-        socket.getaddrinfo(host, port, type=socket.SOCK_STREAM)
-    except (socket.gaierror, UnicodeError) as exc:
-        raise fail(f"unknown host {host!r} ({getattr(exc, 'strerror', None) or exc})") from None
-    try:
-        socket.create_connection((host, port), timeout=CONNECT_TIMEOUT).close()
-    except OSError as exc:
-        why = "no answer" if isinstance(exc, TimeoutError) else (exc.strerror or str(exc))
-        raise fail(f"cannot reach the Dask scheduler ({why} within {CONNECT_TIMEOUT:g} s)") from None
-    if parts.scheme == "tcp":
-        _identify(address if "://" in address else f"tcp://{address}", fail)
-
-
-def _identify(address: str, fail) -> None:
-    """Ask what listens at ``address``: a Dask scheduler answers ``identity`` with ``type = Scheduler``."""
-    import asyncio
-
-    from distributed.comm import connect
-
-    async def ask():
-        comm = await connect(address, timeout=CONNECT_TIMEOUT)
-        try:
-            await comm.write({"op": "identity", "reply": True})
-            return await comm.read()
-        finally:
-            comm.abort()
-
-    try:
-        reply = asyncio.run(asyncio.wait_for(ask(), 2 * CONNECT_TIMEOUT))
-    except (OSError, asyncio.TimeoutError, TimeoutError, ValueError, TypeError) as exc:
-        raise fail(f"something listens there but does not answer as a Dask scheduler within "
-                   f"{2 * CONNECT_TIMEOUT:g} s ({type(exc).__name__}{': ' + str(exc) if str(exc) else ''})") from None
-    if not (isinstance(reply, dict) and reply.get("type") == "Scheduler"):
-        raise fail(f"answers, but not as a Dask scheduler (it says it is {reply.get('type') if isinstance(reply, dict) else reply!r})")
-
-
-# -- the run ----------------------------------------------------------------------------------------
 def _batches(pending: list[int], capacity: int, batch: int | None) -> list[list[int]]:
     if batch is None:
         batch = max(1, min(16, len(pending) // (4 * capacity)))
@@ -548,16 +324,6 @@ def _check_size(campaign: Campaign, out: Path, todo: int, new: bool) -> None:
                             f"the disk of {folder} has {_size(free)} free; free space, write to another disk, split "
                             f"the campaign (fewer scenarios each), or record less (a shorter run.duration, a lower "
                             f"noise.logging_rate)")
-
-
-def _clear_spool(spool: Path) -> None:
-    """Remove the spool a killed run of this user left (any other is left alone, for :func:`make_spool` to refuse)."""
-    try:
-        st = os.lstat(spool)
-    except FileNotFoundError:
-        return
-    if stat.S_ISDIR(st.st_mode) and st.st_uid == os.getuid() and not st.st_mode & 0o077:
-        shutil.rmtree(spool, ignore_errors=True)
 
 
 def run_campaign(campaign: Campaign, out: str | os.PathLike, *, workers: int | None = None,
