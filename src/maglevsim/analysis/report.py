@@ -30,6 +30,7 @@ from ..loop import closed_loop
 from ..parameters import PARAMETER_SPEC, Parameters
 from ..plots import save_figure
 from ..units import to_si, to_si_array
+from ..texttable import text_table as _table
 from .figures import contact_risk_figure, loop_bode, mode_map, sensitivity_figure, sweep_figure, transmissibility_figure
 from .frequency import Evaluator
 from .loops import LOOPS, loop_transfer
@@ -268,12 +269,6 @@ _MARGIN_HEAD = ("loop", "GM+ [dB]", "GM- [dB]", "PM [deg]", "f_gc [Hz]", "f_pc [
                 "disk GM [dB]", "disk PM [deg]")
 _SWEEP_HEAD = ("case", "v [m/s]", "max|g| [mm]", "min gap [mm]", "max|a| [m/s^2]", "Wk MTVV [m/s^2]",
                "Wk VDV [m/s^1.75]", "max joint [mm]")
-
-
-def _table(head: Sequence[str], rows: Sequence[Sequence[str]]) -> str:
-    widths = [max(len(h), *(len(r[i]) for r in rows)) if rows else len(h) for i, h in enumerate(head)]
-    line = lambda cells: "  ".join(c.rjust(w) if i else c.ljust(w) for i, (c, w) in enumerate(zip(cells, widths)))
-    return "\n".join([line(head), "-" * (sum(widths) + 2 * (len(widths) - 1))] + [line(r) for r in rows])
 
 
 def _linear_verdict(a: Analysis) -> str:

@@ -3,7 +3,7 @@ shown as notes, and the one progress bar (tqdm on stderr).
 
 The library stays silent: its long-running functions take a ``progress(done, total)`` callback
 and only the command line passes one (:func:`progress_bar`); its warnings are printed here, as
-one-line notes (:class:`notes`).
+one-line notes and warnings (:func:`warnings_as_lines`).
 """
 
 from __future__ import annotations
@@ -17,7 +17,7 @@ from ..errors import MaglevError, RangeWarning
 from ..ranges import HEIGHT_MAX, SPEED_MAX
 from ..units import parse_quantity
 
-__all__ = ["CliError", "quantity", "speed", "height", "positive", "load_params", "names", "notes", "warnings_as_lines",
+__all__ = ["CliError", "quantity", "speed", "height", "positive", "load_params", "names", "warnings_as_lines",
            "check_out_folder", "progress_bar"]
 
 
@@ -155,50 +155,14 @@ def names(option: str, text: str | None) -> list[str] | None:
     return out
 
 
-class notes:
-    """Print the library's warnings (an unphysical magnet, ...) as one-line notes on stderr.
-
-    A context manager: the warnings raised inside are caught, and each distinct message is
-    written once on a normal exit as ``maglevsim COMMAND: note: ...`` (on an error, nothing: the
-    command's one line is its error).
-
-    Parameters
-    ----------
-    command : str
-        The command's name, put in front of each note.
-    """
-
-    def __init__(self, command: str):
-        self.command = command
-
-    def __enter__(self):
-        self._cm = warnings.catch_warnings(record=True)
-        self._caught = self._cm.__enter__()
-        warnings.simplefilter("always")
-        return self
-
-    def __exit__(self, *exc):
-        self._cm.__exit__(*exc)
-        if exc[0] is not None:                             # a command that fails prints only its error
-            return False
-        seen = set()
-        for w in self._caught:
-            if issubclass(w.category, RangeWarning):      # printed as a warning by warnings_as_lines
-                warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
-                continue
-            text = str(w.message).replace("\n", " ")
-            if text not in seen:
-                seen.add(text)
-                sys.stderr.write(f"maglevsim {self.command}: note: {text}\n")
-        return False
-
-
 @contextmanager
 def warnings_as_lines(command: str) -> Iterator[None]:
-    """Print the library's :class:`~maglevsim.errors.RangeWarning` as one line each on stderr.
+    """Print the library's warnings as one line each on stderr, when the command finishes.
 
-    ``maglevsim COMMAND: warning: ...``, each distinct message once, when the command finishes
-    (a command that fails prints only its error). Other warnings pass through unchanged.
+    A :class:`~maglevsim.errors.RangeWarning` (outside the linear model's validity) as
+    ``maglevsim COMMAND: warning: ...``, any other (an unphysical magnet, an identifiability
+    note, ...) as ``maglevsim COMMAND: note: ...``; each distinct message once. A command that
+    fails prints only its error.
 
     Parameters
     ----------
@@ -210,13 +174,11 @@ def warnings_as_lines(command: str) -> Iterator[None]:
         yield
     seen = set()
     for w in caught:
-        if issubclass(w.category, RangeWarning):
-            text = str(w.message).replace("\n", " ")
-            if text not in seen:
-                seen.add(text)
-                sys.stderr.write(f"maglevsim {command}: warning: {text}\n")
-        else:
-            warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+        text = str(w.message).replace("\n", " ")
+        kind = "warning" if issubclass(w.category, RangeWarning) else "note"
+        if (kind, text) not in seen:
+            seen.add((kind, text))
+            sys.stderr.write(f"maglevsim {command}: {kind}: {text}\n")
 
 
 @contextmanager

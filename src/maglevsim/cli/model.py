@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from .common import CliError, check_out_folder, height, load_params, notes, positive, quantity, speed
+from .common import CliError, check_out_folder, height, load_params, positive, quantity, speed
 
 __all__ = ["cmd_paper", "cmd_params", "cmd_analyze", "cmd_compare_models", "MAX_SWEEP_SPEEDS"]
 
@@ -40,8 +40,7 @@ def cmd_paper(args) -> int:
     else:
         from ..fidelity import events_table
 
-        with notes(args.command):
-            result = run_scenario(scenario, model=args.model).result
+        result = run_scenario(scenario, model=args.model).result
         note += f", model {args.model}"
         print(f"contact: {events_table(result.events)}")
     from ..io import output_folder
@@ -217,7 +216,7 @@ def cmd_compare_models(args) -> int:
                 raise CliError(f"--heights: expected jump heights > 0 such as '0.5 mm,1 mm', got {args.heights!r}")
     from ..io import output_folder
 
-    with notes(args.command), output_folder(args.out, "compare-models", label="--out"):
+    with output_folder(args.out, "compare-models", label="--out"):
         report = compare_models(params, args.out, models=models, options=options, joint=joint, heights=heights,
                                 scenario=scenario)
     second = f"scenario {args.scenario}" if scenario is not None else f"joint {joint.height * 1e3:g} mm at {joint.speed:g} m/s"

@@ -78,10 +78,7 @@ def cmd_score(args) -> int:
     from ..monitoring.score import score_dir, write_score
 
     tol = positive("--tolerance", "length", args.tolerance) if args.tolerance is not None else 0.1
-    from .common import notes
-
-    with notes(args.command):
-        score = score_dir(args.dir, args.truth, tol)
+    score = score_dir(args.dir, args.truth, tol)
     write_score(score, Path(args.dir) / "score.json")
     d = score.to_dict()
     fmt = lambda v, s=1.0, u="": "n/a" if v is None else f"{v * s:.4g}{u}"  # noqa: E731

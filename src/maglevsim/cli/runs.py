@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import sys
 
-from .common import CliError, check_out_folder, notes, progress_bar
+from .common import CliError, check_out_folder, progress_bar
 
 __all__ = ["cmd_run", "cmd_scenario", "PROGRESS_SAMPLES"]
 
@@ -37,8 +37,7 @@ def cmd_run(args) -> int:
     else:
         from ..fidelity import events_table
 
-        with notes(args.command):
-            run = run_scenario(scenario, model=args.model)
+        run = run_scenario(scenario, model=args.model)
         print(f"model {model}; contact: {events_table(run.result.events)}")
     written = write_run(run, args.out, format=args.format, plots=not args.no_plots)
     x = run.inputs.x_front

@@ -15,6 +15,7 @@ from .. import __version__
 from ..html import html_figure, html_page, html_table
 from ..io import atomic_write_text, output_folder, staged
 from ..simulation import Result
+from ..texttable import text_table as _table
 from .compare import Validation
 
 __all__ = ["FIGURES", "validation_summary", "write_validation"]
@@ -38,12 +39,6 @@ def _rows(v: Validation) -> list[tuple[str, ...]]:
         rows.append((n, "n/a" if not math.isfinite(f.fit_percent) else f"{f.fit_percent:.2f}", fmt(f.rms_error),
                      fmt(f.peak_error), fmt(f.final_error), fmt(f.offset), unit))
     return rows
-
-
-def _table(head: Sequence[str], rows: Sequence[Sequence[str]]) -> str:
-    widths = [max(len(h), *(len(r[i]) for r in rows)) if rows else len(h) for i, h in enumerate(head)]
-    line = lambda cells: "  ".join(c.rjust(w) if i else c.ljust(w) for i, (c, w) in enumerate(zip(cells, widths)))  # noqa: E731
-    return "\n".join([line(head), "-" * (sum(widths) + 2 * (len(widths) - 1))] + [line(r) for r in rows])
 
 
 def validation_summary(v: Validation) -> str:
