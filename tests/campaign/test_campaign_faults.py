@@ -534,7 +534,10 @@ def test_a_real_full_disk_names_the_dataset_and_the_run_resumes(fault_reference,
             run_campaign(load_campaign(c), out, workers=2, batch=1)
         message = str(info.value)
         assert message.startswith(f"{out}: cannot write (the disk is full") and "finished scenarios are kept" in message
-        assert shutil.disk_usage(disk).free < store.CampaignStore.MARGIN + 300_000
+        # stopped near the margin: within a few scenarios' bytes of it (a scenario here is ~100 kB; HDF5's
+        # free-space reuse makes the last step vary, so five of them, not one)
+        per_scenario = ref.stat().st_size / summary.total
+        assert shutil.disk_usage(disk).free < store.CampaignStore.MARGIN + max(300_000, 5 * per_scenario)
         subprocess.run(["mount", "-o", "remount,size=20m", str(disk)], check=True)
         again = run_campaign(load_campaign(c), out, workers=1)
         assert 0 < again.ran < summary.total
