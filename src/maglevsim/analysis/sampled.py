@@ -23,7 +23,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import InputError
-from ..fidelity.sampled import DiscreteSystem, discrete_pd, discrete_plant
+from ..fidelity.digital import DiscreteSystem, discrete_pd, discrete_plant
 from ..parameters import Parameters
 from .loops import LOOPS, MODAL_LOOPS, modal_basis
 from .margins import LoopMargins, loop_margins

@@ -20,7 +20,7 @@ from .model import simulate_model
 from .nonlinear import IntegrationError
 from .options import DISCRETIZATIONS, MODELS, ModelOptions
 from .result import FidelityResult, events_table
-from .sampled import DiscretePD, DiscreteSystem, discrete_pd, discrete_plant, sampled_plant
+from .digital import DiscretePD, DiscreteSystem, discrete_pd, discrete_plant, sampled_plant
 
 __all__ = [
     "simulate_model", "MODELS", "DISCRETIZATIONS", "ModelOptions", "FidelityResult", "ContactEvent", "events_table",

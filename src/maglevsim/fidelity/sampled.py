@@ -26,147 +26,35 @@ order in the sub-step (BENCHMARKS.md). ``method="reference"`` is the previous st
 exponential per distinct piece length (cached) and the implicit trapezoidal rule per piece
 (1.7e-5 on the same case).
 
-The loop at the sampling instants: :func:`discrete_plant` is the continuous part seen from the
-held commands ``u_k`` to the samples ``s_k``, :func:`discrete_pd` the controller; their loops
-broken for margins, the closed loop and the margins are in :mod:`maglevsim.analysis.sampled`.
+The continuous part (:func:`~.digital.sampled_plant`) and the controller's difference equation
+(:func:`~.digital.discrete_pd`) are in :mod:`.digital`, with the loop at the sampling instants.
 """
+
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 from typing import Sequence
 
 import numpy as np
-import scipy.signal
 import threadpoolctl
 
-from ..blocks import amplifier, anti_aliasing_filter, body, pd_controller
-from ..errors import InputError, ParameterError
+from ..errors import InputError
 from ..loop import OUTPUTS, output_units
 from ..parameters import Parameters
-from ..system import LinearSystem, connect, series_names
+from ..system import LinearSystem, series_names
 from .common import GapWatch, prepare_inputs
+from .digital import DiscretePD, discrete_pd, sampled_plant
 from .limits import Remainder
 from .magnet import MagnetLaw
-from .options import DISCRETIZATIONS, ModelOptions
+from .options import ModelOptions
 from .result import FidelityResult
 from .nonlinear import check_initial
 from .stepping import PieceStepper, SampledSpec, equilibrium, exponential_run
 
-__all__ = ["sampled_plant", "DiscretePD", "discrete_pd", "simulate_sampled", "DiscreteSystem", "discrete_plant"]
-
-_SCIPY_METHOD = {"tustin": "bilinear", "zoh": "zoh", "forward": "euler", "backward": "backward_diff"}
+__all__ = ["simulate_sampled"]
 
 
-def sampled_plant(p: Parameters) -> LinearSystem:
-    """The continuous part of the sampled loop: amplifiers, body and anti-aliasing filters.
-
-    Inputs ``h1..h4`` [m] (under the magnets), ``hs1..hs4`` [m] (under the sensors), ``u1..u4``
-    [V] (the held command). Outputs ``c, g, i, s, a`` (corners 1..4) and ``z, phi, theta``, where
-    ``s`` [V] is the filter's output (eq. 12), the signal the converter samples.
-
-    Parameters
-    ----------
-    p : Parameters
-
-    Returns
-    -------
-    LinearSystem
-    """
-    blocks = ([body(p)] + [amplifier(p, k) for k in range(1, 5)] + [anti_aliasing_filter(p, k) for k in range(1, 5)])
-    outs = series_names("c") + series_names("g") + series_names("i") + series_names("sf") + series_names("a") \
-        + ("z", "phi", "theta")
-    raw = connect(blocks, series_names("h") + series_names("hs") + series_names("u"), outs, name="sampled plant")
-    names = tuple("s" + o[2:] if o.startswith("sf") else o for o in raw.outputs)
-    units = {("s" + k[2:] if k.startswith("sf") else k): v for k, v in raw.units.items()}
-    return LinearSystem(raw.A, raw.B, raw.C, raw.D, raw.inputs, names, raw.states, units, raw.input_units)
-
-
-@dataclass(frozen=True)
-class DiscretePD:
-    """The PD controller of eq. 17 as a difference equation, one per corner (SISO).
-
-    ``x[k+1] = a x[k] + b s[k]``, ``u[k] = c x[k] + d s[k]`` with ``s`` [V] the sample and ``u`` [V]
-    the command, sign ``u = +G_PD s`` (docs/model.md).
-
-    Parameters
-    ----------
-    a, b, c, d : float
-        The scalar difference equation's coefficients (``a`` [-], ``d`` [V/V]).
-    dt : float, [s]
-        Sampling period.
-    method : str
-    """
-
-    a: float
-    b: float
-    c: float
-    d: float
-    dt: float
-    method: str
-
-    def freqresp(self, f_hz: np.ndarray) -> np.ndarray:
-        """``G_d(e^{j 2 pi f dt})``, shape like ``f_hz``, complex.
-
-        Parameters
-        ----------
-        f_hz : ndarray, any shape, [Hz]
-
-        Returns
-        -------
-        ndarray, complex, shape of ``f_hz``, [V/V]
-        """
-        z = np.exp(1j * 2 * np.pi * np.asarray(f_hz, dtype=float) * self.dt)
-        return self.d + self.c * self.b / (z - self.a)
-
-
-def discrete_pd(p: Parameters, sample_rate: float = 1820.0, method: str = "tustin") -> DiscretePD:
-    """Discretize the PD controller (eq. 17) at ``sample_rate`` [Hz].
-
-    ``"tustin"``, ``"zoh"``, ``"forward"``, ``"backward"``: scipy's ``cont2discrete`` (bilinear,
-    zoh, euler, backward_diff) of the realization of :func:`maglevsim.blocks.pd_controller`.
-    ``"matched"``: pole and zero mapped by ``z = exp(s T)``, gain matched at DC (at Nyquist if
-    ``K_p = 0`` puts the zero at DC).
-
-    Parameters
-    ----------
-    p : Parameters
-        Its ``K_p`` [V/V], ``K_D`` [V s/V] and ``tau_D`` [s] are used.
-    sample_rate : float, [Hz]
-    method : {"tustin", "zoh", "forward", "backward", "matched"}
-
-    Returns
-    -------
-    DiscretePD
-
-    Raises
-    ------
-    ParameterError
-        An unknown ``method`` (named as ``discretization``) or a rate that is not finite and > 0.
-    """
-    if method not in DISCRETIZATIONS:
-        raise ParameterError(f"discretization: expected one of {', '.join(DISCRETIZATIONS)}, got {method!r}")
-    if not (sample_rate > 0 and math.isfinite(sample_rate)):
-        raise ParameterError(f"sample_rate: expected a rate > 0 Hz, got {sample_rate!r}")
-    T = 1.0 / sample_rate
-    if method == "matched":
-        zp = math.exp(-T / p.tau_D)
-        s_zero = -p.K_p / (p.K_p * p.tau_D + p.K_D)             # G_PD = ((K_p tau_D + K_D) s + K_p) / (tau_D s + 1)
-        zz = math.exp(s_zero * T)
-        if p.K_p != 0:
-            k = p.K_p * (1 - zp) / (1 - zz)                     # G_d(1) = G_PD(0) = K_p
-        else:
-            k = (p.K_D / p.tau_D) * (-1 - zp) / (-1 - zz)       # G_d(-1) = G_PD(inf)
-        return DiscretePD(zp, 1.0, k * (zp - zz), k, T, method)
-    pd = pd_controller(p, 1, 1.0)
-    Ad, Bd, Cd, Dd, _ = scipy.signal.cont2discrete((pd.A, pd.B, pd.C, pd.D), T, method=_SCIPY_METHOD[method])
-    return DiscretePD(float(Ad[0, 0]), float(Bd[0, 0]), float(Cd[0, 0]), float(Dd[0, 0]), T, method)
-
-
-# ----------------------------------------------------------------------------------------------
-# simulation
-# ----------------------------------------------------------------------------------------------
 def _schedule(t: np.ndarray, T: float, tau: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Event times, kinds (0 sample, 1 command change, 2 output) and indices, in processing order."""
     t0, t_end = t[0], t[-1]
@@ -396,102 +284,3 @@ def _sampled_exponential(plant: LinearSystem, rem: Remainder, pd: DiscretePD, p:
     return FidelityResult(t[:M], y, names, {o: units[o] for o in names}, x_final, model, tuple(events), stopped, info)
 
 
-# ----------------------------------------------------------------------------------------------
-# the plant at the sampling instants
-# ----------------------------------------------------------------------------------------------
-@dataclass(frozen=True, eq=False)
-class DiscreteSystem:
-    """``x[k+1] = A x[k] + B r[k]``, ``y[k] = C x[k] + D r[k]`` with sampling period ``dt``.
-
-    Its frequency response and margins: :class:`maglevsim.analysis.DiscreteEvaluator`,
-    :func:`maglevsim.analysis.loop_margins`.
-
-    Parameters
-    ----------
-    A : ndarray, shape (n, n)
-    B : ndarray, shape (n, m)
-    C : ndarray, shape (p, n)
-    D : ndarray, shape (p, m)
-    dt : float, [s]
-    """
-
-    A: np.ndarray
-    B: np.ndarray
-    C: np.ndarray
-    D: np.ndarray
-    dt: float
-
-    def poles(self) -> np.ndarray:
-        """Eigenvalues of ``A`` (stable inside the unit circle)."""
-        return np.linalg.eigvals(self.A)
-
-    def to_control(self):
-        """The same system as a discrete-time python-control ``StateSpace``."""
-        import control
-
-        return control.ss(self.A, self.B, self.C, self.D, self.dt)
-
-
-def discrete_plant(p: Parameters, sample_rate: float = 1820.0) -> DiscreteSystem:
-    """The continuous part seen at the sampling instants: commands ``u_k`` in, samples ``s_k`` out.
-
-    The command computed at ``t_k`` acts from ``t_k + tau_s`` to ``t_k+1 + tau_s`` (zero-order
-    hold with an exact delay). With ``tau_s = d T + e`` (``0 <= e < T``), over one period the
-    plant sees the command of ``d + 1`` samples ago until ``t_k + e`` and that of ``d`` samples
-    ago after it::
-
-        x[k+1] = Phi x[k] + (Gamma(T) - Gamma(T - e)) u[k-d-1] + Gamma(T - e) u[k-d]
-
-    ``Gamma(l) = int_0^l exp(A r) dr B`` (Van Loan). The past commands are states (a delay line).
-
-    Parameters
-    ----------
-    p : Parameters
-        The vehicle (its ``tau_s`` is the delay).
-    sample_rate : float, [Hz]
-        Rate of the digital controller.
-
-    Returns
-    -------
-    DiscreteSystem
-        Inputs ``u1..u4`` [V], outputs ``s1..s4`` [V]; states: the plant's 18, then ``4 (d + 1)``
-        registers ``u[k-1], ..., u[k-d-1]``.
-    """
-    import scipy.linalg
-
-    if not (sample_rate > 0 and math.isfinite(sample_rate)):
-        raise ParameterError(f"sample_rate: expected a rate > 0 Hz, got {sample_rate!r}")
-    T = 1.0 / sample_rate
-    plant = sampled_plant(p).select(series_names("u"), series_names("s"))
-    Ap, Bp, Cp = plant.A, plant.B, plant.C
-    if np.any(plant.D != 0):
-        raise InputError("sampled plant: the filter output must not feed through from the command")
-    n, m = Bp.shape
-
-    def phi_gamma(length):
-        M = np.zeros((n + m, n + m))
-        M[:n, :n] = Ap * length
-        M[:n, n:] = Bp * length
-        E = scipy.linalg.expm(M)
-        return E[:n, :n], E[:n, n:]
-
-    d = int(math.floor(p.tau_s / T + 1e-12))
-    frac = max(p.tau_s - d * T, 0.0)
-    Phi, gam_T = phi_gamma(T)
-    gam_rest = phi_gamma(T - frac)[1]
-    B_old, B_new = gam_T - gam_rest, gam_rest
-    nd = m * (d + 1)
-    A = np.zeros((n + nd, n + nd))
-    B = np.zeros((n + nd, m))
-    reg = lambda j: slice(n + m * j, n + m * (j + 1))          # noqa: E731  register u[k-1-j]
-    A[:n, :n] = Phi
-    A[:n, reg(d)] += B_old
-    if d == 0:
-        B[:n] += B_new
-    else:
-        A[:n, reg(d - 1)] += B_new
-    B[reg(0)] = np.eye(m)
-    for j in range(1, d + 1):
-        A[reg(j), reg(j - 1)] = np.eye(m)
-    C = np.hstack([Cp, np.zeros((m, nd))])
-    return DiscreteSystem(A, B, C, np.zeros((m, m)), T)

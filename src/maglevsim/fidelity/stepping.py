@@ -160,7 +160,7 @@ class SampledSpec:
     Ds : ndarray, shape (4, mw)
         ... and from the guideway inputs.
     pd : tuple of 4 float
-        ``(a, b, c, d)`` of :class:`~maglevsim.fidelity.sampled.DiscretePD`.
+        ``(a, b, c, d)`` of :class:`~maglevsim.fidelity.digital.DiscretePD`.
     eps : float, [s]
         Events closer than this are simultaneous (samples, then changes, then outputs).
     """
