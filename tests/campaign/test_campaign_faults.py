@@ -22,6 +22,7 @@ import pytest
 
 from maglevsim.campaign import load_campaign, recover_store, run_campaign, score_campaign
 from maglevsim.campaign import execute, store
+from maglevsim.campaign import spool as spool_format
 from maglevsim.cli import main
 from maglevsim.errors import CampaignError
 
@@ -326,7 +327,7 @@ def test_planted_pickles_are_never_loaded(fault_reference, tmp_path):
     pickled = tmp_path / "batch-0-evil.npz"
     pickled.write_bytes(pickle.dumps([_Evil(marker)]))
     with pytest.raises(CampaignError, match="not a batch of outcomes"):
-        execute.read_outcomes(pickled)
+        spool_format.read_outcomes(pickled)
     in_npz = tmp_path / "batch-1-evil.npz"
     meta = json.dumps([{"index": 0, "status": "ok", "reason": "", "drawn": {}, "seeds": {}, "scenario": "",
                         "tables": {"measured": {"names": ["t"], "units": ["s"]}}, "timings": {}}])
@@ -334,7 +335,7 @@ def test_planted_pickles_are_never_loaded(fault_reference, tmp_path):
         np.savez(f, meta=np.frombuffer(meta.encode(), dtype=np.uint8),
                  **{"0.measured.0": np.array([_Evil(marker)], dtype=object)})
     with pytest.raises(CampaignError, match="not a batch of outcomes"):
-        execute.read_outcomes(in_npz)
+        spool_format.read_outcomes(in_npz)
     assert not marker.exists()
     pickle.loads(pickled.read_bytes())                   # the check above can fail: unpickled, it runs
     assert marker.exists()
@@ -358,8 +359,8 @@ def test_outcomes_round_trip_through_the_spool_format(fault_reference, tmp_path)
     outcomes = [run_one(job, i) for i in range(4)]
     assert {o.status for o in outcomes} == {"ok", "failed"}
     with open(tmp_path / "b.npz", "wb") as f:
-        execute.write_outcomes(f, outcomes)
-    back = execute.read_outcomes(tmp_path / "b.npz")
+        spool_format.write_outcomes(f, outcomes)
+    back = spool_format.read_outcomes(tmp_path / "b.npz")
     for a, b in zip(outcomes, back):
         assert (a.index, a.status, a.reason, a.drawn, a.seeds, a.scenario) == \
             (b.index, b.status, b.reason, b.drawn, b.seeds, b.scenario)

@@ -243,7 +243,7 @@ def _score_one(task: dict) -> list[dict]:
 def _init_scorer(parent: int) -> None:
     import threadpoolctl
 
-    from .execute import watch_parent
+    from .local import watch_parent
 
     watch_parent(parent)
     global _LIMITS
@@ -321,7 +321,7 @@ def score_campaign_methods(path: str | os.PathLike, methods, *, params: str | Pa
         One per method, in order.
     """
     from ..monitoring.plugins import FunctionMethod, resolve_method
-    from .execute import default_workers
+    from .local import default_workers
 
     resolved = []
     for m in methods:

@@ -2,29 +2,17 @@
 
 from __future__ import annotations
 
-import concurrent.futures as cf
 import json
-import math
-import multiprocessing
 import os
-import select
 import shutil
-import signal
 import stat
-import tempfile
-import threading
-import time
 from pathlib import Path
-from collections import deque
-from dataclasses import dataclass
-from typing import Callable
 
 import numpy as np
 
 from ..errors import CampaignError
-from .spec import Campaign
-from .store import CampaignStore, write_error
-from .worker import Job, Outcome, Table, job_from_campaign, run_batch
+from .store import write_error
+from .worker import Outcome, Table
 
 
 __all__ = ["write_outcomes", "read_outcomes", "make_spool"]
