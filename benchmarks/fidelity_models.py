@@ -23,7 +23,7 @@ import scipy.signal
 
 import maglevsim as ms
 from maglevsim.fidelity import UnphysicalMagnetWarning, magnet_law, simulate_model
-from maglevsim.paper import PaperRun
+from maglevsim.scenario import paper_scenario
 
 warnings.simplefilter("ignore", UnphysicalMagnetWarning)
 
@@ -52,9 +52,8 @@ def machine() -> str:
 
 def main() -> int:
     p = ms.Parameters.paper()
-    run = PaperRun()
-    t = run.time()
-    h = ms.jump(t, run.corner, run.height, run.start, run.speed, run.length)
+    inp = paper_scenario().inputs()
+    t, h = inp.t, inp.h
     loop = ms.closed_loop(p)
     rows = [("maglevsim.simulate (peer)", timed(lambda: ms.simulate(loop, t, h), 5)),
             ("scipy.signal.lsim (peer)", timed(lambda: scipy.signal.lsim((loop.A, loop.B, loop.C, loop.D), h, t), 3))]

@@ -65,3 +65,31 @@ def test_run_rejects_an_unknown_model(tmp_path, capsys):
         main(["run", str(tmp_path / "s.toml"), "--out", str(tmp_path / "o"), "--model", "quantum"])
     assert info.value.code == 2
     assert "--model" in capsys.readouterr().err
+
+
+def test_compare_models_runs_a_vehicle_off_its_design_point_as_run_does(tmp_path):
+    """compare-models --scenario of a vehicle 10 % heavier than its magnets' design: each model's
+    peak and final clearance and current are those `run --model M` gives for that scenario, and
+    differ from the on-design vehicle's (the design mass is not dropped)."""
+    heavy = SHORT + '\n[vehicle]\nm = "165 kg"\ndesign_mass = "150 kg"\n'
+    (tmp_path / "s.toml").write_text(heavy)
+    models = ("linear", "nonlinear")
+    assert main(["compare-models", "--scenario", str(tmp_path / "s.toml"), "--out", str(tmp_path / "o"),
+                 "--models", ",".join(models), "--heights", "off"]) == 0
+    rows = pd.read_csv(tmp_path / "o" / "comparison.csv")
+    rows = rows[rows["case"] == "scenario"].set_index(["model", "channel"])
+    sc = Scenario.from_toml(tmp_path / "s.toml")
+    on_design = Scenario.from_text(SHORT + '\n[vehicle]\nm = "165 kg"\n')
+    for model in models:
+        run = run_scenario(sc, model=model).result
+        other = run_scenario(on_design, model=model).result
+        for prefix, scale in (("c", 1e3), ("i", 1.0)):
+            for k in range(1, 5):
+                name = f"{prefix}{k}"
+                y = run[name]
+                j = int(np.argmax(np.abs(y)))
+                np.testing.assert_allclose(rows.loc[(model, name), "peak"], scale * y[j], rtol=1e-9, atol=1e-12)
+                np.testing.assert_allclose(rows.loc[(model, name), "final"], scale * y[-1], rtol=1e-9, atol=1e-12)
+        # the moved operating point (K_z, K_i; the nonlinear magnet's static load) is not the
+        # on-design vehicle's: the currents differ by more than the models' accuracy
+        assert np.max(np.abs(run["i1"] - other["i1"])) > 1e-4 * np.max(np.abs(other["i1"]))

@@ -2,7 +2,8 @@
 
 Two cases, both from rest:
 
-- the paper's run (:class:`maglevsim.paper.PaperRun`: 1 mm at corner 2 from 2.5 s, 0.2 m/s);
+- the paper's run (the scenario :func:`maglevsim.scenario.paper_scenario`, the package's
+  ``paper.toml``: 1 mm at corner 2 from 2.5 s, 0.2 m/s), the run ``maglevsim paper`` makes;
 - a joint at speed (:class:`JointRun`): a step of the guideway across both rails, reached by the
   front magnets (corners 1, 3) at ``start`` and by the rear ones (2, 4) at ``start + l_v / v``,
   each through the cosine transition of eq. 19 over ``lambda`` (the sensor diameter).
@@ -18,6 +19,7 @@ after it; before, both are at rest, and after, both have settled).
 from __future__ import annotations
 
 import csv
+import dataclasses
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -28,9 +30,8 @@ import numpy as np
 from ..errors import InputError
 from ..timebase import sample_times
 from ..geometry import CORNER_NAMES
-from ..inputs import joint_inputs, jump
+from ..inputs import joint_inputs
 from ..io import atomic_write
-from ..paper import PaperRun
 from ..parameters import Parameters
 from ..simulation import Result
 from ..units import to_si
@@ -174,7 +175,7 @@ def difference_rows(results: Mapping[str, Result], case: str, reference: str = "
     return rows
 
 
-def linearization_sweep(p: Parameters, heights: Sequence[float] = DEFAULT_HEIGHTS, run: PaperRun = PaperRun(), *,
+def linearization_sweep(p: Parameters, heights: Sequence[float] = DEFAULT_HEIGHTS, paper=None, *,
                         options: ModelOptions | None = None) -> list[dict]:
     """Nonlinear against linear model in the paper's run, for each jump height.
 
@@ -182,9 +183,11 @@ def linearization_sweep(p: Parameters, heights: Sequence[float] = DEFAULT_HEIGHT
     ----------
     p : Parameters
     heights : sequence of float, [m]
-        Jump heights (SI floats, pint Quantities or strings with a unit).
-    run : PaperRun
-        The paper's run (corner, start, speed, duration).
+        Jump heights (SI floats, pint Quantities or strings with a unit); each replaces the
+        height of the paper scenario's jump (``jump.0.height``).
+    paper : maglevsim.scenario.Scenario, optional
+        The paper's run (:func:`maglevsim.scenario.paper_scenario`, the default): its first jump,
+        record length and rate.
     options : ModelOptions, optional
 
     Returns
@@ -192,25 +195,27 @@ def linearization_sweep(p: Parameters, heights: Sequence[float] = DEFAULT_HEIGHT
     list of dict
         ``height_mm``, ``peak_clearance_mm`` (linear), ``max_error_mm`` (largest clearance
         difference), ``error_pct`` (of the peak clearance), ``current_error_pct`` (largest current
-        difference in % of the linear peak current).
+        difference in % of the linear peak current), all on the window from 0.1 s before the
+        jump to 1 s after its start.
     """
+    from ..scenario import paper_scenario
+
     heights = [to_si(v, "length", name=f"heights[{i}]", error=InputError) for i, v in enumerate(heights)]
-    t0 = max(run.start - 0.1, 0.0)
-    t1 = min(run.start + 1.0, run.duration)
-    n = int(round((t1 - t0) * run.sample_rate)) + 1
-    t = np.linspace(t0, t1, n)
+    paper = paper_scenario() if paper is None else paper
+    start = paper.jumps[0].start
     rows = []
     cs = [f"c{k}" for k in range(1, 5)]
     cur = [f"i{k}" for k in range(1, 5)]
     for H in heights:
-        h = jump(t, run.corner, H, run.start, run.speed, run.length)
-        lin = simulate_model("linear", p, t, h, options=options, outputs=cs + cur)
-        nl = simulate_model("nonlinear", p, t, h, options=options, outputs=cs + cur)
+        inp = paper.with_values({"jump.0.height": f"{H!r} m"}).inputs()
+        lin = simulate_model("linear", p, inp.t, inp.h, options=options, outputs=cs + cur)
+        nl = simulate_model("nonlinear", p, inp.t, inp.h, options=options, outputs=cs + cur)
         m = min(lin.t.size, nl.t.size)
-        dc = np.abs(nl.y[:m, :4] - lin.y[:m, :4])
-        di = np.abs(nl.y[:m, 4:] - lin.y[:m, 4:])
-        peak_c = float(np.max(np.abs(lin.y[:, :4])))
-        peak_i = float(np.max(np.abs(lin.y[:, 4:])))
+        w = (lin.t[:m] >= start - 0.1) & (lin.t[:m] <= start + 1.0)
+        dc = np.abs(nl.y[:m, :4] - lin.y[:m, :4])[w]
+        di = np.abs(nl.y[:m, 4:] - lin.y[:m, 4:])[w]
+        peak_c = float(np.max(np.abs(lin.y[:m, :4][w])))
+        peak_i = float(np.max(np.abs(lin.y[:m, 4:][w])))
         rows.append({"height_mm": H * 1e3, "peak_clearance_mm": peak_c * 1e3, "max_error_mm": float(dc.max()) * 1e3,
                      "error_pct": 100 * float(dc.max()) / peak_c, "current_error_pct": 100 * float(di.max()) / peak_i,
                      "contact": bool(nl.events or lin.events)})
@@ -348,13 +353,15 @@ class ComparisonReport:
 
 
 def compare_models(p: Parameters, out_dir: str | os.PathLike, *, models: Sequence[str] = MODELS,
-                   options: ModelOptions | None = None, paper: PaperRun = PaperRun(), joint: JointRun = JointRun(),
+                   options: ModelOptions | None = None, paper=None, joint: JointRun = JointRun(),
                    heights: Sequence[float] = DEFAULT_HEIGHTS, scenario=None) -> ComparisonReport:
     """Run both cases under ``models`` and the sweep; write tables and figures to ``out_dir``.
 
     With ``scenario`` (a :class:`maglevsim.scenario.Scenario`), its inputs (guideway, motion,
-    jumps; magnet and sensor inputs) are the second case instead of the default joint, and its
-    vehicle parameters are used throughout.
+    jumps; magnet and sensor inputs) are the second case instead of the default joint, each
+    model run as the scenario's truth would be (:func:`maglevsim.scenario.run.truth_model`: a
+    vehicle off its magnets' design point, ``vehicle.design_mass``, keeps the magnets of its
+    design load), and the scenario's vehicle parameters are used throughout.
 
     Files: ``comparison.csv`` (:func:`difference_rows` of both cases), ``linearization.csv``
     (:func:`linearization_sweep`), ``paper_clearances.png``, ``paper_currents.png``,
@@ -368,8 +375,8 @@ def compare_models(p: Parameters, out_dir: str | os.PathLike, *, models: Sequenc
     models : sequence of str
         Names of :data:`MODELS`.
     options : ModelOptions, optional
-    paper : PaperRun
-        The first case.
+    paper : maglevsim.scenario.Scenario, optional
+        The first case; default :func:`maglevsim.scenario.paper_scenario`.
     joint : JointRun
         The second case, unless ``scenario`` is given.
     heights : sequence of float, [m]
@@ -386,11 +393,15 @@ def compare_models(p: Parameters, out_dir: str | os.PathLike, *, models: Sequenc
     if unknown or not models:
         raise InputError(f"models: expected some of {', '.join(MODELS)}, got {', '.join(models) or 'none'}")
     out = Path(out_dir)
-    t_p = paper.time()
-    h_p = jump(t_p, paper.corner, paper.height, paper.start, paper.speed, paper.length)
-    cases = {"paper": (run_models(p, t_p, h_p, models=models, options=options),
-                       (paper.start - 0.05, paper.start + 0.6),
-                       f"paper's run: {paper.height * 1e3:g} mm at corner 2, {paper.speed:g} m/s (assumed speed)")}
+    from ..scenario import paper_scenario
+    from ..scenario.run import truth_model
+
+    paper = paper_scenario() if paper is None else paper
+    jp = paper.jumps[0]
+    inp = paper.inputs()
+    cases = {"paper": (run_models(p, inp.t, inp.h, models=models, options=options),
+                       (jp.start - 0.05, jp.start + 0.6),
+                       f"paper's run: {jp.height * 1e3:g} mm at corner {jp.corner}, {jp.speed:g} m/s (assumed speed)")}
     if scenario is None:
         t_j = joint.time()
         h_j = joint.inputs(t_j, p)
@@ -399,9 +410,12 @@ def compare_models(p: Parameters, out_dir: str | os.PathLike, *, models: Sequenc
                           f"joint: {joint.height * 1e3:g} mm across both rails at {joint.speed:g} m/s")
     else:
         inp = scenario.inputs()
-        cases["scenario"] = (run_models(p, inp.t, inp.h, inp.hs if inp.separate else None, models=models,
-                                        options=options),
-                             (float(inp.t[0]), float(inp.t[-1])), f"scenario {scenario.where}")
+        hs = inp.hs if inp.separate else None
+        results = {}
+        for m in models:
+            kind, p_m, opt_m = truth_model(dataclasses.replace(scenario, params=p), m, options)
+            results[m] = simulate_model(kind, p_m, inp.t, inp.h, hs, options=opt_m)
+        cases["scenario"] = (results, (float(inp.t[0]), float(inp.t[-1])), f"scenario {scenario.where}")
     rows, files, events = [], [], {}
     for case, (results, window, label) in cases.items():
         rows += difference_rows(results, case)
