@@ -23,20 +23,14 @@ pure function of ``x`` (the same ``x`` always gives the same value, whatever els
 
 from __future__ import annotations
 
-import csv
 import math
-import os
 from dataclasses import dataclass, field
-from functools import cached_property
-from pathlib import Path
 
 import numpy as np
 
 from ..errors import InputError
-from ..geometry import rail_flags
-from ..inputs import cosine_step
 from ..units import to_si, to_si_array
-from .common import _finite, _is_inf, _length, _lengths, _on_rails, _rails  # noqa: F401
+from .common import _is_inf
 from .joints import FixedHeights, Joint, JointSeries, NormalHeights, UniformHeights
 from .measured import MeasuredProfile
 from .roughness import RandomIrregularity

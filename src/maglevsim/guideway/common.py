@@ -2,19 +2,13 @@
 
 from __future__ import annotations
 
-import csv
 import math
-import os
-from dataclasses import dataclass, field
-from functools import cached_property
-from pathlib import Path
 
 import numpy as np
 
 from ..errors import InputError
 from ..geometry import rail_flags
-from ..inputs import cosine_step
-from ..units import to_si, to_si_array
+from ..units import to_si
 
 __all__ = []
 

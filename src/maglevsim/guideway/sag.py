@@ -2,20 +2,13 @@
 
 from __future__ import annotations
 
-import csv
-import math
-import os
-from dataclasses import dataclass, field
-from functools import cached_property
-from pathlib import Path
+from dataclasses import dataclass
 
 import numpy as np
 
 from ..errors import InputError
-from ..geometry import rail_flags
-from ..inputs import cosine_step
-from ..units import to_si, to_si_array
-from .common import _finite, _is_inf, _length, _lengths, _on_rails, _rails  # noqa: F401
+from ..units import to_si_array
+from .common import _finite, _lengths, _on_rails, _rails  # noqa: F401
 
 __all__ = ["Sag"]
 

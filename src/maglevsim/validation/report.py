@@ -7,7 +7,7 @@ import html
 import json
 import math
 from pathlib import Path
-from typing import Mapping, Sequence
+from typing import Mapping
 
 import numpy as np
 
