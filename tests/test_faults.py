@@ -54,7 +54,7 @@ if _spec:
             return _replace(src, dst, *a, **kw)
         os.replace = replace
     else:
-        import maglevsim.io as _io
+        import maglevsim.io.folders as _io
         if _where == "folder":          # the finished folder put in place
             _put = _io._put_in_place
             _io._put_in_place = lambda tmp, target: _wrap(_put, tmp, target)
