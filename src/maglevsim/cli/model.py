@@ -182,7 +182,8 @@ def cmd_compare_models(args) -> int:
         ``joint_speed``, ``joint_height``, ``heights`` (quantities as text with units), ``command``.
     """
     from ..fidelity import MODELS
-    from ..fidelity.compare import DEFAULT_HEIGHTS, JointRun, compare_models, format_differences, format_linearization
+    from ..fidelity.compare import DEFAULT_HEIGHTS, JointRun, compare_models
+    from ..fidelity.compare_output import format_differences, format_linearization
 
     scenario = None
     if getattr(args, "scenario", None):
