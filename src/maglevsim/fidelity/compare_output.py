@@ -102,7 +102,17 @@ def overlay_figure(results: Mapping[str, Result], prefix: str, *, scale: float =
 
 
 def linearization_figure(rows: list[dict]):
-    """Error in % of the peak clearance against jump height, and the absolute error on log axes."""
+    """Error in % of the peak clearance against jump height, and the absolute error on log axes.
+
+    Parameters
+    ----------
+    rows : list of dict
+        :func:`~maglevsim.fidelity.compare.linearization_sweep`'s rows.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
     from ..plots import plt
 
     H = np.array([r["height_mm"] for r in rows])
