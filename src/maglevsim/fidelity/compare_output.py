@@ -79,7 +79,26 @@ def _write_csv(path: Path, rows: list[dict]) -> None:
 
 def overlay_figure(results: Mapping[str, Result], prefix: str, *, scale: float = 1.0, unit: str = "", title: str = "",
                    window: tuple[float, float] | None = None):
-    """One panel per corner (laid out as seen from above), one line per model."""
+    """One panel per corner (laid out as seen from above), one line per model.
+
+    Parameters
+    ----------
+    results : mapping str -> Result
+        Model name -> its run (:func:`~maglevsim.fidelity.compare.run_models`).
+    prefix : str
+        Channel series plotted: ``"c"`` (clearances ``c1..c4``) or ``"i"`` (currents).
+    scale : float
+        Factor from SI to the plotted unit (1e3 for mm).
+    unit : str
+        The plotted unit, for the axis label.
+    title : str
+    window : (float, float), optional, [s]
+        Time span shown; default the whole record.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
     from ..plots import CORNER_LAYOUT, plt
 
     fig, axes = plt.subplots(2, 2, figsize=(11, 6.5), sharex=True, sharey=True)
