@@ -24,7 +24,8 @@ from ..guideway import Guideway
 from ..motion import CornerInputs, Jump, Motion, corner_inputs
 from ..noise import NoiseModel
 from ..parameters import Parameters
-from .schema import get_path, read_scenario, set_path
+from .paths import get_path, set_path
+from .schema import read_scenario
 
 if TYPE_CHECKING:
     from ..fidelity.options import ModelOptions
