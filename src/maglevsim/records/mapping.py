@@ -4,9 +4,15 @@ A TOML file says where each signal is and how to turn its stored numbers into SI
 
     [time]
     column = "time"              # CSV header name (or 0-based column number), .mat variable,
-                                 # dotted into structs: "rec.time"
+                                 # dotted into structs: "rec.time", 1-based into struct arrays:
+                                 # "yout.signals(1).values" (MATLAB's syntax)
     unit = "ms"                  # unit of the stored numbers (default: s)
     offset = "12.5 s"            # subtracted (a logger's clock at the start)
+
+    # or, for a log without a time vector (every sample at a known rate):
+    # [time]
+    # rate = "2 kHz"             # the sampling rate (any frequency unit)
+    # start = "0 s"              # the time of the first sample (default 0 s)
 
     [channels.g1]
     column = "gap_fl"
@@ -28,7 +34,8 @@ A TOML file says where each signal is and how to turn its stored numbers into SI
 
 The converted value is ``(stored - offset_stored) * unit * scale - offset_signal``. A mapping
 lists every channel to read; the project's names are not looked for besides. The names and their
-units are those of :mod:`maglevsim.records.channels`.
+units are those of :mod:`maglevsim.records.channels`. With ``rate``, the time vector is
+``start + k / rate`` for ``k = 0 .. N - 1``, ``N`` the length of the first channel listed.
 """
 
 from __future__ import annotations
@@ -36,7 +43,7 @@ from __future__ import annotations
 import math
 import os
 import tomllib
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Mapping
 
@@ -51,6 +58,7 @@ __all__ = ["ChannelSource", "RecordMap", "as_map"]
 
 _WHAT = {"time": "time", "speed": "speed", "length": "gap", "current": "current", "acceleration": "acceleration"}
 _SOURCE_KEYS = ("column", "matrix", "index", "unit", "scale", "offset")
+_RATE_KEYS = ("rate", "start")
 _CSV_KEYS = ("delimiter", "decimal", "skip_rows", "header")
 
 
@@ -76,6 +84,12 @@ class ChannelSource:
         Subtracted after scaling.
     key : str
         The mapping key, for messages (``channels.g1``).
+    rate : float or None, [Hz]
+        Time only: no stored vector, the samples are at this rate (``start + k / rate``).
+    start : float, [s]
+        Time only, with ``rate``: the time of the first sample.
+    count_from : ChannelSource or None
+        Time only, with ``rate``: the channel whose length is the number of samples.
     """
 
     name: str
@@ -86,6 +100,9 @@ class ChannelSource:
     offset_stored: float = 0.0
     offset_si: float = 0.0
     key: str = ""
+    rate: float | None = None
+    start: float = 0.0
+    count_from: "ChannelSource | None" = None
 
     def convert(self, stored: np.ndarray) -> np.ndarray:
         """SI values of the stored numbers: ``(stored - offset_stored) * factor - offset_si``.
@@ -104,6 +121,8 @@ class ChannelSource:
     @property
     def label(self) -> str:
         """Where the signal is, as written in messages (``"Y[:, 5]"`` or the column)."""
+        if self.rate is not None:
+            return f"{self.rate:g} Hz from {self.start:g} s"
         if self.matrix is not None:
             return f"{self.matrix}[:, {self.index}]"
         return str(self.column)
@@ -197,6 +216,34 @@ def _source(name: str, spec: object, where: str) -> ChannelSource:
     return ChannelSource(name, column, matrix, index, factor, off_stored, off_si, key)
 
 
+def _time_source(spec: object, where: str) -> ChannelSource:
+    """The ``[time]`` table: a stored vector (as a channel) or ``rate`` and ``start``."""
+    if not (isinstance(spec, dict) and any(k in spec for k in _RATE_KEYS)):
+        return _source("t", spec, where)
+    if "rate" not in spec:
+        raise RecordError(f"{where}: time.start: only with rate = \"...\" (a log without a time vector); a stored "
+                          f"time vector is shifted with offset = \"...\"")
+    for k in spec:
+        if k in ("column", "matrix"):
+            raise RecordError(f"{where}: time.rate: expected either a time vector ({k} = ...) or rate = \"...\", "
+                              f"not both")
+        if k not in _RATE_KEYS:
+            raise RecordError(f"{where}: time.{k}: not with rate = \"...\"; expected only rate and start")
+    rate = _quantity(spec["rate"], "time.rate", where)
+    if not _fits(rate, "Hz"):
+        raise RecordError(f"{where}: time.rate: expected a frequency such as \"2 kHz\", got {spec['rate']!r}")
+    hz = float(rate.to("Hz").magnitude)
+    if not hz > 0:
+        raise RecordError(f"{where}: time.rate: expected a rate > 0 Hz, got {spec['rate']!r}")
+    start = 0.0
+    if "start" in spec:
+        q = _quantity(spec["start"], "time.start", where)
+        if not _fits(q, "s"):
+            raise RecordError(f"{where}: time.start: expected a time such as \"0 s\", got {spec['start']!r}")
+        start = float(q.to("s").magnitude)
+    return ChannelSource("t", key="time", rate=hz, start=start)
+
+
 def _default_time() -> ChannelSource:
     return ChannelSource("t", "t", key="time")
 
@@ -208,7 +255,7 @@ class RecordMap:
     Parameters
     ----------
     time : ChannelSource
-        Where the time is (default: a column ``t`` in seconds).
+        Where the time is (default: a column ``t`` in seconds), or its ``rate`` and ``start``.
     channels : tuple of ChannelSource
         Empty: the project's own names (:data:`~maglevsim.records.channels.CHANNELS`,
         ``speed``), SI.
@@ -251,7 +298,7 @@ class RecordMap:
         for k in data:
             if k not in ("time", "channels", "csv"):
                 raise RecordError(f"{where}: {k}: unknown table; expected time, channels, csv")
-        time = _source("t", data["time"], where) if "time" in data else _default_time()
+        time = _time_source(data["time"], where) if "time" in data else _default_time()
         chans = data.get("channels", {})
         if not isinstance(chans, dict) or not chans:
             raise RecordError(f"{where}: channels: expected at least one channel, such as [channels.g1] "
@@ -262,6 +309,8 @@ class RecordMap:
                 raise RecordError(f"{where}: channels.{name}: unknown channel; expected any of "
                                   f"{', '.join(CHANNELS)}, speed")
             sources.append(_source(name, spec, where))
+        if time.rate is not None:        # the number of samples is the first channel's
+            time = replace(time, count_from=sources[0])
         csv = dict(data.get("csv", {}))
         for k, v in csv.items():
             if k not in _CSV_KEYS:
