@@ -218,6 +218,25 @@ class CsvStore(Store):
             raise RecordError(f"{self.path}: column {name!r}: expected numbers (empty cells are read as missing)") from None
 
 
+def _is_structs(node) -> bool:
+    """True for a v5 struct array as scipy gives it: a list of dicts, or (2-D) an object array of mat_struct."""
+    from scipy.io.matlab import mat_struct
+
+    if isinstance(node, list):
+        return True
+    return (isinstance(node, np.ndarray) and node.dtype == object and node.size > 0
+            and all(isinstance(e, mat_struct) for e in node.flat))
+
+
+def _plain(node):
+    """A scipy mat_struct (left unconverted inside a 2-D struct array) as a dict of its fields."""
+    from scipy.io.matlab import mat_struct
+
+    if isinstance(node, mat_struct):
+        return {f: getattr(node, f) for f in node._fieldnames}
+    return node
+
+
 def _column_major(node) -> list:
     """The elements of a struct or cell array (scipy's list, nested lists or object array) in
     MATLAB's linear order, down the columns."""
@@ -279,21 +298,21 @@ class MatStore(Store):
         node = self.data
         for n, (field, brace, k) in enumerate(parts):
             here = _dotted(parts[:n])
-            if isinstance(node, list):
+            if _is_structs(node):
                 raise RecordError(f"{self.path}: {here!r} is a struct array of {len(_column_major(node))} elements; "
                                   f"index it as MATLAB does: {_suggest(parts, n)}")
             if not isinstance(node, dict) or field not in node:
                 return None
-            node = node[field]
+            node = _plain(node[field])
             if isinstance(node, MatlabOpaque):
                 raise RecordError(f"{self.path}: " + object_advice(_dotted(parts[:n + 1]), self._objects.get(field, "")
                                                 if n == 0 else _opaque_text(node, "s2")))
             if brace is not None:
-                node = self._element(node, parts[:n + 1], brace, k)
+                node = _plain(self._element(node, parts[:n + 1], brace, k))
         label = _dotted(parts)
         if isinstance(node, dict):
             raise RecordError(f"{self.path}: {label!r} is a struct (fields {', '.join(node)}), not an array")
-        if isinstance(node, list):
+        if _is_structs(node):
             raise RecordError(f"{self.path}: {label!r} is a struct array of {len(_column_major(node))} elements, not "
                               f"an array; index it as MATLAB does: {label}(1).field")
         try:
@@ -304,8 +323,8 @@ class MatStore(Store):
     def _element(self, node, parts, brace: str, k: int):
         """Element ``k`` (1-based) of a struct array (``brace = "("``) or a cell array (``"{"``)."""
         label = _dotted(parts)
-        is_cell = isinstance(node, np.ndarray) and node.dtype == object
-        is_struct = isinstance(node, (dict, list))
+        is_struct = isinstance(node, dict) or _is_structs(node)
+        is_cell = isinstance(node, np.ndarray) and node.dtype == object and not is_struct
         if brace == "(" and not is_struct:
             raise RecordError(f"{self.path}: {label!r}: {parts[-1][0]!r} is not a struct array"
                               + ("; index a cell array with braces: {k}" if is_cell else
@@ -538,7 +557,10 @@ def read_vector(store: Store, src: ChannelSource, where_map: str) -> np.ndarray:
         objects = store.objects()
         if objects:         # the signals are inside a MATLAB object: say so, not just "no variable"
             obj, cls = next(iter(objects.items()))
-            raise RecordError(f"{path}: {key}: no {thing} {name!r}; " + object_advice(obj, cls))
+            plain = [n for n in store.names() if n not in objects]
+            has = f" (it has: {', '.join(map(str, plain[:20]))} and" if plain else " (it has only"
+            raise RecordError(f"{path}: {key}: no {thing} {name!r}{has} {len(objects)} MATLAB object(s)); "
+                              + object_advice(obj, cls))
         raise RecordError(f"{path}: {key}: no {thing} {name!r} in the file (it has: {shown or 'nothing'})")
     if src.matrix is None:
         if a.ndim == 2 and 1 in a.shape:
