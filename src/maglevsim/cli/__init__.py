@@ -15,6 +15,7 @@ import sys
 from ..errors import MaglevError
 from .campaign import cmd_campaign, cmd_score_campaign
 from .common import CliError, warnings_as_lines
+from .export import add_export_parser
 from .model import cmd_analyze, cmd_compare_models, cmd_paper, cmd_params
 from .monitoring import cmd_estimate, cmd_score
 from .records import cmd_identify, cmd_validate
@@ -183,11 +184,12 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("params", help="write the Table 1 parameter file as a template")
     p.add_argument("--out", required=True, help="file to write")
     p.set_defaults(func=cmd_params)
+    add_export_parser(sub)
     return parser
 
 
 #: The commands whose --out is a file (the others' is a folder).
-_FILE_OUTPUTS = {"params": "file", "score-campaign": "file", "campaign": "file"}
+_FILE_OUTPUTS = {"params": "file", "score-campaign": "file", "campaign": "file", "export": "file"}
 
 
 def main(argv: list[str] | None = None) -> int:
