@@ -120,21 +120,22 @@ def _suggest(parts: list[tuple[str, str | None, int]], n: int) -> str:
     return f"{head}(1).{_dotted(parts[n:])}"
 
 
-def object_advice(name: str, cls: str) -> str:
-    """``name`` is a MATLAB object of class ``cls``, and how to save its signals as arrays (one line,
+def object_advice(name: str, matlab_class: str) -> str:
+    """``name`` is a MATLAB object of class ``matlab_class``, and how to save its signals as arrays (one line,
     without the file: callers put it first).
 
     Parameters
     ----------
     name : str
         The variable (or field) holding the object.
-    cls : str
+    matlab_class : str
         Its MATLAB class, ``""`` if not known.
 
     Returns
     -------
     str
     """
+    cls = matlab_class
     what = f"a MATLAB object (class {cls})" if cls else "a MATLAB object"
     if "Dataset" in cls or "SimulationOutput" in cls:
         how = (f"in MATLAB, take the signals out of it as arrays and save those, e.g. "
