@@ -84,6 +84,13 @@ def test_cell_arrays_take_braces(tmp_path, name):
     rec = load_record(f, {"time": {"column": "t"}, "channels": {"g1": "log.data{1}", "i1": "log.data{2}"}})
     np.testing.assert_allclose(rec.channels["g1"], GAP, rtol=0, atol=0)
     np.testing.assert_allclose(rec.channels["i1"], CUR, rtol=0, atol=0)
+    for path, message in (("log.data", "'log.data' is a cell array of 2 elements, not a numeric array; index it "
+                                        "as MATLAB does: log.data{1}"),
+                          ("log.data{3}", "has 2 element(s); expected an index from 1 to 2"),
+                          ("log.data(1)", "is not a struct array")):
+        with pytest.raises(RecordError) as err:
+            load_record(f, {"time": {"column": "t"}, "channels": {"g1": path}})
+        assert message in str(err.value) and "channels.g1.column" in str(err.value), str(err.value)
 
 
 @pytest.mark.parametrize("name", FORMATS)
@@ -96,10 +103,13 @@ def test_wrong_struct_array_paths_are_one_line_errors_naming_the_key(tmp_path, n
         "yout.signals(0).values": "MATLAB indexes from 1",
         "yout.signals(3).values": "has 2 element(s); expected an index from 1 to 2",
         "yout.signals(1,2).values": "expected one linear index",
-        "yout.signals{1}.values": "'signals' is not a cell array",
         "yout.time(1)": "'time' is not a struct array",
         "yout.signals(1)": "'yout.signals(1)' is a struct (fields",
     }
+    if name == "v73.mat":
+        # v7.3 tells a struct array from a cell array; scipy gives a cell of structs as it gives a struct
+        # array (a list of dicts), so in v5 braces on a struct array read it as parentheses do
+        cases["yout.signals{1}.values"] = "'signals' is not a cell array"
     for path, message in cases.items():
         with pytest.raises(RecordError) as err:
             load_record(f, {"time": {"column": "yout.time"}, "channels": {"i1": path}})

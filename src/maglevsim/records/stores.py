@@ -19,11 +19,10 @@ one without the name asked for, gives an error saying how to save its signals as
 
 from __future__ import annotations
 
-from pathlib import Path
-from typing import Mapping
-
 import re
 import warnings
+from pathlib import Path
+from typing import Mapping
 
 import numpy as np
 
@@ -316,6 +315,9 @@ class MatStore(Store):
         if _is_structs(node):
             raise RecordError(f"{self.path}: {label!r} is a struct array of {len(_column_major(node))} elements, not "
                               f"an array; index it as MATLAB does: {label}(1).field")
+        if isinstance(node, np.ndarray) and node.dtype == object:
+            raise RecordError(f"{self.path}: {label!r} is a cell array of {node.size} elements, not a numeric array; "
+                              f"index it as MATLAB does: {label}{{1}}")
         try:
             return np.asarray(node, dtype=float)
         except (TypeError, ValueError):
@@ -325,7 +327,8 @@ class MatStore(Store):
         """Element ``k`` (1-based) of a struct array (``brace = "("``) or a cell array (``"{"``)."""
         label = _dotted(parts)
         is_struct = isinstance(node, dict) or _is_structs(node)
-        is_cell = isinstance(node, np.ndarray) and node.dtype == object and not is_struct
+        # scipy gives a cell array of structs as a list, like a struct array: either index reads it
+        is_cell = isinstance(node, list) or (isinstance(node, np.ndarray) and node.dtype == object and not is_struct)
         if brace == "(" and not is_struct:
             raise RecordError(f"{self.path}: {label!r}: {parts[-1][0]!r} is not a struct array"
                               + ("; index a cell array with braces: {k}" if is_cell else
@@ -433,8 +436,9 @@ class H5Store(Store):
         if self.matlab and node.attrs.get("MATLAB_empty", 0):
             return np.zeros(0)
         if node.dtype == h5py.ref_dtype:
-            raise RecordError(f"{self.path}: {label!r} is a {_h5_class(node) or 'struct or cell'} array of "
-                              f"{node.size} elements, not an array; index it as MATLAB does: {label}{{1}} for a cell")
+            what = "a cell array" if _h5_class(node) == "cell" else "an array of references"
+            raise RecordError(f"{self.path}: {label!r} is {what} of {node.size} elements, not a numeric array; "
+                              f"index it as MATLAB does: {label}{{1}}")
         if node.dtype.kind not in "biuf":
             raise RecordError(f"{self.path}: {label!r}: expected a numeric array, got {node.dtype}")
         a = np.asarray(node[()], dtype=float)
