@@ -173,6 +173,8 @@ def test_export_of_a_run_folder_matches_its_files(tmp_path, fmt, capsys):
     scenario.write_text(SCENARIO)
     out = tmp_path / "out"
     assert main(["run", str(scenario), "--out", str(out), "--format", fmt, "--no-plots"]) == 0
+    assert main(["export", str(out), "--out", str(tmp_path / "run.mat"), "--name", "2nd"]) == 2
+    assert "maglevsim export: error: --name: expected a MATLAB variable name" in capsys.readouterr().err
     assert main(["export", str(out), "--out", str(tmp_path / "run.mat")]) == 0
     assert "wrote" in capsys.readouterr().out
     s = raw(tmp_path / "run.mat", "run")

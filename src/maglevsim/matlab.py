@@ -358,6 +358,7 @@ def _read_h5(path: Path) -> tuple[list[str], np.ndarray, dict[str, str]]:
                 names = [_text(n) for n in np.atleast_1d(f.attrs["columns"])]
             else:
                 names = [k for k, v in f.items() if isinstance(v, h5py.Dataset) and v.ndim == 1]
+                names.sort(key=lambda n: n not in ("t", "time"))        # the time first, the rest in order
             cols, units = [], {}
             for n in names:
                 ds = f[n]

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from ..errors import InputError
 from .common import CliError
 
 __all__ = ["add_export_parser", "cmd_export"]
@@ -61,7 +62,12 @@ def cmd_export(args) -> int:
             raise CliError(f"--scenario: expected a scenario number from 0, got {args.scenario!r}") from None
         rec = read_campaign_scenario(source, index)
         what = f"scenario {index}"
-    out = write_mat(rec, args.out, name=args.name)
+    try:
+        out = write_mat(rec, args.out, name=args.name)
+    except InputError as exc:
+        if str(exc).startswith("name: "):              # the library's argument is this command's --name
+            raise CliError(f"--{exc}") from None
+        raise
     n = rec.main.t.size
     name = args.name or rec.name
     print(f"exported {what} of {source}: '{name}' with {len(rec.main.signals)} signals x {n} samples"
