@@ -67,7 +67,7 @@ def raw(path, name):
 
 def char(a):
     """A MATLAB char array (1 x n) as str."""
-    assert a.dtype.kind == "U" and a.shape in ((1,), (0,)) or a.shape[0] == 1, a
+    assert a.dtype.kind == "U" and (a.size == 0 or a.shape[0] == 1), a
     return str(a[0]) if a.size else ""
 
 
