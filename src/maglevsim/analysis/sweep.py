@@ -43,7 +43,8 @@ from ..system import LinearSystem, connect, series_names
 from ..units import to_si, to_si_array
 from .comfort import mtvv, vdv, weighting_filter
 
-__all__ = ["SWEEP_CASES", "SweepPoint", "speed_sweep", "sweep_speeds", "check_sweep", "sweep_table", "write_sweep_csv"]
+__all__ = ["SWEEP_CASES", "SweepPoint", "speed_sweep", "sweep_speeds", "check_sweep", "sweep_table", "write_sweep_csv",
+           "largest_heights"]
 
 #: Cases of the sweep: name -> rails with the joint.
 SWEEP_CASES: dict[str, str] = {"one rail": "left", "both rails": "both"}
@@ -104,7 +105,21 @@ def _sweep_system(loop: LinearSystem) -> LinearSystem:
     return connect([loop, mean, weighting_filter()], series_names("h"), outs, name="sweep system")
 
 
-def _max_height(r_min: float, r_max: float, room: float) -> tuple[float, float]:
+def largest_heights(r_min: float, r_max: float, room: float) -> tuple[float, float]:
+    """Largest widening and narrowing joint of a linear response (module docstring).
+
+    Parameters
+    ----------
+    r_min, r_max : float, [m/m]
+        Smallest and largest gap deviation per unit joint height (a widening joint's response).
+    room : float, [m]
+        ``c_0 - margin``.
+
+    Returns
+    -------
+    widening, narrowing : float, [m]
+        ``inf`` where the gap never closes.
+    """
     widening = room / -r_min if r_min < 0 else math.inf
     narrowing = room / r_max if r_max > 0 else math.inf
     return widening, narrowing
@@ -226,7 +241,7 @@ def speed_sweep(p: Parameters | None, speeds: Sequence[float], *, height: float 
             t = np.concatenate([t1, t2[1:]])
             g, a, aw = y[:, gi], y[:, ai], y[:, wi]
             r = g / height
-            wid, nar = _max_height(float(r.min()), float(r.max()), p.c_0 - margin)
+            wid, nar = largest_heights(float(r.min()), float(r.max()), p.c_0 - margin)
             results[(c, v)] = SweepPoint(
                 case=c, speed=v, height=height, peak_gap_deviation=float(np.abs(g).max()),
                 min_gap=float(p.c_0 + g.min()), peak_acceleration=float(np.abs(a).max()),
