@@ -1,5 +1,6 @@
-"""Linear analysis of a design: modes, stability margins (of the continuous loops and of the
-sampled-data loop at its sampling instants, by one engine), transmissibility, speed sweeps, comfort.
+"""Analysis of a design: modes, stability margins (of the continuous loops and of the sampled-data
+loop at its sampling instants, by one engine), transmissibility, speed sweeps, comfort, and the
+contact envelope of the nonlinear digital vehicle.
 
 ``analyze(p)`` does it all and ``write_report(analysis, out)`` writes it; the pieces are here too.
 """
@@ -10,7 +11,10 @@ from .loops import LOOPS, MODAL_LOOPS, loop_transfer, modal_basis
 from .margins import LoopMargins, loop_margins, margins_from_response
 from .modes import GROUPS, Mode, modes
 from .sampled import sampled_closed_loop, sampled_loop_transfer, sampled_margins
-from .report import DEFAULT_SPEEDS, Analysis, analyze, summary_table, write_report
+from .envelope import (DIRECTIONS, MECHANISMS, RATIO_LIMIT, ContactEnvelope, EnvelopePoint, FailureRun,
+                       contact_envelope, envelope_options)
+from .report import DEFAULT_SPEEDS, Analysis, analyze, write_report
+from .summary import summary_table
 from .sweep import SWEEP_CASES, SweepPoint, speed_sweep, sweep_speeds, sweep_table, write_sweep_csv
 from .transmissibility import JUMP_PATTERNS, transmissibility
 
@@ -22,6 +26,8 @@ __all__ = [
     "sampled_loop_transfer", "sampled_closed_loop", "sampled_margins",
     "transmissibility", "JUMP_PATTERNS",
     "speed_sweep", "sweep_speeds", "sweep_table", "write_sweep_csv", "SweepPoint", "SWEEP_CASES",
+    "contact_envelope", "envelope_options", "ContactEnvelope", "EnvelopePoint", "FailureRun", "DIRECTIONS",
+    "MECHANISMS", "RATIO_LIMIT",
     "weighting_response", "weighting_filter", "running_rms", "mtvv", "vdv", "Weighting", "WK",
     "Evaluator", "DiscreteEvaluator", "log_grid", "discrete_grid",
 ]

@@ -3,17 +3,21 @@ with :func:`maglevsim.plots.save_figure`."""
 
 from __future__ import annotations
 
-from typing import Mapping, Sequence
+from typing import TYPE_CHECKING, Mapping, Sequence
 
 import numpy as np
 
 from ..plots import plt
 from .margins import LoopMargins
 from .modes import Mode
+from .envelope import DIRECTIONS, RATIO_LIMIT
 from .sweep import SweepPoint
 
+if TYPE_CHECKING:
+    from .envelope import ContactEnvelope
+
 __all__ = ["mode_map", "loop_bode", "sensitivity_figure", "transmissibility_figure", "sweep_figure",
-           "contact_risk_figure"]
+           "contact_risk_figure", "failure_figure"]
 
 _GROUP_COLOURS = {"body": "C0", "amplifier": "C1", "filter": "C2", "delay": "C3", "controller": "C4", "other": "C7"}
 _STYLES = {"corner1": ("C0", "-"), "corner2": ("C0", "--"), "corner3": ("C0", "-."), "corner4": ("C0", ":"),
@@ -215,21 +219,7 @@ def sweep_figure(points: Sequence[SweepPoint], c_0: float, margin: float):
     return fig
 
 
-def contact_risk_figure(points: Sequence[SweepPoint], margin: float):
-    """Largest joint height that keeps the gap above the margin, against speed; risk region shaded.
-
-    Parameters
-    ----------
-    points : sequence of SweepPoint
-        One pair of lines (narrowing, widening joint) per ``case``.
-    margin : float, [m]
-        The clearance margin, quoted in the title.
-
-    Returns
-    -------
-    matplotlib.figure.Figure
-    """
-    fig, ax = plt.subplots(figsize=(9, 4.8))
+def _linear_risk(ax, points: Sequence[SweepPoint], margin: float) -> None:
     cases = _by_case(points)
     for n, (case, pts) in enumerate(cases.items()):
         v = [p.speed for p in pts]
@@ -244,12 +234,144 @@ def contact_risk_figure(points: Sequence[SweepPoint], margin: float):
         top = max(finite) * 4
         ax.fill_between(speeds, lowest, top, color="r", alpha=0.06, label="contact risk (some case)")
         ax.set_ylim(min(finite) / 2, top)
-    ax.set_xscale("log")
-    ax.set_yscale("log")
-    ax.set_xlabel("speed [m/s]")
-    ax.set_ylabel("largest safe joint height [mm]")
     ax.set_title(f"Contact risk: above a line the physical gap falls below {1e3 * margin:g} mm (linear model)")
-    ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=8)
+
+
+def contact_risk_figure(points: Sequence[SweepPoint], margin: float, envelope: "ContactEnvelope | None" = None):
+    """Largest joint height that keeps the gap above the margin, against speed; risk region shaded.
+
+    With ``envelope``: one panel per joint direction, the nonlinear digital vehicle's envelope
+    (solid, the headline) beside the linear model's (dashed) and, with a current limit, the
+    envelope without it (dotted); below, the ratio linear / nonlinear, with the band outside
+    which the linear figure is not to be used.
+
+    Parameters
+    ----------
+    points : sequence of SweepPoint
+        The linear sweep: one pair of lines (narrowing, widening joint) per ``case``.
+    margin : float, [m]
+        The clearance margin, quoted in the title.
+    envelope : ContactEnvelope, optional
+        The contact envelope of the same speeds and cases.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    if envelope is None:
+        fig, ax = plt.subplots(figsize=(9, 4.8))
+        _linear_risk(ax, points, margin)
+        axes = [ax]
+    else:
+        fig, grid = plt.subplots(2, 2, figsize=(11, 7.5), sharex=True, gridspec_kw={"height_ratios": [2.2, 1]})
+        axes = list(grid.flat)
+        lin = {(p.case, p.speed): p for p in points}
+        for col, direction in enumerate(DIRECTIONS):
+            ax, rx = grid[0, col], grid[1, col]
+            heights = []
+            for n, case in enumerate(dict.fromkeys(pt.case for pt in envelope.points)):
+                pts = [pt for pt in envelope.points if pt.case == case and pt.direction == direction]
+                v = [pt.speed for pt in pts]
+                nl = [1e3 * pt.height for pt in pts]
+                heights += nl
+                ax.plot(v, nl, color=f"C{n}", marker="o", ms=4, lw=1.8, label=f"{case}: nonlinear digital")
+                capped = [(pt.speed, 1e3 * pt.height) for pt in pts if pt.capped]
+                if capped:
+                    ax.plot(*zip(*capped), ls="none", marker="^", color=f"C{n}", ms=7)
+                ln = [1e3 * (lin[(case, pt.speed)].max_height_narrowing if direction == "narrowing" else
+                             lin[(case, pt.speed)].max_height_widening) if (case, pt.speed) in lin else np.nan
+                      for pt in pts]
+                heights += [x for x in ln if np.isfinite(x)]
+                ax.plot(v, ln, color=f"C{n}", ls="--", lw=1.0, label=f"{case}: linear model")
+                if envelope.compared:
+                    ax.plot(v, [1e3 * pt.without_limit for pt in pts], color=f"C{n}", ls=":", lw=1.2,
+                            label=f"{case}: nonlinear digital, no current limit")
+                ratio = [np.nan if pt.ratio is None else min(pt.ratio, 1e3) for pt in pts]
+                rx.plot(v, ratio, color=f"C{n}", marker="o", ms=3, label=case)
+            speeds = sorted({pt.speed for pt in envelope.points})
+            low = [min(1e3 * pt.height for pt in envelope.points if pt.speed == s and pt.direction == direction)
+                   for s in speeds]
+            finite = [x for x in heights if np.isfinite(x) and x > 0]
+            if finite:
+                top = max(finite) * 3
+                ax.fill_between(speeds, low, top, color="r", alpha=0.06, label="contact risk (nonlinear digital)")
+                ax.set_ylim(min(finite) / 2, top)
+            ax.set_yscale("log")
+            ax.set_ylabel("largest safe joint height [mm]")
+            ax.set_title(f"{direction} joint", fontsize=10)
+            ax.legend(fontsize=7)
+            rx.axhspan(1 / RATIO_LIMIT, RATIO_LIMIT, color="g", alpha=0.1)
+            rx.axhline(1.0, color="k", lw=0.6)
+            rx.set_yscale("log")
+            rx.set_ylabel("linear / nonlinear [-]")
+            rx.set_xlabel("speed [m/s]")
+            rx.set_title(f"outside the band ({1 / RATIO_LIMIT:.2g}..{RATIO_LIMIT:g}): the linear figure is not to be "
+                         "used", fontsize=9)
+        o = envelope.options
+        limit = "no current limit" if o.current_limit is None else f"current limit {o.current_limit:g} A"
+        fig.suptitle(f"Contact envelope: above a line the physical gap falls below {1e3 * margin:g} mm\n"
+                     f"(sampled-nonlinear, {o.sample_rate:g} Hz, {limit}; triangles: safe up to the "
+                     f"{1e3 * envelope.cap:g} mm searched)", fontsize=10)
+    for ax in axes:
+        ax.set_xscale("log")
+        ax.grid(True, which="both", alpha=0.3)
+    if envelope is None:
+        ax = axes[0]
+        ax.set_yscale("log")
+        ax.set_xlabel("speed [m/s]")
+        ax.set_ylabel("largest safe joint height [mm]")
+        ax.legend(fontsize=8)
+    fig.tight_layout()
+    return fig
+
+
+def failure_figure(envelope: "ContactEnvelope"):
+    """The first unsafe run of each speed and case: gap, current and force of the failing corner.
+
+    One column per case and direction, one line per speed, against the time from the corner's
+    gap reaching the margin; the margin, ``-I_b`` (where the force is least), the current limit
+    and the static load are drawn. A line ends where its run ended (the force law's
+    singularity, contact at the landing clearance, or the window).
+
+    Parameters
+    ----------
+    envelope : ContactEnvelope
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    groups = list(dict.fromkeys((pt.case, pt.direction) for pt in envelope.points))
+    fig, axes = plt.subplots(3, len(groups), figsize=(3.4 * len(groups) + 1, 8), sharex=True, squeeze=False)
+    speeds = sorted({pt.speed for pt in envelope.points})
+    cmap = plt.get_cmap("viridis")
+    colour = {v: cmap(k / max(len(speeds) - 1, 1)) for k, v in enumerate(speeds)}
+    lim = envelope.options.current_limit
+    for col, (case, direction) in enumerate(groups):
+        for pt in envelope.points:
+            f = pt.failure
+            if pt.case != case or pt.direction != direction or f is None:
+                continue
+            x = 1e3 * (f.t - f.margin_time)
+            keep = x >= -40.0
+            kw = dict(color=colour[pt.speed], lw=1.0, label=f"{pt.speed:.3g} m/s, {1e3 * abs(f.height):.2g} mm")
+            axes[0, col].plot(x[keep], 1e3 * f.gap[keep], **kw)
+            axes[1, col].plot(x[keep], f.current[keep], **kw)
+            axes[2, col].plot(x[keep], np.clip(f.force[keep], 0, 20 * envelope.load), **kw)
+        axes[0, col].axhline(1e3 * envelope.margin, color="r", ls="--", lw=0.8)
+        axes[1, col].axhline(-envelope.I_b, color="k", ls="--", lw=0.8)
+        if lim is not None:
+            for y in (-lim, lim):
+                axes[1, col].axhline(y, color="C3", ls=":", lw=0.8)
+        axes[2, col].axhline(envelope.load, color="k", ls=":", lw=0.8)
+        axes[0, col].set_title(f"{case}, {direction}", fontsize=9)
+        axes[2, col].set_xlabel("time from the margin [ms]")
+        for ax in axes[:, col]:
+            ax.grid(True, alpha=0.3)
+    axes[0, 0].set_ylabel("physical gap [mm]\n(red: margin)")
+    axes[1, 0].set_ylabel("coil current [A]\n(dashed: -I_b)")
+    axes[2, 0].set_ylabel("magnet force [N]\n(dotted: weight; clipped)")
+    axes[0, -1].legend(fontsize=6, loc="lower left")
+    fig.suptitle("The first unsafe joint at each speed: the corner that reached the margin first", fontsize=10)
     fig.tight_layout()
     return fig

@@ -29,7 +29,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Callable, Sequence
+from typing import TYPE_CHECKING, Callable, Sequence
 
 import numpy as np
 
@@ -42,6 +42,9 @@ from ..simulation import simulate
 from ..system import LinearSystem, connect, series_names
 from ..units import to_si, to_si_array
 from .comfort import mtvv, vdv, weighting_filter
+
+if TYPE_CHECKING:
+    from .envelope import ContactEnvelope
 
 __all__ = ["SWEEP_CASES", "SweepPoint", "speed_sweep", "sweep_speeds", "check_sweep", "sweep_table", "write_sweep_csv",
            "largest_heights"]
@@ -252,30 +255,72 @@ def speed_sweep(p: Parameters | None, speeds: Sequence[float], *, height: float 
     return tuple(results[(c, v)] for c in cases for v in speeds)
 
 
-def sweep_table(points: Sequence[SweepPoint]) -> str:
+_ENVELOPE_COLUMNS = ("linear_max_height_m", "linear_max_height_widening_m", "linear_max_height_narrowing_m",
+                     "ratio_widening", "ratio_narrowing", "linear_not_to_be_used",
+                     "first_unsafe_widening_m", "first_unsafe_narrowing_m", "event_widening", "event_narrowing",
+                     "mechanism_widening", "mechanism_narrowing", "safe_up_to_cap_widening", "safe_up_to_cap_narrowing",
+                     "digital_linear_max_height_widening_m", "digital_linear_max_height_narrowing_m")
+_LIMIT_COLUMNS = ("no_current_limit_max_height_widening_m", "no_current_limit_max_height_narrowing_m")
+
+
+def _cell(x) -> str:
+    if isinstance(x, str):
+        return x
+    if isinstance(x, bool):
+        return "true" if x else "false"
+    if x is None:
+        return ""
+    return f"{x:.10g}"
+
+
+def sweep_table(points: Sequence[SweepPoint], envelope: "ContactEnvelope | None" = None) -> str:
     """The sweep as CSV text: a header of SI-unit column names, then one row per crossing.
+
+    Without ``envelope``, ``max_height*`` are the linear model's figures. With it, they are the
+    contact envelope of the nonlinear digital vehicle (the headline), and the linear ones follow
+    as ``linear_max_height*``, with the ratios ``linear / nonlinear``, the flag
+    ``linear_not_to_be_used`` (a ratio beyond :data:`~maglevsim.analysis.RATIO_LIMIT` in either
+    direction), the first unsafe heights, what stopped those runs, the mechanisms, and the linear
+    digital (``sampled``) envelope; with a current limit, the envelope without it.
 
     Parameters
     ----------
     points : sequence of SweepPoint
+    envelope : ContactEnvelope, optional
+        Of the same speeds and cases (:func:`~maglevsim.analysis.contact_envelope`).
 
     Returns
     -------
     str
     """
-    lines = [",".join(_CSV_COLUMNS)]
+    columns = _CSV_COLUMNS + ((_ENVELOPE_COLUMNS + (_LIMIT_COLUMNS if envelope.compared else ()))
+                              if envelope is not None else ())
+    lines = [",".join(columns)]
     for pt in points:
-        row = pt.row()
-        lines.append(",".join([row[0]] + [f"{x:.10g}" for x in row[1:]]))
+        row = list(pt.row())
+        if envelope is not None:
+            wid = envelope.point(pt.case, "widening", pt.speed)
+            nar = envelope.point(pt.case, "narrowing", pt.speed)
+            both = (wid, nar)
+            row[8:11] = [min(wid.height, nar.height), wid.height, nar.height]
+            row += [pt.max_height, pt.max_height_widening, pt.max_height_narrowing,
+                    *(e.ratio for e in both), wid.linear_rejected or nar.linear_rejected,
+                    *(e.first_unsafe for e in both), *(f"{e.event} then {e.failure.end}" if e.failure else "" for e in both),
+                    *(e.failure.mechanism if e.failure else "" for e in both), *(e.capped for e in both),
+                    *(e.digital_linear for e in both)]
+            if envelope.compared:
+                row += [e.without_limit for e in both]
+        lines.append(",".join([row[0]] + [_cell(x) for x in row[1:]]))
     return "\n".join(lines) + "\n"
 
 
-def write_sweep_csv(points: Sequence[SweepPoint], path) -> None:
+def write_sweep_csv(points: Sequence[SweepPoint], path, envelope: "ContactEnvelope | None" = None) -> None:
     """Write :func:`sweep_table` to ``path`` atomically.
 
     Parameters
     ----------
     points : sequence of SweepPoint
     path : str or os.PathLike
+    envelope : ContactEnvelope, optional
     """
-    atomic_write_text(path, sweep_table(points))
+    atomic_write_text(path, sweep_table(points, envelope))
