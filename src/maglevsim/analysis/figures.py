@@ -6,6 +6,7 @@ from __future__ import annotations
 from typing import TYPE_CHECKING, Mapping, Sequence
 
 import numpy as np
+from matplotlib.ticker import FormatStrFormatter
 
 from ..plots import plt
 from .margins import LoopMargins
@@ -303,6 +304,8 @@ def contact_risk_figure(points: Sequence[SweepPoint], margin: float, envelope: "
             rx.axhspan(1 / RATIO_LIMIT, RATIO_LIMIT, color="g", alpha=0.1)
             rx.axhline(1.0, color="k", lw=0.6)
             rx.set_yscale("log")
+            rx.yaxis.set_major_formatter(FormatStrFormatter("%g"))
+            rx.yaxis.set_minor_formatter(FormatStrFormatter("%g"))
             rx.set_ylabel("linear / nonlinear [-]")
             rx.set_xlabel("speed [m/s]")
             rx.set_title(f"outside the band ({1 / RATIO_LIMIT:.2g}..{RATIO_LIMIT:g}): the linear figure is not to be "
@@ -371,7 +374,7 @@ def failure_figure(envelope: "ContactEnvelope"):
     axes[0, 0].set_ylabel("physical gap [mm]\n(red: margin)")
     axes[1, 0].set_ylabel("coil current [A]\n(dashed: -I_b)")
     axes[2, 0].set_ylabel("magnet force [N]\n(dotted: weight; clipped)")
-    axes[0, -1].legend(fontsize=6, loc="lower left")
+    axes[2, -1].legend(fontsize=6, loc="upper left")
     fig.suptitle("The first unsafe joint at each speed: the corner that reached the margin first", fontsize=10)
     fig.tight_layout()
     return fig

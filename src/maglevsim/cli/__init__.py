@@ -81,9 +81,19 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-sweep", action="store_true", help="skip the speed sweep")
     p.add_argument("--model", choices=("linear", "sampled"), default="linear",
                    help="'sampled': the digital loop's stability verdict and margins at the sampling instants")
-    p.add_argument("--sample-rate", dest="sample_rate", help="controller rate of --model sampled (default '1.82 kHz')")
+    p.add_argument("--sample-rate", dest="sample_rate", help="controller rate of --model sampled and of the contact "
+                                                             "envelope's digital vehicle (default '1.82 kHz')")
     p.add_argument("--discretization", choices=("tustin", "zoh", "forward", "backward", "matched"), default="tustin",
-                   help="PD discretization of --model sampled (default tustin)")
+                   help="PD discretization of --model sampled and of the envelope's vehicle (default tustin)")
+    p.add_argument("--current-limit", dest="current_limit", help="envelope: amplifier saturation, with unit, or 'off' "
+                                                                 "(default off); the envelope without it is shown too")
+    p.add_argument("--slew-limit", dest="slew_limit", help="envelope: amplifier slew limit, with unit (default off)")
+    p.add_argument("--landing-clearance", dest="landing_clearance",
+                   help="envelope: physical gap at which the landing skids touch, with unit, or 'off' (default '0 mm')")
+    p.add_argument("--envelope-tolerance", dest="envelope_tolerance",
+                   help="envelope: bisection tolerance relative to the height, e.g. '1 %%' or 0.01 (default 1 %%)")
+    p.add_argument("--no-envelope", dest="no_envelope", action="store_true",
+                   help="skip the contact envelope (the sweep's max joint is then the linear model's)")
     p.set_defaults(func=cmd_analyze)
 
     p = sub.add_parser("run", help="run a scenario file: signals, ground truth, joints, figures")

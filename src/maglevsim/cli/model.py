@@ -113,15 +113,17 @@ def _speeds(text: str) -> list[float]:
 
 
 def cmd_analyze(args) -> int:
-    """``maglevsim analyze``: the linear analysis report; exit 0 stable, 1 unstable.
+    """``maglevsim analyze``: the analysis report with the contact envelope; exit 0 stable, 1 unstable.
 
     Parameters
     ----------
     args : argparse.Namespace
         ``out``, ``params``, ``height``, ``speeds``, ``margin``, ``no_sweep``, ``model``,
-        ``sample_rate``, ``discretization`` (quantities as text with units).
+        ``sample_rate``, ``discretization``, the envelope's ``current_limit``, ``slew_limit``,
+        ``landing_clearance``, ``envelope_tolerance`` and ``no_envelope`` (quantities as text with units).
     """
     from ..analysis import DEFAULT_SPEEDS, analyze, summary_table, write_report
+    from .common import progress_bar
 
     params = load_params(args.params)
     check_out_folder("--out", args.out)
@@ -134,12 +136,44 @@ def cmd_analyze(args) -> int:
         raise CliError(f"--margin: expected a clearance margin from 0 up to c_0 = {params.c_0 * 1e3:g} mm, "
                        f"got {args.margin!r}")
     rate = _rate("--sample-rate", args.sample_rate) if args.sample_rate else 1820.0
-    analysis = analyze(params, speeds=sweep_speeds, height=h, margin=margin, sweep=not args.no_sweep,
-                       model=args.model, sample_rate=rate, discretization=args.discretization)
+    limits = {key: _off_or(option, kind, getattr(args, key))
+              for option, key, kind in (("--current-limit", "current_limit", "current"),
+                                        ("--slew-limit", "slew_limit", "current_rate"))}
+    landing = 0.0 if args.landing_clearance is None else _off_or("--landing-clearance", "length",
+                                                                  args.landing_clearance, zero=True)
+    if landing is not None and not landing < params.c_0:
+        raise CliError(f"--landing-clearance: expected a clearance below c_0 = {params.c_0 * 1e3:g} mm, "
+                       f"got {args.landing_clearance!r}")
+    tol = _tolerance(args.envelope_tolerance) if args.envelope_tolerance is not None else 0.01
+    with progress_bar("analyze: sweep and envelope", unit="speed", unit_scale=False, min_total=8) as bar:
+        analysis = analyze(params, speeds=sweep_speeds, height=h, margin=margin, sweep=not args.no_sweep,
+                           model=args.model, sample_rate=rate, discretization=args.discretization,
+                           envelope=not args.no_envelope, landing_clearance=landing, tolerance=tol,
+                           progress=bar, **limits)
     paths = write_report(analysis, Path(args.out))
     print(summary_table(analysis))
     print(f"wrote {', '.join(str(p) for p in paths)}")
     return 0 if analysis.stable else 1
+
+
+def _off_or(option: str, kind: str, text: str | None, *, zero: bool = False) -> float | None:
+    """An optional limit: None for no text or ``off``, else a quantity > 0 (>= 0 with ``zero``)."""
+    if text is None or text.strip().lower() in ("off", "none"):
+        return None
+    return positive(option, kind, text, zero=zero)
+
+
+def _tolerance(text: str) -> float:
+    """``--envelope-tolerance``: a fraction (``0.01``) or a percentage (``1 %``), in (0, 0.5)."""
+    raw = text.strip()
+    try:
+        value = float(raw[:-1]) / 100.0 if raw.endswith("%") else float(raw)
+    except ValueError:
+        raise CliError(f"--envelope-tolerance: expected a fraction such as 0.01 or a percentage such as '1 %', "
+                       f"got {text!r}") from None
+    if not 0 < value < 0.5:
+        raise CliError(f"--envelope-tolerance: expected a tolerance above 0 and below 50 %, got {text!r}")
+    return value
 
 
 def _rate(option: str, text: str) -> float:
