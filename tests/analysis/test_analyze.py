@@ -49,8 +49,21 @@ def test_stable_report_files(stable_run, params, loop, capsys):
     assert len(sweep) == 4 and set(sweep["speed_m_s"]) == {2.0, 20.0} and set(sweep["height_m"]) == {5e-4}
     # the 1.5 mm margin: a joint of the largest height leaves c_0 - 1.5 mm of room
     assert np.all(sweep["max_height_m"] > 0)
+    # the headline is the nonlinear digital envelope, the linear figure beside it, with the ratio
+    env = data["contact_envelope"]
+    assert env["model"] == "sampled-nonlinear" and env["margin_m"] == 1.5e-3 and len(env["points"]) == 8
+    for _, row in sweep.iterrows():
+        for direction in ("widening", "narrowing"):
+            pt = next(p for p in env["points"] if p["case"] == row["case"] and p["joint"] == direction
+                      and p["speed_m_s"] == row["speed_m_s"])
+            assert row[f"max_height_{direction}_m"] == pytest.approx(pt["max_height_m"], rel=1e-9)
+            assert row[f"linear_max_height_{direction}_m"] == pytest.approx(pt["linear_max_height_m"], rel=1e-9)
+            assert row[f"ratio_{direction}"] == pytest.approx(row[f"linear_max_height_{direction}_m"]
+                                                              / row[f"max_height_{direction}_m"], rel=1e-9)
+        assert row["max_height_m"] == min(row["max_height_widening_m"], row["max_height_narrowing_m"])
+    assert sweep["linear_not_to_be_used"].any()
     for name in ("modes.png", "loops_bode.png", "sensitivity.png", "transmissibility.png", "speed_sweep.png",
-                 "contact_risk.png"):
+                 "contact_risk.png", "failure_runs.png"):
         assert (out / name).read_bytes()[:8] == PNG
 
 
@@ -58,10 +71,12 @@ def test_report_html_is_self_contained(stable_run):
     _, out = stable_run
     text = (out / "report.html").read_text()
     images = re.findall(r'src="data:image/png;base64,([A-Za-z0-9+/=]+)"', text)
-    assert len(images) == 6
+    assert len(images) == 7
     assert all(base64.b64decode(img)[:8] == PNG for img in images)
     assert not re.search(r'(src|href)="(?!data:)', text)          # nothing loaded from elsewhere
     assert "STABLE" in text and "1/(1+L)" in text
+    assert "Contact envelope of the nonlinear digital vehicle" in text and "NOT TO BE USED" in text
+    assert "current past -I_b" in text and "first unsafe" in text
 
 
 def test_unstable_design_claims_no_margins(tmp_path, capsys):
@@ -95,6 +110,18 @@ def test_library_unstable(params):
     (["--speeds", "1 m/s:2 m/s:x"], "--speeds"),
     (["--height", "0 mm"], "--height"),
     (["--height", "1 kg"], "--height"),
+    (["--current-limit", "0 A"], "--current-limit"),
+    (["--current-limit", "-2 A"], "--current-limit"),
+    (["--current-limit", "5 kg"], "--current-limit"),
+    (["--current-limit", "five"], "--current-limit"),
+    (["--slew-limit", "0 A/s"], "--slew-limit"),
+    (["--slew-limit", "3 A"], "--slew-limit"),
+    (["--landing-clearance", "4 mm"], "--landing-clearance"),
+    (["--landing-clearance", "-1 mm"], "--landing-clearance"),
+    (["--landing-clearance", "1 s"], "--landing-clearance"),
+    (["--envelope-tolerance", "0"], "--envelope-tolerance"),
+    (["--envelope-tolerance", "60 %"], "--envelope-tolerance"),
+    (["--envelope-tolerance", "abc"], "--envelope-tolerance"),
 ])
 def test_bad_options_are_one_line(tmp_path, capsys, args, fragment):
     out = tmp_path / "o"
@@ -102,3 +129,32 @@ def test_bad_options_are_one_line(tmp_path, capsys, args, fragment):
     err = capsys.readouterr().err
     assert fragment in err and err.count("\n") == 1 and "Traceback" not in err
     assert not out.exists()
+
+
+def test_issue_case_from_the_command_line(tmp_path, capsys):
+    """As a new user would: 30 m/s, a current limit; the 1 mm narrowing joint on both rails is
+    reported unsafe, the linear 3 mm not to be used, and the current limit's effect shown."""
+    out = tmp_path / "o"
+    code = main(["analyze", "--out", str(out), "--speeds", "30 m/s", "--current-limit", "5 A"])
+    assert code == 0
+    printed = capsys.readouterr().out
+    assert "NOT TO BE USED" in printed and "no current limit [mm]" in printed
+    data = json.loads((out / "analysis.json").read_text())
+    env = data["contact_envelope"]
+    assert env["current_limit_a"] == 5.0
+    pt = next(p for p in env["points"] if p["case"] == "both rails" and p["joint"] == "narrowing")
+    assert pt["without_current_limit_max_height_m"] < 1e-3 < pt["linear_max_height_m"]
+    assert pt["max_height_m"] > pt["without_current_limit_max_height_m"]          # the limit moves it
+    sweep = pd.read_csv(out / "speed_sweep.csv")
+    row = sweep[sweep["case"] == "both rails"].iloc[0]
+    assert row["no_current_limit_max_height_narrowing_m"] < 1e-3
+    assert row["linear_max_height_narrowing_m"] == pytest.approx(3e-3, rel=0.01)
+
+
+def test_no_envelope_keeps_the_linear_table(tmp_path):
+    out = tmp_path / "o"
+    assert main(["analyze", "--out", str(out), "--speeds", "5 m/s", "--no-envelope"]) == 0
+    sweep = pd.read_csv(out / "speed_sweep.csv")
+    assert "linear_max_height_m" not in sweep.columns and np.all(sweep["max_height_m"] > 2e-3)
+    assert json.loads((out / "analysis.json").read_text())["contact_envelope"] is None
+    assert not (out / "failure_runs.png").exists()

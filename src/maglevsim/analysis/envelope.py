@@ -45,7 +45,7 @@ from ..parameters import Parameters
 from ..units import to_si
 from .sweep import SWEEP_CASES, SweepPoint, largest_heights, sweep_speeds
 
-__all__ = ["DIRECTIONS", "MECHANISMS", "RATIO_LIMIT", "FailureRun", "EnvelopePoint", "ContactEnvelope",
+__all__ = ["DIRECTIONS", "MECHANISMS", "RATIO_LIMIT", "PLAIN_SHARE", "FailureRun", "EnvelopePoint", "ContactEnvelope",
            "contact_envelope", "joint_window", "envelope_options"]
 
 #: Joint directions and the sign of their height (positive widens the gap).
@@ -59,8 +59,11 @@ MECHANISMS: dict[str, str] = {
     "current limit": "the amplifier was at its current limit: the controller could not change the force further",
     "delay": "the magnet was pulled toward the rail (negative stiffness) before the loop's correction arrived "
              "(sampling, hold, delay tau_s, amplifier)",
-    "plain contact": "the rail's step itself closed most of the room: the joint is larger than the loop can follow",
+    "plain contact": "the rail's step itself made 90 % or more of the gap's closure: the joint is about as large "
+                     "as the room, whatever the loop does",
 }
+#: The rail's share of the gap's closure at the margin from which a failure is plain contact.
+PLAIN_SHARE = 0.9
 _FIRST = 1.0 / 32.0           # first height of the scan, as a fraction of the cap
 _FLOOR = 1e-7                 # [m] below this an unsafe joint is reported as an envelope of 0
 
@@ -347,7 +350,14 @@ def _diagnose(p: Parameters, law, opt: ModelOptions, res: FidelityResult, corner
     j_m = int(below[0]) if below.size else span - 1
     i_s, I_b, lim = i[:span], law.I_b, opt.current_limit
     at = f"corner {corner}: gap at the margin {1e3 * margin:g} mm at t = {1e3 * margin_time:.2f} ms"
-    if i_s.min() < -I_b:
+    closure = -g[j_m]
+    rail = -(g[j_m] - c[j_m])                     # the guideway's part of the closure, -h
+    share = rail / closure if closure > 0 else 0.0
+    parts = (f"of the {1e3 * closure:.2f} mm the gap closed, the rail's step made {1e3 * rail:.2f} mm and the "
+             f"magnet's motion {1e3 * (closure - rail):.2f} mm")
+    if share >= PLAIN_SHARE:
+        mech, why = "plain contact", f"{at}; {parts}"
+    elif i_s.min() < -I_b:
         j = int(np.flatnonzero(i_s < -I_b)[0])
         mech = "current past -I_b"
         why = (f"{at}; the current fell below -I_b = {-I_b:.2f} A at {1e3 * t[j]:.2f} ms, was {i[j_m]:.2f} A at the "
@@ -355,14 +365,9 @@ def _diagnose(p: Parameters, law, opt: ModelOptions, res: FidelityResult, corner
     elif lim is not None and np.abs(i_s).max() >= lim * (1.0 - 1e-6):
         j = int(np.flatnonzero(np.abs(i_s) >= lim * (1.0 - 1e-6))[0])
         mech = "current limit"
-        why = f"{at}; the current was at the limit {np.sign(i_s[j]) * lim:+.2f} A from {1e3 * t[j]:.2f} ms"
+        why = f"{at}; the current was at the limit {np.sign(i_s[j]) * lim:+.2f} A from {1e3 * t[j]:.2f} ms; {parts}"
     else:
-        closure = -g[j_m]
-        rail = -(g[j_m] - c[j_m])                 # the guideway's part of the closure, -h
-        share = rail / closure if closure > 0 else 0.0
-        mech = "plain contact" if share >= 0.5 else "delay"
-        why = (f"{at}; of the {1e3 * closure:.2f} mm the gap closed, the rail's step made {1e3 * rail:.2f} mm and "
-               f"the magnet's motion {1e3 * (closure - rail):.2f} mm; lowest current {i_s.min():.2f} A")
+        mech, why = "delay", f"{at}; {parts}; lowest current {i_s.min():.2f} A"
     return FailureRun(height, corner, margin_time, end, end_time, mech, why, t, gap, i, force)
 
 
