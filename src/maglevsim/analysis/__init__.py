@@ -11,8 +11,8 @@ from .loops import LOOPS, MODAL_LOOPS, loop_transfer, modal_basis
 from .margins import LoopMargins, loop_margins, margins_from_response
 from .modes import GROUPS, Mode, modes
 from .sampled import sampled_closed_loop, sampled_loop_transfer, sampled_margins
-from .envelope import (DIRECTIONS, MECHANISMS, RATIO_LIMIT, ContactEnvelope, EnvelopePoint, FailureRun,
-                       contact_envelope, envelope_options)
+from .envelope import DIRECTIONS, RATIO_LIMIT, ContactEnvelope, EnvelopePoint, contact_envelope, envelope_options
+from .failure import MECHANISMS, FailureRun
 from .report import DEFAULT_SPEEDS, Analysis, analyze, write_report
 from .summary import summary_table
 from .sweep import SWEEP_CASES, SweepPoint, speed_sweep, sweep_speeds, sweep_table, write_sweep_csv

@@ -8,7 +8,8 @@ import math
 from typing import TYPE_CHECKING, Sequence
 
 from ..texttable import text_table as _table
-from .envelope import MECHANISMS, RATIO_LIMIT, ContactEnvelope, EnvelopePoint
+from .envelope import RATIO_LIMIT, ContactEnvelope, EnvelopePoint
+from .failure import MECHANISMS
 from .margins import LoopMargins
 from .modes import Mode
 from .sweep import SweepPoint
