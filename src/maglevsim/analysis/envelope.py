@@ -185,7 +185,8 @@ class ContactEnvelope:
                 "digital_linear_max_height_m": num(pt.digital_linear), "ratio_linear_to_nonlinear": num(pt.ratio),
                 "linear_not_to_be_used": pt.linear_rejected, "without_current_limit_max_height_m": pt.without_limit,
                 "failure": None if f is None else {
-                    "height_m": f.height, "corner": f.corner, "margin_time_s": f.margin_time, "end": f.end,
+                    "height_m": f.height, "corner": f.corner, "stop": f.stop, "stop_gap_m": f.stop_gap,
+                    "stop_time_s": f.stop_time, "end": f.end,
                     "end_time_s": f.end_time, "mechanism": f.mechanism, "explanation": f.explanation}})
         return {"model": "sampled-nonlinear", "margin_m": self.margin, "tolerance": self.rtol,
                 "search_cap_m": self.cap, "window_after_rear_crossing_s": self.settle, "ratio_limit": RATIO_LIMIT,
@@ -379,7 +380,7 @@ def contact_envelope(p: Parameters | None, speeds: Sequence[float], *, margin: f
                         ev = bad.events[-1]
                         event = "margin" if ev.kind == "contact" and (landing is None or margin > landing) else ev.kind
                         again = run("sampled-nonlinear", opt, sign * hi, outputs=None)
-                        failure = diagnose(p, law, opt, again, ev.corner, margin, ev.time, sign * hi, t[-1])
+                        failure = diagnose(p, law, opt, again, ev.corner, event, ev.gap, ev.time, sign * hi, t[-1])
                     ref = lin.get((case, v))
                     linear_h = math.nan if ref is None else (
                         ref.max_height_narrowing if direction == "narrowing" else ref.max_height_widening)

@@ -46,9 +46,14 @@ class FailureRun:
     height : float, [m]
         The joint (signed: positive widens the gap).
     corner : int, 1..4
-        The corner that reached the margin first.
-    margin_time : float, [s]
-        When its physical gap reached the margin (the front magnets meet the joint at 0).
+        The corner that stopped the search's run (its gap at the margin, at the landing
+        clearance, or at the force law's singularity).
+    stop : {"margin", "contact", "singularity"}
+        What stopped the search's run.
+    stop_gap : float, [m]
+        The physical gap at which it stopped (the threshold crossed).
+    stop_time : float, [s]
+        When (the front magnets meet the joint at 0).
     end : {"singularity", "contact", "recovered"}
         What ended the repeated run: the force law's singularity, contact at the landing
         clearance, or nothing (the gap came back above the margin within the window).
@@ -69,7 +74,9 @@ class FailureRun:
 
     height: float
     corner: int
-    margin_time: float
+    stop: str
+    stop_gap: float
+    stop_time: float
     end: str
     end_time: float
     mechanism: str
@@ -80,8 +87,8 @@ class FailureRun:
     force: np.ndarray
 
 
-def diagnose(p: Parameters, law: MagnetLaw, opt: ModelOptions, res: FidelityResult, corner: int, margin: float,
-             margin_time: float, height: float, t_end: float) -> FailureRun:
+def diagnose(p: Parameters, law: MagnetLaw, opt: ModelOptions, res: FidelityResult, corner: int, stop: str,
+             stop_gap: float, stop_time: float, height: float, t_end: float) -> FailureRun:
     """The failing corner's gap, current and force, and the mechanism read from them.
 
     Parameters
@@ -94,10 +101,13 @@ def diagnose(p: Parameters, law: MagnetLaw, opt: ModelOptions, res: FidelityResu
     res : FidelityResult
         The run, with the channels ``c``, ``g`` and ``i`` of ``corner``.
     corner : int, 1..4
-        The corner that reached the margin first.
-    margin : float, [m]
-    margin_time : float, [s]
-        When it reached the margin.
+        The corner that stopped the search's run.
+    stop : {"margin", "contact", "singularity"}
+        What stopped it.
+    stop_gap : float, [m]
+        The physical gap of that threshold.
+    stop_time : float, [s]
+        When it stopped.
     height : float, [m]
         The joint (signed).
     t_end : float, [s]
@@ -116,10 +126,11 @@ def diagnose(p: Parameters, law: MagnetLaw, opt: ModelOptions, res: FidelityResu
     else:
         end, end_time = "recovered", t_end
         span = int(np.argmin(gap)) + 1
-    below = np.flatnonzero(gap[:span] <= margin)
+    below = np.flatnonzero(gap[:span] <= stop_gap)
     j_m = int(below[0]) if below.size else span - 1
     i_s, I_b, lim = i[:span], law.I_b, opt.current_limit
-    at = f"corner {corner}: gap at the margin {1e3 * margin:g} mm at t = {1e3 * margin_time:.2f} ms"
+    where = {"margin": "the margin", "contact": "the landing clearance", "singularity": "the force law's singularity"}
+    at = f"corner {corner}: gap at {where.get(stop, stop)} ({1e3 * stop_gap:.3g} mm) at t = {1e3 * stop_time:.2f} ms"
     closure = -g[j_m]
     rail = -(g[j_m] - c[j_m])                     # the guideway's part of the closure, -h
     share = rail / closure if closure > 0 else 0.0
@@ -130,12 +141,12 @@ def diagnose(p: Parameters, law: MagnetLaw, opt: ModelOptions, res: FidelityResu
     elif i_s.min() < -I_b:
         j = int(np.flatnonzero(i_s < -I_b)[0])
         mech = "current past -I_b"
-        why = (f"{at}; the current fell below -I_b = {-I_b:.2f} A at {1e3 * t[j]:.2f} ms, was {i[j_m]:.2f} A at the "
-               f"margin, where the force was {force[j_m]:.0f} N (static load {law.F_0:.0f} N)")
+        why = (f"{at}; the current fell below -I_b = {-I_b:.2f} A at {1e3 * t[j]:.2f} ms, was {i[j_m]:.2f} A at "
+               f"{1e3 * stop_gap:.3g} mm, where the force was {force[j_m]:.0f} N (static load {law.F_0:.0f} N)")
     elif lim is not None and np.abs(i_s).max() >= lim * (1.0 - 1e-6):
         j = int(np.flatnonzero(np.abs(i_s) >= lim * (1.0 - 1e-6))[0])
         mech = "current limit"
         why = f"{at}; the current was at the limit {np.sign(i_s[j]) * lim:+.2f} A from {1e3 * t[j]:.2f} ms; {parts}"
     else:
         mech, why = "delay", f"{at}; {parts}; lowest current {i_s.min():.2f} A"
-    return FailureRun(height, corner, margin_time, end, end_time, mech, why, t, gap, i, force)
+    return FailureRun(height, corner, stop, stop_gap, stop_time, end, end_time, mech, why, t, gap, i, force)

@@ -332,7 +332,7 @@ def failure_figure(envelope: "ContactEnvelope"):
     """The first unsafe run of each speed and case: gap, current and force of the failing corner.
 
     One column per case and direction, one line per speed, against the time from the corner's
-    gap reaching the margin; the margin, ``-I_b`` (where the force is least), the current limit
+    stop (its gap at the margin, at the landing clearance or at the singularity); the margin, ``-I_b`` (where the force is least), the current limit
     and the static load are drawn. A line ends where its run ended (the force law's
     singularity, contact at the landing clearance, or the window).
 
@@ -355,7 +355,7 @@ def failure_figure(envelope: "ContactEnvelope"):
             f = pt.failure
             if pt.case != case or pt.direction != direction or f is None:
                 continue
-            x = 1e3 * (f.t - f.margin_time)
+            x = 1e3 * (f.t - f.stop_time)
             keep = x >= -40.0
             kw = dict(color=colour[pt.speed], lw=1.0, label=f"{pt.speed:.3g} m/s, {1e3 * abs(f.height):.2g} mm")
             axes[0, col].plot(x[keep], 1e3 * f.gap[keep], **kw)
@@ -368,13 +368,13 @@ def failure_figure(envelope: "ContactEnvelope"):
                 axes[1, col].axhline(y, color="C3", ls=":", lw=0.8)
         axes[2, col].axhline(envelope.load, color="k", ls=":", lw=0.8)
         axes[0, col].set_title(f"{case}, {direction}", fontsize=9)
-        axes[2, col].set_xlabel("time from the margin [ms]")
+        axes[2, col].set_xlabel("time from the stop [ms]")
         for ax in axes[:, col]:
             ax.grid(True, alpha=0.3)
     axes[0, 0].set_ylabel("physical gap [mm]\n(red: margin)")
     axes[1, 0].set_ylabel("coil current [A]\n(dashed: -I_b)")
     axes[2, 0].set_ylabel("magnet force [N]\n(dotted: weight; clipped)")
     axes[2, -1].legend(fontsize=6, loc="upper left")
-    fig.suptitle("The first unsafe joint at each speed: the corner that reached the margin first", fontsize=10)
+    fig.suptitle("The first unsafe joint at each speed: the corner that stopped the run first", fontsize=10)
     fig.tight_layout()
     return fig

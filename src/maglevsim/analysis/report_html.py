@@ -28,7 +28,7 @@ FIGURES: dict[str, str] = {
     "contact_risk.png": "Largest joint height that keeps the clearance margin, against speed: the nonlinear digital "
                         "vehicle (the figure to use) beside the linear model, and their ratio.",
     "failure_runs.png": "The first unsafe run of each speed and case: gap, coil current and magnet force of the "
-                        "corner that failed, against the time from its reaching the margin.",
+                        "corner that failed, against the time from its reaching the margin (or the stop).",
 }
 #: The loop convention, stated in the report and in ``analysis.json``.
 CONVENTION = ("L(s) is the loop transfer that closes as 1/(1+L): the signal injected at the break, e, returns "

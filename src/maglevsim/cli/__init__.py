@@ -67,7 +67,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--tolerance", help="largest position difference of a match, with unit (default '0.1 m')")
     p.set_defaults(func=cmd_score)
 
-    p = sub.add_parser("analyze", help="linear analysis report: modes, margins, transmissibility, speed sweep",
+    p = sub.add_parser("analyze", help="analysis report: modes, margins, transmissibility, speed sweep and the "
+                                       "contact envelope of the nonlinear digital vehicle",
                        description="Writes OUT/analysis.json, OUT/speed_sweep.csv, PNG figures and OUT/report.html. "
                                    "Exit code 0 for a stable design, 1 for an unstable one (the report is still "
                                    "written), 2 for bad input.")
