@@ -146,7 +146,7 @@ def envelope_caption(env: ContactEnvelope) -> str:
             f"{1e3 * env.cap:g} mm). linear: the linear model's figure; ratio = linear / nonlinear; the linear figure "
             f"is NOT TO BE USED where they differ by more than {RATIO_LIMIT:g}x ({bad} of {len(env.points)} here). "
             "first unsafe: the smallest unsafe height found; stopped by: what stopped that run (the margin, contact "
-            "at the landing clearance, the force law's singularity), then what ended it run again with the landing "
+            "at the landing clearance, the force law's singularity), then what ended it when run again with the landing "
             "clearance; mechanism: ")
     return text + "; ".join(f"{k}: {v}" for k, v in MECHANISMS.items()) + "."
 
