@@ -1,39 +1,36 @@
-"""A Dask distributed cluster as the campaign's executor, and the check of its address before anything starts."""
+"""A Dask distributed cluster as the campaign's executor, and the check of its address before anything starts.
+
+The job (the base scenario and the files it reads, :class:`~maglevsim.campaign.worker.Job`)
+goes to the cluster once, as the result of a task of its own (``client.submit`` of the job
+itself), and every batch depends on that task. The scheduler keeps the task's recipe, so when
+every worker that held the job is gone (killed, restarted, scaled down), the job is made again
+on a worker that has joined since: it is never data only the first workers had
+(``client.scatter(..., broadcast=True)`` was, and a cluster that lost them could not go on).
+Any failure of the cluster (a task cancelled, a worker that died too often) ends the run with
+one line, a :class:`~maglevsim.errors.CampaignError`.
+"""
 
 from __future__ import annotations
 
 import concurrent.futures as cf
-import json
-import math
-import multiprocessing
-import os
-import select
-import shutil
-import signal
-import stat
-import tempfile
-import threading
-import time
-from pathlib import Path
-from collections import deque
-from dataclasses import dataclass
-from typing import Callable
-
-import numpy as np
+import uuid
 
 from ..errors import CampaignError
-from .spec import Campaign
-from .store import CampaignStore, write_error
-from .worker import Job, Outcome, Table, job_from_campaign, run_batch
+from .worker import Job, run_batch
+
+__all__ = ["check_scheduler", "CONNECT_TIMEOUT"]
+
+#: Seconds to connect to a scheduler, and again for it to answer as one.
+CONNECT_TIMEOUT = 1.0
 
 
-__all__ = ["check_scheduler"]
-
-CONNECT_TIMEOUT = 3.0          # seconds to connect to a scheduler, and for it to answer
+def _the_job(job: Job) -> Job:
+    """The task whose result is the job: its recipe (the job itself) stays with the scheduler."""
+    return job
 
 
 class _Dask:
-    """The workers of a Dask distributed cluster."""
+    """The workers of a Dask distributed cluster, present and to come."""
 
     def __init__(self, job: Job, address: str):
         try:
@@ -43,32 +40,69 @@ class _Dask:
         self.distributed = distributed
         self.address = address                   # checked by run_campaign (check_scheduler)
         try:
-            self.client = distributed.Client(address, timeout=f"{3 * CONNECT_TIMEOUT:g}s", set_as_default=False)
-        except (OSError, TimeoutError, ValueError) as exc:
+            self.client = distributed.Client(address, timeout=f"{5 * CONNECT_TIMEOUT:g}s", set_as_default=False)
+        except Exception as exc:                                  # noqa: BLE001 (any failure: one line)
             _close_failed_client(exc)
-            raise CampaignError(f"--scheduler {address}: cannot reach the Dask scheduler ({exc})") from None
+            raise CampaignError(f"--scheduler {address}: cannot reach the Dask scheduler ({_why(exc)})") from None
         try:
             workers = self.client.scheduler_info(n_workers=-1)["workers"].values()
             self.capacity = max(1, sum(int(w.get("nthreads", 1)) for w in workers))
-            self.job = self.client.scatter(job, broadcast=True, hash=False)
-        except BaseException:
+            self.job = self.client.submit(_the_job, job, pure=False, key=f"maglevsim-job-{uuid.uuid4().hex}")
+        except BaseException as exc:
             self.client.close()
+            if isinstance(exc, Exception):
+                raise self._error(exc) from None
             raise
 
+    def _error(self, exc: BaseException) -> CampaignError:
+        return CampaignError(f"--scheduler {self.address}: the Dask cluster failed ({_why(exc)}); the finished "
+                             f"scenarios are in the dataset: run the same command again to do the rest")
+
     def submit(self, indices):
-        return self.client.submit(run_batch, self.job, list(indices), pure=False)
+        try:
+            return _DaskFuture(self.client.submit(run_batch, self.job, list(indices), pure=False), self)
+        except Exception as exc:                                  # noqa: BLE001 (a closed client, ...)
+            raise self._error(exc) from None
 
     def wait(self, futures):
-        with self.client.as_current():
-            done, _ = self.distributed.wait(futures, return_when="FIRST_COMPLETED")
-        return list(done)
+        try:
+            with self.client.as_current():
+                done, _ = self.distributed.wait([f.future for f in futures], return_when="FIRST_COMPLETED")
+        except Exception as exc:                                  # noqa: BLE001 (FuturesCancelledError, ...)
+            raise self._error(exc) from None
+        return [f for f in futures if f.future in done]
 
     def close(self, cancel: bool, futures=()) -> None:
         try:
             if cancel and futures:
-                self.client.cancel(list(futures))
+                self.client.cancel([f.future for f in futures])
+            self.client.cancel([self.job])
+        except Exception:                                        # noqa: BLE001 (closing anyway)
+            pass
         finally:
             self.client.close()
+
+
+class _DaskFuture:
+    """A batch's Dask future whose failure is one line naming the cluster."""
+
+    def __init__(self, future, ex: _Dask):
+        self.future, self.ex = future, ex
+
+    def result(self):
+        try:
+            return self.future.result()
+        except (CampaignError, cf.process.BrokenProcessPool):
+            raise
+        except Exception as exc:                                  # noqa: BLE001 (KilledWorker, cancelled, ...)
+            raise self.ex._error(exc) from None
+
+
+def _why(exc: BaseException) -> str:
+    text = " ".join(str(exc).split())
+    if len(text) > 200:
+        text = text[:200] + "..."
+    return f"{type(exc).__name__}: {text}" if text else type(exc).__name__
 
 
 def _close_failed_client(exc: BaseException) -> None:
@@ -158,11 +192,8 @@ def _identify(address: str, fail) -> None:
 
     try:
         reply = asyncio.run(asyncio.wait_for(ask(), 2 * CONNECT_TIMEOUT))
-    except (OSError, asyncio.TimeoutError, TimeoutError, ValueError, TypeError) as exc:
+    except Exception as exc:                  # noqa: BLE001 (a closed socket, garbage, a huge frame length, ...)
         raise fail(f"something listens there but does not answer as a Dask scheduler within "
-                   f"{2 * CONNECT_TIMEOUT:g} s ({type(exc).__name__}{': ' + str(exc) if str(exc) else ''})") from None
+                   f"{2 * CONNECT_TIMEOUT:g} s ({_why(exc)})") from None
     if not (isinstance(reply, dict) and reply.get("type") == "Scheduler"):
         raise fail(f"answers, but not as a Dask scheduler (it says it is {reply.get('type') if isinstance(reply, dict) else reply!r})")
-
-
-# -- the run ----------------------------------------------------------------------------------------
