@@ -176,7 +176,8 @@ def test_campaign_survives_losing_every_worker_it_started_with(local_run, tmp_pa
         cluster.close()
 
 
-def test_a_lost_scheduler_ends_the_campaign_with_one_line(local_run, tmp_path):
+def test_a_lost_scheduler_ends_the_campaign_with_one_line(local_run, tmp_path, capfd):
+    """One CampaignError line, and nothing printed meanwhile (Dask's reconnection tracebacks are silenced)."""
     c, local = local_run
     cluster = Cluster(tmp_path)
     try:
@@ -189,6 +190,7 @@ def test_a_lost_scheduler_ends_the_campaign_with_one_line(local_run, tmp_path):
         with pytest.raises(CampaignError) as info:
             run_campaign(load_campaign(c), tmp_path / "d.h5", scheduler=cluster.address, batch=1, progress=progress)
         message = str(info.value)
+        assert capfd.readouterr().err == ""
         assert "\n" not in message and message.startswith(f"--scheduler {cluster.address}: ")
         assert "run the same command again" in message
         rest = run_campaign(load_campaign(c), tmp_path / "d.h5", workers=1)    # what was committed is kept

@@ -7,12 +7,15 @@ every worker that held the job is gone (killed, restarted, scaled down), the job
 on a worker that has joined since: it is never data only the first workers had
 (``client.scatter(..., broadcast=True)`` was, and a cluster that lost them could not go on).
 Any failure of the cluster (a task cancelled, a worker that died too often) ends the run with
-one line, a :class:`~maglevsim.errors.CampaignError`.
+one line, a :class:`~maglevsim.errors.CampaignError`; while the cluster is in use, the handlers
+Dask gives its own loggers are silenced (their reconnection tracebacks would bury that line),
+and restored at the end.
 """
 
 from __future__ import annotations
 
 import concurrent.futures as cf
+import logging
 import uuid
 
 from ..errors import CampaignError
@@ -39,10 +42,12 @@ class _Dask:
             raise CampaignError("--scheduler needs the 'distributed' package") from None
         self.distributed = distributed
         self.address = address                   # checked by run_campaign (check_scheduler)
+        self._restore = _silence(logging.getLogger("distributed"))
         try:
             self.client = distributed.Client(address, timeout=f"{5 * CONNECT_TIMEOUT:g}s", set_as_default=False)
         except Exception as exc:                                  # noqa: BLE001 (any failure: one line)
             _close_failed_client(exc)
+            self._restore()
             raise CampaignError(f"--scheduler {address}: cannot reach the Dask scheduler ({_why(exc)})") from None
         try:
             workers = self.client.scheduler_info(n_workers=-1)["workers"].values()
@@ -50,6 +55,7 @@ class _Dask:
             self.job = self.client.submit(_the_job, job, pure=False, key=f"maglevsim-job-{uuid.uuid4().hex}")
         except BaseException as exc:
             self.client.close()
+            self._restore()
             if isinstance(exc, Exception):
                 raise self._error(exc) from None
             raise
@@ -80,7 +86,22 @@ class _Dask:
         except Exception:                                        # noqa: BLE001 (closing anyway)
             pass
         finally:
-            self.client.close()
+            try:
+                self.client.close()
+            finally:
+                self._restore()
+
+
+def _silence(logger: logging.Logger):
+    """Silence ``logger``'s own handlers; return the callable that gives them back their levels."""
+    saved = [(h, h.level) for h in logger.handlers]
+    for h, _ in saved:
+        h.setLevel(logging.CRITICAL + 1)
+
+    def restore() -> None:
+        for h, level in saved:
+            h.setLevel(level)
+    return restore
 
 
 class _DaskFuture:
