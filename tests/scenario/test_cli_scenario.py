@@ -96,13 +96,23 @@ def test_logging_rate_writes_measured_csv(tmp_path):
 
 
 def test_progress_bar_on_stderr_for_long_runs(tmp_path, capsys, monkeypatch):
+    import io
+    import sys
+
     import maglevsim.cli.runs as runs
+
+    class Terminal(io.StringIO):                 # the bar is drawn on a terminal only (tests/cli/test_cli_conventions.py)
+        def isatty(self):
+            return True
 
     monkeypatch.setattr(runs, "PROGRESS_SAMPLES", 100)
     f = write(tmp_path, SHORT)
+    monkeypatch.setattr(sys, "stderr", Terminal())
     assert main(["run", str(f), "--out", str(tmp_path / "o"), "--no-plots"]) == 0
-    captured = capsys.readouterr()
-    assert "simulating" in captured.err and "simulating" not in captured.out
+    assert "simulating" in sys.stderr.getvalue() and "simulating" not in capsys.readouterr().out
+    monkeypatch.setattr(sys, "stderr", Terminal())
+    assert main(["run", str(f), "--out", str(tmp_path / "o2"), "--no-plots", "--quiet"]) == 0
+    assert sys.stderr.getvalue() == ""
 
 
 @pytest.mark.parametrize("text, key, fragment", BAD[:6] + BAD[-2:])

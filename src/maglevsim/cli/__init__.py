@@ -4,6 +4,10 @@ One module per group of commands: :mod:`.model` (paper, params, analyze, compare
 :mod:`.runs` (run, scenario), :mod:`.records` (validate, identify), :mod:`.monitoring`
 (estimate, score), :mod:`.campaign` (campaign, score-campaign); :mod:`.common` holds what they
 share. The library never imports this package (tests/test_cli.py checks it).
+
+``maglevsim --version`` prints the installed version; ``--quiet`` (``-q``, before or after the
+command) drops progress bars, notes and warnings, never an error. Progress bars are drawn only
+when stderr is a terminal.
 """
 
 from __future__ import annotations
@@ -14,13 +18,13 @@ import sys
 
 from ..errors import MaglevError
 from .campaign import cmd_campaign, cmd_score_campaign
-from .common import CliError, warnings_as_lines
+from .common import CliError, quiet, warnings_as_lines
 from .model import cmd_analyze, cmd_compare_models, cmd_paper, cmd_params
 from .monitoring import cmd_estimate, cmd_score
 from .records import cmd_identify, cmd_validate
 from .runs import cmd_run, cmd_scenario
 
-__all__ = ["main", "build_parser", "CliError"]
+__all__ = ["main", "build_parser", "CliError", "version"]
 
 
 class _Parser(argparse.ArgumentParser):
@@ -34,6 +38,8 @@ class _Parser(argparse.ArgumentParser):
 def build_parser() -> argparse.ArgumentParser:
     """The ``maglevsim`` argument parser: every command, its options and its handler (``func``)."""
     parser = _Parser(prog="maglevsim", description="Suspension dynamics of EMS maglev vehicles (Park et al. 3-DOF model).")
+    parser.add_argument("--version", action="version", version=f"maglevsim {version()}")
+    parser.add_argument("-q", "--quiet", action="store_true", help=_QUIET_HELP)
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
     p = sub.add_parser("paper", help="the paper's validation run (Figs. 6 and 7)")
@@ -183,7 +189,31 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("params", help="write the Table 1 parameter file as a template")
     p.add_argument("--out", required=True, help="file to write")
     p.set_defaults(func=cmd_params)
+    _add_quiet(sub)                                   # keep last: every command gets --quiet
     return parser
+
+
+_QUIET_HELP = "print no progress bar, notes or warnings (errors are still printed)"
+
+
+def _add_quiet(sub: argparse._SubParsersAction) -> None:
+    """``-q/--quiet`` on every command (SUPPRESS: a subcommand's default does not undo ``maglevsim -q CMD``)."""
+    for command in sub.choices.values():
+        if not any("--quiet" in a.option_strings for a in command._actions):
+            command.add_argument("-q", "--quiet", action="store_true", default=argparse.SUPPRESS, help=_QUIET_HELP)
+
+
+def version() -> str:
+    """The installed maglevsim's version (``importlib.metadata``), or the source tree's when not installed."""
+    from importlib.metadata import PackageNotFoundError
+    from importlib.metadata import version as installed
+
+    try:
+        return installed("maglevsim")
+    except PackageNotFoundError:
+        from .. import __version__
+
+        return __version__
 
 
 #: The commands whose --out is a file (the others' is a folder).
@@ -214,10 +244,12 @@ def main(argv: list[str] | None = None) -> int:
 
             check_target(args.out, _FILE_OUTPUTS.get(args.command, "folder"), "--out",
                          new_folder=args.command == "campaign")
+            if args.command == "campaign":
+                _check_dataset(args.out)
         if sys.stdout is None:                      # started with stdout closed: `maglevsim ... >&-`
             sys.stderr.write(f"maglevsim {args.command}: error: standard output is closed\n")
             return 1
-        with warnings_as_lines(args.command):
+        with quiet(args.quiet), warnings_as_lines(args.command):
             code = args.func(args)
         sys.stdout.flush()                          # a closed pipe fails here, not at exit
         return code
@@ -232,6 +264,16 @@ def main(argv: list[str] | None = None) -> int:
         return 130
 
 
+def _check_dataset(path: str) -> None:
+    """An existing ``campaign --out`` must be an HDF5 file (a dataset to finish), never another file to overwrite."""
+    import h5py
+
+    if os.path.isfile(path) and not h5py.is_hdf5(path):
+        what = "is an empty file" if os.path.getsize(path) == 0 else "exists and is not an HDF5 file"
+        raise CliError(f"--out {path}: {what}, not a campaign dataset to finish; name a new file, or the dataset "
+                       f"of this campaign to finish it")
+
+
 def _refuse_unknown_options(parser: argparse.ArgumentParser, argv: list[str]) -> None:
     """An unknown ``--option`` of a command is reported before its missing required arguments.
 
@@ -239,6 +281,8 @@ def _refuse_unknown_options(parser: argparse.ArgumentParser, argv: list[str]) ->
     --out``), which hides a misspelt one; this names the unknown option instead.
     """
     sub = next((a for a in parser._actions if isinstance(a, argparse._SubParsersAction)), None)
+    while argv and argv[0] in ("-q", "--quiet"):                  # the options before the command
+        argv = argv[1:]
     if sub is None or not argv or argv[0] not in sub.choices:
         return
     command = sub.choices[argv[0]]

@@ -3,11 +3,14 @@ shown as notes, and the one progress bar (tqdm on stderr).
 
 The library stays silent: its long-running functions take a ``progress(done, total)`` callback
 and only the command line passes one (:func:`progress_bar`); its warnings are printed here, as
-one-line notes and warnings (:func:`warnings_as_lines`).
+one-line notes and warnings (:func:`warnings_as_lines`). The bar is drawn only on a terminal (a
+log file of stderr gets no carriage returns); ``--quiet`` (:func:`quiet`) drops the bar and the
+notes and warnings, never an error.
 """
 
 from __future__ import annotations
 
+import contextvars
 import sys
 import warnings
 from contextlib import contextmanager
@@ -18,7 +21,38 @@ from ..ranges import HEIGHT_MAX, SPEED_MAX
 from ..units import parse_quantity
 
 __all__ = ["CliError", "quantity", "speed", "height", "positive", "load_params", "names", "warnings_as_lines",
-           "check_out_folder", "progress_bar"]
+           "check_out_folder", "progress_bar", "quiet", "is_terminal"]
+
+_QUIET: contextvars.ContextVar[bool] = contextvars.ContextVar("maglevsim_cli_quiet", default=False)
+
+
+@contextmanager
+def quiet(on: bool = True) -> Iterator[None]:
+    """Inside the block, no progress bar and no notes or warnings are printed (``--quiet``).
+
+    Parameters
+    ----------
+    on : bool
+        Quiet (True) or not (False: the block prints as usual).
+    """
+    token = _QUIET.set(bool(on))
+    try:
+        yield
+    finally:
+        _QUIET.reset(token)
+
+
+def is_terminal(stream: TextIO | None) -> bool:
+    """True if ``stream`` is open on a terminal (``isatty``); False for a file, a pipe, a closed stream.
+
+    Parameters
+    ----------
+    stream : file-like or None
+    """
+    try:
+        return stream is not None and not stream.closed and bool(stream.isatty())
+    except (AttributeError, ValueError, OSError):
+        return False
 
 
 class CliError(MaglevError):
@@ -162,7 +196,7 @@ def warnings_as_lines(command: str) -> Iterator[None]:
     A :class:`~maglevsim.errors.RangeWarning` (outside the linear model's validity) as
     ``maglevsim COMMAND: warning: ...``, any other (an unphysical magnet, an identifiability
     note, ...) as ``maglevsim COMMAND: note: ...``; each distinct message once. A command that
-    fails prints only its error.
+    fails prints only its error; a quiet one (:func:`quiet`) none of them.
 
     Parameters
     ----------
@@ -172,6 +206,8 @@ def warnings_as_lines(command: str) -> Iterator[None]:
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         yield
+    if _QUIET.get():
+        return
     seen = set()
     for w in caught:
         text = str(w.message).replace("\n", " ")
@@ -179,6 +215,17 @@ def warnings_as_lines(command: str) -> Iterator[None]:
         if (kind, text) not in seen:
             seen.add((kind, text))
             sys.stderr.write(f"maglevsim {command}: {kind}: {text}\n")
+
+
+def _size(stream: TextIO) -> tuple[int, int]:
+    """Columns and lines of the terminal ``stream`` is on; ``(0, 0)`` when it does not say."""
+    import os
+
+    try:
+        size = os.get_terminal_size(stream.fileno())
+        return (size.columns, size.lines) if size.columns and size.lines else (0, 0)
+    except (AttributeError, ValueError, OSError):
+        return (0, 0)
 
 
 @contextmanager
@@ -189,6 +236,8 @@ def progress_bar(desc: str, *, unit: str = "sample", min_total: int = 0, unit_sc
 
     The bar appears at the first call with ``total >= min_total`` (so short runs print nothing)
     and is closed on exit. ``done`` is cumulative; ``failed``, when given, is shown beside the bar.
+    Nothing is drawn when the stream is not a terminal (:func:`is_terminal`: a file or a pipe,
+    where the bar's carriage returns would pile up) or inside :func:`quiet`.
 
     Parameters
     ----------
@@ -213,15 +262,20 @@ def progress_bar(desc: str, *, unit: str = "sample", min_total: int = 0, unit_sc
     from tqdm import tqdm
 
     state: dict = {"bar": None}
+    stream = stream or sys.stderr
+    if _QUIET.get() or not is_terminal(stream):
+        yield lambda done, total, failed=None: None
+        return
 
     def update(done: int, total: int, failed: int | None = None) -> None:
         bar = state["bar"]
         if bar is None:
             if total < min_total or (skip_finished and done >= total):
                 return
+            sized = _size(stream) > (0, 0)           # a terminal that reports no size (0 x 0): 80 x 24
             bar = state["bar"] = tqdm(total=total, desc=desc, unit=unit, unit_scale=unit_scale,
-                                      initial=done, file=stream or sys.stderr, dynamic_ncols=True, leave=leave,
-                                      smoothing=smoothing)
+                                      initial=done, file=stream, dynamic_ncols=sized, ncols=None if sized else 80,
+                                      nrows=None if sized else 24, leave=leave, smoothing=smoothing)
         if failed is not None:
             bar.set_postfix(failed=failed, refresh=False)
         bar.update(done - bar.n)

@@ -1,0 +1,157 @@
+"""Conventions of a command-line tool: ``--version``, progress bars only on a terminal, ``--quiet``,
+``--out`` onto an existing file. The commands run as subprocesses; the terminal is a real pty."""
+
+import fcntl
+import os
+import pty
+import struct
+import termios
+import subprocess
+import sys
+import tomllib
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+
+BASE = """
+[run]
+duration = "0.2 s"
+sample_rate = "2 kHz"
+speed = "20 m/s"
+
+[guideway.joints]
+spacing = "5 m"
+height = "0.3 mm"
+seed = 3
+
+[noise]
+gap = "2 um"
+current = "10 mA"
+acceleration = "0.02 m/s^2"
+seed = 5
+"""
+
+CAMPAIGN = """
+[campaign]
+base = "base.toml"
+scenarios = 6
+seed = 1
+
+[vary]
+"run.speed" = { uniform = ["5 m/s", "30 m/s"] }
+"""
+
+# a jump of -6 mm at 20 m/s closes the linear model's gap: two RangeWarnings (run_text of test_ranges.py)
+WARNED = """
+[run]
+duration = "0.5 s"
+sample_rate = "10 kHz"
+
+[[jump]]
+corner = 2
+height = "-6 mm"
+start = "0.1 s"
+speed = "20 m/s"
+"""
+
+
+def _env() -> dict:
+    env = dict(os.environ)
+    env["PYTHONPATH"] = str(ROOT / "src") + os.pathsep + env.get("PYTHONPATH", "")
+    env.pop("TQDM_DISABLE", None)
+    return env
+
+
+def cli(*args, cwd, stderr_pty=False, size=None):
+    """Run ``maglevsim ARGS``; its exit code, stdout and stderr (stderr on a pty if asked, of ``size``
+    (lines, columns), else one that reports no size, 0 x 0)."""
+    argv = [sys.executable, "-m", "maglevsim.cli", *map(str, args)]
+    if not stderr_pty:
+        r = subprocess.run(argv, capture_output=True, text=True, env=_env(), cwd=cwd, timeout=300)
+        return r.returncode, r.stdout, r.stderr
+    master, slave = pty.openpty()
+    if size is not None:
+        fcntl.ioctl(slave, termios.TIOCSWINSZ, struct.pack("HHHH", *size, 0, 0))
+    try:
+        proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=slave, stdin=subprocess.DEVNULL, env=_env(),
+                                cwd=cwd)
+    finally:
+        os.close(slave)
+    chunks = []
+    try:
+        while True:
+            try:
+                data = os.read(master, 65536)
+            except OSError:                                # EIO: every end of the pty's slave is closed
+                break
+            if not data:
+                break
+            chunks.append(data)
+    finally:
+        os.close(master)
+    out = proc.stdout.read().decode()
+    proc.stdout.close()
+    return proc.wait(timeout=300), out, b"".join(chunks).decode(errors="replace")
+
+
+@pytest.fixture
+def campaign(tmp_path):
+    (tmp_path / "base.toml").write_text(BASE)
+    (tmp_path / "c.toml").write_text(CAMPAIGN)
+    return tmp_path / "c.toml"
+
+
+def test_version_is_the_packages():
+    expected = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["version"]
+    code, out, err = cli("--version", cwd=ROOT)
+    assert (code, out, err) == (0, f"maglevsim {expected}\n", "")
+
+
+@pytest.mark.parametrize("size", [None, (30, 100)])
+def test_progress_bar_on_a_terminal_only(campaign, tmp_path, size):
+    code, out, err = cli("campaign", campaign, "--out", tmp_path / "tty.h5", "--workers", "1", cwd=tmp_path,
+                         stderr_pty=True, size=size)
+    assert code == 0, err
+    assert "\r" in err and "6/6" in err and "scenario" in err            # tqdm's bar, redrawn in place
+    if size is not None:
+        assert max(len(line) for line in err.replace("\r", "\n").splitlines()) <= 100
+    code, out, err = cli("campaign", campaign, "--out", tmp_path / "pipe.h5", "--workers", "1", cwd=tmp_path)
+    assert code == 0 and err == ""                                       # a pipe or a log file: no bar
+    assert "6 of 6 scenarios" in out
+
+
+@pytest.mark.parametrize("where", ["before", "after"])
+def test_quiet_drops_the_bar_on_a_terminal(campaign, tmp_path, where):
+    args = ["campaign", campaign, "--out", tmp_path / "q.h5", "--workers", "1"]
+    args = ["--quiet", *args] if where == "before" else [*args, "-q"]
+    code, out, err = cli(*args, cwd=tmp_path, stderr_pty=True)
+    assert code == 0 and err == "" and "6 of 6 scenarios" in out
+
+
+def test_quiet_drops_notes_and_warnings_not_errors(tmp_path):
+    (tmp_path / "s.toml").write_text(WARNED)
+    code, _, err = cli("run", tmp_path / "s.toml", "--out", tmp_path / "loud", "--no-plots", cwd=tmp_path)
+    lines = err.splitlines()
+    assert code == 0 and len(lines) >= 2 and all(line.startswith("maglevsim run: warning: ") for line in lines)
+    code, _, err = cli("run", tmp_path / "s.toml", "--out", tmp_path / "quiet", "--no-plots", "--quiet", cwd=tmp_path)
+    assert code == 0 and err == "" and (tmp_path / "quiet" / "manifest.json").is_file()
+    code, _, err = cli("run", tmp_path / "missing.toml", "--out", tmp_path / "x", "-q", cwd=tmp_path)
+    assert code == 2 and err.count("\n") == 1 and err.startswith("maglevsim run: error: ") and "missing.toml" in err
+
+
+@pytest.mark.parametrize("command", [["paper"], ["run", "s.toml"], ["analyze", "--no-sweep"], ["compare-models"],
+                                     ["validate", "r.csv", "--scenario", "s.toml"],
+                                     ["estimate", "r.csv"], ["campaign", "c.toml"]])
+def test_out_onto_an_existing_file_is_one_line_naming_out(tmp_path, command):
+    (tmp_path / "s.toml").write_text(WARNED)
+    (tmp_path / "r.csv").write_text("t,g1\n0,0\n")
+    (tmp_path / "c.toml").write_text(CAMPAIGN)
+    (tmp_path / "base.toml").write_text(BASE)
+    target = tmp_path / "taken"
+    target.write_bytes(b"someone's notes\n")
+    code, out, err = cli(*command, "--out", "taken", cwd=tmp_path)
+    assert code == 2 and out == "" and err.count("\n") == 1, err
+    assert err.startswith(f"maglevsim {command[0]}: error: --out taken: ") and "Errno" not in err
+    assert target.read_bytes() == b"someone's notes\n"
