@@ -14,7 +14,8 @@ from .geometry import CORNER_NAMES, CORNER_RAIL, CORNER_RAIL_INDEX, CORNERS, FRO
 from .io import atomic_write  # noqa: E402
 from .simulation import Result  # noqa: E402
 
-__all__ = ["corner_figure", "save_figure", "CORNER_LAYOUT", "time_figure", "position_figure", "estimate_figure"]
+__all__ = ["corner_figure", "save_figure", "CORNER_LAYOUT", "time_figure", "position_figure", "estimate_figure",
+           "bode_plot"]
 
 #: (row, column) of each corner in a 2 x 2 figure seen from above, travel to the right:
 #: top row the left rail (2 rear, 1 front), bottom row the right rail (4 rear, 3 front).
@@ -211,3 +212,50 @@ def position_figure(run):
     axes[-1].set_xlabel("x [m] (dotted: joints)")
     fig.tight_layout()
     return fig
+
+
+def bode_plot(system, input: str | int, output: str | int, f: np.ndarray | None = None, *, title: str = ""):
+    """Bode plot (magnitude in dB, phase in degrees, against frequency in Hz) of one input-output pair.
+
+    Parameters
+    ----------
+    system : LinearSystem, or a python-control or scipy.signal linear system
+        Anything :func:`maglevsim.analysis.frequency_response` takes.
+    input : str or int
+        The input, by name or index.
+    output : str or int
+        The output, by name or index.
+    f : ndarray, shape (n_f,), [Hz], optional
+        Frequencies; default :func:`maglevsim.analysis.frequency_grid` (the system's dynamics,
+        or up to the Nyquist frequency of a discrete system).
+    title : str
+        Figure title; default ``"OUTPUT / INPUT"``.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        Two axes sharing the frequency axis: ``20 log10 |H|`` [dB] and the unwrapped phase [deg].
+        Save it with :func:`save_figure`.
+    """
+    from .analysis.frequency import _channel, frequency_grid, frequency_response
+    from .lti import as_lti
+
+    sys = as_lti(system, "system").system
+    i_name, o_name = _channel(sys.inputs, input, "input"), _channel(sys.outputs, output, "output")
+    f = frequency_grid(system) if f is None else np.asarray(f, dtype=float).reshape(-1)
+    H = frequency_response(system, i_name, o_name, f)
+    unit_in, unit_out = sys.input_units.get(i_name, ""), sys.units.get(o_name, "")
+    ref = f" re 1 {unit_out or '1'}/{unit_in or '1'}" if (unit_in or unit_out) else ""
+    fig, (ax_mag, ax_ph) = plt.subplots(2, 1, sharex=True, figsize=(7, 5.5))
+    with np.errstate(divide="ignore"):
+        ax_mag.semilogx(f, 20 * np.log10(np.abs(H)))
+    ax_ph.semilogx(f, np.degrees(np.unwrap(np.angle(H))))
+    ax_mag.set_ylabel(f"|{o_name} / {i_name}| [dB{ref}]")
+    ax_ph.set_ylabel("phase [deg]")
+    ax_ph.set_xlabel("frequency [Hz]")
+    for ax in (ax_mag, ax_ph):
+        ax.grid(True, which="both", alpha=0.3)
+    fig.suptitle(title or f"{o_name} / {i_name}")
+    fig.tight_layout()
+    return fig
+

@@ -5,7 +5,7 @@ sampled-data loop at its sampling instants, by one engine), transmissibility, sp
 """
 
 from .comfort import WK, Weighting, mtvv, running_rms, vdv, weighting_filter, weighting_response
-from .frequency import DiscreteEvaluator, Evaluator, discrete_grid, log_grid
+from .frequency import DiscreteEvaluator, Evaluator, discrete_grid, frequency_grid, frequency_response, log_grid
 from .loops import LOOPS, MODAL_LOOPS, loop_transfer, modal_basis
 from .margins import LoopMargins, loop_margins, margins_from_response
 from .modes import GROUPS, Mode, modes
@@ -23,5 +23,5 @@ __all__ = [
     "transmissibility", "JUMP_PATTERNS",
     "speed_sweep", "sweep_speeds", "sweep_table", "write_sweep_csv", "SweepPoint", "SWEEP_CASES",
     "weighting_response", "weighting_filter", "running_rms", "mtvv", "vdv", "Weighting", "WK",
-    "Evaluator", "DiscreteEvaluator", "log_grid", "discrete_grid",
+    "Evaluator", "DiscreteEvaluator", "log_grid", "discrete_grid", "frequency_response", "frequency_grid",
 ]

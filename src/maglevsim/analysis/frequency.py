@@ -5,15 +5,24 @@ circle ``z = exp(j w dt)``.
 ``H(p) = C (p I - A)^-1 B + D`` is solved directly (no polynomial form is ever made, so a
 34-state loop is as accurate as its well-scaled realization), in vectorized chunks of points.
 A point on a pole gives ``inf`` rather than an error.
+
+:func:`frequency_response` is the response of one input-output pair of any linear system (a
+:class:`~maglevsim.LinearSystem` such as :func:`maglevsim.closed_loop` or
+:func:`~maglevsim.analysis.loop_transfer`, or a python-control or scipy.signal system,
+continuous or discrete) at frequencies in Hz: what ``control.frequency_response`` gives, without
+the polynomial forms that make ``control.margin`` fail on the 34-state loops (``LinAlgError``).
+:func:`maglevsim.plots.bode_plot` draws it.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from ..errors import InputError
+from ..lti import as_lti
 from ..system import LinearSystem
 
-__all__ = ["Evaluator", "DiscreteEvaluator", "log_grid", "discrete_grid"]
+__all__ = ["Evaluator", "DiscreteEvaluator", "log_grid", "discrete_grid", "frequency_response", "frequency_grid"]
 
 _CHUNK = 256
 
@@ -207,3 +216,71 @@ def discrete_grid(A: np.ndarray, dt: float, points_per_decade: int = 200) -> np.
     f = np.logspace(np.log10(lo), np.log10(nyquist), n)
     f[-1] = nyquist
     return f
+
+
+def _channel(names: tuple[str, ...], channel, what: str) -> str:
+    """The name of channel ``channel`` (a name, or an index into ``names``)."""
+    if isinstance(channel, (int, np.integer)) and not isinstance(channel, bool):
+        if not -len(names) <= channel < len(names):
+            raise InputError(f"{what}: index {channel} out of range for the {len(names)} {what}s {', '.join(names)}")
+        return names[channel]
+    if channel not in names:
+        raise InputError(f"{what} {channel!r}: not an {what} of this system; expected one of {', '.join(names)} "
+                         f"(or an index)")
+    return channel
+
+
+def frequency_response(system, input: str | int, output: str | int, f: np.ndarray | float) -> np.ndarray:
+    """The complex frequency response from ``input`` to ``output`` of any linear system.
+
+    ``H(j 2 pi f) = C (j 2 pi f I - A)^-1 B + D`` for a continuous system, ``H(exp(j 2 pi f dt))``
+    for a discrete one (sampling period ``dt``, ``f`` up to the Nyquist frequency ``1 / (2 dt)``);
+    solved directly, in the system's own realization.
+
+    Parameters
+    ----------
+    system : LinearSystem, or a python-control or scipy.signal linear system
+        Anything :func:`maglevsim.lti.as_lti` takes (the closed loop, a loop transfer, a model).
+    input : str or int
+        The input, by name (``"h1"``; python-control's labels) or by index.
+    output : str or int
+        The output, by name (``"g1"``) or by index.
+    f : float or ndarray, any shape, [Hz]
+        Frequencies (cycles per second, ``w = 2 pi f``).
+
+    Returns
+    -------
+    ndarray, shape of ``f``, complex, [output unit / input unit]
+
+    Raises
+    ------
+    InputError
+        An unknown channel or a system of another kind (naming it).
+    """
+    lti = as_lti(system, "system")
+    sys = lti.system
+    pair = sys.select([_channel(sys.inputs, input, "input")], [_channel(sys.outputs, output, "output")])
+    w = 2 * np.pi * np.asarray(f, dtype=float)
+    if lti.discrete:
+        return DiscreteEvaluator(pair.A, pair.B, pair.C, pair.D, lti.dt).siso(w)
+    return Evaluator(pair).siso(w)
+
+
+def frequency_grid(system, points_per_decade: int = 200) -> np.ndarray:
+    """The default frequencies of a response of ``system``: :func:`log_grid` (continuous) or
+    :func:`discrete_grid` (discrete, up to the Nyquist frequency).
+
+    Parameters
+    ----------
+    system : LinearSystem, or a python-control or scipy.signal linear system
+    points_per_decade : int
+        Grid density [points per decade].
+
+    Returns
+    -------
+    f : ndarray, shape (n_f,), [Hz], increasing
+    """
+    lti = as_lti(system, "system")
+    if lti.discrete:
+        return discrete_grid(lti.system.A, lti.dt, points_per_decade)
+    return log_grid(lti.system, points_per_decade)

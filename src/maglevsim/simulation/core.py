@@ -1,6 +1,9 @@
 """The simulator's entry point: :func:`simulate`, a whole record or a batch, exact for the hold.
 
-See :mod:`maglevsim.simulation` for the method.
+See :mod:`maglevsim.simulation` for the method. Any linear system is accepted: a
+:class:`~maglevsim.LinearSystem`, or a python-control or scipy.signal one (:func:`maglevsim.lti.as_lti`),
+so that :func:`simulate` is a fast ``lsim`` for any model. A discrete system is run by its own
+recurrence at its own sampling period.
 """
 
 from __future__ import annotations
@@ -13,10 +16,11 @@ import numpy as np
 import threadpoolctl
 
 from ..errors import InputError
+from ..lti import LTI, as_lti
 from ..system import LinearSystem
 from ..timebase import check_time
 from .checks import check_inputs
-from .discrete import discretize, propagate_reference
+from .discrete import Discrete, discretize, propagate_reference
 from .result import Result
 from .stepper import Stepper, StreamState
 
@@ -30,23 +34,30 @@ ProgressCallback = Callable[[int, int], None]
 
 
 def simulate(sys: LinearSystem, t: np.ndarray, h: np.ndarray, *, hold: str = "foh", x0: np.ndarray | None = None,
-             outputs: Sequence[str] | None = None, method: str = "auto", chunk: int = DEFAULT_CHUNK,
+             outputs: Sequence[str | int] | None = None, method: str = "auto", chunk: int = DEFAULT_CHUNK,
              progress: ProgressCallback | None = None) -> Result:
     """Simulate ``sys`` on the evenly spaced times ``t`` with input ``h``.
 
     Parameters
     ----------
-    sys : LinearSystem
+    sys : LinearSystem, or a python-control or scipy.signal linear system
+        Anything :func:`maglevsim.lti.as_lti` takes: ``control.StateSpace`` or
+        ``TransferFunction`` (channels named by its labels), ``scipy.signal.lti``/``dlti``,
+        ``StateSpace``, ``TransferFunction``, ``ZerosPolesGain`` (channels ``u[0]``, ``y[0]``, ...).
+        A discrete one runs ``x[k+1] = A x[k] + B u[k]``, ``y[k] = C x[k] + D u[k]`` at its
+        sampling period, which the spacing of ``t`` must be (``hold``, ``method`` and ``chunk``
+        do not apply: the plain recurrence runs).
     t : ndarray, shape (N,), [s]
         Evenly spaced.
     h : ndarray, shape (N, m) or (B, N, m)
         Inputs in the order of ``sys.inputs`` (for the closed loop ``h1..h4`` [m]).
     hold : {"foh", "zoh"}
-        Input between samples: linear (exact for piecewise-linear inputs) or constant.
+        Input between samples: linear (exact for piecewise-linear inputs; ``scipy.signal.lsim``'s
+        default and ``control.forced_response``'s) or constant (``lsim(..., interp=False)``).
     x0 : ndarray, shape (n,) or (B, n), optional
         Initial state in the system's realization; default zero (the operating point).
-    outputs : sequence of str, optional
-        Channels to compute (only those are computed); default all.
+    outputs : sequence of str or int, optional
+        Channels to compute (only those are computed), by name or by index; default all.
     method : {"auto", "modal", "dense", "reference"}
         The recurrence (see the module's docstring); all exact for the hold.
     chunk : int
@@ -59,10 +70,14 @@ def simulate(sys: LinearSystem, t: np.ndarray, h: np.ndarray, *, hold: str = "fo
     Result
         ``y`` of shape (N, p) or (B, N, p); ``x_final`` the state at ``t[-1]``.
     """
+    lti = as_lti(sys)
+    sys = lti.system
     t, dt = check_time(t, uniform=True)
     h = check_inputs(sys, t, h)
-    names = tuple(sys.outputs if outputs is None else outputs)
+    names = tuple(sys.outputs) if outputs is None else _output_names(sys, outputs)
     batch = h.shape[0] if h.ndim == 3 else None
+    if lti.discrete:
+        return _simulate_discrete(lti, t, dt, h, x0, names, batch, progress)
     if method == "reference":
         return _simulate_reference(sys, t, dt, h, hold, x0, names, batch)
     if not (isinstance(chunk, (int, np.integer)) and chunk >= 1):
@@ -85,6 +100,50 @@ def simulate(sys: LinearSystem, t: np.ndarray, h: np.ndarray, *, hold: str = "fo
         else:
             x_final = _run_batch(stepper, stepper.initial(x0, batch), h, y, chunk, progress)
     return Result(t, y, names, stepper.units, x_final)
+
+
+def _output_names(sys: LinearSystem, outputs) -> tuple[str, ...]:
+    """Output names; an index ``k`` is ``sys.outputs[k]``."""
+    if isinstance(outputs, (str, int, np.integer)):
+        outputs = [outputs]
+    names = []
+    for o in outputs:
+        if isinstance(o, (int, np.integer)) and not isinstance(o, bool):
+            if not -len(sys.outputs) <= o < len(sys.outputs):
+                raise InputError(f"outputs: index {o} out of range for the {len(sys.outputs)} outputs "
+                                 f"{', '.join(sys.outputs)}")
+            names.append(sys.outputs[o])
+        else:
+            names.append(o)
+    sys.output_index(names)                       # an unknown name: InputError naming it
+    return tuple(names)
+
+
+def _simulate_discrete(lti: LTI, t, dt, h, x0, names, batch, progress) -> Result:
+    """A discrete system's own recurrence, at its sampling period (the spacing of ``t``)."""
+    if abs(dt - lti.dt) > 1e-9 * lti.dt:
+        raise InputError(f"t: the samples are {dt:.9g} s apart; this discrete system's sampling period is "
+                         f"{lti.dt:.9g} s")
+    sys = lti.system
+    n = sys.n_states
+    d = Discrete(sys.A, sys.B, np.zeros_like(sys.B), lti.dt, "zoh")
+    idx = sys.output_index(names)
+    C, D = sys.C[idx], sys.D[idx]
+    x0 = np.zeros((n,) if batch is None else (batch, n)) if x0 is None else np.asarray(x0, dtype=float)
+    if x0.shape[-1:] != (n,):
+        raise InputError(f"x0: expected {n} states, got shape {x0.shape}")
+    records = [h] if batch is None else list(h)
+    starts = [x0] if batch is None else list(np.broadcast_to(x0, (batch, n)))
+    ys, xs = [], []
+    with threadpoolctl.threadpool_limits(1, user_api="blas"):
+        for k, (u, s0) in enumerate(zip(records, starts), start=1):
+            X = propagate_reference(d, s0.copy(), u)
+            ys.append(X @ C.T + u @ D.T)
+            xs.append(X[-1])
+            if progress is not None:
+                progress(k * t.size, len(records) * t.size)
+    y, xf = (ys[0], xs[0]) if batch is None else (np.stack(ys), np.stack(xs))
+    return Result(t, y, names, {k: sys.units.get(k, "") for k in names}, xf)
 
 
 def _run_pipelined(stepper: Stepper, state: StreamState, h: np.ndarray, y: np.ndarray, chunk: int,

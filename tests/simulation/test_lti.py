@@ -1,0 +1,122 @@
+"""simulate() on python-control and scipy.signal systems, against their own lsim:
+control.forced_response, scipy.signal.lsim and dlsim, on random stable systems (seeded)."""
+
+import control
+import numpy as np
+import pytest
+import scipy.signal as sg
+
+from maglevsim import Parameters, closed_loop, simulate
+from maglevsim.errors import InputError
+from maglevsim.lti import as_lti
+
+
+def random_stable(rng, n, m, p):
+    """A random system whose slowest pole has real part -0.5 rad/s."""
+    A = rng.normal(size=(n, n))
+    A -= (np.linalg.eigvals(A).real.max() + 0.5) * np.eye(n)
+    return A, rng.normal(size=(n, m)), rng.normal(size=(p, n)), rng.normal(size=(p, m))
+
+
+def rel(a, b):
+    return np.abs(np.asarray(a) - np.asarray(b)).max() / np.abs(b).max()
+
+
+@pytest.mark.parametrize("seed", [1, 2, 3])
+def test_control_statespace_with_named_channels_matches_forced_response(seed):
+    rng = np.random.default_rng(seed)
+    A, B, C, D = random_stable(rng, 7, 2, 3)
+    sys = control.ss(A, B, C, D, inputs=["left", "right"], outputs=["gap", "current", "accel"])
+    t = np.arange(3001) * 5e-3
+    u = rng.normal(size=(t.size, 2))
+    x0 = rng.normal(size=7)
+    ref = control.forced_response(sys, t, u.T, X0=x0).y.T          # linear interpolation of the input: foh
+    r = simulate(sys, t, u, x0=x0)
+    assert r.outputs == ("gap", "current", "accel")
+    assert rel(r.y, ref) < 1e-9
+    assert rel(simulate(sys, t, u, x0=x0, outputs=["accel", 0]).y, ref[:, [2, 0]]) < 1e-9
+
+
+@pytest.mark.parametrize("seed", [4, 5])
+def test_scipy_statespace_and_lti_match_lsim_for_both_holds(seed):
+    rng = np.random.default_rng(seed)
+    A, B, C, D = random_stable(rng, 5, 2, 2)
+    t = np.arange(2001) * 1e-2
+    u = rng.normal(size=(t.size, 2))
+    for interp, hold in ((True, "foh"), (False, "zoh")):
+        _, ref, _ = sg.lsim((A, B, C, D), u, t, interp=interp)
+        for sys in (sg.StateSpace(A, B, C, D), sg.lti(A, B, C, D)):
+            r = simulate(sys, t, u, hold=hold)
+            assert r.outputs == ("y[0]", "y[1]") and rel(r.y, ref) < 1e-9
+
+
+def test_transfer_functions_of_both_libraries():
+    rng = np.random.default_rng(6)
+    t = np.arange(1501) * 2e-3
+    u = rng.normal(size=(t.size, 1))
+    num, den = [2.0, 30.0], [1.0, 4.0, 400.0]                      # a 3.2 Hz resonance, damping 0.1
+    _, ref, _ = sg.lsim((num, den), u[:, 0], t)
+    assert rel(simulate(sg.TransferFunction(num, den), t, u).y[:, 0], ref) < 1e-9
+    assert rel(simulate(sg.ZerosPolesGain(*sg.tf2zpk(num, den)), t, u).y[:, 0], ref) < 1e-9
+    r = simulate(control.tf(num, den), t, u)
+    assert rel(r.y[:, 0], control.forced_response(control.tf(num, den), t, u[:, 0]).y[0]) < 1e-9
+    assert rel(r.y[:, 0], ref) < 1e-9
+
+
+@pytest.mark.parametrize("seed", [7, 8])
+def test_discrete_systems_run_their_own_recurrence(seed):
+    rng = np.random.default_rng(seed)
+    A, B, C, D = random_stable(rng, 6, 2, 2)
+    dt = 0.02
+    sysd = control.c2d(control.ss(A, B, C, D, inputs=["a", "b"], outputs=["p", "q"]), dt)
+    t = np.arange(800) * dt
+    u = rng.normal(size=(t.size, 2))
+    x0 = rng.normal(size=6)
+    r = simulate(sysd, t, u, x0=x0)
+    assert r.outputs == ("p", "q")
+    assert rel(r.y, control.forced_response(sysd, t, u.T, X0=x0).y.T) < 1e-9
+    _, ref, xs = sg.dlsim((sysd.A, sysd.B, sysd.C, sysd.D, dt), u, t, x0=x0)
+    assert rel(r.y, ref) < 1e-9
+    assert rel(simulate(sg.dlti(sysd.A, sysd.B, sysd.C, sysd.D, dt=dt), t, u, x0=x0).y, ref) < 1e-9
+    np.testing.assert_allclose(r.x_final, xs[-1], rtol=1e-9, atol=1e-12)
+    with pytest.raises(InputError, match=r"t: the samples are 0.01 s apart; .* sampling period is 0.02 s"):
+        simulate(sysd, np.arange(10) * 0.01, u[:10])
+
+
+def test_a_batch_of_a_foreign_system_is_its_records_one_by_one():
+    rng = np.random.default_rng(9)
+    A, B, C, D = random_stable(rng, 4, 1, 2)
+    sys = sg.StateSpace(A, B, C, D)
+    t = np.arange(500) * 1e-2
+    u = rng.normal(size=(3, t.size, 1))
+    batch = simulate(sys, t, u).y
+    for b in range(3):
+        assert rel(batch[b], sg.lsim((A, B, C, D), u[b], t)[1]) < 1e-9
+    sysd = control.c2d(control.ss(A, B, C, D), 0.01)
+    batch = simulate(sysd, t, u).y
+    for b in range(3):
+        assert rel(batch[b], control.forced_response(sysd, t, u[b].T).y.T) < 1e-9
+
+
+def test_the_34_state_loop_as_a_control_statespace():
+    """The closed loop handed over as python-control's object, against python-control's own lsim."""
+    cl = closed_loop(Parameters.paper())
+    sys = control.ss(cl.A, cl.B, cl.C, cl.D, inputs=list(cl.inputs), outputs=list(cl.outputs))
+    t = np.arange(4001) * 2.5e-4
+    h = np.zeros((t.size, 4))
+    h[:, 1] = np.clip((t - 0.1) / 5e-3, 0, 1) * 1e-3                # a 1 mm jump under corner 2
+    r = simulate(sys, t, h, outputs=["g1", "g2", "i2", "z"])
+    ref = control.forced_response(sys, t, h.T).y.T[:, [cl.outputs.index(k) for k in ("g1", "g2", "i2", "z")]]
+    for k in range(4):
+        assert rel(r.y[:, k], ref[:, k]) < 1e-9
+
+
+def test_what_is_not_a_linear_system_is_refused_by_name():
+    with pytest.raises(InputError, match=r"^sys: expected a maglevsim LinearSystem, a python-control .* got dict"):
+        simulate({"A": 1}, np.arange(3.0), np.zeros((3, 1)))
+    nl = control.nlsys(lambda t, x, u, params: -x, lambda t, x, u, params: x, states=1, inputs=1, outputs=1)
+    with pytest.raises(InputError, match="NonlinearIOSystem is not a linear system"):
+        simulate(nl, np.arange(3.0), np.zeros((3, 1)))
+    with pytest.raises(InputError, match=r"outputs: index 5 out of range"):
+        simulate(sg.lti([1], [1, 1]), np.arange(3.0), np.zeros((3, 1)), outputs=[5])
+    assert as_lti(control.ss([[-1]], [[1]], [[1]], [[0]], True)).dt == 1.0     # dt unspecified: one time unit
