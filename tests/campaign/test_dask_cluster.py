@@ -176,6 +176,26 @@ def test_campaign_survives_losing_every_worker_it_started_with(local_run, tmp_pa
         cluster.close()
 
 
+def test_a_cluster_with_no_worker_yet_runs_the_campaign_on_the_workers_that_join(local_run, tmp_path):
+    """An adaptive cluster starts with none: the job waits on the scheduler for the first worker."""
+    c, local = local_run
+    cluster = Cluster(tmp_path)
+    try:
+        def progress(done, total, failed):
+            if done == 0 and not cluster.workers:             # called once before any batch is sent
+                cluster.add_workers(2)
+
+        summary = run_campaign(load_campaign(c), tmp_path / "late.h5", scheduler=cluster.address, batch=2,
+                               progress=progress)
+        assert summary.ran == 16 and len(cluster.workers) == 2
+        a, b = scenario_values(tmp_path / "late.h5"), scenario_values(local)
+        assert sorted(a) == sorted(b)
+        for key in a:
+            np.testing.assert_array_equal(a[key], b[key], err_msg=key)
+    finally:
+        cluster.close()
+
+
 def test_a_lost_scheduler_ends_the_campaign_with_one_line(local_run, tmp_path, capfd):
     """One CampaignError line, and nothing printed meanwhile (Dask's reconnection tracebacks are silenced)."""
     c, local = local_run

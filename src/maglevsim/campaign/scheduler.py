@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import concurrent.futures as cf
 import logging
+import time
 import uuid
 
 from ..errors import CampaignError
@@ -33,7 +34,7 @@ def _the_job(job: Job) -> Job:
 
 
 class _Dask:
-    """The workers of a Dask distributed cluster, present and to come."""
+    """The workers of a Dask distributed cluster, present and to come (``capacity`` follows them)."""
 
     def __init__(self, job: Job, address: str):
         try:
@@ -49,9 +50,9 @@ class _Dask:
             _close_failed_client(exc)
             self._restore()
             raise CampaignError(f"--scheduler {address}: cannot reach the Dask scheduler ({_why(exc)})") from None
+        self._threads, self._asked = 1, -float("inf")
         try:
-            workers = self.client.scheduler_info(n_workers=-1)["workers"].values()
-            self.capacity = max(1, sum(int(w.get("nthreads", 1)) for w in workers))
+            self.capacity                                            # noqa: B018 (the first count)
             self.job = self.client.submit(_the_job, job, pure=False, key=f"maglevsim-job-{uuid.uuid4().hex}")
         except BaseException as exc:
             self.client.close()
@@ -59,6 +60,19 @@ class _Dask:
             if isinstance(exc, Exception):
                 raise self._error(exc) from None
             raise
+
+    @property
+    def capacity(self) -> int:
+        """Threads of the workers there now (at least 1), asked again at most once a second:
+        a cluster that grows (an adaptive one starting from none) gets more batches in flight."""
+        now = time.monotonic()
+        if now - self._asked >= 1.0:
+            self._asked = now
+            try:
+                self._threads = max(1, sum(int(n) for n in self.client.nthreads().values()))
+            except Exception:                                     # noqa: BLE001 (wait() reports a lost cluster)
+                pass
+        return self._threads
 
     def _error(self, exc: BaseException) -> CampaignError:
         return CampaignError(f"--scheduler {self.address}: the Dask cluster failed ({_why(exc)}); the finished "
