@@ -122,9 +122,14 @@ def test_progress_bar_only_for_long_runs(loop):
 
     from maglevsim.cli.common import progress_bar
 
+    class Terminal(io.StringIO):              # the bar is drawn on a terminal only
+        def isatty(self):
+            return True
+
     t = np.arange(2000) * 1e-4
-    for min_total, drawn in ((10**6, False), (100, True)):
-        stream = io.StringIO()
+    for min_total, kind, drawn in ((10**6, Terminal, False), (100, Terminal, True), (100, io.StringIO, False)):
+        stream = kind()
         with progress_bar("simulating", min_total=min_total, stream=stream) as bar:
             simulate(loop, t, np.zeros((2000, 4)), chunk=500, progress=bar)
         assert ("simulating" in stream.getvalue() and "2.00k" in stream.getvalue()) == drawn
+        assert drawn or stream.getvalue() == ""
