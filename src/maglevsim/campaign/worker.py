@@ -25,7 +25,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-import threadpoolctl
+from ..threads import one_blas_thread
 import tomli_w
 
 from ..errors import MaglevError
@@ -367,7 +367,7 @@ def run_batch(job: Job, indices) -> list[Outcome]:
     list of Outcome
         In the order of ``indices``.
     """
-    with threadpoolctl.threadpool_limits(1, user_api="blas"):
+    with one_blas_thread():
         return [run_one(job, int(i)) for i in indices]
 
 

@@ -34,7 +34,7 @@ from typing import Sequence
 
 import numpy as np
 import scipy.integrate
-import threadpoolctl
+from ..threads import one_blas_thread
 
 from ..errors import InputError, MaglevError
 from ..loop import OUTPUTS, closed_loop
@@ -250,7 +250,7 @@ def _exponential(sys, rem: Remainder, p: Parameters, t, w_all, slopes, same_sens
                                 rem.value(x0, w_all[0], slopes[0])[None, :])
         return FidelityResult(t[:1], y, names, units, x0, _name(law), tuple(events), True,
                               {"method": "exponential"})
-    with threadpoolctl.threadpool_limits(1, user_api="blas"):      # small matrices, skinny products
+    with one_blas_thread():      # small matrices, skinny products
         run = exponential_run(sys.A, B, None, rem, (Lx, Lw, Lwd, np.zeros((16, 4))), t, w, wd, watch,
                               (sys.C[idx], D[idx].T, np.zeros((4, len(names))), rem.force_outputs(names)),
                               max_step=opt.max_step, x0=x0)

@@ -37,7 +37,7 @@ import math
 from typing import Sequence
 
 import numpy as np
-import threadpoolctl
+from ..threads import one_blas_thread
 
 from ..errors import InputError
 from ..loop import OUTPUTS, output_units
@@ -267,7 +267,7 @@ def _sampled_exponential(plant: LinearSystem, rem: Remainder, pd: DiscretePD, p:
         run, M, x_final = None, 1, x0
         y = w[:1] @ K_w + u0[None, :] @ K_u + (C_out @ x0)[None, :]
     else:
-        with threadpoolctl.threadpool_limits(1, user_api="blas"):    # small matrices, skinny products
+        with one_blas_thread():    # small matrices, skinny products
             run = exponential_run(plant.A, Bw, B[:, 8:12], rem, (Lx, Lw_g, Lwd_g, Lw[:, 8:12]), t, w, wd, watch,
                                   (C_out, K_w, K_u, rem.force_outputs(plant_names)), max_step=opt.max_step,
                                   sampled=spec, x0=x0, u0=u0, xc0=xc0)
