@@ -191,6 +191,8 @@ def check_target(path: str | os.PathLike, kind: str, label: str = "out", *, upda
     new_folder : bool
         (Files) a missing folder of the file may be created; False: refuse it (a mistyped path).
 
+    Notes
+    -----
     A folder is also refused when it is the current folder (or holds it), or when it holds
     subfolders or special files without being a previous maglevsim output
     (:func:`output_folder` could not replace it safely).

@@ -50,6 +50,8 @@ class SpeedTable:
     t : tuple of float, [s], strictly increasing
     v : tuple of float, [m/s], >= 0
 
+    Notes
+    -----
     Each may be given as SI numbers, a pint Quantity array, or a sequence of quantities or
     strings with units (``("0 s", "2 s")``, ``("0 km/h", "36 km/h")``).
     """
@@ -121,6 +123,8 @@ class Motion:
     speed : float [m/s] (>= 0) or SpeedTable
     start : float, [m]
 
+    Notes
+    -----
     ``speed`` and ``start`` may be SI floats, pint Quantities or strings with a unit
     (``"36 km/h"``).
     """
@@ -166,6 +170,8 @@ class Jump:
         Speed at which the jump passes under the sensor.
     length : float, [m]
 
+    Notes
+    -----
     The quantities may be SI floats, pint Quantities or strings with a unit, converted here.
     """
 

@@ -85,6 +85,8 @@ class NoiseModel:
     logger : Logger
         Anti-aliasing filter and calibration errors (default: the FIR filter, no calibration error).
 
+    Notes
+    -----
     Every quantity may be an SI float, a pint Quantity or a string with its unit (``"2 um"``,
     ``"1 kHz"``), converted here; a wrong dimension raises :class:`~maglevsim.InputError`.
     """

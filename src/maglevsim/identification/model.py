@@ -2,7 +2,7 @@
 
 One batch of values is simulated at once: the cases that share parameters (differing only in a
 scenario quantity, such as a jump's height) share one closed loop and are simulated as a batch
-(:func:`maglevsim.simulate.simulate`), from the steady state at ``t = 0`` as
+(:func:`maglevsim.simulation.simulate`), from the steady state at ``t = 0`` as
 :func:`maglevsim.scenario.run_scenario` starts.
 """
 

@@ -164,7 +164,7 @@ def run_scenario(scenario: Scenario, progress: Callable[[int, int], None] | None
         Settings of the models (:class:`maglevsim.fidelity.ModelOptions`); default the scenario's
         ``[model]`` settings, or the defaults.
     chunk : int, optional
-        Samples per chunk of the linear simulation (:func:`maglevsim.simulate.simulate`'s
+        Samples per chunk of the linear simulation (:func:`maglevsim.simulation.simulate`'s
         ``chunk``; each chunk continues from the last state of the one before); default its own.
     memory_limit : float, optional, [bytes]
         The most the run may hold in memory (:func:`run_bytes`); default

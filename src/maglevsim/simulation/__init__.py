@@ -30,8 +30,8 @@ Work is done chunk by chunk (``chunk`` samples, default 32768), so the only larg
 output; :func:`simulate_stream` and :func:`simulate_to_hdf5` yield or write outputs chunk by chunk
 and hold nothing else, for records of any length.
 
-Modules
--------
+Submodules
+----------
 - :mod:`.discrete`: the exact discretization (:func:`discretize`) and the reference recurrence;
 - :mod:`.checks`: the checks of a time vector and of an input array;
 - :mod:`.stepper`: the fast recurrence (:class:`Stepper`, :class:`StreamState`) on the compiled

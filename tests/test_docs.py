@@ -1,0 +1,350 @@
+"""The documentation site builds in strict mode, and every tutorial runs as written.
+
+Building: ``mkdocs build --strict`` of the repository's ``mkdocs.yml`` (the API reference from the
+docstrings by mkdocstrings, BENCHMARKS.md pulled in by the snippets extension), into a temporary
+folder; a broken cross-reference, a missing page or a page left out of the nav fails it. Small
+sites built from the same configuration show that those failures are real (a reference to an
+object that does not exist, a nav entry without its page) and that a good reference resolves.
+
+Running: the pages a reader follows step by step (README.md, docs/getting-started.md,
+docs/tutorials/*.md, docs/guide/*.md) are read block by block, in order, each page in a fresh
+temporary folder holding a copy of the repository's ``examples/`` (the tutorials are written for
+the root of a clone), all of one page's Python in one namespace:
+
+- a fenced block with a ``title="NAME"`` (```` ```toml title="speed.toml" ````) is a file: it is
+  written to ``NAME`` in that folder, not run;
+- a ``python`` block is run;
+- a ``console``, ``bash``, ``sh`` or ``shell`` block whose first command starts with ``maglevsim``
+  or ``python`` is run, command by command (a leading ``$ `` and ``#`` comments are dropped, a
+  trailing backslash continues the line), each as a subprocess in that folder that must exit 0:
+  ``maglevsim ARGS`` as ``python -m maglevsim ARGS`` and ``python`` as this interpreter, so that
+  the package under test is the one that runs; other shell blocks (``pip install``, ``mkdocs
+  serve``) are shown only;
+- a block right after a line ``<!-- no-run -->`` is neither written nor run.
+"""
+
+from __future__ import annotations
+
+import copy
+import os
+import re
+import shlex
+import shutil
+import subprocess
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+import pytest
+import yaml
+
+ROOT = Path(__file__).resolve().parents[1]
+DOCS = ROOT / "docs"
+NO_RUN = "<!-- no-run -->"
+SHELL = {"console", "bash", "sh", "shell"}
+RUNNERS = ("maglevsim", "python", "python3")
+README_COMMANDS = (
+    'python3 -m venv .venv && . .venv/bin/activate && pip install . && maglevsim paper --out out',
+    'python3 -m venv .venv && . .venv/bin/activate && pip install ".[test]" && python -m pytest',
+)
+
+
+def _env() -> dict[str, str]:
+    env = dict(os.environ)
+    env["PYTHONPATH"] = os.pathsep.join([str(ROOT / "src"), *filter(None, [env.get("PYTHONPATH")])])
+    env["MPLBACKEND"] = "Agg"
+    env["NO_MKDOCS_2_WARNING"] = "1"        # mkdocs-material's notice about its successor, printed on every build
+    return env
+
+
+# --- the blocks of a page ---------------------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class Block:
+    """One fenced code block of a page: its language, its ``title`` (a file name) if any, its text."""
+
+    page: str
+    line: int
+    lang: str
+    title: str | None
+    text: str
+    no_run: bool
+
+    @property
+    def where(self) -> str:
+        return f"{self.page}:{self.line}"
+
+    @property
+    def commands(self) -> list[str]:
+        """The shell block's commands: ``$ `` dropped, continuations joined, blank and comment lines left out."""
+        out, pending = [], ""
+        for raw in self.text.splitlines():
+            line = raw.strip()
+            if line.startswith("$ "):
+                line = line[2:]
+            if not pending and (not line or line.startswith("#")):
+                continue
+            if line.endswith("\\"):
+                pending += line[:-1] + " "
+                continue
+            out.append(pending + line)
+            pending = ""
+        if pending:
+            out.append(pending)
+        return out
+
+    @property
+    def runs(self) -> bool:
+        if self.no_run or self.title:
+            return False
+        if self.lang == "python":
+            return True
+        return self.lang in SHELL and bool(self.commands) and self.commands[0].split()[0] in RUNNERS
+
+
+FENCE = re.compile(r"^(?P<indent>[ \t]*)(?P<fence>`{3,}|~{3,})(?P<info>.*)$")
+
+
+def blocks(path: Path) -> list[Block]:
+    """Every fenced code block of the Markdown file ``path``, in order."""
+    lines = path.read_text(encoding="utf-8").splitlines()
+    found, k = [], 0
+    page = str(path.relative_to(ROOT)) if path.is_relative_to(ROOT) else path.name
+    while k < len(lines):
+        m = FENCE.match(lines[k])
+        if not m:
+            k += 1
+            continue
+        indent, fence, info = m.group("indent"), m.group("fence"), m.group("info").strip()
+        end = k + 1
+        while end < len(lines) and not (lines[end].strip().startswith(fence)
+                                         and set(lines[end].strip()) == {fence[0]}):
+            end += 1
+        assert end < len(lines), f"{page}:{k + 1}: code block not closed"
+        body = [line[len(indent):] if line.startswith(indent) else line.lstrip() for line in lines[k + 1:end]]
+        lang = re.match(r"[\w+-]*", info.lstrip("{. ")).group(0)
+        title = re.search(r'title="([^"]+)"', info)
+        previous = next((lines[j].strip() for j in range(k - 1, -1, -1) if lines[j].strip()), "")
+        found.append(Block(page, k + 1, lang, title.group(1) if title else None, "\n".join(body) + "\n",
+                           previous == NO_RUN))
+        k = end + 1
+    return found
+
+
+def _argv(command: str, where: str) -> list[str]:
+    words = shlex.split(command, comments=True)
+    bad = [w for w in words if w in {"&&", "||", "|", ";", ">", ">>", "<", "&"}]
+    assert not bad, f"{where}: {command!r}: {bad[0]!r} needs a shell; split the command or mark the block {NO_RUN}"
+    assert words[0] in RUNNERS, (f"{where}: {command!r}: only commands starting with maglevsim or python run; "
+                                 f"mark the block {NO_RUN} if it is not meant to run")
+    if words[0] == "maglevsim":
+        return [sys.executable, "-m", "maglevsim", *words[1:]]
+    return [sys.executable, *words[1:]]
+
+
+def run_page(path: Path, folder: Path) -> int:
+    """Run the page's blocks in ``folder`` (see the module's docstring); the number of blocks run."""
+    shutil.copytree(ROOT / "examples", folder / "examples")
+    namespace: dict = {"__name__": "__main__"}
+    ran = 0
+    cwd = os.getcwd()
+    os.chdir(folder)
+    try:
+        for block in blocks(path):
+            if block.title and not block.no_run:
+                target = folder / block.title
+                target.parent.mkdir(parents=True, exist_ok=True)
+                target.write_text(block.text, encoding="utf-8")
+            elif block.runs and block.lang == "python":
+                code = compile(block.text, f"{block.where} (python block)", "exec")
+                exec(code, namespace)                                   # noqa: S102 - the tutorial's own code
+                ran += 1
+            elif block.runs:
+                for command in block.commands:
+                    done = subprocess.run(_argv(command, block.where), cwd=folder, env=_env(), capture_output=True,
+                                          text=True, timeout=300)
+                    assert done.returncode == 0, (f"{block.where}: {command!r} exited {done.returncode}:\n"
+                                                  f"{done.stderr[-3000:]}")
+                ran += 1
+    finally:
+        os.chdir(cwd)
+        import matplotlib.pyplot as plt
+        plt.close("all")
+    return ran
+
+
+TUTORIALS = [DOCS / "getting-started.md", *sorted((DOCS / "tutorials").glob("*.md"))]
+RUN_PAGES = [ROOT / "README.md", *TUTORIALS, *sorted((DOCS / "guide").glob("*.md"))]
+
+
+@pytest.mark.parametrize("page", RUN_PAGES, ids=lambda p: str(p.relative_to(ROOT)))
+def test_page_runs_as_written(page, tmp_path, monkeypatch):
+    monkeypatch.setenv("MPLBACKEND", "Agg")
+    ran = run_page(page, tmp_path)
+    if page in TUTORIALS or page.name == "README.md":
+        assert ran >= 1, f"{page.relative_to(ROOT)}: a tutorial with no code that runs"
+
+
+def test_tutorial_pages_exist():
+    names = {p.stem for p in TUTORIALS}
+    assert {"getting-started", "paper-run", "scenario-at-speed", "new-design", "validation", "campaign",
+            "your-estimator"} <= names
+
+
+def test_no_run_marks_are_few():
+    """Most of what the pages show runs: the blocks held back are listed here, by page, and stay few."""
+    held = {}
+    for page in RUN_PAGES:
+        n = sum(b.no_run for b in blocks(page))
+        if n:
+            held[str(page.relative_to(ROOT))] = n
+    assert sum(held.values()) <= 8, held
+
+
+def test_block_reader(tmp_path):
+    """The reader of the pages' blocks, on a page written here: titles, languages, no-run marks, commands."""
+    page = tmp_path / "page.md"
+    page.write_text('Text\n\n```toml title="a.toml"\nx = 1\n```\n\n<!-- no-run -->\n```python\nboom()\n```\n'
+                    '\n- item\n\n    ```console\n    $ maglevsim run a.toml \\\n        --out b  # a comment\n'
+                    '    # a comment line\n    $ python x.py\n    ```\n\n```sh\npip install .\n```\n',
+                    encoding="utf-8")
+    found = blocks(page)
+    assert [(b.lang, b.title, b.no_run, b.runs) for b in found] == [
+        ("toml", "a.toml", False, False), ("python", None, True, False), ("console", None, False, True),
+        ("sh", None, False, False)]
+    assert found[2].commands == ["maglevsim run a.toml  --out b  # a comment", "python x.py"]
+    assert _argv(found[2].commands[0], "x")[1:] == ["-m", "maglevsim", "run", "a.toml", "--out", "b"]
+    with pytest.raises(AssertionError, match="needs a shell"):
+        _argv("maglevsim run a.toml > out.txt", "x")
+
+
+# --- the README and the getting-started page --------------------------------------------------------------------
+
+def test_readme_commands():
+    """The README's two commands, verbatim, in the README, on the getting-started page and in CI."""
+    readme = (ROOT / "README.md").read_text(encoding="utf-8")
+    started = (DOCS / "getting-started.md").read_text(encoding="utf-8")
+    for command in README_COMMANDS:
+        assert f"\n{command}\n" in readme
+        assert f"\n{command}\n" in started
+    ci = (ROOT / ".ci" / "run").read_text(encoding="utf-8").strip().splitlines()[-1]
+    assert ci == README_COMMANDS[1]
+    assert 'pip install ".[docs]" && mkdocs serve' in readme
+
+
+# --- the site ---------------------------------------------------------------------------------------------------
+
+def _build(config: Path, site: Path) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "mkdocs", "build", "--strict", "-f", str(config), "-d", str(site)],
+                          cwd=ROOT, env=_env(), capture_output=True, text=True, timeout=600)
+
+
+def _config() -> dict:
+    return yaml.safe_load((ROOT / "mkdocs.yml").read_text(encoding="utf-8"))
+
+
+def _nav_pages(nav) -> list[str]:
+    if isinstance(nav, str):
+        return [nav]
+    if isinstance(nav, list):
+        return [p for item in nav for p in _nav_pages(item)]
+    if isinstance(nav, dict):
+        return [p for v in nav.values() for p in _nav_pages(v)]
+    return []
+
+
+@pytest.fixture(scope="module")
+def site(tmp_path_factory):
+    out = tmp_path_factory.mktemp("site")
+    done = _build(ROOT / "mkdocs.yml", out)
+    assert done.returncode == 0, f"mkdocs build --strict failed:\n{done.stderr[-5000:]}"
+    return out
+
+
+def test_site_has_every_page(site):
+    """Every page of the nav is built, and every Markdown file under docs/ is in the nav."""
+    nav = _nav_pages(_config()["nav"])
+    for page in nav:
+        html = site / (page[:-3].removesuffix("index") + "/index.html" if page != "index.md" else "index.html")
+        assert html.is_file(), page
+    on_disk = {str(p.relative_to(DOCS)) for p in DOCS.rglob("*.md")}
+    assert on_disk == set(nav), f"pages not in the nav: {on_disk - set(nav)}; in the nav, missing: {set(nav) - on_disk}"
+
+
+def test_api_reference_is_generated(site):
+    """One page per subpackage, with the objects of its ``__all__`` rendered from their docstrings."""
+    import importlib
+    for name in ["simulation", "scenario", "guideway", "fidelity", "analysis", "records", "validation",
+                 "identification", "monitoring", "campaign", "blocks"]:
+        html = (site / "api" / name / "index.html").read_text(encoding="utf-8")
+        module = importlib.import_module(f"maglevsim.{name}")
+        for member in module.__all__:
+            obj = getattr(module, member)
+            if callable(obj) and not isinstance(obj, type(module)):
+                assert f'id="maglevsim.{name}.{member}"' in html, f"maglevsim.{name}.{member} not on api/{name}"
+    simulation = (site / "api" / "simulation" / "index.html").read_text(encoding="utf-8")
+    assert "Van Loan" in simulation                              # the package's docstring
+    assert "x_final" in simulation                               # a dataclass's documented field
+
+
+def test_benchmarks_page_is_benchmarks_md(site):
+    """The benchmarks page is BENCHMARKS.md itself: each of its headings and figures lines is on the page."""
+    import html as htmllib
+    page = htmllib.unescape(re.sub(r"<[^>]+>", "", (site / "benchmarks" / "index.html").read_text(encoding="utf-8")))
+    source = (ROOT / "BENCHMARKS.md").read_text(encoding="utf-8")
+    headings = [line.lstrip("# ").replace("`", "") for line in source.splitlines() if line.startswith("## ")]
+    assert len(headings) >= 5
+    for heading in headings:
+        assert heading in page, heading
+    figures = [line for line in source.splitlines() if line.startswith("(a) one record")]
+    assert figures and all(line in page for line in figures)
+
+
+def test_site_fetches_nothing(site):
+    """No page loads a font, a script or a stylesheet from another host (the build fetches nothing either)."""
+    assert _config()["theme"]["font"] is False
+    for html in site.rglob("*.html"):
+        text = html.read_text(encoding="utf-8")
+        remote = re.findall(r'<(?:link|script)[^>]+(?:href|src)="(https?:)?//[^"]+"', text)
+        assert not remote, (html, remote)
+
+
+def _small_site(tmp_path: Path, page: str, nav: list) -> subprocess.CompletedProcess:
+    """A site of the repository's configuration with one page of its own (and the nav given)."""
+    config = copy.deepcopy(_config())
+    docs = tmp_path / "docs"
+    docs.mkdir()
+    (docs / "index.md").write_text(page, encoding="utf-8")
+    config["docs_dir"] = str(docs)
+    config["nav"] = nav
+    for plugin in config["plugins"]:
+        if isinstance(plugin, dict) and "mkdocstrings" in plugin:
+            python = plugin["mkdocstrings"]["handlers"]["python"]
+            python["paths"] = [str(ROOT / p) for p in python["paths"]]
+    for ext in config["markdown_extensions"]:
+        if isinstance(ext, dict) and "pymdownx.snippets" in ext:
+            ext["pymdownx.snippets"]["base_path"] = [str(ROOT)]
+    path = tmp_path / "mkdocs.yml"
+    path.write_text(yaml.safe_dump(config), encoding="utf-8")
+    return _build(path, tmp_path / "site")
+
+
+GOOD = "# A page\n\nSee [simulate][maglevsim.simulation.simulate].\n\n::: maglevsim.simulation.simulate\n"
+
+
+def test_strict_build_resolves_a_good_reference(tmp_path):
+    done = _small_site(tmp_path, GOOD, ["index.md"])
+    assert done.returncode == 0, done.stderr[-3000:]
+    assert 'href="#maglevsim.simulation.simulate"' in (tmp_path / "site" / "index.html").read_text(encoding="utf-8")
+
+
+def test_strict_build_fails_on_a_broken_reference(tmp_path):
+    done = _small_site(tmp_path, GOOD + "\nAnd [this][maglevsim.simulation.no_such_function].\n", ["index.md"])
+    assert done.returncode != 0
+    assert "maglevsim.simulation.no_such_function" in done.stderr
+
+
+def test_strict_build_fails_on_a_missing_page(tmp_path):
+    done = _small_site(tmp_path, GOOD, ["index.md", {"Gone": "gone.md"}])
+    assert done.returncode != 0
+    assert "gone.md" in done.stderr
