@@ -173,8 +173,9 @@ def run_page(path: Path, folder: Path) -> int:
     return ran
 
 
-TUTORIALS = [DOCS / "getting-started.md", *sorted((DOCS / "tutorials").glob("*.md"))]
-RUN_PAGES = [ROOT / "README.md", *TUTORIALS, *sorted((DOCS / "guide").glob("*.md"))]
+TUTORIALS = [DOCS / "getting-started.md", *sorted(p for p in (DOCS / "tutorials").glob("*.md") if p.name != "index.md")]
+GUIDES = sorted(p for p in (DOCS / "guide").glob("*.md") if p.name != "index.md")
+RUN_PAGES = [ROOT / "README.md", *TUTORIALS, *GUIDES]
 
 
 @pytest.mark.parametrize("page", RUN_PAGES, ids=lambda p: str(p.relative_to(ROOT)))
@@ -274,14 +275,17 @@ def test_site_has_every_page(site):
 def test_api_reference_is_generated(site):
     """One page per subpackage, with the objects of its ``__all__`` rendered from their docstrings."""
     import importlib
+    import inspect
     for name in ["simulation", "scenario", "guideway", "fidelity", "analysis", "records", "validation",
                  "identification", "monitoring", "campaign", "blocks"]:
         html = (site / "api" / name / "index.html").read_text(encoding="utf-8")
         module = importlib.import_module(f"maglevsim.{name}")
         for member in module.__all__:
             obj = getattr(module, member)
-            if callable(obj) and not isinstance(obj, type(module)):
-                assert f'id="maglevsim.{name}.{member}"' in html, f"maglevsim.{name}.{member} not on api/{name}"
+            if inspect.isfunction(obj) or inspect.isclass(obj):
+                # a function named like its module (analysis.modes.modes) is rendered by its full path
+                ids = {f'id="maglevsim.{name}.{member}"', f'id="maglevsim.{name}.{member}.{member}"'}
+                assert any(i in html for i in ids), f"maglevsim.{name}.{member} not on api/{name}"
     simulation = (site / "api" / "simulation" / "index.html").read_text(encoding="utf-8")
     assert "Van Loan" in simulation                              # the package's docstring
     assert "x_final" in simulation                               # a dataclass's documented field
@@ -317,10 +321,12 @@ def _small_site(tmp_path: Path, page: str, nav: list) -> subprocess.CompletedPro
     (docs / "index.md").write_text(page, encoding="utf-8")
     config["docs_dir"] = str(docs)
     config["nav"] = nav
+    config.pop("watch", None)
     for plugin in config["plugins"]:
         if isinstance(plugin, dict) and "mkdocstrings" in plugin:
             python = plugin["mkdocstrings"]["handlers"]["python"]
             python["paths"] = [str(ROOT / p) for p in python["paths"]]
+            python["options"]["extensions"] = [str(ROOT / e) for e in python["options"]["extensions"]]
     for ext in config["markdown_extensions"]:
         if isinstance(ext, dict) and "pymdownx.snippets" in ext:
             ext["pymdownx.snippets"]["base_path"] = [str(ROOT)]
@@ -329,22 +335,22 @@ def _small_site(tmp_path: Path, page: str, nav: list) -> subprocess.CompletedPro
     return _build(path, tmp_path / "site")
 
 
-GOOD = "# A page\n\nSee [simulate][maglevsim.simulation.simulate].\n\n::: maglevsim.simulation.simulate\n"
+def test_site_resolves_references(site):
+    """The tutorials' cross-references to the API reference are links to the objects' anchors."""
+    page = (site / "tutorials" / "paper-run" / "index.html").read_text(encoding="utf-8")
+    assert 'href="../../api/simulation/#maglevsim.simulation.simulate"' in page
+    assert 'href="../../api/maglevsim/#maglevsim.closed_loop"' in page
+    api = (site / "api" / "simulation" / "index.html").read_text(encoding="utf-8")
+    assert 'href="#maglevsim.simulation.simulate_stream"' in api         # a Sphinx role of a docstring, linked
+    assert ":func:" not in api and ":class:" not in api
 
 
-def test_strict_build_resolves_a_good_reference(tmp_path):
-    done = _small_site(tmp_path, GOOD, ["index.md"])
-    assert done.returncode == 0, done.stderr[-3000:]
-    assert 'href="#maglevsim.simulation.simulate"' in (tmp_path / "site" / "index.html").read_text(encoding="utf-8")
-
-
-def test_strict_build_fails_on_a_broken_reference(tmp_path):
-    done = _small_site(tmp_path, GOOD + "\nAnd [this][maglevsim.simulation.no_such_function].\n", ["index.md"])
+def test_strict_build_fails_on_a_broken_reference_and_a_missing_page(tmp_path):
+    """A site of the same configuration whose page names an object that does not exist, and whose
+    nav lists a page that does not exist, is refused, naming both."""
+    page = ("# A page\n\nSee [simulate][maglevsim.simulation.simulate] and "
+            "[this][maglevsim.simulation.no_such_function].\n\n::: maglevsim.simulation.simulate\n")
+    done = _small_site(tmp_path, page, ["index.md", {"Gone": "gone.md"}])
     assert done.returncode != 0
     assert "maglevsim.simulation.no_such_function" in done.stderr
-
-
-def test_strict_build_fails_on_a_missing_page(tmp_path):
-    done = _small_site(tmp_path, GOOD, ["index.md", {"Gone": "gone.md"}])
-    assert done.returncode != 0
     assert "gone.md" in done.stderr

@@ -42,6 +42,8 @@ def body(p: Parameters) -> LinearSystem:
     p : Parameters
         ``m``, ``I_xx``, ``I_yy``, ``w_v``, ``l_v``, ``K_z``, ``K_i``.
 
+    Notes
+    -----
     States ``[z, phi, theta, z', phi', theta']`` [m, rad, rad, m/s, rad/s, rad/s].
     Inputs ``h1..h4`` [m] (irregularity under each magnet), ``i1..i4`` [A] (coil currents).
     Outputs ``c1..c4`` [m], ``g1..g4`` [m], ``a1..a4`` [m/s^2] (eq. 18), ``z, phi, theta``.
