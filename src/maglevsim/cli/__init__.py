@@ -59,7 +59,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--speed", help="vehicle speed with unit, if the record has no 'speed' column")
     p.add_argument("--start", help="position of the front magnets at the first sample, with unit (default '0 m')")
     p.add_argument("--method", help="model (default), double-integration, or a plug-in: module:function or "
-                                    "path/file.py:function (README: putting your estimator on the bench)")
+                                    "path/file.py:function (docs: tutorials, your estimator on the bench)")
     p.add_argument("--method-command", dest="method_command", help="a program as the estimator: it gets a folder "
                                                                    "(record.csv, params.toml, run.json) as its last "
                                                                    "argument and writes joints.csv, profile.csv there")

@@ -95,7 +95,7 @@ class Result:
         return pd.DataFrame(data)
 
     def to_csv(self, path: str | os.PathLike) -> None:
-        """Write ``t, c1, ..., theta`` (header row of names, SI units; see README), atomically.
+        """Write ``t, c1, ..., theta`` (header row of names, SI units; see docs/manual), atomically.
 
         Parameters
         ----------
