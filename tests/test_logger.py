@@ -233,3 +233,56 @@ def test_campaign_paths_reach_the_logger_and_the_seed_draws_the_calibration():
     b = draw_calibration(other.noise.seed, base.noise.logger).gain
     assert np.all(a != b)
     np.testing.assert_array_equal(a, draw_calibration(base.noise.seed, base.noise.logger).gain)
+
+
+# -- units at the logger's edge (as tests/test_units.py does for every other public quantity) --------
+import dataclasses  # noqa: E402
+
+import pint  # noqa: E402
+
+U = pint.UnitRegistry()          # a user's own registry, not the package's
+
+
+@pytest.mark.parametrize("name, si, text", [
+    ("corner", 2000.0, "2 kHz"), ("gap_offset", 5e-6, "5 um"), ("current_offset", 0.01, "10 mA"),
+    ("acceleration_offset", 0.005, "5 mm/s^2"), ("speed_noise", 0.05, "180 m/h"),
+    ("gain_error", 0.01, "1 percent"), ("speed_gain_error", 0.002, "0.2 percent"), ("passband", 0.25, "25 percent"),
+])
+def test_logger_fields_as_si_float_quantity_or_string_are_identical(name, si, text):
+    """SI values written by hand (180 m/h is 0.05 m/s): the Quantity and the string give the same
+    Logger field by field, the SI float the same to the last bits of pint's unit conversion."""
+    si_logger, q_logger, text_logger = (Logger(**{name: v}) for v in (si, U.Quantity(text), text))
+    assert q_logger == text_logger
+    for f in dataclasses.fields(Logger):
+        a, b = getattr(si_logger, f.name), getattr(q_logger, f.name)
+        assert type(a) is type(b), f.name
+        assert a == b if f.name != name else a == pytest.approx(b, rel=1e-15, abs=0), f.name
+    assert getattr(si_logger, name) == si and isinstance(getattr(q_logger, name), float)
+
+
+@pytest.mark.parametrize("name, wrong", [("corner", "2 m"), ("gap_offset", "5 A"), ("current_offset", "1 mm"),
+                                         ("acceleration_offset", "1 m/s"), ("speed_noise", "1 m/s^2"),
+                                         ("gain_error", "1 Hz")])
+def test_logger_refuses_a_wrong_dimension_naming_the_field(name, wrong):
+    for value in (wrong, U.Quantity(wrong)):
+        with pytest.raises(InputError, match=rf"^logger\.{name}: .*") as info:
+            Logger(**{name: value})
+        assert "\n" not in str(info.value)
+
+
+def test_logger_functions_take_rates_and_corners_with_units():
+    """The rates of fir_design, log_samples and the corner of butterworth_delay: the same results
+    from Hz floats, pint Quantities and strings; the record of a logged sine identical."""
+    taps = [fir_design(*a)[0] for a in ((FS, F_LOG), (U.Quantity(10, "kHz"), U.Quantity(2, "kHz")), ("10 kHz", "2 kHz"))]
+    assert all(np.array_equal(taps[0], t) for t in taps[1:])
+    d = [butterworth_delay(4, c) for c in (500.0, U.Quantity(0.5, "kHz"), "0.5 kHz")]
+    assert d[0] == d[1] == d[2] == pytest.approx(1 / (2 * math.pi * 500 * math.sin(math.pi / 8)), rel=1e-12)
+    y = np.sin(2 * np.pi * 3.0 * T)[:, None]
+    tl = logging_times(F_LOG)
+    logged = [log_samples(T, y, tl, Logger(), r) for r in (F_LOG, U.Quantity(2, "kHz"), "2 kHz")]
+    assert all(np.array_equal(logged[0], x) for x in logged[1:])
+    assert Logger(anti_aliasing="butterworth").corner_for("2 kHz") == 500.0
+    with pytest.raises(InputError, match=r"^logging_rate: .*"):
+        log_samples(T, y, tl, Logger(), "2 kg")
+    with pytest.raises(InputError, match=r"^corner: .*"):
+        butterworth_delay(4, "1 m")

@@ -48,6 +48,7 @@ import numpy as np
 import scipy.signal
 
 from .errors import InputError
+from .units import DIMENSIONS, to_si
 
 __all__ = ["Logger", "Calibration", "ANTI_ALIASING", "fir_design", "butterworth_delay", "log_samples",
            "draw_calibration"]
@@ -56,17 +57,34 @@ __all__ = ["Logger", "Calibration", "ANTI_ALIASING", "fir_design", "butterworth_
 ANTI_ALIASING = ("fir", "butterworth", "none")
 
 
+#: The kind (:data:`maglevsim.units.DIMENSIONS`) of each physical field of :class:`Logger`.
+_KINDS = {"passband": "dimensionless", "attenuation": "dimensionless", "corner": "frequency",
+          "gain_error": "dimensionless", "gap_offset": "length", "current_offset": "current",
+          "acceleration_offset": "acceleration", "speed_gain_error": "dimensionless", "speed_noise": "speed"}
+
+
 def _number(key: str, v, *, positive: bool = False, optional: bool = False) -> float | None:
+    """``v`` through :func:`maglevsim.units.to_si` (SI float, pint Quantity or a string with its
+    unit), then checked finite and ``>= 0`` (``> 0`` when ``positive``)."""
     if v is None and optional:
         return None
-    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0 or (positive and v == 0):
-        raise InputError(f"logger.{key}: expected a finite value {'> 0' if positive else '>= 0'}, got {v!r}")
-    return float(v)
+    kind = _KINDS[key]
+    x = to_si(v, kind, name=f"logger.{key}", error=InputError)
+    if not math.isfinite(x) or x < 0 or (positive and x == 0):
+        unit = DIMENSIONS[kind]
+        raise InputError(f"logger.{key}: expected a finite value {'> 0' if positive else '>= 0'}"
+                         f"{f' {unit}' if unit else ''}, got {v!r}")
+    return float(x)
 
 
 @dataclass(frozen=True)
 class Logger:
     """The acquisition system: anti-aliasing filter and calibration errors (module docstring).
+
+    Every physical field takes an SI float, a pint Quantity or a string with its unit
+    (``corner="2 kHz"``, ``gap_offset="5 um"``; :func:`maglevsim.units.to_si`) and is stored as
+    an SI float; a wrong dimension is refused with a one-line :class:`~maglevsim.errors.InputError`
+    naming the field (``logger.corner``).
 
     Parameters
     ----------
@@ -140,7 +158,9 @@ class Logger:
         -------
         float, [Hz]
         """
-        return self.corner if self.corner is not None else 0.25 * logging_rate
+        if self.corner is not None:
+            return self.corner
+        return 0.25 * to_si(logging_rate, "frequency", name="logging_rate", error=InputError)
 
 
 @dataclass(frozen=True)
@@ -202,6 +222,10 @@ def fir_design(fs: float, logging_rate: float, passband: float = 0.4, attenuatio
     beta : float
         Kaiser window parameter.
     """
+    fs = to_si(fs, "frequency", name="fs", error=InputError)
+    logging_rate = to_si(logging_rate, "frequency", name="logging_rate", error=InputError)
+    passband = to_si(passband, "dimensionless", name="passband", error=InputError)
+    attenuation = to_si(attenuation, "dimensionless", name="attenuation", error=InputError)
     f_pass, f_stop = passband * logging_rate, 0.5 * logging_rate
     numtaps, beta = scipy.signal.kaiserord(attenuation, (f_stop - f_pass) / (0.5 * fs))
     numtaps |= 1
@@ -221,6 +245,7 @@ def butterworth_delay(order: int, corner: float) -> float:
     order : int
     corner : float, [Hz]
     """
+    corner = to_si(corner, "frequency", name="corner", error=InputError)
     return 1.0 / (2 * math.pi * corner * math.sin(math.pi / (2 * order)))
 
 
@@ -301,6 +326,8 @@ def log_samples(t: np.ndarray, y: np.ndarray, tl: np.ndarray, logger: Logger,
     ndarray, shape (n, m)
     """
     y = np.asarray(y, dtype=float)
+    if logging_rate is not None:
+        logging_rate = to_si(logging_rate, "frequency", name="logging_rate", error=InputError)
     if t.size < 2:
         return y.copy()
     fs = (t.size - 1) / (t[-1] - t[0])
