@@ -4,7 +4,8 @@ For every scenario that ran, each estimator (a built-in one, a Python function o
 :func:`maglevsim.monitoring.resolve_method`) gets a :class:`~maglevsim.monitoring.Record` of the
 stored noisy channels (``g1_meas..a4_meas`` as ``g1..a4``), the speed of the scenario's motion at
 the logged times and the front magnets' start position, and the vehicle it is told (the base
-scenario's, each scenario's own, or a given one); a plug-in is also told the scenario's white
+scenario's, each scenario's own as its truth model ran with it (:func:`scenario_vehicle`: off its
+magnets' design point, the moved operating point), or a given one); a plug-in is also told the scenario's white
 noise (``run.json``'s ``noise``). Its steps are scored against the stored joints and its profile
 against the stored rail inputs (:mod:`maglevsim.monitoring.score`: matched within a tolerance on
 the same rail, heights and positions compared; the profile over the band the method claims, and
@@ -44,11 +45,12 @@ import pandas as pd
 
 from ..errors import CampaignError, MaglevError
 from ..geometry import RAIL_CORNERS
+from ..monitoring.score import mismatch
 from ..parameters import PARAMETER_SPEC, Parameters
 from .store import check_format, open_dataset, read_table, read_text, scenario_name
 
-__all__ = ["CampaignScores", "score_campaign", "score_campaign_methods", "vehicle_parameters", "truth_model",
-           "mismatch", "METRICS", "BAND_COLUMNS", "CONDITIONS", "INVERSE_CRIME", "REALISTIC"]
+__all__ = ["CampaignScores", "score_campaign", "score_campaign_methods", "vehicle_parameters", "scenario_vehicle",
+           "truth_model", "mismatch", "METRICS", "BAND_COLUMNS", "CONDITIONS", "INVERSE_CRIME", "REALISTIC"]
 
 #: Score columns of the table per scenario (SI units in the names).
 METRICS = ("n_true", "n_detected", "n_matched", "recall", "precision", "height_rmse_m", "height_max_error_m",
@@ -137,36 +139,28 @@ def truth_model(scenario: dict) -> str:
     return "linear"
 
 
-def mismatch(true: Parameters, told: Parameters, sensor_offset: float = 0.0) -> tuple[float, str]:
-    """How the vehicle an estimator was told differs from the truth's.
+def scenario_vehicle(scenario: dict) -> Parameters:
+    """The vehicle a stored scenario's truth model ran with (what ``params="scenario"`` tells).
+
+    Its ``[vehicle]`` and ``[model]`` tables read by the scenario schema, as the campaign's worker
+    read them, then :func:`maglevsim.monitoring.score.true_vehicle`: off the magnets' design point
+    (``vehicle.design_mass`` other than ``m``), the linearization at the moved operating point.
 
     Parameters
     ----------
-    true : Parameters
-        The scenario's vehicle.
-    told : Parameters
-        The vehicle the estimator was given.
-    sensor_offset : float, [m]
-        The scenario's sensor offset (no estimator is told it: it assumes 0).
+    scenario : dict
+        The scenario file as stored (TOML, parameters inline).
 
     Returns
     -------
-    (float, str)
-        ``max_k |told_k / true_k - 1|`` over :data:`~maglevsim.parameters.PARAMETER_SPEC` (0:
-        the same vehicle), and the keys that differ, largest first, each with its relative
-        difference (``"K_z +3.1 %; m -0.5 %"``; ``""``: none).
+    Parameters
     """
-    diffs = []
-    for key in PARAMETER_SPEC:
-        a, b = float(getattr(true, key)), float(getattr(told, key))
-        rel = (b / a - 1.0) if a != 0 else (b - a)
-        if abs(rel) > 1e-12:
-            diffs.append((abs(rel), f"{key} {100 * rel:+.3g} %"))
-    diffs.sort(key=lambda d: -d[0])
-    words = [w for _, w in diffs]
-    if sensor_offset != 0:
-        words.append(f"sensor_offset {1e3 * sensor_offset:.4g} mm (told 0)")
-    return (diffs[0][0] if diffs else 0.0), "; ".join(words)
+    from ..monitoring.score import true_vehicle
+    from ..scenario import Scenario
+
+    data = {"run": {"duration": "1 s", "sample_rate": "1 kHz"}}      # only the vehicle and the model are read
+    data.update({k: scenario[k] for k in ("vehicle", "model") if k in scenario})
+    return true_vehicle(Scenario.from_dict(data, where="stored scenario"))
 
 
 def _noise(scenario: dict) -> dict | None:
@@ -362,7 +356,7 @@ def score_campaign_methods(path: str | os.PathLike, methods, *, params: str | Pa
             g = groups[i]
             text = read_text(g["scenario"])
             scenario = tomllib.loads(text)
-            true = vehicle_parameters(text)
+            true = scenario_vehicle(scenario)
             own = true if params == "scenario" else fixed
             worst, keys = mismatch(true, own, _sensor_offset(scenario))
             model = truth_model(scenario)

@@ -31,7 +31,13 @@ the band's response to the record's ends has not died out (to ~1 % of a wave nea
 
 Every score states the truth model the records came from (``"linear"``: the closed loop the
 model-based estimator inverts), the vehicle the estimator was told (``"Table 1"``), and the
-mismatch between the two (``0``: none, the inverse crime); callers that know better pass them.
+mismatch between the two (``0``: none, the inverse crime); callers that know better pass them
+(``maglevsim score --scenario``, ``score-campaign``). The truth's vehicle is what its model ran
+with (:func:`true_vehicle`): a vehicle off its magnets' design point (``vehicle.design_mass``
+other than ``m``) is the linearization at its moved operating point
+(:func:`maglevsim.fidelity.operating_point`: ``K_z m / m_design``, ``K_i sqrt(m / m_design)``),
+which is what an estimator told "the true vehicle" gets, and what :func:`mismatch` compares the
+told vehicle with.
 """
 
 from __future__ import annotations
@@ -49,11 +55,12 @@ import scipy.signal
 
 from ..errors import RecordError
 from ..io import MANIFEST, atomic_write_text, output_folder, require_output
+from ..parameters import PARAMETER_SPEC, Parameters
 from ..textfiles import read_utf8
 
 
 __all__ = ["Score", "BandScore", "WAVEBANDS", "band_filter", "band_gain", "score_bands", "match_joints", "score_joints",
-           "score_profile", "score_dir", "read_joints", "write_score"]
+           "score_profile", "score_dir", "read_joints", "write_score", "true_vehicle", "mismatch"]
 
 #: Wavebands of the profile scores: name, shortest and longest wavelength [m] (EN 13848: D1, D2).
 WAVEBANDS: tuple[tuple[str, float, float], ...] = (("short", 0.0, 3.0), ("D1", 3.0, 25.0), ("D2", 25.0, 70.0))
@@ -111,7 +118,11 @@ class Score:
     vehicle : str
         The vehicle the estimator was told (``"Table 1"`` or a parameter file).
     mismatch : float or str
-        How the truth's vehicle differs from the estimator's (``0``: not at all).
+        How the truth's vehicle differs from the estimator's: the largest relative difference of
+        a parameter (:func:`mismatch`; ``0``: not at all), or a word when it is not known.
+    mismatch_keys : str
+        The parameters that differ, largest first, with the told value's relative difference
+        (``"K_z -6.25 %; m +6.67 %"``; ``""``: none or not known).
     """
 
     n_true: int
@@ -129,6 +140,7 @@ class Score:
     truth_model: str = "linear"
     vehicle: str = "Table 1"
     mismatch: float | str = 0
+    mismatch_keys: str = ""
 
     def band(self, rail: str, band: str) -> BandScore:
         """The :class:`BandScore` of ``rail`` in ``band``.
@@ -446,8 +458,73 @@ def score_bands(x_est: np.ndarray, prof_est: np.ndarray, x_true: np.ndarray, pro
     return tuple(out)
 
 
+def true_vehicle(scenario, model: str | None = None) -> Parameters:
+    """The vehicle the truth model of ``scenario`` ran with, as a linear estimator is told it.
+
+    On its design point (``design_mass == m``), the scenario's parameters. Off it, the magnets
+    of the design load carry the vehicle at a moved operating point: the linear truth models
+    (``linear``, ``sampled``) ran with its linearization (:func:`maglevsim.scenario.run.truth_model`),
+    and the nonlinear ones with the magnet law of the design load, whose linearization at the
+    nominal gap and the current that carries ``m`` is the same (:func:`maglevsim.fidelity.operating_point`;
+    docs/model.md, "A vehicle off its design point")::
+
+        K_z' = K_z m / m_design,   K_i' = K_i sqrt(m / m_design)
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The scenario the truth came from.
+    model : {"linear", "sampled", "nonlinear", "sampled-nonlinear"}, optional
+        The model it was run with, when ``maglevsim run --model`` overrode its ``[model] kind``.
+
+    Returns
+    -------
+    Parameters
+    """
+    from ..fidelity.magnet import operating_point
+    from ..scenario.run import truth_model as scenario_truth
+
+    kind, params, options = scenario_truth(scenario, model)
+    if kind in ("linear", "sampled") or scenario.design_mass == scenario.params.m:
+        return params
+    gravity = options.gravity if options is not None else 9.81
+    return operating_point(params, scenario.design_mass, gravity=gravity).params
+
+
+def mismatch(true: Parameters, told: Parameters, sensor_offset: float = 0.0) -> tuple[float, str]:
+    """How the vehicle an estimator was told differs from the truth's.
+
+    Parameters
+    ----------
+    true : Parameters
+        The truth's vehicle (:func:`true_vehicle`).
+    told : Parameters
+        The vehicle the estimator was given.
+    sensor_offset : float, [m]
+        The scenario's sensor offset (no estimator is told it: it assumes 0).
+
+    Returns
+    -------
+    (float, str)
+        ``max_k |told_k / true_k - 1|`` over :data:`~maglevsim.parameters.PARAMETER_SPEC` (0:
+        the same vehicle), and the keys that differ, largest first, each with its relative
+        difference (``"K_z +3.1 %; m -0.5 %"``; ``""``: none).
+    """
+    diffs = []
+    for key in PARAMETER_SPEC:
+        a, b = float(getattr(true, key)), float(getattr(told, key))
+        rel = (b / a - 1.0) if a != 0 else (b - a)
+        if abs(rel) > 1e-12:
+            diffs.append((abs(rel), f"{key} {100 * rel:+.3g} %"))
+    diffs.sort(key=lambda d: -d[0])
+    words = [w for _, w in diffs]
+    if sensor_offset != 0:
+        words.append(f"sensor_offset {1e3 * sensor_offset:.4g} mm (told 0)")
+    return (diffs[0][0] if diffs else 0.0), "; ".join(words)
+
+
 def score_dir(est_dir: str | Path, truth_dir: str | Path, tolerance: float = 0.1, *, truth_model: str = "linear",
-              vehicle: str = "Table 1", mismatch: float | str = 0) -> Score:
+              vehicle: str = "Table 1", mismatch: float | str = 0, mismatch_keys: str = "") -> Score:
     """Score ``est_dir`` (joints.csv, profile.csv, estimate.json) against ``truth_dir``
     (joints.csv; truth.csv with ``x_front``, ``h1`` (left front), ``h3`` (right front)).
 
@@ -461,7 +538,9 @@ def score_dir(est_dir: str | Path, truth_dir: str | Path, tolerance: float = 0.1
     vehicle : str
         The vehicle parameters the estimator was given.
     mismatch : float or str
-        How the truth's vehicle differs from the estimator's (0: not at all).
+        How the truth's vehicle differs from the estimator's (0: not at all; :func:`mismatch`).
+    mismatch_keys : str
+        The parameters that differ (:func:`mismatch`).
 
     Raises
     ------
@@ -499,7 +578,7 @@ def score_dir(est_dir: str | Path, truth_dir: str | Path, tolerance: float = 0.1
                                       tr["x_front"].to_numpy(), tr[["h1", "h3"]].to_numpy(), band)
             bands = score_bands(pe["x"].to_numpy(), pe[["left", "right"]].to_numpy(), tr["x_front"].to_numpy(),
                                 tr[["h1", "h3"]].to_numpy())
-    return Score(*counts, prof_rmse, tolerance, bands, truth_model, vehicle, mismatch)
+    return Score(*counts, prof_rmse, tolerance, bands, truth_model, vehicle, mismatch, mismatch_keys)
 
 
 def write_score(score: Score, path: str | Path) -> None:
