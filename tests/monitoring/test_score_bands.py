@@ -142,3 +142,73 @@ def test_score_dir_states_the_truth_model_the_vehicle_and_the_mismatch(tmp_path)
     assert d["truth_model"] == "sampled-nonlinear" and d["vehicle"] == "params.toml" and d["mismatch"] == 0.1
     assert {(b["rail"], b["band"]) for b in d["bands"]} == {(r, b) for r in ("left", "right") for b in BANDS}
     assert isinstance(told, Score)
+
+
+SCORED_SCENARIO = """
+[vehicle]
+m = "160 kg"
+design_mass = "150 kg"
+
+[run]
+duration = "3 s"
+sample_rate = "2 kHz"
+speed = "15 m/s"
+
+[[guideway.joint]]
+rail = "left"
+position = "20 m"
+height = "0.5 mm"
+
+[noise]
+gap = "1 um"
+current = "5 mA"
+acceleration = "0.01 m/s^2"
+logging_rate = "1 kHz"
+seed = 1
+"""
+
+
+def test_the_score_command_states_the_truth_model_the_vehicle_told_and_the_mismatch(tmp_path, capsys):
+    """A vehicle of 160 kg on magnets of 150 kg, the estimator told Table 1: by hand, K_z and m
+    are off by 150 / 160 - 1 = -6.25 %, K_i by sqrt(150 / 160) - 1 = -3.18 %; told the moved
+    vehicle (written here from the analytic linearization), nothing differs."""
+    from maglevsim.cli import main
+
+    (tmp_path / "s.toml").write_text(SCORED_SCENARIO)
+    assert main(["run", str(tmp_path / "s.toml"), "--out", str(tmp_path / "truth"), "--no-plots"]) == 0
+    assert main(["estimate", str(tmp_path / "truth" / "measured.csv"), "--out", str(tmp_path / "est"),
+                 "--speed", "15 m/s", "--method", "double-integration"]) == 0
+    capsys.readouterr()
+
+    def scored(*extra):
+        assert main(["score", str(tmp_path / "est"), "--truth", str(tmp_path / "truth"), *extra]) == 0
+        return json.loads((tmp_path / "est" / "score.json").read_text()), capsys.readouterr().out
+
+    d, out = scored("--scenario", str(tmp_path / "s.toml"))
+    assert d["truth_model"] == "linear" and d["vehicle"] == "Table 1"
+    assert d["mismatch"] == pytest.approx(1 - 150 / 160, rel=1e-12)
+    keys = {k.split()[0]: float(k.split()[1]) for k in d["mismatch_keys"].split("; ")}
+    assert keys["K_z"] == pytest.approx(-6.25) and keys["m"] == pytest.approx(-6.25)
+    assert keys["K_i"] == pytest.approx(100 * (math.sqrt(150 / 160) - 1), abs=5e-3)
+    assert "truth model: linear; estimator told: Table 1; vehicle mismatch: 6.25 % at most (" in out
+    assert "inverse crime" not in out and "profile error by waveband, left rail: short" in out
+
+    moved = tmp_path / "moved.toml"
+    moved.write_text(f'm = "160 kg"\nK_z = "{-215e3 * 160 / 150!r} N/m"\nK_i = "{95.4 * math.sqrt(160 / 150)!r} N/A"\n')
+    d, out = scored("--scenario", str(tmp_path / "s.toml"), "--params", str(moved), "--model", "sampled")
+    assert d["truth_model"] == "sampled" and d["vehicle"] == str(moved)
+    assert d["mismatch"] == 0 and d["mismatch_keys"] == ""
+    assert "truth model: sampled; estimator told: " in out and "vehicle mismatch: none" in out
+
+    d, out = scored()
+    assert d["truth_model"] == "not stated" and d["mismatch"] == "not stated" and d["vehicle"] == "Table 1"
+    assert "vehicle mismatch: not stated (give --scenario" in out
+    d, out = scored("--model", "linear")
+    assert d["truth_model"] == "linear" and d["mismatch"] == "not stated"
+
+    (tmp_path / "on.toml").write_text(SCORED_SCENARIO.replace('m = "160 kg"', 'm = "150 kg"'))
+    d, out = scored("--scenario", str(tmp_path / "on.toml"))
+    assert d["mismatch"] == 0 and "vehicle mismatch: none - the inverse crime" in out
+    assert main(["score", str(tmp_path / "est"), "--truth", str(tmp_path / "truth"), "--scenario",
+                 str(tmp_path)]) == 2
+    assert "--scenario" in capsys.readouterr().err

@@ -65,6 +65,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("dir", help="folder written by 'maglevsim estimate'")
     p.add_argument("--truth", required=True, help="folder with the ground truth joints.csv (and truth.csv)")
     p.add_argument("--tolerance", help="largest position difference of a match, with unit (default '0.1 m')")
+    p.add_argument("--scenario", help="the scenario file the truth was run from: its truth model and its vehicle "
+                                      "(without it the score says the truth is not stated)")
+    p.add_argument("--model", choices=("linear", "sampled", "nonlinear", "sampled-nonlinear"),
+                   help="the model the truth was run with, if 'run --model' overrode the scenario's")
+    p.add_argument("--params", help="the parameter file the estimator was given (as to 'estimate'); default Table 1")
     p.set_defaults(func=cmd_score)
 
     p = sub.add_parser("analyze", help="linear analysis report: modes, margins, transmissibility, speed sweep",

@@ -6,7 +6,7 @@ from pathlib import Path
 
 from .common import CliError, check_out_folder, load_params, positive, quantity, speed
 
-__all__ = ["cmd_estimate", "cmd_score", "method_timeout"]
+__all__ = ["cmd_estimate", "cmd_score", "score_conditions", "method_timeout"]
 
 
 def method_timeout(text: str | None) -> float:
@@ -67,25 +67,79 @@ def cmd_estimate(args) -> int:
     return 0
 
 
+def score_conditions(scenario: str | None, model: str | None, params: str | None) -> dict:
+    """What ``score`` states it scored against what: the truth model, the vehicle told, the mismatch.
+
+    Parameters
+    ----------
+    scenario : str or None
+        ``--scenario``: the scenario file the truth was run from (its ``[model]`` and its vehicle,
+        :func:`maglevsim.monitoring.score.true_vehicle`).
+    model : str or None
+        ``--model``: the model ``run --model`` simulated with instead of the scenario's.
+    params : str or None
+        ``--params``: the parameter file the estimator was given; None: Table 1.
+
+    Returns
+    -------
+    dict
+        ``truth_model``, ``vehicle``, ``mismatch`` and ``mismatch_keys``, as
+        :func:`maglevsim.monitoring.score.score_dir` takes them; without ``scenario`` the truth's
+        vehicle is not known (``mismatch = "not stated"``), nor its model unless ``model`` says.
+    """
+    from ..monitoring.score import mismatch, true_vehicle
+    from ..scenario import Scenario
+
+    told = load_params(params)
+    vehicle = "Table 1" if params is None else str(params)
+    if scenario is None:
+        return {"truth_model": model or "not stated", "vehicle": vehicle, "mismatch": "not stated",
+                "mismatch_keys": ""}
+    if Path(scenario).is_dir():
+        raise CliError(f"--scenario: {scenario} is a folder; expected the scenario file the truth was run from")
+    sc = Scenario.from_toml(scenario)
+    worst, keys = mismatch(true_vehicle(sc, model), told, sc.sensor_offset)
+    return {"truth_model": model or sc.model, "vehicle": vehicle, "mismatch": worst, "mismatch_keys": keys}
+
+
 def cmd_score(args) -> int:
     """``maglevsim score``: an estimate against a scenario's ground truth.
 
     Parameters
     ----------
     args : argparse.Namespace
-        ``dir`` (written by estimate), ``truth`` (folder), ``tolerance`` (a length with unit, or None).
+        ``dir`` (written by estimate), ``truth`` (folder), ``tolerance`` (a length with unit, or
+        None), ``scenario`` (the truth's scenario file, or None), ``model`` (the model ``run
+        --model`` used, or None), ``params`` (the estimator's parameter file, or None).
     """
     from ..monitoring.score import score_dir, write_score
 
     tol = positive("--tolerance", "length", args.tolerance) if args.tolerance is not None else 0.1
-    score = score_dir(args.dir, args.truth, tol)
+    conditions = score_conditions(getattr(args, "scenario", None), getattr(args, "model", None),
+                                  getattr(args, "params", None))
+    score = score_dir(args.dir, args.truth, tol, **conditions)
     write_score(score, Path(args.dir) / "score.json")
     d = score.to_dict()
     fmt = lambda v, s=1.0, u="": "n/a" if v is None else f"{v * s:.4g}{u}"  # noqa: E731
+    mm = score.mismatch
+    if isinstance(mm, str):
+        said = f"{mm} (give --scenario, the file the truth was run from)"
+    elif mm == 0 and not score.mismatch_keys:
+        said = "none"
+    else:
+        said = f"{100 * mm:.3g} % at most ({score.mismatch_keys})"
+    crime = score.truth_model == "linear" and said == "none"
+    print(f"truth model: {score.truth_model}; estimator told: {score.vehicle}; vehicle mismatch: {said}"
+          + (" - the inverse crime: the truth is the model-based estimator's own model" if crime else ""))
     print(f"joints: {d['n_true']} true, {d['n_detected']} detected, {d['n_matched']} matched within {tol:g} m")
     print(f"recall {fmt(d['recall'], 100, ' %')}, precision {fmt(d['precision'], 100, ' %')}")
     print(f"height error: RMS {fmt(d['height_rmse'], 1e6, ' um')}, max {fmt(d['height_max_error'], 1e6, ' um')}")
     print(f"position error: RMS {fmt(d['position_rmse'], 1e3, ' mm')}, max {fmt(d['position_max_error'], 1e3, ' mm')}")
     print(f"profile error over the claimed band: RMS {fmt(d['profile_rmse'], 1e6, ' um')}")
+    for rail in ("left", "right"):
+        cells = [f"{b.band} {fmt(d_b['rmse'], 1e6, ' um')} ({fmt(d_b['relative'], 100, ' %')} of the rail's)"
+                 for b, d_b in zip(score.bands, d["bands"]) if b.rail == rail]
+        if cells:
+            print(f"profile error by waveband, {rail} rail: " + ", ".join(cells))
     print(f"wrote {Path(args.dir) / 'score.json'}")
     return 0
