@@ -232,3 +232,30 @@ def test_a_given_vehicle_is_named_and_its_mismatch_measured(dataset, tmp_path):
     assert np.allclose(per.loc[light, "mismatch"], 0.1, rtol=1e-12)
     assert np.allclose(per.loc[~light, "mismatch"], 0.1, rtol=1e-12)
     assert all(k.startswith("m +10 %") for k in per.loc[light, "mismatch_keys"])
+
+
+def test_the_waveband_columns_per_rail_and_the_run_time(side_by_side, dataset):
+    """Each rail's error and content in each band are score_bands' own, recomputed here from the
+    stored record; pooled, the relative error is the pooled error over the pooled content, and
+    the run time per hour of record is the time summed over the record's duration summed."""
+    per = pd.read_csv(side_by_side)
+    row = per[per["method"] == "double-integration"].iloc[0]
+    with h5py.File(dataset) as f:
+        g = f["scenarios"][scenario_name(int(row["index"]), 6)]
+        meas, truth = read_table(g["measured"]), read_table(g["truth"])
+    record = Record(meas["t"], {k[:-5]: v for k, v in meas.items() if k.endswith("_meas")},
+                    np.interp(meas["t"], truth["t"], truth["speed"]), float(np.interp(meas["t"][0], truth["t"],
+                                                                                       truth["x_front"])))
+    est = estimate_double_integration(record, Parameters.paper())
+    for b in score_bands(est.x, est.profile, truth["x_front"], np.column_stack([truth["h1"], truth["h3"]])):
+        stem = f"{b.band.lower()}_{b.rail}"
+        for col, value in ((f"{stem}_rmse_m", b.rmse), (f"{stem}_content_m", b.truth_rms)):
+            assert (math.isnan(value) and math.isnan(row[col])) or row[col] == pytest.approx(value, rel=1e-9), col
+    assert row["record_s"] == pytest.approx(meas["t"][-1] - meas["t"][0], rel=1e-12) and row["estimate_s"] > 0
+    bins = pd.read_csv(side_by_side.with_name("both_by_quantity.csv"))
+    for method, rows in per.groupby("method"):
+        everything = bins[(bins["method"] == method) & (bins["quantity"] == "all")].iloc[0]
+        e, c = (np.sqrt(np.mean(rows[f"d1_left_{w}"] ** 2)) for w in ("rmse_m", "content_m"))
+        assert everything["d1_left_relative"] == pytest.approx(e / c, rel=1e-12)
+        assert everything["estimate_min_per_hour"] == pytest.approx(
+            60 * rows["estimate_s"].sum() / rows["record_s"].sum(), rel=1e-9)

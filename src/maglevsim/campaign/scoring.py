@@ -11,7 +11,9 @@ against the stored rail inputs (:mod:`maglevsim.monitoring.score`: matched withi
 the same rail, heights and positions compared; the profile over the band the method claims, and
 in the wavebands of :data:`~maglevsim.monitoring.score.WAVEBANDS` the same way for every method:
 ``short_rmse_m`` below 3 m, ``d1_rmse_m`` 3 to 25 m, ``d2_rmse_m`` 25 to 70 m, each the RMS
-over both rails, ``sqrt((e_left^2 + e_right^2) / 2)``).
+over both rails, ``sqrt((e_left^2 + e_right^2) / 2)``, and per rail with the rail's own content
+in the band, :data:`RAIL_BAND_COLUMNS`). The method's wall-clock time per scenario is kept
+(:data:`TIME_COLUMNS`): with one worker per core, pooled as minutes per hour of record.
 
 Every row says what it scored against what (:data:`CONDITIONS`): ``truth_model`` (the model the
 scenario was simulated with: its ``[model]`` table's name, else ``"linear"``), ``told`` (the
@@ -36,6 +38,7 @@ import concurrent.futures as cf
 import math
 import multiprocessing
 import os
+import time
 import tomllib
 from dataclasses import dataclass
 from typing import Callable
@@ -50,13 +53,21 @@ from ..parameters import PARAMETER_SPEC, Parameters
 from .store import check_format, open_dataset, read_table, read_text, scenario_name
 
 __all__ = ["CampaignScores", "score_campaign", "score_campaign_methods", "vehicle_parameters", "scenario_vehicle",
-           "truth_model", "mismatch", "METRICS", "BAND_COLUMNS", "CONDITIONS", "INVERSE_CRIME", "REALISTIC"]
+           "truth_model", "mismatch", "METRICS", "BAND_COLUMNS", "RAIL_BAND_COLUMNS", "TIME_COLUMNS", "CONDITIONS", "INVERSE_CRIME", "REALISTIC"]
 
 #: Score columns of the table per scenario (SI units in the names).
 METRICS = ("n_true", "n_detected", "n_matched", "recall", "precision", "height_rmse_m", "height_max_error_m",
            "position_rmse_m", "position_max_error_m", "profile_rmse_m", "short_rmse_m", "d1_rmse_m", "d2_rmse_m")
 #: Waveband columns: column -> band of :data:`maglevsim.monitoring.score.WAVEBANDS`.
 BAND_COLUMNS = {"short_rmse_m": "short", "d1_rmse_m": "D1", "d2_rmse_m": "D2"}
+#: Waveband columns per rail: ``{band}_{rail}_rmse_m`` (the rail's error in the band) and
+#: ``{band}_{rail}_content_m`` (the RMS of the rail's own content there), for each band of
+#: :data:`BAND_COLUMNS` and each rail; pooled over a bin, each is the RMS over the scenarios, and
+#: ``{band}_{rail}_relative`` their ratio (the error as a fraction of the rail's content).
+RAIL_BAND_COLUMNS = tuple(f"{c.removesuffix('_rmse_m')}_{rail}_{what}" for c in BAND_COLUMNS
+                          for rail in RAIL_CORNERS for what in ("rmse_m", "content_m"))
+#: Run time columns: the method's wall-clock time on the scenario and the record's duration.
+TIME_COLUMNS = ("estimate_s", "record_s")
 #: Columns that say what was scored against what.
 CONDITIONS = ("truth_model", "told", "mismatch", "mismatch_keys", "case")
 #: ``case`` of a scenario whose truth is the estimator's own model, and of every other one.
@@ -73,12 +84,14 @@ class CampaignScores:
         The method's label (its name, ``module:function`` or the command line).
     per_scenario : DataFrame
         One row per scenario that ran: ``index``, ``method``, the drawn values (columns
-        ``"path [unit]"``), :data:`CONDITIONS`, :data:`METRICS`, and ``error`` (why the estimator
-        gave nothing, or ``""``).
+        ``"path [unit]"``), :data:`CONDITIONS`, :data:`METRICS`, :data:`RAIL_BAND_COLUMNS`,
+        :data:`TIME_COLUMNS`, and ``error`` (why the estimator gave nothing, or ``""``).
     by_quantity : DataFrame
         ``method, quantity, bin, low, high, scenarios, estimated``, the pooled ``n_*``, ``recall``,
         ``precision``, ``height_rmse_m``, ``height_max_error_m``, ``position_rmse_m``,
-        ``profile_rmse_m`` and the waveband errors; first the row ``quantity = "all"``, then
+        ``profile_rmse_m``, the waveband errors (both rails, and per rail with their
+        ``{band}_{rail}_relative``), ``estimate_min_per_hour`` (the method's run time per hour of
+        record, pooled: minutes of run time over hours of record); first the row ``quantity = "all"``, then
         ``quantity = "case"`` (inverse crime, realistic), then each drawn quantity.
     skipped : int
         Scenarios not scored (failed or not yet run).
@@ -185,6 +198,7 @@ def _sensor_offset(scenario: dict) -> float:
 def _failed_row(row: dict, n_true: int, exc: Exception) -> dict:
     counts = (n_true, 0, 0, 0.0 if n_true else math.nan, math.nan) + (math.nan,) * 4
     row.update(zip(METRICS, counts + (math.nan,) * (len(METRICS) - len(counts))))
+    row.update({c: math.nan for c in RAIL_BAND_COLUMNS + TIME_COLUMNS})
     row["error"] = str(exc).replace("\n", " ")
     return row
 
@@ -215,7 +229,9 @@ def _score_one(task: dict) -> list[dict]:
             rows.append(_failed_row(row, len(true), error))
             continue
         try:
+            start = time.perf_counter()
             est = method(record, task["params"], run_metadata(record, task["noise"]))
+            elapsed = time.perf_counter() - start
         except MaglevError as exc:
             rows.append(_failed_row(row, len(true), exc))
             continue
@@ -229,6 +245,13 @@ def _score_one(task: dict) -> list[dict]:
             e = np.array([b.rmse for b in bands if b.band == name], dtype=float)
             pooled.append(float(np.sqrt(np.mean(e**2))) if e.size else math.nan)
         row.update(zip(METRICS, tuple(counts) + (profile, *pooled)))
+        for col, name in BAND_COLUMNS.items():
+            for rail in RAIL_CORNERS:
+                b = [x for x in bands if x.band == name and x.rail == rail]
+                stem = f"{col.removesuffix('_rmse_m')}_{rail}"
+                row[f"{stem}_rmse_m"] = b[0].rmse if b else math.nan
+                row[f"{stem}_content_m"] = b[0].truth_rms if b else math.nan
+        row["estimate_s"], row["record_s"] = elapsed, float(t[-1] - t[0])
         row["error"] = ""
         rows.append(row)
     return rows
@@ -369,7 +392,7 @@ def score_campaign_methods(path: str | os.PathLike, methods, *, params: str | Pa
 
         rows = [r for rs in _run(task, ok, workers, progress) for r in rs]
     out = []
-    columns = ["index", "method", *CONDITIONS, *METRICS, "error"]
+    columns = ["index", "method", *CONDITIONS, *METRICS, *RAIL_BAND_COLUMNS, *TIME_COLUMNS, "error"]
     for label in labels:
         per = pd.DataFrame([r for r in rows if r["method"] == label], columns=columns)
         per = drawn.merge(per, on="index", how="right")
@@ -447,13 +470,21 @@ def _pool(df: pd.DataFrame) -> dict:
         v = v[np.isfinite(v)]
         return float(np.sqrt(np.mean(v**2))) if v.size else math.nan
 
+    rails = {}
+    for col in RAIL_BAND_COLUMNS:
+        rails[col] = rms_of_scenarios(col)
+        if col.endswith("_content_m"):
+            stem = col.removesuffix("_content_m")
+            rails[f"{stem}_relative"] = rails[f"{stem}_rmse_m"] / rails[col] if rails[col] > 0 else math.nan
     return {"scenarios": len(df), "estimated": int((df["error"] == "").sum()), "n_true": int(n_t),
             "n_detected": int(n_d), "n_matched": int(n_m),
             "recall": n_m / n_t if n_t else math.nan, "precision": n_m / n_d if n_d else math.nan,
             "height_rmse_m": rms("height_rmse_m"),
             "height_max_error_m": float(m["height_max_error_m"].max()) if len(m) else math.nan,
             "position_rmse_m": rms("position_rmse_m"),
-            **{c: rms_of_scenarios(c) for c in ("profile_rmse_m", *BAND_COLUMNS)}}
+            **{c: rms_of_scenarios(c) for c in ("profile_rmse_m", *BAND_COLUMNS)}, **rails,
+            "estimate_min_per_hour": 60.0 * float(df["estimate_s"].sum() / df["record_s"].sum())
+            if df["record_s"].sum() > 0 else math.nan}
 
 
 def _by_quantity(per: pd.DataFrame, units: dict, bins: int) -> pd.DataFrame:

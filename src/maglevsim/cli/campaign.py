@@ -77,8 +77,9 @@ def _score_view(df) -> str:
             view[f"{col.removesuffix('_m')} [{unit}]"] = view.pop(col) * scale
     if "error" in view:
         view["error"] = view.pop("error")
-    drop = ("low", "high", "method", "told", "mismatch_keys")
-    return view.drop(columns=[c for c in drop if c in view]).to_string(index=False, float_format="%.4g")
+    drop = ("low", "high", "method", "told", "mismatch_keys", "estimate_s", "record_s")
+    rails = [c for c in view if "_left_" in c or "_right_" in c]          # per rail: in the CSV and the report
+    return view.drop(columns=[c for c in drop if c in view] + rails).to_string(index=False, float_format="%.4g")
 
 
 def _methods(args) -> list:
