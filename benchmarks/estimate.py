@@ -1,111 +1,272 @@
-"""Benchmark of the guideway-monitoring estimators over a grid of noise levels, step heights and
-speeds, each case a scenario file run through the simulator, then estimated and scored.
+"""Benchmark of guideway-monitoring estimators on the realistic bench, beside the inverse crime.
 
-Run: ``python benchmarks/estimate.py`` (``--quick`` for a smaller grid). Each case is 300 m of
-guideway with a joint every 10 to 15 m on each rail (drawn independently per rail), step heights
-uniform in the case's range with a random sign, simulated at 32 kHz (fine enough for a 20 mm transition at 30 m/s)
-and logged at 2 kHz with the
-case's noise (the "good installation" of the issue times a factor: gap 2 um, current 20 mA,
-acceleration 0.02 m/s^2 RMS, plus a 0.05 m/s^2 bias per accelerometer and a slow drift). Rough
-cases add the German low-disturbance spectrum (1 m to 80 m). Matches within 0.1 m.
-Prints one table: recall, precision, height RMS error, position RMS error, profile RMS error in
-the method's claimed band, and the estimator's run time per hour of record.
+Run: ``python benchmarks/estimate.py`` (``--quick``: 20 and 30 m/s, two scenarios each, 200 m;
+``--methods model,double-integration,my_module:estimate`` any method specs ``maglevsim estimate
+--method`` accepts, default every built-in method; ``--method-command CMD`` a program;
+``--scenarios N``, ``--length``, ``--workers``, ``--dir`` to keep the datasets).
+
+The bench, per speed (12, 20 and 30 m/s; one campaign each, so the figures are per speed): the
+example bench's base scenario (``examples/bench_base.toml``) over ``--length`` metres of guideway,
+
+- **truth**: the ``sampled-nonlinear`` model (the digital controller at 1.82 kHz with Tustin
+  discretization, the nonlinear magnet, a stop at contact), simulated at 10 kHz;
+- **the vehicle**, drawn around nominal per scenario: mass and amplifier bandwidth within 10 %
+  (``relative_uniform``), the sampling delay uniform on 0.03-0.2 ms (nominal 0.05 ms), on magnets
+  made for the nominal 150 kg (``design_mass``): a drawn mass is a vehicle off its magnets'
+  design point, whose operating point moves;
+- **the guideway**: girder joints on each rail, every 10 to 15 m (a spacing drawn per rail and
+  scenario), heights uniform on 0.1-1 mm (0.1-0.5 mm at 30 m/s), and the German low-disturbance
+  long waves (1-80 m) on both rails, correlated 0.5;
+- **the record**: the noise of issue 15's default installation (gap 2 um, current 20 mA,
+  acceleration 0.02 m/s^2 white and a 0.05 m/s^2 bias per accelerometer), logged at 2 kHz
+  through the anti-aliased logger (linear-phase FIR, delay compensated) with the example bench's
+  calibration errors (1 % gains, offsets) and a tachometer (0.01 % scale error, 0.05 m/s noise): the
+  estimator gets the measured speed, the truth keeps the real one.
+
+Each method is scored three ways, with the scoring of ``maglevsim score-campaign``
+(:func:`maglevsim.campaign.score_campaign_methods`, :mod:`maglevsim.monitoring.score`):
+
+- ``honest``: the realistic records above, the estimator told only the nominal vehicle (Table 1);
+- ``told true vehicle``: the same records, the estimator told each scenario's drawn vehicle as its
+  truth model ran with it (``params="scenario"``: the moved operating point included); for a
+  model-based method that is its bound on this bench (what a perfect calibration would give);
+- ``inverse crime``: the same campaign with the linear Table 1 model as the truth and the nominal
+  vehicle (the ``[model]`` table and the vehicle draws removed; same guideway, noise, logger and
+  seeds), the estimator told that vehicle: the records are the model-based estimator's own model.
+
+Figures per speed and method: joints (recall, precision, height RMS error [um], position RMS
+error [mm]; matched within 0.1 m), the profile error RMS per waveband (short < 3 m, D1 3-25 m,
+D2 25-70 m) per rail [um] and as a percentage of that rail's own content in the band (pooled
+over the scenarios: the RMS of the errors over the RMS of the contents), and the method's run
+time per hour of record [min] (wall clock, with ``--workers`` scoring processes on the machine's
+cores, shared with whatever else runs: the load average is printed). Beside them, the
+accelerometer-noise bound of the inertial principle per waveband (BENCHMARKS.md, "What the
+accelerometers allow"), with the score's band filter gain, for the rigid body fitted to the four
+accelerometers (``p = 3/4``).
 """
 
 from __future__ import annotations
 
 import argparse
-import itertools
+import math
 import os
+import platform
+import sys
 import tempfile
 import time
+import tomllib
 from pathlib import Path
 
 import numpy as np
-import pandas as pd
+import tomli_w
 
-LENGTH = 300.0
+EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
+SPEEDS = (12.0, 20.0, 30.0)
+CASES = ("honest", "told true vehicle", "inverse crime")
+BANDS = (("short", "short"), ("D1", "d1"), ("D2", "d2"))
+RAILS = ("left", "right")
+#: The noise of issue 15's default installation.
+NOISE = {"gap": "2 um", "current": "20 mA", "acceleration": "0.02 m/s^2", "acceleration_bias": "0.05 m/s^2"}
+LOG_RATE, ACC_RMS = 2000.0, 0.02
+SIM_RATE = "10 kHz"
+#: The tachometer's scale error (relative standard deviation): a calibrated odometer. The example
+#: bench's 0.2 % puts a joint 0.4 m from where it is after 200 m, beyond any matching tolerance;
+#: positions are then the odometer's figure, not the estimator's.
+TACHOMETER_SCALE = 1e-4
+#: The campaign's draws: the shared ones first (the linear twin draws the same values for them).
+SHARED_VARY = {
+    "guideway.joints.0.spacing": '{ uniform = ["10 m", "15 m"] }',
+    "guideway.joints.1.spacing": '{ uniform = ["10 m", "15 m"] }',
+    "guideway.joints.1.first": '{ uniform = ["5 m", "15 m"] }',
+}
+VEHICLE_VARY = {
+    "vehicle.m": '{ relative_uniform = "10 %" }',          # the load: off the magnets' design point
+    "vehicle.f_amp": '{ relative_uniform = "10 %" }',      # amplifier bandwidth
+    "vehicle.tau_s": '{ uniform = ["0.03 ms", "0.2 ms"] }',  # uncertain delay
+}
 
 
-def scenario_text(speed: float, heights: tuple[float, float], noise: float, rough: bool, seed: int) -> str:
-    rng = np.random.default_rng(seed)
-    lines = ["[run]", f'duration = "{LENGTH / speed + 0.5:.6g} s"', 'sample_rate = "32 kHz"', f'speed = "{speed:g} m/s"',
-             'start = "-2 m"', ""]
-    for rail in ("left", "right"):
-        x = rng.uniform(2.0, 8.0)
-        while x < LENGTH - 3:
-            h = rng.uniform(*heights) * rng.choice([-1.0, 1.0])
-            lines += ["[[guideway.joint]]", f'rail = "{rail}"', f'position = "{x:.4f} m"', f'height = "{h * 1e3:.5f} mm"', ""]
-            x += rng.uniform(10.0, 15.0)
-    if rough:
-        lines += ["[guideway.random]", 'spectrum = "german-low"', 'band = ["1 m", "80 m"]', f"seed = {seed + 1}", ""]
-    lines += ["[noise]", f'gap = "{2 * noise:g} um"', f'current = "{20 * noise:g} mA"',
-              f'acceleration = "{0.02 * noise:g} m/s^2"', 'acceleration_bias = "0.05 m/s^2"',
-              'acceleration_drift = "1e-3 m/s^2/s^0.5"', 'logging_rate = "2 kHz"', f"seed = {seed + 2}", ""]
+def machine() -> str:
+    cpu = "unknown cpu"
+    try:
+        with open("/proc/cpuinfo") as f:
+            cpu = next(line.split(":", 1)[1].strip() for line in f if line.startswith("model name"))
+    except (OSError, StopIteration):
+        pass
+    return f"{platform.node()}: {cpu}, {os.cpu_count()} cores, Python {platform.python_version()}, numpy {np.__version__}"
+
+
+def load() -> str:
+    return "/".join(f"{x:.1f}" for x in os.getloadavg())
+
+
+def base_scenario(speed: float, length: float) -> dict:
+    """The realistic base at ``speed``: examples/bench_base.toml with the bench's guideway and noise."""
+    base = tomllib.loads((EXAMPLES / "bench_base.toml").read_text())
+    base["run"].update(duration=f"{length / speed + 1.0:.6g} s", sample_rate=SIM_RATE, speed=f"{speed:g} m/s",
+                       start="0 m")
+    high = "0.5 mm" if speed >= 30.0 else "1 mm"
+    base["guideway"]["joints"] = [
+        {"rail": rail, "spacing": "12 m", "first": first, "height": {"uniform": ["0.1 mm", high]}, "seed": seed}
+        for rail, first, seed in (("left", "12 m", 3), ("right", "10 m", 4))]
+    noise = base["noise"]
+    for key in ("acceleration_drift",):
+        noise.pop(key, None)
+    noise.update(NOISE, logging_rate=f"{LOG_RATE:g} Hz")
+    noise["logger"]["speed_gain_error"] = TACHOMETER_SCALE
+    return base
+
+
+def campaign_text(base_file: str, n: int, seed: int, vehicle: bool) -> str:
+    vary = {**SHARED_VARY, **(VEHICLE_VARY if vehicle else {})}
+    lines = ["[campaign]", f'base = "{base_file}"', f"scenarios = {n}", f"seed = {seed}", "", "[vary]"]
+    lines += [f'"{path}" = {dist}' for path, dist in vary.items()]
+    return "\n".join(lines) + "\n"
+
+
+def noise_bound(speed: float, band: tuple[float, float], p: float = 0.75) -> float:
+    """RMS [m] of white accelerometer noise (ACC_RMS at LOG_RATE) double-integrated, in ``band``
+    through the score's band filter: ``p N^2 / (2 pi f)^4 G(v / f)^2`` integrated over f."""
+    from maglevsim.monitoring.score import band_gain
+
+    f = np.geomspace(1e-3, LOG_RATE / 2, 200_000)
+    density = p * ACC_RMS**2 / (LOG_RATE / 2) / (2 * np.pi * f) ** 4
+    g = band_gain(speed / f, band, 1e-3)
+    return float(np.sqrt(np.trapezoid(density * g**2, f)))
+
+
+def run_datasets(folder: Path, speed: float, n: int, length: float, workers: int) -> tuple[Path, Path, dict]:
+    """The realistic campaign and its linear twin at ``speed``: their datasets and what ran."""
+    from maglevsim.campaign import load_campaign, run_campaign
+
+    folder.mkdir(parents=True, exist_ok=True)
+    base = base_scenario(speed, length)
+    (folder / "bench_base.toml").write_text(tomli_w.dumps(base))
+    twin = {k: v for k, v in base.items() if k != "model"}
+    (folder / "linear_base.toml").write_text(tomli_w.dumps(twin))
+    seed = 1400 + int(speed)
+    info = {}
+    paths = []
+    for name, vehicle in (("bench", True), ("linear", False)):
+        (folder / f"{name}.toml").write_text(campaign_text(f"{name}_base.toml", n, seed, vehicle))
+        out = folder / f"{name}.h5"
+        start = time.perf_counter()
+        summary = run_campaign(load_campaign(folder / f"{name}.toml"), out, workers=workers)
+        info[name] = (summary.ok, summary.failed, time.perf_counter() - start, summary.failures[:3])
+        paths.append(out)
+    return paths[0], paths[1], info
+
+
+def score_all(real: Path, linear: Path, methods: list, workers: int) -> dict:
+    """``{(case, method label): (the pooled row, scenarios the method gave nothing for)}``."""
+    from maglevsim.campaign import score_campaign_methods
+
+    out = {}
+    for case, path, params in (("honest", real, "base"), ("told true vehicle", real, "scenario"),
+                               ("inverse crime", linear, "base")):
+        for s in score_campaign_methods(path, methods, params=params, workers=workers):
+            row = s.by_quantity[s.by_quantity["quantity"] == "all"].iloc[0].to_dict()
+            row["cases"] = sorted(set(s.per_scenario["case"]))
+            row["failed"] = int((s.per_scenario["error"] != "").sum())
+            row["skipped"] = s.skipped
+            out[case, s.method] = row
+    return out
+
+
+def fmt(v: float, scale: float = 1.0, digits: int = 3) -> str:
+    return "n/a" if v is None or not math.isfinite(v) else f"{v * scale:.{digits}g}"
+
+
+def table(speed: float, rows: dict, labels: list[str]) -> str:
+    head = (f"{'method':<26} {'case':<18} {'recall':>6} {'prec.':>6} {'h RMS um':>8} {'x RMS mm':>8} "
+            f"{'min/h':>6} | " + " ".join(f"{b + ' ' + r[0].upper():>13}" for b, _ in BANDS for r in RAILS))
+    lines = [head, "-" * len(head)]
+    for label in labels:
+        for case in CASES:
+            r = rows.get((case, label))
+            if r is None:
+                continue
+            cells = []
+            for _, col in BANDS:
+                for rail in RAILS:
+                    e, rel = r[f"{col}_{rail}_rmse_m"], r[f"{col}_{rail}_relative"]
+                    cells.append(f"{fmt(e, 1e6) + ' (' + fmt(rel, 100, 2) + '%)':>13}")
+            note = f"  [{r['failed']} gave nothing]" if r["failed"] else ""
+            lines.append(f"{label[-26:]:<26} {case:<18} {fmt(r['recall'], 100):>6} {fmt(r['precision'], 100):>6} "
+                         f"{fmt(r['height_rmse_m'], 1e6):>8} {fmt(r['position_rmse_m'], 1e3):>8} "
+                         f"{fmt(r['estimate_min_per_hour']):>6} | " + " ".join(cells) + note)
     return "\n".join(lines)
 
 
-def run_case(workdir: Path, name: str, text: str) -> list[dict]:
-    from maglevsim.monitoring import METHODS
-    from maglevsim.records import load_record
-    from maglevsim.monitoring.score import score_dir
-    from maglevsim.output import write_run
-    from maglevsim.scenario import Scenario, run_scenario
+def main(argv=None) -> int:
+    from maglevsim.monitoring.plugins import METHODS, resolve_method
 
-    case = workdir / name
-    case.mkdir(parents=True)
-    (case / "scenario.toml").write_text(text)
-    sc = Scenario.from_toml(case / "scenario.toml")
-    write_run(run_scenario(sc), case / "truth", plots=False)
-    measured = case / "truth" / ("measured.csv" if (case / "truth" / "measured.csv").exists() else "signals.csv")
-    rec = load_record(measured, speed=sc.motion.speed, start=sc.motion.start)
-    rows = []
-    for method, f in METHODS.items():
-        t0 = time.perf_counter()
-        est = f(rec, sc.params)
-        elapsed = time.perf_counter() - t0
-        est.write(case / method)
-        s = score_dir(case / method, case / "truth", 0.1).to_dict()
-        rows.append({"method": method, "min_per_hour": elapsed / (rec.t[-1] - rec.t[0]) * 60, **s})
-    return rows
-
-
-def main() -> None:
-    ap = argparse.ArgumentParser()
-    ap.add_argument("--quick", action="store_true")
-    args = ap.parse_args()
-    speeds = (10.0, 30.0) if args.quick else (10.0, 20.0, 30.0)
-    heights = {"0.1-1 mm": (0.1e-3, 1e-3)} if args.quick else {"0.1-0.3 mm": (0.1e-3, 0.3e-3),
-                                                                "0.3-1 mm": (0.3e-3, 1e-3)}
-    noises = (1.0,) if args.quick else (0.5, 1.0, 2.0)
-    cases = [(v, hk, n, False) for v, hk, n in itertools.product(speeds, heights, noises)]
-    cases += [(v, list(heights)[-1], 1.0, True) for v in speeds]
-    rows = []
-    with tempfile.TemporaryDirectory(dir=os.environ.get("BENCH_DIR")) as tmp:
-        for k, (v, hk, n, rough) in enumerate(cases):
-            name = f"v{v:g}_h{hk}_n{n:g}{'_rough' if rough else ''}".replace(" ", "")
-            for r in run_case(Path(tmp), name, scenario_text(v, heights[hk], n, rough, seed=100 + k)):
-                rows.append({"speed": v, "heights": hk, "noise": n, "rough": rough, **r})
-    df = pd.DataFrame(rows)
-    df["height_rmse_um"] = df["height_rmse"] * 1e6
-    df["position_rmse_mm"] = df["position_rmse"] * 1e3
-    df["profile_rmse_um"] = df["profile_rmse"] * 1e6
-    cols = ["method", "speed", "heights", "noise", "rough", "n_true", "recall", "precision", "height_rmse_um",
-            "position_rmse_mm", "profile_rmse_um", "min_per_hour"]
-    with pd.option_context("display.width", 200, "display.max_rows", 200, "display.float_format", "{:.3g}".format):
-        print(df[cols].sort_values(["method", "rough", "speed", "heights", "noise"]).to_string(index=False))
-        agg = df.groupby(["method", "rough"]).agg(recall=("recall", "min"), precision=("precision", "min"),
-                                                   height_rmse_um=("height_rmse_um", "max"),
-                                                   position_rmse_mm=("position_rmse_mm", "max"),
-                                                   min_per_hour=("min_per_hour", "max"))
-        print("\nworst case per method (min recall/precision, max errors and run time):")
-        print(agg.to_string())
-    m = df[(df.method == "model") & ~df.rough]
-    b = df[(df.method == "double-integration") & ~df.rough]
-    print(f"\nmodel vs baseline height RMS error (smooth rails): worst model {m.height_rmse_um.max():.3g} um, "
-          f"best baseline {b.height_rmse_um.min():.3g} um, ratio of medians "
-          f"{b.height_rmse_um.median() / m.height_rmse_um.median():.0f}x")
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--quick", action="store_true", help="20 and 30 m/s, 2 scenarios each, 200 m")
+    ap.add_argument("--methods", default=",".join(METHODS),
+                    help=f"comma list of method specs (default {','.join(METHODS)}): built-in names, "
+                         f"module:function, path/file.py:function")
+    ap.add_argument("--method-command", action="append", default=[], help="a program as a method (repeatable)")
+    ap.add_argument("--scenarios", type=int, help="scenarios per speed (default 4; --quick 2)")
+    ap.add_argument("--length", type=float, help="guideway length per scenario [m] (default 300; --quick 200)")
+    ap.add_argument("--speeds", help="comma list of speeds [m/s] (default 12,20,30; --quick 20,30)")
+    ap.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1))
+    ap.add_argument("--dir", help="keep the datasets in this folder (default a temporary one)")
+    args = ap.parse_args(argv)
+    n = args.scenarios or (2 if args.quick else 4)
+    length = args.length or (200.0 if args.quick else 300.0)
+    speeds = tuple(float(v) for v in args.speeds.split(",")) if args.speeds else ((20.0, 30.0) if args.quick
+                                                                                else SPEEDS)
+    specs = [m.strip() for m in args.methods.split(",") if m.strip()]
+    methods = [resolve_method(m) for m in specs] + [resolve_method(command=c) for c in args.method_command]
+    labels = [m.label for m in methods]
+    print(machine())
+    print(f"load average before: {load()}; {n} scenarios of {length:g} m per speed, {args.workers} workers; "
+          f"methods: {', '.join(labels)}")
+    print("honest: sampled-nonlinear truth, vehicle drawn around nominal (m, f_amp within 10 %, tau_s 0.03-0.2 ms, "
+          "magnets of 150 kg), anti-aliased logger with calibration errors and a tachometer, estimator told Table 1")
+    print("told true vehicle: the same records, the estimator told each scenario's vehicle (moved operating point)")
+    print("inverse crime: linear Table 1 truth, nominal vehicle, same guideway, noise and logger, told Table 1")
+    print("profile: error RMS [um] (percentage of the rail's own content in the band); L, R: left, right rail")
+    keep = Path(args.dir) if args.dir else None
+    tmp = None if keep else tempfile.TemporaryDirectory(prefix="maglevsim-estimate-", dir=os.environ.get("BENCH_DIR"))
+    root = keep or Path(tmp.name)
+    summary = []
+    try:
+        for v in speeds:
+            folder = root / f"v{v:g}"
+            t0 = time.perf_counter()
+            real, linear, info = run_datasets(folder, v, n, length, args.workers)
+            t1 = time.perf_counter()
+            rows = score_all(real, linear, methods, args.workers)
+            t2 = time.perf_counter()
+            print(f"\n== {v:g} m/s: joints of 0.1-{0.5 if v >= 30 else 1:g} mm; simulated in {t1 - t0:.0f} s, "
+                  f"scored in {t2 - t1:.0f} s; load average {load()}")
+            for name, (ok, failed, _, reasons) in info.items():
+                if failed:
+                    print(f"   {name} campaign: {failed} of {ok + failed} scenarios failed: "
+                          + "; ".join(f"{i}: {r}" for i, r in reasons))
+            print(table(v, rows, labels))
+            bound = {b: noise_bound(v, lim) for b, lim in (("D1", (3.0, 25.0)), ("D2", (25.0, 70.0)))}
+            print(f"accelerometer-noise bound (p = 3/4, with the score filter's gain): D1 {bound['D1'] * 1e6:.3g} um, "
+                  f"D2 {bound['D2'] * 1e6:.3g} um")
+            summary.append((v, rows, bound))
+    finally:
+        if tmp is not None:
+            tmp.cleanup()
+    print("\nsummary: D1 error RMS over both rails [um] and height RMS error [um], honest / told true vehicle / "
+          "inverse crime")
+    for v, rows, bound in summary:
+        for label in labels:
+            cells = []
+            for case in CASES:
+                r = rows.get((case, label))
+                cells.append("n/a" if r is None else f"{fmt(r['d1_rmse_m'], 1e6)} / {fmt(r['height_rmse_m'], 1e6)}")
+            print(f"  {v:>4g} m/s {label[-26:]:<26} " + "   ".join(f"{c:>15}" for c in cells)
+                  + f"   (D1 noise bound {bound['D1'] * 1e6:.3g} um)")
+    print(f"load average after: {load()}")
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())
