@@ -174,7 +174,11 @@ def score_all(real: Path, linear: Path, methods: list, workers: int) -> dict:
 
 
 def fmt(v: float, scale: float = 1.0, digits: int = 3) -> str:
-    return "n/a" if v is None or not math.isfinite(v) else f"{v * scale:.{digits}g}"
+    """``v * scale`` to ``digits`` significant digits (whole numbers from ``10^digits`` on)."""
+    if v is None or not math.isfinite(v):
+        return "n/a"
+    x = v * scale
+    return f"{x:.0f}" if abs(x) >= 10**digits else f"{x:.{digits}g}"
 
 
 def table(speed: float, rows: dict, labels: list[str]) -> str:
