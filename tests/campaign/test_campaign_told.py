@@ -58,13 +58,13 @@ from pathlib import Path
 
 from maglevsim.monitoring import estimate_double_integration
 
-SEEN = Path(__file__).with_name("seen")
+OUT = Path(__file__).with_name("seen")
 
 
 def estimate(record, params):
     """The baseline; the vehicle it was told written to seen/<record source>.json."""
-    SEEN.mkdir(exist_ok=True)
-    (SEEN / (record.source.replace(" ", "_") + ".json")).write_text(json.dumps(dataclasses.asdict(params)))
+    OUT.mkdir(exist_ok=True)
+    (OUT / (record.source.replace(" ", "_") + ".json")).write_text(json.dumps(dataclasses.asdict(params)))
     return estimate_double_integration(record, params)
 '''
 
