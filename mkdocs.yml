@@ -107,6 +107,7 @@ nav:
       - "MATLAB: data in and out": guide/matlab.md
       - "Campaigns on a Dask cluster": guide/cluster.md
       - "python-control and scipy": guide/python-control.md
+      - "Scoring an estimator honestly": guide/scoring.md
   - Model conventions: model.md
   - API reference:
       - api/index.md
