@@ -17,8 +17,10 @@
 
 HDF5 (``format="h5"``, or ``"auto"`` above :data:`H5_ROWS` rows): ``signals.h5``, ``truth.h5`` (and
 ``measured.h5``) hold the same tables: each CSV column is a 1-D float64 dataset of the same name at
-the file's root with an attribute ``unit``; the root attribute ``columns`` lists the names in CSV
-order. ``joints.csv`` stays CSV.
+the file's root with an attribute ``units``; the root attribute ``columns`` lists the names in CSV
+order. The files are netCDF-4 files (:mod:`maglevsim.h5table`): ``t`` is a dimension scale, the
+coordinate of every other column, so that ``xarray.open_dataset("signals.h5", engine="h5netcdf")``
+gives a Dataset on the coordinate ``t`` with each variable's ``units``. ``joints.csv`` stays CSV.
 """
 
 from __future__ import annotations
@@ -121,7 +123,7 @@ def write_table(path: str | os.PathLike, names, table: np.ndarray, units: dict[s
         Column names, one per column of ``table``.
     table : ndarray, shape (N, k), SI units
     units : dict of str to str
-        Unit of each column (HDF5 attribute ``unit``).
+        Unit of each column (HDF5 attribute ``units``).
     fmt : {"csv", "h5"}
 
     Returns
@@ -135,12 +137,11 @@ def write_table(path: str | os.PathLike, names, table: np.ndarray, units: dict[s
     elif fmt == "h5":
         import h5py
 
+        from .h5table import write_columns
+
         def write(p):
-            with h5py.File(p, "w") as f:
-                f.attrs["columns"] = list(names)
-                for k, name in enumerate(names):
-                    ds = f.create_dataset(name, data=np.ascontiguousarray(table[:, k]))
-                    ds.attrs["unit"] = units.get(name, "")
+            with h5py.File(p, "w", track_order=True) as f:         # the variables in the CSV's order
+                write_columns(f, names, [table[:, k] for k in range(len(names))], units)
 
         atomic_write(path, write)
     else:

@@ -74,13 +74,23 @@ def write_campaign(folder, campaign=CAMPAIGN, base=BASE):
     return folder / "c.toml"
 
 
+def _named(f, key, value):
+    """A dimension scale's attribute with its object references as the names they point to."""
+    if key == "DIMENSION_LIST":
+        return np.array([[f[r].name for r in refs] for refs in value])
+    if key == "REFERENCE_LIST":
+        return np.array([(f[r].name, int(d)) for r, d in value])
+    return np.asarray(value)
+
+
 def h5_items(path):
-    """Every dataset and attribute of a file, by path (``name@attr``), except the creation time."""
+    """Every dataset and attribute of a file, by path (``name@attr``), except the creation time;
+    object references (of dimension scales) as the names of what they point to."""
     items = {}
     with h5py.File(path, "r") as f:
         def visit(name, obj):
             for key, value in obj.attrs.items():
-                items[f"{name}@{key}"] = (np.asarray(value), obj.attrs.get_id(key).dtype)
+                items[f"{name}@{key}"] = (_named(f, key, value), obj.attrs.get_id(key).dtype)
             if isinstance(obj, h5py.Dataset):
                 items[name] = (obj[()], obj.dtype)
         visit("/", f)
@@ -310,29 +320,35 @@ def test_failing_scenario_is_recorded_and_the_campaign_goes_on(reference):
         assert all(f["scenarios"][f"{i:06d}"]["drawn"].attrs["vehicle.K_p"] == 7.3 for i in ok)
 
 
-def test_layout_uses_only_fixed_length_strings_and_numbers(reference):
+#: The attributes of HDF5's dimension scales (H5DS; how netCDF-4 names dimensions), outside the one-string rule.
+DIMENSION_SCALE_ATTRIBUTES = {"CLASS", "NAME", "DIMENSION_LIST", "REFERENCE_LIST"}
+
+
+def test_layout_uses_one_string_type_and_numbers(reference):
     _, path, _ = reference
     kinds = set()
     with h5py.File(path, "r") as f:
         def check(dtype, where):
             info = h5py.check_string_dtype(dtype)
-            assert dtype.kind in "fiuS" and (info is None or info.length is not None), where
+            assert dtype.kind in "fiu" or (info is not None and info.length is None and info.encoding == "utf-8"), where
             kinds.add(dtype.kind)
 
         def visit(name, obj):
             for key in obj.attrs:
-                check(obj.attrs.get_id(key).dtype, f"{name}@{key}")
+                if key not in DIMENSION_SCALE_ATTRIBUTES:
+                    check(obj.attrs.get_id(key).dtype, f"{name}@{key}")
             if isinstance(obj, h5py.Dataset):
                 check(obj.dtype, name)
         visit("/", f)
         f.visititems(visit)
-        assert read_text(f.attrs["format"]) == "maglevsim campaign" and int(f.attrs["scenarios"]) == 80
+        assert f.attrs["format"] == "maglevsim campaign" and int(f.attrs["scenarios"]) == 80      # str, as read
+        assert f["scenarios/000000"].attrs["status"] in ("ok", "failed")
         assert read_text(f["campaign_toml"]) == CAMPAIGN and read_text(f["base_toml"]) == BASE
         df = pd.DataFrame(read_table(f["scenarios/000000/measured"]))
         assert list(df.columns) == ["t"] + [f"{p}{k}_meas" for p in "gia" for k in range(1, 5)] and len(df) == 2001
-        assert read_text(f["scenarios/000000/measured/g1_meas"].attrs["unit"]) == "m"
-        assert read_text(f.attrs["vary_units"]) == ["m/s", "mm", "um", "N/mm", "mm", "V/V"]
-    assert kinds == {"f", "i", "S"}
+        assert f["scenarios/000000/measured/g1_meas"].attrs["units"] == "m"
+        assert list(f.attrs["vary_units"]) == ["m/s", "mm", "um", "N/mm", "mm", "V/V"]
+    assert kinds == {"f", "i", "O"}
 
 
 # -- resuming ---------------------------------------------------------------------------------------------

@@ -77,7 +77,7 @@ def test_hdf5_format_holds_the_same_tables(tmp_path):
             for col in df.columns:
                 np.testing.assert_allclose(h[col][...], df[col].to_numpy(), rtol=1e-9, atol=1e-300)
             if stem == "signals":
-                assert h["i1"].attrs["unit"] == "A" and h["g1_meas"].attrs["unit"] == "m"
+                assert h["i1"].attrs["units"] == "A" and h["g1_meas"].attrs["units"] == "m"
     truth = pd.read_csv(tmp_path / "csv" / "truth.csv")
     assert list(truth.columns) == ["t", "h1", "h2", "h3", "h4", "hs1", "hs2", "hs3", "hs4", "x_front"]
     assert (tmp_path / "h5" / "joints.csv").exists() and not (tmp_path / "h5" / "signals.csv").exists()

@@ -5,21 +5,24 @@ distributions of any scenario quantity by its dotted path; every scenario draws 
 (:mod:`~maglevsim.campaign.draws`), runs with measurement noise (:mod:`~maglevsim.campaign.worker`),
 and is committed to one HDF5 dataset (:mod:`~maglevsim.campaign.store`) by the process that runs
 the campaign (:mod:`~maglevsim.campaign.execute`); :mod:`~maglevsim.campaign.scoring` scores
-monitoring estimators over it, side by side, and :mod:`~maglevsim.campaign.report` reports them.
+monitoring estimators over it, side by side, and :mod:`~maglevsim.campaign.report` reports them;
+:mod:`~maglevsim.campaign.status` says how far a dataset is, also while a run writes it.
 
 ::
 
     from maglevsim.campaign import load_campaign, run_campaign, score_campaign
     summary = run_campaign(load_campaign("campaign.toml"), "dataset.h5")     # or scheduler="tcp://..."
     scores = score_campaign("dataset.h5", "model", workers=2)              # .per_scenario, .by_quantity
+    campaign_status("dataset.h5")       # from another process, while it runs: .done, .pending, .rate_per_minute
 """
 
 from .execute import CampaignSummary, run_campaign
 from .report import campaign_report
 from .scoring import CampaignScores, score_campaign, score_campaign_methods
 from .spec import Campaign, Vary, campaign_from_text, load_campaign
+from .status import CampaignStatus, campaign_status
 from .store import CampaignStore, read_table, read_text, recover_store
 
 __all__ = ["Campaign", "Vary", "load_campaign", "campaign_from_text", "run_campaign", "CampaignSummary",
            "CampaignStore", "read_table", "read_text", "recover_store", "score_campaign", "score_campaign_methods", "CampaignScores",
-           "campaign_report"]
+           "campaign_report", "CampaignStatus", "campaign_status"]

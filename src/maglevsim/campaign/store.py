@@ -1,9 +1,10 @@
 """The campaign dataset: one HDF5 file, written by one process, committed a scenario at a time.
 
-Layout (every string a fixed-length UTF-8 string, every number a numeric dataset or attribute,
-so that h5py, pandas and MATLAB's ``h5read``/``h5readatt`` read all of it)::
+Layout (every string a variable-length UTF-8 string, read by h5py as ``str``; every number a
+numeric dataset or attribute; a netCDF-4 file, so that h5py, pandas, MATLAB's
+``h5read``/``h5readatt`` and xarray read all of it)::
 
-    /                          attributes: format = "maglevsim campaign", format_version = 1,
+    /                          attributes: format = "maglevsim campaign", format_version = 2,
                                maglevsim_version, created (UTC, ISO 8601), seed, scenarios,
                                campaign_file, base_file, campaign_sha256, base_sha256,
                                vary (paths), vary_units, vary_distributions, seeds (derived seed
@@ -22,8 +23,19 @@ so that h5py, pandas and MATLAB's ``h5read``/``h5readatt`` read all of it)::
         joints/                rail ("left" | "right" | "both"), x, height, length [m]
         clean/                 t and the clean outputs of ``clean`` (only if asked)
 
-Each table group holds one 1-D dataset per column with an attribute ``unit``, and the group
-attribute ``columns`` lists them in order (the layout of ``maglevsim run --format h5``).
+Each table group holds one 1-D dataset per column with an attribute ``units``, and the group
+attribute ``columns`` lists them in order (the layout of ``maglevsim run --format h5``,
+:mod:`maglevsim.h5table`): ``t`` is a dimension scale, the coordinate of its group's columns (the
+joints have a dimension ``joint`` without coordinate), so that
+``xarray.open_dataset(path, engine="h5netcdf", group="scenarios/000042/truth")`` gives a
+Dataset on ``t`` with units. Format 1 (maglevsim before December 2026: fixed-length strings,
+attribute ``unit``, no dimension scales) is still read (scoring, :func:`~maglevsim.campaign.status.campaign_status`),
+not finished: a run into one is refused.
+
+While a run writes the dataset, HDF5's lock keeps every other process out of it; the run keeps
+a progress file beside it (``.NAME.progress.json``, replaced atomically at every commit and
+removed at the end), which :func:`~maglevsim.campaign.status.campaign_status` reads (see
+:mod:`~maglevsim.campaign.status`).
 
 Commits, and why a kill cannot lose finished scenarios
 ------------------------------------------------------
@@ -31,13 +43,16 @@ HDF5 has no transactions, so the file is built so that no commit changes anythin
 scenario depends on. The file is created whole and atomically (written beside, then renamed)
 with every scenario's group already in ``/scenarios``, each marked ``status = "pending"``: the
 index of the file never changes during a run. A commit writes the scenario's children inside
-its own group, flushes, then overwrites its fixed-size ``status`` attribute in place (one small
-write of one object header) and flushes again. A kill at any moment leaves every other group
-as it was; the group being written is still ``pending``, and the next run clears and redoes it.
+its own group, flushes, then overwrites its ``status`` attribute in place (the attribute's
+fixed-size reference in the group's object header, and the short string it points to in the
+file's global heap) and flushes again. A kill at any moment leaves every other group as it
+was; the group being written is still ``pending``, and the next run clears and redoes it.
 If the kill came during the commit's first flush, HDF5 may have written the group's index of
 children (in place) but not yet the file's new end address, so that the index points past the
-end of the file; such a group cannot be emptied, and the next run first copies the dataset into
-a new file without it (:func:`rebuild_store`, atomic: written beside, then renamed).
+end of the file; such a group cannot be emptied. If it came during the second flush, the
+status's reference and its string may be out of step, so that the status does not read as one
+of ``pending``, ``ok``, ``failed``. The next run copies the dataset into a new file without such
+groups (:func:`rebuild_store`, atomic: written beside, then renamed): they are redone.
 
 Creating, opening, recovering
 -----------------------------
@@ -66,17 +81,22 @@ import numpy as np
 import tomli_w
 
 from ..errors import CampaignError
+from ..h5table import STRING, read_column, write_columns
 from ..io import atomic_write
+from .status import ProgressFile
 from .spec import Campaign
 from .worker import Outcome
 
 __all__ = ["FORMAT", "FORMAT_VERSION", "CampaignStore", "create_store", "rebuild_store", "recover_store",
-           "open_dataset", "check_format", "write_error", "scenario_name", "read_table", "read_text", "text_attr"]
+           "open_dataset", "check_format", "write_error", "scenario_name", "read_table", "read_text", "text_attr",
+           "READ_VERSIONS"]
 
 FORMAT = "maglevsim campaign"
-FORMAT_VERSION = 1
+#: The format this maglevsim writes (2: netCDF-4 tables, ``units``, variable-length strings).
+FORMAT_VERSION = 2
+#: The formats it reads (1: fixed-length strings and ``unit``, before December 2026).
+READ_VERSIONS = (1, 2)
 _STATUS = ("pending", "ok", "failed")
-_STATUS_DTYPE = h5py.string_dtype("utf-8", max(len(s) for s in _STATUS))
 
 
 def _version() -> str:
@@ -102,15 +122,9 @@ def scenario_name(index: int, count: int) -> str:
     return f"{index:0{max(6, len(str(count - 1)))}d}"
 
 
-# -- fixed-length strings -------------------------------------------------------------------------------
-def _fixed(texts: list[str]) -> tuple[np.ndarray, object]:
-    raw = [t.encode("utf-8") for t in texts]
-    width = max([1] + [len(r) for r in raw])
-    return np.array(raw, dtype=f"S{width}"), h5py.string_dtype("utf-8", width)
-
-
+# -- strings -------------------------------------------------------------------------------------------
 def text_attr(obj, name: str, text: str | list[str]) -> None:
-    """Write a fixed-length UTF-8 string attribute (or a 1-D array of them).
+    """Write a variable-length UTF-8 string attribute (or a 1-D array of them), read back as ``str``.
 
     Parameters
     ----------
@@ -121,13 +135,11 @@ def text_attr(obj, name: str, text: str | list[str]) -> None:
     text : str or list of str
         One string, or a list written as a 1-D array.
     """
-    data, dtype = _fixed([text] if isinstance(text, str) else list(text))
-    obj.attrs.create(name, data[0] if isinstance(text, str) else data, dtype=dtype)
+    obj.attrs.create(name, text if isinstance(text, str) else np.array(list(text), dtype=object), dtype=STRING)
 
 
 def _text_dataset(group, name: str, text: str) -> None:
-    data, dtype = _fixed([text])
-    group.create_dataset(name, data=data[0], dtype=dtype)
+    group.create_dataset(name, data=text, dtype=STRING)
 
 
 def read_text(value) -> str | list[str]:
@@ -143,7 +155,7 @@ def read_text(value) -> str | list[str]:
     str or list of str
     """
     if isinstance(value, h5py.Dataset):
-        value = value[()]
+        value = value.asstr()[()] if h5py.check_string_dtype(value.dtype) is not None else value[()]
     if isinstance(value, np.ndarray) and value.ndim:
         return [read_text(v) for v in value]
     return value.decode("utf-8") if isinstance(value, bytes) else str(value)
@@ -155,17 +167,14 @@ def read_table(group) -> dict[str, np.ndarray]:
     Parameters
     ----------
     group : h5py.Group
-        A table group: one dataset per column, their order in its ``columns`` attribute.
+        A table group: one dataset per column, their order in its ``columns`` attribute (their
+        units: :func:`maglevsim.h5table.column_units`).
 
     Returns
     -------
     dict of str to ndarray, shape (n_rows,)
     """
-    out = {}
-    for name in read_text(group.attrs["columns"]):
-        v = group[name][()]
-        out[name] = v.astype(str) if v.dtype.kind == "S" else v
-    return out
+    return {name: read_column(group[name]) for name in read_text(group.attrs["columns"])}
 
 
 # -- opening ------------------------------------------------------------------------------------------
@@ -223,8 +232,8 @@ def _truncated(text: str) -> tuple[int, int] | None:
     return (int(m.group(1)), int(m.group(2))) if m else None
 
 
-def check_format(f: h5py.File, path: str | os.PathLike) -> None:
-    """Refuse, with one line, a file that is not a campaign dataset of this format version.
+def check_format(f: h5py.File, path: str | os.PathLike, *, write: bool = False) -> None:
+    """Refuse, with one line, a file that is not a campaign dataset of a format version read here.
 
     Parameters
     ----------
@@ -232,6 +241,9 @@ def check_format(f: h5py.File, path: str | os.PathLike) -> None:
         The open file.
     path : path
         Its name, in the message.
+    write : bool
+        The file is to be written (finished): only :data:`FORMAT_VERSION` will do; else any of
+        :data:`READ_VERSIONS`.
 
     Raises
     ------
@@ -242,10 +254,15 @@ def check_format(f: h5py.File, path: str | os.PathLike) -> None:
         raise CampaignError(f"{path}: not a maglevsim campaign dataset (no format = {FORMAT!r} attribute); expected "
                             f"a dataset written by 'maglevsim campaign'")
     version = a.get("format_version")
-    if version is None or int(version) != FORMAT_VERSION:
-        raise CampaignError(f"{path}: campaign dataset format {version if version is None else int(version)}, this "
-                            f"maglevsim reads and writes format {FORMAT_VERSION}; use the maglevsim that wrote it, "
-                            f"or start a new dataset")
+    version = None if version is None else int(version)
+    if version not in READ_VERSIONS:
+        raise CampaignError(f"{path}: campaign dataset format {version}, this maglevsim reads formats "
+                            f"{', '.join(map(str, READ_VERSIONS))} and writes format {FORMAT_VERSION}; use the "
+                            f"maglevsim that wrote it, or start a new dataset")
+    if write and version != FORMAT_VERSION:
+        raise CampaignError(f"{path}: campaign dataset format {version} (written by an older maglevsim), this "
+                            f"maglevsim reads it but finishes only format {FORMAT_VERSION}; finish it with the "
+                            f"maglevsim that started it, or start a new dataset")
 
 
 def write_error(path: str | os.PathLike, exc: OSError) -> CampaignError:
@@ -291,11 +308,10 @@ def _write_skeleton(f: h5py.File, campaign: Campaign) -> None:
     _text_dataset(f, "base_toml", campaign.base_text)
     _text_dataset(f, "base_resolved_toml", tomli_w.dumps(campaign.base.to_dict()))
     scenarios = f.create_group("scenarios")
-    pending = np.array(b"pending", dtype="S7")
     for i in range(campaign.scenarios):
         g = scenarios.create_group(scenario_name(i, campaign.scenarios))
         g.attrs["index"] = np.int64(i)
-        g.attrs.create("status", pending, dtype=_STATUS_DTYPE)
+        g.attrs.create("status", "pending", dtype=STRING)
 
 
 def create_store(path: str | os.PathLike, campaign: Campaign) -> None:
@@ -396,9 +412,18 @@ def _copy_store(src: h5py.File, tmp: Path, pending: set[str]) -> None:
             if name in pending:
                 h = out.create_group(name)
                 h.attrs["index"] = np.int64(int(name))
-                h.attrs.create("status", np.array(b"pending", dtype="S7"), dtype=_STATUS_DTYPE)
+                h.attrs.create("status", "pending", dtype=STRING)
             else:
                 src.copy(src["scenarios"][name], out, name=name)
+
+
+def _status(group) -> str | None:
+    """A scenario group's status, or None if it does not read as one of pending, ok, failed."""
+    try:
+        s = read_text(group.attrs["status"])
+    except (KeyError, OSError, RuntimeError, ValueError, UnicodeDecodeError):
+        return None
+    return s if s in _STATUS else None
 
 
 def _whole(obj, size: int) -> bool:
@@ -506,6 +531,8 @@ class CampaignStore:
     checks that an existing one belongs to the same campaign (file, base scenario and package
     version), and clears any scenario left half-written by an interrupted run. A dataset with
     nothing left to run is only read (it may be on a read-only disk): :attr:`writable` is false.
+    Open for writing, it keeps the dataset's progress file (:class:`~maglevsim.campaign.status.ProgressFile`)
+    up to date at every commit, and removes it when closed.
 
     Parameters
     ----------
@@ -519,14 +546,16 @@ class CampaignStore:
         self.path = Path(path)
         self.campaign = campaign
         self.file = None
+        self.progress = None
         if not self.path.exists():
             self.file = _create_exclusive(self.path, campaign)
         try:
             if self.file is None:                          # an existing dataset: read it first
                 self.file = open_dataset(self.path, "r")
-                self._check()
+                self._check(write=False)
                 self.status = self._statuses()
                 if "pending" not in self.status.values():
+                    ProgressFile.remove_stale(self.path)        # no run holds the file: one was killed
                     return
                 self.file.close()
                 try:
@@ -537,13 +566,14 @@ class CampaignStore:
                     left = sum(1 for s in self.status.values() if s == "pending")
                     raise CampaignError(f"{exc}; {left} of its {campaign.scenarios} scenarios are still to run: copy "
                                         f"it to a writable folder and run the campaign into the copy") from None
-            self._check()
+            self._check(write=True)
             self.status, broken = self._scan()
             if broken:
                 self.file.close()
                 rebuild_store(self.path, broken)
                 self.file = open_dataset(self.path, "r+")
                 self.status, broken = self._scan()
+            self.progress = ProgressFile(self.path, campaign.scenarios, self.count("ok"), self.count("failed"))
         except BaseException:
             if self.file is not None:
                 self.file.close()
@@ -555,18 +585,20 @@ class CampaignStore:
         return self.file.mode == "r+"
 
     def _statuses(self) -> dict[int, str]:
+        """Every scenario's status; one that does not read (a kill in a commit's second flush) as pending."""
         scenarios = self.file["scenarios"]
         n = self.campaign.scenarios
         try:
-            return {i: read_text(scenarios[scenario_name(i, n)].attrs["status"]) for i in range(n)}
+            groups = [scenarios[scenario_name(i, n)] for i in range(n)]
         except (KeyError, OSError, RuntimeError, ValueError) as exc:
             raise CampaignError(f"{self.path}: a scenario's group cannot be read ({exc}); copy the others out with "
                                 f"maglevsim.campaign.recover_store({str(self.path)!r}, 'NEW.h5')") from None
+        return {i: _status(g) or "pending" for i, g in enumerate(groups)}
 
-    def _check(self) -> None:
+    def _check(self, write: bool) -> None:
         a, c, p = self.file.attrs, self.campaign, self.path
         try:
-            check_format(self.file, p)
+            check_format(self.file, p, write=write)
         except CampaignError as exc:
             raise CampaignError(f"{exc}; choose another --out") from None
         if int(a["scenarios"]) != c.scenarios:
@@ -591,7 +623,7 @@ class CampaignStore:
         deleted. A kill during a commit's first flush can also leave the group's own index of
         children pointing at metadata that never reached the file (HDF5 writes the index in
         place and the file's end address last: "addr overflow"); such a group cannot be emptied
-        and is listed.
+        and is listed, as is one whose status does not read (a kill in the second flush).
         """
         status, broken = {}, []
         scenarios = self.file["scenarios"]
@@ -599,8 +631,11 @@ class CampaignStore:
         for i in range(self.campaign.scenarios):
             name = scenario_name(i, self.campaign.scenarios)
             g = scenarios[name]
-            s = read_text(g.attrs["status"])
-            if s == "pending":
+            s = _status(g)
+            if s is None:
+                broken.append(name)
+                s = "pending"
+            elif s == "pending":
                 try:
                     children = list(g)
                     for child in children:
@@ -665,6 +700,7 @@ class CampaignStore:
             self.broken = True
             raise error
         self.status[i] = outcome.status
+        self.progress.committed(outcome.status)
 
     #: Bytes kept free on the dataset's disk beyond what a commit writes: HDF5 does not recover from a
     #: write that fails half-way (its cache cannot be flushed, and closing the file can crash the process).
@@ -698,11 +734,8 @@ class CampaignStore:
         if outcome.reason:
             _text_dataset(g, "reason", outcome.reason)
         for name, table in outcome.tables.items():
-            tg = g.create_group(name)
-            text_attr(tg, "columns", list(table.names))
-            for col, data, unit in zip(table.names, table.columns, table.units):
-                ds = tg.create_dataset(col, data=data)
-                text_attr(ds, "unit", unit)
+            tg = g.create_group(name, track_order=True)          # xarray lists the columns in order
+            write_columns(tg, table.names, table.columns, table.units, dimension="joint" if name == "joints" else "row")
             if name == "truth":       # on the new child group: the scenario's own header is never grown
                 for key, value in outcome.attributes.items():
                     if isinstance(value, str):
@@ -710,18 +743,24 @@ class CampaignStore:
                     else:
                         tg.attrs[key] = np.float64(value)
         self.file.flush()
-        g.attrs.modify("status", outcome.status.encode("utf-8"))
+        g.attrs.modify("status", outcome.status)
         self.file.flush()
 
     broken = False
 
     def close(self) -> None:
-        """Close the file; a failed write at closing (a full disk) is a :class:`CampaignError`."""
-        if self.file is not None and self.file.id.valid:
-            try:
-                self.file.close()
-            except OSError as exc:
-                raise write_error(self.path, exc) from None
+        """Close the file (and remove the progress file); a failed write at closing (a full disk) is a
+        :class:`CampaignError`."""
+        try:
+            if self.file is not None and self.file.id.valid:
+                try:
+                    self.file.close()
+                except OSError as exc:
+                    raise write_error(self.path, exc) from None
+        finally:
+            if self.progress is not None:
+                self.progress.close()
+                self.progress = None
 
     def __enter__(self) -> "CampaignStore":
         return self

@@ -2,7 +2,7 @@
 
 One module per group of commands: :mod:`.model` (paper, params, analyze, compare-models),
 :mod:`.runs` (run, scenario), :mod:`.records` (validate, identify), :mod:`.monitoring`
-(estimate, score), :mod:`.campaign` (campaign, score-campaign); :mod:`.common` holds what they
+(estimate, score), :mod:`.campaign` (campaign, score-campaign, status); :mod:`.common` holds what they
 share. The library never imports this package (tests/test_cli.py checks it).
 """
 
@@ -13,7 +13,7 @@ import os
 import sys
 
 from ..errors import MaglevError
-from .campaign import cmd_campaign, cmd_score_campaign
+from .campaign import cmd_campaign, cmd_score_campaign, cmd_status
 from .common import CliError, warnings_as_lines
 from .model import cmd_analyze, cmd_compare_models, cmd_paper, cmd_params
 from .monitoring import cmd_estimate, cmd_score
@@ -160,6 +160,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--scheduler", help="run on the Dask distributed cluster whose scheduler is at this address "
                                        "(tcp://host:8786)")
     p.set_defaults(func=cmd_campaign)
+
+    p = sub.add_parser("status", help="how far a campaign dataset is (done, failed, pending, rate, time left), "
+                                      "also while a campaign writes it")
+    p.add_argument("dataset", help="campaign dataset (HDF5) written by 'maglevsim campaign'")
+    p.set_defaults(func=cmd_status)
 
     p = sub.add_parser("score-campaign", help="score a monitoring estimator over every scenario of a campaign dataset")
     p.add_argument("dataset", help="campaign dataset (HDF5) written by 'maglevsim campaign'")

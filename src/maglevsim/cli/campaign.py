@@ -1,4 +1,4 @@
-"""Commands of Monte-Carlo campaigns: ``campaign`` (run one into a dataset) and ``score-campaign``."""
+"""Commands of Monte-Carlo campaigns: ``campaign`` (run one into a dataset), ``status`` and ``score-campaign``."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ from pathlib import Path
 
 from .common import CliError, load_params, positive, progress_bar, quantity
 
-__all__ = ["cmd_campaign", "cmd_score_campaign"]
+__all__ = ["cmd_campaign", "cmd_score_campaign", "cmd_status"]
 
 
 def cmd_campaign(args) -> int:
@@ -63,6 +63,20 @@ def cmd_campaign(args) -> int:
         print(f"failed: scenario {index}: {reason}")
     if len(summary.failures) > 5:
         print(f"failed: ... and {len(summary.failures) - 5} more (their reasons are in the dataset)")
+    return 0
+
+
+def cmd_status(args) -> int:
+    """``maglevsim status``: how far a campaign dataset is, also while a campaign writes it.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        ``dataset``.
+    """
+    from ..campaign.status import campaign_status, status_text
+
+    print(status_text(campaign_status(args.dataset)))
     return 0
 
 

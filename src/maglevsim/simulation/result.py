@@ -85,14 +85,58 @@ class Result:
         return Result(self.t, self.y[b], self.outputs, self.units, xf)
 
     def to_dataframe(self):
-        """A pandas DataFrame with column ``t`` then one column per channel (SI units)."""
+        """A pandas DataFrame: column ``t`` [s] then one column per channel (SI units).
+
+        A batch gives one long table: a first column ``batch`` (the record's index, ``0..B-1``),
+        then ``t`` and the channels, record after record (``B * N`` rows); ``df.groupby("batch")``
+        gives the records, ``df.set_index(["batch", "t"])`` a MultiIndex.
+
+        Returns
+        -------
+        pandas.DataFrame, shape (N, 1 + p) or (B * N, 2 + p)
+            ``df.attrs["units"]``: the unit of each column (``t``: ``"s"``; ``batch``: ``""``).
+        """
         import pandas as pd
 
-        if self.y.ndim != 2:
-            raise InputError("to_dataframe: a batch has no single table; take .record(b) first")
-        data = {"t": self.t}
-        data.update({name: self.y[:, k] for k, name in enumerate(self.outputs)})
-        return pd.DataFrame(data)
+        units = {"t": "s", **{name: self.units.get(name, "") for name in self.outputs}}
+        if self.y.ndim == 2:
+            data = {"t": self.t}
+            data.update({name: self.y[:, k] for k, name in enumerate(self.outputs)})
+        else:
+            b, n = self.y.shape[:2]
+            data = {"batch": np.repeat(np.arange(b), n), "t": np.tile(self.t, b)}
+            data.update({name: self.y[:, :, k].reshape(-1) for k, name in enumerate(self.outputs)})
+            units = {"batch": "", **units}
+        df = pd.DataFrame(data)
+        df.attrs["units"] = units
+        return df
+
+    def to_xarray(self):
+        """An xarray Dataset: one variable per channel on the coordinate ``t`` [s], with ``units``.
+
+        The layout of the run's HDF5 files (:mod:`maglevsim.h5table`): ``t`` carries
+        ``units = "s"``, ``standard_name = "time"`` and ``axis = "T"``, each channel its
+        ``units``; ``ds.to_netcdf(path, engine="h5netcdf")`` writes it as a netCDF-4 file. A batch
+        has the dimensions ``("batch", "t")``. The final state is not included.
+
+        Returns
+        -------
+        xarray.Dataset
+            Variables of shape (N,), or (B, N) for a batch, SI units.
+        """
+        import xarray as xr
+
+        from ..h5table import TIME, time_attributes
+
+        dims = (TIME,) if self.y.ndim == 2 else ("batch", TIME)
+        coords = {TIME: (TIME, self.t, time_attributes())}
+        if self.y.ndim == 3:
+            coords["batch"] = ("batch", np.arange(self.y.shape[0]))
+        data = {}
+        for k, name in enumerate(self.outputs):
+            unit = self.units.get(name, "")
+            data[name] = (dims, self.y[..., k], {"units": unit} if unit else {})
+        return xr.Dataset(data, coords=coords)
 
     def to_csv(self, path: str | os.PathLike) -> None:
         """Write ``t, c1, ..., theta`` (header row of names, SI units; see README), atomically.

@@ -1,0 +1,130 @@
+"""Tables in HDF5 as netCDF-4 lays them out: the one writer of a run's and a campaign's tables.
+
+A table is one HDF5 group (or a file's root) holding one 1-D dataset per column, their order in
+the group's attribute ``columns``. Written so that netCDF-4 readers (``xarray.open_dataset``
+with ``engine="h5netcdf"`` or ``"netcdf4"``, ``ncdump``) see named dimensions and units:
+
+- the time column ``t`` is a dimension scale (``t.make_scale``) attached to every other column,
+  so that it is the table's coordinate; it carries the CF attributes ``units = "s"``,
+  ``standard_name = "time"``, ``long_name = "time"`` and ``axis = "T"``;
+- a table without ``t`` (the joints) gets a dimension without a coordinate, as netCDF-4 writes
+  one: an empty dataset named after the dimension, a dimension scale whose ``NAME`` says "This
+  is a netCDF dimension but not a netCDF variable" (it is not listed in ``columns``);
+- every column with a unit has the attribute ``units`` (the CF name; files written before had
+  ``unit``, which :func:`column_units` still reads);
+- strings (text columns, attributes) are variable-length UTF-8, so that h5py reads them as ``str``.
+"""
+
+from __future__ import annotations
+
+from typing import Mapping, Sequence
+
+import h5py
+import numpy as np
+
+__all__ = ["write_columns", "column_units", "read_column", "time_attributes", "TIME", "STRING"]
+
+#: The name of the time column, the tables' coordinate.
+TIME = "t"
+#: The one string type of the files: variable-length UTF-8 (read by h5py as ``str``).
+STRING = h5py.string_dtype("utf-8")
+
+_TIME_ATTRS = {"standard_name": "time", "long_name": "time", "axis": "T"}
+#: netCDF-4's mark of a dimension that has no coordinate variable (then the length, width 10).
+_DIMENSION_ONLY = "This is a netCDF dimension but not a netCDF variable."
+
+
+def time_attributes() -> dict[str, str]:
+    """The attributes of the time coordinate: ``units``, and CF's ``standard_name``, ``long_name``, ``axis``."""
+    return {"units": "s", **_TIME_ATTRS}
+
+
+def _dataset(group, name: str, data) -> h5py.Dataset:
+    data = np.asarray(data)
+    if data.dtype.kind == "S":
+        data = np.char.decode(data, "utf-8")
+    if data.dtype.kind in "UO":
+        return group.create_dataset(name, data=data.astype(str).astype(object), dtype=STRING)
+    return group.create_dataset(name, data=np.ascontiguousarray(data))
+
+
+def write_columns(group, names: Sequence[str], columns: Sequence[np.ndarray], units: Mapping[str, str] | Sequence[str],
+                  *, dimension: str = "row") -> None:
+    """Write a table into ``group``: one dataset per column, ``t`` as their coordinate, ``units``.
+
+    Parameters
+    ----------
+    group : h5py.Group or h5py.File
+        Where the columns go (it must not hold datasets of the same names); created with
+        ``track_order=True``, netCDF-4 readers list the columns in their order.
+    names : sequence of str
+        Column names, in order; written to the attribute ``columns``.
+    columns : sequence of ndarray, each shape (n_rows,)
+        The columns, in the order of ``names``; numbers as they are, text as UTF-8 strings.
+    units : mapping str -> str, or sequence of str
+        Each column's unit (by name, or in the order of ``names``); ``""`` or absent: no ``units``.
+    dimension : str
+        The dimension's name when the table has no ``t`` column.
+    """
+    names = list(names)
+    if not isinstance(units, Mapping):
+        units = dict(zip(names, units))
+    group.attrs.create("columns", names, dtype=STRING)
+    if TIME in names:
+        scale = _dataset(group, TIME, columns[names.index(TIME)])
+        scale.make_scale(TIME)
+        for key, value in time_attributes().items():
+            scale.attrs[key] = value
+    else:
+        n = len(columns[0]) if len(columns) else 0
+        scale = group.create_dataset(dimension, shape=(n,), dtype="f4")
+        scale.make_scale(f"{_DIMENSION_ONLY}{n:10d}")
+    for name, data in zip(names, columns):
+        ds = scale if name == TIME else _dataset(group, name, data)
+        if name != TIME:
+            ds.dims[0].attach_scale(scale)
+        if units.get(name):
+            ds.attrs["units"] = units[name]
+
+
+def column_units(group) -> dict[str, str]:
+    """The unit of each column of a table group (``units``, or the older ``unit``; ``""`` if none).
+
+    Parameters
+    ----------
+    group : h5py.Group or h5py.File
+        A table written by :func:`write_columns` (or by a maglevsim before it: attribute ``unit``).
+
+    Returns
+    -------
+    dict of str to str
+        Column name to unit, in the order of the attribute ``columns``.
+    """
+    out = {}
+    for name in _names(group):
+        attrs = group[name].attrs
+        value = attrs.get("units", attrs.get("unit", ""))
+        out[name] = value.decode("utf-8") if isinstance(value, bytes) else str(value)
+    return out
+
+
+def read_column(ds: h5py.Dataset) -> np.ndarray:
+    """A column's values; text (variable- or fixed-length) as a ``str`` array.
+
+    Parameters
+    ----------
+    ds : h5py.Dataset
+        A 1-D column.
+
+    Returns
+    -------
+    ndarray, shape (n_rows,)
+    """
+    if h5py.check_string_dtype(ds.dtype) is not None:
+        return ds.asstr()[()].astype(str)
+    return ds[()]
+
+
+def _names(group) -> list[str]:
+    names = group.attrs["columns"]
+    return [n.decode("utf-8") if isinstance(n, bytes) else str(n) for n in names]

@@ -1,0 +1,97 @@
+"""A run's HDF5 files are netCDF-4 files: xarray (h5netcdf, and netCDF-C through netCDF4) reads them
+on the time coordinate with units, with the values of the run's CSV files."""
+
+import h5py
+import numpy as np
+import pandas as pd
+import pytest
+import xarray as xr
+
+from maglevsim.cli import main
+from maglevsim.h5table import column_units, read_column, write_columns
+
+RUN = """
+[vehicle]
+sensor_offset = "40 mm"
+[run]
+duration = "0.3 s"
+sample_rate = "2 kHz"
+speed = "20 m/s"
+start = "0 m"
+[[guideway.joint]]
+rail = "left"
+position = "3 m"
+height = "0.5 mm"
+[noise]
+seed = 1
+gap = "1 um"
+current = "10 mA"
+logging_rate = "500 Hz"
+[noise.logger]
+anti_aliasing = "none"
+"""
+
+#: The units of docs/model.md's outputs, written out here: gaps and clearances m, currents A, sensor and
+#: amplifier voltages V, accelerations m/s^2, heave m, roll and pitch rad.
+EXPECTED_UNITS = {**{f"{p}{k}": u for p, u in (("c", "m"), ("g", "m"), ("i", "A"), ("s", "V"), ("u", "V"),
+                                               ("a", "m/s^2")) for k in range(1, 5)},
+                  "z": "m", "phi": "rad", "theta": "rad", "t": "s", **{f"h{k}": "m" for k in range(1, 5)},
+                  **{f"hs{k}": "m" for k in range(1, 5)}, "x_front": "m",
+                  **{f"g{k}_meas": "m" for k in range(1, 5)}, **{f"i{k}_meas": "A" for k in range(1, 5)},
+                  **{f"a{k}_meas": "m/s^2" for k in range(1, 5)}}
+
+
+@pytest.fixture(scope="module")
+def run_folders(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("run")
+    (tmp / "s.toml").write_text(RUN)
+    for fmt in ("csv", "h5"):
+        assert main(["run", str(tmp / "s.toml"), "--out", str(tmp / fmt), "--no-plots", "--format", fmt]) == 0
+    return tmp / "csv", tmp / "h5"
+
+
+@pytest.mark.parametrize("engine", ["h5netcdf", "netcdf4"])
+@pytest.mark.parametrize("stem", ["signals", "truth", "measured"])
+def test_run_files_open_in_xarray_on_the_time_coordinate(run_folders, stem, engine):
+    csv, h5 = run_folders
+    df = pd.read_csv(csv / f"{stem}.csv")
+    with xr.open_dataset(h5 / f"{stem}.h5", engine=engine) as ds:
+        assert list(ds.dims) == ["t"] and list(ds.coords) == ["t"]               # no phony_dim_0
+        assert ds["t"].attrs["units"] == "s" and ds["t"].attrs["standard_name"] == "time"
+        assert ["t", *ds.data_vars] == list(df.columns)                           # every CSV column, in order
+        for col in df.columns:
+            np.testing.assert_allclose(ds[col].to_numpy(), df[col].to_numpy(), rtol=1e-9, atol=1e-300)
+            assert ds[col].attrs["units"] == EXPECTED_UNITS[col], col
+    if stem == "measured":
+        assert len(df) == 151 and np.allclose(np.diff(df["t"]), 2e-3)           # its own time axis, 500 Hz
+
+
+def test_run_file_attributes_are_str(run_folders):
+    with h5py.File(run_folders[1] / "signals.h5", "r") as f:
+        assert f["i1"].attrs["units"] == "A" and list(f.attrs["columns"])[:2] == ["t", "c1"]
+        assert column_units(f)["a3"] == "m/s^2"
+
+
+def test_column_units_read_files_written_before_units(tmp_path):
+    """The layout before: an attribute ``unit`` (fixed-length in campaign datasets), no dimension scales."""
+    with h5py.File(tmp_path / "old.h5", "w") as f:
+        f.attrs["columns"] = [b"t", b"g1"]
+        f["t"] = np.arange(3.0)
+        f["g1"] = np.arange(3.0)
+        f["t"].attrs["unit"] = "s"
+        f["g1"].attrs.create("unit", np.array(b"m", dtype="S1"), dtype=h5py.string_dtype("utf-8", 1))
+    with h5py.File(tmp_path / "old.h5", "r") as f:
+        assert column_units(f) == {"t": "s", "g1": "m"}
+
+
+def test_a_table_without_time_has_a_named_dimension_and_text_as_str(tmp_path):
+    rail = np.array([b"left", b"both"], dtype="S5")
+    with h5py.File(tmp_path / "j.h5", "w") as f:
+        write_columns(f.create_group("joints"), ["rail", "x"], [rail, np.array([3.0, 8.5])], ["", "m"],
+                      dimension="joint")
+    with xr.open_dataset(tmp_path / "j.h5", engine="h5netcdf", group="joints") as ds:
+        assert dict(ds.sizes) == {"joint": 2} and list(ds.data_vars) == ["rail", "x"]
+        assert list(ds["rail"].to_numpy()) == ["left", "both"] and ds["x"].attrs["units"] == "m"
+        assert "units" not in ds["rail"].attrs
+    with h5py.File(tmp_path / "j.h5", "r") as f:
+        assert list(read_column(f["joints/rail"])) == ["left", "both"]
