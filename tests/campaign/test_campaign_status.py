@@ -1,0 +1,184 @@
+"""`maglevsim status`: a running campaign watched from another process, its counts checked against the
+scenarios in the dataset; after it ends; after it is killed; and its one-line errors.
+
+The running campaign is held still by its own state, not by timing: a ``sitecustomize`` on the
+child's path makes the writer wait, right after its ``PAUSE_AT``-th commit (the scenario flushed to
+the file, the progress file replaced), until the test creates ``resume``; the test waits for the
+``paused`` file that the writer leaves at that point. While it waits, the dataset on disk is exactly
+what was committed, which the test reads with HDF5's locking off to count the statuses itself.
+"""
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import h5py
+import pytest
+
+from maglevsim.campaign import CampaignStatus, campaign_status
+from maglevsim.campaign.status import progress_path, status_text
+from maglevsim.cli import main
+
+from test_campaign_netcdf import BASE
+
+CAMPAIGN = """
+[campaign]
+base = "base.toml"
+scenarios = 12
+seed = 11
+
+[vary]
+"run.speed" = { uniform = ["5 m/s", "30 m/s"] }
+"vehicle.K_p" = { choice = ["7.3 V/V", "7.3 V/V", "1 V/V"] }    # 1 V/V: an unstable loop, a failed scenario
+"""
+TOTAL = 12
+PAUSE_AT = 5
+
+PAUSE = """\
+import os, time
+_gate = os.environ.get("MAGLEVSIM_TEST_PAUSE")
+if _gate:
+    import maglevsim.campaign.store as _store
+    _commit, _count = _store.CampaignStore.commit, [0]
+
+    def commit(self, outcome):
+        _commit(self, outcome)
+        _count[0] += 1
+        if _count[0] == int(os.environ["MAGLEVSIM_TEST_PAUSE_AT"]):
+            open(os.path.join(_gate, "paused"), "w").close()
+            while not os.path.exists(os.path.join(_gate, "resume")):
+                time.sleep(0.01)
+
+    _store.CampaignStore.commit = commit
+"""
+
+
+def _start(folder: Path, gate: Path) -> subprocess.Popen:
+    """The campaign CLI in a child process, to pause after ``PAUSE_AT`` commits."""
+    (folder / "base.toml").write_text(BASE)
+    (folder / "c.toml").write_text(CAMPAIGN)
+    gate.mkdir()
+    (gate / "sitecustomize.py").write_text(PAUSE)
+    env = dict(os.environ, MAGLEVSIM_TEST_PAUSE=str(gate), MAGLEVSIM_TEST_PAUSE_AT=str(PAUSE_AT),
+               PYTHONPATH=os.pathsep.join(p for p in (str(gate), os.environ.get("PYTHONPATH")) if p))
+    cmd = [sys.executable, "-m", "maglevsim.cli", "campaign", str(folder / "c.toml"), "--out",
+           str(folder / "d.h5"), "--workers", "1"]
+    return subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env)
+
+
+def _wait_paused(proc: subprocess.Popen, gate: Path) -> None:
+    deadline = time.monotonic() + 300
+    while not (gate / "paused").exists() and proc.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.005)
+    assert (gate / "paused").exists(), f"the campaign ended or stalled before {PAUSE_AT} commits ({proc.poll()})"
+
+
+def _committed(path: Path) -> dict[str, int]:
+    """The statuses in the file itself (read without HDF5's lock: only while the writer is held still)."""
+    counts = {"pending": 0, "ok": 0, "failed": 0}
+    with h5py.File(path, "r", locking=False) as f:
+        for g in f["scenarios"].values():
+            counts[g.attrs["status"]] += 1
+    return counts
+
+
+def _status_cli(path: Path) -> dict[str, str]:
+    """``maglevsim status`` in its own process, as a user runs it: its lines as a dict."""
+    out = subprocess.run([sys.executable, "-m", "maglevsim.cli", "status", str(path)], capture_output=True,
+                         text=True, timeout=120)
+    assert out.returncode == 0 and out.stderr == "", out.stderr
+    return dict(line.split(": ", 1) for line in out.stdout.strip().splitlines())
+
+
+@pytest.mark.slow
+def test_status_while_a_campaign_runs_and_after(tmp_path):
+    gate = tmp_path / "gate"
+    proc = _start(tmp_path, gate)
+    try:
+        _wait_paused(proc, gate)
+        data = tmp_path / "d.h5"
+        with pytest.raises(OSError, match="lock"):             # what a user met before: the file is locked
+            h5py.File(data, "r")
+        committed = _committed(data)
+        assert committed["ok"] + committed["failed"] == PAUSE_AT and committed["pending"] == TOTAL - PAUSE_AT
+        shown = _status_cli(data)
+        assert shown["state"].startswith(f"running (pid {proc.pid} on ")
+        assert shown["done"] == f"{PAUSE_AT} of {TOTAL}"
+        assert (int(shown["ok"]), int(shown["failed"]), int(shown["pending"])) == (
+            committed["ok"], committed["failed"], committed["pending"])
+        rate = float(shown["rate"].removesuffix(" scenarios/min"))
+        st = campaign_status(data)                              # the library, from this process
+        assert st.running and (st.ok, st.failed, st.pending) == (committed["ok"], committed["failed"], 7)
+        assert st.rate_per_minute == pytest.approx(rate, rel=1e-2)
+        # the rate is this run's commits over its time so far, and the time left the rest at that rate
+        assert st.seconds_left == pytest.approx(60 * (TOTAL - PAUSE_AT) / st.rate_per_minute)
+        assert shown["time left"] != "-"
+    finally:
+        (gate / "resume").touch()
+        proc.wait(300)
+    assert proc.returncode == 0
+    assert not progress_path(tmp_path / "d.h5").exists()       # removed when the run closed the dataset
+    with h5py.File(tmp_path / "d.h5", "r") as f:
+        statuses = [g.attrs["status"] for g in f["scenarios"].values()]
+    shown = _status_cli(tmp_path / "d.h5")
+    assert shown["state"] == "finished" and shown["done"] == f"{TOTAL} of {TOTAL}" and shown["pending"] == "0"
+    assert (int(shown["ok"]), int(shown["failed"])) == (statuses.count("ok"), statuses.count("failed"))
+    assert statuses.count("failed") > 0 and shown["rate"] == "-" and "note" not in shown
+
+
+@pytest.mark.slow
+def test_status_after_the_campaign_was_killed(tmp_path):
+    gate = tmp_path / "gate"
+    proc = _start(tmp_path, gate)
+    try:
+        _wait_paused(proc, gate)
+        committed = _committed(tmp_path / "d.h5")
+        proc.send_signal(signal.SIGKILL)
+        proc.wait(60)
+    finally:
+        (gate / "resume").touch()
+    assert progress_path(tmp_path / "d.h5").exists()            # a kill leaves it behind
+    st = campaign_status(tmp_path / "d.h5")
+    assert not st.running and (st.ok, st.failed, st.pending) == (committed["ok"], committed["failed"], 7)
+    assert st.rate_per_minute is None and "stopped without closing it" in st.note and "7 scenarios" in st.note
+    shown = _status_cli(tmp_path / "d.h5")
+    assert shown["state"] == "not running" and shown["time left"] == "-"
+
+
+def test_status_text_of_a_running_campaign():
+    import datetime
+
+    now = 1_800_000_000.0
+    st = CampaignStatus(Path("d.h5"), 100, 37, 3, True, 12.0, 300.0,
+                        datetime.datetime.fromtimestamp(now - 4, datetime.timezone.utc), 4242, "node7")
+    assert status_text(st, now=now).splitlines() == [
+        "dataset: d.h5", "state: running (pid 4242 on node7; last update 4 s ago)", "done: 40 of 100", "ok: 37",
+        "failed: 3", "pending: 60", "rate: 12 scenarios/min", "time left: 5 min 00 s"]
+
+
+def test_status_errors_are_one_line(tmp_path, capsys):
+    assert main(["status", str(tmp_path / "none.h5")]) == 2
+    assert capsys.readouterr().err.strip() == f"maglevsim status: error: {tmp_path / 'none.h5'}: no such campaign dataset"
+    (tmp_path / "x.h5").write_bytes(b"not hdf5")
+    assert main(["status", str(tmp_path / "x.h5")]) == 2
+    assert "not an HDF5 file" in capsys.readouterr().err
+
+
+def test_status_of_a_dataset_locked_by_a_writer_without_progress_file(tmp_path):
+    """A process that holds the dataset open for writing and keeps no progress file (an older maglevsim)."""
+    path = tmp_path / "d.h5"
+    with h5py.File(path, "w") as f:
+        f["x"] = 1
+    holder = subprocess.Popen([sys.executable, "-c", "import h5py, sys\nf = h5py.File(sys.argv[1], 'r+')\n"
+                               "print('open', flush=True)\nsys.stdin.read()", str(path)],
+                              stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+    try:
+        assert holder.stdout.readline() == "open\n"
+        with pytest.raises(Exception, match="being written by a process that keeps no progress file"):
+            campaign_status(path)
+    finally:
+        holder.stdin.close()
+        holder.wait(60)
