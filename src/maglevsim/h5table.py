@@ -22,7 +22,7 @@ from typing import Mapping, Sequence
 import h5py
 import numpy as np
 
-__all__ = ["write_columns", "column_units", "read_column", "time_attributes", "TIME", "STRING"]
+__all__ = ["write_columns", "column_units", "read_column", "time_attributes", "reattach_scales", "TIME", "STRING"]
 
 #: The name of the time column, the tables' coordinate.
 TIME = "t"
@@ -123,6 +123,38 @@ def read_column(ds: h5py.Dataset) -> np.ndarray:
     if h5py.check_string_dtype(ds.dtype) is not None:
         return ds.asstr()[()].astype(str)
     return ds[()]
+
+
+def reattach_scales(group) -> None:
+    """Attach again the dimension scales of every table under ``group`` (a copy made by ``Group.copy``).
+
+    HDF5's object copy (``H5Ocopy``) copies the attributes that link a dimension scale and its
+    columns (``DIMENSION_LIST``, ``REFERENCE_LIST``) with the object references of the source
+    file, even with ``expand_refs``: in the copy they point at nothing. They are written anew here,
+    in the order of the tables' ``columns``, as :func:`write_columns` wrote them.
+
+    Parameters
+    ----------
+    group : h5py.Group
+        The copy; every group under it (itself included) with a ``columns`` attribute is a table.
+    """
+    tables = [group] if "columns" in group.attrs else []
+    group.visititems(lambda name, obj: tables.append(obj) if isinstance(obj, h5py.Group) and "columns" in obj.attrs
+                     else None)
+    for table in tables:
+        scales = [table[k] for k in table if isinstance(table[k], h5py.Dataset) and table[k].is_scale]
+        if not scales:
+            continue
+        scale = scales[0]
+        if "REFERENCE_LIST" in scale.attrs:
+            del scale.attrs["REFERENCE_LIST"]
+        for name in _names(table):
+            ds = table[name]
+            if ds.id == scale.id:
+                continue
+            if "DIMENSION_LIST" in ds.attrs:
+                del ds.attrs["DIMENSION_LIST"]
+            ds.dims[0].attach_scale(scale)
 
 
 def _names(group) -> list[str]:

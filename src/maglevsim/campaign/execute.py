@@ -258,10 +258,10 @@ def _batches(pending: list[int], capacity: int, batch: int | None) -> list[list[
 
 
 #: Bytes of one scenario's group in the empty dataset, and of a finished one's metadata beside its
-#: columns (HDF5 headers of about 35 objects, the scenario's TOML, drawn values), as measured on
-#: datasets of this format (tests/test_campaign_faults.py checks the estimate against real files).
+#: columns (HDF5 headers of about 35 objects with their dimension scales, the scenario's TOML, drawn
+#: values), as measured on datasets of this format (tests/test_campaign_faults.py checks the estimate against real files).
 GROUP_BYTES = 1_000
-SCENARIO_OVERHEAD = 16_000
+SCENARIO_OVERHEAD = 20_000
 
 
 def estimate_size(campaign: Campaign) -> tuple[int, int]:

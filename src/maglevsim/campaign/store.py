@@ -81,7 +81,7 @@ import numpy as np
 import tomli_w
 
 from ..errors import CampaignError
-from ..h5table import STRING, read_column, write_columns
+from ..h5table import STRING, read_column, reattach_scales, write_columns
 from ..io import atomic_write
 from .status import ProgressFile
 from .spec import Campaign
@@ -415,6 +415,7 @@ def _copy_store(src: h5py.File, tmp: Path, pending: set[str]) -> None:
                 h.attrs.create("status", "pending", dtype=STRING)
             else:
                 src.copy(src["scenarios"][name], out, name=name)
+                reattach_scales(out[name])        # HDF5's copy leaves their references pointing into src
 
 
 def _status(group) -> str | None:
