@@ -529,7 +529,8 @@ def test_a_kill_after_any_write_of_a_commit_leaves_a_file_the_next_run_finishes(
     closing are recorded write by write (through h5py's file-object driver; HDF5's metadata cache
     issues the same writes in the same order whatever the driver), and the file as it is after
     each prefix of those writes is resumed: each one opens, finishes, and equals the
-    uninterrupted run's. Among them are files where the group's index points past the file's end."""
+    uninterrupted run's. Among them are files where the group's index points past the file's end,
+    and where the status does not read (its string in the global heap and its reference out of step)."""
     from maglevsim.campaign import store
     from maglevsim.campaign.worker import run_one
 
@@ -559,7 +560,11 @@ def test_a_kill_after_any_write_of_a_commit_leaves_a_file_the_next_run_finishes(
         path.write_bytes(bytes(image))
         with h5py.File(path, "r") as f:                   # readable as the kill left it
             g = f["scenarios/000001"]
-            status = read_text(g.attrs["status"])
+            try:
+                status = read_text(g.attrs["status"])
+            except OSError as exc:                        # the status's heap string and its reference out of step
+                assert "heap" in str(exc)
+                status = "unreadable status"
             try:
                 kinds.add(f"{status}, {'with' if len(g) else 'no'} children")
             except RuntimeError as exc:
@@ -570,8 +575,8 @@ def test_a_kill_after_any_write_of_a_commit_leaves_a_file_the_next_run_finishes(
         assert summary.ran == (1 if status == "ok" else 2)
         assert_same_dataset(path, ref)
         path.unlink()
-    assert {"pending, no children", "pending, unreadable index", "pending, with children", "ok, with children"} \
-        <= kinds
+    assert {"pending, no children", "pending, unreadable index", "pending, with children", "ok, with children",
+            "unreadable status, with children"} <= kinds
 
 
 @pytest.mark.slow
