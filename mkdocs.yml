@@ -105,6 +105,8 @@ nav:
       - guide/index.md
       - "Contact envelope": guide/contact-envelope.md
       - "MATLAB: data in and out": guide/matlab.md
+      - "xarray, netCDF and CF units": guide/xarray.md
+      - "Watching a running campaign": guide/watching-a-campaign.md
       - "Campaigns on a Dask cluster": guide/cluster.md
       - "python-control and scipy": guide/python-control.md
       - "Scoring an estimator honestly": guide/scoring.md
