@@ -51,7 +51,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--params", help="parameter file of the vehicle; default Table 1")
     p.add_argument("--speed", help="vehicle speed with unit, if the record has no 'speed' column")
     p.add_argument("--start", help="position of the front magnets at the first sample, with unit (default '0 m')")
-    p.add_argument("--method", help="model (default), double-integration, or a plug-in: module:function or "
+    p.add_argument("--method", help="model (default: the full-band smoother), template, double-integration, or a "
+                                    "plug-in: module:function or "
                                     "path/file.py:function (README: putting your estimator on the bench)")
     p.add_argument("--method-command", dest="method_command", help="a program as the estimator: it gets a folder "
                                                                    "(record.csv, params.toml, run.json) as its last "
@@ -59,6 +60,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--method-timeout", dest="method_timeout", help="time a --method-command may take per record, "
                                                                    "with unit (default '10 min')")
     p.add_argument("--map", help="mapping file (TOML) for other column names or .mat records")
+    p.add_argument("--calibrate", choices=("on", "off"), default=None,
+                   help="method model: calibrate the vehicle from the record first (default: on where this "
+                        "maglevsim has maglevsim.monitoring.calibrate; 'on' refuses to run without it)")
+    p.add_argument("--controller-rate", dest="controller_rate",
+                   help="method model: the digital controller's rate with unit (the record is from a sampled loop)")
     p.set_defaults(func=cmd_estimate)
 
     p = sub.add_parser("score", help="score an estimate against a scenario's ground truth")

@@ -38,7 +38,8 @@ def cmd_estimate(args) -> int:
     ----------
     args : argparse.Namespace
         ``measured``, ``out``, ``params``, ``speed`` and ``start`` (text with units, or None),
-        ``method`` (a name or ``module:function``), ``method_command``, ``method_timeout``, ``map``.
+        ``method`` (a name or ``module:function``), ``method_command``, ``method_timeout``, ``map``,
+        ``calibrate`` (``"on"``/``"off"``: method model only) and ``controller_rate`` (text with unit, or None).
     """
     from ..monitoring.plugins import resolve_method
     from ..records import load_record
@@ -50,7 +51,17 @@ def cmd_estimate(args) -> int:
     v = speed("--speed", args.speed) if args.speed is not None else None
     x0 = quantity("--start", "length")(args.start) if args.start is not None else 0.0
     record = load_record(args.measured, args.map, speed=v, start=x0)
-    estimate = method(record, params)
+    calibrate = getattr(args, "calibrate", None)
+    rate = getattr(args, "controller_rate", None)
+    if args.method in (None, "model") and args.method_command is None:
+        from ..monitoring.smoother import estimate_with_calibration
+
+        rate = positive("--controller-rate", "frequency", rate) if rate is not None else None
+        estimate = estimate_with_calibration(record, params, calibrate=calibrate, controller_rate=rate)
+    else:
+        if rate is not None:
+            raise CliError("--controller-rate: only for --method model")
+        estimate = method(record, params)
     from ..io import output_folder
 
     out = Path(args.out)
@@ -60,7 +71,13 @@ def cmd_estimate(args) -> int:
     lo, hi = estimate.band
     print(f"{method.label}: {len(estimate.joints)} steps ({len(estimate.joints_on('left'))} left, "
           f"{len(estimate.joints_on('right'))} right) from {', '.join(estimate.channels)}")
-    print(f"profile: wavelengths {lo:.3g} m to {hi:.3g} m" + (" plus the steps" if method.label == "model" else ""))
+    print(f"profile: wavelengths {lo:.3g} m to {hi:.3g} m" + (" plus the steps" if method.label in ("model", "template")
+                                                              else ""))
+    if estimate.profile_std is not None:
+        print(f"profile error (1 sd, in that band): left {estimate.profile_std[0, 0] * 1e6:.3g} um, "
+              f"right {estimate.profile_std[0, 1] * 1e6:.3g} um")
+    for name, c in (estimate.info.get("calibration") or {}).items():
+        print(f"calibrated {name}: {c['estimate']:.6g} +- {c['std']:.2g} {c['unit']}")
     for note in estimate.notes:
         print(f"note: {note}")
     print(f"wrote {out / 'joints.csv'}, {out / 'profile.csv'}, {out / 'estimate.json'}, {out / 'estimate.png'}")

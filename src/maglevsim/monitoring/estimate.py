@@ -102,6 +102,9 @@ class Estimate:
         Channels used.
     info : dict
         Method-specific figures (runtime, candidates, noise estimates), written to ``estimate.json``.
+    profile_std : ndarray, shape (n, 2), [m], optional
+        One standard deviation of each point of ``profile`` (its error within ``band``), from the
+        method's own error model; written as ``left_std``, ``right_std``.
     """
 
     method: str
@@ -112,6 +115,7 @@ class Estimate:
     notes: tuple[str, ...] = ()
     channels: tuple[str, ...] = ()
     info: dict = field(default_factory=dict)
+    profile_std: np.ndarray | None = None
 
     def joints_on(self, rail: str) -> list[StepEstimate]:
         """The joints on one rail, in position order.
@@ -128,7 +132,8 @@ class Estimate:
         return [j for j in self.joints if j.rail == rail]
 
     def write(self, out: str | Path) -> None:
-        """Write ``joints.csv`` (rail, x, height, height_std), ``profile.csv`` (x, left, right) and
+        """Write ``joints.csv`` (rail, x, height, height_std), ``profile.csv`` (x, left, right, and
+        left_std, right_std where the method gives them) and
         ``estimate.json`` (method, band, notes), as one folder with its ``manifest.json``
         (:func:`maglevsim.io.output_folder`; inside an ``output_folder`` block of ``out``, into the
         folder being built).
@@ -142,9 +147,13 @@ class Estimate:
         lines = ["rail,x,height,height_std"]
         lines += [f"{j.rail},{j.x:.6f},{j.height:.9e},{j.height_std:.3e}" for j in self.joints]
         table = np.column_stack([self.x, self.profile])
+        header = "x,left,right"
+        if self.profile_std is not None:
+            table = np.column_stack([table, self.profile_std])
+            header += ",left_std,right_std"
 
         def write_profile(tmp):
-            np.savetxt(tmp, table, delimiter=",", header="x,left,right", comments="", fmt="%.9g")
+            np.savetxt(tmp, table, delimiter=",", header=header, comments="", fmt="%.9g")
 
         meta = {"method": self.method, "band_m": list(self.band), "notes": list(self.notes),
                 "channels": list(self.channels), "joints": len(self.joints), **self.info}

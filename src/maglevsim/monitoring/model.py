@@ -155,7 +155,7 @@ def estimate_model(record: Record, params: Parameters | None = None, *, threshol
     info = {"runtime_s": time.perf_counter() - started, "candidates": n_candidates, "passes_used": passes_used,
             "noise_std": {c: float(s) for c, s in zip(chans, sigma)}, "whitened": bool(whitened),
             "whitening_gain": float(gain)}
-    return Estimate("model", tuple(joints), xg, prof, band, tuple(notes), chans, info)
+    return Estimate("template", tuple(joints), xg, prof, band, tuple(notes), chans, info)
 
 
 def _run(*, fir, sigma, templates, t, Y, dt, pre, post, rails, threshold, sep_m, v_max, passes, sweeps):

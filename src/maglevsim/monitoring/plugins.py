@@ -2,7 +2,8 @@
 
 A method is named by a text (:func:`resolve_method`):
 
-- ``"model"``, ``"double-integration"``: the built-in estimators (:data:`METHODS`);
+- ``"model"`` (the full-band smoother, :mod:`.smoother`), ``"template"`` (the matched-filter step
+  estimator, :mod:`.model`), ``"double-integration"``: the built-in estimators (:data:`METHODS`);
 - ``"package.module:function"`` or ``"path/to/file.py:function"``: a Python callable
   ``function(record, params)`` (:class:`FunctionMethod`), imported where it runs (so a worker
   process, local or remote, imports it itself; a file path is taken relative to the folder the
@@ -80,12 +81,13 @@ from ..records import Record
 from .baseline import estimate_double_integration
 from .estimate import Estimate, StepEstimate
 from .model import estimate_model
+from .smoother import estimate_smoother
 
 __all__ = ["METHODS", "PluginError", "BuiltinMethod", "FunctionMethod", "CommandMethod", "resolve_method",
            "estimate_from_tables", "write_inputs", "read_outputs", "DEFAULT_TIMEOUT", "BENCH_DIR_VARIABLE"]
 
 #: The built-in estimators, by name.
-METHODS = {"model": estimate_model, "double-integration": estimate_double_integration}
+METHODS = {"model": estimate_smoother, "template": estimate_model, "double-integration": estimate_double_integration}
 #: Seconds a program may take per record, unless told otherwise.
 DEFAULT_TIMEOUT = 600.0
 #: The environment variable that names a program's folder.
@@ -110,7 +112,7 @@ class BuiltinMethod:
     Parameters
     ----------
     name : str
-        ``"model"`` or ``"double-integration"``.
+        A key of :data:`METHODS`.
     """
 
     name: str
@@ -326,7 +328,7 @@ def resolve_method(spec: str | None = None, *, command: str | None = None,
     Parameters
     ----------
     spec : str, optional
-        ``"model"``, ``"double-integration"``, ``"module:function"`` or ``"path/file.py:function"``.
+        A key of :data:`METHODS`, ``"module:function"`` or ``"path/file.py:function"``.
     command : str, optional
         A command line instead (not both).
     timeout : float, [s]

@@ -1,0 +1,243 @@
+"""The steady-state Kalman filter and fixed-interval smoother of a time-invariant model.
+
+For ``x[k+1] = F x[k] + w``, ``y[k] = H x[k] + v`` (``w ~ N(0, Q)``, ``v ~ N(0, diag R)``), the
+a-priori covariance ``P`` solves the discrete algebraic Riccati equation (``scipy.linalg.
+solve_discrete_are(F^T, H^T, Q, R)``), the gain is ``K = P H^T S^-1`` with ``S = H P H^T + R``,
+and the predictor runs (one matrix-vector product a step; compiled with numba)::
+
+    e[k]   = y[k] - H x-[k]                         innovation, white with covariance S
+    x-[k+1] = F x-[k] + F K e[k]
+
+The smoother is the Bryson-Frazier (adjoint) form of the Rauch-Tung-Striebel smoother, which
+needs only the innovations (so an hour of record does not store every state)::
+
+    lam[k] = H^T S^-1 e[k] + Phi^T lam[k+1],   Phi = F (I - K H),   lam[N] = 0
+    xs[k]  = x-[k] + P lam[k]
+
+Its steady-state covariance is ``Ps = P - P L P`` with ``L = H^T S^-1 H + Phi^T L Phi`` (a discrete
+Lyapunov equation). Near the record's ends the gains are those of the middle (the smoother's
+transient is not modelled; the estimator trims it).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numba
+import numpy as np
+import scipy.linalg
+
+__all__ = ["SteadyGains", "dare", "steady_gains", "predict", "smooth_rows", "smoothed_covariance"]
+
+
+@dataclass(frozen=True, eq=False)
+class SteadyGains:
+    """The steady state of the filter and the smoother.
+
+    Parameters
+    ----------
+    P : ndarray, shape (n, n)
+        A-priori error covariance.
+    K : ndarray, shape (n, n_y)
+        Filter gain.
+    S : ndarray, shape (n_y, n_y)
+        Innovation covariance.
+    Phi : ndarray, shape (n, n)
+        ``F (I - K H)``, the predictor's transition.
+    FK : ndarray, shape (n, n_y)
+        ``F K``.
+    HS : ndarray, shape (n, n_y)
+        ``H^T S^-1``.
+    """
+
+    P: np.ndarray
+    K: np.ndarray
+    S: np.ndarray
+    Phi: np.ndarray
+    FK: np.ndarray
+    HS: np.ndarray
+
+
+def dare(F: np.ndarray, H: np.ndarray, Q: np.ndarray, R: np.ndarray, *, tol: float = 1e-13,
+         max_iter: int = 200) -> np.ndarray:
+    """The filter's Riccati equation ``P = F P (I + H^T R^-1 H P)^-1 F^T + Q`` by doubling.
+
+    Structured doubling (SDA): ``A0 = F^T``, ``G0 = H^T R^-1 H``, ``X0 = Q``, then
+    ``W = I + G X``, ``A' = A W^-1 A``, ``G' = G + A W^-1 G A^T``, ``X' = X + A^T X W^-1 A``; ``X -> P``.
+
+    Parameters
+    ----------
+    F : ndarray, shape (n, n)
+    H : ndarray, shape (n_y, n)
+    Q : ndarray, shape (n, n)
+    R : ndarray, shape (n_y, n_y)
+    tol : float
+        Relative change of ``X`` at which to stop.
+    max_iter : int
+
+    Returns
+    -------
+    ndarray, shape (n, n)
+        Symmetric, positive semi-definite.
+
+    Raises
+    ------
+    numpy.linalg.LinAlgError
+        No convergence (the model is not detectable).
+    """
+    n = F.shape[0]
+    A = F.T.copy()
+    G = H.T @ np.linalg.solve(R, H)
+    X = Q.copy()
+    I = np.eye(n)
+    for _ in range(max_iter):
+        W = I + G @ X
+        WA = np.linalg.solve(W, A)
+        WG = np.linalg.solve(W, G)
+        X_new = X + A.T @ X @ WA
+        G = G + A @ WG @ A.T
+        A = A @ WA
+        X_new = 0.5 * (X_new + X_new.T)
+        G = 0.5 * (G + G.T)
+        if np.max(np.abs(X_new - X)) <= tol * max(1.0, np.max(np.abs(X_new))):
+            return X_new
+        X = X_new
+    raise np.linalg.LinAlgError("the Riccati equation did not converge: the model is not detectable")
+
+
+def steady_gains(F: np.ndarray, H: np.ndarray, Q: np.ndarray, R: np.ndarray) -> SteadyGains:
+    """Solve the Riccati equation once (module docstring).
+
+    Parameters
+    ----------
+    F : ndarray, shape (n, n)
+    H : ndarray, shape (n_y, n)
+    Q : ndarray, shape (n, n)
+    R : ndarray, shape (n_y,) or (n_y, n_y)
+        Measurement noise variances (a vector: independent channels).
+
+    Returns
+    -------
+    SteadyGains
+    """
+    R = np.diag(R) if np.ndim(R) == 1 else np.asarray(R)
+    P = dare(F, H, Q, R)
+    S = H @ P @ H.T + R
+    S = 0.5 * (S + S.T)
+    K = np.linalg.solve(S, H @ P).T
+    Phi = F @ (np.eye(F.shape[0]) - K @ H)
+    HS = np.linalg.solve(S, H).T
+    return SteadyGains(P, K, S, Phi, F @ K, HS)
+
+
+@numba.njit(cache=True)
+def _predict(Phi, FK, H, y, rows):
+    N, ny = y.shape
+    n = Phi.shape[0]
+    e = np.empty((N, ny))
+    xr = np.empty((N, rows.size))
+    x = np.zeros(n)
+    xn = np.zeros(n)
+    for k in range(N):
+        for i in range(ny):
+            acc = y[k, i]
+            for j in range(n):
+                acc -= H[i, j] * x[j]
+            e[k, i] = acc
+        for i in range(rows.size):
+            xr[k, i] = x[rows[i]]
+        for i in range(n):
+            acc = 0.0
+            for j in range(n):
+                acc += Phi[i, j] * x[j]
+            for j in range(ny):
+                acc += FK[i, j] * y[k, j]
+            xn[i] = acc
+        x, xn = xn, x
+    return e, xr
+
+
+@numba.njit(cache=True)
+def _adjoint(PhiT, HS, Prows, e, xr):
+    N, ny = e.shape
+    n = PhiT.shape[0]
+    out = np.empty_like(xr)
+    lam = np.zeros(n)
+    ln = np.zeros(n)
+    for k in range(N - 1, -1, -1):
+        for i in range(n):
+            acc = 0.0
+            for j in range(n):
+                acc += PhiT[i, j] * lam[j]
+            for j in range(ny):
+                acc += HS[i, j] * e[k, j]
+            ln[i] = acc
+        lam, ln = ln, lam
+        for i in range(Prows.shape[0]):
+            acc = xr[k, i]
+            for j in range(n):
+                acc += Prows[i, j] * lam[j]
+            out[k, i] = acc
+    return out
+
+
+def predict(gains: SteadyGains, H: np.ndarray, y: np.ndarray, rows) -> tuple[np.ndarray, np.ndarray]:
+    """Run the steady-state predictor from ``x-[0] = 0``.
+
+    Parameters
+    ----------
+    gains : SteadyGains
+    H : ndarray, shape (n_y, n)
+    y : ndarray, shape (N, n_y)
+        The channels (in the model's units).
+    rows : sequence of int
+        The states kept.
+
+    Returns
+    -------
+    e : ndarray, shape (N, n_y)
+        Innovations.
+    x_rows : ndarray, shape (N, len(rows))
+        The kept states of ``x-[k]``.
+    """
+    rows = np.asarray(rows, dtype=np.int64)
+    return _predict(np.ascontiguousarray(gains.Phi), np.ascontiguousarray(gains.FK), np.ascontiguousarray(H),
+                    np.ascontiguousarray(y, dtype=float), rows)
+
+
+def smooth_rows(gains: SteadyGains, e: np.ndarray, x_rows: np.ndarray, rows) -> np.ndarray:
+    """The smoothed states ``rows`` from the predictor's innovations (module docstring).
+
+    Parameters
+    ----------
+    gains : SteadyGains
+    e : ndarray, shape (N, n_y)
+        Innovations of :func:`predict`.
+    x_rows : ndarray, shape (N, len(rows))
+        Its a-priori states ``rows``.
+    rows : sequence of int
+
+    Returns
+    -------
+    ndarray, shape (N, len(rows))
+    """
+    rows = np.asarray(rows, dtype=np.int64)
+    return _adjoint(np.ascontiguousarray(gains.Phi.T), np.ascontiguousarray(gains.HS),
+                    np.ascontiguousarray(gains.P[rows]), np.ascontiguousarray(e), np.ascontiguousarray(x_rows))
+
+
+def smoothed_covariance(gains: SteadyGains, H: np.ndarray) -> np.ndarray:
+    """The smoother's steady-state error covariance ``Ps = P - P L P`` (module docstring).
+
+    Parameters
+    ----------
+    gains : SteadyGains
+    H : ndarray, shape (n_y, n)
+
+    Returns
+    -------
+    ndarray, shape (n, n)
+    """
+    L = scipy.linalg.solve_discrete_lyapunov(gains.Phi.T, H.T @ gains.HS.T)
+    Ps = gains.P - gains.P @ L @ gains.P
+    return 0.5 * (Ps + Ps.T)

@@ -1,0 +1,388 @@
+"""The full-band model-based estimator: a Kalman/Rauch-Tung-Striebel smoother over the closed loop.
+
+1. **Model** (:mod:`.smoother_model`): the closed loop of the vehicle it is told (magnets
+   linearized at the operating point, amplifier, sensor, PD; for a digital controller the hold's
+   half period added to the delay) driven by the four corners' rail profiles (a stochastic process
+   with the German spectrum's shape), a body disturbance (what the force model does not explain)
+   and the accelerometers' bias; the record's gaps, currents and accelerations with white noise
+   (its level estimated from the record's second differences, or told). The speed is the
+   record's median: the model is time-invariant, its gains solved once (:mod:`.kalman`).
+2. **Joints** (:mod:`.smoother_joints`): steps found in the predictor's innovations, their
+   heights fitted as constant states by generalized least squares, their response removed
+   from the record.
+3. **Profile**: the smoother's estimate of each corner's rail on what is left, the two corners of
+   a rail (the rear one sees what the front one saw ``l_v / v`` earlier) averaged in the track
+   coordinate, plus the joints' steps. The front and rear corners are estimated as independent
+   inputs (no delay line in the state): cheaper by a factor ``(l_v / (v dt))^2`` in the state
+   size, and at the wavelengths of D1 and D2 (``>> l_v``) the two looks are averaged afterwards.
+4. **Error bars**: ``left_std``, ``right_std`` are the standard deviation of the profile's error
+   within the claimed band, from the smoother's own error model: the Wiener smoother's error
+   spectrum of the model (the steady-state smoother's, in the middle of a record), of the front
+   and rear corners' errors, combined as the fused profile is, and weighted by the band's filter
+   (:func:`maglevsim.monitoring.score.band_gain`). It is the same at every point (steady state);
+   the record's first and last ``trim`` seconds, where the smoother's transient is, are left out
+   of the profile.
+5. **Band**: from the shortest wave the record resolves (``2.5 v dt``, the anti-aliased logger's
+   pass band) to the longest at which the profile's error stays within ``tolerance`` (the error
+   model above, integrated from the short end).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+
+from ..errors import RecordError
+from ..geometry import RAIL_CORNERS
+from ..inputs import cosine_step
+from ..parameters import Parameters
+from ..records import CHANNELS, Record
+from .estimate import Estimate, StepEstimate, onboard, robust_std
+from .kalman import predict, smooth_rows, steady_gains
+from .score import band_gain
+from .smoother_joints import fit_joints, innovation_templates
+from .smoother_model import smoother_model
+
+__all__ = ["estimate_smoother", "estimate_with_calibration", "lag_speed_scale", "noise_levels", "error_spectrum", "band_std"]
+
+
+def noise_levels(Y: np.ndarray) -> np.ndarray:
+    """White-noise RMS of each channel from its second differences (robust to steps).
+
+    Parameters
+    ----------
+    Y : ndarray, shape (N, n_y)
+
+    Returns
+    -------
+    ndarray, shape (n_y,)
+        ``robust_std(diff2) / sqrt(6)``, floored at 1e-6 of each channel's range.
+    """
+    s = np.array([robust_std(np.diff(Y[:, j], 2)) / math.sqrt(6.0) for j in range(Y.shape[1])])
+    span = np.ptp(Y, axis=0) if Y.shape[0] else np.ones(Y.shape[1])
+    return np.maximum(s, np.maximum(1e-15, 1e-6 * span))
+
+
+def error_spectrum(model, gains, freqs: np.ndarray, lag: float) -> np.ndarray:
+    """One-sided spectral density [m^2/Hz] of each rail's fused profile error (module docstring, 4).
+
+    Parameters
+    ----------
+    model : SmootherModel
+    gains : SteadyGains
+    freqs : ndarray, shape (n_f,), [Hz]
+        Below the record's Nyquist frequency.
+    lag : float, [s]
+        ``l_v / v``: the rear corner meets a point this much later.
+
+    Returns
+    -------
+    ndarray, shape (n_f, 2)
+        Left and right rail.
+    """
+    F, H = model.F, model.H
+    n = F.shape[0]
+    w, V = np.linalg.eigh(model.Q)
+    Lq = V * np.sqrt(np.maximum(w, 0.0))
+    R = np.diag(model.R)
+    E = np.zeros((4, n))
+    E[np.arange(4), model.rail_rows] = model.rail_unit
+    out = np.empty((freqs.size, 2))
+    for i, f in enumerate(freqs):
+        z = np.exp(2j * math.pi * f * model.dt)
+        T = np.linalg.solve(z * np.eye(n) - F, Lq)
+        Sxx = T @ T.conj().T
+        Syy = H @ Sxx @ H.T + R
+        Sry = E @ Sxx @ H.T
+        Se = E @ Sxx @ E.T - Sry @ np.linalg.solve(Syy, Sry.conj().T)
+        u = np.array([0.5, 0.5 * np.exp(2j * math.pi * f * lag)])
+        for r, (front, rear) in enumerate(RAIL_CORNERS.values()):
+            blk = Se[np.ix_([front - 1, rear - 1], [front - 1, rear - 1])]
+            out[i, r] = 2.0 * model.dt * float(np.real(u.conj() @ blk @ u))
+    return out
+
+
+def band_std(freqs: np.ndarray, density: np.ndarray, speed: float, band: tuple[float, float], dx: float) -> np.ndarray:
+    """RMS [m] of an error of one-sided density ``density`` within a waveband (the score's filter).
+
+    Parameters
+    ----------
+    freqs : ndarray, shape (n_f,), [Hz]
+    density : ndarray, shape (n_f, 2), [m^2/Hz]
+    speed : float, [m/s]
+    band : (float, float), [m]
+    dx : float, [m]
+        The profile's grid step.
+
+    Returns
+    -------
+    ndarray, shape (2,)
+    """
+    g = band_gain(speed / freqs, band, dx) ** 2
+    return np.sqrt(np.trapezoid(density * g[:, None], freqs, axis=0))
+
+
+def lag_speed_scale(record: Record, l_v: float) -> tuple[float, float]:
+    """The tachometer's scale from the time the rear gap sensors lag the front ones.
+
+    The rear corner of a rail reads what the front one read ``l_v / v`` earlier: the peak of the
+    cross-correlation of the two gaps' first differences (the short waves and the joints, which
+    the body does not follow), refined by a parabola through its three highest samples, gives the
+    true ``v``; over the rails with both gaps, the median.
+
+    Parameters
+    ----------
+    record : Record
+        With ``g1, g2`` and/or ``g3, g4`` and a speed.
+    l_v : float, [m]
+        Front-to-rear distance of the magnets.
+
+    Returns
+    -------
+    scale : float
+        ``v_true / v_record`` (1 when no rail has both gaps).
+    lag : float, [s]
+        The lag found (NaN without one).
+    """
+    v = float(np.median(record.speed))
+    dt = record.dt
+    n0 = l_v / (v * dt)
+    lags = []
+    for front, rear in RAIL_CORNERS.values():
+        f, r = f"g{front}", f"g{rear}"
+        if f not in record.channels or r not in record.channels:
+            continue
+        a = np.diff(record.channels[f])
+        b = np.diff(record.channels[r])
+        lo, hi = max(1, int(0.7 * n0)), int(1.3 * n0) + 2
+        if hi + 2 >= a.size:
+            continue
+        c = np.array([np.dot(a[:a.size - k], b[k:]) for k in range(lo - 1, hi + 2)])
+        k = int(np.argmax(c[1:-1])) + 1
+        den = c[k - 1] - 2 * c[k] + c[k + 1]
+        frac = 0.5 * (c[k - 1] - c[k + 1]) / den if den < 0 else 0.0
+        lags.append((lo - 1 + k + frac) * dt)
+    if not lags:
+        return 1.0, math.nan
+    lag = float(np.median(lags))
+    return l_v / (lag * v), lag
+
+
+def _channels(record: Record) -> tuple[str, ...]:
+    chans = tuple(c for c in CHANNELS if c in record.channels)
+    have = {c[0] for c in chans}
+    if "g" not in have:
+        raise RecordError(f"{record.source}: the model method needs gap channels (g1..g4); the record has "
+                          f"{', '.join(chans) or 'none'}")
+    return chans
+
+
+def estimate_smoother(record: Record, params: Parameters | None = None, *, calibration=None,
+                      controller_rate: float | None = None, noise: dict | None = None,
+                      threshold: float = 8.0, min_height: float = 1e-6, min_separation: float = 1.0,
+                      rail_scale: float = 1.0, sigma_d: float = 0.3, tau_d: float = 0.02,
+                      drift: float = 1e-3, tolerance: float = 1e-4, anti_aliasing: bool = True,
+                      oversample: int = 16, length: float = 0.02, trim: float = 0.25,
+                      passes: int = 3, joint_channels: str = "g", speed_from_lag: bool = True) -> Estimate:
+    """Joints and full-band rail profiles with error bars from an onboard record (module docstring).
+
+    Parameters
+    ----------
+    record : Record
+        Onboard channels (``g`` of some corners, optionally ``i``, ``a``), speed and start position.
+    params : Parameters, optional
+        The vehicle (default Table 1); given the true vehicle, the estimate is the bound this
+        record allows.
+    calibration : object, optional
+        A calibration of the vehicle from the record (:func:`maglevsim.monitoring.calibrate.
+        calibrate`): its ``params`` replace ``params``, its ``corrected(record)`` the record, and its
+        ``values`` and ``undetermined`` go to ``info``.
+    controller_rate : float, [Hz], optional
+        The rate of a digital controller: its hold's half period is added to the loop's delay.
+    noise : dict, optional
+        White-noise RMS per channel group, SI: ``gap`` [m], ``current`` [A], ``acceleration``
+        [m/s^2]; default from the record (:func:`noise_levels`).
+    threshold : float
+        Joint detection and significance threshold, in standard deviations of the height.
+    min_height : float, [m]
+        Smaller steps are not reported.
+    min_separation : float, [m]
+        Two steps on one rail closer than this are taken as one.
+    rail_scale : float
+        Factor on the rail spectrum's level (:func:`~maglevsim.monitoring.smoother_model.smoother_model`).
+    sigma_d : float, [m/s^2]
+        RMS of the body disturbance: what the force model is trusted to within.
+    tau_d : float, [s]
+        Its correlation time.
+    drift : float, [m/s^2/sqrt(s)]
+        Random-walk intensity of the accelerometers' bias.
+    tolerance : float, [m]
+        The claimed band's longest wave: where the profile's error from the short end reaches this.
+    anti_aliasing : bool
+        The record is from an anti-aliased logger (the step templates pass its FIR).
+    oversample : int
+        Phases per sample of a joint's position.
+    length : float, [m]
+        Joint transition length (eq. 19).
+    trim : float, [s]
+        Left out of the profile at each end of the record (the smoother's transient).
+    passes : int
+        Rounds of joint detection.
+    joint_channels : str
+        The channel kinds (``"g"``, ``"i"``, ``"a"``) the joints are found and fitted on.
+    speed_from_lag : bool
+        Correct the record's speed by the front-to-rear lag (:func:`lag_speed_scale`; a
+        tachometer's scale error, within 5 %).
+
+    Returns
+    -------
+    Estimate
+        Method ``"model"``; ``profile_std`` with ``left_std``, ``right_std``; ``info`` with the
+        noise, the model's settings and the calibration.
+    """
+    started = time.perf_counter()
+    onboard(record)
+    p = params or Parameters.paper()
+    info: dict = {}
+    if calibration is not None:
+        record = calibration.corrected(record)
+        p = calibration.params
+        info["calibration"] = {k: {"estimate": v[0], "std": v[1], "unit": v[2]} for k, v in calibration.values.items()}
+        info["undetermined"] = {k: r for k, r in calibration.undetermined}
+    if min_separation <= p.l_v:
+        raise RecordError(f"min_separation: expected more than l_v = {p.l_v:g} m, got {min_separation:g} m")
+    chans = _channels(record)
+    if speed_from_lag:
+        scale, lag = lag_speed_scale(record, p.l_v)
+        if math.isfinite(lag) and abs(scale - 1.0) < 0.05:
+            record = Record(record.t, dict(record.channels), record.speed * scale, record.start, record.source)
+        info["speed_scale"] = scale
+    t, dt = record.t, record.dt
+    v = float(np.median(record.speed))
+    if not v > 0:
+        raise RecordError(f"{record.source}: the model method needs a positive speed, got a median of {v:g} m/s")
+    Y = np.column_stack([record.channels[c] for c in chans])
+    Y = Y - Y.mean(axis=0)
+    if noise is None:
+        sig = noise_levels(Y)
+    else:
+        group = {"g": "gap", "i": "current", "a": "acceleration"}
+        sig = np.array([float(noise[group[c[0]]]) for c in chans])
+        sig = np.maximum(sig, noise_levels(Y) * 1e-3)
+    extra = 0.5 / controller_rate if controller_rate else 0.0
+    model = smoother_model(p, chans, v, dt, sig, rail_scale=rail_scale, sigma_d=sigma_d, tau_d=tau_d,
+                           drift=drift, extra_delay=extra)
+    gains = steady_gains(model.F, model.H, model.Q, model.R)
+    # -- joints: found and fitted on the channels named by joint_channels (default the gaps, whose
+    # response to a step is the step itself, whatever the vehicle), removed from every channel ------
+    tpl_params = p.replace(tau_s=p.tau_s + extra)
+    jsel = [j for j, c in enumerate(chans) if c[0] in joint_channels] or list(range(len(chans)))
+    jchans = tuple(chans[j] for j in jsel)
+    jmodel = model if len(jsel) == len(chans) else smoother_model(
+        p, jchans, v, dt, sig[jsel], rail_scale=rail_scale, sigma_d=sigma_d, tau_d=tau_d, drift=drift,
+        extra_delay=extra)
+    jgains = gains if jmodel is model else steady_gains(jmodel.F, jmodel.H, jmodel.Q, jmodel.R)
+    e, _ = predict(jgains, jmodel.H, Y[:, jsel], [0])
+    tpl = innovation_templates(tpl_params, jgains, jmodel.H, jchans, v, dt, oversample=oversample, length=length,
+                               anti_aliasing=anti_aliasing, full_channels=chans)
+    sep = max(1, int(round(min_separation / (v * dt))))
+    found, heights, stds, explained = fit_joints(e, tpl, threshold=threshold, min_separation=sep, passes=passes,
+                                                 min_height=min_height)
+    e2, xr = predict(gains, model.H, Y - explained, model.rail_rows)
+    chi2 = float(np.mean(np.sum((e2 @ np.linalg.inv(gains.S)) * e2, axis=1)) / len(chans))
+    stds = stds * math.sqrt(max(1.0, chi2))
+    x_front = record.x_front()
+    joints = []
+    for (rail, n, ph), h, s in zip(found, heights, stds):
+        tau = t[0] + (n + tpl.pre + ph / oversample) * dt
+        joints.append(StepEstimate(rail, float(np.interp(tau, t, x_front)), float(h), float(s), float(tau)))
+    joints.sort(key=lambda j: (j.rail, j.x))
+    # -- profile --------------------------------------------------------------------------------------
+    corners = smooth_rows(gains, e2, xr, model.rail_rows) * model.rail_unit
+    dx = v * dt
+    inner = (t >= t[0] + trim) & (t <= t[-1] - trim)
+    if inner.sum() < 4:
+        inner[:] = True
+    xs = x_front[inner]
+    xg = np.arange(xs[0], xs[-1] - p.l_v, dx) if xs[-1] - xs[0] > p.l_v + 4 * dx else np.arange(xs[0], xs[-1], dx)
+    prof = np.zeros((xg.size, 2))
+    for r, (rail, (front, rear)) in enumerate(RAIL_CORNERS.items()):
+        hf = np.interp(xg, xs, corners[inner, front - 1])
+        hr = np.interp(xg, xs - p.l_v, corners[inner, rear - 1])
+        prof[:, r] = 0.5 * (hf + hr)
+        for j in joints:
+            if j.rail == rail:
+                prof[:, r] += cosine_step(xg - j.x, j.height, length)
+    # -- error bars and band ---------------------------------------------------------------------------
+    short = 2.5 * float(np.max(record.speed)) * dt
+    longest = max(10.0 * short, v * (t[-1] - t[0]))
+    freqs = np.geomspace(v / (4 * longest), 0.5 / dt * 0.999, 400)
+    dens = error_spectrum(model, gains, freqs, p.l_v / v)
+    # the error of [short, L] grows as L grows: the longest L within tolerance
+    lengths = v / freqs[::-1]                                           # increasing wavelengths
+    errs = np.array([band_std(freqs, dens, v, (short, L), dx).max() for L in lengths[lengths > 2 * short]])
+    cand = lengths[lengths > 2 * short]
+    ok = cand[errs <= tolerance]
+    band = (short, float(ok.max()) if ok.size else float(cand[0]))
+    std = band_std(freqs, dens, v, band, dx)
+    profile_std = np.repeat(std[None, :], xg.size, axis=0)
+    info.update({"runtime_s": time.perf_counter() - started, "speed_mps": v,
+                 "noise_std": {c: float(s) for c, s in zip(chans, sig)},
+                 "innovation_chi2": chi2, "profile_std_m": {"left": float(std[0]), "right": float(std[1])},
+                 "band_std_m": {name: [float(x) for x in band_std(freqs, dens, v, (lo, hi), dx)]
+                                for name, lo, hi in (("short", short, 3.0), ("D1", 3.0, 25.0), ("D2", 25.0, 70.0))},
+                 "controller_rate_hz": controller_rate, "vehicle": {"m": p.m, "K_z": p.K_z, "K_i": p.K_i,
+                                                                     "f_amp": p.f_amp, "tau_s": p.tau_s}})
+    notes = [] if {"i", "a"} <= {c[0] for c in chans} else \
+        ["no current or no acceleration channels: the profile's long waves rest on the other channels and the prior"]
+    return Estimate("model", tuple(joints), xg, prof, band, tuple(notes), chans, info, profile_std)
+
+
+def estimate_with_calibration(record: Record, params: Parameters | None = None, *, calibrate: bool | str | None = None,
+                              **options) -> Estimate:
+    """:func:`estimate_smoother` after calibrating the vehicle from the same record.
+
+    Parameters
+    ----------
+    record : Record
+    params : Parameters, optional
+        The starting point (default Table 1).
+    calibrate : {None, True, False, "on", "off"}
+        Calibrate first with :func:`maglevsim.monitoring.calibrate.calibrate`: ``True``/``"on"``
+        always (refused without that module), ``None`` where the module exists (a note otherwise),
+        ``False``/``"off"`` never.
+    **options
+        Passed to :func:`estimate_smoother` (``controller_rate`` also to the calibration).
+
+    Returns
+    -------
+    Estimate
+
+    Raises
+    ------
+    RecordError
+        ``calibrate`` is asked and this installation has no calibration module.
+    """
+    calibration, notes = None, ()
+    if calibrate in ("on", "off"):
+        calibrate = calibrate == "on"
+    if calibrate or calibrate is None:
+        import importlib.util
+
+        if importlib.util.find_spec("maglevsim.monitoring.calibrate") is None:
+            if calibrate:
+                raise RecordError("--calibrate on: this maglevsim has no maglevsim.monitoring.calibrate module; "
+                                  "give --calibrate off to estimate with the vehicle as told")
+            notes = ("not calibrated: this maglevsim has no maglevsim.monitoring.calibrate; the vehicle as told",)
+        else:
+            from .calibrate import calibrate as run_calibration
+
+            rate = options.get("controller_rate")
+            calibration = run_calibration(record, params or Parameters.paper(), sample_rate=rate)
+    est = estimate_smoother(record, params, calibration=calibration, **options)
+    if notes:
+        est = Estimate(est.method, est.joints, est.x, est.profile, est.band, est.notes + notes, est.channels,
+                       est.info, est.profile_std)
+    return est

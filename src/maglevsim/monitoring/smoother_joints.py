@@ -1,0 +1,280 @@
+"""The joints of the full-band smoother: steps found in the innovations, their heights as states.
+
+A joint is a step of the rail (eq. 19) that the smooth rail process of :mod:`.smoother_model`
+cannot follow. Its effect on the record is the closed loop's response ``T`` to a unit step
+(:func:`maglevsim.monitoring.templates.step_template`, passed through the logger's anti-aliasing
+filter when there is one), and its effect on the innovations of the steady-state predictor
+(:mod:`.kalman`) is that response passed through the same predictor, ``phi = Innov(T)``: the
+predictor is linear and time-invariant, so ``e = e_0 + sum_j H_j phi(t - tau_j)`` with ``e_0`` white
+of covariance ``S`` under the model. The heights, states that never change, are then the
+generalized least-squares fit of ``sum_j H_j phi_j`` to ``e`` (weights ``S^-1``): the same estimate
+as a Kalman filter with the heights appended to its state (the "regression effects" form), at the
+price of one short template per joint.
+
+1. **Detection.** For each rail, the matched filter ``c(n) = sum_k phi_k^T S^-1 e_(n + k)``,
+   ``Hhat = c / a`` with ``a = sum_k phi_k^T S^-1 phi_k`` and deviation ``1 / sqrt(a)``; local
+   maxima of ``|Hhat| sqrt(a)`` above ``threshold``, at least ``min_separation`` apart.
+2. **Fit.** All heights at once from the (sparse: only neighbours overlap) normal equations; each
+   joint's time refined on a grid of ``oversample`` phases per sample (the template at each
+   phase, the others held), then the heights solved again. Steps not significant are dropped.
+   Detection runs again on the innovations less the fitted steps (``passes``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.signal
+import scipy.sparse
+import scipy.sparse.linalg
+
+from ..geometry import RAIL_CORNERS
+from ..logger import fir_design
+from .kalman import SteadyGains, predict
+from .templates import step_template
+
+__all__ = ["InnovationTemplates", "innovation_templates", "fit_joints"]
+
+
+@dataclass(frozen=True, eq=False)
+class InnovationTemplates:
+    """Step responses on the record's channels and in the predictor's innovations.
+
+    Parameters
+    ----------
+    record : dict rail -> ndarray, shape (n_phase, L, n_y)
+        The channels' response to a unit step at ``k = pre`` plus ``phase / n_phase`` of a sample.
+    innov : dict rail -> ndarray, shape (n_phase, L, n_y)
+        The same in the innovations.
+    weighted : dict rail -> ndarray, shape (n_phase, L, n_y)
+        ``innov S^-1``.
+    pre : int
+        Samples before the step in each template.
+    """
+
+    record: dict
+    innov: dict
+    weighted: dict
+    pre: int
+
+    @property
+    def length(self) -> int:
+        """Samples in a template."""
+        return next(iter(self.record.values())).shape[1]
+
+
+def _antialias(values: np.ndarray, dtf: float, dt: float) -> np.ndarray:
+    """The logger's FIR (:func:`maglevsim.logger.fir_design`), zero-phase, on the fine grid."""
+    taps, _, _ = fir_design(1.0 / dtf, 1.0 / dt)
+    half = taps.size // 2
+    padded = np.concatenate([np.repeat(values[:1], half, 0), values, np.repeat(values[-1:], half, 0)])
+    return scipy.signal.fftconvolve(padded, taps[:, None], mode="valid", axes=0)
+
+
+def innovation_templates(params, gains: SteadyGains, H: np.ndarray, channels, speed: float, dt: float, *,
+                         oversample: int = 16, pre: float = 0.03, post: float = 0.3, length: float = 0.02,
+                         anti_aliasing: bool = True, full_channels=None) -> InnovationTemplates:
+    """The step templates of both rails, at ``oversample`` phases of a sample.
+
+    Parameters
+    ----------
+    params : Parameters
+        The vehicle of the templates.
+    gains : SteadyGains
+        The predictor.
+    H : ndarray, shape (n_y, n)
+        Its channels.
+    channels : tuple of str
+    speed : float, [m/s]
+    dt : float, [s]
+    oversample : int
+        Phases per sample.
+    pre, post : float, [s]
+        Window around the front magnet meeting the step.
+    length : float, [m]
+        Transition length (eq. 19).
+    anti_aliasing : bool
+        Pass the template through the logger's FIR (the record is from an anti-aliased logger).
+    full_channels : tuple of str, optional
+        The record's channels (``channels`` a subset): the templates in the record hold these.
+
+    Returns
+    -------
+    InnovationTemplates
+    """
+    n_pre = int(np.ceil(pre / dt))
+    L = n_pre + int(np.ceil(post / dt)) + 1
+    rec, inn, wt = {}, {}, {}
+    Sinv = np.linalg.inv(gains.S)
+    full = tuple(full_channels or channels)
+    sub = [full.index(c) for c in channels]
+    for rail in RAIL_CORNERS:
+        tpl = step_template(params, rail, speed, dt, full, oversample=oversample,
+                            pre=(n_pre + 2) * dt, post=post + 2 * dt, length=length)
+        values = _antialias(tpl.values, dt / oversample, dt) if anti_aliasing else tpl.values
+        fine = dict(s=tpl.s, v=values)
+        out = np.empty((oversample, L, len(full)))
+        for ph in range(oversample):
+            s = (np.arange(L) - n_pre) * dt - ph * dt / oversample
+            out[ph] = np.column_stack([np.interp(s, fine["s"], fine["v"][:, j], left=0.0) for j in range(len(full))])
+        rec[rail] = out
+        inn[rail] = np.stack([predict(gains, H, out[ph][:, sub], [0])[0] for ph in range(oversample)])
+        wt[rail] = inn[rail] @ Sinv
+    return InnovationTemplates(rec, inn, wt, n_pre)
+
+
+def _matched(e: np.ndarray, w: np.ndarray, a: float) -> np.ndarray:
+    """``c(n) / a`` with the template starting at sample ``n``: shape (N,)."""
+    c = np.zeros(e.shape[0])
+    for j in range(e.shape[1]):
+        c += scipy.signal.correlate(e[:, j], w[:, j], mode="full", method="fft")[w.shape[0] - 1:]
+    return c / a
+
+
+def _peaks(z: np.ndarray, threshold: float, sep: int) -> np.ndarray:
+    idx, _ = scipy.signal.find_peaks(np.abs(z), height=threshold, distance=max(1, sep))
+    return idx
+
+
+def _normal(joints, tpl: InnovationTemplates, e: np.ndarray):
+    """Sparse normal equations ``A H = b`` of the joints (list of (rail, start, phase))."""
+    L = tpl.length
+    N = e.shape[0]
+    order = sorted(range(len(joints)), key=lambda j: joints[j][1])
+    rows, cols, vals = [], [], []
+    b = np.zeros(len(joints))
+    for a_pos, i in enumerate(order):
+        ri, ni, pi = joints[i]
+        wi = tpl.weighted[ri][pi]
+        lo, hi = max(ni, 0), min(ni + L, N)
+        b[i] = np.sum(wi[lo - ni:hi - ni] * e[lo:hi])
+        for j in order[a_pos:]:
+            rj, nj, pj = joints[j]
+            if nj - ni >= L:
+                break
+            fj = tpl.innov[rj][pj]
+            lo2, hi2 = max(nj, lo), min(ni + L, nj + L, N)
+            v = np.sum(wi[lo2 - ni:hi2 - ni] * fj[lo2 - nj:hi2 - nj]) if hi2 > lo2 else 0.0
+            rows.append(i)
+            cols.append(j)
+            vals.append(v)
+            if j != i:
+                rows.append(j)
+                cols.append(i)
+                vals.append(v)
+    A = scipy.sparse.csc_matrix((vals, (rows, cols)), shape=(len(joints), len(joints)))
+    return A, b
+
+
+def _explained(joints, heights, tpl: InnovationTemplates, N: int, which: str) -> np.ndarray:
+    """``sum_j H_j T_j`` in the record (``which="record"``) or the innovations."""
+    src = tpl.record if which == "record" else tpl.innov
+    L = tpl.length
+    first = next(iter(src.values()))
+    out = np.zeros((N, first.shape[3 - 1]))
+    for (rail, n, ph), h in zip(joints, heights):
+        lo, hi = max(n, 0), min(n + L, N)
+        if hi > lo:
+            out[lo:hi] += h * src[rail][ph][lo - n:hi - n]
+    return out
+
+
+def _inverse_diagonal(A, block: int = 256) -> np.ndarray:
+    """The diagonal of ``A^-1`` for a sparse symmetric ``A`` (blocks of unit columns)."""
+    n = A.shape[0]
+    lu = scipy.sparse.linalg.splu(scipy.sparse.csc_matrix(A))
+    out = np.empty(n)
+    for lo in range(0, n, block):
+        hi = min(lo + block, n)
+        E = np.zeros((n, hi - lo))
+        E[np.arange(lo, hi), np.arange(hi - lo)] = 1.0
+        out[lo:hi] = lu.solve(E)[np.arange(lo, hi), np.arange(hi - lo)]
+    return out
+
+
+def _solve(A, b) -> np.ndarray:
+    return np.atleast_1d(scipy.sparse.linalg.splu(scipy.sparse.csc_matrix(A)).solve(b))
+
+
+def fit_joints(e: np.ndarray, tpl: InnovationTemplates, *, threshold: float = 8.0, min_separation: int = 1,
+               passes: int = 3, min_height: float = 1e-6) -> tuple[list, np.ndarray, np.ndarray, np.ndarray]:
+    """Detect and fit the joints in the innovations (module docstring).
+
+    Parameters
+    ----------
+    e : ndarray, shape (N, n_y)
+        Innovations of the predictor on the record.
+    tpl : InnovationTemplates
+    threshold : float
+        Detection and significance threshold, in standard deviations.
+    min_separation : int
+        Fewest samples between two joints of one rail.
+    passes : int
+        Rounds of detection on the innovations less the fitted steps.
+    min_height : float, [m]
+        Smaller fitted steps are dropped.
+
+    Returns
+    -------
+    joints : list of (rail, start, phase)
+        ``start``: the template's first sample; the front magnet meets the step ``tpl.pre +
+        phase / n_phase`` samples later.
+    heights, stds : ndarray, shape (n_joints,), [m]
+    explained : ndarray, shape (N, n_y)
+        ``sum_j H_j T_j`` in the record's channels.
+    """
+    N = e.shape[0]
+    n_phase = next(iter(tpl.record.values())).shape[0]
+    a0 = {r: float(np.sum(tpl.weighted[r][0] * tpl.innov[r][0])) for r in tpl.record}
+    joints: list = []
+    heights = np.zeros(0)
+    stds = np.zeros(0)
+    for _ in range(passes):
+        resid = e - _explained(joints, heights, tpl, N, "innov")
+        new = []
+        for rail in tpl.record:
+            z = _matched(resid, tpl.weighted[rail][0], a0[rail]) * np.sqrt(a0[rail])
+            for n in _peaks(z, threshold, min_separation):
+                if any(r == rail and abs(m - n) < min_separation for r, m, _ in joints):
+                    continue
+                new.append((rail, int(n), 0))
+        if not new:
+            break
+        joints = joints + new
+        for sweep in range(3):
+            A, b = _normal(joints, tpl, e)
+            heights = _solve(A, b)
+            if sweep == 2:
+                break
+            explained = _explained(joints, heights, tpl, N, "innov")
+            refined = []
+            for (rail, n, ph), h in zip(joints, heights):
+                lo, hi = max(n - 1, 0), min(n + 1 + tpl.length, N)
+                local = e[lo:hi] - explained[lo:hi]
+                local[max(n, 0) - lo:min(n + tpl.length, N) - lo] += h * tpl.innov[rail][ph][max(n, 0) - n:min(n + tpl.length, N) - n]
+                best, best_key = -np.inf, (n, ph)
+                for dn in (-1, 0, 1):
+                    for q in range(n_phase):
+                        m = n + dn
+                        s0, s1 = max(m, lo), min(m + tpl.length, hi)
+                        if s1 <= s0:
+                            continue
+                        w = tpl.weighted[rail][q][s0 - m:s1 - m]
+                        f = tpl.innov[rail][q][s0 - m:s1 - m]
+                        c = np.sum(w * local[s0 - lo:s1 - lo])
+                        aa = np.sum(w * f)
+                        if aa > 0 and c * c / aa > best:
+                            best, best_key = c * c / aa, (m, q)
+                refined.append((rail, *best_key))
+            joints = refined
+        A, b = _normal(joints, tpl, e)
+        stds = np.sqrt(np.maximum(_inverse_diagonal(A), 0.0))
+        keep = (np.abs(heights) > threshold * stds) & (np.abs(heights) >= min_height)
+        joints = [j for j, k in zip(joints, keep) if k]
+        heights, stds = heights[keep], stds[keep]
+        if joints:
+            A, b = _normal(joints, tpl, e)
+            heights = _solve(A, b)
+    explained = _explained(joints, heights, tpl, N, "record")
+    return joints, heights, stds, explained

@@ -1,0 +1,210 @@
+"""The state-space model of the full-band smoother: the closed loop augmented with the rails.
+
+The closed loop of :func:`maglevsim.loop.closed_loop` (34 states, inputs the four corners'
+irregularities ``h_k``; docs/model.md) is driven by, and its record corrupted by, stochastic
+processes, each a few states (continuous time; ``w`` white, two-sided intensity ``q``)::
+
+    rail under corner k       r_k'' = -(a + b) r_k' - a b r_k + w_r     h_k = r_k
+    body disturbance          d_j'  = -d_j / tau_d + w_d                M q'' = W^T f + M d
+    accelerometer bias        b_k'  = -b_k / tau_b + w_b                a_k (measured) = (W q'')_k + b_k
+
+The rail process has exactly the German spectrum of :mod:`maglevsim.spectra` (a product of two
+first-order poles): at speed ``v`` the space spectrum ``S(Omega) = A_v Omega_c^2 / ((Omega^2 +
+Omega_r^2)(Omega^2 + Omega_c^2))`` (one-sided in ``Omega`` [rad/m]) is, in time, that of ``w_r /
+((s + a)(s + b))`` with ``a = v Omega_r``, ``b = v Omega_c`` and ``q_r = pi A_v Omega_c^2 v^3``.
+``scale`` multiplies ``A_v`` (a prior on the rail's level, not a claim about it). The body
+disturbance ``d`` [m/s^2, rad/s^2] takes up what the force model ``f = K_z g + K_i i`` does not
+explain (the nonlinear magnet, a wrong mass, the digital controller's hold): with a large
+``sigma_d`` the body's motion comes from the accelerometers (the inertial principle); with a small
+one the magnet forces from gaps and currents add to them. ``b`` is the accelerometers' bias and
+drift. The rear corners are driven independently of the front ones: the smoother estimates the
+four corner inputs and the estimator fuses each rail's front and rear estimates afterwards in the
+track coordinate (:mod:`.smoother`).
+
+The loop's states are taken to their input-normal balanced realization (with the irregularity
+inputs at 1 mm, the disturbance at ``sigma_d`` and the channels over their noise), which keeps the
+Riccati equation well conditioned at any noise level. The model is sampled exactly at the record's step (``expm`` of the augmented matrix; the process
+noise by Van Loan's method) and every added state is scaled to unit stationary variance (a diagonal
+similarity; the Riccati equation then works on numbers of order one).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg
+
+from ..blocks.body import kinematics
+from ..errors import InputError
+from ..loop import closed_loop
+from ..parameters import Parameters
+
+__all__ = ["SmootherModel", "smoother_model", "RAIL_SPECTRUM"]
+
+#: German low-disturbance spectrum constants (:mod:`maglevsim.spectra`): A_v [m^2 rad/m], Omega_c, Omega_r [rad/m].
+RAIL_SPECTRUM = (4.032e-7, 0.8246, 0.0206)
+
+
+@dataclass(frozen=True, eq=False)
+class SmootherModel:
+    """A sampled linear Gauss-Markov model ``x+ = F x + w``, ``y = H x + v``, states scaled.
+
+    Parameters
+    ----------
+    F : ndarray, shape (n, n)
+        Transition over one record step.
+    Q : ndarray, shape (n, n)
+        Covariance of ``w``.
+    H : ndarray, shape (n_y, n)
+        Channels from the state.
+    R : ndarray, shape (n_y,)
+        Variances of the channels' white noise [channel unit^2].
+    channels : tuple of str
+        The rows of ``H``.
+    rail_rows : ndarray of int, shape (4,)
+        The states of ``r_1 .. r_4``.
+    rail_unit : ndarray, shape (4,), [m]
+        ``r_k = rail_unit[k] * x[rail_rows[k]]``.
+    dt : float, [s]
+    speed : float, [m/s]
+    """
+
+    F: np.ndarray
+    Q: np.ndarray
+    H: np.ndarray
+    R: np.ndarray
+    channels: tuple[str, ...]
+    rail_rows: np.ndarray
+    rail_unit: np.ndarray
+    dt: float
+    speed: float
+
+    @property
+    def n(self) -> int:
+        """Number of states."""
+        return self.F.shape[0]
+
+
+def _van_loan(A: np.ndarray, G: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """``F = expm(A dt)``, ``Q = int_0^dt expm(A s) G G^T expm(A^T s) ds`` (Van Loan, 1978)."""
+    n = A.shape[0]
+    M = np.zeros((2 * n, 2 * n))
+    M[:n, :n] = -A
+    M[:n, n:] = G @ G.T
+    M[n:, n:] = A.T
+    E = scipy.linalg.expm(M * dt)
+    F = E[n:, n:].T
+    Q = F @ E[:n, n:]
+    w, V = np.linalg.eigh(0.5 * (Q + Q.T))
+    return F, (V * np.maximum(w, 0.0)) @ V.T          # positive semi-definite (rounding leaves -1e-10)
+
+
+def _input_normal(A: np.ndarray, B: np.ndarray, C: np.ndarray) -> np.ndarray:
+    """The similarity ``x = T x_b`` to the input-normal balanced realization (controllability Gramian
+    ``I``, observability Gramian ``Sigma^2``; square-root method): every state of the loop then
+    carries a comparable share of the signals, whatever its physical scale."""
+    def factor(W):
+        w, V = np.linalg.eigh(0.5 * (W + W.T))
+        return V * np.sqrt(np.maximum(w, 1e-300 * max(w.max(), 1.0)))
+
+    Lc = factor(scipy.linalg.solve_continuous_lyapunov(A, -B @ B.T))
+    Lo = factor(scipy.linalg.solve_continuous_lyapunov(A.T, -C.T @ C))
+    U, sv, Vt = np.linalg.svd(Lo.T @ Lc)
+    return Lc @ Vt.T
+
+
+def smoother_model(p: Parameters, channels, speed: float, dt: float, noise: np.ndarray, *,
+                   rail_scale: float = 1.0, sigma_d: float = 0.3, tau_d: float = 0.02,
+                   drift: float = 1e-3, tau_b: float = 1000.0, extra_delay: float = 0.0) -> SmootherModel:
+    """The augmented model (module docstring), sampled at ``dt``.
+
+    Parameters
+    ----------
+    p : Parameters
+        The vehicle (its linearization at the operating point).
+    channels : sequence of str
+        Record channels, each ``g1..g4`` [m], ``i1..i4`` [A] or ``a1..a4`` [m/s^2].
+    speed : float, [m/s]
+    dt : float, [s]
+        The record's step.
+    noise : ndarray, shape (n_y,)
+        White noise RMS of each channel, in its unit.
+    rail_scale : float
+        Factor on the rail spectrum's level ``A_v``.
+    sigma_d : float, [m/s^2]
+        Stationary RMS of the body disturbance (heave; roll and pitch: over the half track and
+        half length).
+    tau_d : float, [s]
+        Its correlation time.
+    drift : float, [m/s^2/sqrt(s)]
+        Random-walk intensity of an accelerometer's bias (its constant part: the channel's mean
+        is removed before).
+    tau_b : float, [s]
+        The bias's correlation time (long: a random walk over a record).
+    extra_delay : float, [s]
+        Added to the sensor's delay ``tau_s`` (a digital controller's hold: half its period).
+
+    Returns
+    -------
+    SmootherModel
+    """
+    if not speed > 0:
+        raise InputError(f"speed: expected > 0 m/s, got {speed!r}")
+    pl = p.replace(tau_s=p.tau_s + extra_delay) if extra_delay else p
+    loop = closed_loop(pl)
+    rows = loop.output_index(channels)
+    C, D = loop.C[rows], loop.D[rows]
+    nl = loop.n_states
+    W = kinematics(p)
+    vel = [loop.states.index(s) for s in ("z_dot", "phi_dot", "theta_dot")]
+    A_v, Om_c, Om_r = RAIL_SPECTRUM
+    a, b = speed * Om_r, speed * Om_c
+    q_r = math.pi * A_v * rail_scale * Om_c ** 2 * speed ** 3
+    arm = np.array([1.0, 2.0 / p.w_v, 2.0 / p.l_v])           # roll, pitch: a corner's acceleration / arm
+    Bd = np.zeros((nl, 3))
+    for j in range(3):
+        Bd[vel[j], j] = 1.0 / loop.state_scale[vel[j]]
+    T = _input_normal(loop.A, np.hstack([loop.B * 1e-3, Bd * sigma_d * arm]), C / np.asarray(noise)[:, None])
+    Ti = np.linalg.inv(T)
+    AL, BL, BdL, C = Ti @ loop.A @ T, Ti @ loop.B, Ti @ Bd, C @ T
+    n = nl + 8 + 3 + 4
+    ir, idd, ib = nl, nl + 8, nl + 11
+    A = np.zeros((n, n))
+    G = np.zeros((n, 4 + 3 + 4))
+    A[:nl, :nl] = AL
+    for k in range(4):
+        r, rd = ir + 2 * k, ir + 2 * k + 1
+        A[:nl, r] = BL[:, k]
+        A[r, rd] = 1.0
+        A[rd, r], A[rd, rd] = -a * b, -(a + b)
+        G[rd, k] = math.sqrt(q_r)
+    for j in range(3):
+        A[:nl, idd + j] = BdL[:, j]
+        A[idd + j, idd + j] = -1.0 / tau_d
+        G[idd + j, 4 + j] = sigma_d * arm[j] * math.sqrt(2.0 / tau_d)
+    for k in range(4):
+        A[ib + k, ib + k] = -1.0 / tau_b
+        G[ib + k, 7 + k] = drift
+    H = np.zeros((len(channels), n))
+    H[:, :nl] = C
+    for k in range(4):
+        H[:, ir + 2 * k] = D[:, k]
+    for row, name in enumerate(channels):
+        if name[0] == "a":
+            k = int(name[1]) - 1
+            H[row, idd:idd + 3] = W[k]
+            H[row, ib + k] = 1.0
+    # unit stationary variance of every added state: x = S x_s (the loop's own are balanced already;
+    # some of them, the delay's, hold almost nothing)
+    P = scipy.linalg.solve_continuous_lyapunov(A, -G @ G.T)
+    s = np.ones(n)
+    s[nl:] = np.sqrt(np.diag(P)[nl:])
+    A_s = A / s[:, None] * s[None, :]
+    G_s = G / s[:, None]
+    H_s = H * s[None, :]
+    F, Q = _van_loan(A_s, G_s, dt)
+    rail_rows = np.array([ir + 2 * k for k in range(4)])
+    R = np.asarray(noise, dtype=float) ** 2
+    return SmootherModel(F, Q, H_s, R, tuple(channels), rail_rows, s[rail_rows], float(dt), float(speed))
