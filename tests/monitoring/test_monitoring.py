@@ -139,7 +139,8 @@ def test_estimate_and_score_commands(tmp_path):
     truth = tmp_path / "truth"
     truth.mkdir()
     pd.DataFrame(TRUTH, columns=["rail", "x", "height"]).to_csv(truth / "joints.csv", index=False)
-    assert main(["estimate", str(tmp_path / "rec.csv"), "--out", str(tmp_path / "est"), "--speed", "20 m/s"]) == 0
+    assert main(["estimate", str(tmp_path / "rec.csv"), "--out", str(tmp_path / "est"), "--speed", "20 m/s",
+                 "--method", "template"]) == 0          # the matched-filter method on its own model
     joints = pd.read_csv(tmp_path / "est" / "joints.csv")
     assert list(joints.columns) == ["rail", "x", "height", "height_std"] and len(joints) == len(TRUTH)
     assert main(["score", str(tmp_path / "est"), "--truth", str(truth)]) == 0
