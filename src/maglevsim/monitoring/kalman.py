@@ -127,6 +127,9 @@ def steady_gains(F: np.ndarray, H: np.ndarray, Q: np.ndarray, R: np.ndarray) -> 
     K = np.linalg.solve(S, H @ P).T
     Phi = F @ (np.eye(F.shape[0]) - K @ H)
     HS = np.linalg.solve(S, H).T
+    if np.max(np.abs(np.linalg.eigvals(Phi))) >= 1.0:
+        raise np.linalg.LinAlgError("the steady-state predictor is not stable: the Riccati solution is inaccurate "
+                                    "(noise levels too small for the model's precision?)")
     return SteadyGains(P, K, S, Phi, F @ K, HS)
 
 

@@ -45,7 +45,11 @@ from .score import band_gain
 from .smoother_joints import fit_joints, innovation_templates
 from .smoother_model import smoother_model
 
-__all__ = ["estimate_smoother", "estimate_with_calibration", "lag_speed_scale", "noise_levels", "error_spectrum", "band_std"]
+#: The least white noise the model assumes per channel kind (its own precision: a noise-free record
+#: is read as one with this noise; below it the Riccati equation loses its accuracy).
+NOISE_FLOOR = {"g": 1e-7, "i": 1e-3, "a": 1e-3}
+
+__all__ = ["NOISE_FLOOR", "estimate_smoother", "estimate_with_calibration", "lag_speed_scale", "noise_levels", "error_spectrum", "band_std"]
 
 
 def noise_levels(Y: np.ndarray) -> np.ndarray:
@@ -86,21 +90,25 @@ def error_spectrum(model, gains, freqs: np.ndarray, lag: float) -> np.ndarray:
     n = F.shape[0]
     w, V = np.linalg.eigh(model.Q)
     Lq = V * np.sqrt(np.maximum(w, 0.0))
-    R = np.diag(model.R)
     E = np.zeros((4, n))
     E[np.arange(4), model.rail_rows] = model.rail_unit
-    out = np.empty((freqs.size, 2))
-    for i, f in enumerate(freqs):
-        z = np.exp(2j * math.pi * f * model.dt)
-        T = np.linalg.solve(z * np.eye(n) - F, Lq)
-        Sxx = T @ T.conj().T
-        Syy = H @ Sxx @ H.T + R
-        Sry = E @ Sxx @ H.T
-        Se = E @ Sxx @ E.T - Sry @ np.linalg.solve(Syy, Sry.conj().T)
-        u = np.array([0.5, 0.5 * np.exp(2j * math.pi * f * lag)])
-        for r, (front, rear) in enumerate(RAIL_CORNERS.values()):
-            blk = Se[np.ix_([front - 1, rear - 1], [front - 1, rear - 1])]
-            out[i, r] = 2.0 * model.dt * float(np.real(u.conj() @ blk @ u))
+    # (z I - F)^-1 = X diag(1 / (z - lam)) X^-1, all frequencies at once
+    lam, X = np.linalg.eig(F)
+    XiL = np.linalg.solve(X, Lq)
+    EX, HX = E @ X, H @ X
+    z = np.exp(2j * math.pi * np.asarray(freqs, dtype=float) * model.dt)
+    d = 1.0 / (z[:, None] - lam[None, :])                                   # (n_f, n)
+    TE = np.einsum("rn,fn,nm->frm", EX, d, XiL)                            # rails from the noise
+    TH = np.einsum("yn,fn,nm->fym", HX, d, XiL)                            # channels from the noise
+    Syy = TH @ np.conj(np.swapaxes(TH, 1, 2)) + np.diag(model.R)[None]
+    Sry = TE @ np.conj(np.swapaxes(TH, 1, 2))
+    Srr = TE @ np.conj(np.swapaxes(TE, 1, 2))
+    Se = Srr - Sry @ np.linalg.solve(Syy, np.conj(np.swapaxes(Sry, 1, 2)))
+    out = np.empty((z.size, 2))
+    u = np.stack([np.full(z.size, 0.5), 0.5 * np.exp(2j * math.pi * freqs * lag)], axis=1)   # (n_f, 2)
+    for r, (front, rear) in enumerate(RAIL_CORNERS.values()):
+        blk = Se[:, [front - 1, rear - 1]][:, :, [front - 1, rear - 1]]
+        out[:, r] = 2.0 * model.dt * np.real(np.einsum("fi,fij,fj->f", np.conj(u), blk, u))
     return out
 
 
@@ -203,7 +211,7 @@ def estimate_smoother(record: Record, params: Parameters | None = None, *, calib
         The rate of a digital controller: its hold's half period is added to the loop's delay.
     noise : dict, optional
         White-noise RMS per channel group, SI: ``gap`` [m], ``current`` [A], ``acceleration``
-        [m/s^2]; default from the record (:func:`noise_levels`).
+        [m/s^2]; default from the record (:func:`noise_levels`); at least :data:`NOISE_FLOOR`.
     threshold : float
         Joint detection and significance threshold, in standard deviations of the height.
     min_height : float, [m]
@@ -271,6 +279,7 @@ def estimate_smoother(record: Record, params: Parameters | None = None, *, calib
         group = {"g": "gap", "i": "current", "a": "acceleration"}
         sig = np.array([float(noise[group[c[0]]]) for c in chans])
         sig = np.maximum(sig, noise_levels(Y) * 1e-3)
+    sig = np.maximum(sig, [NOISE_FLOOR[c[0]] for c in chans])
     extra = 0.5 / controller_rate if controller_rate else 0.0
     model = smoother_model(p, chans, v, dt, sig, rail_scale=rail_scale, sigma_d=sigma_d, tau_d=tau_d,
                            drift=drift, extra_delay=extra)

@@ -1,0 +1,259 @@
+"""The full-band smoother (method ``model``) against independent references: a textbook
+time-varying Kalman filter and RTS smoother, scipy's Riccati solver, the closed form of a random
+walk in white noise, the empirical error over seeds, the time-domain covariance against the
+frequency-domain error spectrum, and a noise-free record of the linear model."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pandas as pd
+import pytest
+import scipy.linalg
+
+from maglevsim.cli import main
+from maglevsim.errors import RecordError
+from maglevsim.monitoring import METHODS, estimate_smoother
+from maglevsim.monitoring.kalman import dare, predict, smooth_rows, smoothed_covariance, steady_gains
+from maglevsim.monitoring.score import score_bands
+from maglevsim.monitoring.smoother import error_spectrum, estimate_with_calibration, lag_speed_scale
+from maglevsim.monitoring.smoother_model import smoother_model
+from maglevsim.parameters import Parameters
+from maglevsim.records import Record
+
+
+def small_system():
+    """A damped oscillator and a slow state, two channels: values chosen so each term shows."""
+    F = np.array([[0.95, 0.2, 0.0], [-0.3, 0.9, 0.05], [0.0, 0.0, 0.99]])
+    H = np.array([[1.0, 0.0, 0.5], [0.0, 2.0, 0.0]])
+    Q = np.diag([0.02, 0.03, 0.005])
+    R = np.array([0.3, 0.7])
+    return F, H, Q, R
+
+
+def simulate(F, H, Q, R, N, rng):
+    n = F.shape[0]
+    x = np.zeros((N, n))
+    Lq = np.linalg.cholesky(Q)
+    state = rng.normal(size=n) * 0.0
+    for k in range(N):
+        x[k] = state
+        state = F @ state + Lq @ rng.normal(size=n)
+    y = x @ H.T + rng.normal(size=(N, H.shape[0])) * np.sqrt(R)
+    return x, y
+
+
+def textbook_rts(F, H, Q, R, y, P0):
+    """Time-varying Kalman filter and Rauch-Tung-Striebel smoother, as in the textbooks."""
+    N, n = y.shape[0], F.shape[0]
+    Rm = np.diag(R)
+    xp, Pp, xf, Pf = np.zeros((N, n)), np.zeros((N, n, n)), np.zeros((N, n)), np.zeros((N, n, n))
+    x, P = np.zeros(n), P0.copy()
+    for k in range(N):
+        xp[k], Pp[k] = x, P
+        S = H @ P @ H.T + Rm
+        K = P @ H.T @ np.linalg.inv(S)
+        xf[k] = x + K @ (y[k] - H @ x)
+        Pf[k] = (np.eye(n) - K @ H) @ P
+        x, P = F @ xf[k], F @ Pf[k] @ F.T + Q
+    xs = xf.copy()
+    for k in range(N - 2, -1, -1):
+        J = Pf[k] @ F.T @ np.linalg.inv(Pp[k + 1])
+        xs[k] = xf[k] + J @ (xs[k + 1] - xp[k + 1])
+    return xs
+
+
+def test_dare_matches_scipy():
+    F, H, Q, R = small_system()
+    P = dare(F, H, Q, np.diag(R))
+    ref = scipy.linalg.solve_discrete_are(F.T, H.T, Q, np.diag(R))
+    assert np.allclose(P, ref, rtol=1e-10, atol=1e-12)
+
+
+def test_steady_state_smoother_equals_textbook_rts_after_the_transient():
+    F, H, Q, R = small_system()
+    rng = np.random.default_rng(7)
+    _, y = simulate(F, H, Q, R, 1200, rng)
+    gains = steady_gains(F, H, Q, R)
+    rows = [0, 1, 2]
+    e, xr = predict(gains, H, y, rows)
+    xs = smooth_rows(gains, e, xr, rows)
+    ref = textbook_rts(F, H, Q, R, y, P0=scipy.linalg.solve_discrete_lyapunov(F, Q))
+    mid = slice(700, 900)                  # both transients (start: the filter's, end: the smoother's) have died
+    assert np.max(np.abs(xs[mid] - ref[mid])) < 1e-9 * np.max(np.abs(ref))
+    assert np.max(np.abs(xs[:5] - ref[:5])) > 1e-6           # and the transient is really there
+
+
+def test_random_walk_in_white_noise_closed_form():
+    """x+ = x + w (q), y = x + v (r): P = (q + sqrt(q^2 + 4 q r)) / 2, and the smoothed variance."""
+    for q, r in ((1e-4, 1.0), (0.3, 0.2), (2.0, 5.0)):
+        F, H, Q = np.eye(1), np.eye(1), np.array([[q]])
+        g = steady_gains(F, H, Q, np.array([r]))
+        P = (q + math.sqrt(q * q + 4 * q * r)) / 2
+        assert g.P[0, 0] == pytest.approx(P, rel=1e-10)
+        Pf = P * r / (P + r)
+        J = Pf / P
+        Ps = (Pf - J * J * P) / (1 - J * J)            # stationary Ps = Pf + J (Ps - P) J
+        assert smoothed_covariance(g, H)[0, 0] == pytest.approx(Ps, rel=1e-8)
+    # error bars scale as theory says: for q << r, Ps -> sqrt(q r) / 2, so its deviation as r^(1/4)
+    s = [math.sqrt(smoothed_covariance(steady_gains(np.eye(1), np.eye(1), np.array([[1e-8]]), np.array([r])),
+                                       np.eye(1))[0, 0]) for r in (1.0, 16.0)]
+    assert s[1] / s[0] == pytest.approx(2.0, rel=1e-3)
+
+
+def test_smoothed_std_covers_the_empirical_error_over_seeds():
+    F, H, Q, R = small_system()
+    gains = steady_gains(F, H, Q, R)
+    Ps = smoothed_covariance(gains, H)
+    errs = []
+    for seed in range(40):
+        x, y = simulate(F, H, Q, R, 500, np.random.default_rng(100 + seed))
+        e, xr = predict(gains, H, y, [0, 1, 2])
+        xs = smooth_rows(gains, e, xr, [0, 1, 2])
+        errs.append(xs[150:350] - x[150:350])
+    errs = np.concatenate(errs)
+    emp = errs.var(axis=0)
+    assert np.allclose(emp, np.diag(Ps), rtol=0.12)          # 40 x 200 correlated samples: ~5 % scatter
+    z = errs / np.sqrt(np.diag(Ps))
+    inside = np.mean(np.abs(z) < 1.96)
+    assert 0.93 < inside < 0.97
+
+
+def test_error_spectrum_integrates_to_the_smoothed_covariance():
+    """Frequency domain (the Wiener smoother's error spectrum) against the time domain (Lyapunov)."""
+    p = Parameters.paper()
+    chans = ("g1", "g2", "g3", "g4", "a1", "a2", "a3", "a4")
+    noise = np.array([2e-6] * 4 + [0.02] * 4)
+    model = smoother_model(p, chans, 20.0, 5e-4, noise)
+    gains = steady_gains(model.F, model.H, model.Q, model.R)
+    Ps = smoothed_covariance(gains, model.H)
+    freqs = np.concatenate([np.geomspace(1e-6, 1e-2, 400), np.geomspace(1e-2, 999.999, 3000)[1:]])
+    dens = error_spectrum(model, gains, freqs, lag=0.0)
+    var = np.trapezoid(dens, freqs, axis=0)
+    rr, u = model.rail_rows, model.rail_unit
+    for r, (f, b) in enumerate(((0, 1), (2, 3))):
+        ref = 0.25 * (u[f] ** 2 * Ps[rr[f], rr[f]] + u[b] ** 2 * Ps[rr[b], rr[b]]
+                      + 2 * u[f] * u[b] * Ps[rr[f], rr[b]])
+        assert var[r] == pytest.approx(ref, rel=0.02)
+
+
+def test_lag_recovers_a_tachometer_scale_error():
+    rng = np.random.default_rng(3)
+    dt, v_true, l_v = 5e-4, 20.0, 0.5
+    N = 8000
+    spec = np.fft.rfft(rng.normal(size=N))
+    f = np.fft.rfftfreq(N, dt)
+    spec[f > 400] = 0.0
+    front = np.fft.irfft(spec, N)
+    rear = np.fft.irfft(spec * np.exp(-2j * np.pi * f * l_v / v_true), N)   # a fractional delay
+    t = np.arange(N) * dt
+    rec = Record(t, {"g1": front, "g2": rear}, np.full(N, v_true / 1.01), 0.0, "synthetic")
+    scale, lag = lag_speed_scale(rec, l_v)
+    assert lag == pytest.approx(l_v / v_true, rel=2e-3)
+    assert scale == pytest.approx(1.01, rel=2e-3)
+
+
+@pytest.fixture(scope="module")
+def linear_record():
+    """A noise-free record of the linear model, Table 1, simulated at 20 kHz and point-sampled at 2 kHz
+    (a band-limited rail in D1 and a joint on each rail)."""
+    from maglevsim.loop import closed_loop
+    from maglevsim.inputs import cosine_step
+    from maglevsim.simulation import simulate as run
+
+    p = Parameters.paper()
+    v, fine = 20.0, 20000.0
+    t = np.arange(int(6.0 * fine)) / fine
+    x = v * t
+    waves = [(8.0, 2e-4, 0.3), (13.0, 1.5e-4, 1.1), (5.0, 1e-4, 2.0)]
+
+    def rail(s, shift):
+        return sum(a * np.sin(2 * np.pi * s / L + ph + shift) for L, a, ph in waves)
+
+    h = np.zeros((t.size, 4))
+    for k, (shift, lag, joint, height) in enumerate(((0.0, 0.0, 40.0, 5e-4), (0.0, p.l_v, 40.0, 5e-4),
+                                                      (0.7, 0.0, 70.0, -3e-4), (0.7, p.l_v, 70.0, -3e-4))):
+        s = x - lag
+        h[:, k] = rail(s, shift) + cosine_step(s - joint, height, 0.02)
+    chans = ("g1", "g2", "g3", "g4", "i1", "i2", "i3", "i4", "a1", "a2", "a3", "a4")
+    res = run(closed_loop(p), t, h, outputs=chans)
+    take = slice(0, None, 10)
+    rec = Record(t[take], {c: res.y[take, j] for j, c in enumerate(chans)}, v, 0.0, "linear")
+    prof = np.column_stack([rail(x, 0.0) + cosine_step(x - 40.0, 5e-4, 0.02),
+                            rail(x, 0.7) + cosine_step(x - 70.0, -3e-4, 0.02)])
+    return rec, x, prof
+
+
+def test_noise_free_linear_record_recovers_joints_and_profile(linear_record):
+    rec, x, prof = linear_record
+    est = estimate_smoother(rec, anti_aliasing=False, speed_from_lag=False)
+    assert est.method == "model"
+    got = sorted((j.rail, round(j.x, 1)) for j in est.joints)
+    assert got == [("left", 40.0), ("right", 70.0)]
+    for j, h in zip(sorted(est.joints, key=lambda j: j.rail), (5e-4, -3e-4)):
+        assert j.height == pytest.approx(h, rel=0.01)
+        assert abs(j.x - (40.0 if j.rail == "left" else 70.0)) < 0.005
+    d1 = {b.rail: b for b in score_bands(est.x, est.profile, x, prof) if b.band == "D1"}
+    for rail in ("left", "right"):
+        assert d1[rail].relative < 0.03              # the D1 content (150 to 250 um) to within 3 %
+    assert est.profile_std.shape == est.profile.shape and np.all(est.profile_std > 0)
+    lo, hi = est.band
+    assert lo == pytest.approx(2.5 * 20.0 * rec.dt) and hi > 3.0
+
+
+def test_error_bars_grow_with_the_noise(linear_record):
+    rec, _, _ = linear_record
+    told = [estimate_smoother(rec, noise={"gap": k * 2e-6, "current": k * 0.02, "acceleration": k * 0.02},
+                              anti_aliasing=False, speed_from_lag=False).info["band_std_m"]["D1"][0]
+            for k in (1.0, 4.0)]
+    # the D1 error is the accelerometer's (double integration, ESTIMATION.md): linear in its noise,
+    # less where the gaps and the force model take some of it up
+    assert 2.0 < told[1] / told[0] <= 4.0 + 1e-9
+
+
+def test_methods_registered():
+    assert set(METHODS) >= {"model", "template", "double-integration"}
+    assert METHODS["model"] is estimate_smoother
+
+
+def test_calibrate_on_without_the_module_is_refused(linear_record, tmp_path):
+    import importlib.util
+
+    rec, _, _ = linear_record
+    if importlib.util.find_spec("maglevsim.monitoring.calibrate") is not None:
+        pytest.skip("this maglevsim has the calibration module")    # then --calibrate on runs it
+    with pytest.raises(RecordError, match="--calibrate on"):
+        estimate_with_calibration(rec, calibrate="on")
+    df = pd.DataFrame({"t": rec.t, **rec.channels})
+    df.to_csv(tmp_path / "rec.csv", index=False)
+    assert main(["estimate", str(tmp_path / "rec.csv"), "--out", str(tmp_path / "e"), "--speed", "20 m/s",
+                 "--calibrate", "on"]) == 2
+    assert main(["estimate", str(tmp_path / "rec.csv"), "--out", str(tmp_path / "e"), "--speed", "20 m/s",
+                 "--calibrate", "off"]) == 0
+    prof = pd.read_csv(tmp_path / "e" / "profile.csv")
+    assert list(prof.columns) == ["x", "left", "right", "left_std", "right_std"]
+    meta = json.loads((tmp_path / "e" / "estimate.json").read_text())
+    assert meta["method"] == "model" and len(meta["band_m"]) == 2 and "band_std_m" in meta
+
+
+class FakeCalibration:
+    """The agreed duck-typed interface of maglevsim.monitoring.calibrate's Calibration."""
+
+    def __init__(self, params):
+        self.params = params
+        self.gains = {"g1": 1.0}
+        self.values = {"m": (params.m, 1.0, "kg")}
+        self.undetermined = (("I_xx", "no roll excitation"),)
+
+    def corrected(self, record):
+        return record
+
+
+def test_a_calibration_object_is_used(linear_record):
+    rec, _, _ = linear_record
+    est = estimate_smoother(rec, calibration=FakeCalibration(Parameters.paper()), anti_aliasing=False,
+                            speed_from_lag=False)
+    assert est.info["calibration"]["m"] == {"estimate": 150.0, "std": 1.0, "unit": "kg"}
+    assert est.info["undetermined"] == {"I_xx": "no roll excitation"}
