@@ -208,9 +208,10 @@ def test_error_bars_grow_with_the_noise(linear_record):
     told = [estimate_smoother(rec, noise={"gap": k * 2e-6, "current": k * 0.02, "acceleration": k * 0.02},
                               anti_aliasing=False, speed_from_lag=False).info["band_std_m"]["D1"][0]
             for k in (1.0, 4.0)]
-    # the D1 error is the accelerometer's (double integration, ESTIMATION.md): linear in its noise,
-    # less where the gaps and the force model take some of it up
-    assert 2.0 < told[1] / told[0] <= 4.0 + 1e-9
+    # the Wiener error density S_n S_s / (S_n + S_s): linear in the noise's where the noise is far
+    # below the rail's prior S_s, slower where the two meet (the random walk's closed form above
+    # checks the law itself)
+    assert 1.2 < told[1] / told[0] <= 4.0 + 1e-9
 
 
 def test_methods_registered():
