@@ -190,10 +190,10 @@ def _channels(record: Record) -> tuple[str, ...]:
 def estimate_smoother(record: Record, params: Parameters | None = None, *, calibration=None,
                       controller_rate: float | None = None, noise: dict | None = None,
                       threshold: float = 8.0, min_height: float = 1e-6, min_separation: float = 1.0,
-                      rail_scale: float = 1.0, sigma_d: float = 0.3, tau_d: float = 0.02,
+                      rail_scale: float = 1.0, sigma_d: float = 0.3, tau_d: float = 0.2,
                       drift: float = 1e-3, tolerance: float = 1e-4, anti_aliasing: bool = True,
                       oversample: int = 16, length: float = 0.02, trim: float = 0.25,
-                      passes: int = 3, joint_channels: str = "g", speed_from_lag: bool = True) -> Estimate:
+                      passes: int = 3, joint_channels: str = "g", speed_from_lag: bool = False) -> Estimate:
     """Joints and full-band rail profiles with error bars from an onboard record (module docstring).
 
     Parameters
