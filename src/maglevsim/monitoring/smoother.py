@@ -193,7 +193,8 @@ def estimate_smoother(record: Record, params: Parameters | None = None, *, calib
                       rail_scale: float = 1.0, sigma_d: float = 0.3, tau_d: float = 0.2,
                       drift: float = 1e-3, tolerance: float = 1e-4, anti_aliasing: bool = True,
                       oversample: int = 16, length: float = 0.02, trim: float = 0.25,
-                      passes: int = 3, joint_channels: str = "g", speed_from_lag: bool = False) -> Estimate:
+                      passes: int = 3, joint_channels: str = "g", speed_from_lag: bool = False,
+                      cross_talk: float = 0.05, cross_talk_distance: float = 3.0) -> Estimate:
     """Joints and full-band rail profiles with error bars from an onboard record (module docstring).
 
     Parameters
@@ -240,6 +241,10 @@ def estimate_smoother(record: Record, params: Parameters | None = None, *, calib
         Rounds of joint detection.
     joint_channels : str
         The channel kinds (``"g"``, ``"i"``, ``"a"``) the joints are found and fitted on.
+    cross_talk : float
+        A step smaller than this fraction of one on the other rail within ``cross_talk_distance``
+        is dropped (the other's response leaking through the body where the vehicle differs).
+    cross_talk_distance : float, [m]
     speed_from_lag : bool
         Correct the record's speed by the front-to-rear lag (:func:`lag_speed_scale`; a
         tachometer's scale error, within 5 %).
@@ -301,12 +306,16 @@ def estimate_smoother(record: Record, params: Parameters | None = None, *, calib
                                                  min_height=min_height)
     e2, xr = predict(gains, model.H, Y - explained, model.rail_rows)
     chi2 = float(np.mean(np.sum((e2 @ np.linalg.inv(gains.S)) * e2, axis=1)) / len(chans))
-    stds = stds * math.sqrt(max(1.0, chi2))
     x_front = record.x_front()
     joints = []
     for (rail, n, ph), h, s in zip(found, heights, stds):
         tau = t[0] + (n + tpl.pre + ph / oversample) * dt
         joints.append(StepEstimate(rail, float(np.interp(tau, t, x_front)), float(h), float(s), float(tau)))
+    # a step far smaller than one on the other rail nearby is that one's cross-talk through the body
+    # (its response mismatched where the vehicle is not the one told), not a joint
+    big = [(j.rail, j.x, abs(j.height)) for j in joints]
+    joints = [j for j in joints if not any(r != j.rail and abs(x - j.x) < cross_talk_distance
+                                           and abs(j.height) < cross_talk * h for r, x, h in big)]
     joints.sort(key=lambda j: (j.rail, j.x))
     # -- profile --------------------------------------------------------------------------------------
     corners = smooth_rows(gains, e2, xr, model.rail_rows) * model.rail_unit

@@ -16,7 +16,9 @@ price of one short template per joint.
    maxima of ``|Hhat| sqrt(a)`` above ``threshold``, at least ``min_separation`` apart.
 2. **Fit.** All heights at once from the (sparse: only neighbours overlap) normal equations; each
    joint's time refined on a grid of ``oversample`` phases per sample (the template at each
-   phase, the others held), then the heights solved again. Steps not significant are dropped.
+   phase, the others held), then the heights solved again. The deviations (the diagonal of the
+   normal matrix's inverse) are scaled by the reduced chi-square of the innovations left, where it
+   exceeds 1 (the model's misfit); steps not significant against them are dropped.
    Detection runs again on the innovations less the fitted steps (``passes``).
 """
 
@@ -51,17 +53,25 @@ class InnovationTemplates:
         ``innov S^-1``.
     pre : int
         Samples before the step in each template.
+    s_inv : ndarray, shape (n_y, n_y)
+        The inverse innovation covariance.
     """
 
     record: dict
     innov: dict
     weighted: dict
     pre: int
+    s_inv: np.ndarray
 
     @property
     def length(self) -> int:
-        """Samples in a template."""
+        """Samples in a template in the record."""
         return next(iter(self.record.values())).shape[1]
+
+    @property
+    def fit_length(self) -> int:
+        """Samples of a template in the innovations (the fit's window)."""
+        return next(iter(self.innov.values())).shape[1]
 
 
 def _antialias(values: np.ndarray, dtf: float, dt: float) -> np.ndarray:
@@ -74,7 +84,7 @@ def _antialias(values: np.ndarray, dtf: float, dt: float) -> np.ndarray:
 
 def innovation_templates(params, gains: SteadyGains, H: np.ndarray, channels, speed: float, dt: float, *,
                          oversample: int = 16, pre: float = 0.03, post: float = 0.3, length: float = 0.02,
-                         anti_aliasing: bool = True, full_channels=None) -> InnovationTemplates:
+                         anti_aliasing: bool = True, full_channels=None, fit_post: float = 0.06) -> InnovationTemplates:
     """The step templates of both rails, at ``oversample`` phases of a sample.
 
     Parameters
@@ -98,6 +108,11 @@ def innovation_templates(params, gains: SteadyGains, H: np.ndarray, channels, sp
         Pass the template through the logger's FIR (the record is from an anti-aliased logger).
     full_channels : tuple of str, optional
         The record's channels (``channels`` a subset): the templates in the record hold these.
+    fit_post : float, [s]
+        The fit's window after the front magnet meets the step: the early response, where the
+        record is the step seen by the gaps and the model's errors (the body's slower response
+        of a vehicle other than the one told) have not grown; a longer window lets a spurious
+        small step before a joint take up that error.
 
     Returns
     -------
@@ -119,9 +134,10 @@ def innovation_templates(params, gains: SteadyGains, H: np.ndarray, channels, sp
             s = (np.arange(L) - n_pre) * dt - ph * dt / oversample
             out[ph] = np.column_stack([np.interp(s, fine["s"], fine["v"][:, j], left=0.0) for j in range(len(full))])
         rec[rail] = out
-        inn[rail] = np.stack([predict(gains, H, out[ph][:, sub], [0])[0] for ph in range(oversample)])
+        n_fit = min(L, n_pre + int(np.ceil(fit_post / dt)) + 1)
+        inn[rail] = np.stack([predict(gains, H, out[ph][:, sub], [0])[0][:n_fit] for ph in range(oversample)])
         wt[rail] = inn[rail] @ Sinv
-    return InnovationTemplates(rec, inn, wt, n_pre)
+    return InnovationTemplates(rec, inn, wt, n_pre, Sinv)
 
 
 def _matched(e: np.ndarray, w: np.ndarray, a: float) -> np.ndarray:
@@ -139,7 +155,7 @@ def _peaks(z: np.ndarray, threshold: float, sep: int) -> np.ndarray:
 
 def _normal(joints, tpl: InnovationTemplates, e: np.ndarray):
     """Sparse normal equations ``A H = b`` of the joints (list of (rail, start, phase))."""
-    L = tpl.length
+    L = tpl.fit_length
     N = e.shape[0]
     order = sorted(range(len(joints)), key=lambda j: joints[j][1])
     rows, cols, vals = [], [], []
@@ -170,7 +186,7 @@ def _normal(joints, tpl: InnovationTemplates, e: np.ndarray):
 def _explained(joints, heights, tpl: InnovationTemplates, N: int, which: str) -> np.ndarray:
     """``sum_j H_j T_j`` in the record (``which="record"``) or the innovations."""
     src = tpl.record if which == "record" else tpl.innov
-    L = tpl.length
+    L = tpl.length if which == "record" else tpl.fit_length
     first = next(iter(src.values()))
     out = np.zeros((N, first.shape[3 - 1]))
     for (rail, n, ph), h in zip(joints, heights):
@@ -250,14 +266,14 @@ def fit_joints(e: np.ndarray, tpl: InnovationTemplates, *, threshold: float = 8.
             explained = _explained(joints, heights, tpl, N, "innov")
             refined = []
             for (rail, n, ph), h in zip(joints, heights):
-                lo, hi = max(n - 1, 0), min(n + 1 + tpl.length, N)
+                lo, hi = max(n - 1, 0), min(n + 1 + tpl.fit_length, N)
                 local = e[lo:hi] - explained[lo:hi]
-                local[max(n, 0) - lo:min(n + tpl.length, N) - lo] += h * tpl.innov[rail][ph][max(n, 0) - n:min(n + tpl.length, N) - n]
+                local[max(n, 0) - lo:min(n + tpl.fit_length, N) - lo] += h * tpl.innov[rail][ph][max(n, 0) - n:min(n + tpl.fit_length, N) - n]
                 best, best_key = -np.inf, (n, ph)
                 for dn in (-1, 0, 1):
                     for q in range(n_phase):
                         m = n + dn
-                        s0, s1 = max(m, lo), min(m + tpl.length, hi)
+                        s0, s1 = max(m, lo), min(m + tpl.fit_length, hi)
                         if s1 <= s0:
                             continue
                         w = tpl.weighted[rail][q][s0 - m:s1 - m]
@@ -270,6 +286,11 @@ def fit_joints(e: np.ndarray, tpl: InnovationTemplates, *, threshold: float = 8.
             joints = refined
         A, b = _normal(joints, tpl, e)
         stds = np.sqrt(np.maximum(_inverse_diagonal(A), 0.0))
+        # the model's misfit: the innovations left are wider than S says (a vehicle other than the
+        # one told, the nonlinear magnet): deviations scaled by their reduced chi-square where above 1
+        resid = e - _explained(joints, heights, tpl, N, "innov")
+        chi2 = float(np.mean(np.sum((resid @ tpl.s_inv) * resid, axis=1))) / e.shape[1]
+        stds = stds * np.sqrt(max(1.0, chi2))
         keep = (np.abs(heights) > threshold * stds) & (np.abs(heights) >= min_height)
         joints = [j for j, k in zip(joints, keep) if k]
         heights, stds = heights[keep], stds[keep]
