@@ -18,7 +18,8 @@ from maglevsim.errors import RecordError
 from maglevsim.monitoring import METHODS, estimate_smoother
 from maglevsim.monitoring.kalman import dare, predict, smooth_rows, smoothed_covariance, steady_gains
 from maglevsim.monitoring.score import score_bands
-from maglevsim.monitoring.smoother import error_spectrum, estimate_with_calibration, lag_speed_scale
+from maglevsim.monitoring.smoother import estimate_with_calibration
+from maglevsim.monitoring.smoother_errors import error_spectrum, lag_speed_scale
 from maglevsim.monitoring.smoother_model import smoother_model
 from maglevsim.parameters import Parameters
 from maglevsim.records import Record
