@@ -57,7 +57,8 @@ def cmd_estimate(args) -> int:
         from ..monitoring.smoother import estimate_with_calibration
 
         rate = positive("--controller-rate", "frequency", rate) if rate is not None else None
-        estimate = estimate_with_calibration(record, params, calibrate=calibrate, controller_rate=rate)
+        estimate = estimate_with_calibration(record, params, calibrate=calibrate,
+                                             options={"controller_rate": rate})
     else:
         if rate is not None:
             raise CliError("--controller-rate: only for --method model")

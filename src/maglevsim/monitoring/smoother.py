@@ -250,7 +250,7 @@ def estimate_smoother(record: Record, params: Parameters | None = None, *, calib
 
 
 def estimate_with_calibration(record: Record, params: Parameters | None = None, *, calibrate: bool | str | None = None,
-                              **options) -> Estimate:
+                              options: dict | None = None) -> Estimate:
     """:func:`estimate_smoother` after calibrating the vehicle from the same record.
 
     Parameters
@@ -262,8 +262,8 @@ def estimate_with_calibration(record: Record, params: Parameters | None = None, 
         Calibrate first with :func:`maglevsim.monitoring.calibrate.calibrate`: ``True``/``"on"``
         always (refused without that module), ``None`` where the module exists (a note otherwise),
         ``False``/``"off"`` never.
-    **options
-        Passed to :func:`estimate_smoother` (``controller_rate`` also to the calibration).
+    options : dict, optional
+        Keywords of :func:`estimate_smoother` (``controller_rate`` [Hz] also goes to the calibration).
 
     Returns
     -------
@@ -274,6 +274,7 @@ def estimate_with_calibration(record: Record, params: Parameters | None = None, 
     RecordError
         ``calibrate`` is asked and this installation has no calibration module.
     """
+    options = dict(options or {})
     calibration, notes = None, ()
     if calibrate in ("on", "off"):
         calibrate = calibrate == "on"
