@@ -270,18 +270,19 @@ def fit_joints(e: np.ndarray, tpl: InnovationTemplates, *, threshold: float = 8.
                 local = e[lo:hi] - explained[lo:hi]
                 local[max(n, 0) - lo:min(n + tpl.fit_length, N) - lo] += h * tpl.innov[rail][ph][max(n, 0) - n:min(n + tpl.fit_length, N) - n]
                 best, best_key = -np.inf, (n, ph)
-                for dn in (-1, 0, 1):
-                    for q in range(n_phase):
-                        m = n + dn
-                        s0, s1 = max(m, lo), min(m + tpl.fit_length, hi)
-                        if s1 <= s0:
-                            continue
-                        w = tpl.weighted[rail][q][s0 - m:s1 - m]
-                        f = tpl.innov[rail][q][s0 - m:s1 - m]
-                        c = np.sum(w * local[s0 - lo:s1 - lo])
-                        aa = np.sum(w * f)
-                        if aa > 0 and c * c / aa > best:
-                            best, best_key = c * c / aa, (m, q)
+                for dn in (-1, 0, 1):                     # every phase at once
+                    m = n + dn
+                    s0, s1 = max(m, lo), min(m + tpl.fit_length, hi)
+                    if s1 <= s0:
+                        continue
+                    w = tpl.weighted[rail][:, s0 - m:s1 - m]
+                    f = tpl.innov[rail][:, s0 - m:s1 - m]
+                    c = np.einsum("pij,ij->p", w, local[s0 - lo:s1 - lo])
+                    aa = np.einsum("pij,pij->p", w, f)
+                    crit = np.where(aa > 0, c * c / np.where(aa > 0, aa, 1.0), -np.inf)
+                    q = int(np.argmax(crit))
+                    if crit[q] > best:
+                        best, best_key = float(crit[q]), (m, q)
                 refined.append((rail, *best_key))
             joints = refined
         A, b = _normal(joints, tpl, e)
