@@ -18,7 +18,8 @@ Rows, every method scored by :func:`maglevsim.monitoring.score.score_dir` (match
 - ``template`` (``--template``): the matched-filter method.
 
 Also the smoother's own error bar for D1 beside its actual D1 error, and its run time per hour of
-record (and, with ``--long``, on one record of ``--long`` seconds, tiled from the first).
+record, wall and CPU time (and, with ``--long``, on one record of ``--long`` seconds, tiled from the
+first).
 
     python benchmarks/smoother.py -n 12 [--template] [--long 600]
 """
@@ -89,15 +90,15 @@ def run_one(folder: Path, seed: int, template: bool) -> list[dict]:
     rows = []
     hours = (rec.t[-1] - rec.t[0]) / 3600.0
     for name, f in methods:
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         est = f(rec)
-        elapsed = time.perf_counter() - t0
+        elapsed, cpu = time.perf_counter() - t0, time.process_time() - c0
         out = case / name.replace(" ", "_").replace("(", "").replace(")", "")
         est.write(out)
         s = score_dir(out, case / "truth", 0.1).to_dict()
         row = {"seed": seed, "method": name, **drawn, "recall": s["recall"], "precision": s["precision"],
                "height_um": (s["height_rmse"] or np.nan) * 1e6, "position_mm": (s["position_rmse"] or np.nan) * 1e3,
-               "min_per_hour": elapsed / 60.0 / hours}
+               "min_per_hour": elapsed / 60.0 / hours, "cpu_min_per_hour": cpu / 60.0 / hours}
         for b in s["bands"]:
             row[f"{b['band']}_{b['rail']}_um"] = (b["rmse"] if b["rmse"] is not None else np.nan) * 1e6
         for band in ("short", "D1", "D2"):
@@ -119,9 +120,10 @@ def long_record(folder: Path, seconds: float) -> float:
     n = rec.t.size * reps
     big = Record(np.arange(n) * rec.dt, {c: np.tile(v, reps) for c, v in rec.channels.items()},
                  np.tile(rec.speed, reps), 0.0, "tiled")
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     estimate_smoother(big, controller_rate=1820.0)
-    return (time.perf_counter() - t0) / 60.0 / (n * rec.dt / 3600.0)
+    hours = n * rec.dt / 3600.0
+    return (time.perf_counter() - t0) / 60.0 / hours, (time.process_time() - c0) / 60.0 / hours
 
 
 def main() -> None:
@@ -140,14 +142,15 @@ def main() -> None:
         per_hour = long_record(Path(tmp), args.long) if args.long else None
     df = pd.DataFrame(rows)
     cols = ["seed", "method", "speed", "m", "recall", "precision", "height_um", "position_mm", "short_um", "D1_um",
-            "D2_um", "D1_claim_um", "min_per_hour"]
+            "D2_um", "D1_claim_um", "min_per_hour", "cpu_min_per_hour"]
     with pd.option_context("display.width", 220, "display.max_rows", 500, "display.float_format", "{:.3g}".format):
         print(df[cols].sort_values(["seed", "method"]).to_string(index=False))
         agg = df.groupby("method").agg(recall_min=("recall", "min"), precision_min=("precision", "min"),
                                        height_um=("height_um", "median"), position_mm=("position_mm", "median"),
                                        D1_um_median=("D1_um", "median"), D1_um_max=("D1_um", "max"),
                                        D2_um_median=("D2_um", "median"), short_um=("short_um", "median"),
-                                       min_per_hour=("min_per_hour", "median"))
+                                       min_per_hour=("min_per_hour", "median"),
+                                       cpu_min_per_hour=("cpu_min_per_hour", "median"))
         print("\nper method (min recall/precision; medians of the RMS errors; worst D1):")
         print(agg.to_string())
     m = df[df.method == "model"].set_index("seed")
@@ -164,7 +167,8 @@ def main() -> None:
             print(f"  {lo}-{hi:.0f} m/s ({int(sel.sum())}): D1 model {m.D1_um[sel].median():.3g}, bound "
                   f"{b.D1_um[sel].median():.3g}, double-integration {d.D1_um[sel].median():.3g} um (medians)")
     if per_hour is not None:
-        print(f"one {args.long:g} s record: {per_hour:.2f} min per hour of record")
+        print(f"one {args.long:g} s record: {per_hour[0]:.2f} min per hour of record (wall), "
+              f"{per_hour[1]:.2f} min of CPU time (the process's; numba and BLAS threads included)")
 
 
 if __name__ == "__main__":
