@@ -164,6 +164,10 @@ def estimate_smoother(record: Record, params: Parameters | None = None, *, calib
             record = Record(record.t, dict(record.channels), record.speed * scale, record.start, record.source)
         info["speed_scale"] = scale
     t, dt = record.t, record.dt
+    need = 2 * trim + 0.5
+    if t[-1] - t[0] < need:
+        raise RecordError(f"{record.source}: the record is {t[-1] - t[0]:g} s long; the model method needs at least "
+                          f"{need:g} s (the smoother's transient at each end, trim = {trim:g} s, and a joint's window)")
     v = float(np.median(record.speed))
     if not v > 0:
         raise RecordError(f"{record.source}: the model method needs a positive speed, got a median of {v:g} m/s")
@@ -212,8 +216,6 @@ def estimate_smoother(record: Record, params: Parameters | None = None, *, calib
     corners = smooth_rows(gains, e2, xr, model.rail_rows) * model.rail_unit
     dx = v * dt
     inner = (t >= t[0] + trim) & (t <= t[-1] - trim)
-    if inner.sum() < 4:
-        inner[:] = True
     xs = x_front[inner]
     xg = np.arange(xs[0], xs[-1] - p.l_v, dx) if xs[-1] - xs[0] > p.l_v + 4 * dx else np.arange(xs[0], xs[-1], dx)
     prof = np.zeros((xg.size, 2))
