@@ -127,7 +127,8 @@ def estimate_smoother(record: Record, params: Parameters | None = None, *, calib
     length : float, [m]
         Joint transition length (eq. 19).
     trim : float, [s]
-        Left out of the profile at each end of the record (the smoother's transient).
+        Left out of the profile at each end of the record (the smoother's transient; at most a
+        fifth of the record). Records shorter than 0.4 s are refused.
     passes : int
         Rounds of joint detection.
     joint_channels : str
@@ -164,10 +165,11 @@ def estimate_smoother(record: Record, params: Parameters | None = None, *, calib
             record = Record(record.t, dict(record.channels), record.speed * scale, record.start, record.source)
         info["speed_scale"] = scale
     t, dt = record.t, record.dt
-    need = 2 * trim + 0.5
+    need = 0.4
     if t[-1] - t[0] < need:
         raise RecordError(f"{record.source}: the record is {t[-1] - t[0]:g} s long; the model method needs at least "
-                          f"{need:g} s (the smoother's transient at each end, trim = {trim:g} s, and a joint's window)")
+                          f"{need:g} s (a joint's window and the smoother's transient at each end)")
+    trim = min(trim, 0.2 * (t[-1] - t[0]))
     v = float(np.median(record.speed))
     if not v > 0:
         raise RecordError(f"{record.source}: the model method needs a positive speed, got a median of {v:g} m/s")
