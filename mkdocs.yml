@@ -110,6 +110,7 @@ nav:
       - "Campaigns on a Dask cluster": guide/cluster.md
       - "python-control and scipy": guide/python-control.md
       - "Scoring an estimator honestly": guide/scoring.md
+      - "The full-band model-based estimator": guide/monitoring-smoother.md
   - Model conventions: model.md
   - API reference:
       - api/index.md
