@@ -1,0 +1,377 @@
+"""Self-calibration: the vehicle a record came from, estimated from the record itself.
+
+No calibration run: the physics of docs/model.md ties the channels together.
+
+- **Statics** (the carried mass). The magnets' hardware (``I_b``, ``c_0 + d`` of the force law)
+  is fixed by the design load; the mean of the four magnet forces computed from the measured
+  gaps and currents carries the weight, ``sum_k mean f(g_k, i_k) = m g``. Its error is the
+  sensors' offsets (``offset_std``: the gap and current offsets of the installation).
+- **The controller** (amplifier bandwidth, delay): the PD controller is known, so the command
+  is reconstructible from the measured gap; the measured current answers it through the
+  amplifier (eq. 11) and the delay (eq. 13, or the digital loop's hold and delay):
+  ``I_k(f) = rho_k H(f) G_k(f)`` (:func:`.calibrate_spectra.loop_response`).
+- **The body** (inertias, sensor gains): the accelerometers measure ``W q''`` (eq. 18), which
+  the magnet forces must explain, ``a = gamma_a W M^-1 W^T f(g / gamma_g, i / gamma_i)``.
+
+Every joint and the rails' irregularity excite these relations; they are fitted together in
+the frequency domain (:mod:`.calibrate_spectra`) by nonlinear least squares weighted by each
+relation's residual spectrum, including the noise the measured gaps and currents carry into it
+(errors in variables, their floors from the band above the logger's passband). Standard errors:
+the larger of the Fisher matrix's and a cluster-robust sandwich over time segments (residuals
+correlated within a segment, segments nearly independent).
+
+Identifiability, honestly: a common factor of every sensor gain changes no relation (every one
+is linear and homogeneous in the signals), so the gains are known relative to each other from
+the record and absolutely only through the prior that the sensors are calibrated to
+``gain_tolerance`` (the mean of their log gains, with ``gain_tolerance / sqrt(n)``); the mass
+against the accelerometers' common gain is broken by the statics. Each quantity has a weak
+prior; one whose posterior spread is more than ``PRIOR_FRACTION`` of its prior's is reported as
+undetermined, with the reason (a missing channel, or a record that does not excite it).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Mapping
+
+import numpy as np
+import scipy.optimize
+
+from ..errors import MaglevError, RecordError
+from ..fidelity.magnet import magnet_law, pd_equilibrium
+from ..parameters import Parameters
+from ..records import Record
+from .calibrate_fit import DynamicFit
+
+__all__ = ["Calibration", "calibrate", "PRIOR_FRACTION"]
+
+#: A quantity whose posterior standard deviation exceeds this fraction of its prior's is undetermined.
+PRIOR_FRACTION = 0.3
+
+_CORNERS = (1, 2, 3, 4)
+# parameter vector: (name, kind); "log" parameters are logs of the quantity
+_NAMES = (["f_amp", "tau_s", "m", "I_xx", "I_yy"] + [f"gain_a{k}" for k in _CORNERS]
+          + [f"gain_g{k}" for k in _CORNERS] + [f"gain_i{k}" for k in _CORNERS])
+#: Prior standard deviations of the parameter vector: log f_amp (the amplifier's bandwidth known to
+#: 10 %), tau_s [ms], log m, log I_xx, log I_yy, the 12 log gains.
+_PRIOR_SD = [0.1, 0.5, 0.5, 0.5, 0.5] + [0.2] * 12
+_UNITS = {"f_amp": "Hz", "tau_s": "s", "m": "kg", "I_xx": "kg*m^2", "I_yy": "kg*m^2", "K_z": "N/m", "K_i": "N/A"}
+
+
+@dataclass(frozen=True)
+class Calibration:
+    """The calibrated vehicle and sensors of one record.
+
+    Parameters
+    ----------
+    params : Parameters
+        The starting parameters with every determined quantity replaced (``m``, ``I_xx``,
+        ``I_yy``, ``K_z``, ``K_i`` at the carried load, ``f_amp``, ``tau_s``).
+    gains : dict channel -> float, [1]
+        Each determined sensor gain (measured = gain x true deviation + offset).
+    values : dict name -> (estimate, standard error, unit)
+        Every determined quantity, SI (``gain_<channel>`` for the gains).
+    undetermined : tuple of (name, reason)
+        What the record cannot determine, each with a one-line reason.
+    info : dict
+        How it was made: band [Hz], segments, Fisher condition, weakest direction, model.
+    """
+
+    params: Parameters
+    gains: Mapping[str, float]
+    values: Mapping[str, tuple[float, float, str]]
+    undetermined: tuple[tuple[str, str], ...]
+    info: Mapping[str, object] = field(default_factory=dict)
+
+    def corrected(self, record: Record) -> Record:
+        """The record with the estimated sensor gains divided out.
+
+        Parameters
+        ----------
+        record : Record
+
+        Returns
+        -------
+        Record
+            Same times, speed and start; each channel with a determined gain divided by it.
+        """
+        chans = {n: (v / self.gains[n] if n in self.gains else v) for n, v in record.channels.items()}
+        return Record(record.t, chans, record.speed, record.start, source=record.source)
+
+    def to_json(self) -> dict:
+        """The calibration as plain data for ``estimate.json``.
+
+        Returns
+        -------
+        dict
+            ``values`` (name -> ``{"value", "std", "unit"}``), ``gains``, ``undetermined``
+            (list of ``{"name", "reason"}``) and ``info``.
+        """
+        return {"values": {k: {"value": float(v), "std": float(s), "unit": u} for k, (v, s, u) in self.values.items()},
+                "gains": {k: float(v) for k, v in self.gains.items()},
+                "undetermined": [{"name": n, "reason": r} for n, r in self.undetermined],
+                "info": {k: (list(v) if isinstance(v, tuple) else v) for k, v in self.info.items()}}
+
+
+class _Forces:
+    """The magnet force per corner and its slopes (the design law, or eq. 2's linear law)."""
+
+    def __init__(self, params: Parameters, design_mass: float, gravity: float, magnet: str):
+        self.kind = magnet
+        self.law = magnet_law(params.replace(m=design_mass), warn=False, gravity=gravity)
+        self.K_z, self.K_i = params.K_z, params.K_i
+
+    def __call__(self, g: np.ndarray, i: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """force f, and g df/dg, i df/di (the changes of f with a gain on g and on i)."""
+        if self.kind == "linear":
+            return self.law.F_0 + self.K_z * g + self.K_i * i, self.K_z * g, self.K_i * i
+        f = self.law.force(g, i)
+        return f, -2.0 * f / (self.law.gap_eq + g) * g, 2.0 * f / (self.law.I_b + i) * i
+
+    def slopes(self, g: float, i: float) -> tuple[float, float]:
+        """df/dg [N/m], df/di [N/A] at one point."""
+        if self.kind == "linear":
+            return self.K_z, self.K_i
+        f = float(self.law.force(np.asarray(g), np.asarray(i)))
+        return -2.0 * f / (self.law.gap_eq + g), 2.0 * f / (self.law.I_b + i)
+
+
+def _filled(record: Record, name: str) -> np.ndarray:
+    v = record.channels[name]
+    ok = record.mask[name]
+    if ok.all():
+        return v
+    if not ok.any():
+        raise RecordError(f"{record.source}: {name}: no finite sample")
+    return np.interp(record.t, record.t[ok], v[ok])
+
+
+def calibrate(record: Record, params: Parameters, *, sample_rate: float | None = None,
+              discretization: str = "tustin", design_mass: float | None = None, magnet: str = "nonlinear",
+              gain_tolerance: float = 0.02, offset_std: tuple[float, float] = (5e-6, 0.01),
+              noise: str | tuple[float, float] = "auto", segment: float = 0.25,
+              band: tuple[float, float] | None = None, gravity: float = 9.81) -> Calibration:
+    """Estimate the vehicle and the sensor gains from one record (module docstring).
+
+    Parameters
+    ----------
+    record : Record
+        Evenly sampled; gaps ``g1..g4`` [m] and currents ``i1..i4`` [A] as deviations from the
+        nominal gap ``c_0`` and the magnets' bias current, accelerations ``a1..a4`` [m/s^2].
+        Missing channels leave the quantities that need them undetermined.
+    params : Parameters
+        The nominal vehicle: the starting point, the controller (``K_p``, ``K_D``, ``tau_D``,
+        ``K_sense``, ``K_amp``, ``zeta_amp``, ``f_af``) and, with ``design_mass``, the magnets.
+    sample_rate : float or None, [Hz]
+        The digital controller's rate when the record comes from a digital loop; None: the
+        continuous loop with the Pade delay.
+    discretization : str
+        The digital PD's discretization (:func:`maglevsim.fidelity.sampled.discrete_pd`).
+    design_mass : float, [kg], optional
+        The mass the magnets were made for; default ``params.m``.
+    magnet : {"nonlinear", "linear"}
+        The force law: docs/model.md's nonlinear magnet of the design load, or eq. 2 with
+        ``params.K_z``, ``K_i`` held (a record of the linear model; then ``K_z``, ``K_i`` are
+        taken as given, not calibrated).
+    gain_tolerance : float, [1]
+        The sensors' calibration tolerance (standard deviation of a gain): the prior that fixes
+        the gains' common factor, which no record determines.
+    offset_std : (float, float), [m], [A]
+        Standard deviation of a gap and of a current sensor's offset: the statics' error.
+    noise : "auto" or (float, float), [m], [A]
+        White noise RMS per sample of the gaps and the currents; "auto": from the band above
+        the logger's passband (0.47 to 0.5 of the record's rate).
+    segment : float, [s]
+        Length of the segments of the spectra.
+    band : (float, float), [Hz], optional
+        Frequencies fitted; default ``(2 / segment, 0.38 x the record's rate)``.
+    gravity : float, [m/s^2]
+
+    Returns
+    -------
+    Calibration
+
+    Raises
+    ------
+    RecordError
+        A record that is not evenly sampled.
+    MaglevError
+        Nothing at all can be determined (naming what is missing).
+    """
+    if magnet not in ("nonlinear", "linear"):
+        raise MaglevError(f"magnet: expected 'nonlinear' or 'linear', got {magnet!r}")
+    record.require(uniform=True, min_samples=8)
+    design_mass = params.m if design_mass is None else float(design_mass)
+    forces = _Forces(params, design_mass, gravity, magnet)
+    fs = 1.0 / record.dt
+    n_per = max(16, int(round(segment * fs)))
+    n_seg = record.t.size // n_per
+    has = {n: n in record.channels for n in [f"{c}{k}" for c in "gia" for k in _CORNERS]}
+    all_gi = all(has[f"g{k}"] and has[f"i{k}"] for k in _CORNERS)
+    ctrl = [k for k in _CORNERS if has[f"g{k}"] and has[f"i{k}"]]
+    accs = [k for k in _CORNERS if has[f"a{k}"]] if all_gi else []
+    data = {n: _filled(record, n) for n in has if has[n]}
+    missing: dict[str, str] = {}
+    if not ctrl:
+        missing["f_amp"] = missing["tau_s"] = "needs the gap and the current of one corner"
+    if not all_gi:
+        why = "needs the gaps and currents of all four corners (the total magnet force)"
+        for n in ("m", "I_xx", "I_yy", "K_z", "K_i") + tuple(f"gain_a{k}" for k in _CORNERS):
+            missing.setdefault(n, why)
+    elif not accs:
+        for n in ("I_xx", "I_yy"):
+            missing[n] = "needs an accelerometer"
+    for k in _CORNERS:
+        for c in "gia":
+            if not has[f"{c}{k}"]:
+                missing[f"gain_{c}{k}"] = f"channel {c}{k} missing"
+    if not ctrl and not all_gi:
+        raise MaglevError(f"{record.source}: nothing to calibrate: every quantity needs a gap and a current channel "
+                          f"of the same corner (the record has {', '.join(record.names)})")
+    fit = None
+    if (ctrl or accs) and n_seg >= 8:
+        fit = DynamicFit(record, data, params, forces, fs, n_per, ctrl, accs, sample_rate, discretization, noise,
+                         band)
+        if fit.n_seg < 8:
+            fit = None
+    if fit is None and (ctrl or accs):
+        for n in ("f_amp", "tau_s", "I_xx", "I_yy") + tuple(f"gain_{c}{k}" for c in "gia" for k in _CORNERS):
+            missing.setdefault(n, f"fewer than 8 usable segments of {segment:g} s (a short record, or gaps beyond "
+                                  f"half the nominal clearance)")
+
+    # -- the parameter vector, its prior ---------------------------------------------------
+    theta0 = np.array([math.log(params.f_amp), params.tau_s * 1e3, math.log(params.m), math.log(params.I_xx),
+                       math.log(params.I_yy)] + [0.0] * 12)
+    prior_sd = np.array(_PRIOR_SD)
+    gain_idx = [5 + 4 * "agi".index(c) + k - 1 for c in "agi" for k in _CORNERS if has[f"{c}{k}"]]
+    sd_common = gain_tolerance / math.sqrt(max(1, len(gain_idx)))
+    static_residual = _statics(data, forces, params.c_0, n_per, offset_std, gravity) if all_gi else None
+
+    def prior_residual(th):
+        r = list((th - theta0) / prior_sd)
+        if gain_idx:      # the gains' common factor: held at the prior's mean in the fit (no relation sees it)
+            r.append(np.mean(th[gain_idx]) / (1e-4 * sd_common))
+        if static_residual is not None:
+            r.append(static_residual(th))
+        return np.array(r)
+
+    lower = np.full(17, -np.inf)
+    lower[1] = 1e-6                                 # the delay [ms] stays positive
+    if fit is not None:
+        theta = theta0.copy()
+        for _ in range(3):                          # reweight with the residual spectra, refit
+            fit.reweight(theta)
+            sol = scipy.optimize.least_squares(lambda th: np.concatenate([fit.residual(th), prior_residual(th)]),
+                                               theta, method="trf", x_scale=prior_sd * 0.05, bounds=(lower, np.inf))
+            theta = sol.x
+        A, B, nc = fit.information(theta)
+    else:
+        sol = scipy.optimize.least_squares(prior_residual, theta0, method="lm")
+        theta, A, B, nc = sol.x, np.zeros((17, 17)), np.zeros((17, 17)), 0
+    Jp = _jacobian(prior_residual, theta)
+    P = Jp.T @ Jp
+    Hinv = np.linalg.inv(A + P)
+    cov = Hinv @ (B + P) @ Hinv
+    var = np.maximum(np.diag(Hinv), np.diag(cov))
+    var[gain_idx] += sd_common**2                   # ... whose spread is the prior's
+    sd = np.sqrt(var)
+    n_seg = fit.n_seg if fit is not None else 0
+    return _assemble(record, params, theta, sd, prior_sd, missing, forces, design_mass, gravity, has, A,
+                     info={"band_hz": fit.band if fit else None, "segments": n_seg,
+                           "segment_s": n_per / fs, "clusters": nc, "magnet": magnet,
+                           "loop": "digital" if sample_rate else "continuous", "sample_rate": sample_rate,
+                           "design_mass": design_mass, "gain_tolerance": gain_tolerance,
+                           "offset_std": tuple(offset_std)})
+
+
+def _statics(data, forces, c_0, n_per, offset_std, gravity):
+    """The statics' residual ``(m - m_static(gains)) / sd`` as a function of the parameter vector.
+
+    The weight is the mean magnet force over windows of four segments; windows where a gap
+    leaves half the nominal clearance (the law near its singularity, a contact) are left out.
+    Its spread: the sensors' offsets through the force's slopes, and the windows' scatter."""
+    n_w = 4 * n_per
+    n = max(1, data["g1"].size // n_w)
+    n_w = min(n_w, data["g1"].size)
+    F, P, Q = (np.zeros((n, 4)) for _ in range(3))
+    big = np.zeros(n, dtype=bool)
+    slopes = []
+    for k in _CORNERS:
+        g, i = data[f"g{k}"][:n * n_w], data[f"i{k}"][:n * n_w]
+        F[:, k - 1], P[:, k - 1], Q[:, k - 1] = (x.reshape(n, n_w).mean(axis=1) for x in forces(g, i))
+        big |= np.abs(g).reshape(n, n_w).max(axis=1) > 0.5 * c_0
+        slopes.append(forces.slopes(float(np.median(g)), float(np.median(i))))
+    ok = ~big if (~big).any() else np.ones(n, dtype=bool)
+    scatter = np.var(F[ok].sum(axis=1), ddof=1) / ok.sum() if ok.sum() >= 2 else 0.0
+    F, P, Q = F[ok].mean(axis=0), P[ok].mean(axis=0), Q[ok].mean(axis=0)
+    slopes = np.array(slopes)
+    sd = math.sqrt(np.sum(slopes[:, 0] ** 2 * offset_std[0] ** 2 + slopes[:, 1] ** 2 * offset_std[1] ** 2)
+                   + scatter) / gravity
+
+    def residual(th):
+        eg, ei = np.exp(-th[9:13]) - 1.0, np.exp(-th[13:17]) - 1.0
+        return (math.exp(th[2]) - np.sum(F + eg * P + ei * Q) / gravity) / sd
+    return residual
+
+
+def _jacobian(fun, x, h=1e-6):
+    f0 = fun(x)
+    J = np.empty((f0.size, x.size))
+    for p in range(x.size):
+        d = np.zeros_like(x)
+        d[p] = h
+        J[:, p] = (fun(x + d) - fun(x - d)) / (2 * h)
+    return J
+
+
+def _assemble(record, params, theta, sd, prior_sd, missing, forces, design_mass, gravity, has, A, info):
+    """The Calibration from the fitted vector: values, the undetermined, the new parameters."""
+    values: dict[str, tuple[float, float, str]] = {}
+    undetermined: list[tuple[str, str]] = []
+    for p, name in enumerate(_NAMES):
+        if name in missing:
+            undetermined.append((name, missing[name]))
+            continue
+        if sd[p] > PRIOR_FRACTION * prior_sd[p]:
+            undetermined.append((name, f"not determined by this record: its spread is {sd[p] / prior_sd[p]:.0%} of "
+                                       f"the prior's (no excitation of it, or confounded)"))
+            continue
+        if name == "tau_s":
+            values[name] = (theta[p] * 1e-3, sd[p] * 1e-3, "s")
+        else:
+            v = math.exp(theta[p])
+            values[name] = (v, v * sd[p], _UNITS.get(name, "1"))
+    if "m" in values and forces.kind == "nonlinear":
+        m, s_m = values["m"][:2]
+        K = lambda mm: _operating_point(params, mm, design_mass, gravity)
+        (Kz, Ki), (Kz2, Ki2) = K(m), K(m * (1 + 1e-4))
+        values["K_z"] = (Kz, abs(Kz2 - Kz) / (1e-4 * m) * s_m, "N/m")
+        values["K_i"] = (Ki, abs(Ki2 - Ki) / (1e-4 * m) * s_m, "N/A")
+    elif "m" not in values:
+        for n in ("K_z", "K_i"):
+            undetermined.append((n, missing.get(n, "follows the carried mass, which is not determined")))
+    elif forces.kind == "linear":
+        info = {**info, "assumed": {"K_z": params.K_z, "K_i": params.K_i}}
+    if not values:
+        raise MaglevError(f"{record.source}: the record determines nothing: "
+                          + "; ".join(f"{n}: {r}" for n, r in undetermined[:3]))
+    gains = {name[5:]: v[0] for name, v in values.items() if name.startswith("gain_")}
+    if any(f"gain_{c}{k}" in values for c in "gia" for k in _CORNERS):
+        undetermined.append(("gain scale", "a common factor of every sensor gain changes no relation of the record: "
+                                           f"the gains are relative to the prior of a {info['gain_tolerance']:.1%} "
+                                           "calibration tolerance"))
+    changes = {k: values[k][0] for k in ("m", "I_xx", "I_yy", "K_z", "K_i", "f_amp", "tau_s") if k in values}
+    w, V = np.linalg.eigh(A) if np.any(A) else (np.zeros(1), np.eye(17)[:, :1])
+    weak = V[:, 0]
+    info = {**info, "fisher_condition": float(w[-1] / w[0]) if w[0] > 0 else math.inf,
+            "weakest_direction": {_NAMES[p]: round(float(weak[p]), 3) for p in np.argsort(-np.abs(weak))[:4]}}
+    return Calibration(params.replace(**changes), gains, values, tuple(undetermined), info)
+
+
+def _operating_point(params: Parameters, m: float, design_mass: float, gravity: float) -> tuple[float, float]:
+    """K_z, K_i linearized at the PD loop's own equilibrium with mass ``m`` (docs/model.md)."""
+    g, i = pd_equilibrium(params.replace(m=m), design_mass, gravity=gravity)
+    law = magnet_law(params.replace(m=design_mass), warn=False, gravity=gravity)
+    L = m * gravity / 4.0
+    return -2.0 * L / (law.gap_eq + g), 2.0 * L / (law.I_b + i)

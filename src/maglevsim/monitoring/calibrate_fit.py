@@ -1,0 +1,231 @@
+"""The dynamic relations of the self-calibration as weighted least-squares residuals.
+
+Parameter vector ``theta`` (shape (17,)), in the order of :mod:`.calibrate`: ``log f_amp``,
+``tau_s`` [ms], ``log m``, ``log I_xx``, ``log I_yy``, then the log gains of ``a1..a4``,
+``g1..g4``, ``i1..i4``.
+
+Relation ``r`` is a residual linear in the data vector ``z`` of a segment at frequency ``f``:
+``r = v_r(theta, f)^T z``. Summed over segments, ``sum_s |r_s|^2 = |R v_r^*|^2`` with
+``S = sum_s z_s z_s^H = R^H R``: the fit works on the ``n_z`` columns of ``R``, not on the segments.
+Each relation is weighted by its variance per segment: the noise the measured gaps and currents
+carry into it (errors in variables, ``N_i + |c|^2 N_g`` for the controller), plus the smoothed
+excess of the residual's power over it (what the model leaves, the accelerometers' noise).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..geometry import kinematic_matrix
+from .calibrate_spectra import accumulate, controller_response, loop_response, noise_floor, segment_spectra
+
+__all__ = ["DynamicFit", "BODY_MAX_HZ"]
+
+#: The body relation is fitted below this frequency [Hz]: above it, the joints' transients put the
+#: force law's nonlinearity into content beyond the logger's band, and the law evaluated on the
+#: logged (band-limited) gap and current is no longer the force behind the logged acceleration
+#: (on the bench it biased the accelerometers' gains against the mass by a few per cent).
+BODY_MAX_HZ = 150.0
+
+_C = (1, 2, 3, 4)
+
+
+def _smooth(x: np.ndarray, width: int = 9) -> np.ndarray:
+    k = np.ones(width) / width
+    pad = np.pad(x, [(0, 0), (width // 2, width // 2)], mode="edge")
+    return np.apply_along_axis(lambda r: np.convolve(r, k, mode="valid"), 1, pad)
+
+
+class DynamicFit:
+    """The controller and body relations of one record, reduced to cross-spectral matrices.
+
+    Parameters
+    ----------
+    record : Record
+    data : dict channel -> ndarray, shape (N,)
+        The record's channels with missing samples interpolated.
+    params : Parameters
+        The nominal vehicle (its controller).
+    forces : callable
+        ``forces(g, i) -> (f, g df/dg, i df/di)`` [N], and ``forces.slopes(g, i)``.
+    fs : float, [Hz]
+        The record's rate.
+    n_per : int
+        Samples per segment.
+    ctrl : list of int
+        Corners with a gap and a current (the controller relation).
+    accs : list of int
+        Corners with an accelerometer, when every gap and current is present (the body relation).
+    sample_rate : float or None, [Hz]
+        The digital controller's rate; None: continuous.
+    discretization : str
+        The digital PD's discretization.
+    noise : "auto" or (float, float), [m], [A]
+        White noise RMS per sample of the gaps and currents.
+    band : (float, float) or None, [Hz]
+        Frequencies fitted.
+    """
+
+    def __init__(self, record, data, params, forces, fs, n_per, ctrl, accs, sample_rate, discretization, noise, band):
+        self.params, self.sample_rate, self.discretization = params, sample_rate, discretization
+        self.ctrl, self.accs = list(ctrl), list(accs)
+        cols: list[tuple[str, int]] = [("a", k) for k in self.accs]
+        if self.accs:
+            cols += [(c, k) for c in ("F", "P", "Q") for k in _C]
+        cols += [(c, k) for c in ("g", "i") for k in (_C if self.accs else self.ctrl)]
+        self.col = {c: n for n, c in enumerate(cols)}
+        self.nz = len(cols)
+
+        def signals(a, b):
+            out = np.empty((b - a, self.nz))
+            for (c, k), n in self.col.items():
+                if c in "gia":
+                    out[:, n] = data[f"{c}{k}"][a:b]
+            if self.accs:
+                for k in _C:
+                    F, P, Q = forces(data[f"g{k}"][a:b], data[f"i{k}"][a:b])
+                    out[:, self.col["F", k]], out[:, self.col["P", k]], out[:, self.col["Q", k]] = F, P, Q
+            return out
+
+        freqs = np.fft.rfftfreq(n_per, 1.0 / fs)
+        lo, hi = band if band is not None else (max(2.0 * fs / n_per, 4.0), 0.38 * fs)
+        # the controller relation of a digital loop: below a quarter of its rate, where the
+        # sampler's images are small (the fundamental alone is modelled)
+        hi_c = hi if sample_rate is None or band is not None else min(hi, 0.25 * sample_rate)
+        self.bins = np.flatnonzero((freqs >= lo) & (freqs <= hi))
+        self.f = freqs[self.bins]
+        self.band = (float(self.f[0]), float(self.f[-1]))
+        self.signals, self.n_total, self.n_per = signals, record.t.size, n_per
+        # segments where a gap leaves half the nominal clearance are left out: the force law
+        # evaluated on logged (band-limited) signals is not the logged force there
+        gaps = [data[f"g{k}"] for k in _C if f"g{k}" in data]
+        n_seg = self.n_total // n_per
+        big = np.max(np.abs(np.stack(gaps)[:, :n_seg * n_per]), axis=0).reshape(n_seg, n_per).max(axis=1)
+        self.keep = big <= 0.5 * params.c_0
+        sp = accumulate(segment_spectra(signals, self.n_total, n_per, self.bins, self.keep), self.f, n_per)
+        self.n_seg = sp.n_seg
+        lam, U = np.linalg.eigh(sp.S)
+        self.R = np.sqrt(np.maximum(lam, 0.0))[:, :, None] * np.conj(np.swapaxes(U, 1, 2))
+        self.S = sp.S
+        # noise floors per bin of a segment (errors in variables)
+        wp = sp.window_power
+        self.Ng, self.Ni = {}, {}
+        for k in (_C if self.accs else self.ctrl):
+            if noise == "auto":
+                self.Ng[k] = noise_floor(data[f"g{k}"], n_per, fs)
+                self.Ni[k] = noise_floor(data[f"i{k}"], n_per, fs)
+            else:
+                self.Ng[k], self.Ni[k] = noise[0] ** 2 * wp, noise[1] ** 2 * wp
+        if self.accs:
+            sl = np.array([forces.slopes(float(data[f"g{k}"].mean()), float(data[f"i{k}"].mean())) for k in _C])
+            self.Nf = np.array([sl[k - 1, 0] ** 2 * self.Ng[k] + sl[k - 1, 1] ** 2 * self.Ni[k] for k in _C])
+        self.W = kinematic_matrix(params.w_v, params.l_v)
+        self.rel = [("C", k) for k in self.ctrl] + [("F", k) for k in self.accs]
+        self.E = np.zeros((len(self.rel), self.f.size))
+        self.mask = np.array([(self.f <= hi_c) if kind == "C" else (self.f <= min(hi, BODY_MAX_HZ)) for kind, _ in self.rel],
+                             dtype=float).reshape(len(self.rel), self.f.size)
+        self.fixed = controller_response(self.f, params, sample_rate, discretization) if self.ctrl else None
+
+    # -- the model ----------------------------------------------------------------------------
+    def coefficients(self, th: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``v`` of every relation, shape (n_rel, n_f, n_z), and its errors-in-variables variance (n_rel, n_f)."""
+        v = np.zeros((len(self.rel), self.f.size, self.nz), dtype=complex)
+        eiv = np.zeros((len(self.rel), self.f.size))
+        H = loop_response(self.f, self.params, math.exp(th[0]), th[1] * 1e-3, self.sample_rate, fixed=self.fixed) \
+            if self.ctrl else None
+        B = self.W @ np.diag(np.exp(-th[2:5])) @ self.W.T
+        ga, gg, gi = np.exp(th[5:9]), np.exp(th[9:13]), np.exp(th[13:17])
+        for r, (kind, k) in enumerate(self.rel):
+            if kind == "C":
+                c = gi[k - 1] / gg[k - 1] * H
+                v[r, :, self.col["i", k]] = 1.0
+                v[r, :, self.col["g", k]] = -c
+                eiv[r] = self.Ni[k] + np.abs(c) ** 2 * self.Ng[k]
+            else:
+                v[r, :, self.col["a", k]] = 1.0
+                for j in _C:
+                    b = ga[k - 1] * B[k - 1, j - 1]
+                    v[r, :, self.col["F", j]] = -b
+                    v[r, :, self.col["P", j]] = -b * (1.0 / gg[j - 1] - 1.0)
+                    v[r, :, self.col["Q", j]] = -b * (1.0 / gi[j - 1] - 1.0)
+                    eiv[r] += b * b * self.Nf[j - 1]
+        return v, eiv
+
+    def _power(self, v: np.ndarray) -> np.ndarray:
+        e = np.einsum("fab,rfb->rfa", self.R, np.conj(v))
+        return e, np.sum(np.abs(e) ** 2, axis=2)
+
+    def reweight(self, th: np.ndarray) -> None:
+        """Set each relation's excess variance from its residual spectrum at ``th``.
+
+        Parameters
+        ----------
+        th : ndarray, shape (17,)
+        """
+        v, eiv = self.coefficients(th)
+        _, cost = self._power(v)
+        per_seg = _smooth(cost / self.n_seg)
+        self.E = np.maximum(per_seg - eiv, 0.0) + 1e-12 * per_seg.max(axis=1, keepdims=True) + 1e-300
+
+    def _sigma2(self, eiv: np.ndarray) -> np.ndarray:
+        return eiv + self.E
+
+    def residual(self, th: np.ndarray) -> np.ndarray:
+        """The normalized residuals (each real component of unit variance), flattened.
+
+        Parameters
+        ----------
+        th : ndarray, shape (17,)
+
+        Returns
+        -------
+        ndarray, shape (2 n_rel n_f n_z,)
+        """
+        v, eiv = self.coefficients(th)
+        e, _ = self._power(v)
+        e = e * (self.mask * np.sqrt(2.0 / self._sigma2(eiv)))[:, :, None]
+        return np.concatenate([e.real.ravel(), e.imag.ravel()])
+
+    def information(self, th: np.ndarray, h: float = 1e-6, clusters: int = 100
+                    ) -> tuple[np.ndarray, np.ndarray, int]:
+        """Fisher matrix and the cluster-robust meat of the data at ``th``.
+
+        Parameters
+        ----------
+        th : ndarray, shape (17,)
+        h : float
+            Step of the central differences of ``v``.
+        clusters : int
+            Most clusters of consecutive segments for the sandwich.
+
+        Returns
+        -------
+        A : ndarray, shape (17, 17)
+            ``sum J^T J`` of the normalized residuals (weights held).
+        B : ndarray, shape (17, 17)
+            ``n_c / (n_c - 1) sum_c u_c u_c^T`` of the clusters' scores.
+        n_c : int
+            Clusters.
+        """
+        v, eiv = self.coefficients(th)
+        w = self.mask * 2.0 / self._sigma2(eiv)
+        dv = np.empty((th.size,) + v.shape, dtype=complex)
+        for p in range(th.size):
+            d = np.zeros_like(th)
+            d[p] = h
+            dv[p] = (self.coefficients(th + d)[0] - self.coefficients(th - d)[0]) / (2 * h)
+        D = np.einsum("fab,prfb->prfa", self.R, np.conj(dv))
+        A = np.einsum("rf,prfa,qrfa->pq", w, np.conj(D), D).real
+        nc = max(2, min(clusters, self.n_seg))
+        U = np.zeros((nc, th.size))
+        s0 = 0
+        for Z in segment_spectra(self.signals, self.n_total, self.n_per, self.bins, self.keep):
+            r = np.einsum("rfz,sfz->srf", v, Z)
+            dr = np.einsum("prfz,sfz->psrf", dv, Z)
+            u = np.einsum("rf,psrf,srf->sp", w, np.conj(dr), r).real
+            ids = (np.arange(s0, s0 + Z.shape[0]) * nc) // self.n_seg
+            np.add.at(U, ids, u)
+            s0 += Z.shape[0]
+        return A, nc / (nc - 1.0) * U.T @ U, nc
