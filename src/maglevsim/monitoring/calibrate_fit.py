@@ -127,6 +127,15 @@ class DynamicFit:
         self.mask = np.array([(self.f <= hi_c) if kind == "C" else (self.f <= min(hi, BODY_MAX_HZ)) for kind, _ in self.rel],
                              dtype=float).reshape(len(self.rel), self.f.size)
         self.fixed = controller_response(self.f, params, sample_rate, discretization) if self.ctrl else None
+        # each relation on its own bins and columns: the factor of its block of S
+        self.blocks = []
+        for r, (kind, k) in enumerate(self.rel):
+            cols = ([self.col["i", k], self.col["g", k]] if kind == "C" else
+                    [self.col["a", k]] + [self.col[c, j] for c in ("F", "P", "Q") for j in _C])
+            fb = np.flatnonzero(self.mask[r] > 0)
+            lam, U = np.linalg.eigh(self.S[np.ix_(fb, cols, cols)])
+            Rr = np.sqrt(np.maximum(lam, 0.0))[:, :, None] * np.conj(np.swapaxes(U, 1, 2))
+            self.blocks.append((fb, np.array(cols), Rr))
 
     # -- the model ----------------------------------------------------------------------------
     def coefficients(self, th: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -181,12 +190,15 @@ class DynamicFit:
 
         Returns
         -------
-        ndarray, shape (2 n_rel n_f n_z,)
+        ndarray, shape (n_res,)
         """
         v, eiv = self.coefficients(th)
-        e, _ = self._power(v)
-        e = e * (self.mask * np.sqrt(2.0 / self._sigma2(eiv)))[:, :, None]
-        return np.concatenate([e.real.ravel(), e.imag.ravel()])
+        w = np.sqrt(2.0 / self._sigma2(eiv))
+        out = []
+        for r, (fb, cols, Rr) in enumerate(self.blocks):
+            e = np.einsum("fab,fb->fa", Rr, np.conj(v[r][np.ix_(fb, cols)])) * w[r, fb, None]
+            out += [e.real.ravel(), e.imag.ravel()]
+        return np.concatenate(out)
 
     def information(self, th: np.ndarray, h: float = 1e-6, clusters: int = 100
                     ) -> tuple[np.ndarray, np.ndarray, int]:
