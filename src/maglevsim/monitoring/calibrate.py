@@ -185,7 +185,8 @@ def calibrate(record: Record, params: Parameters, *, sample_rate: float | None =
     segment : float, [s]
         Length of the segments of the spectra.
     band : (float, float), [Hz], optional
-        Frequencies fitted; default ``(2 / segment, 0.38 x the record's rate)``.
+        Frequencies fitted; default ``(6 / segment, 0.38 x the record's rate)`` (the controller relation of a
+        digital loop to a quarter of its rate, the body relation to 150 Hz).
     gravity : float, [m/s^2]
 
     Returns
@@ -248,34 +249,41 @@ def calibrate(record: Record, params: Parameters, *, sample_rate: float | None =
     sd_common = gain_tolerance / math.sqrt(max(1, len(gain_idx)))
     static_residual = _statics(data, forces, params.c_0, n_per, offset_std, gravity) if all_gi else None
 
+    def centred(th):          # the gains' common factor: no relation sees it (held at the prior's mean)
+        th = th.copy()
+        if gain_idx:
+            th[gain_idx] -= np.mean(th[gain_idx])
+        return th
+
     def prior_residual(th):
-        r = list((th - theta0) / prior_sd)
-        if gain_idx:      # the gains' common factor: held at the prior's mean in the fit (no relation sees it)
-            r.append(np.mean(th[gain_idx]) / (1e-4 * sd_common))
-        if static_residual is not None:
-            r.append(static_residual(th))
-        return np.array(r)
+        r = (th - theta0) / prior_sd
+        return np.append(r, static_residual(centred(th))) if static_residual is not None else r
 
     lower = np.full(17, -np.inf)
     lower[1] = 1e-6                                 # the delay [ms] stays positive
     if fit is not None:
         theta = theta0.copy()
-        for _ in range(3):                          # reweight with the residual spectra, refit
-            fit.reweight(theta)
-            sol = scipy.optimize.least_squares(lambda th: np.concatenate([fit.residual(th), prior_residual(th)]),
+        for rnd in range(3):                        # reweight with the residual spectra, refit
+            fit.reweight(centred(theta), per_bin=rnd > 0)
+            sol = scipy.optimize.least_squares(lambda th: np.concatenate([fit.residual(centred(th)), prior_residual(th)]),
                                                theta, method="trf", x_scale=prior_sd * 0.05, bounds=(lower, np.inf))
             theta = sol.x
-        A, B, nc = fit.information(theta)
+        A, B, nc = fit.information(centred(theta))
     else:
         sol = scipy.optimize.least_squares(prior_residual, theta0, method="lm")
         theta, A, B, nc = sol.x, np.zeros((17, 17)), np.zeros((17, 17)), 0
+    C = np.eye(17)                                  # d centred / d theta
+    if gain_idx:
+        C[np.ix_(gain_idx, gain_idx)] -= 1.0 / len(gain_idx)
+    A, B = C.T @ A @ C, C.T @ B @ C
     Jp = _jacobian(prior_residual, theta)
     P = Jp.T @ Jp
     Hinv = np.linalg.inv(A + P)
     cov = Hinv @ (B + P) @ Hinv
-    var = np.maximum(np.diag(Hinv), np.diag(cov))
-    var[gain_idx] += sd_common**2                   # ... whose spread is the prior's
+    var = np.maximum(np.diag(C @ Hinv @ C.T), np.diag(C @ cov @ C.T))
+    var[gain_idx] += sd_common**2                   # ... whose spread is the calibration tolerance's
     sd = np.sqrt(var)
+    theta = centred(theta)
     n_seg = fit.n_seg if fit is not None else 0
     return _assemble(record, params, theta, sd, prior_sd, missing, forces, design_mass, gravity, has, A,
                      info={"band_hz": fit.band if fit else None, "segments": n_seg,

@@ -19,7 +19,8 @@ import math
 import numpy as np
 
 from ..geometry import kinematic_matrix
-from .calibrate_spectra import accumulate, controller_response, loop_response, noise_floor, segment_spectra
+from .calibrate_spectra import (accumulate, controller_response, difference_response, loop_response, noise_floor,
+                                segment_spectra)
 
 __all__ = ["DynamicFit", "BODY_MAX_HZ"]
 
@@ -75,11 +76,14 @@ class DynamicFit:
         if self.accs:
             cols += [(c, k) for c in ("F", "P", "Q") for k in _C]
         cols += [(c, k) for c in ("g", "i") for k in (_C if self.accs else self.ctrl)]
+        n_data = len(cols)
+        cols += [("gd", k) for k in self.ctrl]           # the gaps with the taper's derivative
         self.col = {c: n for n, c in enumerate(cols)}
+        self.deriv = tuple(self.col["g", k] for k in self.ctrl)
         self.nz = len(cols)
 
         def signals(a, b):
-            out = np.empty((b - a, self.nz))
+            out = np.empty((b - a, n_data))
             for (c, k), n in self.col.items():
                 if c in "gia":
                     out[:, n] = data[f"{c}{k}"][a:b]
@@ -90,21 +94,21 @@ class DynamicFit:
             return out
 
         freqs = np.fft.rfftfreq(n_per, 1.0 / fs)
-        lo, hi = band if band is not None else (max(2.0 * fs / n_per, 4.0), 0.38 * fs)
+        lo, hi = band if band is not None else (max(6.0 * fs / n_per, 4.0), 0.38 * fs)
         # the controller relation of a digital loop: below a quarter of its rate, where the
         # sampler's images are small (the fundamental alone is modelled)
         hi_c = hi if sample_rate is None or band is not None else min(hi, 0.25 * sample_rate)
         self.bins = np.flatnonzero((freqs >= lo) & (freqs <= hi))
         self.f = freqs[self.bins]
         self.band = (float(self.f[0]), float(self.f[-1]))
-        self.signals, self.n_total, self.n_per = signals, record.t.size, n_per
+        self.signals, self.n_total, self.n_per, self.fs = signals, record.t.size, n_per, fs
         # segments where a gap leaves half the nominal clearance are left out: the force law
         # evaluated on logged (band-limited) signals is not the logged force there
         gaps = [data[f"g{k}"] for k in _C if f"g{k}" in data]
         n_seg = self.n_total // n_per
         big = np.max(np.abs(np.stack(gaps)[:, :n_seg * n_per]), axis=0).reshape(n_seg, n_per).max(axis=1)
         self.keep = big <= 0.5 * params.c_0
-        sp = accumulate(segment_spectra(signals, self.n_total, n_per, self.bins, self.keep), self.f, n_per)
+        sp = accumulate(segment_spectra(signals, self.n_total, n_per, self.bins, self.keep, self.deriv, fs), self.f, n_per)
         self.n_seg = sp.n_seg
         lam, U = np.linalg.eigh(sp.S)
         self.R = np.sqrt(np.maximum(lam, 0.0))[:, :, None] * np.conj(np.swapaxes(U, 1, 2))
@@ -121,16 +125,19 @@ class DynamicFit:
         if self.accs:
             sl = np.array([forces.slopes(float(data[f"g{k}"].mean()), float(data[f"i{k}"].mean())) for k in _C])
             self.Nf = np.array([sl[k - 1, 0] ** 2 * self.Ng[k] + sl[k - 1, 1] ** 2 * self.Ni[k] for k in _C])
+        self.D = difference_response(self.f, fs)        # the white floors after the difference
         self.W = kinematic_matrix(params.w_v, params.l_v)
         self.rel = [("C", k) for k in self.ctrl] + [("F", k) for k in self.accs]
         self.E = np.zeros((len(self.rel), self.f.size))
         self.mask = np.array([(self.f <= hi_c) if kind == "C" else (self.f <= min(hi, BODY_MAX_HZ)) for kind, _ in self.rel],
                              dtype=float).reshape(len(self.rel), self.f.size)
-        self.fixed = controller_response(self.f, params, sample_rate, discretization) if self.ctrl else None
+        self.df = 0.05 * (freqs[1] - freqs[0])        # the step of dH/dw
+        self.fixed = [controller_response(self.f + d, params, sample_rate, discretization)
+                      for d in (0.0, self.df, -self.df)] if self.ctrl else None
         # each relation on its own bins and columns: the factor of its block of S
         self.blocks = []
         for r, (kind, k) in enumerate(self.rel):
-            cols = ([self.col["i", k], self.col["g", k]] if kind == "C" else
+            cols = ([self.col["i", k], self.col["g", k], self.col["gd", k]] if kind == "C" else
                     [self.col["a", k]] + [self.col[c, j] for c in ("F", "P", "Q") for j in _C])
             fb = np.flatnonzero(self.mask[r] > 0)
             lam, U = np.linalg.eigh(self.S[np.ix_(fb, cols, cols)])
@@ -142,8 +149,10 @@ class DynamicFit:
         """``v`` of every relation, shape (n_rel, n_f, n_z), and its errors-in-variables variance (n_rel, n_f)."""
         v = np.zeros((len(self.rel), self.f.size, self.nz), dtype=complex)
         eiv = np.zeros((len(self.rel), self.f.size))
-        H = loop_response(self.f, self.params, math.exp(th[0]), th[1] * 1e-3, self.sample_rate, fixed=self.fixed) \
-            if self.ctrl else None
+        if self.ctrl:
+            H, Hp, Hm = (loop_response(self.f + d, self.params, math.exp(th[0]), th[1] * 1e-3, self.sample_rate,
+                                       fixed=x) for d, x in zip((0.0, self.df, -self.df), self.fixed))
+            jdH = 1j * (Hp - Hm) / (2 * 2 * math.pi * self.df)
         B = self.W @ np.diag(np.exp(-th[2:5])) @ self.W.T
         ga, gg, gi = np.exp(th[5:9]), np.exp(th[9:13]), np.exp(th[13:17])
         for r, (kind, k) in enumerate(self.rel):
@@ -151,7 +160,8 @@ class DynamicFit:
                 c = gi[k - 1] / gg[k - 1] * H
                 v[r, :, self.col["i", k]] = 1.0
                 v[r, :, self.col["g", k]] = -c
-                eiv[r] = self.Ni[k] + np.abs(c) ** 2 * self.Ng[k]
+                v[r, :, self.col["gd", k]] = -gi[k - 1] / gg[k - 1] * jdH
+                eiv[r] = (self.Ni[k] + np.abs(c) ** 2 * self.Ng[k]) * self.D
             else:
                 v[r, :, self.col["a", k]] = 1.0
                 for j in _C:
@@ -159,24 +169,45 @@ class DynamicFit:
                     v[r, :, self.col["F", j]] = -b
                     v[r, :, self.col["P", j]] = -b * (1.0 / gg[j - 1] - 1.0)
                     v[r, :, self.col["Q", j]] = -b * (1.0 / gi[j - 1] - 1.0)
-                    eiv[r] += b * b * self.Nf[j - 1]
+                    eiv[r] += b * b * self.Nf[j - 1] * self.D
         return v, eiv
 
     def _power(self, v: np.ndarray) -> np.ndarray:
         e = np.einsum("fab,rfb->rfa", self.R, np.conj(v))
         return e, np.sum(np.abs(e) ** 2, axis=2)
 
-    def reweight(self, th: np.ndarray) -> None:
-        """Set each relation's excess variance from its residual spectrum at ``th``.
+    def reweight(self, th: np.ndarray, per_bin: bool = False) -> None:
+        """Set each relation's model-error variance from its residual at ``th``.
+
+        The excess of the residual's power over the errors in variables is taken proportional to
+        the power of the relation's measured side (``I_k`` or ``A_k``), ``kappa^2 P_y(f)``, with one
+        ``kappa`` per relation (the lower quartile of the ratio over the band): a weight per frequency fitted to
+        the residual would let a wrong ``theta`` down-weight the frequencies that refute it.
+
+        With ``per_bin``, the excess is the residual's own smoothed power at each frequency, for a
+        ``theta`` already fitted with the first kind of weights.
 
         Parameters
         ----------
         th : ndarray, shape (17,)
+        per_bin : bool
+            Weights per frequency from the residual (after a first fit).
         """
         v, eiv = self.coefficients(th)
         _, cost = self._power(v)
-        per_seg = _smooth(cost / self.n_seg)
-        self.E = np.maximum(per_seg - eiv, 0.0) + 1e-12 * per_seg.max(axis=1, keepdims=True) + 1e-300
+        per_seg = cost / self.n_seg
+        if per_bin:
+            sm = _smooth(per_seg)
+            self.E = np.maximum(sm - eiv, 0.0) + 1e-6 * sm.max(axis=1, keepdims=True) + 1e-300
+            return
+        for r, (kind, k) in enumerate(self.rel):
+            y = self.col["i" if kind == "C" else "a", k]
+            Py = _smooth(self.S[None, :, y, y].real / self.n_seg)[0]
+            Py = Py + 1e-6 * Py.max()               # a band without signal carries no weight
+            on = self.mask[r] > 0
+            ratio = np.maximum(per_seg[r, on] - eiv[r, on], 0.0) / np.maximum(Py[on], 1e-300)
+            kappa2 = max(float(np.quantile(ratio, 0.25)), 1e-12)
+            self.E[r] = kappa2 * Py + 1e-300
 
     def _sigma2(self, eiv: np.ndarray) -> np.ndarray:
         return eiv + self.E
@@ -233,7 +264,7 @@ class DynamicFit:
         nc = max(2, min(clusters, self.n_seg))
         U = np.zeros((nc, th.size))
         s0 = 0
-        for Z in segment_spectra(self.signals, self.n_total, self.n_per, self.bins, self.keep):
+        for Z in segment_spectra(self.signals, self.n_total, self.n_per, self.bins, self.keep, self.deriv, self.fs):
             r = np.einsum("rfz,sfz->srf", v, Z)
             dr = np.einsum("prfz,sfz->psrf", dv, Z)
             u = np.einsum("rf,psrf,srf->sp", w, np.conj(dr), r).real

@@ -27,7 +27,7 @@ import numpy as np
 
 from ..parameters import Parameters
 
-__all__ = ["Spectra", "segment_spectra", "accumulate", "loop_response", "controller_response", "noise_floor"]
+__all__ = ["Spectra", "DIFFERENCE", "difference_response", "segment_spectra", "accumulate", "loop_response", "controller_response", "noise_floor"]
 
 
 @dataclass(frozen=True)
@@ -52,9 +52,38 @@ class Spectra:
     window_power: float
 
 
+#: Order of the difference applied to every channel before segmenting.
+DIFFERENCE = 2
+
+
+def difference_response(f: np.ndarray, fs: float, order: int = DIFFERENCE) -> np.ndarray:
+    """``|1 - e^{-j 2 pi f / fs}|^(2 order)``: the power gain of the pre-whitening difference.
+
+    Parameters
+    ----------
+    f : ndarray, shape (n_f,), [Hz]
+    fs : float, [Hz]
+        The record's rate.
+    order : int
+        Order of the difference.
+
+    Returns
+    -------
+    ndarray, shape (n_f,), [1]
+    """
+    return np.abs(1.0 - np.exp(-2j * math.pi * np.asarray(f) / fs)) ** (2 * order)
+
+
 def segment_spectra(signals: Callable[[int, int], np.ndarray], n_total: int, n_per: int, bins: np.ndarray,
-                    keep: np.ndarray | None = None, chunk: int = 64) -> Iterator[np.ndarray]:
+                    keep: np.ndarray | None = None, deriv: tuple[int, ...] = (), fs: float = 1.0,
+                    chunk: int = 64) -> Iterator[np.ndarray]:
     """The tapered spectra of consecutive segments, a chunk of segments at a time.
+
+    Every channel is first differenced (:data:`DIFFERENCE` times), the same linear time-invariant
+    filter on all, which leaves every linear relation between them as it is: it flattens the
+    rails' steep low-frequency content, whose leakage through the taper would otherwise swamp
+    the higher frequencies (a relation ``I = H G`` holds for tapered signals only up to the
+    taper's derivative times ``H``'s memory).
 
     Parameters
     ----------
@@ -68,6 +97,13 @@ def segment_spectra(signals: Callable[[int, int], np.ndarray], n_total: int, n_p
         FFT bins kept.
     keep : ndarray of bool, shape (n_total // n_per,), optional
         The segments used (default all).
+    deriv : tuple of int
+        Columns whose spectrum with the taper's time derivative ``w'`` [1/s] is appended (in this
+        order) after the columns: a filter ``H`` between tapered signals holds only as
+        ``Y_w = H X_w + j (dH/dw) X_w'`` to first order in its memory over the segment (its
+        impulse response's time moment), the term that makes this exact enough.
+    fs : float, [Hz]
+        The record's rate (the unit of ``w'``).
     chunk : int
         Segments per chunk.
 
@@ -77,18 +113,27 @@ def segment_spectra(signals: Callable[[int, int], np.ndarray], n_total: int, n_p
     """
     n_seg = n_total // n_per
     w = np.hanning(n_per)
+    wd = np.gradient(w) * fs
+    deriv = list(deriv)
     x = np.arange(n_per) - 0.5 * (n_per - 1)
     x = x / np.sqrt(np.sum(x * x))
     for s0 in range(0, n_seg, chunk):
         s1 = min(n_seg, s0 + chunk)
-        y = signals(s0 * n_per, s1 * n_per).reshape(s1 - s0, n_per, -1)
+        a = max(0, s0 * n_per - DIFFERENCE)
+        y = np.diff(signals(a, s1 * n_per), n=DIFFERENCE, axis=0)
+        if a == 0:
+            y = np.concatenate([np.zeros((DIFFERENCE, y.shape[1])), y])
+        y = y.reshape(s1 - s0, n_per, -1)
         if keep is not None:
             y = y[keep[s0:s1]]
             if y.shape[0] == 0:
                 continue
         y = y - y.mean(axis=1, keepdims=True)
         y = y - x[None, :, None] * np.einsum("n,snz->sz", x, y)[:, None, :]     # offset and slope out
-        yield np.fft.rfft(y * w[None, :, None], axis=1)[:, bins, :]
+        Z = np.fft.rfft(y * w[None, :, None], axis=1)[:, bins, :]
+        if deriv:
+            Z = np.concatenate([Z, np.fft.rfft(y[:, :, deriv] * wd[None, :, None], axis=1)[:, bins, :]], axis=2)
+        yield Z
 
 
 def accumulate(chunks: Iterator[np.ndarray], f: np.ndarray, n_per: int) -> Spectra:

@@ -1,0 +1,160 @@
+"""Self-calibration against records whose vehicle is known: the linear loop simulated with given
+parameters (an independent simulator, maglevsim.simulate of the closed loop), the static
+equilibrium of eq. 2's linear law added analytically, known sensor gains applied."""
+
+import json
+import math
+
+import numpy as np
+import pytest
+import scipy.signal
+
+import maglevsim as ms
+from maglevsim.errors import MaglevError
+from maglevsim.monitoring.calibrate import Calibration, calibrate
+from maglevsim.records import Record
+
+GRAV = 9.81
+TRUE = dict(m=160.0, I_xx=0.56, I_yy=3.3, f_amp=1400.0, tau_s=0.12e-3)
+# gains with a geometric mean of 1: the common factor no record determines is the prior's mean
+GAINS = dict(zip([f"{c}{k}" for c in "gia" for k in (1, 2, 3, 4)],
+                 np.exp(np.array([0.01, -0.012, 0.004, 0.008, -0.006, 0.011, -0.009, 0.003, 0.007, -0.013, 0.0, -0.003]))))
+
+
+def rails(rng, t, speed=20.0):
+    """Four corner inputs: a rough rail per side, white noise through a 2nd-order low-pass at
+    150 Hz and a 1/f integrator above 2 Hz (a continuous spectrum, no lines, no hard band edge),
+    the rear corners seeing the front ones l_v / v later."""
+    dt = t[1] - t[0]
+    lag = int(round(0.5 / speed / dt))
+    b, a = scipy.signal.butter(2, 150.0, fs=1.0 / dt)
+    bi, ai = scipy.signal.butter(1, 2.0, fs=1.0 / dt)
+    h = np.zeros((t.size, 4))
+    for rail in (0, 1):
+        x = scipy.signal.lfilter(bi, ai, scipy.signal.lfilter(b, a, rng.standard_normal(t.size + lag)))
+        x *= 3e-4 / np.std(x)
+        h[:, 2 * rail], h[:, 2 * rail + 1] = x[lag:], x[:t.size]
+    return h
+
+
+def linear_record(seed=0, *, duration=8.0, noise=None, gains=GAINS, excite=True, drop=()):
+    """Record of the linear loop with TRUE, on magnets of the 150 kg design load (eq. 2's law),
+    simulated at 8 kHz and logged at 2 kHz through scipy's decimation filter (anti-aliased)."""
+    p_true = ms.Parameters(**TRUE)
+    rng = np.random.default_rng(seed)
+    fast, rate = 8000.0, 2000.0
+    t = np.arange(int(duration * fast) + 1) / fast
+    h = rails(rng, t) if excite else np.zeros((t.size, 4))
+    res = ms.simulate(ms.closed_loop(p_true), t, h, hold="foh")
+    step = int(fast / rate)
+    # the loop's static equilibrium: K_z g + K_i K_c g = m g / 4 - F_0, i = K_c g (docs/model.md)
+    K_c = p_true.K_amp * p_true.K_p * p_true.K_sense
+    g_eq = (p_true.m - 150.0) * GRAV / 4.0 / (p_true.K_z + p_true.K_i * K_c)
+    chans = {}
+    for c, off in (("g", g_eq), ("i", K_c * g_eq), ("a", 0.0)):
+        for k in (1, 2, 3, 4):
+            name = f"{c}{k}"
+            if name in drop:
+                continue
+            y = scipy.signal.decimate(np.asarray(res[name]), step, ftype="fir", zero_phase=True) + off
+            if noise is not None:
+                sd = {"g": 2e-6, "i": 0.02, "a": 0.02}[c]
+                y = y + sd * noise.standard_normal(y.size) + (0.05 if c == "a" else 0.0)
+            chans[name] = gains[name] * y
+    return Record(t[::step][:y.size], chans, 20.0)
+
+
+def nominal():
+    return ms.Parameters()          # Table 1: 150 kg, 1500 Hz, 0.05 ms
+
+
+def test_noise_free_linear_record_gives_back_the_vehicle_and_the_gains():
+    cal = calibrate(linear_record(), nominal(), magnet="linear", noise=(0.0, 0.0))
+    v = cal.values
+    assert v["m"][0] == pytest.approx(TRUE["m"], rel=2e-4)
+    assert v["I_xx"][0] == pytest.approx(TRUE["I_xx"], rel=2e-3)
+    assert v["I_yy"][0] == pytest.approx(TRUE["I_yy"], rel=2e-3)
+    assert v["f_amp"][0] == pytest.approx(TRUE["f_amp"], rel=2e-3)
+    assert v["tau_s"][0] == pytest.approx(TRUE["tau_s"], abs=2e-7)
+    for name, g in GAINS.items():
+        assert cal.gains[name] == pytest.approx(g, abs=5e-4), name
+    # the calibrated Parameters carry them; the common gain factor is reported as undetermined
+    assert cal.params.m == v["m"][0] and cal.params.f_amp == v["f_amp"][0]
+    assert "gain scale" in dict(cal.undetermined)
+
+
+def test_corrected_divides_out_the_gains_and_to_json_is_plain_data():
+    rec = linear_record(duration=4.0)
+    cal = calibrate(rec, nominal(), magnet="linear", noise=(0.0, 0.0))
+    fixed = cal.corrected(rec)
+    for name in rec.names:
+        np.testing.assert_array_equal(fixed.channels[name], rec.channels[name] / cal.gains[name])
+    data = json.loads(json.dumps(cal.to_json()))
+    assert set(data) == {"values", "gains", "undetermined", "info"}
+    assert data["values"]["m"]["unit"] == "kg" and data["values"]["m"]["std"] > 0
+
+
+def test_interval_coverage_over_seeds_with_noise():
+    """White noise of a good installation; over 8 seeds the stated 95 % intervals cover the truth of
+    every quantity (18 each) in about 95 % of cases, and the z-scores have about unit spread."""
+    z = []
+    truth = {**TRUE, **{f"gain_{n}": g for n, g in GAINS.items()}}
+    for seed in range(8):
+        rec = linear_record(seed, duration=6.0, noise=np.random.default_rng(100 + seed))
+        cal = calibrate(rec, nominal(), magnet="linear", gain_tolerance=0.01)
+        for name, t in truth.items():
+            est, sd, _ = cal.values[name]
+            z.append((est - t) / sd)
+    z = np.array(z)
+    cover = np.mean(np.abs(z) <= 1.96)
+    assert 0.88 <= cover <= 1.0, cover
+    assert 0.5 <= np.std(z) <= 1.3, np.std(z)
+
+
+def test_a_missing_channel_leaves_what_needs_it_undetermined():
+    cal = calibrate(linear_record(duration=4.0, drop=("i3",)), nominal(), magnet="linear", noise=(0.0, 0.0))
+    why = dict(cal.undetermined)
+    assert "i3" in why["gain_i3"]
+    for name in ("m", "I_xx", "I_yy", "gain_a1"):
+        assert "all four corners" in why[name], name
+    # the controller relation of the other corners still gives the amplifier and the delay
+    assert cal.values["tau_s"][0] == pytest.approx(TRUE["tau_s"], abs=1e-6)
+    assert cal.params.m == nominal().m          # not determined: left at the starting value
+
+
+def test_a_record_without_excitation_determines_only_the_statics():
+    rng = np.random.default_rng(3)
+    cal = calibrate(linear_record(duration=4.0, excite=False, noise=rng), nominal(), magnet="linear")
+    why = dict(cal.undetermined)
+    for name in ("f_amp", "tau_s", "I_xx", "I_yy", "gain_g1", "gain_a4"):
+        assert "not determined by this record" in why[name], name
+    # the weight still follows from the mean gaps and currents (the offsets' prior sets its error)
+    m, sd, _ = cal.values["m"]
+    assert abs(m - TRUE["m"]) < 4 * sd and sd < 1.0
+
+
+def test_a_record_of_accelerations_only_is_refused():
+    rec = linear_record(duration=2.0)
+    only_a = Record(rec.t, {n: v for n, v in rec.channels.items() if n.startswith("a")}, 20.0)
+    with pytest.raises(MaglevError, match="nothing to calibrate"):
+        calibrate(only_a, nominal(), magnet="linear")
+
+
+def test_digital_loop_delay_against_the_sampled_model():
+    """The project's sampled-data model (digital PD at 1.82 kHz, hold delayed by tau_s), logged at
+    2 kHz through scipy's decimation filter: the delay comes back within its stated interval."""
+    from maglevsim.fidelity import simulate_model
+
+    p_true = ms.Parameters(**TRUE)
+    fast = 16000.0
+    t = np.arange(int(6.0 * fast) + 1) / fast
+    h = rails(np.random.default_rng(7), t)
+    res = simulate_model("sampled", p_true, t, h, sample_rate=1820.0)
+    chans = {}
+    for c in "gia":
+        for k in (1, 2, 3, 4):
+            chans[f"{c}{k}"] = scipy.signal.decimate(np.asarray(res[f"{c}{k}"]), 8, ftype="fir", zero_phase=True)
+    rec = Record(t[::8][:chans["g1"].size], chans, 20.0)
+    cal = calibrate(rec, ms.Parameters(m=TRUE["m"]), sample_rate=1820.0, magnet="linear", noise=(0.0, 0.0))
+    tau, sd, _ = cal.values["tau_s"]
+    assert abs(tau - TRUE["tau_s"]) < max(1.96 * sd, 2e-6), (tau, sd)
