@@ -55,7 +55,11 @@ _NAMES = (["f_amp", "tau_s", "m", "I_xx", "I_yy"] + [f"gain_a{k}" for k in _CORN
           + [f"gain_g{k}" for k in _CORNERS] + [f"gain_i{k}" for k in _CORNERS])
 #: Prior standard deviations of the parameter vector: log f_amp (the amplifier's bandwidth known to
 #: 10 %), tau_s [ms], log m, log I_xx, log I_yy, the 12 log gains.
-_PRIOR_SD = [0.1, 0.5, 0.5, 0.5, 0.5] + [0.2] * 12
+#: Last: the log of a common scale of the body relation's force law, a nuisance with a prior of
+#: 1 %: the law evaluated on band-limited logged signals is that far from the force behind the
+#: logged accelerations on the realistic bench (BENCHMARKS.md); without it the inertias' and the
+#: accelerometers' intervals were too narrow by about two.
+_PRIOR_SD = [0.1, 0.5, 0.5, 0.5, 0.5] + [0.2] * 12 + [0.01]
 _UNITS = {"f_amp": "Hz", "tau_s": "s", "m": "kg", "I_xx": "kg*m^2", "I_yy": "kg*m^2", "K_z": "N/m", "K_i": "N/A"}
 
 
@@ -243,7 +247,7 @@ def calibrate(record: Record, params: Parameters, *, sample_rate: float | None =
 
     # -- the parameter vector, its prior ---------------------------------------------------
     theta0 = np.array([math.log(params.f_amp), params.tau_s * 1e3, math.log(params.m), math.log(params.I_xx),
-                       math.log(params.I_yy)] + [0.0] * 12)
+                       math.log(params.I_yy)] + [0.0] * 13)
     prior_sd = np.array(_PRIOR_SD)
     gain_idx = [5 + 4 * "agi".index(c) + k - 1 for c in "agi" for k in _CORNERS if has[f"{c}{k}"]]
     sd_common = gain_tolerance / math.sqrt(max(1, len(gain_idx)))
@@ -259,7 +263,7 @@ def calibrate(record: Record, params: Parameters, *, sample_rate: float | None =
         r = (th - theta0) / prior_sd
         return np.append(r, static_residual(centred(th))) if static_residual is not None else r
 
-    lower = np.full(17, -np.inf)
+    lower = np.full(18, -np.inf)
     lower[1] = 1e-6                                 # the delay [ms] stays positive
     if fit is not None:
         theta = theta0.copy()
@@ -271,8 +275,8 @@ def calibrate(record: Record, params: Parameters, *, sample_rate: float | None =
         A, B, nc = fit.information(centred(theta))
     else:
         sol = scipy.optimize.least_squares(prior_residual, theta0, method="lm")
-        theta, A, B, nc = sol.x, np.zeros((17, 17)), np.zeros((17, 17)), 0
-    C = np.eye(17)                                  # d centred / d theta
+        theta, A, B, nc = sol.x, np.zeros((18, 18)), np.zeros((18, 18)), 0
+    C = np.eye(18)                                  # d centred / d theta
     if gain_idx:
         C[np.ix_(gain_idx, gain_idx)] -= 1.0 / len(gain_idx)
     A, B = C.T @ A @ C, C.T @ B @ C
@@ -370,10 +374,10 @@ def _assemble(record, params, theta, sd, prior_sd, missing, forces, design_mass,
                                            f"the gains are relative to the prior of a {info['gain_tolerance']:.1%} "
                                            "calibration tolerance"))
     changes = {k: values[k][0] for k in ("m", "I_xx", "I_yy", "K_z", "K_i", "f_amp", "tau_s") if k in values}
-    w, V = np.linalg.eigh(A) if np.any(A) else (np.zeros(1), np.eye(17)[:, :1])
-    weak = V[:, 0]
+    w, V = np.linalg.eigh(A) if np.any(A) else (np.zeros(1), np.eye(18)[:, :1])
+    weak, names = V[:, 0], _NAMES + ["force_scale"]
     info = {**info, "fisher_condition": float(w[-1] / w[0]) if w[0] > 0 else math.inf,
-            "weakest_direction": {_NAMES[p]: round(float(weak[p]), 3) for p in np.argsort(-np.abs(weak))[:4]}}
+            "weakest_direction": {names[p]: round(float(weak[p]), 3) for p in np.argsort(-np.abs(weak))[:4]}}
     return Calibration(params.replace(**changes), gains, values, tuple(undetermined), info)
 
 

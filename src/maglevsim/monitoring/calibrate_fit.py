@@ -1,8 +1,8 @@
 """The dynamic relations of the self-calibration as weighted least-squares residuals.
 
-Parameter vector ``theta`` (shape (17,)), in the order of :mod:`.calibrate`: ``log f_amp``,
-``tau_s`` [ms], ``log m``, ``log I_xx``, ``log I_yy``, then the log gains of ``a1..a4``,
-``g1..g4``, ``i1..i4``.
+Parameter vector ``theta`` (shape (18,)), in the order of :mod:`.calibrate`: ``log f_amp``,
+``tau_s`` [ms], ``log m``, ``log I_xx``, ``log I_yy``, the log gains of ``a1..a4``, ``g1..g4``,
+``i1..i4``, and the log of the body relation's force-law scale (a nuisance).
 
 Relation ``r`` is a residual linear in the data vector ``z`` of a segment at frequency ``f``:
 ``r = v_r(theta, f)^T z``. Summed over segments, ``sum_s |r_s|^2 = |R v_r^*|^2`` with
@@ -146,14 +146,26 @@ class DynamicFit:
 
     # -- the model ----------------------------------------------------------------------------
     def coefficients(self, th: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """``v`` of every relation, shape (n_rel, n_f, n_z), and its errors-in-variables variance (n_rel, n_f)."""
+        """The coefficients of every relation and their errors-in-variables variance.
+
+        Parameters
+        ----------
+        th : ndarray, shape (18,)
+
+        Returns
+        -------
+        v : ndarray, shape (n_rel, n_f, n_z), complex
+            ``r = v^T z`` for each relation at each frequency.
+        eiv : ndarray, shape (n_rel, n_f), [residual units^2]
+            Variance per segment and bin that the gaps' and currents' white noise brings in.
+        """
         v = np.zeros((len(self.rel), self.f.size, self.nz), dtype=complex)
         eiv = np.zeros((len(self.rel), self.f.size))
         if self.ctrl:
             H, Hp, Hm = (loop_response(self.f + d, self.params, math.exp(th[0]), th[1] * 1e-3, self.sample_rate,
                                        fixed=x) for d, x in zip((0.0, self.df, -self.df), self.fixed))
             jdH = 1j * (Hp - Hm) / (2 * 2 * math.pi * self.df)
-        B = self.W @ np.diag(np.exp(-th[2:5])) @ self.W.T
+        B = math.exp(th[17]) * self.W @ np.diag(np.exp(-th[2:5])) @ self.W.T
         ga, gg, gi = np.exp(th[5:9]), np.exp(th[9:13]), np.exp(th[13:17])
         for r, (kind, k) in enumerate(self.rel):
             if kind == "C":
@@ -189,7 +201,7 @@ class DynamicFit:
 
         Parameters
         ----------
-        th : ndarray, shape (17,)
+        th : ndarray, shape (18,)
         per_bin : bool
             Weights per frequency from the residual (after a first fit).
         """
@@ -217,7 +229,7 @@ class DynamicFit:
 
         Parameters
         ----------
-        th : ndarray, shape (17,)
+        th : ndarray, shape (18,)
 
         Returns
         -------
@@ -237,7 +249,7 @@ class DynamicFit:
 
         Parameters
         ----------
-        th : ndarray, shape (17,)
+        th : ndarray, shape (18,)
         h : float
             Step of the central differences of ``v``.
         clusters : int
@@ -245,9 +257,9 @@ class DynamicFit:
 
         Returns
         -------
-        A : ndarray, shape (17, 17)
+        A : ndarray, shape (18, 18)
             ``sum J^T J`` of the normalized residuals (weights held).
-        B : ndarray, shape (17, 17)
+        B : ndarray, shape (18, 18)
             ``n_c / (n_c - 1) sum_c u_c u_c^T`` of the clusters' scores.
         n_c : int
             Clusters.
