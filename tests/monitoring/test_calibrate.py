@@ -153,7 +153,7 @@ def test_a_record_without_excitation_determines_only_the_statics():
         assert "not determined by this record" in why[name], name
     # the weight still follows from the mean gaps and currents (the offsets' prior sets its error)
     m, sd, _ = cal.values["m"]
-    assert abs(m - TRUE["m"]) < 4 * sd and sd < 1.0
+    assert abs(m - TRUE["m"]) < 4 * sd and sd < 2.0     # the gains' loose priors enter through g*, i*
 
 
 def test_a_record_of_accelerations_only_is_refused():

@@ -240,6 +240,10 @@ def calibrate(record: Record, params: Parameters, *, sample_rate: float | None =
                          band)
         if fit.n_seg < 8:
             fit = None
+        elif not fit.excited:
+            fit = None
+            for n in ("f_amp", "tau_s", "I_xx", "I_yy") + tuple(f"gain_{c}{k}" for c in "gia" for k in _CORNERS):
+                missing.setdefault(n, "not determined by this record: the gaps hold only their noise (no excitation)")
     if fit is None and (ctrl or accs):
         for n in ("f_amp", "tau_s", "I_xx", "I_yy") + tuple(f"gain_{c}{k}" for c in "gia" for k in _CORNERS):
             missing.setdefault(n, f"fewer than 8 usable segments of {segment:g} s (a short record, or gaps beyond "

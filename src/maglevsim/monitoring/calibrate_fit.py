@@ -127,6 +127,10 @@ class DynamicFit:
             self.Nf = np.array([sl[k - 1, 0] ** 2 * self.Ng[k] + sl[k - 1, 1] ** 2 * self.Ni[k] for k in _C])
         self.D = difference_response(self.f, fs)        # the white floors after the difference
         self.W = kinematic_matrix(params.w_v, params.l_v)
+        # excitation of the controller relation: the gaps' power above their noise floor
+        on = self.f <= hi_c
+        self.excited = any(np.median(self.S[on, self.col["g", k], self.col["g", k]].real / self.n_seg
+                                     / np.maximum(self.Ng[k] * self.D[on], 1e-300)) > 4.0 for k in self.ctrl)
         self.rel = [("C", k) for k in self.ctrl] + [("F", k) for k in self.accs]
         self.E = np.zeros((len(self.rel), self.f.size))
         self.mask = np.array([(self.f <= hi_c) if kind == "C" else (self.f <= min(hi, BODY_MAX_HZ)) for kind, _ in self.rel],
