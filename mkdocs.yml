@@ -111,6 +111,7 @@ nav:
       - "python-control and scipy": guide/python-control.md
       - "Scoring an estimator honestly": guide/scoring.md
       - "The full-band model-based estimator": guide/monitoring-smoother.md
+      - "Self-calibration from the record": guide/calibration.md
   - Model conventions: model.md
   - API reference:
       - api/index.md

@@ -14,11 +14,9 @@ import pytest
 import scipy.linalg
 
 from maglevsim.cli import main
-from maglevsim.errors import RecordError
 from maglevsim.monitoring import METHODS, estimate_smoother
 from maglevsim.monitoring.kalman import dare, predict, smooth_rows, smoothed_covariance, steady_gains
 from maglevsim.monitoring.score import score_bands
-from maglevsim.monitoring.smoother import estimate_with_calibration
 from maglevsim.monitoring.smoother_errors import error_spectrum, lag_speed_scale
 from maglevsim.monitoring.smoother_model import smoother_model
 from maglevsim.parameters import Parameters
@@ -220,24 +218,31 @@ def test_methods_registered():
     assert METHODS["model"] is estimate_smoother
 
 
-def test_calibrate_on_without_the_module_is_refused(linear_record, tmp_path):
-    import importlib.util
-
+def test_calibrate_on_off_and_a_record_that_cannot_calibrate(linear_record, tmp_path, capsys):
     rec, _, _ = linear_record
-    if importlib.util.find_spec("maglevsim.monitoring.calibrate") is not None:
-        pytest.skip("this maglevsim has the calibration module")    # then --calibrate on runs it
-    with pytest.raises(RecordError, match="--calibrate on"):
-        estimate_with_calibration(rec, calibrate="on")
     df = pd.DataFrame({"t": rec.t, **rec.channels})
     df.to_csv(tmp_path / "rec.csv", index=False)
-    assert main(["estimate", str(tmp_path / "rec.csv"), "--out", str(tmp_path / "e"), "--speed", "20 m/s",
-                 "--calibrate", "on"]) == 2
-    assert main(["estimate", str(tmp_path / "rec.csv"), "--out", str(tmp_path / "e"), "--speed", "20 m/s",
+    # on: the calibrated vehicle, with standard errors, goes into estimate.json
+    assert main(["estimate", str(tmp_path / "rec.csv"), "--out", str(tmp_path / "on"), "--speed", "20 m/s",
+                 "--calibrate", "on"]) == 0
+    meta = json.loads((tmp_path / "on" / "estimate.json").read_text())
+    cal = meta["calibration"]
+    assert cal["m"]["std"] > 0 and cal["m"]["unit"] == "kg" and cal["K_z"]["unit"] == "N/m"
+    # off: no calibration, and the profile with its error bars
+    assert main(["estimate", str(tmp_path / "rec.csv"), "--out", str(tmp_path / "off"), "--speed", "20 m/s",
                  "--calibrate", "off"]) == 0
-    prof = pd.read_csv(tmp_path / "e" / "profile.csv")
+    prof = pd.read_csv(tmp_path / "off" / "profile.csv")
     assert list(prof.columns) == ["x", "left", "right", "left_std", "right_std"]
-    meta = json.loads((tmp_path / "e" / "estimate.json").read_text())
+    meta = json.loads((tmp_path / "off" / "estimate.json").read_text())
     assert meta["method"] == "model" and len(meta["band_m"]) == 2 and "band_std_m" in meta
+    assert "calibration" not in meta
+    # a record without currents cannot calibrate: --calibrate on is refused in one line
+    capsys.readouterr()
+    df.drop(columns=[c for c in df.columns if c.startswith("i")]).to_csv(tmp_path / "nocur.csv", index=False)
+    assert main(["estimate", str(tmp_path / "nocur.csv"), "--out", str(tmp_path / "n"), "--speed", "20 m/s",
+                 "--calibrate", "on"]) != 0
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "current" in err[0] and not (tmp_path / "n").exists()
 
 
 class FakeCalibration:

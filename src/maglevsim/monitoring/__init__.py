@@ -6,6 +6,7 @@ against ground truth."""
 
 from ..records import CHANNELS, Record
 from .baseline import estimate_double_integration
+from .calibrate import Calibration          # the function: maglevsim.monitoring.calibrate.calibrate
 from .estimate import Estimate, StepEstimate
 from .model import estimate_model
 from .smoother import estimate_smoother
@@ -13,4 +14,4 @@ from .plugins import METHODS, PluginError, resolve_method
 from .score import Score, score_dir
 
 __all__ = ["Estimate", "StepEstimate", "Record", "estimate_model", "estimate_smoother", "estimate_double_integration",
-           "CHANNELS", "METHODS", "PluginError", "resolve_method", "Score", "score_dir"]
+           "CHANNELS", "METHODS", "PluginError", "resolve_method", "Score", "score_dir", "Calibration"]

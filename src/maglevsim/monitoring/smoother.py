@@ -34,7 +34,7 @@ import time
 
 import numpy as np
 
-from ..errors import RecordError
+from ..errors import MaglevError, RecordError
 from ..geometry import RAIL_CORNERS
 from ..inputs import cosine_step
 from ..parameters import Parameters
@@ -264,7 +264,8 @@ def estimate_with_calibration(record: Record, params: Parameters | None = None, 
         The starting point (default Table 1).
     calibrate : {None, True, False, "on", "off"}
         Calibrate first with :func:`maglevsim.monitoring.calibrate.calibrate`: ``True``/``"on"``
-        always (refused without that module), ``None`` where the module exists (a note otherwise),
+        always (a record it cannot calibrate from is refused), ``None`` (the default) where the
+        record allows it (otherwise a note says why and the vehicle as told is used),
         ``False``/``"off"`` never.
     options : dict, optional
         Keywords of :func:`estimate_smoother` (``controller_rate`` [Hz] also goes to the calibration).
@@ -275,26 +276,24 @@ def estimate_with_calibration(record: Record, params: Parameters | None = None, 
 
     Raises
     ------
-    RecordError
-        ``calibrate`` is asked and this installation has no calibration module.
+    MaglevError
+        ``calibrate`` is on and the record cannot calibrate the vehicle (no corner with both a gap
+        and a current channel).
     """
     options = dict(options or {})
     calibration, notes = None, ()
     if calibrate in ("on", "off"):
         calibrate = calibrate == "on"
     if calibrate or calibrate is None:
-        import importlib.util
+        from .calibrate import calibrate as run_calibration
 
-        if importlib.util.find_spec("maglevsim.monitoring.calibrate") is None:
-            if calibrate:
-                raise RecordError("--calibrate on: this maglevsim has no maglevsim.monitoring.calibrate module; "
-                                  "give --calibrate off to estimate with the vehicle as told")
-            notes = ("not calibrated: this maglevsim has no maglevsim.monitoring.calibrate; the vehicle as told",)
-        else:
-            from .calibrate import calibrate as run_calibration
-
-            rate = options.get("controller_rate")
+        rate = options.get("controller_rate")
+        try:
             calibration = run_calibration(record, params or Parameters.paper(), sample_rate=rate)
+        except MaglevError as exc:
+            if calibrate:
+                raise
+            notes = (f"not calibrated ({exc}); the vehicle as told",)
     est = estimate_smoother(record, params, calibration=calibration, **options)
     if notes:
         est = Estimate(est.method, est.joints, est.x, est.profile, est.band, est.notes + notes, est.channels,
