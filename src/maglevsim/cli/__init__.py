@@ -68,8 +68,8 @@ def build_parser() -> argparse.ArgumentParser:
                                                                    "with unit (default '10 min')")
     p.add_argument("--map", help="mapping file (TOML) for other column names or .mat records")
     p.add_argument("--calibrate", choices=("on", "off"), default=None,
-                   help="method model: calibrate the vehicle from the record first (default: on where this "
-                        "maglevsim has maglevsim.monitoring.calibrate; 'on' refuses to run without it)")
+                   help="method model: calibrate the vehicle from the record first (default: where the record "
+                        "allows it, else a note; 'on' refuses a record it cannot calibrate from)")
     p.add_argument("--controller-rate", dest="controller_rate",
                    help="method model: the digital controller's rate with unit (the record is from a sampled loop)")
     p.set_defaults(func=cmd_estimate)
