@@ -74,12 +74,14 @@ def write_campaign(folder, campaign=CAMPAIGN, base=BASE):
     return folder / "c.toml"
 
 
-def _named(f, key, value):
-    """A dimension scale's attribute with its object references as the names they point to."""
+def _named(f, names, key, value):
+    """A dimension scale's attribute with its object references as the names they point to
+    (``names``: object id hash -> path; ``h5py``'s ``.name`` of a dereferenced object searches the
+    file each time)."""
     if key == "DIMENSION_LIST":
-        return np.array([[f[r].name for r in refs] for refs in value])
+        return np.array([[names[hash(f[r].id)] for r in refs] for refs in value])
     if key == "REFERENCE_LIST":
-        return np.array([(f[r].name, int(d)) for r, d in value])
+        return np.array([(names[hash(f[r].id)], int(d)) for r, d in value])
     return np.asarray(value)
 
 
@@ -88,9 +90,12 @@ def h5_items(path):
     object references (of dimension scales) as the names of what they point to."""
     items = {}
     with h5py.File(path, "r") as f:
+        names = {hash(f.id): "/"}
+        f.visititems(lambda name, obj: names.__setitem__(hash(obj.id), "/" + name))
+
         def visit(name, obj):
             for key, value in obj.attrs.items():
-                items[f"{name}@{key}"] = (_named(f, key, value), obj.attrs.get_id(key).dtype)
+                items[f"{name}@{key}"] = (_named(f, names, key, value), obj.attrs.get_id(key).dtype)
             if isinstance(obj, h5py.Dataset):
                 items[name] = (obj[()], obj.dtype)
         visit("/", f)
