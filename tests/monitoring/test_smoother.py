@@ -214,8 +214,8 @@ def test_error_bars_grow_with_the_noise(linear_record):
 
 
 def test_methods_registered():
-    assert set(METHODS) >= {"model", "template", "double-integration"}
-    assert METHODS["model"] is estimate_smoother
+    assert set(METHODS) >= {"model", "smoother", "template", "double-integration"}
+    assert METHODS["smoother"] is estimate_smoother
 
 
 def test_calibrate_on_off_and_a_record_that_cannot_calibrate(linear_record, tmp_path, capsys):

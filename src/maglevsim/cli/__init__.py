@@ -58,7 +58,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--params", help="parameter file of the vehicle; default Table 1")
     p.add_argument("--speed", help="vehicle speed with unit, if the record has no 'speed' column")
     p.add_argument("--start", help="position of the front magnets at the first sample, with unit (default '0 m')")
-    p.add_argument("--method", help="model (default: the full-band smoother), template, double-integration, or a "
+    p.add_argument("--method", help="model (default: the full-band smoother on the vehicle calibrated from the record), "
+                                    "smoother (the same on the vehicle as told), template, double-integration, or a "
                                     "plug-in: module:function or "
                                     "path/file.py:function (docs: tutorials, your estimator on the bench)")
     p.add_argument("--method-command", dest="method_command", help="a program as the estimator: it gets a folder "

@@ -62,6 +62,9 @@ def cmd_estimate(args) -> int:
     else:
         if rate is not None:
             raise CliError("--controller-rate: only for --method model")
+        if calibrate is not None:
+            raise CliError(f"--calibrate: only for --method model (the smoother on the calibrated vehicle), not "
+                           f"{args.method or args.method_command!r}")
         estimate = method(record, params)
     from ..io import output_folder
 

@@ -90,6 +90,7 @@ def dare(F: np.ndarray, H: np.ndarray, Q: np.ndarray, R: np.ndarray, *, tol: flo
     G = H.T @ np.linalg.solve(R, H)
     X = Q.copy()
     I = np.eye(n)
+    last = np.inf
     for _ in range(max_iter):
         W = I + G @ X
         WA = np.linalg.solve(W, A)
@@ -99,8 +100,14 @@ def dare(F: np.ndarray, H: np.ndarray, Q: np.ndarray, R: np.ndarray, *, tol: flo
         A = A @ WA
         X_new = 0.5 * (X_new + X_new.T)
         G = 0.5 * (G + G.T)
-        if np.max(np.abs(X_new - X)) <= tol * max(1.0, np.max(np.abs(X_new))):
+        change, scale = np.max(np.abs(X_new - X)), max(1.0, np.max(np.abs(X_new)))
+        if change <= tol * scale:
             return X_new
+        # converged to the rounding floor: A_k -> 0 quadratically, then X changes only by the
+        # rounding of the products (above tol for an ill-conditioned W), and no longer shrinks
+        if np.max(np.abs(A)) <= 1e-12 or (change <= 1e-8 * scale and change >= 0.5 * last):
+            return X_new
+        last = change
         X = X_new
     raise np.linalg.LinAlgError("the Riccati equation did not converge: the model is not detectable")
 

@@ -2,7 +2,8 @@
 
 A method is named by a text (:func:`resolve_method`):
 
-- ``"model"`` (the full-band smoother, :mod:`.smoother`), ``"template"`` (the matched-filter step
+- ``"model"`` (the full-band smoother on the vehicle calibrated from the record, :mod:`.smoother`),
+  ``"smoother"`` (the same smoother on the vehicle as told), ``"template"`` (the matched-filter step
   estimator, :mod:`.model`), ``"double-integration"``: the built-in estimators (:data:`METHODS`);
 - ``"package.module:function"`` or ``"path/to/file.py:function"``: a Python callable
   ``function(record, params)`` (:class:`FunctionMethod`), imported where it runs (so a worker
@@ -81,13 +82,14 @@ from ..records import Record
 from .baseline import estimate_double_integration
 from .estimate import Estimate, StepEstimate
 from .model import estimate_model
-from .smoother import estimate_smoother
+from .smoother import estimate_calibrated, estimate_smoother
 
 __all__ = ["METHODS", "PluginError", "BuiltinMethod", "FunctionMethod", "CommandMethod", "resolve_method",
            "estimate_from_tables", "write_inputs", "read_outputs", "DEFAULT_TIMEOUT", "BENCH_DIR_VARIABLE"]
 
 #: The built-in estimators, by name.
-METHODS = {"model": estimate_smoother, "template": estimate_model, "double-integration": estimate_double_integration}
+METHODS = {"model": estimate_calibrated, "smoother": estimate_smoother, "template": estimate_model,
+           "double-integration": estimate_double_integration}
 #: Seconds a program may take per record, unless told otherwise.
 DEFAULT_TIMEOUT = 600.0
 #: The environment variable that names a program's folder.

@@ -49,7 +49,7 @@ from .smoother_model import smoother_model
 #: is read as one with this noise; below it the Riccati equation loses its accuracy).
 NOISE_FLOOR = {"g": 1e-7, "i": 1e-3, "a": 1e-3}
 
-__all__ = ["NOISE_FLOOR", "estimate_smoother", "estimate_with_calibration", "noise_levels"]
+__all__ = ["NOISE_FLOOR", "estimate_smoother", "estimate_with_calibration", "estimate_calibrated", "noise_levels"]
 
 
 def noise_levels(Y: np.ndarray) -> np.ndarray:
@@ -185,7 +185,11 @@ def estimate_smoother(record: Record, params: Parameters | None = None, *, calib
     extra = 0.5 / controller_rate if controller_rate else 0.0
     model = smoother_model(p, chans, v, dt, sig, rail_scale=rail_scale, sigma_d=sigma_d, tau_d=tau_d,
                            drift=drift, extra_delay=extra)
-    gains = steady_gains(model.F, model.H, model.Q, model.R)
+    try:
+        gains = steady_gains(model.F, model.H, model.Q, model.R)
+    except np.linalg.LinAlgError as exc:
+        raise RecordError(f"{record.source or 'record'}: the smoother's model of this record is not usable ({exc}); "
+                          f"try --calibrate off, another --params, or --method double-integration") from None
     # -- joints: found and fitted on the channels named by joint_channels (default the gaps, whose
     # response to a step is the step itself, whatever the vehicle), removed from every channel ------
     tpl_params = p.replace(tau_s=p.tau_s + extra)
@@ -299,3 +303,25 @@ def estimate_with_calibration(record: Record, params: Parameters | None = None, 
         est = Estimate(est.method, est.joints, est.x, est.profile, est.band, est.notes + notes, est.channels,
                        est.info, est.profile_std)
     return est
+
+
+def estimate_calibrated(record: Record, params: Parameters | None = None) -> Estimate:
+    """The method ``model``: :func:`estimate_with_calibration` with its default, as ``maglevsim estimate``.
+
+    The vehicle is calibrated from the record where the record allows it (a note says why not
+    otherwise), then :func:`estimate_smoother` runs on the calibrated vehicle and the gain-corrected
+    record. The method ``smoother`` is :func:`estimate_smoother` alone: the vehicle as told (given
+    the true vehicle, the bound of this smoother on the record).
+
+    Parameters
+    ----------
+    record : Record
+    params : Parameters, optional
+        The vehicle told, the calibration's starting point (default Table 1).
+
+    Returns
+    -------
+    Estimate
+    """
+    return estimate_with_calibration(record, params, calibrate=None)
+
