@@ -129,12 +129,23 @@ def write_campaign(folder: Path) -> Path:
 
 
 def scenario_values(path) -> dict:
-    """Every dataset and attribute under ``/scenarios`` (each scenario's values), by path."""
+    """Every dataset and attribute under ``/scenarios`` (each scenario's values), by path; the
+    object references of the dimension scales as the paths they point to."""
     items = {}
     with h5py.File(path, "r") as f:
+        names = {hash(f.id): "/"}
+        f.visititems(lambda name, obj: names.__setitem__(hash(obj.id), "/" + name))
+
+        def named(key, value):
+            if key == "DIMENSION_LIST":
+                return np.array([[names[hash(f[r].id)] for r in refs] for refs in value])
+            if key == "REFERENCE_LIST":
+                return np.array([(names[hash(f[r].id)], int(d)) for r, d in value])
+            return np.asarray(value)
+
         def visit(name, obj):
             for key, value in obj.attrs.items():
-                items[f"{name}@{key}"] = np.asarray(value)
+                items[f"{name}@{key}"] = named(key, value)
             if isinstance(obj, h5py.Dataset):
                 items[name] = obj[()]
         f.visititems(visit)

@@ -207,7 +207,7 @@ def _check_scenario_used_its_model(g, kind_drawn=None):
     drawn = dict(g["drawn"].attrs)
     kind = kind_drawn or "sampled-nonlinear"
     truth = g["truth"].attrs
-    assert truth["truth_model"].decode() == kind == sc.model
+    assert truth["truth_model"] == kind == sc.model          # format 2: str attributes
     assert truth["m"] == pytest.approx(float(drawn["vehicle.m"])) == sc.params.m
     assert truth["design_mass"] == 150.0
     # the stored clean outputs are simulate_model of that kind, mass and design load, independently wired
@@ -254,7 +254,7 @@ def test_a_campaign_can_draw_the_model_and_its_settings(tmp_path):
             kind = drawn["model.kind"].decode() if isinstance(drawn["model.kind"], bytes) else str(drawn["model.kind"])
             if kind == "linear":
                 sc = Scenario.from_text(g["scenario"][()].decode())
-                assert g["truth"].attrs["truth_model"].decode() == "linear"
+                assert g["truth"].attrs["truth_model"] == "linear"
                 op = operating_point(sc.params, DESIGN)
                 ref = ms.simulate(closed_loop(op.params), sc.time(), sc.inputs().h, hold="foh",
                                   x0=np.linalg.solve(closed_loop(op.params).A,

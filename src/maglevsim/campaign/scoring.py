@@ -421,6 +421,8 @@ def _column(path: str, unit: str) -> str:
 
 
 def _attr(value):
+    if isinstance(value, str):                     # format 2: variable-length UTF-8
+        return value
     return read_text(value) if isinstance(value, (bytes, np.bytes_)) else float(value)
 
 
