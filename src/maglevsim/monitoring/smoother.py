@@ -96,8 +96,9 @@ def estimate_smoother(record: Record, params: Parameters | None = None, *, calib
         The vehicle (default Table 1); given the true vehicle, the estimate is the bound this
         record allows.
     calibration : object, optional
-        A calibration of the vehicle from the record (:func:`maglevsim.monitoring.calibrate.
-        calibrate`): its ``params`` replace ``params``, its ``corrected(record)`` the record, and its
+        A calibration of the vehicle from the record
+        (:func:`maglevsim.monitoring.calibrate.calibrate`): its ``params`` replace ``params``, its
+        ``corrected(record)`` the record, and its
         ``values`` and ``undetermined`` go to ``info``.
     controller_rate : float, [Hz], optional
         The rate of a digital controller: its hold's half period is added to the loop's delay.
