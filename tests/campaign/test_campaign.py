@@ -674,9 +674,11 @@ def test_score_campaign_finds_the_drawn_joints(tmp_path, capsys):
     c = write_campaign(tmp_path, SCORE_CAMPAIGN, SCORE_BASE)
     data = tmp_path / "d.h5"
     assert main(["campaign", str(c), "--out", str(data), "--workers", "1"]) == 0
-    assert main(["score-campaign", str(data), "--method", "model", "--out", str(tmp_path / "s.csv")]) == 0
+    # the records are the linear Table 1 model's: the smoother told Table 1 inverts exactly that
+    # (the calibrating `model` fits a real magnet's force law, which these records do not follow)
+    assert main(["score-campaign", str(data), "--method", "smoother", "--out", str(tmp_path / "s.csv")]) == 0
     out = capsys.readouterr().out
-    assert "model: 4 scenarios scored" in out and "noise.gap [um]" in out
+    assert "smoother: 4 scenarios scored" in out and "noise.gap [um]" in out
     per = pd.read_csv(tmp_path / "s.csv")
     bins = pd.read_csv(tmp_path / "s_by_quantity.csv")
     assert len(per) == 4 and (per["n_true"] == 1).all() and (per["recall"] == 1.0).all()
