@@ -468,7 +468,7 @@ def recover_store(damaged: str | os.PathLike, out: str | os.PathLike) -> tuple[i
     size = damaged.stat().st_size
     stored = size
     try:
-        with h5py.File(damaged, "r") as f:
+        with h5py.File(damaged, "r"):             # does HDF5 open it at all?
             pass
     except OSError as exc:
         sizes = _truncated(str(exc))

@@ -7,7 +7,7 @@ import signal
 import sys
 from pathlib import Path
 
-from .common import CliError, load_params, positive, progress_bar, quantity
+from .common import CliError, load_params, positive, progress_bar
 
 __all__ = ["cmd_campaign", "cmd_score_campaign", "cmd_status"]
 

@@ -241,7 +241,6 @@ def fit_joints(e: np.ndarray, tpl: InnovationTemplates, *, threshold: float = 8.
         ``sum_j H_j T_j`` in the record's channels.
     """
     N = e.shape[0]
-    n_phase = next(iter(tpl.record.values())).shape[0]
     a0 = {r: float(np.sum(tpl.weighted[r][0] * tpl.innov[r][0])) for r in tpl.record}
     joints: list = []
     heights = np.zeros(0)
