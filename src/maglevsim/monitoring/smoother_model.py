@@ -101,6 +101,26 @@ def _van_loan(A: np.ndarray, G: np.ndarray, dt: float) -> tuple[np.ndarray, np.n
     return F, (V * np.maximum(w, 0.0)) @ V.T          # positive semi-definite (rounding leaves -1e-10)
 
 
+def _held(A: np.ndarray, G: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """``F = expm(A dt)`` and ``Q = Gam Gam^T / dt``, ``Gam = int_0^dt expm(A s) ds G``: the white noise
+    held over each step (its mean over the step, variance ``1 / dt``).
+
+    ``Q`` has exactly the rank of ``G``: the noise enters through its own inputs only. The exact
+    covariance (:func:`_van_loan`) also holds the parts of the state's increment that the noise's
+    variation within a step makes (rank ``n``, of relative size ``(dt / tau)^2`` for a process of
+    time constant ``tau``). An anti-aliased logger does not see those (its samples are means, not
+    point values), and in the model they are an increment of the body's velocity that no
+    accelerometer sample explains: kept, they cost the inertial principle a factor of 10 at 1 Hz.
+    """
+    n, m = A.shape[0], G.shape[1]
+    M = np.zeros((n + m, n + m))
+    M[:n, :n] = A
+    M[:n, n:] = G
+    E = scipy.linalg.expm(M * dt)
+    F, Gam = E[:n, :n], E[:n, n:]
+    return F, Gam @ Gam.T / dt
+
+
 def _input_normal(A: np.ndarray, B: np.ndarray, C: np.ndarray) -> np.ndarray:
     """The similarity ``x = T x_b`` to the input-normal balanced realization (controllability Gramian
     ``I``, observability Gramian ``Sigma^2``; square-root method): every state of the loop then
@@ -117,7 +137,8 @@ def _input_normal(A: np.ndarray, B: np.ndarray, C: np.ndarray) -> np.ndarray:
 
 def smoother_model(p: Parameters, channels, speed: float, dt: float, noise: np.ndarray, *,
                    rail_scale: float = 1.0, sigma_d: float = 0.3, tau_d: float = 0.02,
-                   drift: float = 1e-3, tau_b: float = 1000.0, extra_delay: float = 0.0) -> SmootherModel:
+                   drift: float = 1e-3, tau_b: float = 1000.0, extra_delay: float = 0.0,
+                   noise_sampling: str = "held") -> SmootherModel:
     """The augmented model (module docstring), sampled at ``dt``.
 
     Parameters
@@ -145,6 +166,9 @@ def smoother_model(p: Parameters, channels, speed: float, dt: float, noise: np.n
         The bias's correlation time (long: a random walk over a record).
     extra_delay : float, [s]
         Added to the sensor's delay ``tau_s`` (a digital controller's hold: half its period).
+    noise_sampling : {"held", "exact"}
+        The process noise over a step: held constant (:func:`_held`, the default) or the exact
+        covariance of continuous white noise (:func:`_van_loan`).
 
     Returns
     -------
@@ -204,7 +228,9 @@ def smoother_model(p: Parameters, channels, speed: float, dt: float, noise: np.n
     A_s = A / s[:, None] * s[None, :]
     G_s = G / s[:, None]
     H_s = H * s[None, :]
-    F, Q = _van_loan(A_s, G_s, dt)
+    if noise_sampling not in ("held", "exact"):
+        raise InputError(f"noise_sampling: expected 'held' or 'exact', got {noise_sampling!r}")
+    F, Q = (_held if noise_sampling == "held" else _van_loan)(A_s, G_s, dt)
     rail_rows = np.array([ir + 2 * k for k in range(4)])
     R = np.asarray(noise, dtype=float) ** 2
     return SmootherModel(F, Q, H_s, R, tuple(channels), rail_rows, s[rail_rows], float(dt), float(speed))
