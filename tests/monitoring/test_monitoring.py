@@ -166,3 +166,14 @@ def test_estimate_errors_are_one_line(tmp_path, capsys, args, fragment):
     err = capsys.readouterr().err
     assert fragment in err and len(err.strip().splitlines()) == 1
     assert not (tmp_path / "o").exists()
+
+
+def test_score_window_leaves_out_joints_the_record_did_not_see_with_both_magnets():
+    true = pd.DataFrame(TRUTH, columns=["rail", "x", "height"])
+    # the last true joint (42 m) lies past the window: not a miss; a detection past it not a false one
+    est = pd.DataFrame([t for t in TRUTH[:-1]] + [("left", 44.0, 1e-3)], columns=["rail", "x", "height"])
+    n_t, n_e, n_m, recall, precision, *_ = score_joints(true, est, 0.1, window=(0.0, 41.5))
+    assert (n_t, n_e, n_m, recall, precision) == (4, 4, 4, 1.0, 1.0)
+    # without the window the same estimate misses one and reports one that is not there
+    n_t, n_e, n_m, recall, precision, *_ = score_joints(true, est, 0.1)
+    assert (n_t, n_e, n_m) == (5, 5, 4) and recall == pytest.approx(0.8)

@@ -13,6 +13,7 @@ import pandas as pd
 import pytest
 import scipy.linalg
 
+from maglevsim.errors import MaglevError
 from maglevsim.cli import main
 from maglevsim.monitoring import METHODS, estimate_smoother
 from maglevsim.monitoring.kalman import dare, predict, smooth_rows, smoothed_covariance, steady_gains
@@ -150,8 +151,9 @@ def test_lag_recovers_a_tachometer_scale_error():
     t = np.arange(N) * dt
     rec = Record(t, {"g1": front, "g2": rear}, np.full(N, v_true / 1.01), 0.0, "synthetic")
     scale, lag = lag_speed_scale(rec, l_v)
-    assert lag == pytest.approx(l_v / v_true, rel=2e-3)
-    assert scale == pytest.approx(1.01, rel=2e-3)
+    # the shift in the tachometer's distance is l_v / scale; a fractional delay, found to 1e-5
+    assert lag == pytest.approx(l_v / 1.01, rel=1e-5)
+    assert scale == pytest.approx(1.01, rel=1e-5)
 
 
 @pytest.fixture(scope="module")
@@ -264,3 +266,22 @@ def test_a_calibration_object_is_used(linear_record):
                             speed_from_lag=False)
     assert est.info["calibration"]["m"] == {"estimate": 150.0, "std": 1.0, "unit": "kg"}
     assert est.info["undetermined"] == {"I_xx": "no roll excitation"}
+
+
+def test_model_reports_the_calibration_and_estimates_on_the_vehicle_told(linear_record):
+    """The default (calibrate="report") is the smoother's estimate, with the calibration beside it;
+    "on" estimates on the calibrated vehicle, which is another estimate."""
+    from maglevsim.monitoring.smoother import estimate_calibrated, estimate_with_calibration
+
+    rec, _, _ = linear_record
+    told = estimate_smoother(rec)
+    model = estimate_calibrated(rec)
+    assert [(j.rail, j.x, j.height) for j in model.joints] == [(j.rail, j.x, j.height) for j in told.joints]
+    np.testing.assert_array_equal(model.profile, told.profile)
+    assert model.info["calibration_applied"] is False and model.info["calibration"]["m"]["std"] > 0
+    on = estimate_with_calibration(rec, calibrate="on")
+    assert on.info["calibration_applied"] is True
+    assert on.info["vehicle"]["m"] == pytest.approx(on.info["calibration"]["m"]["estimate"])
+    assert on.info["vehicle"]["m"] != told.info["vehicle"]["m"]
+    with pytest.raises(MaglevError, match="calibrate: expected one of report, on, off"):
+        estimate_with_calibration(rec, calibrate="sometimes")

@@ -8,7 +8,9 @@ scenario's, each scenario's own as its truth model ran with it (:func:`scenario_
 magnets' design point, the moved operating point), or a given one); a plug-in is also told the scenario's white
 noise (``run.json``'s ``noise``). Its steps are scored against the stored joints and its profile
 against the stored rail inputs (:mod:`maglevsim.monitoring.score`: matched within a tolerance on
-the same rail, heights and positions compared; the profile over the band the method claims, and
+the same rail, heights and positions compared, over the stretch both magnets of a rail saw (a
+joint the front magnets meet in the record's last ``l_v`` is neither a miss nor a detection);
+the profile over the band the method claims, and
 in the wavebands of :data:`~maglevsim.monitoring.score.WAVEBANDS` the same way for every method:
 ``short_rmse_m`` below 3 m, ``d1_rmse_m`` 3 to 25 m, ``d2_rmse_m`` 25 to 70 m, each the RMS
 over both rails, ``sqrt((e_left^2 + e_right^2) / 2)``, and per rail with the rail's own content
@@ -237,7 +239,9 @@ def _score_one(task: dict) -> list[dict]:
             continue
         found = pd.DataFrame({"rail": [j.rail for j in est.joints], "x": [j.x for j in est.joints],
                               "height": [j.height for j in est.joints]})
-        counts = score_joints(true, found, task["tolerance"])
+        # the stretch both magnets of a rail saw: from the front's first position to the rear's last
+        window = (float(truth["x_front"][0]), float(truth["x_front"][-1]) - task["params"].l_v)
+        counts = score_joints(true, found, task["tolerance"], window)
         profile = score_profile(est.x, est.profile, truth["x_front"], h, tuple(est.band))
         bands = score_bands(est.x, est.profile, truth["x_front"], h)
         pooled = []

@@ -82,14 +82,14 @@ from ..records import Record
 from .baseline import estimate_double_integration
 from .estimate import Estimate, StepEstimate
 from .model import estimate_model
-from .smoother import estimate_calibrated, estimate_smoother
+from .smoother import estimate_calibrated, estimate_calibration_applied, estimate_smoother
 
 __all__ = ["METHODS", "PluginError", "BuiltinMethod", "FunctionMethod", "CommandMethod", "resolve_method",
            "estimate_from_tables", "write_inputs", "read_outputs", "DEFAULT_TIMEOUT", "BENCH_DIR_VARIABLE"]
 
 #: The built-in estimators, by name.
-METHODS = {"model": estimate_calibrated, "smoother": estimate_smoother, "template": estimate_model,
-           "double-integration": estimate_double_integration}
+METHODS = {"model": estimate_calibrated, "smoother": estimate_smoother, "calibrated": estimate_calibration_applied,
+           "template": estimate_model, "double-integration": estimate_double_integration}
 #: Seconds a program may take per record, unless told otherwise.
 DEFAULT_TIMEOUT = 600.0
 #: The environment variable that names a program's folder.

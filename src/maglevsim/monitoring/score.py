@@ -277,7 +277,7 @@ def match_joints(true: pd.DataFrame, est: pd.DataFrame, tolerance: float = 0.1) 
     return pairs
 
 
-def score_joints(true: pd.DataFrame, est: pd.DataFrame, tolerance: float = 0.1):
+def score_joints(true: pd.DataFrame, est: pd.DataFrame, tolerance: float = 0.1, window: tuple[float, float] | None = None):
     """Counts and errors of the detected steps against the true ones (pairs of :func:`match_joints`).
 
     Parameters
@@ -288,6 +288,11 @@ def score_joints(true: pd.DataFrame, est: pd.DataFrame, tolerance: float = 0.1):
         Detected steps, the same columns.
     tolerance : float, [m]
         Largest distance in ``x`` of a matched pair.
+    window : (float, float), [m], optional
+        Score only the steps, true and detected, with ``x`` in it: the stretch of the guideway
+        the record saw with both magnets of a rail (from the front magnets' first position to
+        the rear magnets' last). A joint the front magnets meet in the record's last samples is
+        then neither a miss nor, if found, a detection.
 
     Returns
     -------
@@ -296,6 +301,10 @@ def score_joints(true: pd.DataFrame, est: pd.DataFrame, tolerance: float = 0.1):
         position_rmse, position_max_error)``, the first fields of :class:`Score`; errors in [m],
         NaN without a pair (recall, precision NaN without true, detected steps).
     """
+    if window is not None:
+        lo, hi = window
+        true = true[(true["x"] >= lo) & (true["x"] <= hi)].reset_index(drop=True)
+        est = est[(est["x"] >= lo - tolerance) & (est["x"] <= hi + tolerance)].reset_index(drop=True)
     pairs = match_joints(true, est, tolerance)
     n_t, n_e, n_m = len(true), len(est), len(pairs)
     if pairs:

@@ -49,7 +49,8 @@ from .smoother_model import smoother_model
 #: is read as one with this noise; below it the Riccati equation loses its accuracy).
 NOISE_FLOOR = {"g": 1e-7, "i": 1e-3, "a": 1e-3}
 
-__all__ = ["NOISE_FLOOR", "estimate_smoother", "estimate_with_calibration", "estimate_calibrated", "noise_levels"]
+__all__ = ["NOISE_FLOOR", "CALIBRATE", "estimate_smoother", "estimate_with_calibration", "estimate_calibrated",
+           "estimate_calibration_applied", "noise_levels"]
 
 
 def noise_levels(Y: np.ndarray) -> np.ndarray:
@@ -79,7 +80,7 @@ def _channels(record: Record) -> tuple[str, ...]:
 
 
 def estimate_smoother(record: Record, params: Parameters | None = None, *, calibration=None,
-                      controller_rate: float | None = None, noise: dict | None = None,
+                      apply_calibration: bool = True, controller_rate: float | None = None, noise: dict | None = None,
                       threshold: float = 8.0, min_height: float = 1e-6, min_separation: float = 1.0,
                       rail_scale: float = 1.0, sigma_d: float = 0.3, tau_d: float = 0.2,
                       drift: float = 1e-3, tolerance: float = 1e-4, anti_aliasing: bool = True,
@@ -100,6 +101,9 @@ def estimate_smoother(record: Record, params: Parameters | None = None, *, calib
         (:func:`maglevsim.monitoring.calibrate.calibrate`): its ``params`` replace ``params``, its
         ``corrected(record)`` the record, and its
         ``values`` and ``undetermined`` go to ``info``.
+    apply_calibration : bool
+        Use the calibration's vehicle and sensor gains (default); False: only report it (``info``)
+        and estimate on ``params`` and the record as logged.
     controller_rate : float, [Hz], optional
         The rate of a digital controller: its hold's half period is added to the loop's delay.
     noise : dict, optional
@@ -153,8 +157,10 @@ def estimate_smoother(record: Record, params: Parameters | None = None, *, calib
     p = params or Parameters.paper()
     info: dict = {}
     if calibration is not None:
-        record = calibration.corrected(record)
-        p = calibration.params
+        if apply_calibration:
+            record = calibration.corrected(record)
+            p = calibration.params
+        info["calibration_applied"] = bool(apply_calibration)
         info["calibration"] = {k: {"estimate": v[0], "std": v[1], "unit": v[2]} for k, v in calibration.values.items()}
         info["undetermined"] = {k: r for k, r in calibration.undetermined}
     if min_separation <= p.l_v:
@@ -258,20 +264,30 @@ def estimate_smoother(record: Record, params: Parameters | None = None, *, calib
     return Estimate("model", tuple(joints), xg, prof, band, tuple(notes), chans, info, profile_std)
 
 
+#: What ``calibrate`` may be: :func:`estimate_with_calibration`.
+CALIBRATE = ("report", "on", "off")
+
+
 def estimate_with_calibration(record: Record, params: Parameters | None = None, *, calibrate: bool | str | None = None,
                               options: dict | None = None) -> Estimate:
-    """:func:`estimate_smoother` after calibrating the vehicle from the same record.
+    """:func:`estimate_smoother` with the vehicle calibrated from the same record.
 
     Parameters
     ----------
     record : Record
     params : Parameters, optional
-        The starting point (default Table 1).
-    calibrate : {None, True, False, "on", "off"}
-        Calibrate first with :func:`maglevsim.monitoring.calibrate.calibrate`: ``True``/``"on"``
-        always (a record it cannot calibrate from is refused), ``None`` (the default) where the
-        record allows it (otherwise a note says why and the vehicle as told is used),
-        ``False``/``"off"`` never.
+        The vehicle told, the calibration's starting point (default Table 1).
+    calibrate : {None, "report", "on", "off", True, False}
+        ``None`` or ``"report"`` (the default): calibrate where the record allows it and report
+        the calibrated vehicle with its standard errors (``info``, ``estimate.json``), but
+        estimate on the vehicle told and the record as logged (otherwise a note says why not);
+        ``"on"``/``True``: calibrate (a record it cannot calibrate from is refused) and estimate on
+        the calibrated vehicle and the gain-corrected record; ``"off"``/``False``: no calibration.
+        The default does not apply the calibration because, measured on the realistic bench
+        (BENCHMARKS.md, "Self-calibration"), applying it made the joints and the profile worse:
+        the smoother's profile in D1 and D2 rests on the accelerometers, which the calibration's
+        gains (biased by about 1 % under noise) disturb, and its joints on the gaps' early
+        response, which the vehicle barely moves.
     options : dict, optional
         Keywords of :func:`estimate_smoother` (``controller_rate`` [Hz] also goes to the calibration).
 
@@ -284,22 +300,32 @@ def estimate_with_calibration(record: Record, params: Parameters | None = None, 
     MaglevError
         ``calibrate`` is on and the record cannot calibrate the vehicle (no corner with both a gap
         and a current channel).
+    InputError
+        ``calibrate`` is none of the above.
     """
+    from ..errors import InputError
+
     options = dict(options or {})
+    if calibrate is True:
+        calibrate = "on"
+    elif calibrate is False:
+        calibrate = "off"
+    elif calibrate is None:
+        calibrate = "report"
+    if calibrate not in CALIBRATE:
+        raise InputError(f"calibrate: expected one of {', '.join(CALIBRATE)}, got {calibrate!r}")
     calibration, notes = None, ()
-    if calibrate in ("on", "off"):
-        calibrate = calibrate == "on"
-    if calibrate or calibrate is None:
+    if calibrate != "off":
         from .calibrate import calibrate as run_calibration
 
         rate = options.get("controller_rate")
         try:
             calibration = run_calibration(record, params or Parameters.paper(), sample_rate=rate)
         except MaglevError as exc:
-            if calibrate:
+            if calibrate == "on":
                 raise
             notes = (f"not calibrated ({exc}); the vehicle as told",)
-    est = estimate_smoother(record, params, calibration=calibration, **options)
+    est = estimate_smoother(record, params, calibration=calibration, apply_calibration=calibrate == "on", **options)
     if notes:
         est = Estimate(est.method, est.joints, est.x, est.profile, est.band, est.notes + notes, est.channels,
                        est.info, est.profile_std)
@@ -309,10 +335,10 @@ def estimate_with_calibration(record: Record, params: Parameters | None = None, 
 def estimate_calibrated(record: Record, params: Parameters | None = None) -> Estimate:
     """The method ``model``: :func:`estimate_with_calibration` with its default, as ``maglevsim estimate``.
 
-    The vehicle is calibrated from the record where the record allows it (a note says why not
-    otherwise), then :func:`estimate_smoother` runs on the calibrated vehicle and the gain-corrected
-    record. The method ``smoother`` is :func:`estimate_smoother` alone: the vehicle as told (given
-    the true vehicle, the bound of this smoother on the record).
+    The vehicle is calibrated from the record where the record allows it and reported (a note
+    says why not otherwise); :func:`estimate_smoother` runs on the vehicle told. The method
+    ``smoother`` is :func:`estimate_smoother` alone, with no calibration (given the true vehicle,
+    the bound of this smoother on the record); ``calibrated`` applies the calibration.
 
     Parameters
     ----------
@@ -324,5 +350,22 @@ def estimate_calibrated(record: Record, params: Parameters | None = None) -> Est
     -------
     Estimate
     """
-    return estimate_with_calibration(record, params, calibrate=None)
+    return estimate_with_calibration(record, params, calibrate="report")
+
+
+def estimate_calibration_applied(record: Record, params: Parameters | None = None) -> Estimate:
+    """The method ``calibrated``: :func:`estimate_with_calibration` with ``calibrate="on"`` (the
+    smoother on the vehicle and sensor gains calibrated from the record).
+
+    Parameters
+    ----------
+    record : Record
+    params : Parameters, optional
+        The calibration's starting point (default Table 1).
+
+    Returns
+    -------
+    Estimate
+    """
+    return estimate_with_calibration(record, params, calibrate="on")
 

@@ -86,47 +86,85 @@ def band_std(freqs: np.ndarray, density: np.ndarray, speed: float, band: tuple[f
     return np.sqrt(np.trapezoid(density * g[:, None], freqs, axis=0))
 
 
-def lag_speed_scale(record: Record, l_v: float) -> tuple[float, float]:
-    """The tachometer's scale from the time the rear gap sensors lag the front ones.
+def lag_speed_scale(record: Record, l_v: float, *, shortest: float = 0.02,
+                    longest: float = 0.1, smooth: float = 0.2) -> tuple[float, float]:
+    """The tachometer's scale from the distance the rear gap sensors lag the front ones.
 
-    The rear corner of a rail reads what the front one read ``l_v / v`` earlier: the peak of the
-    cross-correlation of the two gaps' first differences (the short waves and the joints, which
-    the body does not follow), refined by a parabola through its three highest samples, gives the
-    true ``v``; over the rails with both gaps, the median.
+    The rear corner of a rail reads what the front one read ``l_v`` earlier in the track: in the
+    record's own distance ``X = int v_record dt`` (the tachometer's), the rear gap is the front one
+    shifted by ``D = l_v / scale`` with ``scale = v_true / v_record``. Both gaps' first differences
+    are put on a uniform grid of ``X``; their cross-spectrum ``C(k) = R(k) F(k)^*`` is ``|F|^2
+    e^{-i k D}`` where the gap reads the rail (the short waves and the joints, above the body's
+    modes). ``D`` maximizes the band-limited cross-correlation ``rho(D) = Re sum_k C(k) e^{i k
+    D}`` over the wavelengths ``[shortest, longest]``: first on the grid, then by Newton's method
+    (``rho'`` and ``rho''`` in closed form; the interpolation is exact for the band). This works
+    with a varying speed. On a noise-free record of the bench (sampled-nonlinear truth, 300 m) the
+    scale is right to about ``3e-6`` at 12 and 20 m/s and ``2e-5`` at 30 m/s (the body's response
+    still in the band); with the bench's noise, to ``3e-5`` to ``1e-4``.
 
     Parameters
     ----------
     record : Record
         With ``g1, g2`` and/or ``g3, g4`` and a speed.
     l_v : float, [m]
-        Front-to-rear distance of the magnets.
+        Front-to-rear distance of the magnets (and of their gap sensors).
+    shortest, longest : float, [m]
+        The wavelengths used (where the gap reads the rail; at least two grid steps).
+    smooth : float, [s]
+        The record's speed is averaged over this before it is integrated: its white noise would
+        otherwise jitter the distance between the two looks.
 
     Returns
     -------
     scale : float
         ``v_true / v_record`` (1 when no rail has both gaps).
-    lag : float, [s]
-        The lag found (NaN without one).
+    lag : float, [m]
+        The shift ``D`` found in the record's distance (NaN without one).
     """
-    v = float(np.median(record.speed))
-    dt = record.dt
-    n0 = l_v / (v * dt)
-    lags = []
+    speed = np.asarray(record.speed, dtype=float) * np.ones(record.t.size)
+    width = max(1, int(round(smooth / record.dt)))
+    if width > 1 and speed.size > 2 * width:        # the tachometer's white noise, not its scale
+        kernel = np.ones(width) / width
+        pad = np.pad(speed, width, mode="edge")
+        speed = np.convolve(pad, kernel, mode="same")[width:-width]
+    X = np.concatenate([[0.0], np.cumsum(0.5 * (speed[1:] + speed[:-1]) * np.diff(record.t))])
+    if X[-1] <= 4 * l_v:
+        return 1.0, math.nan
+    dx = float(X[-1] / (X.size - 1))
+    grid = np.arange(0.0, X[-1], dx)
+    n = grid.size
+    k = 2 * np.pi * np.fft.rfftfreq(n, dx)
+    band = (k >= 2 * np.pi / longest) & (k <= 2 * np.pi / max(shortest, 2.5 * dx))
+    C = np.zeros(k.size, dtype=complex)
+    used = 0
     for front, rear in RAIL_CORNERS.values():
         f, r = f"g{front}", f"g{rear}"
         if f not in record.channels or r not in record.channels:
             continue
-        a = np.diff(record.channels[f])
-        b = np.diff(record.channels[r])
-        lo, hi = max(1, int(0.7 * n0)), int(1.3 * n0) + 2
-        if hi + 2 >= a.size:
-            continue
-        c = np.array([np.dot(a[:a.size - k], b[k:]) for k in range(lo - 1, hi + 2)])
-        k = int(np.argmax(c[1:-1])) + 1
-        den = c[k - 1] - 2 * c[k] + c[k + 1]
-        frac = 0.5 * (c[k - 1] - c[k + 1]) / den if den < 0 else 0.0
-        lags.append((lo - 1 + k + frac) * dt)
-    if not lags:
+        a = np.diff(np.interp(grid, X, record.channels[f]))
+        b = np.diff(np.interp(grid, X, record.channels[r]))
+        w = np.hanning(a.size)
+        Fa, Fb = np.fft.rfft(a * w, n), np.fft.rfft(b * w, n)
+        C += Fb * np.conj(Fa)
+        used += 1
+    if not used or not band.any():
         return 1.0, math.nan
-    lag = float(np.median(lags))
-    return l_v / (lag * v), lag
+    Cb, kb = C[band], k[band]
+
+    def rho(D):
+        e = Cb * np.exp(1j * kb * D)
+        return np.real(e.sum()), np.real((1j * kb * e).sum()), np.real((-kb**2 * e).sum())
+
+    # the grid's best shift within 30 % of l_v, then Newton on the band-limited correlation
+    cand = np.arange(0.7 * l_v, 1.3 * l_v, dx / 4)
+    vals = np.real(np.exp(1j * np.outer(cand, kb)) @ Cb)
+    D = float(cand[int(np.argmax(vals))])
+    for _ in range(20):
+        _, d1, d2 = rho(D)
+        if not d2 < 0:
+            break
+        step = -d1 / d2
+        D += float(np.clip(step, -dx, dx))
+        if abs(step) < 1e-9 * l_v:
+            break
+    return l_v / D, D
