@@ -11,7 +11,8 @@ anti-aliasing filter (the base file simulates at the logging rate, where the rec
 aliases of the simulation's own samples). The estimator is told only the nominal Table 1 and the
 controller's rate.
 
-Run: ``python benchmarks/calibrate.py`` (200 scenarios; ``--quick``: 20; ``-n N``). Records are
+Run: ``python benchmarks/calibrate.py`` (200 scenarios; ``--quick``: 20; ``-n N``; ``--workers``
+processes). Records are
 cached in ``--cache DIR`` (default a temporary directory) so a second run only re-estimates.
 Prints, per quantity: scenarios where it was determined, coverage of the stated 95 % interval
 (``|estimate - truth| <= 1.96 std``), RMS error, mean stated std; and the time per record.
@@ -86,25 +87,39 @@ def estimate(path: Path) -> tuple[dict, dict, float]:
     return truth, cal.to_json(), time.perf_counter() - t0
 
 
+def one(job: tuple[int, str, bool]):
+    """Simulate (or read from the cache) and calibrate scenario ``k``: ``(truth, estimate, seconds)``."""
+    k, cache, simulate_only = job
+    path = make_record(k, Path(cache))
+    return None if simulate_only else estimate(path)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="20 scenarios")
     ap.add_argument("-n", type=int, default=None, help="number of scenarios (default 200)")
     ap.add_argument("--cache", default=None, help="directory for the simulated records")
     ap.add_argument("--simulate-only", action="store_true")
+    ap.add_argument("--workers", type=int, default=1, help="processes (default 1)")
     args = ap.parse_args()
     n = args.n or (20 if args.quick else 200)
     tmp = None if args.cache else tempfile.TemporaryDirectory(dir=os.environ.get("BENCH_DIR"))
     cache = Path(args.cache or tmp.name)
     cache.mkdir(parents=True, exist_ok=True)
     rows, times = [], []
-    for k in range(n):
-        path = make_record(k, cache)
-        if args.simulate_only:
-            continue
-        truth, est, dt = estimate(path)
-        times.append(dt)
-        rows.append((truth, est))
+    jobs = [(k, str(cache), args.simulate_only) for k in range(n)]
+    if args.workers > 1:
+        import concurrent.futures as cf
+
+        with cf.ProcessPoolExecutor(args.workers) as pool:
+            results = list(pool.map(one, jobs))
+    else:
+        results = [one(j) for j in jobs]
+    for r in results:
+        if r is not None:
+            truth, est, dt = r
+            times.append(dt)
+            rows.append((truth, est))
     if args.simulate_only:
         return
     names = ["m", "I_xx", "I_yy", "K_z", "K_i", "f_amp", "tau_s"] + [f"gain_{c}{k}" for c in "gia" for k in range(1, 5)]

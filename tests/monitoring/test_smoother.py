@@ -285,3 +285,28 @@ def test_model_reports_the_calibration_and_estimates_on_the_vehicle_told(linear_
     assert on.info["vehicle"]["m"] != told.info["vehicle"]["m"]
     with pytest.raises(MaglevError, match="calibrate: expected one of report, on, off"):
         estimate_with_calibration(rec, calibrate="sometimes")
+
+
+def test_a_record_that_ends_at_a_contact_is_estimated_up_to_it(linear_record):
+    """A gap farther from its median than half the clearance is past any linearization: the
+    estimate stops 50 ms before it, and says so."""
+    from maglevsim.monitoring.smoother import linear_stretch
+
+    rec, _, _ = linear_record
+    p = Parameters.paper()
+    same, note = linear_stretch(rec, p.c_0)
+    assert same is rec and note is None
+    t = rec.t
+    hit = int(np.searchsorted(t, 4.0))
+    chans = dict(rec.channels)
+    g = chans["g3"].copy()
+    g[hit:] -= np.linspace(0.0, 3e-3, t.size - hit)          # closing at 1.5 m/s... to a contact
+    chans["g3"] = g
+    bad = Record(t, chans, rec.speed, rec.start, "contact")
+    first = hit + int(np.argmax(np.abs(g[hit:] - np.median(g)) > 0.5 * p.c_0))
+    cut, note = linear_stretch(bad, p.c_0)
+    assert cut.t[-1] == pytest.approx(t[first] - 0.05, abs=1.5 * rec.dt)
+    assert "linear range" in note and f"{t[first]:.4g} s" in note
+    est = estimate_smoother(bad, anti_aliasing=False)
+    assert any("linear range" in n for n in est.notes)
+    assert est.x[-1] <= np.interp(cut.t[-1], t, rec.x_front()) + 1e-9

@@ -49,7 +49,7 @@ from .smoother_model import smoother_model
 #: is read as one with this noise; below it the Riccati equation loses its accuracy).
 NOISE_FLOOR = {"g": 1e-7, "i": 1e-3, "a": 1e-3}
 
-__all__ = ["NOISE_FLOOR", "CALIBRATE", "estimate_smoother", "estimate_with_calibration", "estimate_calibrated",
+__all__ = ["NOISE_FLOOR", "CALIBRATE", "linear_stretch", "estimate_smoother", "estimate_with_calibration", "estimate_calibrated",
            "estimate_calibration_applied", "noise_levels"]
 
 
@@ -68,6 +68,43 @@ def noise_levels(Y: np.ndarray) -> np.ndarray:
     s = np.array([robust_std(np.diff(Y[:, j], 2)) / math.sqrt(6.0) for j in range(Y.shape[1])])
     span = np.ptp(Y, axis=0) if Y.shape[0] else np.ones(Y.shape[1])
     return np.maximum(s, np.maximum(1e-15, 1e-6 * span))
+
+
+def linear_stretch(record: Record, c_0: float, *, excursion: float = 0.5, margin: float = 0.05) -> tuple[Record, str | None]:
+    """The record up to where its vehicle leaves the linear model's range, and a note if it does.
+
+    A gap more than ``excursion * c_0`` from its median (the vehicle close to a contact, or past
+    it: a simulated run that stops there, a real one that touched the rail) is beyond any
+    linearization; from ``margin`` seconds before the first such sample on, the record is left out.
+
+    Parameters
+    ----------
+    record : Record
+    c_0 : float, [m]
+        Nominal clearance.
+    excursion : float
+        The largest deviation of a gap from its median, as a fraction of ``c_0``.
+    margin : float, [s]
+
+    Returns
+    -------
+    record : Record
+        The whole record, or its first part.
+    note : str or None
+    """
+    gaps = [c for c in record.channels if c[0] == "g"]
+    if not gaps:
+        return record, None
+    G = np.column_stack([record.channels[c] for c in gaps])
+    far = np.any(np.abs(G - np.median(G, axis=0)) > excursion * c_0, axis=1)
+    if not far.any():
+        return record, None
+    first = int(np.argmax(far))
+    n = max(0, first - int(round(margin / record.dt)))
+    speed = record.speed[:n] if np.ndim(record.speed) else record.speed
+    cut = Record(record.t[:n], {c: v[:n] for c, v in record.channels.items()}, speed, record.start, record.source)
+    return cut, (f"a gap leaves the linear range at t = {record.t[first]:.4g} s (more than {excursion * c_0 * 1e3:.3g} mm "
+                 f"from its median: a contact?); the estimate stops {margin:g} s before")
 
 
 def _channels(record: Record) -> tuple[str, ...]:
@@ -166,6 +203,7 @@ def estimate_smoother(record: Record, params: Parameters | None = None, *, calib
     if min_separation <= p.l_v:
         raise RecordError(f"min_separation: expected more than l_v = {p.l_v:g} m, got {min_separation:g} m")
     chans = _channels(record)
+    record, cut_note = linear_stretch(record, p.c_0)
     if speed_from_lag:
         scale, lag = lag_speed_scale(record, p.l_v)
         if math.isfinite(lag) and abs(scale - 1.0) < 0.05:
@@ -261,6 +299,8 @@ def estimate_smoother(record: Record, params: Parameters | None = None, *, calib
                                                                      "f_amp": p.f_amp, "tau_s": p.tau_s}})
     notes = [] if {"i", "a"} <= {c[0] for c in chans} else \
         ["no current or no acceleration channels: the profile's long waves rest on the other channels and the prior"]
+    if cut_note:
+        notes.append(cut_note)
     return Estimate("model", tuple(joints), xg, prof, band, tuple(notes), chans, info, profile_std)
 
 
