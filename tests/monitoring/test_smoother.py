@@ -310,3 +310,36 @@ def test_a_record_that_ends_at_a_contact_is_estimated_up_to_it(linear_record):
     est = estimate_smoother(bad, anti_aliasing=False)
     assert any("linear range" in n for n in est.notes)
     assert est.x[-1] <= np.interp(cut.t[-1], t, rec.x_front()) + 1e-9
+
+
+def test_heights_on_a_nonlinear_digital_vehicle_come_from_the_gaps_early_response():
+    """A sampled-nonlinear truth (digital PD at 1.82 kHz, the real magnet's force law) at 12 m/s,
+    joints of 0.3 to 1 mm: the loop's response after a step is not the linear model's, but the gaps
+    read the step itself in the first milliseconds. Heights fitted there are within 2 % of the truth
+    (1.5 % measured); fitted on the whole 60 ms window, 4.6 %."""
+    import tomllib
+    from pathlib import Path
+
+    from maglevsim.scenario.model import Scenario
+    from maglevsim.scenario.run import run_scenario
+
+    base = tomllib.loads((Path(__file__).resolve().parents[2] / "examples" / "bench_base.toml").read_text())
+    base["run"].update(duration="4 s", sample_rate="10 kHz", speed="12 m/s")
+    base["guideway"]["joints"] = [{"rail": rail, "spacing": "8 m", "first": first, "seed": seed,
+                                   "height": {"uniform": ["0.3 mm", "1 mm"]}}
+                                  for rail, first, seed in (("left", "6 m", 3), ("right", "10 m", 4))]
+    base["noise"]["logger"] = {"anti_aliasing": "fir"}
+    run = run_scenario(Scenario.from_dict(base, where="test"))
+    m = run.measured
+    rec = Record(m.t, {n[:-5]: m[n] for n in m.outputs if n.endswith("_meas") and n != "speed_meas"}, 12.0, 0.0, "nl")
+    true = {(j.rail, round(j.position, 3)): j.height for j in run.joints if 2.0 < j.position < 44.0}
+    assert len(true) >= 8
+    rel = {}
+    for window in ("auto", None):
+        est = estimate_smoother(rec, joint_window=window)
+        got = {(j.rail, round(j.x / 0.5) * 0.5): j.height for j in est.joints}
+        pairs = [(got[key], h) for key, h in true.items() if key in got]
+        assert len(pairs) == len(true)
+        rel[window] = max(abs(g / h - 1) for g, h in pairs)
+    assert rel["auto"] < 0.02
+    assert rel[None] > 2 * rel["auto"]

@@ -123,7 +123,8 @@ def estimate_smoother(record: Record, params: Parameters | None = None, *, calib
                       drift: float = 1e-3, tolerance: float = 1e-4, anti_aliasing: bool = True,
                       oversample: int = 16, length: float = 0.02, trim: float = 0.25,
                       passes: int = 3, joint_channels: str = "g", speed_from_lag: bool = False,
-                      cross_talk: float = 0.05, cross_talk_distance: float = 3.0) -> Estimate:
+                      cross_talk: float = 0.05, cross_talk_distance: float = 3.0,
+                      joint_window: float | str | None = "auto") -> Estimate:
     """Joints and full-band rail profiles with error bars from an onboard record (module docstring).
 
     Parameters
@@ -179,6 +180,13 @@ def estimate_smoother(record: Record, params: Parameters | None = None, *, calib
         A step smaller than this fraction of one on the other rail within ``cross_talk_distance``
         is dropped (the other's response leaking through the body where the vehicle differs).
     cross_talk_distance : float, [m]
+    joint_window : float [s], "auto" or None
+        Fit a joint's height on the first ``joint_window`` seconds after each magnet meets it
+        (:func:`~maglevsim.monitoring.smoother_joints.innovation_templates`'s ``early``; found and
+        timed on the whole window): there the gaps read the step whatever the vehicle, before the
+        loop's response (nonlinear and digital on a real vehicle) grows. ``"auto"`` (default): the
+        transition ``length / v`` plus 0.5 ms. None: the whole fit window (heights 3 times worse
+        on the realistic bench at 12 m/s: BENCHMARKS.md).
     speed_from_lag : bool
         Correct the record's speed by the front-to-rear lag (:func:`lag_speed_scale`; a
         tachometer's scale error, within 5 %).
@@ -238,6 +246,10 @@ def estimate_smoother(record: Record, params: Parameters | None = None, *, calib
     # -- joints: found and fitted on the channels named by joint_channels (default the gaps, whose
     # response to a step is the step itself, whatever the vehicle), removed from every channel ------
     tpl_params = p.replace(tau_s=p.tau_s + extra)
+    if joint_window == "auto":
+        joint_window = length / v + 5e-4
+    elif joint_window is not None and not (isinstance(joint_window, (int, float)) and joint_window > 0):
+        raise RecordError(f"joint_window: expected a time > 0 s, 'auto' or None, got {joint_window!r}")
     jsel = [j for j, c in enumerate(chans) if c[0] in joint_channels] or list(range(len(chans)))
     jchans = tuple(chans[j] for j in jsel)
     jmodel = model if len(jsel) == len(chans) else smoother_model(
@@ -246,7 +258,8 @@ def estimate_smoother(record: Record, params: Parameters | None = None, *, calib
     jgains = gains if jmodel is model else steady_gains(jmodel.F, jmodel.H, jmodel.Q, jmodel.R)
     e, _ = predict(jgains, jmodel.H, Y[:, jsel], [0])
     tpl = innovation_templates(tpl_params, jgains, jmodel.H, jchans, v, dt, oversample=oversample, length=length,
-                               anti_aliasing=anti_aliasing, full_channels=chans)
+                               anti_aliasing=anti_aliasing, full_channels=chans, early=joint_window,
+                               lag=p.l_v / v)
     sep = max(1, int(round(min_separation / (v * dt))))
     found, heights, stds, explained = fit_joints(e, tpl, threshold=threshold, min_separation=sep, passes=passes,
                                                  min_height=min_height)

@@ -50,7 +50,9 @@ class InnovationTemplates:
     innov : dict rail -> ndarray, shape (n_phase, L, n_y)
         The same in the innovations.
     weighted : dict rail -> ndarray, shape (n_phase, L, n_y)
-        ``innov S^-1``.
+        ``innov S^-1``: detection and timing.
+    fit_weighted : dict rail -> ndarray, shape (n_phase, L, n_y)
+        The same, zero outside the samples the heights are fitted on (``early``).
     pre : int
         Samples before the step in each template.
     s_inv : ndarray, shape (n_y, n_y)
@@ -62,6 +64,11 @@ class InnovationTemplates:
     weighted: dict
     pre: int
     s_inv: np.ndarray
+    fit_weighted: dict | None = None
+
+    def __post_init__(self) -> None:
+        if self.fit_weighted is None:
+            object.__setattr__(self, "fit_weighted", self.weighted)
 
     @property
     def length(self) -> int:
@@ -84,7 +91,8 @@ def _antialias(values: np.ndarray, dtf: float, dt: float) -> np.ndarray:
 
 def innovation_templates(params, gains: SteadyGains, H: np.ndarray, channels, speed: float, dt: float, *,
                          oversample: int = 16, pre: float = 0.03, post: float = 0.3, length: float = 0.02,
-                         anti_aliasing: bool = True, full_channels=None, fit_post: float = 0.06) -> InnovationTemplates:
+                         anti_aliasing: bool = True, full_channels=None, fit_post: float = 0.06,
+                         early: float | None = None, lag: float | None = None) -> InnovationTemplates:
     """The step templates of both rails, at ``oversample`` phases of a sample.
 
     Parameters
@@ -113,6 +121,12 @@ def innovation_templates(params, gains: SteadyGains, H: np.ndarray, channels, sp
         record is the step seen by the gaps and the model's errors (the body's slower response
         of a vehicle other than the one told) have not grown; a longer window lets a spurious
         small step before a joint take up that error.
+    early : float, [s], optional
+        Fit only the first ``early`` seconds after each magnet of the rail meets the step (from two
+        samples before): there the gaps read the step, whatever the vehicle; after it the loop's
+        response (nonlinear for a large joint on a real magnet) grows. None: the whole window.
+    lag : float, [s]
+        When the rear magnet meets the step after the front one (``l_v / v``; needed with ``early``).
 
     Returns
     -------
@@ -120,7 +134,7 @@ def innovation_templates(params, gains: SteadyGains, H: np.ndarray, channels, sp
     """
     n_pre = int(np.ceil(pre / dt))
     L = n_pre + int(np.ceil(post / dt)) + 1
-    rec, inn, wt = {}, {}, {}
+    rec, inn, wt, fwt = {}, {}, {}, {}
     Sinv = np.linalg.inv(gains.S)
     full = tuple(full_channels or channels)
     sub = [full.index(c) for c in channels]
@@ -137,7 +151,14 @@ def innovation_templates(params, gains: SteadyGains, H: np.ndarray, channels, sp
         n_fit = min(L, n_pre + int(np.ceil(fit_post / dt)) + 1)
         inn[rail] = np.stack([predict(gains, H, out[ph][:, sub], [0])[0][:n_fit] for ph in range(oversample)])
         wt[rail] = inn[rail] @ Sinv
-    return InnovationTemplates(rec, inn, wt, n_pre, Sinv)
+        fwt[rail] = wt[rail]
+        if early is not None:
+            k = np.arange(n_fit)
+            keep = np.zeros(n_fit, dtype=bool)
+            for start in (n_pre, n_pre + (lag or 0.0) / dt):
+                keep |= (k >= start - 2) & (k <= start + early / dt)
+            fwt[rail] = wt[rail] * keep[None, :, None]
+    return InnovationTemplates(rec, inn, wt, n_pre, Sinv, fwt)
 
 
 def _matched(e: np.ndarray, w: np.ndarray, a: float) -> np.ndarray:
@@ -153,8 +174,14 @@ def _peaks(z: np.ndarray, threshold: float, sep: int) -> np.ndarray:
     return idx
 
 
-def _normal(joints, tpl: InnovationTemplates, e: np.ndarray):
-    """Sparse normal equations ``A H = b`` of the joints (list of (rail, start, phase))."""
+def _normal(joints, tpl: InnovationTemplates, e: np.ndarray, weighted: dict | None = None):
+    """Sparse normal equations ``A H = b`` of the joints (list of (rail, start, phase)).
+
+    ``b_i = sum w_i e``, ``A_ij = sum w_i f_j`` with ``w`` the ``weighted`` templates (default
+    ``tpl.weighted``; ``tpl.fit_weighted`` fits on the early samples only, where ``A`` is not
+    symmetric) and ``f`` those in the innovations."""
+    weighted = tpl.weighted if weighted is None else weighted
+    symmetric = weighted is tpl.weighted
     L = tpl.fit_length
     N = e.shape[0]
     order = sorted(range(len(joints)), key=lambda j: joints[j][1])
@@ -162,7 +189,7 @@ def _normal(joints, tpl: InnovationTemplates, e: np.ndarray):
     b = np.zeros(len(joints))
     for a_pos, i in enumerate(order):
         ri, ni, pi = joints[i]
-        wi = tpl.weighted[ri][pi]
+        wi = weighted[ri][pi]
         lo, hi = max(ni, 0), min(ni + L, N)
         b[i] = np.sum(wi[lo - ni:hi - ni] * e[lo:hi])
         for j in order[a_pos:]:
@@ -176,6 +203,8 @@ def _normal(joints, tpl: InnovationTemplates, e: np.ndarray):
             cols.append(j)
             vals.append(v)
             if j != i:
+                if not symmetric and hi2 > lo2:
+                    v = np.sum(weighted[rj][pj][lo2 - nj:hi2 - nj] * tpl.innov[ri][pi][lo2 - ni:hi2 - ni])
                 rows.append(j)
                 cols.append(i)
                 vals.append(v)
@@ -284,7 +313,8 @@ def fit_joints(e: np.ndarray, tpl: InnovationTemplates, *, threshold: float = 8.
                         best, best_key = float(crit[q]), (m, q)
                 refined.append((rail, *best_key))
             joints = refined
-        A, b = _normal(joints, tpl, e)
+        A, b = _normal(joints, tpl, e, tpl.fit_weighted)
+        heights = _solve(A, b)
         stds = np.sqrt(np.maximum(_inverse_diagonal(A), 0.0))
         # the model's misfit: the innovations left are wider than S says (a vehicle other than the
         # one told, the nonlinear magnet): deviations scaled by their reduced chi-square where above 1
@@ -295,7 +325,7 @@ def fit_joints(e: np.ndarray, tpl: InnovationTemplates, *, threshold: float = 8.
         joints = [j for j, k in zip(joints, keep) if k]
         heights, stds = heights[keep], stds[keep]
         if joints:
-            A, b = _normal(joints, tpl, e)
+            A, b = _normal(joints, tpl, e, tpl.fit_weighted)
             heights = _solve(A, b)
     explained = _explained(joints, heights, tpl, N, "record")
     return joints, heights, stds, explained
