@@ -166,6 +166,7 @@ def score_all(real: Path, linear: Path, methods: list, workers: int) -> dict:
                                ("inverse crime", linear, "base")):
         for s in score_campaign_methods(path, methods, params=params, workers=workers):
             row = s.by_quantity[s.by_quantity["quantity"] == "all"].iloc[0].to_dict()
+            row["per_scenario"] = s.per_scenario.set_index("index")[["d1_rmse_m", "height_rmse_m", "error"]]
             row["cases"] = sorted(set(s.per_scenario["case"]))
             row["failed"] = int((s.per_scenario["error"] != "").sum())
             row["skipped"] = s.skipped
@@ -258,6 +259,25 @@ def main(argv=None) -> int:
     finally:
         if tmp is not None:
             tmp.cleanup()
+    print("\nper scenario, honest: D1 below double-integration's in k of n scenarios; D1 honest / told true vehicle "
+          "(the bound): median and largest ratio")
+    base = next((m for m in labels if m == "double-integration"), None)
+    for v, rows, _ in summary:
+        for label in labels:
+            h, b = rows.get(("honest", label)), rows.get(("told true vehicle", label))
+            if h is None or label == base:
+                continue
+            d = h["per_scenario"]["d1_rmse_m"]
+            cells = []
+            if base and ("honest", base) in rows:
+                ref = rows["honest", base]["per_scenario"]["d1_rmse_m"].reindex(d.index)
+                ok = d.notna() & ref.notna()
+                cells.append(f"below baseline in {int((d[ok] < ref[ok]).sum())} of {int(ok.sum())}")
+            if b is not None:
+                ratio = (d / b["per_scenario"]["d1_rmse_m"].reindex(d.index)).dropna()
+                if ratio.size:
+                    cells.append(f"honest / bound median {ratio.median():.3f}, largest {ratio.max():.3f}")
+            print(f"  {v:>4g} m/s {label[-26:]:<26} " + "; ".join(cells))
     print("\nsummary: D1 error RMS over both rails [um] and height RMS error [um], honest / told true vehicle / "
           "inverse crime")
     for v, rows, bound in summary:

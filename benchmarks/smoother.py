@@ -110,9 +110,12 @@ def run_one(folder: Path, seed: int, template: bool) -> list[dict]:
     return rows
 
 
-def long_record(folder: Path, seconds: float) -> float:
-    """Minutes per hour of record of the smoother on one record of ``seconds`` (the first tiled)."""
-    from maglevsim.monitoring import estimate_smoother
+def long_record(folder: Path, seconds: float) -> dict:
+    """Minutes per hour of record (wall, CPU) on one record of ``seconds`` (the first tiled): of the
+    smoother alone and of the method ``model`` (the smoother and the calibration reported beside
+    it, on the record's first :data:`~maglevsim.monitoring.smoother.CALIBRATION_SPAN`), as
+    ``maglevsim estimate`` runs."""
+    from maglevsim.monitoring.smoother import estimate_smoother, estimate_with_calibration
     from maglevsim.records import Record, load_record
 
     rec = load_record(next(folder.glob("s*/truth/measured.csv")))
@@ -120,10 +123,14 @@ def long_record(folder: Path, seconds: float) -> float:
     n = rec.t.size * reps
     big = Record(np.arange(n) * rec.dt, {c: np.tile(v, reps) for c, v in rec.channels.items()},
                  np.tile(rec.speed, reps), 0.0, "tiled")
-    t0, c0 = time.perf_counter(), time.process_time()
-    estimate_smoother(big, controller_rate=1820.0)
     hours = n * rec.dt / 3600.0
-    return (time.perf_counter() - t0) / 60.0 / hours, (time.process_time() - c0) / 60.0 / hours
+    out = {}
+    for name, run in (("smoother", lambda: estimate_smoother(big, controller_rate=1820.0)),
+                      ("model", lambda: estimate_with_calibration(big, options={"controller_rate": 1820.0}))):
+        t0, c0 = time.perf_counter(), time.process_time()
+        run()
+        out[name] = ((time.perf_counter() - t0) / 60.0 / hours, (time.process_time() - c0) / 60.0 / hours)
+    return out
 
 
 def main() -> None:
@@ -167,8 +174,9 @@ def main() -> None:
             print(f"  {lo}-{hi:.0f} m/s ({int(sel.sum())}): D1 model {m.D1_um[sel].median():.3g}, bound "
                   f"{b.D1_um[sel].median():.3g}, double-integration {d.D1_um[sel].median():.3g} um (medians)")
     if per_hour is not None:
-        print(f"one {args.long:g} s record: {per_hour[0]:.2f} min per hour of record (wall), "
-              f"{per_hour[1]:.2f} min of CPU time (the process's; numba and BLAS threads included)")
+        for name, (wall, cpu) in per_hour.items():
+            print(f"one {args.long:g} s record, {name}: {wall:.2f} min per hour of record (wall), "
+                  f"{cpu:.2f} min of CPU time (the process's; numba and BLAS threads included)")
 
 
 if __name__ == "__main__":

@@ -49,7 +49,7 @@ from .smoother_model import smoother_model
 #: is read as one with this noise; below it the Riccati equation loses its accuracy).
 NOISE_FLOOR = {"g": 1e-7, "i": 1e-3, "a": 1e-3}
 
-__all__ = ["NOISE_FLOOR", "CALIBRATE", "linear_stretch", "estimate_smoother", "estimate_with_calibration", "estimate_calibrated",
+__all__ = ["NOISE_FLOOR", "CALIBRATE", "CALIBRATION_SPAN", "linear_stretch", "estimate_smoother", "estimate_with_calibration", "estimate_calibrated",
            "estimate_calibration_applied", "noise_levels"]
 
 
@@ -321,8 +321,13 @@ def estimate_smoother(record: Record, params: Parameters | None = None, *, calib
 CALIBRATE = ("report", "on", "off")
 
 
+#: The longest stretch of a record the calibration reads [s]: the vehicle a run carries does not
+#: change within it, and the calibration's cost grows with the record (about 4.7 min per hour).
+CALIBRATION_SPAN = 60.0
+
+
 def estimate_with_calibration(record: Record, params: Parameters | None = None, *, calibrate: bool | str | None = None,
-                              options: dict | None = None) -> Estimate:
+                              options: dict | None = None, span: float | None = CALIBRATION_SPAN) -> Estimate:
     """:func:`estimate_smoother` with the vehicle calibrated from the same record.
 
     Parameters
@@ -343,6 +348,9 @@ def estimate_with_calibration(record: Record, params: Parameters | None = None, 
         response, which the vehicle barely moves.
     options : dict, optional
         Keywords of :func:`estimate_smoother` (``controller_rate`` [Hz] also goes to the calibration).
+    span : float, [s], optional
+        The calibration reads the record's first ``span`` seconds (default
+        :data:`CALIBRATION_SPAN`); None: all of it.
 
     Returns
     -------
@@ -372,8 +380,14 @@ def estimate_with_calibration(record: Record, params: Parameters | None = None, 
         from .calibrate import calibrate as run_calibration
 
         rate = options.get("controller_rate")
+        part = record
+        if span is not None and record.t[-1] - record.t[0] > span:
+            n = int(np.searchsorted(record.t, record.t[0] + span))
+            speed = record.speed[:n] if np.ndim(record.speed) else record.speed
+            part = Record(record.t[:n], {c: v[:n] for c, v in record.channels.items()}, speed, record.start,
+                          record.source)
         try:
-            calibration = run_calibration(record, params or Parameters.paper(), sample_rate=rate)
+            calibration = run_calibration(part, params or Parameters.paper(), sample_rate=rate)
         except MaglevError as exc:
             if calibrate == "on":
                 raise
