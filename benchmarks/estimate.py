@@ -26,7 +26,10 @@ example bench's base scenario (``examples/bench_base.toml``) over ``--length`` m
 Each method is scored three ways, with the scoring of ``maglevsim score-campaign``
 (:func:`maglevsim.campaign.score_campaign_methods`, :mod:`maglevsim.monitoring.score`):
 
-- ``honest``: the realistic records above, the estimator told only the nominal vehicle (Table 1);
+- ``honest``: the realistic records above, the estimator told only the nominal vehicle (Table 1)
+  and its digital controller's rate (1.82 kHz, a design value: the model-based methods then
+  model the sampled-data loop; :func:`maglevsim.campaign.scoring` tells it for every sampled
+  truth);
 - ``told true vehicle``: the same records, the estimator told each scenario's drawn vehicle as its
   truth model ran with it (``params="scenario"``: the moved operating point included); for a
   model-based method that is its bound on this bench (what a perfect calibration would give);
@@ -35,7 +38,7 @@ Each method is scored three ways, with the scoring of ``maglevsim score-campaign
   seeds), the estimator told that vehicle: the records are the model-based estimator's own model.
 
 Figures per speed and method: joints (recall, precision, height RMS error [um], position RMS
-error [mm]; matched within 0.1 m), the profile error RMS per waveband (short < 3 m, D1 3-25 m,
+error [mm]; matched within 0.1 m, over the stretch both magnets of a rail saw), the profile error RMS per waveband (short < 3 m, D1 3-25 m,
 D2 25-70 m) per rail [um] and as a percentage of that rail's own content in the band (pooled
 over the scenarios: the RMS of the errors over the RMS of the contents), and the method's run
 time per hour of record [min] (wall clock, with ``--workers`` scoring processes on the machine's
@@ -229,7 +232,8 @@ def main(argv=None) -> int:
     print(f"load average before: {load()}; {n} scenarios of {length:g} m per speed, {args.workers} workers; "
           f"methods: {', '.join(labels)}")
     print("honest: sampled-nonlinear truth, vehicle drawn around nominal (m, f_amp within 10 %, tau_s 0.03-0.2 ms, "
-          "magnets of 150 kg), anti-aliased logger with calibration errors and a tachometer, estimator told Table 1")
+          "magnets of 150 kg), anti-aliased logger with calibration errors and a tachometer, estimator told Table 1 "
+          "and the controller's rate")
     print("told true vehicle: the same records, the estimator told each scenario's vehicle (moved operating point)")
     print("inverse crime: linear Table 1 truth, nominal vehicle, same guideway, noise and logger, told Table 1")
     print("profile: error RMS [um] (percentage of the rail's own content in the band); L, R: left, right rail")

@@ -3,7 +3,6 @@ parameters (an independent simulator, maglevsim.simulate of the closed loop), th
 equilibrium of eq. 2's linear law added analytically, known sensor gains applied."""
 
 import json
-import math
 
 import numpy as np
 import pytest
@@ -11,7 +10,7 @@ import scipy.signal
 
 import maglevsim as ms
 from maglevsim.errors import MaglevError
-from maglevsim.monitoring.calibrate import Calibration, calibrate
+from maglevsim.monitoring.calibrate import calibrate
 from maglevsim.records import Record
 
 GRAV = 9.81

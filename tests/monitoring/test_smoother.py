@@ -343,3 +343,20 @@ def test_heights_on_a_nonlinear_digital_vehicle_come_from_the_gaps_early_respons
         rel[window] = max(abs(g / h - 1) for g, h in pairs)
     assert rel["auto"] < 0.02
     assert rel[None] > 2 * rel["auto"]
+
+
+def test_controller_rate_on_the_command_line(linear_record, tmp_path, capsys):
+    rec, _, _ = linear_record
+    pd.DataFrame({"t": rec.t, **rec.channels}).to_csv(tmp_path / "rec.csv", index=False)
+    for method in ("model", "smoother"):
+        out = tmp_path / method
+        assert main(["estimate", str(tmp_path / "rec.csv"), "--out", str(out), "--speed", "20 m/s", "--method", method,
+                     "--controller-rate", "1.82 kHz", "--calibrate" if method == "model" else "--quiet",
+                     *(["off"] if method == "model" else [])]) == 0
+        meta = json.loads((out / "estimate.json").read_text())
+        assert meta["controller_rate_hz"] == pytest.approx(1820.0)
+    capsys.readouterr()
+    assert main(["estimate", str(tmp_path / "rec.csv"), "--out", str(tmp_path / "t"), "--speed", "20 m/s",
+                 "--method", "template", "--controller-rate", "1.82 kHz"]) != 0
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--controller-rate" in err[0] and not (tmp_path / "t").exists()

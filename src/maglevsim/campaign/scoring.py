@@ -190,6 +190,21 @@ def _noise(scenario: dict) -> dict | None:
     return {k: to_si(table.get(k, 0.0), kind, name=f"noise.{k}") for k, kind in kinds.items()}
 
 
+def _controller_rate(scenario: dict) -> float | None:
+    """The digital controller's rate [Hz] of a stored scenario whose truth is a sampled loop (its
+    ``[model]`` table's ``sample_rate``, default that of :mod:`maglevsim.fidelity`), else None: a
+    vehicle's controller rate is a design value, told like Table 1."""
+    from ..fidelity.options import ModelOptions
+    from ..units import to_si
+
+    table = scenario.get("model")
+    if not isinstance(table, dict) or not str(table.get("kind", "")).startswith("sampled"):
+        return None
+    if "sample_rate" in table:
+        return to_si(table["sample_rate"], "frequency", name="model.sample_rate")
+    return ModelOptions().sample_rate
+
+
 def _sensor_offset(scenario: dict) -> float:
     from ..units import to_si
 
@@ -232,7 +247,7 @@ def _score_one(task: dict) -> list[dict]:
             continue
         try:
             start = time.perf_counter()
-            est = method(record, task["params"], run_metadata(record, task["noise"]))
+            est = method(record, task["params"], run_metadata(record, task["noise"], task.get("controller_rate")))
             elapsed = time.perf_counter() - start
         except MaglevError as exc:
             rows.append(_failed_row(row, len(true), exc))
@@ -390,7 +405,7 @@ def score_campaign_methods(path: str | os.PathLike, methods, *, params: str | Pa
             conditions = {"truth_model": model, "told": told_label, "mismatch": worst, "mismatch_keys": keys,
                           "case": INVERSE_CRIME if model == "linear" and not keys else REALISTIC}
             return {"index": i, "methods": resolved, "tolerance": tolerance, "params": own,
-                    "noise": _noise(scenario), "conditions": conditions,
+                    "noise": _noise(scenario), "controller_rate": _controller_rate(scenario), "conditions": conditions,
                     "measured": read_table(g["measured"]), "truth": read_table(g["truth"]),
                     "joints": read_table(g["joints"])}
 

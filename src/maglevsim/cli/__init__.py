@@ -75,7 +75,8 @@ def build_parser() -> argparse.ArgumentParser:
                         "it and reports it, estimating on the vehicle told; 'on' estimates on the calibrated "
                         "vehicle (and refuses a record it cannot calibrate from); 'off' does not calibrate")
     p.add_argument("--controller-rate", dest="controller_rate",
-                   help="method model: the digital controller's rate with unit (the record is from a sampled loop)")
+                   help="methods model, smoother, calibrated: the digital controller's rate with unit (the "
+                        "profile's model is then the sampled-data loop)")
     p.set_defaults(func=cmd_estimate)
 
     p = sub.add_parser("score", help="score an estimate against a scenario's ground truth")

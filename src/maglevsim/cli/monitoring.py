@@ -60,12 +60,16 @@ def cmd_estimate(args) -> int:
         estimate = estimate_with_calibration(record, params, calibrate=calibrate,
                                              options={"controller_rate": rate})
     else:
-        if rate is not None:
-            raise CliError("--controller-rate: only for --method model")
+        if rate is not None and args.method not in ("smoother", "calibrated"):
+            raise CliError("--controller-rate: only for --method model, smoother or calibrated")
         if calibrate is not None:
             raise CliError(f"--calibrate: only for --method model (the smoother on the calibrated vehicle), not "
                            f"{args.method or args.method_command!r}")
-        estimate = method(record, params)
+        if rate is not None:
+            rate = positive("--controller-rate", "frequency", rate)
+            estimate = method(record, params, {"controller_rate_hz": rate})
+        else:
+            estimate = method(record, params)
     from ..io import output_folder
 
     out = Path(args.out)

@@ -134,12 +134,16 @@ class BuiltinMethod:
         params : Parameters
             The nominal vehicle.
         run : dict, optional
-            The run's metadata (unused by the built-in methods).
+            The run's metadata: the model-based methods (``model``, ``smoother``, ``calibrated``)
+            read its ``controller_rate_hz``; the others use none of it.
 
         Returns
         -------
         Estimate
         """
+        rate = (run or {}).get("controller_rate_hz")
+        if rate and self.name in ("model", "smoother", "calibrated"):
+            return METHODS[self.name](record, params, controller_rate=rate)
         return METHODS[self.name](record, params)
 
 
@@ -387,7 +391,7 @@ def _accepts_run(fn) -> bool:
 
 
 # -- what a method is given ---------------------------------------------------------------------------------
-def run_metadata(record: Record, noise: Mapping[str, float] | None = None) -> dict:
+def run_metadata(record: Record, noise: Mapping[str, float] | None = None, controller_rate: float | None = None) -> dict:
     """The run's metadata a plug-in is told (``run.json``, module docstring).
 
     Parameters
@@ -397,6 +401,9 @@ def run_metadata(record: Record, noise: Mapping[str, float] | None = None) -> di
     noise : dict, optional
         White noise RMS per channel group, SI (``gap`` [m], ``current`` [A], ``acceleration``
         [m/s^2], ``acceleration_drift`` [m/s^2/sqrt(s)]); None: not told.
+    controller_rate : float, [Hz], optional
+        The vehicle's digital controller's rate (``controller_rate_hz``); None: not told (a
+        continuous controller, or unknown).
 
     Returns
     -------
@@ -406,7 +413,8 @@ def run_metadata(record: Record, noise: Mapping[str, float] | None = None) -> di
     return {"speed_mps": float(np.median(speed)) if speed is not None else None, "start_m": float(record.start),
             "samples": int(record.t.size), "sample_rate_hz": 1.0 / record.dt,
             "channels": {n: u for n, u in record.units.items() if n not in ("t",)}, "source": record.source,
-            "noise": None if noise is None else {k: float(v) for k, v in noise.items()}}
+            "noise": None if noise is None else {k: float(v) for k, v in noise.items()},
+            "controller_rate_hz": None if controller_rate is None else float(controller_rate)}
 
 
 def write_inputs(folder: str | os.PathLike, record: Record, params: Parameters, run: Mapping | None = None) -> None:

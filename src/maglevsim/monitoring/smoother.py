@@ -1,8 +1,9 @@
 """The full-band model-based estimator: a Kalman/Rauch-Tung-Striebel smoother over the closed loop.
 
 1. **Model** (:mod:`.smoother_model`): the closed loop of the vehicle it is told (magnets
-   linearized at the operating point, amplifier, sensor, PD; for a digital controller the hold's
-   half period added to the delay) driven by the four corners' rail profiles (a stochastic process
+   linearized at the operating point, amplifier, sensor, PD; for a digital controller, the
+   profile's model is the sampled-data loop at the controller's instants, :mod:`.smoother_sampled`,
+   and the joints' the hold's half period added to the delay) driven by the four corners' rail profiles (a stochastic process
    with the German spectrum's shape), a body disturbance (what the force model does not explain)
    and the accelerometers' bias; the record's gaps, currents and accelerations with white noise
    (its level estimated from the record's second differences, or told). The speed is the
@@ -31,10 +32,12 @@ from __future__ import annotations
 
 import math
 import time
+from fractions import Fraction
 
 import numpy as np
+import scipy.signal
 
-from ..errors import MaglevError, RecordError
+from ..errors import InputError, MaglevError, RecordError
 from ..geometry import RAIL_CORNERS
 from ..inputs import cosine_step
 from ..parameters import Parameters
@@ -44,6 +47,7 @@ from .kalman import predict, smooth_rows, steady_gains
 from .smoother_joints import fit_joints, innovation_templates
 from .smoother_errors import band_std, error_spectrum, lag_speed_scale
 from .smoother_model import smoother_model
+from .smoother_sampled import sampled_smoother_model
 
 #: The least white noise the model assumes per channel kind (its own precision: a noise-free record
 #: is read as one with this noise; below it the Riccati equation loses its accuracy).
@@ -143,7 +147,10 @@ def estimate_smoother(record: Record, params: Parameters | None = None, *, calib
         Use the calibration's vehicle and sensor gains (default); False: only report it (``info``)
         and estimate on ``params`` and the record as logged.
     controller_rate : float, [Hz], optional
-        The rate of a digital controller: its hold's half period is added to the loop's delay.
+        The rate of a digital controller: the profile's model is the sampled-data loop at its
+        sampling instants (:mod:`.smoother_sampled`; the record resampled to that rate, which must
+        be a ratio of integers up to 1000 of the record's); the joints' model adds its hold's half
+        period to the loop's delay.
     noise : dict, optional
         White-noise RMS per channel group, SI: ``gap`` [m], ``current`` [A], ``acceleration``
         [m/s^2]; default from the record (:func:`noise_levels`); at least :data:`NOISE_FLOOR`.
@@ -236,11 +243,24 @@ def estimate_smoother(record: Record, params: Parameters | None = None, *, calib
         sig = np.maximum(sig, noise_levels(Y) * 1e-3)
     sig = np.maximum(sig, [NOISE_FLOOR[c[0]] for c in chans])
     extra = 0.5 / controller_rate if controller_rate else 0.0
+    # the joints' model: the continuous loop at the record's rate (a digital controller's hold as half
+    # its period of delay: the joints' fit reads the gaps' first milliseconds, which the loop barely moves)
     model = smoother_model(p, chans, v, dt, sig, rail_scale=rail_scale, sigma_d=sigma_d, tau_d=tau_d,
                            drift=drift, extra_delay=extra)
     try:
         gains = steady_gains(model.F, model.H, model.Q, model.R)
-    except np.linalg.LinAlgError as exc:
+        if controller_rate:
+            # the profile's model: the sampled-data loop at the controller's instants
+            ratio = Fraction(controller_rate * dt).limit_denominator(1000)
+            if abs(float(ratio) - controller_rate * dt) > 1e-6 * controller_rate * dt:
+                raise RecordError(f"controller_rate: {controller_rate:g} Hz is not a ratio of small integers of the "
+                                  f"record's {1 / dt:g} Hz")
+            pmodel = sampled_smoother_model(p, chans, v, controller_rate, sig * math.sqrt(float(ratio)),
+                                            rail_scale=rail_scale, sigma_d=sigma_d, tau_d=tau_d, drift=drift)
+            pgains = steady_gains(pmodel.F, pmodel.H, pmodel.Q, pmodel.R)
+        else:
+            ratio, pmodel, pgains = None, model, gains
+    except (np.linalg.LinAlgError, InputError) as exc:
         raise RecordError(f"{record.source or 'record'}: the smoother's model of this record is not usable ({exc}); "
                           f"try --calibrate off, another --params, or --method double-integration") from None
     # -- joints: found and fitted on the channels named by joint_channels (default the gaps, whose
@@ -263,8 +283,14 @@ def estimate_smoother(record: Record, params: Parameters | None = None, *, calib
     sep = max(1, int(round(min_separation / (v * dt))))
     found, heights, stds, explained = fit_joints(e, tpl, threshold=threshold, min_separation=sep, passes=passes,
                                                  min_height=min_height)
-    e2, xr = predict(gains, model.H, Y - explained, model.rail_rows)
-    chi2 = float(np.mean(np.sum((e2 @ np.linalg.inv(gains.S)) * e2, axis=1)) / len(chans))
+    free = Y - explained
+    if ratio is not None:                      # the record at the controller's instants t[0] + k / rate
+        free = scipy.signal.resample_poly(free, ratio.numerator, ratio.denominator, axis=0)
+    tp = t[0] + np.arange(free.shape[0]) * pmodel.dt
+    keep = tp <= t[-1]
+    free, tp = free[keep], tp[keep]
+    e2, xr = predict(pgains, pmodel.H, free, pmodel.rail_rows)
+    chi2 = float(np.mean(np.sum((e2 @ np.linalg.inv(pgains.S)) * e2, axis=1)) / len(chans))
     x_front = record.x_front()
     joints = []
     for (rail, n, ph), h, s in zip(found, heights, stds):
@@ -277,10 +303,10 @@ def estimate_smoother(record: Record, params: Parameters | None = None, *, calib
                                            and abs(j.height) < cross_talk * h for r, x, h in big)]
     joints.sort(key=lambda j: (j.rail, j.x))
     # -- profile --------------------------------------------------------------------------------------
-    corners = smooth_rows(gains, e2, xr, model.rail_rows) * model.rail_unit
+    corners = smooth_rows(pgains, e2, xr, pmodel.rail_rows) * pmodel.rail_unit
     dx = v * dt
-    inner = (t >= t[0] + trim) & (t <= t[-1] - trim)
-    xs = x_front[inner]
+    inner = (tp >= t[0] + trim) & (tp <= t[-1] - trim)
+    xs = np.interp(tp[inner], t, x_front)
     xg = np.arange(xs[0], xs[-1] - p.l_v, dx) if xs[-1] - xs[0] > p.l_v + 4 * dx else np.arange(xs[0], xs[-1], dx)
     prof = np.zeros((xg.size, 2))
     for r, (rail, (front, rear)) in enumerate(RAIL_CORNERS.items()):
@@ -293,8 +319,8 @@ def estimate_smoother(record: Record, params: Parameters | None = None, *, calib
     # -- error bars and band ---------------------------------------------------------------------------
     short = 2.5 * float(np.max(record.speed)) * dt
     longest = max(10.0 * short, v * (t[-1] - t[0]))
-    freqs = np.geomspace(v / (4 * longest), 0.5 / dt * 0.999, 400)
-    dens = error_spectrum(model, gains, freqs, p.l_v / v)
+    freqs = np.geomspace(v / (4 * longest), 0.5 / pmodel.dt * 0.999, 400)
+    dens = error_spectrum(pmodel, pgains, freqs, p.l_v / v)
     # the error of [short, L] grows as L grows: the longest L within tolerance
     lengths = v / freqs[::-1]                                           # increasing wavelengths
     errs = np.array([band_std(freqs, dens, v, (short, L), dx).max() for L in lengths[lengths > 2 * short]])
@@ -399,7 +425,8 @@ def estimate_with_calibration(record: Record, params: Parameters | None = None, 
     return est
 
 
-def estimate_calibrated(record: Record, params: Parameters | None = None) -> Estimate:
+def estimate_calibrated(record: Record, params: Parameters | None = None, *,
+                        controller_rate: float | None = None) -> Estimate:
     """The method ``model``: :func:`estimate_with_calibration` with its default, as ``maglevsim estimate``.
 
     The vehicle is calibrated from the record where the record allows it and reported (a note
@@ -412,15 +439,18 @@ def estimate_calibrated(record: Record, params: Parameters | None = None) -> Est
     record : Record
     params : Parameters, optional
         The vehicle told, the calibration's starting point (default Table 1).
+    controller_rate : float, [Hz], optional
+        The vehicle's digital controller's rate (the profile's model is then the sampled-data loop).
 
     Returns
     -------
     Estimate
     """
-    return estimate_with_calibration(record, params, calibrate="report")
+    return estimate_with_calibration(record, params, calibrate="report", options={"controller_rate": controller_rate})
 
 
-def estimate_calibration_applied(record: Record, params: Parameters | None = None) -> Estimate:
+def estimate_calibration_applied(record: Record, params: Parameters | None = None, *,
+                                 controller_rate: float | None = None) -> Estimate:
     """The method ``calibrated``: :func:`estimate_with_calibration` with ``calibrate="on"`` (the
     smoother on the vehicle and sensor gains calibrated from the record).
 
@@ -429,10 +459,12 @@ def estimate_calibration_applied(record: Record, params: Parameters | None = Non
     record : Record
     params : Parameters, optional
         The calibration's starting point (default Table 1).
+    controller_rate : float, [Hz], optional
+        The vehicle's digital controller's rate.
 
     Returns
     -------
     Estimate
     """
-    return estimate_with_calibration(record, params, calibrate="on")
+    return estimate_with_calibration(record, params, calibrate="on", options={"controller_rate": controller_rate})
 

@@ -1,0 +1,173 @@
+"""The full-band smoother's model of a digital controller: the sampled-data loop at its sampling instants.
+
+Where the record comes from a digital controller (the PD of eq. 17 discretized, a zero-order
+hold, the delay ``tau_s``; :mod:`maglevsim.fidelity.digital`), the smoother's model is that loop
+seen at the controller's sampling instants ``t_k = k T`` rather than the continuous loop with a
+Pade delay (:mod:`.smoother_model`). The continuous part (:func:`~maglevsim.fidelity.sampled_plant`:
+amplifiers, body, anti-aliasing filters) is augmented with the same stochastic processes as the
+continuous model (each corner's rail with the German spectrum's shape, the body disturbance, the
+accelerometers' bias; :func:`.smoother_model.smoother_model`), the gap sensor over its magnet
+(``hs_k = h_k``). Over one period the augmented state moves exactly (``expm``), the command held
+from ``t_k + tau_s`` (``tau_s = d T + e``: the command of ``d + 1`` samples ago until ``t_k + e``,
+that of ``d`` samples ago after it, as :func:`~maglevsim.fidelity.discrete_plant`), the process
+noise held over the period (:func:`.smoother_model._held`); the controller reads the filter's
+output at ``t_k`` and its command is computed at once (:func:`~maglevsim.fidelity.discrete_pd`).
+The record's channels are read at the sampling instants: the estimator resamples the record to
+the controller's rate (the anti-aliased logger's pass band is below the controller's Nyquist
+frequency), and the controller's sampling phase, a constant shift of the instants against the
+record's clock, is part of the delay.
+
+Every state is then scaled to unit stationary variance (the discrete Lyapunov equation of the
+closed loop: a diagonal similarity; the Riccati equation then works on numbers of order one).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import scipy.linalg
+
+from ..blocks.body import kinematics
+from ..errors import InputError
+from ..fidelity.digital import discrete_pd, sampled_plant
+from ..parameters import Parameters
+from ..system import series_names
+from .smoother_model import RAIL_SPECTRUM, SmootherModel
+
+__all__ = ["sampled_smoother_model"]
+
+
+def sampled_smoother_model(p: Parameters, channels, speed: float, rate: float, noise: np.ndarray, *,
+                           rail_scale: float = 1.0, sigma_d: float = 0.3, tau_d: float = 0.2,
+                           drift: float = 1e-3, tau_b: float = 1000.0, method: str = "tustin") -> SmootherModel:
+    """The augmented sampled-data loop (module docstring), one step per controller period.
+
+    Parameters
+    ----------
+    p : Parameters
+        The vehicle (its linearization at the operating point; ``tau_s`` the delay from the
+        sample to the command).
+    channels : sequence of str
+        Record channels, each ``g1..g4`` [m], ``i1..i4`` [A] or ``a1..a4`` [m/s^2].
+    speed : float, [m/s]
+    rate : float, [Hz]
+        The digital controller's rate: the model's step is ``1 / rate``.
+    noise : ndarray, shape (n_y,)
+        White noise RMS of each channel at the controller's rate, in its unit.
+    rail_scale, sigma_d, tau_d, drift, tau_b
+        As :func:`~maglevsim.monitoring.smoother_model.smoother_model`.
+    method : str
+        The PD's discretization (:func:`~maglevsim.fidelity.discrete_pd`).
+
+    Returns
+    -------
+    SmootherModel
+        ``dt = 1 / rate``.
+    """
+    from .smoother_model import _held
+
+    if not speed > 0:
+        raise InputError(f"speed: expected > 0 m/s, got {speed!r}")
+    if not (rate > 0 and math.isfinite(rate)):
+        raise InputError(f"controller_rate: expected a rate > 0 Hz, got {rate!r}")
+    T = 1.0 / rate
+    plant = sampled_plant(p)
+    n_p = plant.A.shape[0]
+    col = {name: j for j, name in enumerate(plant.inputs)}
+    B_r = np.column_stack([plant.B[:, col[f"h{k}"]] + plant.B[:, col[f"hs{k}"]] for k in range(1, 5)])
+    B_u = plant.B[:, [col[u] for u in series_names("u")]]
+    rows_ch = [plant.outputs.index(c) for c in channels]
+    rows_s = [plant.outputs.index(s) for s in series_names("s")]
+    D_r = np.column_stack([plant.D[:, col[f"h{k}"]] + plant.D[:, col[f"hs{k}"]] for k in range(1, 5)])
+    if np.any(plant.D[:, [col[u] for u in series_names("u")]] != 0):
+        raise InputError("sampled plant: a channel must not feed through from the command")
+    W = kinematics(p)
+    vel = [plant.states.index(s) for s in ("z_dot", "phi_dot", "theta_dot")]
+    A_v, Om_c, Om_r = RAIL_SPECTRUM
+    a, b = speed * Om_r, speed * Om_c
+    q_r = math.pi * A_v * rail_scale * Om_c ** 2 * speed ** 3
+    arm = np.array([1.0, 2.0 / p.w_v, 2.0 / p.l_v])
+    # -- the continuous augmented plant: [plant, rails (r, r'), disturbance, bias] -------------------
+    ir, idd, ib = n_p, n_p + 8, n_p + 11
+    n_a = n_p + 15
+    A = np.zeros((n_a, n_a))
+    G = np.zeros((n_a, 11))
+    A[:n_p, :n_p] = plant.A
+    for k in range(4):
+        r, rd = ir + 2 * k, ir + 2 * k + 1
+        A[:n_p, r] = B_r[:, k]
+        A[r, rd] = 1.0
+        A[rd, r], A[rd, rd] = -a * b, -(a + b)
+        G[rd, k] = math.sqrt(q_r)
+    for j in range(3):
+        A[vel[j], idd + j] = 1.0
+        A[idd + j, idd + j] = -1.0 / tau_d
+        G[idd + j, 4 + j] = sigma_d * arm[j] * math.sqrt(2.0 / tau_d)
+    for k in range(4):
+        A[ib + k, ib + k] = -1.0 / tau_b
+        G[ib + k, 7 + k] = drift
+    Bu = np.vstack([B_u, np.zeros((15, 4))])
+
+    def out(rows):
+        H = np.zeros((len(rows), n_a))
+        H[:, :n_p] = plant.C[rows]
+        H[:, ir:ir + 8:2] = D_r[rows]
+        return H
+
+    H_ch, C_s = out(rows_ch), out(rows_s)
+    for row, name in enumerate(channels):
+        if name[0] == "a":
+            k = int(name[1]) - 1
+            H_ch[row, idd:idd + 3] = W[k]
+            H_ch[row, ib + k] = 1.0
+    # -- one period: the held command with the delay, the held noise ------------------------------------
+    def phi_gamma(length):
+        M = np.zeros((n_a + 4, n_a + 4))
+        M[:n_a, :n_a] = A * length
+        M[:n_a, n_a:] = Bu * length
+        E = scipy.linalg.expm(M)
+        return E[:n_a, :n_a], E[:n_a, n_a:]
+
+    d = int(math.floor(p.tau_s / T + 1e-12))
+    e = max(p.tau_s - d * T, 0.0)
+    Phi, gam_T = phi_gamma(T)
+    gam_rest = phi_gamma(T - e)[1]
+    B_old, B_new = gam_T - gam_rest, gam_rest
+    _, Qa = _held(A, G, T)
+    # -- the closed loop: [augmented plant, registers u[k-1..k-d-1], controller] -----------------------
+    pd = discrete_pd(p, rate, method)
+    n_reg = 4 * (d + 1)
+    n = n_a + n_reg + 4
+    reg = lambda j: slice(n_a + 4 * j, n_a + 4 * (j + 1))     # noqa: E731  register u[k-1-j]
+    ic = slice(n_a + n_reg, n)
+    U = np.zeros((4, n))                                         # u[k] = c x_c + d s[k], s = C_s x
+    U[:, :n_a] = pd.d * C_s
+    U[:, ic] = pd.c * np.eye(4)
+    F = np.zeros((n, n))
+    F[:n_a, :n_a] = Phi
+    F[:n_a, reg(d)] += B_old
+    if d == 0:
+        F[:n_a] += B_new @ U
+    else:
+        F[:n_a, reg(d - 1)] += B_new
+    F[reg(0)] = U
+    for j in range(1, d + 1):
+        F[reg(j), reg(j - 1)] = np.eye(4)
+    F[ic, :n_a] = pd.b * C_s
+    F[ic, ic] = pd.a * np.eye(4)
+    Q = np.zeros((n, n))
+    Q[:n_a, :n_a] = Qa
+    H = np.zeros((len(channels), n))
+    H[:, :n_a] = H_ch
+    if np.max(np.abs(np.linalg.eigvals(F))) >= 1.0:
+        raise InputError("the sampled-data loop of this vehicle and controller rate is not stable")
+    # -- every state to unit stationary variance -----------------------------------------------------
+    P = scipy.linalg.solve_discrete_lyapunov(F, Q)
+    s = np.sqrt(np.maximum(np.diag(P), 1e-30 * max(np.max(np.diag(P)), 1e-300)))
+    F_s = F / s[:, None] * s[None, :]
+    Q_s = Q / s[:, None] / s[None, :]
+    H_s = H * s[None, :]
+    rail_rows = np.array([ir + 2 * k for k in range(4)])
+    R = np.asarray(noise, dtype=float) ** 2
+    return SmootherModel(F_s, 0.5 * (Q_s + Q_s.T), H_s, R, tuple(channels), rail_rows, s[rail_rows], T, float(speed))
