@@ -89,9 +89,16 @@ def estimate(path: Path) -> tuple[dict, dict, float]:
 
 def one(job: tuple[int, str, bool]):
     """Simulate (or read from the cache) and calibrate scenario ``k``: ``(truth, estimate, seconds)``."""
+    from maglevsim.errors import MaglevError
+
     k, cache, simulate_only = job
     path = make_record(k, Path(cache))
-    return None if simulate_only else estimate(path)
+    if simulate_only:
+        return None
+    try:
+        return estimate(path)
+    except MaglevError as exc:                     # the record determines nothing: refused, counted
+        return str(exc)
 
 
 def main() -> None:
@@ -115,8 +122,9 @@ def main() -> None:
             results = list(pool.map(one, jobs))
     else:
         results = [one(j) for j in jobs]
+    refused = [r for r in results if isinstance(r, str)]
     for r in results:
-        if r is not None:
+        if r is not None and not isinstance(r, str):
             truth, est, dt = r
             times.append(dt)
             rows.append((truth, est))
@@ -124,6 +132,7 @@ def main() -> None:
         return
     names = ["m", "I_xx", "I_yy", "K_z", "K_i", "f_amp", "tau_s"] + [f"gain_{c}{k}" for c in "gia" for k in range(1, 5)]
     print(f"{n} scenarios; time per 10 s record: median {np.median(times):.2f} s, max {np.max(times):.2f} s")
+    print(f"refused (the record determines nothing): {len(refused)}" + (f"; first: {refused[0]}" if refused else ""))
     print(f"{'quantity':10s} {'determined':>10s} {'coverage':>9s} {'RMS error':>11s} {'mean std':>11s}  unit")
     for name in names:
         err, sd, unit = [], [], ""

@@ -43,7 +43,8 @@ the environment variable ``MAGLEVSIM_BENCH_DIR``. In the folder it finds
 - ``run.json``: ``speed_mps`` (median), ``start_m``, ``samples``, ``sample_rate_hz``,
   ``channels`` (name -> unit), ``source`` (the record's name) and ``noise`` (what it was told of
   the record's white noise, SI: ``gap`` [m], ``current`` [A], ``acceleration`` [m/s^2],
-  ``acceleration_drift`` [m/s^2/sqrt(s)]; ``null`` when not told);
+  ``acceleration_drift`` [m/s^2/sqrt(s)]; ``null`` when not told) and ``controller_rate_hz``
+  (the vehicle's digital controller's rate; ``null`` when not told);
 
 and it writes there ``joints.csv`` and ``profile.csv`` with the columns of the dict above (a
 header line, then comma-separated rows) and, optionally, ``estimate.json`` with ``band_m``
