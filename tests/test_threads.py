@@ -18,3 +18,44 @@ def test_one_blas_thread_limits_and_restores():
         with one_blas_thread():
             assert _blas_threads() == [1] * len(before)
         assert _blas_threads() == before
+
+
+def test_blocks_of_two_threads_run_one_at_a_time():
+    """B tries to enter while A is inside: it enters only after A has left, and computes with one
+    BLAS thread; after both, the limits are back. Steps are ordered by events and by the block's
+    own lock, not by sleeps."""
+    import threading
+
+    np.dot(np.ones((3, 3)), np.ones((3, 3)))
+    before = _blas_threads()
+    a_in, b_trying = threading.Event(), threading.Event()
+    seen = {"b inside": False}
+
+    def a():
+        with one_blas_thread():
+            a_in.set()
+            b_trying.wait(10)
+            seen["b inside while a is"] = seen["b inside"]
+            seen["a"] = _blas_threads()
+
+    def b():
+        a_in.wait(10)
+        b_trying.set()
+        with one_blas_thread():
+            seen["b inside"] = True
+            seen["b"] = _blas_threads()
+
+    threads = [threading.Thread(target=f) for f in (a, b)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join(20)
+    assert seen["b inside while a is"] is False
+    assert seen["a"] == [1] * len(before) and seen["b"] == [1] * len(before)
+    assert _blas_threads() == before
+
+
+def test_blocks_nest_within_a_thread():
+    with one_blas_thread():
+        with one_blas_thread():
+            assert _blas_threads() == [1] * len(_blas_threads())
