@@ -22,6 +22,7 @@ from maglevsim.campaign import load_campaign, read_table, read_text, run_campaig
 from maglevsim.campaign.worker import draw, job_from_campaign
 from maglevsim.cli import main
 from maglevsim.errors import CampaignError
+from maglevsim.threads import one_blas_thread
 
 BASE = """
 [vehicle]
@@ -275,7 +276,9 @@ def test_base_without_noise_is_refused(tmp_path):
 # -- the dataset ---------------------------------------------------------------------------------------
 def test_dataset_holds_what_run_scenario_gives(reference):
     """Each stored scenario, rebuilt from its stored TOML and run by run_scenario (the package's
-    reference path, simulate()), gives the stored measured channels, inputs and joints."""
+    reference path, simulate()), gives the stored measured channels, inputs and joints. Both with
+    one BLAS thread, as the campaign's workers run (maglevsim.campaign.worker.run_batch): with
+    more, BLAS's products round differently in the last bit."""
     c, path, _ = reference
     checked = set()
     with h5py.File(path, "r") as f:
@@ -284,7 +287,8 @@ def test_dataset_holds_what_run_scenario_gives(reference):
             if read_text(g.attrs["status"]) != "ok":
                 continue
             sc = Scenario.from_text(read_text(g["scenario"]), base_dir=c.parent)
-            run = run_scenario(sc)
+            with one_blas_thread():
+                run = run_scenario(sc)
             meas, truth, joints = read_table(g["measured"]), read_table(g["truth"]), read_table(g["joints"])
             for k, name in enumerate(run.measured.outputs):
                 ref = run.measured.y[:, k]
@@ -537,7 +541,10 @@ def test_a_kill_after_any_write_of_a_commit_leaves_a_file_the_next_run_finishes(
     uninterrupted run's. Among them are files where the group's index points past the file's end,
     and where the status does not read (its string in the global heap and its reference out of step)."""
     from maglevsim.campaign import store
-    from maglevsim.campaign.worker import run_one
+    from maglevsim.campaign.worker import run_batch
+
+    def run_one(job, i):                                 # as the workers run it: one BLAS thread
+        return run_batch(job, [i])[0]
 
     camp = '[campaign]\nbase = "base.toml"\nscenarios = 3\nseed = 4\n' \
            '[vary]\n"run.speed" = { uniform = ["5 m/s", "30 m/s"] }\n'
@@ -698,6 +705,15 @@ def test_score_campaign_skips_failed_scenarios(reference):
     _, path, summary = reference
     scores = score_campaign(path, "double-integration", bins=3)
     assert scores.skipped == summary.failed and len(scores.per_scenario) == summary.ok
-    assert (scores.per_scenario["n_true"] > 0).all()
+    # the true joints scored are those both magnets of a rail saw: the stored joints between the
+    # front magnets' first position and the rear magnets' last
+    l_v = Parameters.paper().l_v
+    with h5py.File(path, "r") as f:
+        for _, row in scores.per_scenario.iterrows():
+            g = f["scenarios"][f"{int(row['index']):06d}"]
+            x, joints = read_table(g["truth"])["x_front"], read_table(g["joints"])
+            inside = (joints["x"] >= x[0]) & (joints["x"] <= x[-1] - l_v)
+            assert row["n_true"] == 2 * inside.sum() - (joints["rail"][inside] != "both").sum()
+    assert (scores.per_scenario["n_true"] > 0).any()
     speed_bins = scores.by_quantity[scores.by_quantity["quantity"] == "run.speed [m/s]"]
     assert len(speed_bins) == 3 and speed_bins["scenarios"].sum() == summary.ok

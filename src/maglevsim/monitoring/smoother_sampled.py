@@ -55,8 +55,16 @@ def sampled_smoother_model(p: Parameters, channels, speed: float, rate: float, n
         The digital controller's rate: the model's step is ``1 / rate``.
     noise : ndarray, shape (n_y,)
         White noise RMS of each channel at the controller's rate, in its unit.
-    rail_scale, sigma_d, tau_d, drift, tau_b
-        As :func:`~maglevsim.monitoring.smoother_model.smoother_model`.
+    rail_scale : float
+        Factor on the rail spectrum's level (as :func:`~maglevsim.monitoring.smoother_model.smoother_model`).
+    sigma_d : float, [m/s^2]
+        RMS of the body disturbance.
+    tau_d : float, [s]
+        Its correlation time.
+    drift : float, [m/s^2/sqrt(s)]
+        Random-walk intensity of an accelerometer's bias.
+    tau_b : float, [s]
+        The bias's correlation time.
     method : str
         The PD's discretization (:func:`~maglevsim.fidelity.discrete_pd`).
 
