@@ -22,7 +22,7 @@ from ..parameters import Parameters
 from ..system import LinearSystem, connect, series_names
 from .options import DISCRETIZATIONS
 
-__all__ = ["sampled_plant", "DiscretePD", "discrete_pd", "DiscreteSystem", "discrete_plant"]
+__all__ = ["sampled_plant", "DiscretePD", "discrete_pd", "DiscreteSystem", "discrete_plant", "held_command"]
 
 _SCIPY_METHOD = {"tustin": "bilinear", "zoh": "zoh", "forward": "euler", "backward": "backward_diff"}
 
@@ -169,6 +169,48 @@ class DiscreteSystem:
         return control.ss(self.A, self.B, self.C, self.D, self.dt)
 
 
+def held_command(A: np.ndarray, B: np.ndarray, T: float, tau: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
+    """``x' = A x + B u`` over one period ``T`` with the command held from ``t_k + tau``.
+
+    With ``tau = d T + e`` (``0 <= e < T``) the state sees the command of ``d + 1`` samples ago
+    until ``t_k + e`` and that of ``d`` samples ago after it::
+
+        x[k+1] = Phi x[k] + B_old u[k-d-1] + B_new u[k-d],   B_old = Gamma(T) - Gamma(T - e),   B_new = Gamma(T - e)
+
+    ``Gamma(l) = int_0^l exp(A r) dr B`` (Van Loan).
+
+    Parameters
+    ----------
+    A : ndarray, shape (n, n)
+    B : ndarray, shape (n, m)
+    T : float, [s]
+    tau : float, [s], >= 0
+
+    Returns
+    -------
+    Phi : ndarray, shape (n, n)
+    B_old, B_new : ndarray, shape (n, m)
+    d : int
+        Whole periods in the delay.
+    """
+    import scipy.linalg
+
+    n, m = B.shape
+
+    def phi_gamma(length):
+        M = np.zeros((n + m, n + m))
+        M[:n, :n] = A * length
+        M[:n, n:] = B * length
+        E = scipy.linalg.expm(M)
+        return E[:n, :n], E[:n, n:]
+
+    d = int(math.floor(tau / T + 1e-12))
+    frac = max(tau - d * T, 0.0)
+    Phi, gam_T = phi_gamma(T)
+    gam_rest = phi_gamma(T - frac)[1]
+    return Phi, gam_T - gam_rest, gam_rest, d
+
+
 def discrete_plant(p: Parameters, sample_rate: float = 1820.0) -> DiscreteSystem:
     """The continuous part seen at the sampling instants: commands ``u_k`` in, samples ``s_k`` out.
 
@@ -179,7 +221,8 @@ def discrete_plant(p: Parameters, sample_rate: float = 1820.0) -> DiscreteSystem
 
         x[k+1] = Phi x[k] + (Gamma(T) - Gamma(T - e)) u[k-d-1] + Gamma(T - e) u[k-d]
 
-    ``Gamma(l) = int_0^l exp(A r) dr B`` (Van Loan). The past commands are states (a delay line).
+    ``Gamma(l) = int_0^l exp(A r) dr B`` (Van Loan; :func:`held_command`). The past commands are
+    states (a delay line).
 
     Parameters
     ----------
@@ -194,8 +237,6 @@ def discrete_plant(p: Parameters, sample_rate: float = 1820.0) -> DiscreteSystem
         Inputs ``u1..u4`` [V], outputs ``s1..s4`` [V]; states: the plant's 18, then ``4 (d + 1)``
         registers ``u[k-1], ..., u[k-d-1]``.
     """
-    import scipy.linalg
-
     if not (sample_rate > 0 and math.isfinite(sample_rate)):
         raise ParameterError(f"sample_rate: expected a rate > 0 Hz, got {sample_rate!r}")
     T = 1.0 / sample_rate
@@ -204,19 +245,7 @@ def discrete_plant(p: Parameters, sample_rate: float = 1820.0) -> DiscreteSystem
     if np.any(plant.D != 0):
         raise InputError("sampled plant: the filter output must not feed through from the command")
     n, m = Bp.shape
-
-    def phi_gamma(length):
-        M = np.zeros((n + m, n + m))
-        M[:n, :n] = Ap * length
-        M[:n, n:] = Bp * length
-        E = scipy.linalg.expm(M)
-        return E[:n, :n], E[:n, n:]
-
-    d = int(math.floor(p.tau_s / T + 1e-12))
-    frac = max(p.tau_s - d * T, 0.0)
-    Phi, gam_T = phi_gamma(T)
-    gam_rest = phi_gamma(T - frac)[1]
-    B_old, B_new = gam_T - gam_rest, gam_rest
+    Phi, B_old, B_new, d = held_command(Ap, Bp, T, p.tau_s)
     nd = m * (d + 1)
     A = np.zeros((n + nd, n + nd))
     B = np.zeros((n + nd, m))

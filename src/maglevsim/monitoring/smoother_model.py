@@ -41,7 +41,7 @@ from ..errors import InputError
 from ..loop import closed_loop
 from ..parameters import Parameters
 
-__all__ = ["SmootherModel", "smoother_model", "RAIL_SPECTRUM"]
+__all__ = ["SmootherModel", "smoother_model", "augment", "RAIL_SPECTRUM"]
 
 #: German low-disturbance spectrum constants (:mod:`maglevsim.spectra`): A_v [m^2 rad/m], Omega_c, Omega_r [rad/m].
 RAIL_SPECTRUM = (4.032e-7, 0.8246, 0.0206)
@@ -135,6 +135,84 @@ def _input_normal(A: np.ndarray, B: np.ndarray, C: np.ndarray) -> np.ndarray:
     return Lc @ Vt.T
 
 
+def augment(p: Parameters, A_loop: np.ndarray, B_rail: np.ndarray, B_dist: np.ndarray, C: np.ndarray,
+            D_rail: np.ndarray, channels, speed: float, *, rail_scale: float, sigma_d: float, tau_d: float,
+            drift: float, tau_b: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
+    """A loop (continuous) augmented with the processes of the module docstring.
+
+    States ``[loop (n_l), r_1, r_1', ..., r_4, r_4' (8), d (3), b (4)]``.
+
+    Parameters
+    ----------
+    p : Parameters
+        The vehicle's geometry (``w_v``, ``l_v``).
+    A_loop : ndarray, shape (n_l, n_l)
+    B_rail : ndarray, shape (n_l, 4)
+        The loop's response to the corners' rails.
+    B_dist : ndarray, shape (n_l, 3)
+        Where the body disturbance (heave [m/s^2], roll, pitch [rad/s^2]) enters.
+    C : ndarray, shape (n_y, n_l)
+        The channels from the loop's states.
+    D_rail : ndarray, shape (n_y, 4)
+        The channels' feedthrough from the rails.
+    channels : sequence of str
+    speed : float, [m/s]
+    rail_scale : float
+        Factor on the rail spectrum's level (:func:`smoother_model`).
+    sigma_d : float, [m/s^2]
+        RMS of the body disturbance.
+    tau_d : float, [s]
+        Its correlation time.
+    drift : float, [m/s^2/sqrt(s)]
+        Random-walk intensity of an accelerometer's bias.
+    tau_b : float, [s]
+        The bias's correlation time.
+
+    Returns
+    -------
+    A : ndarray, shape (n, n)
+    G : ndarray, shape (n, 11)
+        The white noise's inputs (rails, disturbance, biases; unit intensity).
+    H : ndarray, shape (n_y, n)
+    ir : int
+        The first rail state (``r_k`` at ``ir + 2 (k - 1)``; ``d`` at ``ir + 8``, ``b`` at ``ir + 11``).
+    """
+    nl = A_loop.shape[0]
+    W = kinematics(p)
+    A_v, Om_c, Om_r = RAIL_SPECTRUM
+    a, b = speed * Om_r, speed * Om_c
+    q_r = math.pi * A_v * rail_scale * Om_c ** 2 * speed ** 3
+    arm = np.array([1.0, 2.0 / p.w_v, 2.0 / p.l_v])
+    n = nl + 8 + 3 + 4
+    ir, idd, ib = nl, nl + 8, nl + 11
+    A = np.zeros((n, n))
+    G = np.zeros((n, 4 + 3 + 4))
+    A[:nl, :nl] = A_loop
+    for k in range(4):
+        r, rd = ir + 2 * k, ir + 2 * k + 1
+        A[:nl, r] = B_rail[:, k]
+        A[r, rd] = 1.0
+        A[rd, r], A[rd, rd] = -a * b, -(a + b)
+        G[rd, k] = math.sqrt(q_r)
+    for j in range(3):
+        A[:nl, idd + j] = B_dist[:, j]
+        A[idd + j, idd + j] = -1.0 / tau_d
+        G[idd + j, 4 + j] = sigma_d * arm[j] * math.sqrt(2.0 / tau_d)
+    for k in range(4):
+        A[ib + k, ib + k] = -1.0 / tau_b
+        G[ib + k, 7 + k] = drift
+    H = np.zeros((len(channels), n))
+    H[:, :nl] = C
+    for k in range(4):
+        H[:, ir + 2 * k] = D_rail[:, k]
+    for row, name in enumerate(channels):
+        if name[0] == "a":
+            k = int(name[1]) - 1
+            H[row, idd:idd + 3] = W[k]
+            H[row, ib + k] = 1.0
+    return A, G, H, ir
+
+
 def smoother_model(p: Parameters, channels, speed: float, dt: float, noise: np.ndarray, *,
                    rail_scale: float = 1.0, sigma_d: float = 0.3, tau_d: float = 0.02,
                    drift: float = 1e-3, tau_b: float = 1000.0, extra_delay: float = 0.0,
@@ -181,45 +259,16 @@ def smoother_model(p: Parameters, channels, speed: float, dt: float, noise: np.n
     rows = loop.output_index(channels)
     C, D = loop.C[rows], loop.D[rows]
     nl = loop.n_states
-    W = kinematics(p)
     vel = [loop.states.index(s) for s in ("z_dot", "phi_dot", "theta_dot")]
-    A_v, Om_c, Om_r = RAIL_SPECTRUM
-    a, b = speed * Om_r, speed * Om_c
-    q_r = math.pi * A_v * rail_scale * Om_c ** 2 * speed ** 3
     arm = np.array([1.0, 2.0 / p.w_v, 2.0 / p.l_v])           # roll, pitch: a corner's acceleration / arm
     Bd = np.zeros((nl, 3))
     for j in range(3):
         Bd[vel[j], j] = 1.0 / loop.state_scale[vel[j]]
     T = _input_normal(loop.A, np.hstack([loop.B * 1e-3, Bd * sigma_d * arm]), C / np.asarray(noise)[:, None])
     Ti = np.linalg.inv(T)
-    AL, BL, BdL, C = Ti @ loop.A @ T, Ti @ loop.B, Ti @ Bd, C @ T
-    n = nl + 8 + 3 + 4
-    ir, idd, ib = nl, nl + 8, nl + 11
-    A = np.zeros((n, n))
-    G = np.zeros((n, 4 + 3 + 4))
-    A[:nl, :nl] = AL
-    for k in range(4):
-        r, rd = ir + 2 * k, ir + 2 * k + 1
-        A[:nl, r] = BL[:, k]
-        A[r, rd] = 1.0
-        A[rd, r], A[rd, rd] = -a * b, -(a + b)
-        G[rd, k] = math.sqrt(q_r)
-    for j in range(3):
-        A[:nl, idd + j] = BdL[:, j]
-        A[idd + j, idd + j] = -1.0 / tau_d
-        G[idd + j, 4 + j] = sigma_d * arm[j] * math.sqrt(2.0 / tau_d)
-    for k in range(4):
-        A[ib + k, ib + k] = -1.0 / tau_b
-        G[ib + k, 7 + k] = drift
-    H = np.zeros((len(channels), n))
-    H[:, :nl] = C
-    for k in range(4):
-        H[:, ir + 2 * k] = D[:, k]
-    for row, name in enumerate(channels):
-        if name[0] == "a":
-            k = int(name[1]) - 1
-            H[row, idd:idd + 3] = W[k]
-            H[row, ib + k] = 1.0
+    A, G, H, ir = augment(p, Ti @ loop.A @ T, Ti @ loop.B, Ti @ Bd, C @ T, D, channels, speed,
+                          rail_scale=rail_scale, sigma_d=sigma_d, tau_d=tau_d, drift=drift, tau_b=tau_b)
+    n = A.shape[0]
     # unit stationary variance of every added state: x = S x_s (the loop's own are balanced already;
     # some of them, the delay's, hold almost nothing)
     P = scipy.linalg.solve_continuous_lyapunov(A, -G @ G.T)

@@ -28,12 +28,11 @@ import math
 import numpy as np
 import scipy.linalg
 
-from ..blocks.body import kinematics
 from ..errors import InputError
-from ..fidelity.digital import discrete_pd, sampled_plant
+from ..fidelity.digital import discrete_pd, held_command, sampled_plant
 from ..parameters import Parameters
 from ..system import series_names
-from .smoother_model import RAIL_SPECTRUM, SmootherModel
+from .smoother_model import SmootherModel, augment
 
 __all__ = ["sampled_smoother_model"]
 
@@ -90,58 +89,19 @@ def sampled_smoother_model(p: Parameters, channels, speed: float, rate: float, n
     D_r = np.column_stack([plant.D[:, col[f"h{k}"]] + plant.D[:, col[f"hs{k}"]] for k in range(1, 5)])
     if np.any(plant.D[:, [col[u] for u in series_names("u")]] != 0):
         raise InputError("sampled plant: a channel must not feed through from the command")
-    W = kinematics(p)
     vel = [plant.states.index(s) for s in ("z_dot", "phi_dot", "theta_dot")]
-    A_v, Om_c, Om_r = RAIL_SPECTRUM
-    a, b = speed * Om_r, speed * Om_c
-    q_r = math.pi * A_v * rail_scale * Om_c ** 2 * speed ** 3
-    arm = np.array([1.0, 2.0 / p.w_v, 2.0 / p.l_v])
+    B_dist = np.zeros((n_p, 3))
+    B_dist[vel, [0, 1, 2]] = 1.0
     # -- the continuous augmented plant: [plant, rails (r, r'), disturbance, bias] -------------------
-    ir, idd, ib = n_p, n_p + 8, n_p + 11
-    n_a = n_p + 15
-    A = np.zeros((n_a, n_a))
-    G = np.zeros((n_a, 11))
-    A[:n_p, :n_p] = plant.A
-    for k in range(4):
-        r, rd = ir + 2 * k, ir + 2 * k + 1
-        A[:n_p, r] = B_r[:, k]
-        A[r, rd] = 1.0
-        A[rd, r], A[rd, rd] = -a * b, -(a + b)
-        G[rd, k] = math.sqrt(q_r)
-    for j in range(3):
-        A[vel[j], idd + j] = 1.0
-        A[idd + j, idd + j] = -1.0 / tau_d
-        G[idd + j, 4 + j] = sigma_d * arm[j] * math.sqrt(2.0 / tau_d)
-    for k in range(4):
-        A[ib + k, ib + k] = -1.0 / tau_b
-        G[ib + k, 7 + k] = drift
-    Bu = np.vstack([B_u, np.zeros((15, 4))])
-
-    def out(rows):
-        H = np.zeros((len(rows), n_a))
-        H[:, :n_p] = plant.C[rows]
-        H[:, ir:ir + 8:2] = D_r[rows]
-        return H
-
-    H_ch, C_s = out(rows_ch), out(rows_s)
-    for row, name in enumerate(channels):
-        if name[0] == "a":
-            k = int(name[1]) - 1
-            H_ch[row, idd:idd + 3] = W[k]
-            H_ch[row, ib + k] = 1.0
+    A, G, H_ch, ir = augment(p, plant.A, B_r, B_dist, plant.C[rows_ch], D_r[rows_ch], channels, speed,
+                             rail_scale=rail_scale, sigma_d=sigma_d, tau_d=tau_d, drift=drift, tau_b=tau_b)
+    n_a = A.shape[0]
+    Bu = np.vstack([B_u, np.zeros((n_a - n_p, 4))])
+    C_s = np.zeros((4, n_a))
+    C_s[:, :n_p] = plant.C[rows_s]
+    C_s[:, ir:ir + 8:2] = D_r[rows_s]
     # -- one period: the held command with the delay, the held noise ------------------------------------
-    def phi_gamma(length):
-        M = np.zeros((n_a + 4, n_a + 4))
-        M[:n_a, :n_a] = A * length
-        M[:n_a, n_a:] = Bu * length
-        E = scipy.linalg.expm(M)
-        return E[:n_a, :n_a], E[:n_a, n_a:]
-
-    d = int(math.floor(p.tau_s / T + 1e-12))
-    e = max(p.tau_s - d * T, 0.0)
-    Phi, gam_T = phi_gamma(T)
-    gam_rest = phi_gamma(T - e)[1]
-    B_old, B_new = gam_T - gam_rest, gam_rest
+    Phi, B_old, B_new, d = held_command(A, Bu, T, p.tau_s)
     _, Qa = _held(A, G, T)
     # -- the closed loop: [augmented plant, registers u[k-1..k-d-1], controller] -----------------------
     pd = discrete_pd(p, rate, method)
