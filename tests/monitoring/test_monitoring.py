@@ -177,3 +177,24 @@ def test_score_window_leaves_out_joints_the_record_did_not_see_with_both_magnets
     # without the window the same estimate misses one and reports one that is not there
     n_t, n_e, n_m, recall, precision, *_ = score_joints(true, est, 0.1)
     assert (n_t, n_e, n_m) == (5, 5, 4) and recall == pytest.approx(0.8)
+
+
+def test_score_dir_windows_the_joints_with_l_v(tmp_path):
+    """maglevsim score: told l_v, a joint the front magnets meet in the record's last l_v is left out."""
+    import warnings
+
+    from maglevsim.monitoring.score import score_dir
+
+    truth, est = tmp_path / "truth", tmp_path / "est"
+    truth.mkdir()
+    est.mkdir()
+    pd.DataFrame({"t": [0.0, 1.0], "x_front": [0.0, 20.0]}).to_csv(truth / "truth.csv", index=False)
+    pd.DataFrame({"rail": ["left", "left"], "x": [10.0, 19.8], "height": [1e-3, 1e-3]}).to_csv(truth / "joints.csv",
+                                                                                              index=False)
+    pd.DataFrame({"rail": ["left"], "x": [10.0], "height": [1e-3]}).to_csv(est / "joints.csv", index=False)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")                     # folders written by hand: no manifest
+        told = score_dir(est, truth, l_v=0.5)
+        blind = score_dir(est, truth)
+    assert (told.n_true, told.recall) == (1, 1.0)
+    assert (blind.n_true, blind.recall) == (2, 0.5)

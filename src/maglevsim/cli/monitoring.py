@@ -142,7 +142,11 @@ def cmd_score(args) -> int:
     tol = positive("--tolerance", "length", args.tolerance) if args.tolerance is not None else 0.1
     conditions = score_conditions(getattr(args, "scenario", None), getattr(args, "model", None),
                                   getattr(args, "params", None))
-    score = score_dir(args.dir, args.truth, tol, **conditions)
+    scenario = getattr(args, "scenario", None)
+    from ..scenario import Scenario
+
+    l_v = Scenario.from_toml(scenario).params.l_v if scenario else load_params(getattr(args, "params", None)).l_v
+    score = score_dir(args.dir, args.truth, tol, **conditions, l_v=l_v)
     write_score(score, Path(args.dir) / "score.json")
     d = score.to_dict()
     fmt = lambda v, s=1.0, u="": "n/a" if v is None else f"{v * s:.4g}{u}"  # noqa: E731

@@ -533,7 +533,8 @@ def mismatch(true: Parameters, told: Parameters, sensor_offset: float = 0.0) -> 
 
 
 def score_dir(est_dir: str | Path, truth_dir: str | Path, tolerance: float = 0.1, *, truth_model: str = "linear",
-              vehicle: str = "Table 1", mismatch: float | str = 0, mismatch_keys: str = "") -> Score:
+              vehicle: str = "Table 1", mismatch: float | str = 0, mismatch_keys: str = "",
+              l_v: float | None = None) -> Score:
     """Score ``est_dir`` (joints.csv, profile.csv, estimate.json) against ``truth_dir``
     (joints.csv; truth.csv with ``x_front``, ``h1`` (left front), ``h3`` (right front)).
 
@@ -550,6 +551,9 @@ def score_dir(est_dir: str | Path, truth_dir: str | Path, tolerance: float = 0.1
         How the truth's vehicle differs from the estimator's (0: not at all; :func:`mismatch`).
     mismatch_keys : str
         The parameters that differ (:func:`mismatch`).
+    l_v : float, [m], optional
+        Front-to-rear distance of the magnets: with it, and ``truth.csv``'s ``x_front``, the joints
+        are scored over the stretch both magnets of a rail saw (:func:`score_joints`'s ``window``).
 
     Raises
     ------
@@ -566,7 +570,13 @@ def score_dir(est_dir: str | Path, truth_dir: str | Path, tolerance: float = 0.1
     require_output(truth_dir, "truth folder")
     est = read_joints(est_dir / "joints.csv")
     true = read_joints(truth_dir / "joints.csv")
-    counts = score_joints(true, est, tolerance)
+    truth_path = truth_dir / "truth.csv"
+    window = None
+    if l_v is not None and truth_path.exists():
+        tr = pd.read_csv(truth_path, comment="#", usecols=lambda c: c == "x_front")
+        if "x_front" in tr.columns and len(tr):
+            window = (float(tr["x_front"].iloc[0]), float(tr["x_front"].iloc[-1]) - l_v)
+    counts = score_joints(true, est, tolerance, window)
     prof_rmse = math.nan
     bands: tuple[BandScore, ...] = ()
     meta_path, prof_path, truth_path = est_dir / "estimate.json", est_dir / "profile.csv", truth_dir / "truth.csv"
