@@ -360,3 +360,21 @@ def test_controller_rate_on_the_command_line(linear_record, tmp_path, capsys):
                  "--method", "template", "--controller-rate", "1.82 kHz"]) != 0
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "--controller-rate" in err[0] and not (tmp_path / "t").exists()
+
+
+def test_the_front_to_rear_lag_corrects_a_tachometer_scale_error(linear_record):
+    """The record's speed 0.3 % low (a tachometer's scale error): by default the lag of the rear
+    gaps behind the front ones gives the true scale, and the joints (at 40 m and 70 m) land where
+    they are; told not to, they land 0.3 % short."""
+    rec, _, _ = linear_record
+    slow = Record(rec.t, dict(rec.channels), np.full(rec.t.size, 20.0 / 1.003), 0.0, "slow tachometer")
+    fixed = estimate_smoother(slow, anti_aliasing=False)
+    raw = estimate_smoother(slow, anti_aliasing=False, speed_from_lag=False)
+    assert fixed.info["speed_scale"] == pytest.approx(1.003, rel=2e-5)
+    for est, tol in ((fixed, 2e-3), (raw, None)):
+        xs = sorted(j.x for j in est.joints)
+        assert len(xs) == 2
+        if tol is not None:
+            assert xs == pytest.approx([40.0, 70.0], abs=tol)
+        else:
+            assert xs == pytest.approx([40.0 / 1.003, 70.0 / 1.003], abs=2e-3)

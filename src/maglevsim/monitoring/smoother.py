@@ -126,7 +126,7 @@ def estimate_smoother(record: Record, params: Parameters | None = None, *, calib
                       rail_scale: float = 1.0, sigma_d: float = 0.3, tau_d: float = 0.2,
                       drift: float = 1e-3, tolerance: float = 1e-4, anti_aliasing: bool = True,
                       oversample: int = 16, length: float = 0.02, trim: float = 0.25,
-                      passes: int = 3, joint_channels: str = "g", speed_from_lag: bool = False,
+                      passes: int = 3, joint_channels: str = "g", speed_from_lag: bool = True,
                       cross_talk: float = 0.05, cross_talk_distance: float = 3.0,
                       joint_window: float | str | None = "auto") -> Estimate:
     """Joints and full-band rail profiles with error bars from an onboard record (module docstring).
@@ -196,7 +196,9 @@ def estimate_smoother(record: Record, params: Parameters | None = None, *, calib
         on the realistic bench at 12 m/s: BENCHMARKS.md).
     speed_from_lag : bool
         Correct the record's speed by the front-to-rear lag (:func:`lag_speed_scale`; a
-        tachometer's scale error, within 5 %).
+        tachometer's scale error, within 5 %; default on). On a record of the example bench
+        (``examples/bench_base.toml``: a tachometer 0.19 % off) it found the scale to 5e-5 and the
+        joints within 0.1 m went from 25 % to 100 %, their positions from 66 to 7.6 mm RMS.
 
     Returns
     -------
