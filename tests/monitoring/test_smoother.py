@@ -370,7 +370,8 @@ def test_the_front_to_rear_lag_corrects_a_tachometer_scale_error(linear_record):
     slow = Record(rec.t, dict(rec.channels), np.full(rec.t.size, 20.0 / 1.003), 0.0, "slow tachometer")
     fixed = estimate_smoother(slow, anti_aliasing=False)
     raw = estimate_smoother(slow, anti_aliasing=False, speed_from_lag=False)
-    assert fixed.info["speed_scale"] == pytest.approx(1.003, rel=2e-5)
+    assert fixed.info["speed_scale"] == pytest.approx(1.003, rel=2e-5) and fixed.info["speed_scale_applied"]
+    assert fixed.info["speed_scale_std"] < 1e-4
     for est, tol in ((fixed, 2e-3), (raw, None)):
         xs = sorted(j.x for j in est.joints)
         assert len(xs) == 2

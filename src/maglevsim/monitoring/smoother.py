@@ -45,7 +45,7 @@ from ..records import CHANNELS, Record
 from .estimate import Estimate, StepEstimate, onboard, robust_std
 from .kalman import predict, smooth_rows, steady_gains
 from .smoother_joints import fit_joints, innovation_templates
-from .smoother_errors import band_std, error_spectrum, lag_speed_scale
+from .smoother_errors import band_std, error_spectrum, lag_speed_scale_std
 from .smoother_model import smoother_model
 from .smoother_sampled import sampled_smoother_model
 
@@ -196,7 +196,9 @@ def estimate_smoother(record: Record, params: Parameters | None = None, *, calib
         on the realistic bench at 12 m/s: BENCHMARKS.md).
     speed_from_lag : bool
         Correct the record's speed by the front-to-rear lag (:func:`lag_speed_scale`; a
-        tachometer's scale error, within 5 %; default on). On a record of the example bench
+        tachometer's scale error, within 5 %; default on) where the lag's scale differs from 1
+        by more than 3 of its standard errors (:func:`lag_speed_scale_std`: a tachometer off by
+        more than the lag can tell; otherwise the tachometer is kept). On a record of the example bench
         (``examples/bench_base.toml``: a tachometer 0.19 % off) it found the scale to 5e-5 and the
         joints within 0.1 m went from 25 % to 100 %, their positions from 66 to 7.6 mm RMS.
 
@@ -222,10 +224,13 @@ def estimate_smoother(record: Record, params: Parameters | None = None, *, calib
     chans = _channels(record)
     record, cut_note = linear_stretch(record, p.c_0)
     if speed_from_lag:
-        scale, lag = lag_speed_scale(record, p.l_v)
-        if math.isfinite(lag) and abs(scale - 1.0) < 0.05:
+        # the lag's scale where it disagrees with the tachometer by more than 3 of its standard
+        # errors (a tachometer off by more than the lag can tell), within 5 %
+        scale, scale_std = lag_speed_scale_std(record, p.l_v)
+        applied = bool(abs(scale - 1.0) < 0.05 and abs(scale - 1.0) > 3.0 * scale_std)
+        if applied:
             record = Record(record.t, dict(record.channels), record.speed * scale, record.start, record.source)
-        info["speed_scale"] = scale
+        info.update(speed_scale=scale, speed_scale_std=scale_std, speed_scale_applied=applied)
     t, dt = record.t, record.dt
     need = 0.4
     if t[-1] - t[0] < need:

@@ -20,7 +20,7 @@ from ..geometry import RAIL_CORNERS
 from ..records import Record
 from .score import band_gain
 
-__all__ = ["error_spectrum", "band_std", "lag_speed_scale"]
+__all__ = ["error_spectrum", "band_std", "lag_speed_scale", "lag_speed_scale_std"]
 
 
 def error_spectrum(model, gains, freqs: np.ndarray, lag: float) -> np.ndarray:
@@ -168,3 +168,38 @@ def lag_speed_scale(record: Record, l_v: float, *, shortest: float = 0.02,
         if abs(step) < 1e-9 * l_v:
             break
     return l_v / D, D
+
+
+def lag_speed_scale_std(record: Record, l_v: float, parts: int = 4) -> tuple[float, float]:
+    """:func:`lag_speed_scale` on the whole record, and its standard error from ``parts``
+    consecutive parts of it (the spread of their scales over ``sqrt(parts)``).
+
+    Parameters
+    ----------
+    record : Record
+    l_v : float, [m]
+    parts : int, >= 2
+
+    Returns
+    -------
+    scale : float
+        ``v_true / v_record`` (1 when no rail has both gaps).
+    std : float
+        Its standard error (inf when the parts give fewer than two scales).
+    """
+    scale, lag = lag_speed_scale(record, l_v)
+    if not math.isfinite(lag):
+        return 1.0, math.inf
+    n = record.t.size
+    scales = []
+    for k in range(parts):
+        lo, hi = k * n // parts, (k + 1) * n // parts
+        speed = record.speed[lo:hi] if np.ndim(record.speed) else record.speed
+        part = Record(record.t[lo:hi], {c: v[lo:hi] for c, v in record.channels.items()}, speed, record.start,
+                      record.source)
+        sc, lg = lag_speed_scale(part, l_v)
+        if math.isfinite(lg):
+            scales.append(sc)
+    if len(scales) < 2:
+        return scale, math.inf
+    return scale, float(np.std(scales, ddof=1) / math.sqrt(len(scales)))
