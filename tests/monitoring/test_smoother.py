@@ -362,20 +362,35 @@ def test_controller_rate_on_the_command_line(linear_record, tmp_path, capsys):
     assert len(err) == 1 and "--controller-rate" in err[0] and not (tmp_path / "t").exists()
 
 
-def test_the_front_to_rear_lag_corrects_a_tachometer_scale_error(linear_record):
-    """The record's speed 0.3 % low (a tachometer's scale error): by default the lag of the rear
-    gaps behind the front ones gives the true scale, and the joints (at 40 m and 70 m) land where
-    they are; told not to, they land 0.3 % short."""
-    rec, _, _ = linear_record
-    slow = Record(rec.t, dict(rec.channels), np.full(rec.t.size, 20.0 / 1.003), 0.0, "slow tachometer")
+def test_the_front_to_rear_lag_corrects_a_tachometer_scale_error():
+    """A noise-free linear record with joints every 5 m on both rails, its speed 0.3 % low (a
+    tachometer's scale error): by default the lag of the rear gaps behind the front ones gives the
+    true scale (its standard error from four parts of the record far below the error), and the
+    joints land where they are; told not to, they land 0.3 % short."""
+    from maglevsim.inputs import cosine_step
+    from maglevsim.loop import closed_loop
+    from maglevsim.simulation import simulate as run
+
+    p = Parameters.paper()
+    v, fine = 20.0, 20000.0
+    t = np.arange(int(5.0 * fine)) / fine
+    x = v * t
+    rng = np.random.default_rng(8)
+    joints = {r: [(x0, rng.uniform(2e-4, 5e-4)) for x0 in np.arange(3.0 + r, 95.0, 5.0)] for r in (0, 1)}
+    h = np.zeros((t.size, 4))
+    for k, (r, lag) in enumerate(((0, 0.0), (0, p.l_v), (1, 0.0), (1, p.l_v))):
+        h[:, k] = sum(cosine_step(x - lag - x0, H, 0.02) for x0, H in joints[r])
+    chans = ("g1", "g2", "g3", "g4", "i1", "i2", "i3", "i4", "a1", "a2", "a3", "a4")
+    res = run(closed_loop(p), t, h, outputs=chans)
+    take = slice(0, None, 10)
+    slow = Record(t[take], {c: res.y[take, j] for j, c in enumerate(chans)}, np.full(t[take].size, v / 1.003), 0.0,
+                  "slow tachometer")
     fixed = estimate_smoother(slow, anti_aliasing=False)
     raw = estimate_smoother(slow, anti_aliasing=False, speed_from_lag=False)
     assert fixed.info["speed_scale"] == pytest.approx(1.003, rel=2e-5) and fixed.info["speed_scale_applied"]
     assert fixed.info["speed_scale_std"] < 1e-4
-    for est, tol in ((fixed, 2e-3), (raw, None)):
-        xs = sorted(j.x for j in est.joints)
-        assert len(xs) == 2
-        if tol is not None:
-            assert xs == pytest.approx([40.0, 70.0], abs=tol)
-        else:
-            assert xs == pytest.approx([40.0 / 1.003, 70.0 / 1.003], abs=2e-3)
+    true = sorted(x0 for r in joints.values() for x0, _ in r if 1.0 < x0 < 90.0)
+    for est, scale in ((fixed, 1.0), (raw, 1.003)):
+        xs = sorted(j.x for j in est.joints if 1.0 < j.x * scale < 90.0)
+        assert len(xs) == len(true)
+        assert np.max(np.abs(np.array(xs) * scale - np.array(true))) < 2e-3
