@@ -250,39 +250,38 @@ def estimate_smoother(record: Record, params: Parameters | None = None, *, calib
         sig = np.maximum(sig, noise_levels(Y) * 1e-3)
     sig = np.maximum(sig, [NOISE_FLOOR[c[0]] for c in chans])
     extra = 0.5 / controller_rate if controller_rate else 0.0
-    # the joints' model: the continuous loop at the record's rate (a digital controller's hold as half
-    # its period of delay: the joints' fit reads the gaps' first milliseconds, which the loop barely moves)
-    model = smoother_model(p, chans, v, dt, sig, rail_scale=rail_scale, sigma_d=sigma_d, tau_d=tau_d,
-                           drift=drift, extra_delay=extra)
+    tpl_params = p.replace(tau_s=p.tau_s + extra)
+    if joint_window == "auto":
+        joint_window = length / v + 5e-4
+    elif joint_window is not None and not (isinstance(joint_window, (int, float)) and joint_window > 0):
+        raise RecordError(f"joint_window: expected a time > 0 s, 'auto' or None, got {joint_window!r}")
+    # the joints are found and fitted on the channels named by joint_channels (default the gaps, whose
+    # response to a step is the step itself, whatever the vehicle), and removed from every channel
+    jsel = [j for j, c in enumerate(chans) if c[0] in joint_channels] or list(range(len(chans)))
+    jchans = tuple(chans[j] for j in jsel)
+    options = dict(rail_scale=rail_scale, sigma_d=sigma_d, tau_d=tau_d, drift=drift)
     try:
-        gains = steady_gains(model.F, model.H, model.Q, model.R)
         if controller_rate:
             # the profile's model: the sampled-data loop at the controller's instants
             ratio = Fraction(controller_rate * dt).limit_denominator(1000)
             if abs(float(ratio) - controller_rate * dt) > 1e-6 * controller_rate * dt:
                 raise RecordError(f"controller_rate: {controller_rate:g} Hz is not a ratio of small integers of the "
                                   f"record's {1 / dt:g} Hz")
-            pmodel = sampled_smoother_model(p, chans, v, controller_rate, sig * math.sqrt(float(ratio)),
-                                            rail_scale=rail_scale, sigma_d=sigma_d, tau_d=tau_d, drift=drift)
-            pgains = steady_gains(pmodel.F, pmodel.H, pmodel.Q, pmodel.R)
+            pmodel = sampled_smoother_model(p, chans, v, controller_rate, sig * math.sqrt(float(ratio)), **options)
         else:
-            ratio, pmodel, pgains = None, model, gains
+            ratio, pmodel = None, smoother_model(p, chans, v, dt, sig, **options)
+        pgains = steady_gains(pmodel.F, pmodel.H, pmodel.Q, pmodel.R)
+        # the joints' model: the continuous loop at the record's rate (a digital controller's hold as
+        # half its period of delay: the joints' fit reads the gaps' first milliseconds, which the loop
+        # barely moves); the profile's own where that is the same model
+        if ratio is None and len(jsel) == len(chans):
+            jmodel, jgains = pmodel, pgains
+        else:
+            jmodel = smoother_model(p, jchans, v, dt, sig[jsel], extra_delay=extra, **options)
+            jgains = steady_gains(jmodel.F, jmodel.H, jmodel.Q, jmodel.R)
     except (np.linalg.LinAlgError, InputError) as exc:
         raise RecordError(f"{record.source or 'record'}: the smoother's model of this record is not usable ({exc}); "
                           f"try --calibrate off, another --params, or --method double-integration") from None
-    # -- joints: found and fitted on the channels named by joint_channels (default the gaps, whose
-    # response to a step is the step itself, whatever the vehicle), removed from every channel ------
-    tpl_params = p.replace(tau_s=p.tau_s + extra)
-    if joint_window == "auto":
-        joint_window = length / v + 5e-4
-    elif joint_window is not None and not (isinstance(joint_window, (int, float)) and joint_window > 0):
-        raise RecordError(f"joint_window: expected a time > 0 s, 'auto' or None, got {joint_window!r}")
-    jsel = [j for j, c in enumerate(chans) if c[0] in joint_channels] or list(range(len(chans)))
-    jchans = tuple(chans[j] for j in jsel)
-    jmodel = model if len(jsel) == len(chans) else smoother_model(
-        p, jchans, v, dt, sig[jsel], rail_scale=rail_scale, sigma_d=sigma_d, tau_d=tau_d, drift=drift,
-        extra_delay=extra)
-    jgains = gains if jmodel is model else steady_gains(jmodel.F, jmodel.H, jmodel.Q, jmodel.R)
     e, _ = predict(jgains, jmodel.H, Y[:, jsel], [0])
     tpl = innovation_templates(tpl_params, jgains, jmodel.H, jchans, v, dt, oversample=oversample, length=length,
                                anti_aliasing=anti_aliasing, full_channels=chans, early=joint_window,
