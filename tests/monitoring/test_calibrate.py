@@ -15,7 +15,8 @@ from maglevsim.records import Record
 
 GRAV = 9.81
 TRUE = dict(m=160.0, I_xx=0.56, I_yy=3.3, f_amp=1400.0, tau_s=0.12e-3)
-# gains with a geometric mean of 1: the common factor no record determines is the prior's mean
+# gains with a geometric mean of 1 over the twelve, not within each kind: the gaps' and currents'
+# common factor (no record of the linear law determines it) is the prior's mean, 1
 GAINS = dict(zip([f"{c}{k}" for c in "gia" for k in (1, 2, 3, 4)],
                  np.exp(np.array([0.01, -0.012, 0.004, 0.008, -0.006, 0.011, -0.009, 0.003, 0.007, -0.013, 0.0, -0.003]))))
 
@@ -80,8 +81,17 @@ def test_noise_free_linear_record_gives_back_the_vehicle_and_the_gains():
     for name in ("f_amp", "tau_s"):
         est, sd, _ = v[name]
         assert abs(est - TRUE[name]) < 3 * sd and sd < 0.03 * TRUE[name], (name, est, sd)
-    for name, g in GAINS.items():
-        assert cal.gains[name] == pytest.approx(g, abs=1e-3), name
+    # the gaps and currents relative to their geometric mean, the accelerometers relative to theirs
+    for kind in ("gi", "a"):
+        names = [n for n in GAINS if n[0] in kind]
+        est = np.log([cal.gains[n] for n in names])
+        true = np.log([GAINS[n] for n in names])
+        np.testing.assert_allclose(est - est.mean(), true - true.mean(), atol=1e-3, err_msg=kind)
+    # the accelerometers' common factor against the gaps': within its stated interval
+    gi = np.mean(np.log([GAINS[n] for n in GAINS if n[0] in "gi"]))
+    for k in (1, 2, 3, 4):
+        est, sd, _ = v[f"gain_a{k}"]
+        assert abs(est - GAINS[f"a{k}"] / np.exp(gi)) < 1.96 * sd, (k, est, sd)
     # the calibrated Parameters carry them; the common gain factor is reported as undetermined
     assert cal.params.m == v["m"][0] and cal.params.f_amp == v["f_amp"][0]
     assert "gain scale" in dict(cal.undetermined)
@@ -124,10 +134,10 @@ def test_delay_interval_coverage_over_seeds_with_noise():
     assert np.std(z) <= 1.5
 
 
-@pytest.mark.xfail(strict=True, reason="open: under noise the body relation is biased (the accelerometers' "
-                                       "gains by about 1 %, the mass and inertias with them) beyond its stated "
-                                       "errors; BENCHMARKS.md, Self-calibration")
 def test_body_interval_coverage_over_seeds_with_noise():
+    """The mass, inertias and gains of the same 6 records: their stated 95 % intervals cover the
+    truth. (Holding the mean of all twelve log gains, the accelerometers' gains came out 10 of their
+    stated errors off, the gaps' and currents' 7.6, and the mass and inertias 3, on every seed.)"""
     z = np.concatenate([_noisy_z()[n] for n in ("m", "I_xx", "I_yy", "gain_a1", "gain_g1", "gain_i1")])
     assert np.mean(np.abs(z) <= 1.96) >= 0.85
 

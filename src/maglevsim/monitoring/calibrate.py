@@ -20,12 +20,19 @@ relation's residual spectrum, including the noise the measured gaps and currents
 the larger of the Fisher matrix's and a cluster-robust sandwich over time segments (residuals
 correlated within a segment, segments nearly independent).
 
-Identifiability, honestly: a common factor of every sensor gain changes no relation (every one
-is linear and homogeneous in the signals), so the gains are known relative to each other from
-the record and absolutely only through the prior that the sensors are calibrated to
-``gain_tolerance`` (the mean of their log gains, with ``gain_tolerance / sqrt(n)``); the mass
-against the accelerometers' common gain is broken by the statics. Each quantity has a weak
-prior; one whose posterior spread is more than ``PRIOR_FRACTION`` of its prior's is reported as
+Identifiability, honestly: a common factor of every sensor gain changes no relation of the linear
+law (every one is linear and homogeneous in the signals); the nonlinear law's curvature sees it,
+but only through the law's exact shape, which is not the real magnet's. So the gaps' and the
+currents' common factor is held at the prior's mean, the sensors calibrated to ``gain_tolerance``
+(``gain_tolerance / sqrt(n)`` for the mean of their ``n`` log gains), and the record fixes them
+relative to each other. Each accelerometer has the tolerance as its prior and is not tied to that
+mean: the body relation fixes the accelerometers against the gaps and currents up to the force
+law's scale (a 1 % nuisance), and their stated errors include the common factor's. (Holding the
+mean of all twelve gains instead forced the accelerometers to carry the gaps' and currents'
+curvature-pinned factor: their errors were 1.8 % RMS against a stated 0.76 %, BENCHMARKS.md.) The
+mass against the accelerometers' common gain is broken by the statics. Each quantity has a weak
+prior; one whose posterior spread is more than ``PRIOR_FRACTION`` of its prior's (for a gain: its
+spread against the others of its kind) is reported as
 undetermined, with the reason (a missing channel, or a record that does not excite it).
 """
 
@@ -54,12 +61,14 @@ _CORNERS = (1, 2, 3, 4)
 _NAMES = (["f_amp", "tau_s", "m", "I_xx", "I_yy"] + [f"gain_a{k}" for k in _CORNERS]
           + [f"gain_g{k}" for k in _CORNERS] + [f"gain_i{k}" for k in _CORNERS])
 #: Prior standard deviations of the parameter vector: log f_amp (the amplifier's bandwidth known to
-#: 10 %), tau_s [ms], log m, log I_xx, log I_yy, the 12 log gains.
+#: 10 %), tau_s [ms], log m, log I_xx, log I_yy, the 12 log gains (the accelerometers' replaced by
+#: ``gain_tolerance``; the gaps' and currents' wide, their common factor held).
 #: Last: the log of a common scale of the body relation's force law, a nuisance with a prior of
 #: 1 %: the law evaluated on band-limited logged signals is that far from the force behind the
 #: logged accelerations on the realistic bench (BENCHMARKS.md); without it the inertias' and the
 #: accelerometers' intervals were too narrow by about two.
 _PRIOR_SD = [0.1, 0.5, 0.5, 0.5, 0.5] + [0.2] * 12 + [0.01]
+_N = len(_PRIOR_SD)
 _UNITS = {"f_amp": "Hz", "tau_s": "s", "m": "kg", "I_xx": "kg*m^2", "I_yy": "kg*m^2", "K_z": "N/m", "K_i": "N/A"}
 
 
@@ -179,8 +188,9 @@ def calibrate(record: Record, params: Parameters, *, sample_rate: float | None =
         ``params.K_z``, ``K_i`` held (a record of the linear model; then ``K_z``, ``K_i`` are
         taken as given, not calibrated).
     gain_tolerance : float, [1]
-        The sensors' calibration tolerance (standard deviation of a gain): the prior that fixes
-        the gains' common factor, which no record determines.
+        The sensors' calibration tolerance (standard deviation of a gain): each accelerometer's
+        prior, and the prior that fixes the gaps' and currents' common factor, which a record
+        determines only through the force law's curvature (module docstring).
     offset_std : (float, float), [m], [A]
         Standard deviation of a gap and of a current sensor's offset: the statics' error.
     noise : "auto" or (float, float), [m], [A]
@@ -253,21 +263,23 @@ def calibrate(record: Record, params: Parameters, *, sample_rate: float | None =
     theta0 = np.array([math.log(params.f_amp), params.tau_s * 1e3, math.log(params.m), math.log(params.I_xx),
                        math.log(params.I_yy)] + [0.0] * 13)
     prior_sd = np.array(_PRIOR_SD)
-    gain_idx = [5 + 4 * "agi".index(c) + k - 1 for c in "agi" for k in _CORNERS if has[f"{c}{k}"]]
-    sd_common = gain_tolerance / math.sqrt(max(1, len(gain_idx)))
+    prior_sd[5:9] = gain_tolerance                  # each accelerometer calibrated to the tolerance
+    a_idx = [5 + k - 1 for k in _CORNERS if has[f"a{k}"]]
+    gi_idx = [5 + 4 * "agi".index(c) + k - 1 for c in "gi" for k in _CORNERS if has[f"{c}{k}"]]
+    sd_common = gain_tolerance / math.sqrt(max(1, len(gi_idx)))
     static_residual = _statics(data, forces, params.c_0, n_per, offset_std, gravity) if all_gi else None
 
-    def centred(th):          # the gains' common factor: no relation sees it (held at the prior's mean)
+    def centred(th):          # the gaps' and currents' common factor: held at the prior's mean
         th = th.copy()
-        if gain_idx:
-            th[gain_idx] -= np.mean(th[gain_idx])
+        if gi_idx:
+            th[gi_idx] -= np.mean(th[gi_idx])
         return th
 
     def prior_residual(th):
         r = (th - theta0) / prior_sd
         return np.append(r, static_residual(centred(th))) if static_residual is not None else r
 
-    lower = np.full(18, -np.inf)
+    lower = np.full(_N, -np.inf)
     lower[1] = 1e-6                                 # the delay [ms] stays positive
     if fit is not None:
         theta = theta0.copy()
@@ -279,21 +291,30 @@ def calibrate(record: Record, params: Parameters, *, sample_rate: float | None =
         A, B, nc = fit.information(centred(theta))
     else:
         sol = scipy.optimize.least_squares(prior_residual, theta0, method="lm")
-        theta, A, B, nc = sol.x, np.zeros((18, 18)), np.zeros((18, 18)), 0
-    C = np.eye(18)                                  # d centred / d theta
-    if gain_idx:
-        C[np.ix_(gain_idx, gain_idx)] -= 1.0 / len(gain_idx)
+        theta, A, B, nc = sol.x, np.zeros((_N, _N)), np.zeros((_N, _N)), 0
+    C = np.eye(_N)                                  # d centred / d theta
+    if gi_idx:
+        C[np.ix_(gi_idx, gi_idx)] -= 1.0 / len(gi_idx)
     A, B = C.T @ A @ C, C.T @ B @ C
     Jp = _jacobian(prior_residual, theta)
     P = Jp.T @ Jp
     Hinv = np.linalg.inv(A + P)
     cov = Hinv @ (B + P) @ Hinv
     var = np.maximum(np.diag(C @ Hinv @ C.T), np.diag(C @ cov @ C.T))
-    var[gain_idx] += sd_common**2                   # ... whose spread is the calibration tolerance's
+    # a gain is determined when the record fixes it against the others of its kind
+    sd_test = np.sqrt(var)
+    if len(a_idx) > 1:
+        Ca = np.eye(_N)
+        Ca[np.ix_(a_idx, a_idx)] -= 1.0 / len(a_idx)
+        rel = np.maximum(np.diag(Ca @ C @ Hinv @ C.T @ Ca.T), np.diag(Ca @ C @ cov @ C.T @ Ca.T))
+        sd_test[a_idx] = np.sqrt(rel[a_idx] / (1.0 - 1.0 / len(a_idx)))
+    # the common factor's spread is the calibration tolerance's; the accelerometers are fixed
+    # against the gaps and currents, so it is theirs too
+    var[gi_idx + a_idx] += sd_common**2
     sd = np.sqrt(var)
     theta = centred(theta)
     n_seg = fit.n_seg if fit is not None else 0
-    return _assemble(record, params, theta, sd, prior_sd, missing, forces, design_mass, gravity, has, A,
+    return _assemble(record, params, theta, sd, sd_test, prior_sd, missing, forces, design_mass, gravity, has, A,
                      info={"band_hz": fit.band if fit else None, "segments": n_seg,
                            "segment_s": n_per / fs, "clusters": nc, "magnet": magnet,
                            "loop": "digital" if sample_rate else "continuous", "sample_rate": sample_rate,
@@ -341,7 +362,7 @@ def _jacobian(fun, x, h=1e-6):
     return J
 
 
-def _assemble(record, params, theta, sd, prior_sd, missing, forces, design_mass, gravity, has, A, info):
+def _assemble(record, params, theta, sd, sd_test, prior_sd, missing, forces, design_mass, gravity, has, A, info):
     """The Calibration from the fitted vector: values, the undetermined, the new parameters."""
     values: dict[str, tuple[float, float, str]] = {}
     undetermined: list[tuple[str, str]] = []
@@ -349,8 +370,8 @@ def _assemble(record, params, theta, sd, prior_sd, missing, forces, design_mass,
         if name in missing:
             undetermined.append((name, missing[name]))
             continue
-        if sd[p] > PRIOR_FRACTION * prior_sd[p]:
-            undetermined.append((name, f"not determined by this record: its spread is {sd[p] / prior_sd[p]:.0%} of "
+        if sd_test[p] > PRIOR_FRACTION * prior_sd[p]:
+            undetermined.append((name, f"not determined by this record: its spread is {sd_test[p] / prior_sd[p]:.0%} of "
                                        f"the prior's (no excitation of it, or confounded)"))
             continue
         if name == "tau_s":
@@ -374,11 +395,11 @@ def _assemble(record, params, theta, sd, prior_sd, missing, forces, design_mass,
                           + "; ".join(f"{n}: {r}" for n, r in undetermined[:3]))
     gains = {name[5:]: v[0] for name, v in values.items() if name.startswith("gain_")}
     if any(f"gain_{c}{k}" in values for c in "gia" for k in _CORNERS):
-        undetermined.append(("gain scale", "a common factor of every sensor gain changes no relation of the record: "
-                                           f"the gains are relative to the prior of a {info['gain_tolerance']:.1%} "
-                                           "calibration tolerance"))
+        undetermined.append(("gain scale", "a common factor of the gap and current gains changes no relation of the "
+                                           "record but through the force law's exact curvature: the gains are relative "
+                                           f"to the prior of a {info['gain_tolerance']:.1%} calibration tolerance"))
     changes = {k: values[k][0] for k in ("m", "I_xx", "I_yy", "K_z", "K_i", "f_amp", "tau_s") if k in values}
-    w, V = np.linalg.eigh(A) if np.any(A) else (np.zeros(1), np.eye(18)[:, :1])
+    w, V = np.linalg.eigh(A) if np.any(A) else (np.zeros(1), np.eye(_N)[:, :1])
     weak, names = V[:, 0], _NAMES + ["force_scale"]
     info = {**info, "fisher_condition": float(w[-1] / w[0]) if w[0] > 0 else math.inf,
             "weakest_direction": {names[p]: round(float(weak[p]), 3) for p in np.argsort(-np.abs(weak))[:4]}}
