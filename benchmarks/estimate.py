@@ -31,8 +31,11 @@ Each method is scored three ways, with the scoring of ``maglevsim score-campaign
   model the sampled-data loop; :func:`maglevsim.campaign.scoring` tells it for every sampled
   truth);
 - ``told true vehicle``: the same records, the estimator told each scenario's drawn vehicle as its
-  truth model ran with it (``params="scenario"``: the moved operating point included); for a
-  model-based method that is its bound on this bench (what a perfect calibration would give);
+  truth model ran with it (``params="scenario"``: the moved operating point included); for
+  ``smoother`` that is its bound on this bench (what a perfect calibration of the vehicle would
+  give), and the bound the per-scenario ratios of the self-calibrating ``model`` and
+  ``calibrated`` use too (those, told it, take it as the magnets' design point, which it is not,
+  and they also correct the sensors' gains, which the bound is not told: they can beat it);
 - ``inverse crime``: the same campaign with the linear Table 1 model as the truth and the nominal
   vehicle (the ``[model]`` table and the vehicle draws removed; same guideway, noise, logger and
   seeds), the estimator told that vehicle: the records are the model-based estimator's own model.
@@ -66,6 +69,8 @@ import tomli_w
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 SPEEDS = (12.0, 20.0, 30.0)
 CASES = ("honest", "told true vehicle", "inverse crime")
+#: Methods that calibrate the vehicle from the record: their bound is ``smoother`` told the true vehicle.
+CALIBRATING = ("model", "calibrated")
 BANDS = (("short", "short"), ("D1", "d1"), ("D2", "d2"))
 RAILS = ("left", "right")
 #: The noise of issue 15's default installation.
@@ -264,11 +269,16 @@ def main(argv=None) -> int:
         if tmp is not None:
             tmp.cleanup()
     print("\nper scenario, honest: D1 below double-integration's in k of n scenarios; D1 honest / told true vehicle "
-          "(the bound): median and largest ratio")
+          "(the bound; for model and calibrated: smoother told the true vehicle, not told the sensors' gains): "
+          "median and largest ratio")
     base = next((m for m in labels if m == "double-integration"), None)
     for v, rows, _ in summary:
         for label in labels:
             h, b = rows.get(("honest", label)), rows.get(("told true vehicle", label))
+            if label in CALIBRATING and ("told true vehicle", "smoother") in rows:
+                # the bound of a self-calibrating method is the smoother told the true vehicle (the
+                # calibration, told it, would take it as the magnets' design point)
+                b = rows["told true vehicle", "smoother"]
             if h is None or label == base:
                 continue
             d = h["per_scenario"]["d1_rmse_m"]

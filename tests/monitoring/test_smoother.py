@@ -229,7 +229,9 @@ def test_calibrate_on_off_and_a_record_that_cannot_calibrate(linear_record, tmp_
                  "--calibrate", "on"]) == 0
     meta = json.loads((tmp_path / "on" / "estimate.json").read_text())
     cal = meta["calibration"]
-    assert cal["m"]["std"] > 0 and cal["m"]["unit"] == "kg" and cal["K_z"]["unit"] == "N/m"
+    assert cal["m"]["std"] > 0 and cal["m"]["unit"] == "kg"
+    # a record of the linear model: calibrated with the linear law, whose slopes are the told ones
+    assert "linear law" in meta["undetermined"]["K_z"] and "K_z" not in cal
     # off: no calibration, and the profile with its error bars
     assert main(["estimate", str(tmp_path / "rec.csv"), "--out", str(tmp_path / "off"), "--speed", "20 m/s",
                  "--calibrate", "off"]) == 0
@@ -268,23 +270,41 @@ def test_a_calibration_object_is_used(linear_record):
     assert est.info["undetermined"] == {"I_xx": "no roll excitation"}
 
 
-def test_model_reports_the_calibration_and_estimates_on_the_vehicle_told(linear_record):
-    """The default (calibrate="report") is the smoother's estimate, with the calibration beside it;
-    "on" estimates on the calibrated vehicle, which is another estimate."""
+def test_model_estimates_on_the_calibration_and_report_on_the_vehicle_told(linear_record):
+    """The default (calibrate="auto") estimates on the calibrated vehicle and gains, "report" is the
+    smoother's estimate with the calibration beside it."""
     from maglevsim.monitoring.smoother import estimate_calibrated, estimate_with_calibration
 
     rec, _, _ = linear_record
     told = estimate_smoother(rec)
+    report = estimate_with_calibration(rec, calibrate="report")
+    assert [(j.rail, j.x, j.height) for j in report.joints] == [(j.rail, j.x, j.height) for j in told.joints]
+    np.testing.assert_array_equal(report.profile, told.profile)
+    assert report.info["calibration_applied"] is False and report.info["calibration"]["m"]["std"] > 0
     model = estimate_calibrated(rec)
-    assert [(j.rail, j.x, j.height) for j in model.joints] == [(j.rail, j.x, j.height) for j in told.joints]
-    np.testing.assert_array_equal(model.profile, told.profile)
-    assert model.info["calibration_applied"] is False and model.info["calibration"]["m"]["std"] > 0
-    on = estimate_with_calibration(rec, calibrate="on")
-    assert on.info["calibration_applied"] is True
-    assert on.info["vehicle"]["m"] == pytest.approx(on.info["calibration"]["m"]["estimate"])
-    assert on.info["vehicle"]["m"] != told.info["vehicle"]["m"]
-    with pytest.raises(MaglevError, match="calibrate: expected one of report, on, off"):
+    assert model.info["calibration_applied"] is True
+    assert model.info["vehicle"]["m"] == pytest.approx(model.info["calibration"]["m"]["estimate"])
+    assert model.info["vehicle"]["m"] != told.info["vehicle"]["m"]
+    with pytest.raises(MaglevError, match="calibrate: expected one of auto, on, report, off"):
         estimate_with_calibration(rec, calibrate="sometimes")
+
+
+def test_the_calibration_takes_the_force_law_the_accelerations_follow(linear_record):
+    """A record of the linear model is calibrated with eq. 2's linear law, a record of the real
+    magnet (sampled-nonlinear truth) with the design's nonlinear law: each leaves the other's
+    body relation with at least 10 times the unexplained acceleration power."""
+    from maglevsim.monitoring.calibrate import calibrate
+    from maglevsim.monitoring.smoother import _calibration, estimate_calibrated
+
+    rec, _, _ = linear_record
+    lin = _calibration(calibrate, rec, Parameters.paper(), None)
+    rec_nl, _ = digital_record()
+    nl = _calibration(calibrate, rec_nl, Parameters.paper(), 1820.0)
+    assert lin.info["magnet"] == "linear" and nl.info["magnet"] == "nonlinear"
+    for cal in (lin, nl):
+        assert cal.info["other_law_unexplained"] > 10 * cal.info["body_unexplained"]
+    est = estimate_calibrated(rec)
+    assert any("calibrated with the linear magnet law" in n for n in est.notes)
 
 
 def test_a_record_that_ends_at_a_contact_is_estimated_up_to_it(linear_record):
@@ -312,11 +332,10 @@ def test_a_record_that_ends_at_a_contact_is_estimated_up_to_it(linear_record):
     assert est.x[-1] <= np.interp(cut.t[-1], t, rec.x_front()) + 1e-9
 
 
-def test_heights_on_a_nonlinear_digital_vehicle_come_from_the_gaps_early_response():
-    """A sampled-nonlinear truth (digital PD at 1.82 kHz, the real magnet's force law) at 12 m/s,
-    joints of 0.3 to 1 mm: the loop's response after a step is not the linear model's, but the gaps
-    read the step itself in the first milliseconds. Heights fitted there are within 2 % of the truth
-    (1.5 % measured); fitted on the whole 60 ms window, 4.6 %."""
+def digital_record():
+    """A 4 s record of the sampled-nonlinear truth (digital PD at 1.82 kHz, the real magnet's force
+    law) at 12 m/s, joints of 0.3 to 1 mm every 8 m on each rail, the anti-aliased logger; and the
+    joints' true heights by (rail, position)."""
     import tomllib
     from pathlib import Path
 
@@ -333,6 +352,15 @@ def test_heights_on_a_nonlinear_digital_vehicle_come_from_the_gaps_early_respons
     m = run.measured
     rec = Record(m.t, {n[:-5]: m[n] for n in m.outputs if n.endswith("_meas") and n != "speed_meas"}, 12.0, 0.0, "nl")
     true = {(j.rail, round(j.position, 3)): j.height for j in run.joints if 2.0 < j.position < 44.0}
+    return rec, true
+
+
+def test_heights_on_a_nonlinear_digital_vehicle_come_from_the_gaps_early_response():
+    """A sampled-nonlinear truth (digital PD at 1.82 kHz, the real magnet's force law) at 12 m/s,
+    joints of 0.3 to 1 mm: the loop's response after a step is not the linear model's, but the gaps
+    read the step itself in the first milliseconds. Heights fitted there are within 2 % of the truth
+    (1.5 % measured); fitted on the whole 60 ms window, 4.6 %."""
+    rec, true = digital_record()
     assert len(true) >= 8
     rel = {}
     for window in ("auto", None):

@@ -58,9 +58,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--params", help="parameter file of the vehicle; default Table 1")
     p.add_argument("--speed", help="vehicle speed with unit, if the record has no 'speed' column")
     p.add_argument("--start", help="position of the front magnets at the first sample, with unit (default '0 m')")
-    p.add_argument("--method", help="model (default: the full-band smoother on the vehicle told, the vehicle "
-                                    "calibrated from the record reported beside it), smoother (the same without the "
-                                    "calibration), calibrated (the smoother on the calibrated vehicle), template, "
+    p.add_argument("--method", help="model (default: the full-band smoother on the vehicle and sensor gains "
+                                    "calibrated from the record), smoother (the same without the calibration, on "
+                                    "the vehicle told), calibrated (model, refusing a record it cannot calibrate "
+                                    "from), template, "
                                     "double-integration, or a "
                                     "plug-in: module:function or "
                                     "path/file.py:function (docs: tutorials, your estimator on the bench)")
@@ -70,10 +71,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--method-timeout", dest="method_timeout", help="time a --method-command may take per record, "
                                                                    "with unit (default '10 min')")
     p.add_argument("--map", help="mapping file (TOML) for other column names or .mat records")
-    p.add_argument("--calibrate", choices=("report", "on", "off"), default=None,
-                   help="method model: 'report' (default) calibrates the vehicle from the record where it allows "
-                        "it and reports it, estimating on the vehicle told; 'on' estimates on the calibrated "
-                        "vehicle (and refuses a record it cannot calibrate from); 'off' does not calibrate")
+    p.add_argument("--calibrate", choices=("auto", "on", "report", "off"), default=None,
+                   help="method model: 'auto' (default) calibrates the vehicle and the sensors' gains from the "
+                        "record where it allows it and estimates on them (on the vehicle told, with a note, where "
+                        "it cannot); 'on' the same, refusing a record it cannot calibrate from; 'report' reports "
+                        "the calibration and estimates on the vehicle told; 'off' does not calibrate")
     p.add_argument("--controller-rate", dest="controller_rate",
                    help="methods model, smoother, calibrated: the digital controller's rate with unit (the "
                         "profile's model is then the sampled-data loop)")

@@ -280,7 +280,7 @@ def calibrate(record: Record, params: Parameters, *, sample_rate: float | None =
         return np.append(r, static_residual(centred(th))) if static_residual is not None else r
 
     lower = np.full(_N, -np.inf)
-    lower[1] = 1e-6                                 # the delay [ms] stays positive
+    lower[1] = 1e-4                                 # the delay [ms] stays positive (0.1 us: none at a logger's rate)
     if fit is not None:
         theta = theta0.copy()
         for rnd in range(3):                        # reweight with the residual spectra, refit
@@ -316,6 +316,7 @@ def calibrate(record: Record, params: Parameters, *, sample_rate: float | None =
     n_seg = fit.n_seg if fit is not None else 0
     return _assemble(record, params, theta, sd, sd_test, prior_sd, missing, forces, design_mass, gravity, has, A,
                      info={"band_hz": fit.band if fit else None, "segments": n_seg,
+                           "body_unexplained": fit.unexplained(theta) if fit is not None else None,
                            "segment_s": n_per / fs, "clusters": nc, "magnet": magnet,
                            "loop": "digital" if sample_rate else "continuous", "sample_rate": sample_rate,
                            "design_mass": design_mass, "gain_tolerance": gain_tolerance,
@@ -390,6 +391,8 @@ def _assemble(record, params, theta, sd, sd_test, prior_sd, missing, forces, des
             undetermined.append((n, missing.get(n, "follows the carried mass, which is not determined")))
     elif forces.kind == "linear":
         info = {**info, "assumed": {"K_z": params.K_z, "K_i": params.K_i}}
+        for n in ("K_z", "K_i"):
+            undetermined.append((n, "taken as told: with eq. 2's linear law the slopes do not follow the mass"))
     if not values:
         raise MaglevError(f"{record.source}: the record determines nothing: "
                           + "; ".join(f"{n}: {r}" for n, r in undetermined[:3]))

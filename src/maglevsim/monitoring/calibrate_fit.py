@@ -225,6 +225,30 @@ class DynamicFit:
             kappa2 = max(float(np.quantile(ratio, 0.25)), 1e-12)
             self.E[r] = kappa2 * Py + 1e-300
 
+    def unexplained(self, th: np.ndarray) -> float | None:
+        """The body relation's residual power over the accelerations' power, in its band.
+
+        Unweighted, so that two force laws fitted to the same record compare on it.
+
+        Parameters
+        ----------
+        th : ndarray, shape (18,)
+
+        Returns
+        -------
+        float or None
+            ``sum |a - model|^2 / sum |a|^2`` over the body relations and their frequencies;
+            None without a body relation.
+        """
+        rows = [r for r, (kind, _) in enumerate(self.rel) if kind == "F"]
+        if not rows:
+            return None
+        v, _ = self.coefficients(th)
+        _, cost = self._power(v)
+        on = self.mask[rows] > 0
+        power = np.array([self.S[:, self.col["a", k], self.col["a", k]].real for kind, k in self.rel if kind == "F"])
+        return float(np.sum(cost[rows][on]) / np.sum(power[on]))
+
     def _sigma2(self, eiv: np.ndarray) -> np.ndarray:
         return eiv + self.E
 

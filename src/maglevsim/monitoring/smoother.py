@@ -350,7 +350,7 @@ def estimate_smoother(record: Record, params: Parameters | None = None, *, calib
 
 
 #: What ``calibrate`` may be: :func:`estimate_with_calibration`.
-CALIBRATE = ("report", "on", "off")
+CALIBRATE = ("auto", "on", "report", "off")
 
 
 #: The longest stretch of a record the calibration reads [s]: the vehicle a run carries does not
@@ -367,17 +367,18 @@ def estimate_with_calibration(record: Record, params: Parameters | None = None, 
     record : Record
     params : Parameters, optional
         The vehicle told, the calibration's starting point (default Table 1).
-    calibrate : {None, "report", "on", "off", True, False}
-        ``None`` or ``"report"`` (the default): calibrate where the record allows it and report
-        the calibrated vehicle with its standard errors (``info``, ``estimate.json``), but
-        estimate on the vehicle told and the record as logged (otherwise a note says why not);
-        ``"on"``/``True``: calibrate (a record it cannot calibrate from is refused) and estimate on
-        the calibrated vehicle and the gain-corrected record; ``"off"``/``False``: no calibration.
-        The default does not apply the calibration because, measured on the realistic bench
-        (BENCHMARKS.md, "Self-calibration"), applying it made the joints and the profile worse:
-        the smoother's profile in D1 and D2 rests on the accelerometers, which the calibration's
-        gains (biased by about 1 % under noise) disturb, and its joints on the gaps' early
-        response, which the vehicle barely moves.
+    calibrate : {None, "auto", "on", "report", "off", True, False}
+        ``None`` or ``"auto"`` (the default): calibrate where the record allows it and estimate on
+        the calibrated vehicle and the gain-corrected record (the quantities and gains the record
+        determines; the rest as told), or, on a record it cannot calibrate from, on the vehicle
+        told, with a note saying why; ``"on"``/``True``: the same, but a record it cannot
+        calibrate from is refused; ``"report"``: calibrate and report the calibrated vehicle with
+        its standard errors (``info``, ``estimate.json``), but estimate on the vehicle told and the
+        record as logged; ``"off"``/``False``: no calibration. Measured on the realistic bench
+        (BENCHMARKS.md, "Guideway monitoring", issue 15's third stop), applying the calibration
+        made the joints' heights and the profile better at every speed: the sensors' gains are
+        what the heights' errors were made of. The calibration takes the vehicle told as the
+        magnets' design point (:func:`maglevsim.monitoring.calibrate.calibrate`, ``design_mass``).
     options : dict, optional
         Keywords of :func:`estimate_smoother` (``controller_rate`` [Hz] also goes to the calibration).
     span : float, [s], optional
@@ -404,7 +405,7 @@ def estimate_with_calibration(record: Record, params: Parameters | None = None, 
     elif calibrate is False:
         calibrate = "off"
     elif calibrate is None:
-        calibrate = "report"
+        calibrate = "auto"
     if calibrate not in CALIBRATE:
         raise InputError(f"calibrate: expected one of {', '.join(CALIBRATE)}, got {calibrate!r}")
     calibration, notes = None, ()
@@ -419,26 +420,58 @@ def estimate_with_calibration(record: Record, params: Parameters | None = None, 
             part = Record(record.t[:n], {c: v[:n] for c, v in record.channels.items()}, speed, record.start,
                           record.source)
         try:
-            calibration = run_calibration(part, params or Parameters.paper(), sample_rate=rate)
+            calibration = _calibration(run_calibration, part, params or Parameters.paper(), rate)
+            law = calibration.info.get("magnet")
+            other = calibration.info.get("other_law_unexplained")
+            if other is not None:
+                notes = (f"calibrated with the {law} magnet law: it leaves "
+                         f"{calibration.info['body_unexplained']:.2g} of the accelerations unexplained, the "
+                         f"{'linear' if law == 'nonlinear' else 'nonlinear'} law {other:.2g}",)
         except MaglevError as exc:
             if calibrate == "on":
                 raise
             notes = (f"not calibrated ({exc}); the vehicle as told",)
-    est = estimate_smoother(record, params, calibration=calibration, apply_calibration=calibrate == "on", **options)
+    est = estimate_smoother(record, params, calibration=calibration, apply_calibration=calibrate in ("auto", "on"),
+                            **options)
     if notes:
         est = Estimate(est.method, est.joints, est.x, est.profile, est.band, est.notes + notes, est.channels,
                        est.info, est.profile_std)
     return est
 
 
+def _calibration(run_calibration, record: Record, params: Parameters, rate: float | None):
+    """The record's calibration with the force law that explains its accelerations better.
+
+    The design's nonlinear law (a real magnet) and eq. 2's linear law (a record of the linear
+    model) are both fitted; the one whose body relation leaves the smaller part of the
+    accelerations' power unexplained is kept (``info["other_law_unexplained"]`` the other's).
+    Without accelerometers there is no body relation to tell them apart: the nonlinear law."""
+    cal = run_calibration(record, params, sample_rate=rate, magnet="nonlinear")
+    mine = cal.info.get("body_unexplained")
+    if mine is None:
+        return cal
+    try:
+        lin = run_calibration(record, params, sample_rate=rate, magnet="linear")
+    except MaglevError:
+        return cal
+    theirs = lin.info.get("body_unexplained")
+    if theirs is None:
+        return cal
+    best, other = (lin, mine) if theirs < mine else (cal, theirs)
+    return type(best)(best.params, best.gains, best.values, best.undetermined,
+                      {**best.info, "other_law_unexplained": other})
+
+
 def estimate_calibrated(record: Record, params: Parameters | None = None, *,
                         controller_rate: float | None = None) -> Estimate:
     """The method ``model``: :func:`estimate_with_calibration` with its default, as ``maglevsim estimate``.
 
-    The vehicle is calibrated from the record where the record allows it and reported (a note
-    says why not otherwise); :func:`estimate_smoother` runs on the vehicle told. The method
-    ``smoother`` is :func:`estimate_smoother` alone, with no calibration (given the true vehicle,
-    the bound of this smoother on the record); ``calibrated`` applies the calibration.
+    The vehicle and the sensors' gains are calibrated from the record where the record allows
+    it, reported, and :func:`estimate_smoother` runs on them (on the vehicle told, with a note,
+    where the record cannot calibrate it). The method ``smoother`` is :func:`estimate_smoother`
+    alone, with no calibration (given the true vehicle, the bound of this smoother on the record,
+    though not told the sensors' gains); ``calibrated`` is ``model`` refusing a record it cannot
+    calibrate from.
 
     Parameters
     ----------
@@ -452,7 +485,7 @@ def estimate_calibrated(record: Record, params: Parameters | None = None, *,
     -------
     Estimate
     """
-    return estimate_with_calibration(record, params, calibrate="report", options={"controller_rate": controller_rate})
+    return estimate_with_calibration(record, params, calibrate="auto", options={"controller_rate": controller_rate})
 
 
 def estimate_calibration_applied(record: Record, params: Parameters | None = None, *,
