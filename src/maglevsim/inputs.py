@@ -19,7 +19,7 @@ from .errors import InputError
 from .geometry import CORNERS, CORNERS_ON, FRONT, RAILS
 from .units import to_si, to_si_array
 
-__all__ = ["jump", "cosine_step", "joint_inputs"]
+__all__ = ["jump", "cosine_step", "cosine_steps", "joint_inputs"]
 
 
 def _si(value: object, kind: str, name: str) -> float:
@@ -94,6 +94,34 @@ def jump(t: np.ndarray, corner: int, height: float, start: float, speed: float, 
     h = np.zeros((t.size, 4))
     h[:, corner - 1] = cosine_step(speed * (t - start), height, length)
     return h
+
+
+def cosine_steps(x: np.ndarray, positions, heights, length: float) -> np.ndarray:
+    """The sum of :func:`cosine_step` steps at ``positions`` on an increasing grid, in
+    ``O(len(x) + steps x samples per transition)``: each transition evaluated where it is, the
+    steps' heights beyond it added by one cumulative sum.
+
+    Parameters
+    ----------
+    x : ndarray, shape (N,), [m]
+        Increasing positions.
+    positions, heights : sequences of float, [m]
+        Where each step starts, and its height.
+    length : float, [m], > 0
+        The transition's length (eq. 19).
+
+    Returns
+    -------
+    ndarray, shape (N,), [m]
+    """
+    x = np.asarray(x, dtype=float)
+    out = np.zeros(x.size)
+    beyond = np.zeros(x.size + 1)
+    for x0, h in zip(positions, heights):
+        lo, hi = np.searchsorted(x, [x0, x0 + length])
+        out[lo:hi] += cosine_step(x[lo:hi] - x0, h, length)
+        beyond[hi] += h
+    return out + np.cumsum(beyond)[:-1]
 
 
 def joint_inputs(t: np.ndarray, speed: float, height: float, *, rails: str = "both", start: float = 0.0,

@@ -37,7 +37,7 @@ import numpy as np
 import scipy.signal
 
 from ..errors import RecordError
-from ..inputs import cosine_step
+from ..inputs import cosine_steps
 from ..parameters import Parameters
 from ..geometry import RAIL_CORNERS
 from ..records import CHANNELS, Record
@@ -190,9 +190,8 @@ def _profile(record: Record, joints, residual: np.ndarray, chans, f_short: float
     prof = np.zeros((xg.size, 2))
     notes = []
     for r, (rail, (front, _rear)) in enumerate(RAIL_CORNERS.items()):
-        for j in joints:
-            if j.rail == rail:
-                prof[:, r] += cosine_step(xg - j.x, j.height, length)
+        mine = [j for j in joints if j.rail == rail]
+        prof[:, r] += cosine_steps(xg, [j.x for j in mine], [j.height for j in mine], length)
         name = f"g{front}"
         if name in chans and record.t.size > 32:
             fs = 1.0 / record.dt

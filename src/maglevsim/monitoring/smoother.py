@@ -39,7 +39,7 @@ import scipy.signal
 
 from ..errors import InputError, MaglevError, RecordError
 from ..geometry import RAIL_CORNERS
-from ..inputs import cosine_step
+from ..inputs import cosine_steps
 from ..parameters import Parameters
 from ..records import CHANNELS, Record
 from .estimate import Estimate, StepEstimate, onboard, robust_std
@@ -304,9 +304,17 @@ def estimate_smoother(record: Record, params: Parameters | None = None, *, calib
         joints.append(StepEstimate(rail, float(np.interp(tau, t, x_front)), float(h), float(s), float(tau)))
     # a step far smaller than one on the other rail nearby is that one's cross-talk through the body
     # (its response mismatched where the vehicle is not the one told), not a joint
-    big = [(j.rail, j.x, abs(j.height)) for j in joints]
-    joints = [j for j in joints if not any(r != j.rail and abs(x - j.x) < cross_talk_distance
-                                           and abs(j.height) < cross_talk * h for r, x, h in big)]
+    on = {}
+    for rail in RAIL_CORNERS:                       # each rail's steps, by position
+        mine = sorted((j.x, abs(j.height)) for j in joints if j.rail == rail)
+        on[rail] = (np.array([x for x, _ in mine]), np.array([h for _, h in mine]))
+
+    def cross_talk_of_other(j):
+        x, h = next(v for rail, v in on.items() if rail != j.rail)
+        lo, hi = np.searchsorted(x, [j.x - cross_talk_distance, j.x + cross_talk_distance])
+        near = np.abs(x[lo:hi] - j.x) < cross_talk_distance
+        return bool(np.any(near & (abs(j.height) < cross_talk * h[lo:hi])))
+    joints = [j for j in joints if not cross_talk_of_other(j)]
     joints.sort(key=lambda j: (j.rail, j.x))
     # -- profile --------------------------------------------------------------------------------------
     corners = smooth_rows(pgains, e2, xr, pmodel.rail_rows) * pmodel.rail_unit
@@ -319,9 +327,8 @@ def estimate_smoother(record: Record, params: Parameters | None = None, *, calib
         hf = np.interp(xg, xs, corners[inner, front - 1])
         hr = np.interp(xg, xs - p.l_v, corners[inner, rear - 1])
         prof[:, r] = 0.5 * (hf + hr)
-        for j in joints:
-            if j.rail == rail:
-                prof[:, r] += cosine_step(xg - j.x, j.height, length)
+        mine = [j for j in joints if j.rail == rail]
+        prof[:, r] += cosine_steps(xg, [j.x for j in mine], [j.height for j in mine], length)
     # -- error bars and band ---------------------------------------------------------------------------
     short = 2.5 * float(np.max(record.speed)) * dt
     longest = max(10.0 * short, v * (t[-1] - t[0]))
