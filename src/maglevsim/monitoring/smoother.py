@@ -30,6 +30,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from fractions import Fraction
@@ -465,8 +466,7 @@ def _calibration(run_calibration, record: Record, params: Parameters, rate: floa
     if theirs is None:
         return cal
     best, other = (lin, mine) if theirs < mine else (cal, theirs)
-    return type(best)(best.params, best.gains, best.values, best.undetermined,
-                      {**best.info, "other_law_unexplained": other})
+    return dataclasses.replace(best, info={**best.info, "other_law_unexplained": other})
 
 
 def estimate_calibrated(record: Record, params: Parameters | None = None, *,
