@@ -358,19 +358,23 @@ def digital_record():
 def test_heights_on_a_nonlinear_digital_vehicle_come_from_the_gaps_early_response():
     """A sampled-nonlinear truth (digital PD at 1.82 kHz, the real magnet's force law) at 12 m/s,
     joints of 0.3 to 1 mm: the loop's response after a step is not the linear model's, but the gaps
-    read the step itself in the first milliseconds. Heights fitted there are within 2 % of the truth
-    (1.5 % measured); fitted on the whole 60 ms window, 4.6 %."""
+    read the step itself in the first milliseconds. The smoother's heights fitted there are within
+    2 % of the truth (1.5 % measured); fitted on the whole 60 ms window, 4.6 %. The default, each
+    height fitted again on gap plus doubly integrated acceleration (no model of the loop), is within
+    1 % (0.41 % measured) and better than either."""
     rec, true = digital_record()
     assert len(true) >= 8
     rel = {}
-    for window in ("auto", None):
-        est = estimate_smoother(rec, joint_window=window)
+    for heights, window in (("model", "auto"), ("model", None), ("kinematic", "auto")):
+        est = estimate_smoother(rec, joint_window=window, joint_heights=heights)
         got = {(j.rail, round(j.x / 0.5) * 0.5): j.height for j in est.joints}
         pairs = [(got[key], h) for key, h in true.items() if key in got]
         assert len(pairs) == len(true)
-        rel[window] = max(abs(g / h - 1) for g, h in pairs)
-    assert rel["auto"] < 0.02
-    assert rel[None] > 2 * rel["auto"]
+        rel[heights, window] = max(abs(g / h - 1) for g, h in pairs)
+    assert rel["model", "auto"] < 0.02
+    assert rel["model", None] > 2 * rel["model", "auto"]
+    assert rel["kinematic", "auto"] < 0.01
+    assert rel["kinematic", "auto"] < 0.5 * rel["model", "auto"]
 
 
 def test_controller_rate_on_the_command_line(linear_record, tmp_path, capsys):

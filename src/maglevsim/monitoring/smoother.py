@@ -9,8 +9,10 @@
    (its level estimated from the record's second differences, or told). The speed is the
    record's median: the model is time-invariant, its gains solved once (:mod:`.kalman`).
 2. **Joints** (:mod:`.smoother_joints`): steps found in the predictor's innovations, their
-   heights fitted as constant states by generalized least squares, their response removed
-   from the record.
+   heights fitted as constant states by generalized least squares; then each height fitted again
+   on its rail's corners from the kinematics alone, the gap plus the acceleration integrated twice
+   (:mod:`.smoother_heights`: on a real vehicle the loop's response is not the model's, the rail
+   under a corner is); their response removed from the record.
 3. **Profile**: the smoother's estimate of each corner's rail on what is left, the two corners of
    a rail (the rear one sees what the front one saw ``l_v / v`` earlier) averaged in the track
    coordinate, plus the joints' steps. The front and rear corners are estimated as independent
@@ -45,7 +47,8 @@ from ..parameters import Parameters
 from ..records import CHANNELS, Record
 from .estimate import Estimate, StepEstimate, onboard, robust_std
 from .kalman import predict, smooth_rows, steady_gains
-from .smoother_joints import fit_joints, innovation_templates
+from .smoother_heights import kinematic_heights
+from .smoother_joints import fit_joints, innovation_templates, joints_in_record
 from .smoother_errors import band_std, error_spectrum, lag_speed_scale_std
 from .smoother_model import smoother_model
 from .smoother_sampled import sampled_smoother_model
@@ -129,7 +132,8 @@ def estimate_smoother(record: Record, params: Parameters | None = None, *, calib
                       oversample: int = 16, length: float = 0.02, trim: float = 0.25,
                       passes: int = 3, joint_channels: str = "g", speed_from_lag: bool = True,
                       cross_talk: float = 0.05, cross_talk_distance: float = 3.0,
-                      joint_window: float | str | None = "auto") -> Estimate:
+                      joint_window: float | str | None = "auto", joint_heights: str = "kinematic",
+                      height_window: float = 0.6) -> Estimate:
     """Joints and full-band rail profiles with error bars from an onboard record (module docstring).
 
     Parameters
@@ -195,6 +199,14 @@ def estimate_smoother(record: Record, params: Parameters | None = None, *, calib
         loop's response (nonlinear and digital on a real vehicle) grows. ``"auto"`` (default): the
         transition ``length / v`` plus 0.5 ms. None: the whole fit window (heights 3 times worse
         on the realistic bench at 12 m/s: BENCHMARKS.md).
+    joint_heights : {"kinematic", "model"}
+        ``"kinematic"`` (default): each joint's height fitted again on its rail's corners, gap plus
+        the acceleration integrated twice (:mod:`.smoother_heights`: no model of the loop, only
+        the sensors), where the record has both at a corner; ``"model"``: the smoother's fit of the
+        loop's response. On the realistic bench the heights went from 3.2 / 5.3 / 3.4 to
+        BENCHMARKS.md's figures at 12 / 20 / 30 m/s.
+    height_window : float, [m]
+        Half the kinematic fit's window, in the track coordinate.
     speed_from_lag : bool
         Correct the record's speed by the front-to-rear lag (:func:`lag_speed_scale`; a
         tachometer's scale error, within 5 %; default on) where the lag's scale differs from 1
@@ -220,6 +232,8 @@ def estimate_smoother(record: Record, params: Parameters | None = None, *, calib
         info["calibration_applied"] = bool(apply_calibration)
         info["calibration"] = {k: {"estimate": v[0], "std": v[1], "unit": v[2]} for k, v in calibration.values.items()}
         info["undetermined"] = {k: r for k, r in calibration.undetermined}
+    if joint_heights not in ("kinematic", "model"):
+        raise RecordError(f"joint_heights: expected 'kinematic' or 'model', got {joint_heights!r}")
     if min_separation <= p.l_v:
         raise RecordError(f"min_separation: expected more than l_v = {p.l_v:g} m, got {min_separation:g} m")
     chans = _channels(record)
@@ -290,6 +304,24 @@ def estimate_smoother(record: Record, params: Parameters | None = None, *, calib
     sep = max(1, int(round(min_separation / (v * dt))))
     found, heights, stds, explained = fit_joints(e, tpl, threshold=threshold, min_separation=sep, passes=passes,
                                                  min_height=min_height)
+    starts = [t[0] + (n + tpl.pre + ph / oversample) * dt for _, n, ph in found]
+    if joint_heights == "kinematic" and found:
+        corners = [int(c[1]) for c in chans if c[0] == "a" and f"g{c[1]}" in chans]
+        if corners:
+            gstd = ({k: calibration.values[f"gain_g{k}"][1] for k in corners if f"gain_g{k}" in calibration.values}
+                    if calibration is not None and apply_calibration else None)
+            kin = kinematic_heights(t, {k: record.channels[f"g{k}"] for k in corners},
+                                    {k: record.channels[f"a{k}"] for k in corners},
+                                    [(rail, tau) for (rail, _, _), tau in zip(found, starts)], v, p.l_v / v,
+                                    noise_gap=float(np.mean([s for c, s in zip(chans, sig) if c[0] == "g"])),
+                                    noise_acceleration=float(np.mean([s for c, s in zip(chans, sig) if c[0] == "a"])),
+                                    window=height_window, rail_scale=rail_scale, length=length,
+                                    anti_aliasing=anti_aliasing, gain_std=gstd)
+            ok = np.isfinite(kin.heights)
+            heights, stds = np.where(ok, kin.heights, heights), np.where(ok, kin.stds, stds)
+            explained = joints_in_record(found, heights, tpl, Y.shape[0])
+            info["kinematic_heights"] = {"joints": int(ok.sum()), "of": len(found), "chi2": kin.chi2,
+                                         "window_m": height_window}
     free = Y - explained
     if ratio is not None:                      # the record at the controller's instants t[0] + k / rate
         free = scipy.signal.resample_poly(free, ratio.numerator, ratio.denominator, axis=0)
@@ -300,8 +332,7 @@ def estimate_smoother(record: Record, params: Parameters | None = None, *, calib
     chi2 = float(np.mean(np.sum((e2 @ np.linalg.inv(pgains.S)) * e2, axis=1)) / len(chans))
     x_front = record.x_front()
     joints = []
-    for (rail, n, ph), h, s in zip(found, heights, stds):
-        tau = t[0] + (n + tpl.pre + ph / oversample) * dt
+    for (rail, n, ph), h, s, tau in zip(found, heights, stds, starts):
         joints.append(StepEstimate(rail, float(np.interp(tau, t, x_front)), float(h), float(s), float(tau)))
     # a step far smaller than one on the other rail nearby is that one's cross-talk through the body
     # (its response mismatched where the vehicle is not the one told), not a joint

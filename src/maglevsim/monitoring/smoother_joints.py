@@ -36,7 +36,7 @@ from ..logger import fir_design
 from .kalman import SteadyGains, predict
 from .templates import step_template
 
-__all__ = ["InnovationTemplates", "innovation_templates", "fit_joints"]
+__all__ = ["InnovationTemplates", "innovation_templates", "fit_joints", "joints_in_record"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -223,6 +223,25 @@ def _explained(joints, heights, tpl: InnovationTemplates, N: int, which: str) ->
         if hi > lo:
             out[lo:hi] += h * src[rail][ph][lo - n:hi - n]
     return out
+
+
+def joints_in_record(joints, heights, tpl: InnovationTemplates, N: int) -> np.ndarray:
+    """The joints' responses in the record's channels, ``sum_j H_j T_j``.
+
+    Parameters
+    ----------
+    joints : list of (rail, start, phase)
+        As :func:`fit_joints` returns them.
+    heights : ndarray, shape (n_joints,), [m]
+    tpl : InnovationTemplates
+    N : int
+        Samples of the record.
+
+    Returns
+    -------
+    ndarray, shape (N, n_y)
+    """
+    return _explained(joints, heights, tpl, N, "record")
 
 
 def _inverse_diagonal(A, block: int = 256) -> np.ndarray:

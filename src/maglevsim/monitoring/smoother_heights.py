@@ -1,0 +1,249 @@
+"""The joints' heights from each corner's kinematics: the gap plus the body's motion is the rail.
+
+Whatever the vehicle, its magnets, amplifier and controller, a corner's effective gap is the rail
+less the corner's displacement, ``g_k = h_k - z_k`` (docs/model.md: ``g = c + h``, ``c = -W q``),
+and its accelerometer reads ``a_k = z_k''`` (eq. 18). So ``y_k = g_k + z_k`` with ``z_k`` the
+acceleration integrated twice is the rail under corner k, whatever the loop did: no model of the
+dynamics enters, only the sensors' gains. The smoother's steps (:mod:`.smoother_joints`) fit the
+loop's response, which on a real vehicle is not the model's (the nonlinear magnet, the digital
+controller, a mass off the design point); their heights carry that misfit (3 to 30 um on the
+realistic bench). Here each joint's height is fitted again on ``y_k``, at the front and at the rear
+corner of its rail, by generalized least squares over a window of ``window`` metres each side::
+
+    y = P beta + H s(t - tau) + e,    e ~ N(0, C_rail + sigma_g^2 I + sigma_a^2 D D^T)
+
+- ``s``: the unit step of eq. 19's cosine transition (``length``) at the speed, through the
+  logger's anti-aliasing FIR where the record is anti-aliased; its start ``tau`` refined on a grid
+  of ``1 / oversample`` of a sample within ``search`` samples of the smoother's.
+- ``P``: a quadratic in time, the double integral's unknown start (position, velocity) and the
+  accelerometer's bias.
+- ``C_rail``: the rail's smooth part, a Gaussian process with the smoother's rail spectrum
+  (:data:`.smoother_model.RAIL_SPECTRUM`, times ``rail_scale``): in space
+  ``C(xi) = A_v Omega_c^2 pi / (2 (Omega_c^2 - Omega_r^2)) (exp(-Omega_r xi) / Omega_r - exp(-Omega_c xi) / Omega_c)``,
+  the cosine transform of the one-sided spectrum.
+- ``D``: the double integration (cumulative trapezoids), so ``sigma_a^2 D D^T`` is the
+  accelerometer's white noise in ``y``; ``sigma_g`` the gap's. ``z_k`` itself is integrated at 8 times
+  the record's rate after band-limited interpolation: at the record's rate the trapezoid rule loses
+  the accelerations' content near the logger's passband, which biased every height by +0.35 %.
+
+The height's variance is the GLS one, scaled by the windows' reduced chi-square where above 1.
+The front and rear windows see the same rail, so their rail parts are taken as fully correlated and
+only the sensors' noise averages down. With a calibration, the gap gain's standard error adds
+``(H sd_gain)^2``: the gains' common factor, which no record determines (:mod:`.calibrate`), is
+the floor of every height.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg
+import scipy.signal
+
+from ..geometry import RAIL_CORNERS
+from ..inputs import cosine_step
+from .smoother_joints import _antialias
+from .smoother_model import RAIL_SPECTRUM
+
+__all__ = ["rail_covariance", "KinematicHeights", "kinematic_heights"]
+
+
+def rail_covariance(lag: np.ndarray, scale: float = 1.0) -> np.ndarray:
+    """Covariance of the rail's profile at space lags ``lag`` (module docstring).
+
+    Parameters
+    ----------
+    lag : ndarray, any shape, [m]
+    scale : float
+        Factor on the spectrum's level ``A_v``.
+
+    Returns
+    -------
+    ndarray, shape of ``lag``, [m^2]
+    """
+    A, Oc, Or = RAIL_SPECTRUM
+    xi = np.abs(np.asarray(lag, dtype=float))
+    k = scale * A * Oc**2 * math.pi / (2.0 * (Oc**2 - Or**2))
+    return k * (np.exp(-Or * xi) / Or - np.exp(-Oc * xi) / Oc)
+
+
+#: Samples beyond each end of a window that the band-limited upsampling of the accelerations reads,
+#: and its factor: the trapezoid rule at the record's rate loses the accelerations' content near its
+#: passband (at 0.4 of the rate its gain is 0.41), which biased the heights by 0.35 %.
+_PAD, _UP = 20, 8
+
+
+def _integrated(a: np.ndarray, lo: int, hi: int, dt: float) -> np.ndarray:
+    """``a`` integrated twice over samples ``lo:hi`` (from zero at ``lo``), at ``_UP`` times the rate
+    after band-limited interpolation (``scipy.signal.resample_poly``), read at the record's samples."""
+    af = scipy.signal.resample_poly(a[lo - _PAD:hi + _PAD], _UP, 1)[_PAD * _UP:(hi - lo - 1 + _PAD) * _UP + 1]
+    dtf = dt / _UP
+    vel = np.concatenate([[0.0], np.cumsum(0.5 * (af[1:] + af[:-1]) * dtf)])
+    return np.concatenate([[0.0], np.cumsum(0.5 * (vel[1:] + vel[:-1]) * dtf)])[::_UP]
+
+
+def _double_integral(n: int, dt: float) -> np.ndarray:
+    """The matrix of two cumulative trapezoids from the first sample, shape (n, n)."""
+    T = np.tril(np.full((n, n), dt))
+    T[:, 0] -= 0.5 * dt
+    T -= np.diag(np.full(n, 0.5 * dt))
+    T[0, :] = 0.0
+    return T @ T
+
+
+@dataclass(frozen=True, eq=False)
+class _Window:
+    """One window length's whitened regressors, for every candidate start of the step."""
+
+    L: np.ndarray            # Cholesky factor of C (lower)
+    Q: np.ndarray            # orthonormal basis of the whitened quadratic
+    shapes: np.ndarray       # (n_cand, n) whitened step shapes, the quadratic projected out
+    norms: np.ndarray        # (n_cand,) their squared norms
+    rail_var: np.ndarray     # (n_cand,) the rail part of each estimate's variance
+    offsets: np.ndarray      # (n_cand,) step start minus the window's centre sample [samples]
+    D: np.ndarray            # double integration
+
+
+def _window(n_side: int, dt: float, speed: float, sig_g: float, sig_a: float, rail_scale: float, length: float,
+            anti_aliasing: bool, oversample: int, search: float) -> _Window:
+    n = 2 * n_side + 1
+    k = np.arange(n) - n_side
+    C_rail = rail_covariance(speed * dt * (k[:, None] - k[None, :]), rail_scale)
+    D = _double_integral(n, dt)
+    C = C_rail + sig_g**2 * np.eye(n) + sig_a**2 * (D @ D.T)
+    L = scipy.linalg.cholesky(C, lower=True)
+    tt = k * dt / (n_side * dt)
+    Q, _ = np.linalg.qr(scipy.linalg.solve_triangular(L, np.column_stack([np.ones(n), tt, tt**2]), lower=True))
+    # the step's shape on a fine grid, through the logger's FIR
+    dtf = dt / oversample
+    u = np.arange(-(n_side + 8) * oversample, (n_side + 8) * oversample + 1) * dtf
+    fine = cosine_step(speed * u, 1.0, length)
+    if anti_aliasing:
+        fine = _antialias(fine[:, None], dtf, dt)[:, 0]
+    reach = int(math.ceil(search + 1.0))
+    offsets = np.arange(-reach * oversample, reach * oversample + 1) / oversample
+    S = np.stack([np.interp(k - off, u / dt, fine) for off in offsets])
+    Sw = scipy.linalg.solve_triangular(L, S.T, lower=True).T
+    Sw -= (Sw @ Q) @ Q.T
+    norms = np.sum(Sw * Sw, axis=1)
+    # the GLS weights w (h = w y) and the rail part of their variance, w C_rail w^T
+    W = scipy.linalg.solve_triangular(L.T, (Sw / norms[:, None]).T, lower=False).T
+    rail_var = np.einsum("ci,ij,cj->c", W, C_rail, W)
+    return _Window(L, Q, Sw, norms, rail_var, offsets, D)
+
+
+@dataclass(frozen=True)
+class KinematicHeights:
+    """Heights from the corners' kinematics, per joint (NaN where no corner could be used).
+
+    Parameters
+    ----------
+    heights, stds : ndarray, shape (n_joints,), [m]
+    starts : ndarray, shape (n_joints,), [s]
+        When the front magnet met each step (the front window's refined start; the smoother's
+        where only the rear corner was used).
+    chi2 : float
+        The windows' pooled reduced chi-square (the stds are scaled by its root where above 1).
+    used : ndarray of int, shape (n_joints,)
+        Corners used per joint (0, 1 or 2).
+    """
+
+    heights: np.ndarray
+    stds: np.ndarray
+    starts: np.ndarray
+    chi2: float
+    used: np.ndarray
+
+
+def kinematic_heights(t: np.ndarray, gaps: dict, accelerations: dict, joints, speed: float, lag: float, *,
+                      noise_gap: float, noise_acceleration: float, window: float = 0.6, max_samples: int = 200,
+                      rail_scale: float = 1.0, length: float = 0.02, anti_aliasing: bool = True,
+                      oversample: int = 8, search: float = 1.5, gain_std: dict | None = None) -> KinematicHeights:
+    """Each joint's height from ``gap + double-integrated acceleration`` at its rail's corners.
+
+    Parameters
+    ----------
+    t : ndarray, shape (N,), [s]
+        Evenly sampled times of the record.
+    gaps, accelerations : dict corner (1..4) -> ndarray, shape (N,), [m], [m/s^2]
+        The gain-corrected channels; a corner missing from either is not used.
+    joints : sequence of (rail, start)
+        Each joint's rail and when the front magnet met it [s].
+    speed : float, [m/s]
+    lag : float, [s]
+        When the rear magnet meets a step after the front one (``l_v / v``).
+    noise_gap, noise_acceleration : float, [m], [m/s^2]
+        White noise RMS per sample of a gap and an acceleration channel.
+    window : float, [m]
+        Half the window, in the track coordinate (at most ``max_samples`` samples each side).
+    rail_scale : float
+        Factor on the rail spectrum's level.
+    length : float, [m]
+        The joints' transition length (eq. 19).
+    anti_aliasing : bool
+        The record is from an anti-aliased logger (the step shape passes its FIR).
+    oversample : int
+        Candidate starts per sample.
+    search : float
+        Candidate starts within this many samples of the given one.
+    gain_std : dict corner -> float, [1], optional
+        The standard error of each gap gain (a calibration's): adds ``(height x sd)^2``.
+
+    Returns
+    -------
+    KinematicHeights
+    """
+    dt = float(t[1] - t[0])
+    N = t.size
+    n_side = int(min(max_samples, max(8, round(window / (speed * dt)))))
+    win = _window(n_side, dt, speed, noise_gap, noise_acceleration, rail_scale, length, anti_aliasing, oversample,
+                  search)
+    n = 2 * n_side + 1
+    est = np.full((len(joints), 2), np.nan)
+    var = np.full((len(joints), 2, 2), np.nan)       # (rail part, noise part) per corner
+    start = np.full((len(joints), 2), np.nan)
+    chis = []
+    for j, (rail, tau) in enumerate(joints):
+        for c, (corner, when) in enumerate(zip(RAIL_CORNERS[rail], (tau, tau + lag))):
+            if corner not in gaps or corner not in accelerations:
+                continue
+            m = int(round((when - t[0]) / dt))
+            if m - n_side - _PAD < 0 or m + n_side + _PAD >= N:
+                continue                              # the window leaves the record
+            sl = slice(m - n_side, m + n_side + 1)
+            y = gaps[corner][sl] + _integrated(accelerations[corner], m - n_side, m + n_side + 1, dt)
+            yw = scipy.linalg.solve_triangular(win.L, y, lower=True)
+            yw -= win.Q @ (win.Q.T @ yw)
+            centre = (when - t[0]) / dt - m
+            cand = np.abs(win.offsets - centre) <= search
+            proj = win.shapes[cand] @ yw
+            crit = proj**2 / win.norms[cand]
+            q = np.flatnonzero(cand)[int(np.argmax(crit))]
+            h = float(win.shapes[q] @ yw / win.norms[q])
+            est[j, c] = h
+            var[j, c] = (win.rail_var[q], max(0.0, 1.0 / win.norms[q] - win.rail_var[q]))
+            start[j, c] = t[0] + (m + win.offsets[q]) * dt - (lag if c else 0.0)
+            chis.append(float(yw @ yw - crit.max()) / (n - 4))
+    chi2 = float(np.mean(chis)) if chis else 1.0
+    inflate = max(1.0, chi2)
+    used = np.sum(np.isfinite(est), axis=1)
+    heights = np.full(len(joints), np.nan)
+    stds = np.full(len(joints), np.nan)
+    starts = np.full(len(joints), np.nan)
+    for j, (rail, tau) in enumerate(joints):
+        ok = np.isfinite(est[j])
+        if not ok.any():
+            continue
+        heights[j] = float(np.mean(est[j, ok]))
+        # the rail part common to both windows, the sensors' noise independent
+        v = np.mean(np.sqrt(var[j, ok, 0]))**2 + np.sum(var[j, ok, 1]) / ok.sum()**2
+        v *= inflate
+        if gain_std:
+            sds = [gain_std[k] for k, o in zip(RAIL_CORNERS[rail], ok) if o and k in gain_std]
+            if sds:
+                v += (heights[j] * float(np.mean(sds)))**2
+        stds[j] = math.sqrt(v)
+        starts[j] = start[j, 0] if ok[0] else tau
+    return KinematicHeights(heights, stds, starts, chi2, used)

@@ -1,0 +1,111 @@
+"""The joints' heights from the corners' kinematics (:mod:`maglevsim.monitoring.smoother_heights`)
+against independent references: the cosine transform of the German spectrum integrated
+numerically, and records built from analytic motions (the rail a known step on known long waves,
+the body any motion, its acceleration differentiated in closed form)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import scipy.integrate
+
+from maglevsim.inputs import cosine_step
+from maglevsim.logger import Logger, log_samples
+from maglevsim.monitoring.smoother_heights import kinematic_heights, rail_covariance
+from maglevsim.monitoring.smoother_model import RAIL_SPECTRUM
+from maglevsim.spectra import GermanSpectrum
+
+
+@pytest.mark.parametrize("lag", [0.0, 0.1, 0.7, 3.0, 20.0])
+def test_rail_covariance_is_the_cosine_transform_of_the_spectrum(lag):
+    A, Oc, Or = RAIL_SPECTRUM
+    S = GermanSpectrum(A, Oc, Or)
+    f = lambda om: float(S(np.array([om]))[0])
+    if lag == 0.0:
+        numeric = sum(scipy.integrate.quad(f, lo, hi, limit=400)[0] for lo, hi in ((0.0, 0.1), (0.1, 2.0), (2.0, np.inf)))
+    else:                      # QAWO and QAWF: the cosine as a weight
+        numeric = (sum(scipy.integrate.quad(f, lo, hi, weight="cos", wvar=lag, limit=400)[0]
+                       for lo, hi in ((0.0, 0.1), (0.1, 2.0), (2.0, 50.0)))
+                   + scipy.integrate.quad(f, 50.0, np.inf, weight="cos", wvar=lag, limlst=100)[0])
+    assert rail_covariance(np.array(lag), 2.0) == pytest.approx(2.0 * numeric, rel=1e-6)
+
+
+V, DT, T0, LENGTH = 20.0, 5e-4, 1.0, 0.02
+
+
+def body(t, kind):
+    """A corner's displacement [m] and its acceleration [m/s^2] in closed form: after the step at
+    ``T0`` a settling whose position and velocity are continuous (a body's, under finite forces)."""
+    s = np.clip(t - T0, 0.0, None)
+    on = t > T0
+    e = np.exp(-80.0 * s)
+    if kind == "slow":         # a sway, and the settling of a loop at 12 Hz
+        w1, w, d, A = 2 * math.pi * 1.3, 2 * math.pi * 12.0, 30.0, 8e-4
+        e = np.exp(-d * s)
+        z = 2e-4 * np.sin(w1 * t) + A * (1 - e * (np.cos(w * s) + d / w * np.sin(w * s))) * on
+        a = -2e-4 * w1**2 * np.sin(w1 * t) + A * e * (d**2 / w + w) * (w * np.cos(w * s) - d * np.sin(w * s)) * on
+        return z, a
+    # fast: a 300 Hz ringing (the trapezoid rule at the record's rate, not at 8 times it, gets
+    # this height 0.055 % off)
+    w, d, B = 2 * math.pi * 300.0, 80.0, 1.5e-6
+    z = B * e * (1 - np.cos(w * s)) * on
+    a = B * e * (d**2 * (1 - np.cos(w * s)) - 2 * d * w * np.sin(w * s) + w**2 * np.cos(w * s)) * on
+    return z, a
+
+
+def record(height, kind, rng, noise=(2e-6, 0.02), delay=0.0):
+    """The gap and acceleration at 2 kHz, through the anti-aliased logger (FIR) from 16 kHz, as a
+    real acquisition system records them (the acceleration jumps when the magnet meets the step)."""
+    tf = np.arange(0.0, 2.0 + 1e-9, DT / 8)
+    x = V * (tf - delay)
+    rail = 3e-4 * np.sin(2 * math.pi * x / 17.0) + 1e-4 * np.sin(2 * math.pi * x / 4.3 + 1.0)
+    rail = rail + cosine_step(x - V * T0, height, LENGTH)
+    z, a = body(tf - delay, kind)
+    t = np.arange(0.0, 2.0, DT)
+    g, a = log_samples(tf, np.column_stack([rail - z, a]), t, Logger(anti_aliasing="fir"), 1.0 / DT).T
+    g = g + noise[0] * rng.standard_normal(t.size)
+    a = a + 0.05 + noise[1] * rng.standard_normal(t.size)        # and a bias
+    return t, g, a
+
+
+@pytest.mark.parametrize("kind", ["slow", "fast"])
+def test_a_noise_free_height_whatever_the_body_does(kind):
+    t, g, a = record(6e-4, kind, np.random.default_rng(0), noise=(0.0, 0.0))
+    out = kinematic_heights(t, {1: g}, {1: a}, [("left", T0)], V, 0.0, noise_gap=2e-6, noise_acceleration=0.02,
+                            anti_aliasing=True)
+    assert out.used[0] == 1
+    assert out.heights[0] == pytest.approx(6e-4, rel=3e-4)
+    assert out.starts[0] == pytest.approx(T0, abs=DT / 8)
+
+
+def test_heights_within_their_stated_errors_over_seeds():
+    """40 seeds of the noisy record: the errors' mean is within its standard error of zero and
+    the stated standard deviations cover them (95 % intervals in 85 % or more, RMS z in 0.6-1.4)."""
+    z, err = [], []
+    for seed in range(40):
+        t, g, a = record(3e-4, "slow", np.random.default_rng([7, seed]))
+        # the rear corner of the same rail meets the step 25 ms later: a second look
+        _, gr, ar = record(3e-4, "slow", np.random.default_rng([8, seed]), delay=0.025)
+        out = kinematic_heights(t, {1: g, 2: gr}, {1: a, 2: ar}, [("left", T0)], V, 0.025, noise_gap=2e-6,
+                                noise_acceleration=0.02)
+        assert out.used[0] == 2
+        err.append(out.heights[0] - 3e-4)
+        z.append(err[-1] / out.stds[0])
+    z, err = np.array(z), np.array(err)
+    assert abs(err.mean()) < 3 * err.std() / math.sqrt(err.size)
+    assert np.mean(np.abs(z) < 1.96) >= 0.85
+    assert 0.6 < math.sqrt(np.mean(z**2)) < 1.4
+
+
+def test_a_gain_error_widens_the_stated_error_and_a_window_off_the_record_is_not_used():
+    t, g, a = record(5e-4, "slow", np.random.default_rng(3))
+    plain = kinematic_heights(t, {1: g}, {1: a}, [("left", T0)], V, 0.0, noise_gap=2e-6, noise_acceleration=0.02,
+                              anti_aliasing=True)
+    gain = kinematic_heights(t, {1: g}, {1: a}, [("left", T0)], V, 0.0, noise_gap=2e-6, noise_acceleration=0.02,
+                             anti_aliasing=True, gain_std={1: 0.01})
+    assert gain.stds[0] == pytest.approx(math.hypot(plain.stds[0], 0.01 * plain.heights[0]), rel=1e-9)
+    edge = kinematic_heights(t, {1: g}, {1: a}, [("left", t[5])], V, 0.0, noise_gap=2e-6, noise_acceleration=0.02,
+                             anti_aliasing=True)
+    assert edge.used[0] == 0 and np.isnan(edge.heights[0])
