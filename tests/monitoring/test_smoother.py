@@ -5,6 +5,7 @@ frequency-domain error spectrum, and a noise-free record of the linear model."""
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 
@@ -332,6 +333,7 @@ def test_a_record_that_ends_at_a_contact_is_estimated_up_to_it(linear_record):
     assert est.x[-1] <= np.interp(cut.t[-1], t, rec.x_front()) + 1e-9
 
 
+@functools.lru_cache(maxsize=1)
 def digital_record():
     """A 4 s record of the sampled-nonlinear truth (digital PD at 1.82 kHz, the real magnet's force
     law) at 12 m/s, joints of 0.3 to 1 mm every 8 m on each rail, the anti-aliased logger; and the
@@ -392,6 +394,31 @@ def test_controller_rate_on_the_command_line(linear_record, tmp_path, capsys):
                  "--method", "template", "--controller-rate", "1.82 kHz"]) != 0
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "--controller-rate" in err[0] and not (tmp_path / "t").exists()
+
+
+def test_joint_heights_on_the_command_line(tmp_path, capsys):
+    """On the sampled-nonlinear record (anti-aliased logger), both ways of fitting the heights
+    recover the joints, the kinematic one within 1 % and the model's within 2 % (as the test above
+    measures), and the option is refused, in one line, for a method without it."""
+    rec, true = digital_record()
+    pd.DataFrame({"t": rec.t, **rec.channels}).to_csv(tmp_path / "rec.csv", index=False)
+    worst = {}
+    for kind in ("kinematic", "model"):
+        out = tmp_path / kind
+        assert main(["estimate", str(tmp_path / "rec.csv"), "--out", str(out), "--speed", "12 m/s", "--quiet",
+                     "--calibrate", "off", "--joint-heights", kind]) == 0
+        joints = pd.read_csv(out / "joints.csv")
+        got = {(r, round(x / 0.5) * 0.5): h for r, x, h in zip(joints.rail, joints.x, joints.height)}
+        assert all(key in got for key in true)
+        worst[kind] = max(abs(got[key] / h - 1) for key, h in true.items())
+        meta = json.loads((out / "estimate.json").read_text())
+        assert ("kinematic_heights" in meta) == (kind == "kinematic")
+    assert worst["kinematic"] < 0.01 and worst["model"] < 0.02
+    capsys.readouterr()
+    assert main(["estimate", str(tmp_path / "rec.csv"), "--out", str(tmp_path / "t"), "--speed", "12 m/s",
+                 "--method", "template", "--joint-heights", "model"]) != 0
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--joint-heights" in err[0] and not (tmp_path / "t").exists()
 
 
 def test_the_front_to_rear_lag_corrects_a_tachometer_scale_error():

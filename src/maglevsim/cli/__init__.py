@@ -79,6 +79,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--controller-rate", dest="controller_rate",
                    help="methods model, smoother, calibrated: the digital controller's rate with unit (the "
                         "profile's model is then the sampled-data loop)")
+    p.add_argument("--joint-heights", dest="joint_heights", choices=("kinematic", "model"), default=None,
+                   help="method model: 'kinematic' (default) fits each joint's height on its rail's gaps plus "
+                        "the accelerations integrated twice, with no model of the loop; 'model' keeps the "
+                        "smoother's fit of the loop's response")
     p.set_defaults(func=cmd_estimate)
 
     p = sub.add_parser("score", help="score an estimate against a scenario's ground truth")

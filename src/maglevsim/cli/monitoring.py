@@ -39,7 +39,8 @@ def cmd_estimate(args) -> int:
     args : argparse.Namespace
         ``measured``, ``out``, ``params``, ``speed`` and ``start`` (text with units, or None),
         ``method`` (a name or ``module:function``), ``method_command``, ``method_timeout``, ``map``,
-        ``calibrate`` (``"on"``/``"off"``: method model only) and ``controller_rate`` (text with unit, or None).
+        ``calibrate`` (``"on"``/``"off"``: method model only), ``controller_rate`` (text with unit, or None)
+        and ``joint_heights`` (``"kinematic"``/``"model"``: method model only).
     """
     from ..monitoring.plugins import resolve_method
     from ..records import load_record
@@ -57,9 +58,13 @@ def cmd_estimate(args) -> int:
         from ..monitoring.smoother import estimate_with_calibration
 
         rate = positive("--controller-rate", "frequency", rate) if rate is not None else None
-        estimate = estimate_with_calibration(record, params, calibrate=calibrate,
-                                             options={"controller_rate": rate})
+        options = {"controller_rate": rate}
+        if getattr(args, "joint_heights", None) is not None:
+            options["joint_heights"] = args.joint_heights
+        estimate = estimate_with_calibration(record, params, calibrate=calibrate, options=options)
     else:
+        if getattr(args, "joint_heights", None) is not None:
+            raise CliError(f"--joint-heights: only for --method model, not {args.method or args.method_command!r}")
         if rate is not None and args.method not in ("smoother", "calibrated"):
             raise CliError("--controller-rate: only for --method model, smoother or calibrated")
         if calibrate is not None:
