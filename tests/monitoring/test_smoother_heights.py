@@ -99,7 +99,7 @@ def test_heights_within_their_stated_errors_over_seeds():
     assert 0.6 < math.sqrt(np.mean(z**2)) < 1.4
 
 
-def test_a_gain_error_widens_the_stated_error_and_a_window_off_the_record_is_not_used():
+def test_a_gain_error_widens_the_stated_error_and_a_window_off_the_record_or_with_a_lost_sample_is_not_used():
     t, g, a = record(5e-4, "slow", np.random.default_rng(3))
     plain = kinematic_heights(t, {1: g}, {1: a}, [("left", T0)], V, 0.0, noise_gap=2e-6, noise_acceleration=0.02,
                               anti_aliasing=True)
@@ -109,3 +109,8 @@ def test_a_gain_error_widens_the_stated_error_and_a_window_off_the_record_is_not
     edge = kinematic_heights(t, {1: g}, {1: a}, [("left", t[5])], V, 0.0, noise_gap=2e-6, noise_acceleration=0.02,
                              anti_aliasing=True)
     assert edge.used[0] == 0 and np.isnan(edge.heights[0])
+    a_gap = a.copy()
+    a_gap[int(T0 / DT) + 30] = np.nan                             # a sample lost in the window
+    lost = kinematic_heights(t, {1: g}, {1: a_gap}, [("left", T0)], V, 0.0, noise_gap=2e-6,
+                             noise_acceleration=0.02)
+    assert lost.used[0] == 0 and np.isnan(lost.heights[0]) and math.isfinite(lost.chi2)

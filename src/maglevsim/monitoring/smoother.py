@@ -203,8 +203,9 @@ def estimate_smoother(record: Record, params: Parameters | None = None, *, calib
         ``"kinematic"`` (default): each joint's height fitted again on its rail's corners, gap plus
         the acceleration integrated twice (:mod:`.smoother_heights`: no model of the loop, only
         the sensors), where the record has both at a corner; ``"model"``: the smoother's fit of the
-        loop's response. On the realistic bench the heights went from 3.2 / 5.3 / 3.4 to
-        BENCHMARKS.md's figures at 12 / 20 / 30 m/s.
+        loop's response. On the realistic bench (201 scenarios, calibrated) the heights' RMS errors
+        went from 3.21 / 5.28 / 3.42 to 2.85 / 3.15 / 2.62 um at 12 / 20 / 30 m/s (BENCHMARKS.md);
+        without the calibration (the accelerometers' gains as logged) they are worse at 12 m/s.
     height_window : float, [m]
         Half the kinematic fit's window, in the track coordinate.
     speed_from_lag : bool

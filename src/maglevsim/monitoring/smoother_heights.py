@@ -177,7 +177,9 @@ def kinematic_heights(t: np.ndarray, gaps: dict, accelerations: dict, joints, sp
     noise_gap, noise_acceleration : float, [m], [m/s^2]
         White noise RMS per sample of a gap and an acceleration channel.
     window : float, [m]
-        Half the window, in the track coordinate (at most ``max_samples`` samples each side).
+        Half the window, in the track coordinate.
+    max_samples : int
+        At most this many samples each side of a joint (a slow record's window is cut to it).
     rail_scale : float
         Factor on the rail spectrum's level.
     length : float, [m]
@@ -214,6 +216,8 @@ def kinematic_heights(t: np.ndarray, gaps: dict, accelerations: dict, joints, sp
                 continue                              # the window leaves the record
             sl = slice(m - n_side, m + n_side + 1)
             y = gaps[corner][sl] + _integrated(accelerations[corner], m - n_side, m + n_side + 1, dt)
+            if not np.all(np.isfinite(y)):
+                continue                              # a gap in the record
             yw = scipy.linalg.solve_triangular(win.L, y, lower=True)
             yw -= win.Q @ (win.Q.T @ yw)
             centre = (when - t[0]) / dt - m
