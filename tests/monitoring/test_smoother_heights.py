@@ -114,3 +114,26 @@ def test_a_gain_error_widens_the_stated_error_and_a_window_off_the_record_or_wit
     lost = kinematic_heights(t, {1: g}, {1: a_gap}, [("left", T0)], V, 0.0, noise_gap=2e-6,
                              noise_acceleration=0.02)
     assert lost.used[0] == 0 and np.isnan(lost.heights[0]) and math.isfinite(lost.chi2)
+
+
+def test_the_rail_level_is_read_off_the_record():
+    """The fit's rail level, chosen by restricted likelihood, grows with the rail's short-wave
+    content: a rail of long waves only gets a low level, the same rail with waves of 0.5-0.8 m of
+    about the German spectrum's amplitude there (20 um) a level at least 10 times higher; the
+    heights stay within 4 of their stated errors either way."""
+    rng = np.random.default_rng(11)
+    t = np.arange(0.0, 4.0, DT)
+    x = V * t
+    starts = [0.5, 1.3, 2.1, 2.9, 3.5]
+    smooth = 3e-4 * np.sin(2 * math.pi * x / 17.0)
+    rough = smooth + 2e-5 * np.sin(2 * math.pi * x / 0.5) + 1.5e-5 * np.sin(2 * math.pi * x / 0.8 + 1.0)
+    chosen = {}
+    for name, rail in (("smooth", smooth), ("rough", rough)):
+        steps = sum(cosine_step(x - V * s, 4e-4, LENGTH) for s in starts)
+        g = rail + steps + 2e-6 * rng.standard_normal(t.size)
+        a = 0.05 + 0.02 * rng.standard_normal(t.size)
+        out = kinematic_heights(t, {1: g}, {1: a}, [("left", s) for s in starts], V, 0.0, noise_gap=2e-6,
+                                noise_acceleration=0.02, anti_aliasing=False)
+        assert np.all(np.abs(out.heights - 4e-4) < 4 * out.stds)
+        chosen[name] = out.rail_scale
+    assert chosen["rough"] >= 10 * chosen["smooth"]

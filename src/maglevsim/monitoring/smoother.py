@@ -133,7 +133,7 @@ def estimate_smoother(record: Record, params: Parameters | None = None, *, calib
                       passes: int = 3, joint_channels: str = "g", speed_from_lag: bool = True,
                       cross_talk: float = 0.05, cross_talk_distance: float = 3.0,
                       joint_window: float | str | None = "auto", joint_heights: str = "kinematic",
-                      height_window: float = 0.6) -> Estimate:
+                      height_window: float = 0.6, height_rail_scale: float | str = "auto") -> Estimate:
     """Joints and full-band rail profiles with error bars from an onboard record (module docstring).
 
     Parameters
@@ -208,6 +208,10 @@ def estimate_smoother(record: Record, params: Parameters | None = None, *, calib
         without the calibration (the accelerometers' gains as logged) they are worse at 12 m/s.
     height_window : float, [m]
         Half the kinematic fit's window, in the track coordinate.
+    height_rail_scale : float or "auto"
+        The kinematic fit's rail level (factor on the rail spectrum's); ``"auto"`` (default): the
+        level of highest likelihood over the record's windows
+        (:func:`~maglevsim.monitoring.smoother_heights.kinematic_heights`).
     speed_from_lag : bool
         Correct the record's speed by the front-to-rear lag (:func:`lag_speed_scale`; a
         tachometer's scale error, within 5 %; default on) where the lag's scale differs from 1
@@ -316,13 +320,13 @@ def estimate_smoother(record: Record, params: Parameters | None = None, *, calib
                                     [(rail, tau) for (rail, _, _), tau in zip(found, starts)], v, p.l_v / v,
                                     noise_gap=float(np.mean([s for c, s in zip(chans, sig) if c[0] == "g"])),
                                     noise_acceleration=float(np.mean([s for c, s in zip(chans, sig) if c[0] == "a"])),
-                                    window=height_window, rail_scale=rail_scale, length=length,
+                                    window=height_window, rail_scale=height_rail_scale, length=length,
                                     anti_aliasing=anti_aliasing, gain_std=gstd)
             ok = np.isfinite(kin.heights)
             heights, stds = np.where(ok, kin.heights, heights), np.where(ok, kin.stds, stds)
             explained = joints_in_record(found, heights, tpl, Y.shape[0])
             info["kinematic_heights"] = {"joints": int(ok.sum()), "of": len(found), "chi2": kin.chi2,
-                                         "window_m": height_window}
+                                         "window_m": height_window, "rail_scale": kin.rail_scale}
     free = Y - explained
     if ratio is not None:                      # the record at the controller's instants t[0] + k / rate
         free = scipy.signal.resample_poly(free, ratio.numerator, ratio.denominator, axis=0)

@@ -47,7 +47,10 @@ from ..inputs import cosine_step
 from .smoother_joints import _antialias
 from .smoother_model import RAIL_SPECTRUM
 
-__all__ = ["rail_covariance", "KinematicHeights", "kinematic_heights"]
+__all__ = ["rail_covariance", "KinematicHeights", "kinematic_heights", "RAIL_SCALES"]
+
+#: The rail levels (factors on :data:`.smoother_model.RAIL_SPECTRUM`'s) the fit chooses among.
+RAIL_SCALES = (1e-3, 3e-3, 1e-2, 3e-2, 0.1, 0.3, 1.0, 3.0, 10.0)
 
 
 def rail_covariance(lag: np.ndarray, scale: float = 1.0) -> np.ndarray:
@@ -104,6 +107,7 @@ class _Window:
     rail_var: np.ndarray     # (n_cand,) the rail part of each estimate's variance
     offsets: np.ndarray      # (n_cand,) step start minus the window's centre sample [samples]
     D: np.ndarray            # double integration
+    logdet: float            # log det C + log det of the whitened quadratic's normal matrix
 
 
 def _window(n_side: int, dt: float, speed: float, sig_g: float, sig_a: float, rail_scale: float, length: float,
@@ -115,7 +119,7 @@ def _window(n_side: int, dt: float, speed: float, sig_g: float, sig_a: float, ra
     C = C_rail + sig_g**2 * np.eye(n) + sig_a**2 * (D @ D.T)
     L = scipy.linalg.cholesky(C, lower=True)
     tt = k * dt / (n_side * dt)
-    Q, _ = np.linalg.qr(scipy.linalg.solve_triangular(L, np.column_stack([np.ones(n), tt, tt**2]), lower=True))
+    Q, Rp = np.linalg.qr(scipy.linalg.solve_triangular(L, np.column_stack([np.ones(n), tt, tt**2]), lower=True))
     # the step's shape on a fine grid, through the logger's FIR
     dtf = dt / oversample
     u = np.arange(-(n_side + 8) * oversample, (n_side + 8) * oversample + 1) * dtf
@@ -131,7 +135,8 @@ def _window(n_side: int, dt: float, speed: float, sig_g: float, sig_a: float, ra
     # the GLS weights w (h = w y) and the rail part of their variance, w C_rail w^T
     W = scipy.linalg.solve_triangular(L.T, (Sw / norms[:, None]).T, lower=False).T
     rail_var = np.einsum("ci,ij,cj->c", W, C_rail, W)
-    return _Window(L, Q, Sw, norms, rail_var, offsets, D)
+    logdet = 2.0 * float(np.sum(np.log(np.diag(L))) + np.sum(np.log(np.abs(np.diag(Rp)))))
+    return _Window(L, Q, Sw, norms, rail_var, offsets, D, logdet)
 
 
 @dataclass(frozen=True)
@@ -148,6 +153,8 @@ class KinematicHeights:
         The windows' pooled reduced chi-square (the stds are scaled by its root where above 1).
     used : ndarray of int, shape (n_joints,)
         Corners used per joint (0, 1 or 2).
+    rail_scale : float
+        The rail spectrum's level the fit used (``"auto"``: the one of highest likelihood).
     """
 
     heights: np.ndarray
@@ -155,11 +162,12 @@ class KinematicHeights:
     starts: np.ndarray
     chi2: float
     used: np.ndarray
+    rail_scale: float = 1.0
 
 
 def kinematic_heights(t: np.ndarray, gaps: dict, accelerations: dict, joints, speed: float, lag: float, *,
                       noise_gap: float, noise_acceleration: float, window: float = 0.6, max_samples: int = 200,
-                      rail_scale: float = 1.0, length: float = 0.02, anti_aliasing: bool = True,
+                      rail_scale: float | str = "auto", length: float = 0.02, anti_aliasing: bool = True,
                       oversample: int = 8, search: float = 1.5, gain_std: dict | None = None) -> KinematicHeights:
     """Each joint's height from ``gap + double-integrated acceleration`` at its rail's corners.
 
@@ -180,8 +188,10 @@ def kinematic_heights(t: np.ndarray, gaps: dict, accelerations: dict, joints, sp
         Half the window, in the track coordinate.
     max_samples : int
         At most this many samples each side of a joint (a slow record's window is cut to it).
-    rail_scale : float
-        Factor on the rail spectrum's level.
+    rail_scale : float or "auto"
+        Factor on the rail spectrum's level; ``"auto"``: the one of :data:`RAIL_SCALES` whose fit
+        has the highest restricted likelihood over all the windows (the rail's own short-wave
+        level, read off the record).
     length : float, [m]
         The joints' transition length (eq. 19).
     anti_aliasing : bool
@@ -200,13 +210,9 @@ def kinematic_heights(t: np.ndarray, gaps: dict, accelerations: dict, joints, sp
     dt = float(t[1] - t[0])
     N = t.size
     n_side = int(min(max_samples, max(8, round(window / (speed * dt)))))
-    win = _window(n_side, dt, speed, noise_gap, noise_acceleration, rail_scale, length, anti_aliasing, oversample,
-                  search)
     n = 2 * n_side + 1
-    est = np.full((len(joints), 2), np.nan)
-    var = np.full((len(joints), 2, 2), np.nan)       # (rail part, noise part) per corner
-    start = np.full((len(joints), 2), np.nan)
-    chis = []
+    # every usable window's signal, gap plus the acceleration integrated twice
+    looks = []                                        # (joint, corner index, m, centre, y)
     for j, (rail, tau) in enumerate(joints):
         for c, (corner, when) in enumerate(zip(RAIL_CORNERS[rail], (tau, tau + lag))):
             if corner not in gaps or corner not in accelerations:
@@ -218,18 +224,41 @@ def kinematic_heights(t: np.ndarray, gaps: dict, accelerations: dict, joints, sp
             y = gaps[corner][sl] + _integrated(accelerations[corner], m - n_side, m + n_side + 1, dt)
             if not np.all(np.isfinite(y)):
                 continue                              # a gap in the record
+            looks.append((j, c, m, (when - t[0]) / dt - m, y))
+
+    def fit(scale):
+        win = _window(n_side, dt, speed, noise_gap, noise_acceleration, scale, length, anti_aliasing, oversample,
+                      search)
+        out, loglik = [], 0.0
+        for j, c, m, centre, y in looks:
             yw = scipy.linalg.solve_triangular(win.L, y, lower=True)
             yw -= win.Q @ (win.Q.T @ yw)
-            centre = (when - t[0]) / dt - m
             cand = np.abs(win.offsets - centre) <= search
-            proj = win.shapes[cand] @ yw
-            crit = proj**2 / win.norms[cand]
+            crit = (win.shapes[cand] @ yw)**2 / win.norms[cand]
             q = np.flatnonzero(cand)[int(np.argmax(crit))]
-            h = float(win.shapes[q] @ yw / win.norms[q])
-            est[j, c] = h
-            var[j, c] = (win.rail_var[q], max(0.0, 1.0 / win.norms[q] - win.rail_var[q]))
-            start[j, c] = t[0] + (m + win.offsets[q]) * dt - (lag if c else 0.0)
-            chis.append(float(yw @ yw - crit.max()) / (n - 4))
+            resid = float(yw @ yw - crit.max())
+            out.append((j, c, m, q, float(win.shapes[q] @ yw / win.norms[q]), resid))
+            # the restricted (REML) log-likelihood of the look, the quadratic and the step fixed effects
+            loglik -= 0.5 * (win.logdet + math.log(win.norms[q]) + resid)
+        return win, out, loglik
+
+    if rail_scale == "auto":
+        fits = [fit(scale) for scale in RAIL_SCALES]
+        best = int(np.argmax([f[2] for f in fits])) if looks else RAIL_SCALES.index(1.0)
+        scale = RAIL_SCALES[best]
+        win, out, _ = fits[best]
+    else:
+        scale = float(rail_scale)
+        win, out, _ = fit(scale)
+    est = np.full((len(joints), 2), np.nan)
+    var = np.full((len(joints), 2, 2), np.nan)       # (rail part, noise part) per corner
+    start = np.full((len(joints), 2), np.nan)
+    chis = []
+    for j, c, m, q, h, resid in out:
+        est[j, c] = h
+        var[j, c] = (win.rail_var[q], max(0.0, 1.0 / win.norms[q] - win.rail_var[q]))
+        start[j, c] = t[0] + (m + win.offsets[q]) * dt - (lag if c else 0.0)
+        chis.append(resid / (n - 4))
     chi2 = float(np.mean(chis)) if chis else 1.0
     inflate = max(1.0, chi2)
     used = np.sum(np.isfinite(est), axis=1)
@@ -250,4 +279,4 @@ def kinematic_heights(t: np.ndarray, gaps: dict, accelerations: dict, joints, sp
                 v += (heights[j] * float(np.mean(sds)))**2
         stds[j] = math.sqrt(v)
         starts[j] = start[j, 0] if ok[0] else tau
-    return KinematicHeights(heights, stds, starts, chi2, used)
+    return KinematicHeights(heights, stds, starts, chi2, used, scale)
