@@ -204,7 +204,7 @@ def estimate_smoother(record: Record, params: Parameters | None = None, *, calib
         the acceleration integrated twice (:mod:`.smoother_heights`: no model of the loop, only
         the sensors), where the record has both at a corner; ``"model"``: the smoother's fit of the
         loop's response. On the realistic bench (201 scenarios, calibrated) the heights' RMS errors
-        went from 3.21 / 5.28 / 3.42 to 2.85 / 3.15 / 2.62 um at 12 / 20 / 30 m/s (BENCHMARKS.md);
+        went from 3.21 / 5.28 / 3.42 to 2.65 / 2.96 / 2.12 um at 12 / 20 / 30 m/s (BENCHMARKS.md);
         without the calibration (the accelerometers' gains as logged) they are worse at 12 m/s.
     height_window : float, [m]
         Half the kinematic fit's window, in the track coordinate.

@@ -18,7 +18,10 @@ corner of its rail, by generalized least squares over a window of ``window`` met
 - ``P``: a quadratic in time, the double integral's unknown start (position, velocity) and the
   accelerometer's bias.
 - ``C_rail``: the rail's smooth part, a Gaussian process with the smoother's rail spectrum
-  (:data:`.smoother_model.RAIL_SPECTRUM`, times ``rail_scale``): in space
+  (:data:`.smoother_model.RAIL_SPECTRUM`, times ``rail_scale``; by default the level of
+  :data:`RAIL_SCALES` whose fit has the highest restricted likelihood over all the record's
+  windows, since the rail's short waves are the rail's own and the prior's level is no measurement
+  of them): in space
   ``C(xi) = A_v Omega_c^2 pi / (2 (Omega_c^2 - Omega_r^2)) (exp(-Omega_r xi) / Omega_r - exp(-Omega_c xi) / Omega_c)``,
   the cosine transform of the one-sided spectrum.
 - ``D``: the double integration (cumulative trapezoids), so ``sigma_a^2 D D^T`` is the
