@@ -363,7 +363,7 @@ def test_heights_on_a_nonlinear_digital_vehicle_come_from_the_gaps_early_respons
     read the step itself in the first milliseconds. The smoother's heights fitted there are within
     2 % of the truth (1.5 % measured); fitted on the whole 60 ms window, 4.6 %. The default, each
     height fitted again on gap plus doubly integrated acceleration (no model of the loop), is within
-    1 % (0.41 % measured) and better than either."""
+    1 % (0.35 % measured) and better than either."""
     rec, true = digital_record()
     assert len(true) >= 8
     rel = {}
