@@ -12,6 +12,10 @@ No calibration run: the physics of docs/model.md ties the channels together.
   ``I_k(f) = rho_k H(f) G_k(f)`` (:func:`.calibrate_spectra.loop_response`).
 - **The body** (inertias, sensor gains): the accelerometers measure ``W q''`` (eq. 18), which
   the magnet forces must explain, ``a = gamma_a W M^-1 W^T f(g / gamma_g, i / gamma_i)``.
+  Within a few milliseconds of each jump of a gap (a joint) the law of the logged, band-limited
+  gap and current is not the force behind the logged accelerations, and off by a different amount
+  for heave, roll and pitch: there the relation has a scale of its own per degree of freedom (a
+  nuisance of 0.5 %, :func:`.calibrate_fit.jump_windows`), whose uncertainty the inertias carry.
 
 Every joint and the rails' irregularity excite these relations; they are fitted together in
 the frequency domain (:mod:`.calibrate_spectra`) by nonlinear least squares weighted by each
@@ -49,7 +53,7 @@ from ..errors import MaglevError, RecordError
 from ..fidelity.magnet import magnet_law, pd_equilibrium
 from ..parameters import Parameters
 from ..records import Record
-from .calibrate_fit import DynamicFit
+from .calibrate_fit import JUMP_SCALE_SD, DynamicFit
 
 __all__ = ["Calibration", "calibrate", "PRIOR_FRACTION"]
 
@@ -63,11 +67,16 @@ _NAMES = (["f_amp", "tau_s", "m", "I_xx", "I_yy"] + [f"gain_a{k}" for k in _CORN
 #: Prior standard deviations of the parameter vector: log f_amp (the amplifier's bandwidth known to
 #: 10 %), tau_s [ms], log m, log I_xx, log I_yy, the 12 log gains (the accelerometers' replaced by
 #: ``gain_tolerance``; the gaps' and currents' wide, their common factor held).
-#: Last: the log of a common scale of the body relation's force law, a nuisance with a prior of
+#: Then: the log of a common scale of the body relation's force law, a nuisance with a prior of
 #: 1 %: the law evaluated on band-limited logged signals is that far from the force behind the
 #: logged accelerations on the realistic bench (BENCHMARKS.md); without it the inertias' and the
 #: accelerometers' intervals were too narrow by about two.
-_PRIOR_SD = [0.1, 0.5, 0.5, 0.5, 0.5] + [0.2] * 12 + [0.01]
+#: Last: the logs of the body relation's scale within the jumps' windows for heave, roll and pitch
+#: (nuisances, ``JUMP_SCALE_SD``): there the law of the logged signals is off by a different amount
+#: per degree of freedom (:data:`.calibrate_fit.JUMP_WINDOW`); fitted with one scale, the joints'
+#: heave and pitch put the roll inertia 0.2-0.5 % high, outside its interval in 17 % of the bench's
+#: records.
+_PRIOR_SD = [0.1, 0.5, 0.5, 0.5, 0.5] + [0.2] * 12 + [0.01] + [JUMP_SCALE_SD] * 3
 _N = len(_PRIOR_SD)
 _UNITS = {"f_amp": "Hz", "tau_s": "s", "m": "kg", "I_xx": "kg*m^2", "I_yy": "kg*m^2", "K_z": "N/m", "K_i": "N/A"}
 
@@ -261,7 +270,7 @@ def calibrate(record: Record, params: Parameters, *, sample_rate: float | None =
 
     # -- the parameter vector, its prior ---------------------------------------------------
     theta0 = np.array([math.log(params.f_amp), params.tau_s * 1e3, math.log(params.m), math.log(params.I_xx),
-                       math.log(params.I_yy)] + [0.0] * 13)
+                       math.log(params.I_yy)] + [0.0] * 16)
     prior_sd = np.array(_PRIOR_SD)
     prior_sd[5:9] = gain_tolerance                  # each accelerometer calibrated to the tolerance
     a_idx = [5 + k - 1 for k in _CORNERS if has[f"a{k}"]]

@@ -1,8 +1,9 @@
 """The dynamic relations of the self-calibration as weighted least-squares residuals.
 
-Parameter vector ``theta`` (shape (18,)), in the order of :mod:`.calibrate`: ``log f_amp``,
+Parameter vector ``theta`` (shape (21,)), in the order of :mod:`.calibrate`: ``log f_amp``,
 ``tau_s`` [ms], ``log m``, ``log I_xx``, ``log I_yy``, the log gains of ``a1..a4``, ``g1..g4``,
-``i1..i4``, and the log of the body relation's force-law scale (a nuisance).
+``i1..i4``, the log of the body relation's force-law scale, and the logs of its scales for heave,
+roll and pitch within the jumps' windows (nuisances, :func:`jump_windows`).
 
 Relation ``r`` is a residual linear in the data vector ``z`` of a segment at frequency ``f``:
 ``r = v_r(theta, f)^T z``. Summed over segments, ``sum_s |r_s|^2 = |R v_r^*|^2`` with
@@ -22,7 +23,7 @@ from ..geometry import kinematic_matrix
 from .calibrate_spectra import (accumulate, controller_response, difference_response, loop_response, noise_floor,
                                 segment_spectra)
 
-__all__ = ["DynamicFit", "BODY_MAX_HZ"]
+__all__ = ["DynamicFit", "BODY_MAX_HZ", "jump_windows", "JUMP_WINDOW", "JUMP_SCALE_SD"]
 
 #: The body relation is fitted below this frequency [Hz]: above it, the joints' transients put the
 #: force law's nonlinearity into content beyond the logger's band, and the law evaluated on the
@@ -30,7 +31,71 @@ __all__ = ["DynamicFit", "BODY_MAX_HZ"]
 #: (on the bench it biased the accelerometers' gains against the mass by a few per cent).
 BODY_MAX_HZ = 150.0
 
+#: The jumps' windows [s]: from before to after each jump of a gap. The logger's FIR spreads the
+#: jump over a few samples, and the current's spike that answers it has content beyond the logger's
+#: band for a few milliseconds: there the force law of the logged (band-limited) gap and current is
+#: not the force behind the logged accelerations. On ten noise-free records of the calibration bench
+#: (``benchmarks/calibrate.py``'s draws, 12 to 24 m/s) the logged forces explain the accelerations
+#: within these windows 0.10-0.30 % (heave), 0.00-0.09 % (roll) and 0.08-0.23 % (pitch) short, in the
+#: body relation's band; outside them to within 0.03 % (BENCHMARKS.md, "Self-calibration").
+JUMP_WINDOW = (2e-3, 6e-3)
+
+#: A gap's sample-to-sample change this many robust standard deviations above its median marks a jump.
+JUMP_THRESHOLD = 10.0
+
+#: Prior standard deviation of the body relation's scale within the jumps' windows, per degree of
+#: freedom (log, [1]): about twice the largest of the deviations measured there (``JUMP_WINDOW``).
+JUMP_SCALE_SD = 0.005
+
 _C = (1, 2, 3, 4)
+
+
+def jump_windows(gaps: list[np.ndarray], fs: float, window: tuple[float, float] = JUMP_WINDOW,
+                 threshold: float = JUMP_THRESHOLD) -> np.ndarray:
+    """The jumps' windows of a record: 1 within them, 0 elsewhere, with raised-cosine edges of 1 ms.
+
+    A jump is a sample-to-sample change of any gap more than ``threshold`` robust standard
+    deviations (1.4826 times the median absolute deviation) above the median change; its window
+    runs from ``window[0]`` before to ``window[1]`` after it. The body relation holds at every
+    instant, so the signals multiplied by the windows obey it as well: within them it gets a scale
+    of its own per degree of freedom (:class:`DynamicFit`).
+
+    Parameters
+    ----------
+    gaps : list of ndarray, each shape (N,), [m]
+        The logged gaps (missing samples interpolated).
+    fs : float, [Hz]
+        The record's rate.
+    window : (float, float), [s]
+        Before and after each jump.
+    threshold : float
+        The jump's size in robust standard deviations of the changes.
+
+    Returns
+    -------
+    ndarray, shape (N,), in [0, 1]
+    """
+    n = gaps[0].size
+    hit = np.zeros(n, dtype=bool)
+    for g in gaps:
+        d = np.abs(np.diff(g))
+        med = np.median(d)
+        scale = 1.4826 * np.median(np.abs(d - med))
+        hit[1:] |= d > med + threshold * max(scale, 1e-300)
+    u = np.zeros(n)
+    if not hit.any():
+        return u
+    before, after = int(math.ceil(window[0] * fs)), int(math.ceil(window[1] * fs))
+    # the samples within some jump's window, by a cumulative count of the windows' starts and ends
+    marks = np.zeros(n + 1)
+    for j in np.flatnonzero(hit):
+        marks[max(0, j - before)] += 1.0
+        marks[min(n, j + after + 1)] -= 1.0
+    u[np.cumsum(marks)[:n] > 0] = 1.0
+    edge = max(1, int(round(1e-3 * fs)))
+    taper = np.hanning(2 * edge + 1)
+    taper /= taper.sum()
+    return np.maximum(u, np.convolve(u, taper, mode="same")) if n > taper.size else u
 
 
 def _smooth(x: np.ndarray, width: int = 9) -> np.ndarray:
@@ -74,13 +139,17 @@ class DynamicFit:
         self.ctrl, self.accs = list(ctrl), list(accs)
         cols: list[tuple[str, int]] = [("a", k) for k in self.accs]
         if self.accs:
-            cols += [(c, k) for c in ("F", "P", "Q") for k in _C]
+            cols += [(c, k) for c in ("F", "P", "Q", "J") for k in _C]
         cols += [(c, k) for c in ("g", "i") for k in (_C if self.accs else self.ctrl)]
         n_data = len(cols)
         cols += [("gd", k) for k in self.ctrl]           # the gaps with the taper's derivative
         self.col = {c: n for n, c in enumerate(cols)}
         self.deriv = tuple(self.col["g", k] for k in self.ctrl)
         self.nz = len(cols)
+        # the columns J: the forces' deviations from their means (the static loads) within the
+        # jumps' windows, where the body relation has a scale of its own per degree of freedom
+        self.jumps = jump_windows([data[f"g{k}"] for k in _C], fs) if self.accs else None
+        f_static = np.zeros(5)
 
         def signals(a, b):
             out = np.empty((b - a, n_data))
@@ -91,7 +160,14 @@ class DynamicFit:
                 for k in _C:
                     F, P, Q = forces(data[f"g{k}"][a:b], data[f"i{k}"][a:b])
                     out[:, self.col["F", k]], out[:, self.col["P", k]], out[:, self.col["Q", k]] = F, P, Q
+                    out[:, self.col["J", k]] = (F - f_static[k]) * self.jumps[a:b]
             return out
+
+        if self.accs:
+            chunk = 64 * n_per
+            for k in _C:
+                f_static[k] = sum(float(np.sum(forces(data[f"g{k}"][a:a + chunk], data[f"i{k}"][a:a + chunk])[0]))
+                                  for a in range(0, record.t.size, chunk)) / record.t.size
 
         freqs = np.fft.rfftfreq(n_per, 1.0 / fs)
         lo, hi = band if band is not None else (max(6.0 * fs / n_per, 4.0), 0.38 * fs)
@@ -142,7 +218,7 @@ class DynamicFit:
         self.blocks = []
         for r, (kind, k) in enumerate(self.rel):
             cols = ([self.col["i", k], self.col["g", k], self.col["gd", k]] if kind == "C" else
-                    [self.col["a", k]] + [self.col[c, j] for c in ("F", "P", "Q") for j in _C])
+                    [self.col["a", k]] + [self.col[c, j] for c in ("F", "P", "Q", "J") for j in _C])
             fb = np.flatnonzero(self.mask[r] > 0)
             lam, U = np.linalg.eigh(self.S[np.ix_(fb, cols, cols)])
             Rr = np.sqrt(np.maximum(lam, 0.0))[:, :, None] * np.conj(np.swapaxes(U, 1, 2))
@@ -154,7 +230,7 @@ class DynamicFit:
 
         Parameters
         ----------
-        th : ndarray, shape (18,)
+        th : ndarray, shape (21,)
 
         Returns
         -------
@@ -170,6 +246,7 @@ class DynamicFit:
                                        fixed=x) for d, x in zip((0.0, self.df, -self.df), self.fixed))
             jdH = 1j * (Hp - Hm) / (2 * 2 * math.pi * self.df)
         B = math.exp(th[17]) * self.W @ np.diag(np.exp(-th[2:5])) @ self.W.T
+        BJ = math.exp(th[17]) * self.W @ np.diag(np.exp(-th[2:5] + th[18:21])) @ self.W.T
         ga, gg, gi = np.exp(th[5:9]), np.exp(th[9:13]), np.exp(th[13:17])
         for r, (kind, k) in enumerate(self.rel):
             if kind == "C":
@@ -185,6 +262,7 @@ class DynamicFit:
                     v[r, :, self.col["F", j]] = -b
                     v[r, :, self.col["P", j]] = -b * (1.0 / gg[j - 1] - 1.0)
                     v[r, :, self.col["Q", j]] = -b * (1.0 / gi[j - 1] - 1.0)
+                    v[r, :, self.col["J", j]] = -ga[k - 1] * (BJ[k - 1, j - 1] - B[k - 1, j - 1])
                     eiv[r] += b * b * self.Nf[j - 1] * self.D
         return v, eiv
 
@@ -205,7 +283,7 @@ class DynamicFit:
 
         Parameters
         ----------
-        th : ndarray, shape (18,)
+        th : ndarray, shape (21,)
         per_bin : bool
             Weights per frequency from the residual (after a first fit).
         """
@@ -232,7 +310,7 @@ class DynamicFit:
 
         Parameters
         ----------
-        th : ndarray, shape (18,)
+        th : ndarray, shape (21,)
 
         Returns
         -------
@@ -257,7 +335,7 @@ class DynamicFit:
 
         Parameters
         ----------
-        th : ndarray, shape (18,)
+        th : ndarray, shape (21,)
 
         Returns
         -------
@@ -277,7 +355,7 @@ class DynamicFit:
 
         Parameters
         ----------
-        th : ndarray, shape (18,)
+        th : ndarray, shape (21,)
         h : float
             Step of the central differences of ``v``.
         clusters : int
@@ -285,9 +363,9 @@ class DynamicFit:
 
         Returns
         -------
-        A : ndarray, shape (18, 18)
+        A : ndarray, shape (21, 21)
             ``sum J^T J`` of the normalized residuals (weights held).
-        B : ndarray, shape (18, 18)
+        B : ndarray, shape (21, 21)
             ``n_c / (n_c - 1) sum_c u_c u_c^T`` of the clusters' scores.
         n_c : int
             Clusters.
