@@ -87,10 +87,10 @@ def jump_windows(gaps: list[np.ndarray], fs: float, window: tuple[float, float] 
         return u
     before, after = int(math.ceil(window[0] * fs)), int(math.ceil(window[1] * fs))
     # the samples within some jump's window, by a cumulative count of the windows' starts and ends
+    jumps = np.flatnonzero(hit)
     marks = np.zeros(n + 1)
-    for j in np.flatnonzero(hit):
-        marks[max(0, j - before)] += 1.0
-        marks[min(n, j + after + 1)] -= 1.0
+    np.add.at(marks, np.maximum(0, jumps - before), 1.0)
+    np.add.at(marks, np.minimum(n, jumps + after + 1), -1.0)
     u[np.cumsum(marks)[:n] > 0] = 1.0
     edge = max(1, int(round(1e-3 * fs)))
     taper = np.hanning(2 * edge + 1)
