@@ -157,6 +157,31 @@ def test_lag_recovers_a_tachometer_scale_error():
     assert scale == pytest.approx(1.01, rel=1e-5)
 
 
+def test_lag_takes_the_body_out_with_the_accelerations():
+    """Gaps that read the rail minus a body motion common to both corners (a heave at 100-200 Hz,
+    no lag front to rear): from the gaps alone the lag is pulled off; with the accelerations
+    (``a = z''``, rail = gap + z) the rail is recovered and so is the tachometer's scale."""
+    rng = np.random.default_rng(11)
+    dt, v_true, l_v, N = 5e-4, 20.0, 0.5, 16000
+    f = np.fft.rfftfreq(N, dt)
+    rail = np.fft.rfft(rng.normal(size=N)) * 1e-6
+    rail[f > 600] = 0.0
+    body = np.fft.rfft(rng.normal(size=N)) * 2e-5
+    body[(f < 100) | (f > 200)] = 0.0
+    z = np.fft.irfft(body, N)
+    acc = np.fft.irfft(body * -(2 * np.pi * f) ** 2, N)         # z'' exactly
+    front = np.fft.irfft(rail, N) - z
+    rear = np.fft.irfft(rail * np.exp(-2j * np.pi * f * l_v / v_true), N) - z
+    t = np.arange(N) * dt
+    speed = np.full(N, v_true / 1.002)                           # the tachometer 0.2 % low
+    gaps = Record(t, {"g1": front, "g2": rear}, speed, 0.0, "synthetic")
+    both = Record(t, {"g1": front, "g2": rear, "a1": acc, "a2": acc}, speed, 0.0, "synthetic")
+    alone, _ = lag_speed_scale(gaps, l_v, longest=0.2)
+    kin, _ = lag_speed_scale(both, l_v)
+    assert abs(kin - 1.002) < 2e-5                               # the rail's delay, the body taken out
+    assert abs(alone - 1.002) > 10 * abs(kin - 1.002)            # the common heave pulls the gaps' lag
+
+
 @pytest.fixture(scope="module")
 def linear_record():
     """A noise-free record of the linear model, Table 1, simulated at 20 kHz and point-sampled at 2 kHz

@@ -87,32 +87,41 @@ def band_std(freqs: np.ndarray, density: np.ndarray, speed: float, band: tuple[f
 
 
 def lag_speed_scale(record: Record, l_v: float, *, shortest: float = 0.02,
-                    longest: float = 0.1, smooth: float = 0.2) -> tuple[float, float]:
+                    longest: float | None = None, smooth: float = 0.2, taper: float = 0.1) -> tuple[float, float]:
     """The tachometer's scale from the distance the rear gap sensors lag the front ones.
 
     The rear corner of a rail reads what the front one read ``l_v`` earlier in the track: in the
-    record's own distance ``X = int v_record dt`` (the tachometer's), the rear gap is the front one
-    shifted by ``D = l_v / scale`` with ``scale = v_true / v_record``. Both gaps' first differences
-    are put on a uniform grid of ``X``; their cross-spectrum ``C(k) = R(k) F(k)^*`` is ``|F|^2
-    e^{-i k D}`` where the gap reads the rail (the short waves and the joints, above the body's
-    modes). ``D`` maximizes the band-limited cross-correlation ``rho(D) = Re sum_k C(k) e^{i k
-    D}`` over the wavelengths ``[shortest, longest]``: first on the grid, then by Newton's method
-    (``rho'`` and ``rho''`` in closed form; the interpolation is exact for the band). This works
-    with a varying speed. On a noise-free record of the bench (sampled-nonlinear truth, 300 m) the
-    scale is right to about ``3e-6`` at 12 and 20 m/s and ``2e-5`` at 30 m/s (the body's response
-    still in the band); with the bench's noise, to ``3e-5`` to ``1e-4``.
+    record's own distance ``X = int v_record dt`` (the tachometer's), the rear rail is the front one
+    shifted by ``D = l_v / scale`` with ``scale = v_true / v_record``. The rail under each corner
+    is its gap plus, where the corner has an accelerometer, the acceleration integrated twice
+    (``y_k = g_k + z_k``, eq. 18; in the wavenumber domain, ``A(k) / -(k v)^2``), so the body's
+    response, which differs front to rear, is taken out; with gaps alone it stays in and the band
+    stops at 10 cm. Both corners' first differences are put on a uniform grid of ``X`` (a Tukey
+    taper, ``taper`` of the record at its ends: every joint counts alike); their cross-spectrum
+    ``C(k) = R(k) F(k)^*`` is ``|F|^2 e^{-i k D}``. ``D`` maximizes the band-limited
+    cross-correlation ``rho(D) = Re sum_k C(k) e^{i k D}`` over the wavelengths ``[shortest,
+    longest]``: first on the grid, then by Newton's method (``rho'`` and ``rho''`` in closed
+    form; the interpolation is exact for the band). This works with a varying speed.
+
+    Measured on 67 records per speed of the realistic bench (``benchmarks/estimate.py``'s honest
+    datasets; the tachometer 1.1e-4 RMS off): the scale's RMS error is 0.42e-4 at 12 m/s and 0.63e-4
+    at 30 m/s (0.61e-4 and 0.94e-4 from the gaps alone with a Hann taper, biased +0.12e-4 at
+    12 m/s by the body's response).
 
     Parameters
     ----------
     record : Record
-        With ``g1, g2`` and/or ``g3, g4`` and a speed.
+        With ``g1, g2`` and/or ``g3, g4`` (and ``a1..a4``, optional) and a speed.
     l_v : float, [m]
         Front-to-rear distance of the magnets (and of their gap sensors).
     shortest, longest : float, [m]
-        The wavelengths used (where the gap reads the rail; at least two grid steps).
+        The wavelengths used (at least 2.5 grid steps); ``longest`` by default 0.2 m with the
+        accelerations, 0.1 m without (where the gap alone reads the rail).
     smooth : float, [s]
         The record's speed is averaged over this before it is integrated: its white noise would
         otherwise jitter the distance between the two looks.
+    taper : float, [1]
+        The Tukey window's tapered fraction.
 
     Returns
     -------
@@ -121,6 +130,8 @@ def lag_speed_scale(record: Record, l_v: float, *, shortest: float = 0.02,
     lag : float, [m]
         The shift ``D`` found in the record's distance (NaN without one).
     """
+    import scipy.signal
+
     speed = np.asarray(record.speed, dtype=float) * np.ones(record.t.size)
     width = max(1, int(round(smooth / record.dt)))
     if width > 1 and speed.size > 2 * width:        # the tachometer's white noise, not its scale
@@ -130,25 +141,34 @@ def lag_speed_scale(record: Record, l_v: float, *, shortest: float = 0.02,
     X = np.concatenate([[0.0], np.cumsum(0.5 * (speed[1:] + speed[:-1]) * np.diff(record.t))])
     if X[-1] <= 4 * l_v:
         return 1.0, math.nan
+    pairs = [(f, r) for f, r in RAIL_CORNERS.values() if f"g{f}" in record.channels and f"g{r}" in record.channels]
+    if not pairs:
+        return 1.0, math.nan
+    kinematic = all(f"a{c}" in record.channels for pair in pairs for c in pair)
+    if longest is None:
+        longest = 0.2 if kinematic else 0.1
     dx = float(X[-1] / (X.size - 1))
     grid = np.arange(0.0, X[-1], dx)
     n = grid.size
     k = 2 * np.pi * np.fft.rfftfreq(n, dx)
     band = (k >= 2 * np.pi / longest) & (k <= 2 * np.pi / max(shortest, 2.5 * dx))
-    C = np.zeros(k.size, dtype=complex)
-    used = 0
-    for front, rear in RAIL_CORNERS.values():
-        f, r = f"g{front}", f"g{rear}"
-        if f not in record.channels or r not in record.channels:
-            continue
-        a = np.diff(np.interp(grid, X, record.channels[f]))
-        b = np.diff(np.interp(grid, X, record.channels[r]))
-        w = np.hanning(a.size)
-        Fa, Fb = np.fft.rfft(a * w, n), np.fft.rfft(b * w, n)
-        C += Fb * np.conj(Fa)
-        used += 1
-    if not used or not band.any():
+    if not band.any():
         return 1.0, math.nan
+    w = scipy.signal.windows.tukey(n - 1, taper)
+    diff = 1.0 - np.exp(-1j * k * dx)                 # the first difference, on the integrated acceleration
+    v2 = float(np.median(speed)) ** 2
+    inv = np.zeros(k.size)
+    inv[1:] = -1.0 / (k[1:] ** 2 * v2)                # d^2/dX^2 = (1 / v^2) d^2/dt^2
+    C = np.zeros(k.size, dtype=complex)
+    for front, rear in pairs:
+        spectra = []
+        for c in (front, rear):
+            y = np.fft.rfft(np.diff(np.interp(grid, X, record.channels[f"g{c}"])) * w, n)
+            if kinematic:
+                a = np.interp(grid, X, record.channels[f"a{c}"])[1:]
+                y = y + diff * inv * np.fft.rfft((a - a.mean()) * w, n)
+            spectra.append(y)
+        C += spectra[1] * np.conj(spectra[0])
     Cb, kb = C[band], k[band]
 
     def rho(D):
@@ -170,9 +190,11 @@ def lag_speed_scale(record: Record, l_v: float, *, shortest: float = 0.02,
     return l_v / D, D
 
 
-def lag_speed_scale_std(record: Record, l_v: float, parts: int = 4) -> tuple[float, float]:
+def lag_speed_scale_std(record: Record, l_v: float, parts: int = 8) -> tuple[float, float]:
     """:func:`lag_speed_scale` on the whole record, and its standard error from ``parts``
-    consecutive parts of it (the spread of their scales over ``sqrt(parts)``).
+    consecutive parts of it (the spread of their scales over ``sqrt(parts)``). Eight parts by
+    default: from four, the spread itself is so uncertain (three degrees of freedom) that on the
+    bench's 30 m/s records 9 % of the errors exceeded 3 stated errors, against none from eight.
 
     Parameters
     ----------
