@@ -217,8 +217,8 @@ def estimate_smoother(record: Record, params: Parameters | None = None, *, calib
         tachometer's scale error, within 5 %; default on) where the lag's scale differs from 1
         by more than 3 of its standard errors (:func:`lag_speed_scale_std`: a tachometer off by
         more than the lag can tell; otherwise the tachometer is kept). On a record of the example bench
-        (``examples/bench_base.toml``: a tachometer 0.19 % off) it found the scale to 5e-5 and the
-        joints within 0.1 m went from 25 % to 100 %, their positions from 66 to 7.6 mm RMS.
+        (``examples/bench_base.toml``: a tachometer 0.19 % off) it finds the scale to 3e-5 and the
+        joints within 0.1 m go from 25 % to 100 %, their positions from 66 to 5.5 mm RMS.
 
     Returns
     -------
