@@ -130,6 +130,7 @@ def lag_speed_scale(record: Record, l_v: float, *, shortest: float = 0.02,
     lag : float, [m]
         The shift ``D`` found in the record's distance (NaN without one).
     """
+    import scipy.fft
     import scipy.signal
 
     speed = np.asarray(record.speed, dtype=float) * np.ones(record.t.size)
@@ -149,12 +150,12 @@ def lag_speed_scale(record: Record, l_v: float, *, shortest: float = 0.02,
         longest = 0.2 if kinematic else 0.1
     dx = float(X[-1] / (X.size - 1))
     grid = np.arange(0.0, X[-1], dx)
-    n = grid.size
+    n = scipy.fft.next_fast_len(grid.size, real=True)   # zero-padded: the cross-correlation is unchanged
     k = 2 * np.pi * np.fft.rfftfreq(n, dx)
     band = (k >= 2 * np.pi / longest) & (k <= 2 * np.pi / max(shortest, 2.5 * dx))
     if not band.any():
         return 1.0, math.nan
-    w = scipy.signal.windows.tukey(n - 1, taper)
+    w = scipy.signal.windows.tukey(grid.size - 1, taper)
     diff = 1.0 - np.exp(-1j * k * dx)                 # the first difference, on the integrated acceleration
     v2 = float(np.median(speed)) ** 2
     inv = np.zeros(k.size)
@@ -175,10 +176,13 @@ def lag_speed_scale(record: Record, l_v: float, *, shortest: float = 0.02,
         e = Cb * np.exp(1j * kb * D)
         return np.real(e.sum()), np.real((1j * kb * e).sum()), np.real((-kb**2 * e).sum())
 
-    # the grid's best shift within 30 % of l_v, then Newton on the band-limited correlation
-    cand = np.arange(0.7 * l_v, 1.3 * l_v, dx / 4)
-    vals = np.real(np.exp(1j * np.outer(cand, kb)) @ Cb)
-    D = float(cand[int(np.argmax(vals))])
+    # the best shift on a grid of dx / 4 within 30 % of l_v (rho there is the inverse FFT of the
+    # band's cross-spectrum, padded four times), then Newton on the band-limited correlation
+    padded = np.zeros(2 * n + 1, dtype=complex)
+    padded[:k.size][band] = Cb
+    corr = np.fft.irfft(padded, 4 * n)
+    lo, hi = int(math.ceil(0.7 * l_v / (dx / 4))), int(math.floor(1.3 * l_v / (dx / 4)))
+    D = (lo + int(np.argmax(corr[lo:hi + 1]))) * dx / 4
     for _ in range(20):
         _, d1, d2 = rho(D)
         if not d2 < 0:
