@@ -172,12 +172,12 @@ def test_a_record_of_accelerations_only_is_refused():
         calibrate(only_a, nominal(), magnet="linear")
 
 
-@pytest.mark.xfail(strict=True, reason="known defect: on this record (sampled model, scipy's FIR decimation) the "
-                   "delay comes back 0.16 ms for 0.12 ms with a stated std of 5 us: the controller relation's "
-                   "model of the digital loop departs from the sampled loop (see BENCHMARKS.md, calibration)")
-def test_digital_loop_delay_against_the_sampled_model():
-    """The project's sampled-data model (digital PD at 1.82 kHz, hold delayed by tau_s), logged at
-    2 kHz through scipy's decimation filter: the delay comes back within its stated interval."""
+@pytest.fixture(scope="module")
+def scipy_decimated():
+    """The project's sampled-data model (digital PD at 1.82 kHz, hold delayed by tau_s), simulated
+    at 16 kHz and decimated to 2 kHz by scipy's FIR (``scipy.signal.decimate``, zero phase): a
+    logger's filter gentler than this package's, whose transition band (0.47-0.5 of the rate)
+    still holds signal."""
     from maglevsim.fidelity import simulate_model
 
     p_true = ms.Parameters(**TRUE)
@@ -185,11 +185,33 @@ def test_digital_loop_delay_against_the_sampled_model():
     t = np.arange(int(6.0 * fast) + 1) / fast
     h = rails(np.random.default_rng(7), t)
     res = simulate_model("sampled", p_true, t, h, sample_rate=1820.0)
-    chans = {}
-    for c in "gia":
-        for k in (1, 2, 3, 4):
-            chans[f"{c}{k}"] = scipy.signal.decimate(np.asarray(res[f"{c}{k}"]), 8, ftype="fir", zero_phase=True)
-    rec = Record(t[::8][:chans["g1"].size], chans, 20.0)
-    cal = calibrate(rec, ms.Parameters(m=TRUE["m"]), sample_rate=1820.0, magnet="linear")
+    chans = {f"{c}{k}": scipy.signal.decimate(np.asarray(res[f"{c}{k}"]), 8, ftype="fir", zero_phase=True)
+             for c in "gia" for k in (1, 2, 3, 4)}
+    return t[::8][:chans["g1"].size], chans
+
+
+@pytest.mark.xfail(strict=True, reason="known defect: on this noise-free record, decimated by scipy's FIR, the "
+                   "delay comes back 0.16 ms for 0.12 ms with a stated std of 5 us. The automatic noise floor, read "
+                   "between 0.47 and 0.5 of the record's rate, is the filter's transition band, that is signal, and "
+                   "the errors-in-variables correction removes it; with the floor given (noise=(1e-8, 1e-5)) the "
+                   "delay is 0.1239 +- 0.0005 ms, a 3 % bias of the relation's model that only a noise-free record "
+                   "resolves. With a logger's noise on the same record it holds: the test below")
+def test_digital_loop_delay_against_the_sampled_model(scipy_decimated):
+    """Noise-free, scipy-decimated: the delay comes back within its stated interval."""
+    t, chans = scipy_decimated
+    cal = calibrate(Record(t, chans, 20.0), ms.Parameters(m=TRUE["m"]), sample_rate=1820.0, magnet="linear")
+    tau, sd, _ = cal.values["tau_s"]
+    assert abs(tau - TRUE["tau_s"]) < 3 * sd and sd < 0.2 * TRUE["tau_s"], (tau, sd)
+
+
+def test_digital_loop_delay_on_a_noisy_scipy_decimated_record(scipy_decimated):
+    """The same record with the bench's sensor noise (gap 2 um, current 20 mA, acceleration
+    0.02 m/s^2 white): the noise then sets the floor read above the passband, and the delay comes
+    back within its stated interval (0.13-0.136 ms +- 0.017 for 0.12 with three noise seeds)."""
+    t, clean = scipy_decimated
+    rng = np.random.default_rng(1)
+    sig = {"g": 2e-6, "i": 0.02, "a": 0.02}
+    chans = {n: v + rng.normal(size=v.size) * sig[n[0]] for n, v in clean.items()}
+    cal = calibrate(Record(t, chans, 20.0), ms.Parameters(m=TRUE["m"]), sample_rate=1820.0, magnet="linear")
     tau, sd, _ = cal.values["tau_s"]
     assert abs(tau - TRUE["tau_s"]) < 3 * sd and sd < 0.2 * TRUE["tau_s"], (tau, sd)
