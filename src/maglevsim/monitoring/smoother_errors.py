@@ -15,6 +15,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import scipy.fft
+import scipy.signal
 
 from ..geometry import RAIL_CORNERS
 from ..records import Record
@@ -130,9 +132,6 @@ def lag_speed_scale(record: Record, l_v: float, *, shortest: float = 0.02,
     lag : float, [m]
         The shift ``D`` found in the record's distance (NaN without one).
     """
-    import scipy.fft
-    import scipy.signal
-
     speed = np.asarray(record.speed, dtype=float) * np.ones(record.t.size)
     width = max(1, int(round(smooth / record.dt)))
     if width > 1 and speed.size > 2 * width:        # the tachometer's white noise, not its scale
@@ -156,10 +155,11 @@ def lag_speed_scale(record: Record, l_v: float, *, shortest: float = 0.02,
     if not band.any():
         return 1.0, math.nan
     w = scipy.signal.windows.tukey(grid.size - 1, taper)
-    diff = 1.0 - np.exp(-1j * k * dx)                 # the first difference, on the integrated acceleration
-    v2 = float(np.median(speed)) ** 2
-    inv = np.zeros(k.size)
-    inv[1:] = -1.0 / (k[1:] ** 2 * v2)                # d^2/dX^2 = (1 / v^2) d^2/dt^2
+    if kinematic:
+        # the acceleration integrated twice (d^2/dX^2 = (1 / v^2) d^2/dt^2), then first-differenced
+        # as the gaps are
+        twice = np.zeros(k.size, dtype=complex)
+        twice[1:] = (1.0 - np.exp(-1j * k[1:] * dx)) / -(k[1:] ** 2 * float(np.median(speed)) ** 2)
     C = np.zeros(k.size, dtype=complex)
     for front, rear in pairs:
         spectra = []
@@ -167,7 +167,7 @@ def lag_speed_scale(record: Record, l_v: float, *, shortest: float = 0.02,
             y = np.fft.rfft(np.diff(np.interp(grid, X, record.channels[f"g{c}"])) * w, n)
             if kinematic:
                 a = np.interp(grid, X, record.channels[f"a{c}"])[1:]
-                y = y + diff * inv * np.fft.rfft((a - a.mean()) * w, n)
+                y = y + twice * np.fft.rfft((a - a.mean()) * w, n)
             spectra.append(y)
         C += spectra[1] * np.conj(spectra[0])
     Cb, kb = C[band], k[band]
@@ -198,7 +198,7 @@ def lag_speed_scale_std(record: Record, l_v: float, parts: int = 8) -> tuple[flo
     """:func:`lag_speed_scale` on the whole record, and its standard error from ``parts``
     consecutive parts of it (the spread of their scales over ``sqrt(parts)``). Eight parts by
     default: from four, the spread itself is so uncertain (three degrees of freedom) that on the
-    bench's 30 m/s records 9 % of the errors exceeded 3 stated errors, against none from eight.
+    bench's 30 m/s records 9 % of the errors exceeded 3 stated errors, against 3 % from eight.
 
     Parameters
     ----------
