@@ -137,3 +137,77 @@ def test_the_rail_level_is_read_off_the_record():
         assert np.all(np.abs(out.heights - 4e-4) < 4 * out.stds)
         chosen[name] = out.rail_scale
     assert chosen["rough"] >= 10 * chosen["smooth"]
+
+
+def settling(t, start):
+    """A corner's displacement per unit step met at ``start`` and its acceleration, in closed form:
+    a loop at 12 Hz that takes the body onto the step (position and velocity continuous)."""
+    s = np.clip(t - start, 0.0, None)
+    on = t > start
+    w, d = 2 * math.pi * 12.0, 30.0
+    e = np.exp(-d * s)
+    z = (1 - e * (np.cos(w * s) + d / w * np.sin(w * s))) * on
+    a = e * (d**2 / w + w) * (w * np.cos(w * s) - d * np.sin(w * s)) * on
+    return z, a
+
+
+def factor_record(factor, rng, heights, noise=(2e-6, 0.02)):
+    """Joints every 0.4 s on a long wave, the body swaying and settling onto each
+    (:func:`settling`), the gap logged ``1 + factor`` times too large, through the anti-aliased
+    logger from 16 kHz."""
+    starts = 0.3 + 0.4 * np.arange(len(heights))
+    tf = np.arange(0.0, starts[-1] + 0.4 + 1e-9, DT / 8)
+    x = V * tf
+    rail = 3e-4 * np.sin(2 * math.pi * x / 17.0)
+    z = 2e-4 * np.sin(2 * math.pi * 1.3 * tf)
+    a = -2e-4 * (2 * math.pi * 1.3)**2 * np.sin(2 * math.pi * 1.3 * tf)
+    for h, s in zip(heights, starts):
+        rail = rail + cosine_step(x - V * s, h, LENGTH)
+        zs, as_ = settling(tf, s)
+        z, a = z + h * zs, a + h * as_
+    t = np.arange(0.0, tf[-1], DT)
+    g, a = log_samples(tf, np.column_stack([(1.0 + factor) * (rail - z), a]), t, Logger(anti_aliasing="fir"),
+                       1.0 / DT).T
+    g = g + noise[0] * rng.standard_normal(t.size)
+    a = a + 0.05 + noise[1] * rng.standard_normal(t.size)
+    return t, g, a, starts
+
+
+HEIGHTS = np.array([4e-4, -6e-4, 8e-4, 5e-4, -7e-4, 6e-4, 9e-4, -5e-4, 7e-4, 6e-4])
+
+
+def test_the_gaps_common_factor_from_the_joints_transients():
+    """A gap read 1 % large: the factor measured against the accelerometer (whose gain is right)
+    is 1 % within three of its errors on every seed. Told the gaps' factor uncertain and the
+    accelerometer's exact, the heights come back within three of their errors of the steps; not
+    corrected, their errors are more than three of theirs RMS."""
+    for seed in range(4):
+        t, g, a, starts = factor_record(0.01, np.random.default_rng(seed), HEIGHTS)
+        joints = [("left", s) for s in starts]
+        kw = dict(noise_gap=2e-6, noise_acceleration=0.02)
+        fixed = kinematic_heights(t, {1: g}, {1: a}, joints, V, 0.0, common_std=(0.01, 1e-5), **kw)
+        assert abs(fixed.gap_factor - 0.01) < 3 * fixed.gap_factor_std
+        # the gaps' expected factor given the difference: nearly all of it, the accelerometer exact
+        w = 1e-4 / (1e-4 + 1e-10 + fixed.gap_factor_std**2)
+        assert fixed.gap_correction == pytest.approx(w * fixed.gap_factor, rel=1e-9)
+        assert np.all(np.abs(fixed.heights - HEIGHTS) < 3 * fixed.stds)
+        plain = kinematic_heights(t, {1: g}, {1: a}, joints, V, 0.0, **kw)
+        assert math.isnan(plain.gap_factor) and plain.gap_correction == 0.0
+        assert np.sqrt(np.mean(((plain.heights - HEIGHTS) / plain.stds)**2)) > 3
+
+
+def test_the_gaps_common_factor_without_noise():
+    """Noise-free, the factor comes back within 0.25 % of the truth (the double integration's
+    error at the step, which the body's template shares), and, told the gaps' factor within 5 %, the
+    corrected heights within 0.3 %;
+    with no corner of three other joints, it is not measured."""
+    for factor in (0.0, -0.02):
+        t, g, a, starts = factor_record(factor, np.random.default_rng(0), HEIGHTS, noise=(0.0, 0.0))
+        joints = [("left", s) for s in starts]
+        out = kinematic_heights(t, {1: g}, {1: a}, joints, V, 0.0, noise_gap=2e-6, noise_acceleration=0.02,
+                                common_std=(0.05, 1e-5))
+        assert abs(out.gap_factor - factor) < 2.5e-3
+        assert np.all(np.abs(out.heights / HEIGHTS - 1.0) < 3e-3)
+    few = kinematic_heights(t, {1: g}, {1: a}, joints[:3], V, 0.0, noise_gap=2e-6, noise_acceleration=0.02,
+                            common_std=(0.05, 1e-5))
+    assert math.isnan(few.gap_factor) and few.gap_correction == 0.0 and math.isnan(few.gap_correction_std)

@@ -115,6 +115,20 @@ def linear_stretch(record: Record, c_0: float, *, excursion: float = 0.5, margin
                  f"from its median: a contact?); the estimate stops {margin:g} s before")
 
 
+def _common_std(calibration, corners) -> tuple[float, float] | None:
+    """The standard errors of the gaps' and the accelerometers' common gain factors in a
+    calibration: the RMS of each kind's stated errors, which hold the common factor's (the
+    calibration's own, :mod:`.calibrate`). None without a calibration or a kind's gains."""
+    if calibration is None:
+        return None
+    v = calibration.values
+    g = [v[f"gain_g{k}"][1] for k in corners if f"gain_g{k}" in v]
+    a = [v[f"gain_a{k}"][1] for k in corners if f"gain_a{k}" in v]
+    if not g or not a:
+        return None
+    return math.sqrt(float(np.mean(np.square(g)))), math.sqrt(float(np.mean(np.square(a))))
+
+
 def _channels(record: Record) -> tuple[str, ...]:
     chans = tuple(c for c in CHANNELS if c in record.channels)
     have = {c[0] for c in chans}
@@ -321,12 +335,17 @@ def estimate_smoother(record: Record, params: Parameters | None = None, *, calib
                                     noise_gap=float(np.mean([s for c, s in zip(chans, sig) if c[0] == "g"])),
                                     noise_acceleration=float(np.mean([s for c, s in zip(chans, sig) if c[0] == "a"])),
                                     window=height_window, rail_scale=height_rail_scale, length=length,
-                                    anti_aliasing=anti_aliasing, gain_std=gstd)
+                                    anti_aliasing=anti_aliasing, gain_std=gstd,
+                                    common_std=_common_std(calibration, corners) if gstd else None)
             ok = np.isfinite(kin.heights)
             heights, stds = np.where(ok, kin.heights, heights), np.where(ok, kin.stds, stds)
             explained = joints_in_record(found, heights, tpl, Y.shape[0])
             info["kinematic_heights"] = {"joints": int(ok.sum()), "of": len(found), "chi2": kin.chi2,
-                                         "window_m": height_window, "rail_scale": kin.rail_scale}
+                                         "window_m": height_window, "rail_scale": kin.rail_scale,
+                                         **{k: (float(x) if math.isfinite(x) else None) for k, x in (
+                                             ("gap_factor", kin.gap_factor), ("gap_factor_std", kin.gap_factor_std),
+                                             ("gap_correction", kin.gap_correction),
+                                             ("gap_correction_std", kin.gap_correction_std))}}
     free = Y - explained
     if ratio is not None:                      # the record at the controller's instants t[0] + k / rate
         free = scipy.signal.resample_poly(free, ratio.numerator, ratio.denominator, axis=0)

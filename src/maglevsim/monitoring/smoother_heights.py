@@ -142,6 +142,105 @@ def _window(n_side: int, dt: float, speed: float, sig_g: float, sig_a: float, ra
     return _Window(L, Q, Sw, norms, rail_var, offsets, D, logdet)
 
 
+def _looks(t: np.ndarray, gaps: dict, accelerations: dict, joints, lag: float, n_side: int) -> list:
+    """Every usable window of ``2 n_side + 1`` samples: (joint, corner index, centre sample, the
+    smoother's start less it [samples], ``y = gap + z``, the gap)."""
+    dt = float(t[1] - t[0])
+    looks = []
+    for j, (rail, tau) in enumerate(joints):
+        for c, (corner, when) in enumerate(zip(RAIL_CORNERS[rail], (tau, tau + lag))):
+            if corner not in gaps or corner not in accelerations:
+                continue
+            m = int(round((when - t[0]) / dt))
+            if m - n_side - _PAD < 0 or m + n_side + _PAD >= t.size:
+                continue                              # the window leaves the record
+            g = gaps[corner][m - n_side:m + n_side + 1]
+            y = g + _integrated(accelerations[corner], m - n_side, m + n_side + 1, dt)
+            if not np.all(np.isfinite(y)):
+                continue                              # a gap in the record
+            looks.append((j, c, m, (when - t[0]) / dt - m, y, g))
+    return looks
+
+
+def _fit(win: _Window, looks: list, search: float) -> tuple[list, float]:
+    """Each look's step: (joint, corner index, centre, candidate, height, residual), and the
+    restricted log-likelihood of them all."""
+    out, loglik = [], 0.0
+    for j, c, m, centre, y, _ in looks:
+        yw = scipy.linalg.solve_triangular(win.L, y, lower=True)
+        yw -= win.Q @ (win.Q.T @ yw)
+        cand = np.abs(win.offsets - centre) <= search
+        crit = (win.shapes[cand] @ yw)**2 / win.norms[cand]
+        q = np.flatnonzero(cand)[int(np.argmax(crit))]
+        resid = float(yw @ yw - crit.max())
+        out.append((j, c, m, q, float(win.shapes[q] @ yw / win.norms[q]), resid))
+        # the restricted (REML) log-likelihood of the look, the quadratic and the step fixed effects
+        loglik -= 0.5 * (win.logdet + math.log(win.norms[q]) + resid)
+    return out, loglik
+
+
+def gap_factor(win: _Window, looks: list, steps: dict, corners: list) -> tuple[float, float]:
+    """The gaps' common gain factor against the accelerometers, from the joints' transients.
+
+    With the gap read ``(1 + kappa)`` times too large, the rail under the corner reads
+    ``y = gap + z = h + kappa gap``; after a step of height ``H`` the gap is ``H (s - b)``, ``b``
+    the body's displacement at the corner per unit step, so
+    ``y = (1 + kappa) H s - kappa H b + rail + noise``. Fitted with the step and ``b`` as
+    regressors (the quadratic and the rail's covariance as in :func:`kinematic_heights`), each
+    look gives ``-kappa H`` with its GLS variance; they are pooled by inverse variance.
+
+    ``b`` is not the model's (the vehicle is not the one told: on the realistic bench the model's
+    response made ``kappa`` 30 % too large at 20 m/s) but the record's: the body's displacement
+    ``z = y - gap`` of the corner's other joints, each aligned on its step and weighted by its
+    height (``b = sum H_i z_i / sum H_i^2``). The look's own ``z`` is left out of its ``b``, so the
+    regressor carries none of the look's own noise and rail (the measured gap as the regressor
+    did: its short waves are the rail's, and ``kappa`` came out 0.6-0.9 % high).
+
+    Parameters
+    ----------
+    win : _Window
+    looks : list
+        :func:`_looks` of the window.
+    steps : dict (joint, corner index) -> (candidate, height)
+        Each look's step, from the heights' fit.
+    corners : list of int
+        Each look's corner.
+
+    Returns
+    -------
+    kappa, std : float, [1]
+        NaN where no corner has three joints besides the one fitted.
+    """
+    n = looks[0][4].size if looks else 0
+    grid = np.arange(n, dtype=float)
+    use = [(look, steps[look[:2]]) for look in looks if look[:2] in steps]
+    corners = np.array([k for look, k in zip(looks, corners) if look[:2] in steps])
+    hs = np.array([h for _, (_, h) in use])
+    zal = np.array([np.interp(grid + win.offsets[q], grid, look[4] - look[5]) for look, (q, _) in use])
+    num = den = 0.0
+    chis = []
+    for i, ((j, c, m, centre, y, g), (q, h)) in enumerate(use):
+        others = corners == corners[i]
+        others[i] = False
+        if others.sum() < 3:
+            continue
+        b = np.interp(grid - win.offsets[q], grid, hs[others] @ zal[others] / float(hs[others] @ hs[others]))
+        bw = scipy.linalg.solve_triangular(win.L, b, lower=True)
+        bw -= win.Q @ (win.Q.T @ bw)
+        yw = scipy.linalg.solve_triangular(win.L, y, lower=True)
+        yw -= win.Q @ (win.Q.T @ yw)
+        sw = win.shapes[q]
+        normal = np.array([[sw @ sw, sw @ bw], [sw @ bw, bw @ bw]])
+        inv = np.linalg.inv(normal)
+        beta = inv @ np.array([sw @ yw, bw @ yw])
+        chis.append(float(yw @ yw - beta @ (normal @ beta)) / (n - 5))
+        num -= beta[1] * h / inv[1, 1]
+        den += h * h / inv[1, 1]
+    if not den > 0:
+        return math.nan, math.nan
+    return num / den, math.sqrt(max(1.0, float(np.mean(chis))) / den)
+
+
 @dataclass(frozen=True)
 class KinematicHeights:
     """Heights from the corners' kinematics, per joint (NaN where no corner could be used).
@@ -158,6 +257,12 @@ class KinematicHeights:
         Corners used per joint (0, 1 or 2).
     rail_scale : float
         The rail spectrum's level the fit used (``"auto"``: the one of highest likelihood).
+    gap_factor, gap_factor_std : float, [1]
+        The gaps' common gain factor against the accelerometers as the joints measured it
+        (:func:`gap_factor`; NaN where not measured), and its standard error.
+    gap_correction, gap_correction_std : float, [1]
+        The factor the gaps were divided by, less 1 (0 where none), and the gaps' common factor's
+        standard error after it (NaN where none).
     """
 
     heights: np.ndarray
@@ -166,12 +271,17 @@ class KinematicHeights:
     chi2: float
     used: np.ndarray
     rail_scale: float = 1.0
+    gap_factor: float = math.nan
+    gap_factor_std: float = math.nan
+    gap_correction: float = 0.0
+    gap_correction_std: float = math.nan
 
 
 def kinematic_heights(t: np.ndarray, gaps: dict, accelerations: dict, joints, speed: float, lag: float, *,
                       noise_gap: float, noise_acceleration: float, window: float = 0.6, max_samples: int = 200,
                       rail_scale: float | str = "auto", length: float = 0.02, anti_aliasing: bool = True,
-                      oversample: int = 8, search: float = 1.5, gain_std: dict | None = None) -> KinematicHeights:
+                      oversample: int = 8, search: float = 1.5, gain_std: dict | None = None,
+                      common_std: tuple[float, float] | None = None, factor_window: float = 0.05) -> KinematicHeights:
     """Each joint's height from ``gap + double-integrated acceleration`` at its rail's corners.
 
     Parameters
@@ -205,54 +315,56 @@ def kinematic_heights(t: np.ndarray, gaps: dict, accelerations: dict, joints, sp
         Candidate starts within this many samples of the given one.
     gain_std : dict corner -> float, [1], optional
         The standard error of each gap gain (a calibration's): adds ``(height x sd)^2``.
+    common_std : (float, float), [1], optional
+        The standard errors of the gaps' and of the accelerometers' common gain factors (a
+        calibration's). Given, the gaps' common factor against the accelerometers is measured on
+        the joints' transients (:func:`gap_factor`) and the gaps corrected by its share,
+        ``kappa sg^2 / (sg^2 + sa^2 + sd_kappa^2)`` (the gaps' factor's expectation given the
+        measured difference of the two; its standard error then replaces ``gain_std``'s).
+    factor_window : float, [s]
+        Half the window of :func:`gap_factor`, in time: the body's response to a step takes its
+        time, whatever the speed.
 
     Returns
     -------
     KinematicHeights
     """
     dt = float(t[1] - t[0])
-    N = t.size
     n_side = int(min(max_samples, max(8, round(window / (speed * dt)))))
     n = 2 * n_side + 1
     # every usable window's signal, gap plus the acceleration integrated twice
-    looks = []                                        # (joint, corner index, m, centre, y)
-    for j, (rail, tau) in enumerate(joints):
-        for c, (corner, when) in enumerate(zip(RAIL_CORNERS[rail], (tau, tau + lag))):
-            if corner not in gaps or corner not in accelerations:
-                continue
-            m = int(round((when - t[0]) / dt))
-            if m - n_side - _PAD < 0 or m + n_side + _PAD >= N:
-                continue                              # the window leaves the record
-            sl = slice(m - n_side, m + n_side + 1)
-            y = gaps[corner][sl] + _integrated(accelerations[corner], m - n_side, m + n_side + 1, dt)
-            if not np.all(np.isfinite(y)):
-                continue                              # a gap in the record
-            looks.append((j, c, m, (when - t[0]) / dt - m, y))
+    looks = _looks(t, gaps, accelerations, joints, lag, n_side)
 
-    def fit(scale):
-        win = _window(n_side, dt, speed, noise_gap, noise_acceleration, scale, length, anti_aliasing, oversample,
-                      search)
-        out, loglik = [], 0.0
-        for j, c, m, centre, y in looks:
-            yw = scipy.linalg.solve_triangular(win.L, y, lower=True)
-            yw -= win.Q @ (win.Q.T @ yw)
-            cand = np.abs(win.offsets - centre) <= search
-            crit = (win.shapes[cand] @ yw)**2 / win.norms[cand]
-            q = np.flatnonzero(cand)[int(np.argmax(crit))]
-            resid = float(yw @ yw - crit.max())
-            out.append((j, c, m, q, float(win.shapes[q] @ yw / win.norms[q]), resid))
-            # the restricted (REML) log-likelihood of the look, the quadratic and the step fixed effects
-            loglik -= 0.5 * (win.logdet + math.log(win.norms[q]) + resid)
-        return win, out, loglik
+    def window_of(scale, sides):
+        return _window(sides, dt, speed, noise_gap, noise_acceleration, scale, length, anti_aliasing, oversample,
+                       search)
 
     if rail_scale == "auto":
-        fits = [fit(scale) for scale in RAIL_SCALES]
+        fits = [(window_of(scale, n_side),) for scale in RAIL_SCALES]
+        fits = [(w,) + _fit(w, looks, search) for (w,) in fits]
         best = int(np.argmax([f[2] for f in fits])) if looks else RAIL_SCALES.index(1.0)
         scale = RAIL_SCALES[best]
         win, out, _ = fits[best]
     else:
         scale = float(rail_scale)
-        win, out, _ = fit(scale)
+        win = window_of(scale, n_side)
+        out, _ = _fit(win, looks, search)
+    factor = factor_sd = math.nan
+    correction, correction_sd = 0.0, math.nan
+    if common_std is not None and out:
+        f_side = int(min(max_samples, max(8, round(factor_window / dt))))
+        f_win = win if f_side == n_side else window_of(scale, f_side)
+        f_looks = looks if f_side == n_side else _looks(t, gaps, accelerations, joints, lag, f_side)
+        steps = {(j, c): (q, h) for j, c, m, q, h, _ in out}
+        factor, factor_sd = gap_factor(f_win, f_looks, steps, [RAIL_CORNERS[joints[j][0]][c] for j, c, *_ in f_looks])
+        if math.isfinite(factor):
+            sg, sa = common_std
+            total = sg**2 + sa**2 + factor_sd**2
+            correction = factor * sg**2 / total
+            correction_sd = math.sqrt(sg**2 * (sa**2 + factor_sd**2) / total)
+            looks = [(j, c, m, centre, y - correction / (1.0 + correction) * g, g / (1.0 + correction))
+                     for j, c, m, centre, y, g in looks]
+            out, _ = _fit(win, looks, search)
     est = np.full((len(joints), 2), np.nan)
     var = np.full((len(joints), 2, 2), np.nan)       # (rail part, noise part) per corner
     start = np.full((len(joints), 2), np.nan)
@@ -276,10 +388,12 @@ def kinematic_heights(t: np.ndarray, gaps: dict, accelerations: dict, joints, sp
         # the rail part common to both windows, the sensors' noise independent
         v = np.mean(np.sqrt(var[j, ok, 0]))**2 + np.sum(var[j, ok, 1]) / ok.sum()**2
         v *= inflate
-        if gain_std:
+        if math.isfinite(correction_sd):
+            v += (heights[j] * correction_sd)**2
+        elif gain_std:
             sds = [gain_std[k] for k, o in zip(RAIL_CORNERS[rail], ok) if o and k in gain_std]
             if sds:
                 v += (heights[j] * float(np.mean(sds)))**2
         stds[j] = math.sqrt(v)
         starts[j] = start[j, 0] if ok[0] else tau
-    return KinematicHeights(heights, stds, starts, chi2, used, scale)
+    return KinematicHeights(heights, stds, starts, chi2, used, scale, factor, factor_sd, correction, correction_sd)
