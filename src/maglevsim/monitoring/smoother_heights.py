@@ -217,14 +217,17 @@ def gap_factor(win: _Window, looks: list, steps: dict, corners: list) -> tuple[f
     corners = np.array([k for look, k in zip(looks, corners) if look[:2] in steps])
     hs = np.array([h for _, (_, h) in use])
     zal = np.array([np.interp(grid + win.offsets[q], grid, look[4] - look[5]) for look, (q, _) in use])
+    # per corner, the height-weighted sum of the aligned displacements; a look's template is that
+    # less its own
+    total = {k: (hs[corners == k] @ zal[corners == k], float(hs[corners == k] @ hs[corners == k]),
+                 int(np.sum(corners == k))) for k in set(corners.tolist())}
     num = den = 0.0
     chis = []
     for i, ((j, c, m, centre, y, g), (q, h)) in enumerate(use):
-        others = corners == corners[i]
-        others[i] = False
-        if others.sum() < 3:
+        zsum, hsum, count = total[int(corners[i])]
+        if count - 1 < 3:
             continue
-        b = np.interp(grid - win.offsets[q], grid, hs[others] @ zal[others] / float(hs[others] @ hs[others]))
+        b = np.interp(grid - win.offsets[q], grid, (zsum - h * zal[i]) / (hsum - h * h))
         bw = scipy.linalg.solve_triangular(win.L, b, lower=True)
         bw -= win.Q @ (win.Q.T @ bw)
         yw = scipy.linalg.solve_triangular(win.L, y, lower=True)
