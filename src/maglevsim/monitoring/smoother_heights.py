@@ -32,8 +32,10 @@ corner of its rail, by generalized least squares over a window of ``window`` met
 The height's variance is the GLS one, scaled by the windows' reduced chi-square where above 1.
 The front and rear windows see the same rail, so their rail parts are taken as fully correlated and
 only the sensors' noise averages down. With a calibration, the gap gain's standard error adds
-``(H sd_gain)^2``: the gains' common factor, which no record determines (:mod:`.calibrate`), is
-the floor of every height.
+``(H sd_gain)^2``: the gains' common factor, which the calibration cannot determine
+(:mod:`.calibrate`), was the floor of every height. The joints' transients measure that factor for the gaps against the
+accelerometers (:func:`gap_factor`); given the calibration's stated errors of both kinds
+(``common_std``), the gaps are corrected by its expected share and the heights fitted again.
 """
 
 from __future__ import annotations
@@ -50,7 +52,7 @@ from ..inputs import cosine_step
 from .smoother_joints import _antialias
 from .smoother_model import RAIL_SPECTRUM
 
-__all__ = ["rail_covariance", "KinematicHeights", "kinematic_heights", "RAIL_SCALES"]
+__all__ = ["rail_covariance", "KinematicHeights", "kinematic_heights", "gap_factor", "RAIL_SCALES"]
 
 #: The rail levels (factors on :data:`.smoother_model.RAIL_SPECTRUM`'s) the fit chooses among.
 RAIL_SCALES = (1e-3, 3e-3, 1e-2, 3e-2, 0.1, 0.3, 1.0, 3.0, 10.0)
