@@ -197,8 +197,9 @@ def test_the_gaps_common_factor_from_the_joints_transients():
 
 
 def test_the_gaps_common_factor_without_noise():
-    """Noise-free, the factor comes back within 0.25 % of the truth (the double integration's
-    error at the step, which the body's template shares), and, told the gaps' factor within 5 %, the
+    """Noise-free, the factor comes back within 0.25 % of the truth (most likely the double
+    integration's error at the step: with the acceleration point-sampled instead of through the
+    logger's filter, jumping within a sample, it is 1.2 %), and, told the gaps' factor within 5 %, the
     corrected heights within 0.3 %;
     with no corner of three other joints, it is not measured."""
     for factor in (0.0, -0.02):
