@@ -33,9 +33,10 @@ The height's variance is the GLS one, scaled by the windows' reduced chi-square 
 The front and rear windows see the same rail, so their rail parts are taken as fully correlated and
 only the sensors' noise averages down. With a calibration, the gap gain's standard error adds
 ``(H sd_gain)^2``: the gains' common factor, which the calibration cannot determine
-(:mod:`.calibrate`), was the floor of every height. The joints' transients measure that factor for the gaps against the
-accelerometers (:func:`gap_factor`); given the calibration's stated errors of both kinds
-(``common_std``), the gaps are corrected by its expected share and the heights fitted again.
+(:mod:`.calibrate`), was the floor of every height. The joints' transients measure that factor
+for the gaps against the accelerometers (:func:`gap_factor`); given the calibration's stated
+errors of both kinds (``common_std``), the gaps are corrected by its expected share and the
+heights fitted again.
 """
 
 from __future__ import annotations
@@ -345,8 +346,7 @@ def kinematic_heights(t: np.ndarray, gaps: dict, accelerations: dict, joints, sp
                        search)
 
     if rail_scale == "auto":
-        fits = [(window_of(scale, n_side),) for scale in RAIL_SCALES]
-        fits = [(w,) + _fit(w, looks, search) for (w,) in fits]
+        fits = [(w,) + _fit(w, looks, search) for w in (window_of(scale, n_side) for scale in RAIL_SCALES)]
         best = int(np.argmax([f[2] for f in fits])) if looks else RAIL_SCALES.index(1.0)
         scale = RAIL_SCALES[best]
         win, out, _ = fits[best]
