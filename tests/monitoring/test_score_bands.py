@@ -7,6 +7,7 @@ import math
 import numpy as np
 import pandas as pd
 import pytest
+import scipy.fft
 import scipy.signal
 
 from maglevsim.monitoring.score import WAVEBANDS, Score, band_filter, band_gain, score_bands, score_dir, write_score
@@ -212,3 +213,41 @@ def test_the_score_command_states_the_truth_model_the_vehicle_told_and_the_misma
     assert main(["score", str(tmp_path / "est"), "--truth", str(tmp_path / "truth"), "--scenario",
                  str(tmp_path)]) == 2
     assert "--scenario" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("length", [47.0, 109.0, 250.0])
+def test_waves_far_longer_than_the_band_do_not_show_at_the_ends(length):
+    """An error of a straight line and of a wave 400 m long (a drift beyond D2, millimetres over a
+    short record) has no content in D1 or the short waves: a line has none, and ``G(400 m) < 1e-9``.
+
+    The line comes out as nothing, to rounding. Of the wave only what its ends do to the filter
+    shows: the reflection keeps the profile's value and slope there, not its curvature, which
+    flips, a jump of ``2 A (2 pi / 400 m)^2``; through D1's high-pass (25 m) that is at most about
+    ``2 A (25 / 400)^2 = 39 um`` at the ends, and it has died out to 1 um a band's length in. Through
+    the even extension alone (the cosine series of the profile itself), the slope's kink at the
+    ends leaked several microns into the scored interior."""
+    x = np.arange(0.0, length, DX)
+    wave = 5e-3 * np.sin(2 * np.pi * x / 400.0 + 0.9)
+    line = 2e-3 + 3e-5 * x
+    est = np.column_stack([wave, line])
+    truth = np.zeros_like(est)
+    assert float(band_gain(np.array([400.0]), BANDS["D1"], DX)[0]) < 1e-9
+    for name in ("short", "D1"):
+        hi = BANDS[name][1]
+        out = band_filter(x, est, BANDS[name])
+        assert np.max(np.abs(out[:, 1])) < 1e-15
+        assert np.max(np.abs(out[:, 0])) < 2 * 5e-3 * (hi / 400.0) ** 2
+        inner = (x > x[0] + hi) & (x < x[-1] - hi)
+        if inner.any():
+            assert np.max(np.abs(out[inner, 0])) < 1e-6
+            scores = {(b.rail, b.band): b for b in score_bands(x, est, x, truth)}
+            assert scores["right", name].rmse < 1e-15 and scores["left", name].rmse < 1e-6
+    # the same wave through the even extension alone: microns in D1's scored interior
+    n = x.size
+    g = band_gain(2 * n * DX / np.maximum(np.arange(n), 1), BANDS["D1"], DX)
+    g[0] = 0.0
+    even = scipy.fft.idct(scipy.fft.dct(wave, type=2, norm="ortho") * g, type=2, norm="ortho")
+    inner = (x > x[0] + 25.0) & (x < x[-1] - 25.0)
+    assert np.max(np.abs(even)) > 5e-5
+    if inner.any():
+        assert np.max(np.abs(even[inner])) > 5e-6

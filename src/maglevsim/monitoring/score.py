@@ -19,9 +19,16 @@ each run forward and backward (so ``|H|^2``): a sinusoid of wavelength ``lambda`
     G_lp(k; k_c) = 1 / (1 + r^(2n)),   G_hp(k; k_c) = r^(2n) / (1 + r^(2n)),
     r = tan(pi k dx) / tan(pi k_c dx)                (bilinear warping; ~ k / k_c)
 
-It is applied in the profile's DCT-II domain (the Fourier series of its even extension, terms
-``cos(pi m (j + 1/2) / n)`` of wavenumber ``m / (2 n dx)`` on the uniform grid
-``x_j = x_0 + j dx``), so the record's ends add no step. ``G_lp + G_hp = 1`` at each edge:
+It is applied to the profile less the chord through its two ends (a straight line: no band's
+content but the mean's, so it goes to the bands without a longest wavelength only), extended at
+each end by its point reflection, ``r(x_0 - u) = -r(x_0 + u)`` over the whole record (scipy's
+``filtfilt`` pads the same way by default), in the extension's DCT-II domain (the Fourier series of its even extension, terms ``cos(pi m (j + 1/2) /
+n)`` of wavenumber ``m / (2 n dx)`` on the uniform grid ``x_j = x_0 + j dx``), then cut back to the
+record. So the record's ends add neither a step nor a kink: a straight line passes unchanged, and a
+wave far longer than the band (an estimate's drift beyond D2, often millimetres over a short
+record) no longer comes out in the band at the ends. With the even extension alone it did, through
+the kink a slope makes there: on a 109 m record of the bench that ends in a contact, it doubled the
+D1 error of the scored 47 m. ``G_lp + G_hp = 1`` at each edge:
 the bands of :data:`WAVEBANDS` and the waves longer than D2 add up to the profile (to products
 as small as ``(3/25)^8``), and their powers to its power less the cross terms where neighbouring
 bands overlap (``2 G_b G_{b+1}``, around the edges only). The same filter is applied to the
@@ -412,14 +419,24 @@ def band_filter(x: np.ndarray, y: np.ndarray, band: tuple[float, float], order: 
     """
     x = np.asarray(x, dtype=float)
     y = np.asarray(y, dtype=float)
-    n = x.size
-    dx = (x[-1] - x[0]) / (n - 1)
+    size = x.size
+    dx = (x[-1] - x[0]) / (size - 1)
+    # the chord through the ends, a wave longer than any band, goes to the bands without a longest
+    # wavelength; the rest is reflected at both ends (module docstring)
+    u = ((x - x[0]) / (x[-1] - x[0])).reshape((size,) + (1,) * (y.ndim - 1))
+    chord = y[:1] + (y[-1:] - y[:1]) * u
+    y = y - chord
+    if size > 2:
+        y = np.concatenate([-y[:0:-1], y, -y[-2::-1]], axis=0)
+    n = y.shape[0]
     m = np.arange(n)
     with np.errstate(divide="ignore"):
         g = band_gain(2 * n * dx / m, band, dx, order)
     g[0] = 0.0 if math.isfinite(band[1]) else 1.0
     c = scipy.fft.dct(y, type=2, norm="ortho", axis=0)
-    return scipy.fft.idct(c * g.reshape((n,) + (1,) * (y.ndim - 1)), type=2, norm="ortho", axis=0)
+    out = scipy.fft.idct(c * g.reshape((n,) + (1,) * (y.ndim - 1)), type=2, norm="ortho", axis=0)
+    out = out[size - 1:2 * size - 1] if size > 2 else out
+    return out + chord if not math.isfinite(band[1]) else out
 
 
 def score_bands(x_est: np.ndarray, prof_est: np.ndarray, x_true: np.ndarray, prof_true: np.ndarray,
