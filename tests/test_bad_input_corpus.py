@@ -306,9 +306,15 @@ add(case("estimate-missing-record", ["estimate", "{d}/none.csv", "--out", "{out}
 for opt, value, names in [("--speed", "20", ("--speed",)), ("--speed", "1e6 m/s", ("--speed",)),
                           ("--speed", "-20 m/s", ("--speed",)), ("--speed", "20 m", ("--speed",)),
                           ("--start", "1 s", ("--start",)), ("--start", "inf m", ("--start",)),
-                          ("--method", "magic", ("--method",))]:
+                          ("--method", "magic", ("--method",)),
+                          ("--speed-tolerance", "-1e-4", ("--speed-tolerance",)),
+                          ("--speed-tolerance", "2 m", ("--speed-tolerance",)),
+                          ("--speed-tolerance", "lots", ("--speed-tolerance",))]:
     add(case(f"estimate{opt}-{value.replace(' ', '')}", ["estimate", "{d}/r.csv", "--out", "{out}", opt, value],
              {"r.csv": GOOD_CSV}, names=names))
+add(case("estimate--speed-tolerance-not-for-double-integration",
+         ["estimate", "{d}/r.csv", "--out", "{out}", "--method", "double-integration", "--speed-tolerance", "1e-4"],
+         {"r.csv": GOOD_CSV}, names=("--speed-tolerance", "double-integration")))
 MAPS = [
     ("unknown-table", MAP + "[extras]\nx = 1\n", ("m.toml", "extras")),
     ("unknown-channel", MAP + "[channels.g9]\ncolumn = \"g1\"\n", ("m.toml", "g9")),

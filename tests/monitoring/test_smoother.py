@@ -14,7 +14,7 @@ import pandas as pd
 import pytest
 import scipy.linalg
 
-from maglevsim.errors import MaglevError
+from maglevsim.errors import InputError, MaglevError
 from maglevsim.cli import main
 from maglevsim.monitoring import METHODS, estimate_smoother
 from maglevsim.monitoring.kalman import dare, predict, smooth_rows, smoothed_covariance, steady_gains
@@ -414,6 +414,13 @@ def test_controller_rate_on_the_command_line(linear_record, tmp_path, capsys):
                      *(["off"] if method == "model" else [])]) == 0
         meta = json.loads((out / "estimate.json").read_text())
         assert meta["controller_rate_hz"] == pytest.approx(1820.0)
+    # the tachometer's tolerance, with its unit, reaches the method and estimate.json
+    assert main(["estimate", str(tmp_path / "rec.csv"), "--out", str(tmp_path / "tol"), "--speed", "20 m/s",
+                 "--calibrate", "off", "--speed-tolerance", "0.02 %"]) == 0
+    meta = json.loads((tmp_path / "tol" / "estimate.json").read_text())
+    assert meta["speed_tolerance"] == pytest.approx(2e-4, rel=1e-12)
+    w = 2e-4 ** 2 / (2e-4 ** 2 + meta["speed_scale_std"] ** 2)
+    assert meta["speed_scale_used"] - 1 == pytest.approx(w * (meta["speed_scale"] - 1), rel=1e-9)
     capsys.readouterr()
     assert main(["estimate", str(tmp_path / "rec.csv"), "--out", str(tmp_path / "t"), "--speed", "20 m/s",
                  "--method", "template", "--controller-rate", "1.82 kHz"]) != 0
@@ -450,7 +457,11 @@ def test_the_front_to_rear_lag_corrects_a_tachometer_scale_error():
     """A noise-free linear record with joints every 5 m on both rails, its speed 0.3 % low (a
     tachometer's scale error): by default the lag of the rear gaps behind the front ones gives the
     true scale (its standard error from four parts of the record far below the error), and the
-    joints land where they are; told not to, they land 0.3 % short."""
+    joints land where they are; told not to, they land 0.3 % short.
+
+    Told the tachometer's own error, the scale applied is the two combined by inverse variance:
+    told the lag's standard error, half of the lag's correction; told 0, none; a negative or a
+    length is refused by name."""
     from maglevsim.inputs import cosine_step
     from maglevsim.loop import closed_loop
     from maglevsim.simulation import simulate as run
@@ -478,3 +489,14 @@ def test_the_front_to_rear_lag_corrects_a_tachometer_scale_error():
         xs = sorted(j.x for j in est.joints if 1.0 < j.x * scale < 90.0)
         assert len(xs) == len(true)
         assert np.max(np.abs(np.array(xs) * scale - np.array(true))) < 2e-3
+    assert fixed.info["speed_scale_used"] == fixed.info["speed_scale"] and fixed.info["speed_tolerance"] is None
+    sd = fixed.info["speed_scale_std"]
+    half = estimate_smoother(slow, anti_aliasing=False, speed_tolerance=f"{100 * float(sd)!r} %")
+    assert half.info["speed_scale_used"] - 1 == pytest.approx((half.info["speed_scale"] - 1) / 2, rel=1e-9)
+    assert half.info["speed_scale_used_std"] == pytest.approx(sd / math.sqrt(2), rel=1e-9)
+    kept = estimate_smoother(slow, anti_aliasing=False, speed_tolerance=0.0)
+    assert kept.info["speed_scale_used"] == 1.0 and not kept.info["speed_scale_applied"]
+    assert [j.x for j in kept.joints] == [j.x for j in raw.joints]
+    for bad in (-1e-4, "2 m"):
+        with pytest.raises(InputError, match="speed_tolerance"):
+            estimate_smoother(slow, anti_aliasing=False, speed_tolerance=bad)

@@ -83,6 +83,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="method model: 'kinematic' (default) fits each joint's height on its rail's gaps plus "
                         "the accelerations integrated twice, with no model of the loop; 'model' keeps the "
                         "smoother's fit of the loop's response")
+    p.add_argument("--speed-tolerance", dest="speed_tolerance",
+                   help="method model: the tachometer's scale error, one standard deviation ('1e-4', '0.01 %%'); "
+                        "the speed's scale is then the front-to-rear lag's and the tachometer's weighted by their "
+                        "errors ('0': keep the tachometer). Default: the lag's scale")
     p.set_defaults(func=cmd_estimate)
 
     p = sub.add_parser("score", help="score an estimate against a scenario's ground truth")

@@ -40,7 +40,8 @@ def cmd_estimate(args) -> int:
         ``measured``, ``out``, ``params``, ``speed`` and ``start`` (text with units, or None),
         ``method`` (a name or ``module:function``), ``method_command``, ``method_timeout``, ``map``,
         ``calibrate`` (``"on"``/``"off"``: method model only), ``controller_rate`` (text with unit, or None)
-        and ``joint_heights`` (``"kinematic"``/``"model"``: method model only).
+        ``joint_heights`` (``"kinematic"``/``"model"``: method model only) and ``speed_tolerance``
+        (the tachometer's scale error, a fraction: method model only).
     """
     from ..monitoring.plugins import resolve_method
     from ..records import load_record
@@ -61,10 +62,13 @@ def cmd_estimate(args) -> int:
         options = {"controller_rate": rate}
         if getattr(args, "joint_heights", None) is not None:
             options["joint_heights"] = args.joint_heights
+        if getattr(args, "speed_tolerance", None) is not None:
+            options["speed_tolerance"] = positive("--speed-tolerance", "dimensionless", args.speed_tolerance, zero=True)
         estimate = estimate_with_calibration(record, params, calibrate=calibrate, options=options)
     else:
-        if getattr(args, "joint_heights", None) is not None:
-            raise CliError(f"--joint-heights: only for --method model, not {args.method or args.method_command!r}")
+        for option, key in (("--joint-heights", "joint_heights"), ("--speed-tolerance", "speed_tolerance")):
+            if getattr(args, key, None) is not None:
+                raise CliError(f"{option}: only for --method model, not {args.method or args.method_command!r}")
         if rate is not None and args.method not in ("smoother", "calibrated"):
             raise CliError("--controller-rate: only for --method model, smoother or calibrated")
         if calibrate is not None:

@@ -44,6 +44,7 @@ from ..errors import InputError, MaglevError, RecordError
 from ..geometry import RAIL_CORNERS
 from ..inputs import cosine_steps
 from ..parameters import Parameters
+from ..units import parse_quantity
 from ..records import CHANNELS, Record
 from .estimate import Estimate, StepEstimate, onboard, robust_std
 from .kalman import predict, smooth_rows, steady_gains
@@ -147,7 +148,8 @@ def estimate_smoother(record: Record, params: Parameters | None = None, *, calib
                       passes: int = 3, joint_channels: str = "g", speed_from_lag: bool = True,
                       cross_talk: float = 0.05, cross_talk_distance: float = 3.0,
                       joint_window: float | str | None = "auto", joint_heights: str = "kinematic",
-                      height_window: float = 0.6, height_rail_scale: float | str = "auto") -> Estimate:
+                      height_window: float = 0.6, height_rail_scale: float | str = "auto",
+                      speed_tolerance=None) -> Estimate:
     """Joints and full-band rail profiles with error bars from an onboard record (module docstring).
 
     Parameters
@@ -228,12 +230,20 @@ def estimate_smoother(record: Record, params: Parameters | None = None, *, calib
         (:func:`~maglevsim.monitoring.smoother_heights.kinematic_heights`).
     speed_from_lag : bool
         Correct the record's speed by the front-to-rear lag (:func:`lag_speed_scale`; a
-        tachometer's scale error, within 5 %; default on) where the lag's scale differs from 1
-        by more than 3 of its standard errors (:func:`lag_speed_scale_std`: a tachometer off by
-        more than the lag can tell; otherwise the tachometer is kept). On a record of the example bench
-        (``examples/bench_base.toml``: a tachometer 0.19 % off) it finds the scale to 3e-5 and the
-        joints within 0.1 m go from 25 % to 100 %, their positions from 66 to 5.5 mm RMS.
-
+        tachometer's scale error, within 5 %; default on), weighted against the tachometer by
+        ``speed_tolerance``. On a record of the example bench (``examples/bench_base.toml``: a
+        tachometer 0.19 % off) it finds the scale to 3e-5 and the joints within 0.1 m go from 25 %
+        to 100 %, their positions from 66 to 5.5 mm RMS.
+    speed_tolerance : float, str or Quantity, [1], optional
+        The tachometer's scale error, one standard deviation (``1e-4``, ``"0.01 %"``). Given, the
+        scale applied is the lag's and the tachometer's combined by their variances,
+        ``1 + (s - 1) t^2 / (t^2 + sd^2)`` (``s``, ``sd``: the lag's scale and its standard error,
+        :func:`lag_speed_scale_std`); 0 keeps the tachometer. None (the default): the lag's scale
+        itself, the tachometer taken as knowing nothing the lag does not. On the realistic bench
+        (the tachometer 1.1e-4 RMS off) that is within 0.42e-4 / 0.35e-4 / 0.63e-4 RMS at 12 / 20 /
+        30 m/s, where replacing the tachometer only when the lag differs from it by more than 3 of
+        its standard errors was within 0.72e-4 / 0.61e-4 / 0.93e-4; told the bench's 1e-4, within
+        0.44e-4 / 0.34e-4 / 0.58e-4 (BENCHMARKS.md).
     Returns
     -------
     Estimate
@@ -257,14 +267,24 @@ def estimate_smoother(record: Record, params: Parameters | None = None, *, calib
         raise RecordError(f"min_separation: expected more than l_v = {p.l_v:g} m, got {min_separation:g} m")
     chans = _channels(record)
     record, cut_note = linear_stretch(record, p.c_0)
+    tol = None if speed_tolerance is None else parse_quantity("speed_tolerance", speed_tolerance, "dimensionless",
+                                                             error=InputError)
+    if tol is not None and not tol >= 0:
+        raise InputError(f"speed_tolerance: expected the tachometer's scale error >= 0 (for example 1e-4), "
+                         f"got {speed_tolerance!r}")
     if speed_from_lag:
-        # the lag's scale where it disagrees with the tachometer by more than 3 of its standard
-        # errors (a tachometer off by more than the lag can tell), within 5 %
+        # the lag's scale (within 5 %), weighted against the tachometer's by their variances
         scale, scale_std = lag_speed_scale_std(record, p.l_v)
-        applied = bool(abs(scale - 1.0) < 0.05 and abs(scale - 1.0) > 3.0 * scale_std)
+        weight = 1.0 if tol is None else (tol ** 2 / (tol ** 2 + scale_std ** 2) if tol > 0 else 0.0)
+        applied = bool(abs(scale - 1.0) < 0.05 and weight > 0 and math.isfinite(scale))
+        used = 1.0 + weight * (scale - 1.0) if applied else 1.0
+        used_std = (scale_std if tol is None else math.sqrt(weight) * scale_std) if applied else \
+            (tol if tol is not None else math.nan)
         if applied:
-            record = Record(record.t, dict(record.channels), record.speed * scale, record.start, record.source)
-        info.update(speed_scale=scale, speed_scale_std=scale_std, speed_scale_applied=applied)
+            record = Record(record.t, dict(record.channels), record.speed * used, record.start, record.source)
+        info.update(speed_scale=scale, speed_scale_std=scale_std, speed_scale_applied=applied,
+                    speed_scale_used=used, speed_scale_used_std=used_std if math.isfinite(used_std) else None,
+                    speed_tolerance=tol)
     t, dt = record.t, record.dt
     need = 0.4
     if t[-1] - t[0] < need:
