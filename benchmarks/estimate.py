@@ -29,7 +29,9 @@ Each method is scored three ways, with the scoring of ``maglevsim score-campaign
 - ``honest``: the realistic records above, the estimator told only the nominal vehicle (Table 1)
   and its digital controller's rate (1.82 kHz, a design value: the model-based methods then
   model the sampled-data loop; :func:`maglevsim.campaign.scoring` tells it for every sampled
-  truth);
+  truth), and the tachometer's stated tolerance (0.01 %, the standard deviation its error is
+  drawn with, not the drawn error: the model-based methods weigh the front-to-rear lag's
+  scale against it);
 - ``told true vehicle``: the same records, the estimator told each scenario's drawn vehicle as its
   truth model ran with it (``params="scenario"``: the moved operating point included); for
   ``smoother`` that is its bound on this bench (what a perfect calibration of the vehicle would
@@ -237,8 +239,8 @@ def main(argv=None) -> int:
     print(f"load average before: {load()}; {n} scenarios of {length:g} m per speed, {args.workers} workers; "
           f"methods: {', '.join(labels)}")
     print("honest: sampled-nonlinear truth, vehicle drawn around nominal (m, f_amp within 10 %, tau_s 0.03-0.2 ms, "
-          "magnets of 150 kg), anti-aliased logger with calibration errors and a tachometer, estimator told Table 1 "
-          "and the controller's rate")
+          "magnets of 150 kg), anti-aliased logger with calibration errors and a tachometer, estimator told Table 1, "
+          "the controller's rate and the tachometer's stated tolerance")
     print("told true vehicle: the same records, the estimator told each scenario's vehicle (moved operating point)")
     print("inverse crime: linear Table 1 truth, nominal vehicle, same guideway, noise and logger, told Table 1")
     print("profile: error RMS [um] (percentage of the rail's own content in the band); L, R: left, right rail")

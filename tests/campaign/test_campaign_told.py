@@ -136,3 +136,15 @@ def test_told_the_base_the_mismatch_is_against_the_moved_operating_point(dataset
         assert keys["m"] == pytest.approx(100 * (1 / r - 1), rel=2e-3)
         assert per.loc[i, "mismatch"] == pytest.approx(abs(1 / r - 1), rel=1e-9)
         assert per.loc[i, "case"] == "realistic"
+
+
+def test_the_tachometers_stated_tolerance_is_told_not_its_drawn_error():
+    """A scenario's ``[noise.logger]`` ``speed_gain_error`` (the standard deviation its tachometer's
+    error is drawn with) is what the estimators are told, in SI, whatever its unit; without a
+    tachometer, nothing."""
+    from maglevsim.campaign.scoring import _speed_tolerance
+
+    assert _speed_tolerance({"noise": {"logger": {"speed_gain_error": "0.01 %"}}}) == pytest.approx(1e-4, rel=1e-12)
+    assert _speed_tolerance({"noise": {"logger": {"speed_gain_error": 2e-3}}}) == 2e-3
+    assert _speed_tolerance({"noise": {"logger": {"anti_aliasing": "fir"}}}) is None
+    assert _speed_tolerance({"noise": {"gap": "2 um"}}) is None and _speed_tolerance({}) is None

@@ -134,7 +134,7 @@ def test_a_program_gets_the_record_the_vehicle_and_the_run_exactly(run, tmp_path
     assert ms.Parameters.from_toml(seen / "params.toml") == params           # every value back exactly
     meta = json.loads((seen / "run.json").read_text())
     assert meta["speed_mps"] == 20.0 and meta["start_m"] == 0.0 and meta["samples"] == record.t.size
-    assert meta["sample_rate_hz"] == pytest.approx(2000.0) and meta["noise"] is None
+    assert meta["sample_rate_hz"] == pytest.approx(2000.0) and meta["noise"] is None and meta["speed_tolerance"] is None
     assert meta["channels"]["g1"] == "m" and meta["channels"]["a1"] == "m/s^2" and meta["channels"]["i1"] == "A"
     # a joint on both rails is one on each; the time is when the front magnets reached it (3.5 m / 20 m/s)
     assert [(j.rail, j.x, j.height) for j in est.joints] == [("left", 3.5, 2e-4), ("right", 3.5, 2e-4)]

@@ -500,3 +500,11 @@ def test_the_front_to_rear_lag_corrects_a_tachometer_scale_error():
     for bad in (-1e-4, "2 m"):
         with pytest.raises(InputError, match="speed_tolerance"):
             estimate_smoother(slow, anti_aliasing=False, speed_tolerance=bad)
+    # a bench's run metadata tells the built-in methods the same (run.json's speed_tolerance)
+    from maglevsim.monitoring import resolve_method
+    from maglevsim.monitoring.plugins import run_metadata
+
+    run = run_metadata(slow, speed_tolerance=0.0)
+    assert run["speed_tolerance"] == 0.0 and run_metadata(slow)["speed_tolerance"] is None
+    told = resolve_method("smoother")(slow, Parameters.paper(), run)
+    assert told.info["speed_tolerance"] == 0.0 and told.info["speed_scale_used"] == 1.0

@@ -5,9 +5,9 @@ For every scenario that ran, each estimator (a built-in one, a Python function o
 stored noisy channels (``g1_meas..a4_meas`` as ``g1..a4``), the speed of the scenario's motion at
 the logged times and the front magnets' start position, and the vehicle it is told (the base
 scenario's, each scenario's own as its truth model ran with it (:func:`scenario_vehicle`: off its
-magnets' design point, the moved operating point), or a given one); a plug-in is also told the scenario's white
-noise (``run.json``'s ``noise``). Its steps are scored against the stored joints and its profile
-against the stored rail inputs (:mod:`maglevsim.monitoring.score`: matched within a tolerance on
+magnets' design point, the moved operating point), or a given one); a plug-in is also told the
+scenario's white noise (``run.json``'s ``noise``) and its tachometer's stated scale error
+(``speed_tolerance``). Its steps are scored against the stored joints and its profile against the stored rail inputs (:mod:`maglevsim.monitoring.score`: matched within a tolerance on
 the same rail, heights and positions compared, over the stretch both magnets of a rail saw (a
 joint the front magnets meet in the record's last ``l_v`` is neither a miss nor a detection);
 the profile over the band the method claims, and
@@ -205,6 +205,18 @@ def _controller_rate(scenario: dict) -> float | None:
     return ModelOptions().sample_rate
 
 
+def _speed_tolerance(scenario: dict) -> float | None:
+    """The tachometer's stated scale error of a stored scenario (its ``[noise.logger]``
+    ``speed_gain_error``, the standard deviation the logger's error is drawn with), else None: a
+    datasheet value, told like the noise."""
+    from ..units import to_si
+
+    logger = (scenario.get("noise") or {}).get("logger")
+    if not isinstance(logger, dict) or "speed_gain_error" not in logger:
+        return None
+    return to_si(logger["speed_gain_error"], "dimensionless", name="noise.logger.speed_gain_error")
+
+
 def _sensor_offset(scenario: dict) -> float:
     from ..units import to_si
 
@@ -247,7 +259,8 @@ def _score_one(task: dict) -> list[dict]:
             continue
         try:
             start = time.perf_counter()
-            est = method(record, task["params"], run_metadata(record, task["noise"], task.get("controller_rate")))
+            est = method(record, task["params"], run_metadata(record, task["noise"], task.get("controller_rate"),
+                                                               task.get("speed_tolerance")))
             elapsed = time.perf_counter() - start
         except MaglevError as exc:
             rows.append(_failed_row(row, len(true), exc))
@@ -405,7 +418,8 @@ def score_campaign_methods(path: str | os.PathLike, methods, *, params: str | Pa
             conditions = {"truth_model": model, "told": told_label, "mismatch": worst, "mismatch_keys": keys,
                           "case": INVERSE_CRIME if model == "linear" and not keys else REALISTIC}
             return {"index": i, "methods": resolved, "tolerance": tolerance, "params": own,
-                    "noise": _noise(scenario), "controller_rate": _controller_rate(scenario), "conditions": conditions,
+                    "noise": _noise(scenario), "controller_rate": _controller_rate(scenario),
+                    "speed_tolerance": _speed_tolerance(scenario), "conditions": conditions,
                     "measured": read_table(g["measured"]), "truth": read_table(g["truth"]),
                     "joints": read_table(g["joints"])}
 

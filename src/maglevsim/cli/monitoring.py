@@ -41,7 +41,7 @@ def cmd_estimate(args) -> int:
         ``method`` (a name or ``module:function``), ``method_command``, ``method_timeout``, ``map``,
         ``calibrate`` (``"on"``/``"off"``: method model only), ``controller_rate`` (text with unit, or None)
         ``joint_heights`` (``"kinematic"``/``"model"``: method model only) and ``speed_tolerance``
-        (the tachometer's scale error, a fraction: method model only).
+        (the tachometer's scale error, a fraction: methods model, smoother, calibrated).
     """
     from ..monitoring.plugins import resolve_method
     from ..records import load_record
@@ -66,17 +66,21 @@ def cmd_estimate(args) -> int:
             options["speed_tolerance"] = positive("--speed-tolerance", "dimensionless", args.speed_tolerance, zero=True)
         estimate = estimate_with_calibration(record, params, calibrate=calibrate, options=options)
     else:
-        for option, key in (("--joint-heights", "joint_heights"), ("--speed-tolerance", "speed_tolerance")):
-            if getattr(args, key, None) is not None:
-                raise CliError(f"{option}: only for --method model, not {args.method or args.method_command!r}")
-        if rate is not None and args.method not in ("smoother", "calibrated"):
-            raise CliError("--controller-rate: only for --method model, smoother or calibrated")
+        if getattr(args, "joint_heights", None) is not None:
+            raise CliError(f"--joint-heights: only for --method model, not {args.method or args.method_command!r}")
+        tol = getattr(args, "speed_tolerance", None)
+        for option, value in (("--controller-rate", rate), ("--speed-tolerance", tol)):
+            if value is not None and args.method not in ("smoother", "calibrated"):
+                raise CliError(f"{option}: only for --method model, smoother or calibrated, not "
+                               f"{args.method or args.method_command!r}")
         if calibrate is not None:
             raise CliError(f"--calibrate: only for --method model (the smoother on the calibrated vehicle), not "
                            f"{args.method or args.method_command!r}")
-        if rate is not None:
-            rate = positive("--controller-rate", "frequency", rate)
-            estimate = method(record, params, {"controller_rate_hz": rate})
+        if rate is not None or tol is not None:
+            told = {"controller_rate_hz": positive("--controller-rate", "frequency", rate) if rate is not None else None,
+                    "speed_tolerance": positive("--speed-tolerance", "dimensionless", tol, zero=True)
+                    if tol is not None else None}
+            estimate = method(record, params, told)
         else:
             estimate = method(record, params)
     from ..io import output_folder

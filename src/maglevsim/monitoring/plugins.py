@@ -43,8 +43,9 @@ the environment variable ``MAGLEVSIM_BENCH_DIR``. In the folder it finds
 - ``run.json``: ``speed_mps`` (median), ``start_m``, ``samples``, ``sample_rate_hz``,
   ``channels`` (name -> unit), ``source`` (the record's name) and ``noise`` (what it was told of
   the record's white noise, SI: ``gap`` [m], ``current`` [A], ``acceleration`` [m/s^2],
-  ``acceleration_drift`` [m/s^2/sqrt(s)]; ``null`` when not told) and ``controller_rate_hz``
-  (the vehicle's digital controller's rate; ``null`` when not told);
+  ``acceleration_drift`` [m/s^2/sqrt(s)]; ``null`` when not told), ``controller_rate_hz``
+  (the vehicle's digital controller's rate; ``null`` when not told) and ``speed_tolerance``
+  (the tachometer's scale error, one standard deviation, a fraction; ``null`` when not told);
 
 and it writes there ``joints.csv`` and ``profile.csv`` with the columns of the dict above (a
 header line, then comma-separated rows) and, optionally, ``estimate.json`` with ``band_m``
@@ -136,15 +137,16 @@ class BuiltinMethod:
             The nominal vehicle.
         run : dict, optional
             The run's metadata: the model-based methods (``model``, ``smoother``, ``calibrated``)
-            read its ``controller_rate_hz``; the others use none of it.
+            read its ``controller_rate_hz`` and ``speed_tolerance``; the others use none of it.
 
         Returns
         -------
         Estimate
         """
-        rate = (run or {}).get("controller_rate_hz")
-        if rate and self.name in ("model", "smoother", "calibrated"):
-            return METHODS[self.name](record, params, controller_rate=rate)
+        if self.name in ("model", "smoother", "calibrated"):
+            told = {"controller_rate": (run or {}).get("controller_rate_hz") or None,
+                    "speed_tolerance": (run or {}).get("speed_tolerance")}
+            return METHODS[self.name](record, params, **{k: v for k, v in told.items() if v is not None})
         return METHODS[self.name](record, params)
 
 
@@ -392,7 +394,8 @@ def _accepts_run(fn) -> bool:
 
 
 # -- what a method is given ---------------------------------------------------------------------------------
-def run_metadata(record: Record, noise: Mapping[str, float] | None = None, controller_rate: float | None = None) -> dict:
+def run_metadata(record: Record, noise: Mapping[str, float] | None = None, controller_rate: float | None = None,
+                 speed_tolerance: float | None = None) -> dict:
     """The run's metadata a plug-in is told (``run.json``, module docstring).
 
     Parameters
@@ -405,6 +408,8 @@ def run_metadata(record: Record, noise: Mapping[str, float] | None = None, contr
     controller_rate : float, [Hz], optional
         The vehicle's digital controller's rate (``controller_rate_hz``); None: not told (a
         continuous controller, or unknown).
+    speed_tolerance : float, [1], optional
+        The tachometer's scale error, one standard deviation (``speed_tolerance``); None: not told.
 
     Returns
     -------
@@ -415,7 +420,8 @@ def run_metadata(record: Record, noise: Mapping[str, float] | None = None, contr
             "samples": int(record.t.size), "sample_rate_hz": 1.0 / record.dt,
             "channels": {n: u for n, u in record.units.items() if n not in ("t",)}, "source": record.source,
             "noise": None if noise is None else {k: float(v) for k, v in noise.items()},
-            "controller_rate_hz": None if controller_rate is None else float(controller_rate)}
+            "controller_rate_hz": None if controller_rate is None else float(controller_rate),
+            "speed_tolerance": None if speed_tolerance is None else float(speed_tolerance)}
 
 
 def write_inputs(folder: str | os.PathLike, record: Record, params: Parameters, run: Mapping | None = None) -> None:

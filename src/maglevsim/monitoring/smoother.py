@@ -545,7 +545,7 @@ def _calibration(run_calibration, record: Record, params: Parameters, rate: floa
 
 
 def estimate_calibrated(record: Record, params: Parameters | None = None, *,
-                        controller_rate: float | None = None) -> Estimate:
+                        controller_rate: float | None = None, speed_tolerance=None) -> Estimate:
     """The method ``model``: :func:`estimate_with_calibration` with its default, as ``maglevsim estimate``.
 
     The vehicle and the sensors' gains are calibrated from the record where the record allows
@@ -562,16 +562,19 @@ def estimate_calibrated(record: Record, params: Parameters | None = None, *,
         The vehicle told, the calibration's starting point (default Table 1).
     controller_rate : float, [Hz], optional
         The vehicle's digital controller's rate (the profile's model is then the sampled-data loop).
+    speed_tolerance : float, str or Quantity, [1], optional
+        The tachometer's scale error (:func:`estimate_smoother`).
 
     Returns
     -------
     Estimate
     """
-    return estimate_with_calibration(record, params, calibrate="auto", options={"controller_rate": controller_rate})
+    return estimate_with_calibration(record, params, calibrate="auto",
+                                     options={"controller_rate": controller_rate, "speed_tolerance": speed_tolerance})
 
 
 def estimate_calibration_applied(record: Record, params: Parameters | None = None, *,
-                                 controller_rate: float | None = None) -> Estimate:
+                                 controller_rate: float | None = None, speed_tolerance=None) -> Estimate:
     """The method ``calibrated``: :func:`estimate_with_calibration` with ``calibrate="on"`` (the
     smoother on the vehicle and sensor gains calibrated from the record).
 
@@ -582,10 +585,13 @@ def estimate_calibration_applied(record: Record, params: Parameters | None = Non
         The calibration's starting point (default Table 1).
     controller_rate : float, [Hz], optional
         The vehicle's digital controller's rate.
+    speed_tolerance : float, str or Quantity, [1], optional
+        The tachometer's scale error (:func:`estimate_smoother`).
 
     Returns
     -------
     Estimate
     """
-    return estimate_with_calibration(record, params, calibrate="on", options={"controller_rate": controller_rate})
+    return estimate_with_calibration(record, params, calibrate="on",
+                                     options={"controller_rate": controller_rate, "speed_tolerance": speed_tolerance})
 
