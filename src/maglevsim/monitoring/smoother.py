@@ -244,6 +244,7 @@ def estimate_smoother(record: Record, params: Parameters | None = None, *, calib
         30 m/s, where replacing the tachometer only when the lag differs from it by more than 3 of
         its standard errors was within 0.72e-4 / 0.61e-4 / 0.93e-4; told the bench's 1e-4, within
         0.44e-4 / 0.34e-4 / 0.58e-4 (BENCHMARKS.md).
+
     Returns
     -------
     Estimate
