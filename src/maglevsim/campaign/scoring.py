@@ -7,7 +7,8 @@ the logged times and the front magnets' start position, and the vehicle it is to
 scenario's, each scenario's own as its truth model ran with it (:func:`scenario_vehicle`: off its
 magnets' design point, the moved operating point), or a given one); a plug-in is also told the
 scenario's white noise (``run.json``'s ``noise``) and its tachometer's stated scale error
-(``speed_tolerance``). Its steps are scored against the stored joints and its profile against the stored rail inputs (:mod:`maglevsim.monitoring.score`: matched within a tolerance on
+(``speed_tolerance``). Its steps are scored against the stored joints and its profile against
+the stored rail inputs (:mod:`maglevsim.monitoring.score`: matched within a tolerance on
 the same rail, heights and positions compared, over the stretch both magnets of a rail saw (a
 joint the front magnets meet in the record's last ``l_v`` is neither a miss nor a detection);
 the profile over the band the method claims, and

@@ -84,8 +84,8 @@ def build_parser() -> argparse.ArgumentParser:
                         "the accelerations integrated twice, with no model of the loop; 'model' keeps the "
                         "smoother's fit of the loop's response")
     p.add_argument("--speed-tolerance", dest="speed_tolerance",
-                   help="methods model, smoother, calibrated: the tachometer's scale error, one standard deviation ('1e-4', '0.01 %%'); "
-                        "the speed's scale is then the front-to-rear lag's and the tachometer's weighted by their "
+                   help="methods model, smoother, calibrated: the tachometer's scale error, one standard "
+                        "deviation ('1e-4', '0.01 %%'); the speed's scale is then the front-to-rear lag's and the tachometer's weighted by their "
                         "errors ('0': keep the tachometer). Default: the lag's scale")
     p.set_defaults(func=cmd_estimate)
 

@@ -144,8 +144,9 @@ class BuiltinMethod:
         Estimate
         """
         if self.name in ("model", "smoother", "calibrated"):
-            told = {"controller_rate": (run or {}).get("controller_rate_hz") or None,
-                    "speed_tolerance": (run or {}).get("speed_tolerance")}
+            run = run or {}
+            told = {"controller_rate": run.get("controller_rate_hz") or None,
+                    "speed_tolerance": run.get("speed_tolerance")}
             return METHODS[self.name](record, params, **{k: v for k, v in told.items() if v is not None})
         return METHODS[self.name](record, params)
 

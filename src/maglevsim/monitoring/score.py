@@ -22,9 +22,9 @@ each run forward and backward (so ``|H|^2``): a sinusoid of wavelength ``lambda`
 It is applied to the profile less the chord through its two ends (a straight line: no band's
 content but the mean's, so it goes to the bands without a longest wavelength only), extended at
 each end by its point reflection, ``r(x_0 - u) = -r(x_0 + u)`` over the whole record (scipy's
-``filtfilt`` pads the same way by default), in the extension's DCT-II domain (the Fourier series of its even extension, terms ``cos(pi m (j + 1/2) /
-n)`` of wavenumber ``m / (2 n dx)`` on the uniform grid ``x_j = x_0 + j dx``), then cut back to the
-record. So the record's ends add neither a step nor a kink: a straight line passes unchanged, and a
+``filtfilt`` pads the same way by default), in the extension's DCT-II domain (the Fourier series
+of its even extension, terms ``cos(pi m (j + 1/2) / n)`` of wavenumber ``m / (2 n dx)`` on the
+uniform grid ``x_j = x_0 + j dx``), then cut back to the record. So the record's ends add neither a step nor a kink: a straight line passes unchanged, and a
 wave far longer than the band (an estimate's drift beyond D2, often millimetres over a short
 record) no longer comes out in the band at the ends. With the even extension alone it did, through
 the kink a slope makes there: on a 109 m record of the bench that ends in a contact, it doubled the

@@ -279,8 +279,7 @@ def estimate_smoother(record: Record, params: Parameters | None = None, *, calib
         weight = 1.0 if tol is None else (tol ** 2 / (tol ** 2 + scale_std ** 2) if tol > 0 else 0.0)
         applied = bool(abs(scale - 1.0) < 0.05 and weight > 0 and math.isfinite(scale))
         used = 1.0 + weight * (scale - 1.0) if applied else 1.0
-        used_std = (scale_std if tol is None else math.sqrt(weight) * scale_std) if applied else \
-            (tol if tol is not None else math.nan)
+        used_std = math.sqrt(weight) * scale_std if applied else (tol if tol is not None else math.nan)
         if applied:
             record = Record(record.t, dict(record.channels), record.speed * used, record.start, record.source)
         info.update(speed_scale=scale, speed_scale_std=scale_std, speed_scale_applied=applied,
