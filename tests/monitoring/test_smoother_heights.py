@@ -13,9 +13,11 @@ import scipy.integrate
 
 from maglevsim.inputs import cosine_step
 from maglevsim.logger import Logger, log_samples
+from maglevsim.errors import InputError
+from maglevsim.guideway.roughness import RandomIrregularity
 from maglevsim.monitoring.smoother_heights import kinematic_heights, rail_covariance
 from maglevsim.monitoring.smoother_model import RAIL_SPECTRUM
-from maglevsim.spectra import GermanSpectrum
+from maglevsim.spectra import SPECTRUM_PRESETS, GermanSpectrum
 
 
 @pytest.mark.parametrize("lag", [0.0, 0.1, 0.7, 3.0, 20.0])
@@ -30,6 +32,20 @@ def test_rail_covariance_is_the_cosine_transform_of_the_spectrum(lag):
                        for lo, hi in ((0.0, 0.1), (0.1, 2.0), (2.0, 50.0)))
                    + scipy.integrate.quad(f, 50.0, np.inf, weight="cos", wvar=lag, limlst=100)[0])
     assert rail_covariance(np.array(lag), 2.0) == pytest.approx(2.0 * numeric, rel=1e-6)
+
+
+@pytest.mark.parametrize("shortest", [0.25, 1.0])
+@pytest.mark.parametrize("lag", [0.0, 0.05, 0.3, 1.7])
+def test_a_rail_without_short_waves_is_the_cosine_transform_of_its_low_passed_spectrum(lag, shortest):
+    """With a shortest wavelength, the covariance is the cosine transform (QUADPACK's, the cosine
+    as a weight) of the spectrum times ``1 / (1 + (k / k_c)^8)``."""
+    A, Oc, Or = RAIL_SPECTRUM
+    kc = 2 * math.pi / shortest
+    f = lambda om: A * Oc**2 / ((om**2 + Or**2) * (om**2 + Oc**2)) / (1.0 + (om / kc) ** 8)
+    edges = (0.0, 0.1, 2.0, kc, 4 * kc, 60 * kc)
+    quad = (dict(limit=400) if lag == 0.0 else dict(weight="cos", wvar=lag, limit=400))
+    numeric = sum(scipy.integrate.quad(f, lo, hi, **quad)[0] for lo, hi in zip(edges[:-1], edges[1:]))
+    assert rail_covariance(np.array(lag), 0.5, shortest) == pytest.approx(0.5 * numeric, rel=1e-5)
 
 
 V, DT, T0, LENGTH = 20.0, 5e-4, 1.0, 0.02
@@ -72,9 +88,12 @@ def record(height, kind, rng, noise=(2e-6, 0.02), delay=0.0):
 
 @pytest.mark.parametrize("kind", ["slow", "fast"])
 def test_a_noise_free_height_whatever_the_body_does(kind):
+    """The body's motion comes out whatever it is. The rail's model is fixed (the spectrum as it is,
+    at its level): with nothing to tell the models apart, a noise-free record's likelihood prefers
+    the weakest rail, whose leak of the long waves is the subject of no test here."""
     t, g, a = record(6e-4, kind, np.random.default_rng(0), noise=(0.0, 0.0))
     out = kinematic_heights(t, {1: g}, {1: a}, [("left", T0)], V, 0.0, noise_gap=2e-6, noise_acceleration=0.02,
-                            anti_aliasing=True)
+                            anti_aliasing=True, rail_scale="auto", rail_shortest=None)
     assert out.used[0] == 1
     assert out.heights[0] == pytest.approx(6e-4, rel=3e-4)
     assert out.starts[0] == pytest.approx(T0, abs=DT / 8)
@@ -116,11 +135,18 @@ def test_a_gain_error_widens_the_stated_error_and_a_window_off_the_record_or_wit
     assert lost.used[0] == 0 and np.isnan(lost.heights[0]) and math.isfinite(lost.chi2)
 
 
+def _short_waves(scale, shortest, h=0.05):
+    """The rail model's short-wave content: the variance of its second difference at ``h`` [m^2]."""
+    c = rail_covariance(np.array([0.0, h, 2 * h]), scale, shortest)
+    return 6 * c[0] - 8 * c[1] + 2 * c[2]
+
+
 def test_the_rail_level_is_read_off_the_record():
-    """The fit's rail level, chosen by restricted likelihood, grows with the rail's short-wave
-    content: a rail of long waves only gets a low level, the same rail with waves of 0.5-0.8 m of
-    about the German spectrum's amplitude there (20 um) a level at least 10 times higher; the
-    heights stay within 4 of their stated errors either way."""
+    """The fit's rail model, chosen by restricted likelihood, follows the rail's short-wave
+    content: a rail of long waves only gets one with a shortest wavelength, the same rail with
+    waves of 0.5-0.8 m of about the German spectrum's amplitude there (20 um) one with at least 10
+    times the short-wave content (a second difference's variance); the heights stay within 4 of
+    their stated errors either way."""
     rng = np.random.default_rng(11)
     t = np.arange(0.0, 4.0, DT)
     x = V * t
@@ -135,8 +161,49 @@ def test_the_rail_level_is_read_off_the_record():
         out = kinematic_heights(t, {1: g}, {1: a}, [("left", s) for s in starts], V, 0.0, noise_gap=2e-6,
                                 noise_acceleration=0.02, anti_aliasing=False)
         assert np.all(np.abs(out.heights - 4e-4) < 4 * out.stds)
-        chosen[name] = out.rail_scale
-    assert chosen["rough"] >= 10 * chosen["smooth"]
+        chosen[name] = out
+    assert chosen["smooth"].rail_shortest is not None
+    assert (_short_waves(chosen["rough"].rail_scale, chosen["rough"].rail_shortest)
+            >= 10 * _short_waves(chosen["smooth"].rail_scale, chosen["smooth"].rail_shortest))
+
+
+def test_a_rail_without_short_waves_gives_more_precise_heights():
+    """A rail of the German spectrum's waves from 1 to 80 m only (as the bench's), 12 joints,
+    two corners, the noise of a good installation: the fit that reads the rail's shortest wavelength
+    off the record finds it within a factor of 2 of 1 m, and its heights' RMS error is at most
+    0.8 of the fit's that takes the spectrum down to the sensors' resolution. Both stay within
+    their stated errors (RMS z below 1.4)."""
+    rail = RandomIrregularity(SPECTRUM_PRESETS["german-low"], (1.0, 80.0), seed=5, rail="left")
+    rng = np.random.default_rng(21)
+    lag = 0.5 / V
+    tf = np.arange(0.0, 8.0 + 1e-9, DT / 8)
+    starts = 0.4 + 0.6 * np.arange(12)
+    heights = 1e-4 + 8e-4 * rng.random(12)
+    t = np.arange(0.0, 8.0, DT)
+    gaps, accs = {}, {}
+    for corner, delay in ((1, 0.0), (2, lag)):
+        x = V * (tf - delay)
+        r = rail.profile(x)[:, 0] + sum(cosine_step(x - V * s, h, LENGTH) for s, h in zip(starts, heights))
+        z = 1e-4 * np.sin(2 * math.pi * 1.1 * tf + corner)
+        a = -1e-4 * (2 * math.pi * 1.1) ** 2 * np.sin(2 * math.pi * 1.1 * tf + corner)
+        g, a = log_samples(tf, np.column_stack([r - z, a]), t, Logger(anti_aliasing="fir"), 1.0 / DT).T
+        gaps[corner] = g + 2e-6 * rng.standard_normal(t.size)
+        accs[corner] = a + 0.05 + 0.02 * rng.standard_normal(t.size)
+    fits = {sh: kinematic_heights(t, gaps, accs, [("left", s) for s in starts], V, lag, noise_gap=2e-6,
+                                  noise_acceleration=0.02, rail_shortest=sh) for sh in ("auto", None)}
+    assert 0.5 <= fits["auto"].rail_shortest <= 2.0
+    rms = {sh: math.sqrt(np.mean((f.heights - heights) ** 2)) for sh, f in fits.items()}
+    assert rms["auto"] <= 0.8 * rms[None]
+    for f in fits.values():
+        assert math.sqrt(np.mean(((f.heights - heights) / f.stds) ** 2)) < 1.4
+
+
+@pytest.mark.parametrize("bad", [0.0, -1.0, math.inf, "short"])
+def test_a_shortest_wavelength_must_be_a_length(bad):
+    t, g, a = record(3e-4, "slow", np.random.default_rng(0))
+    with pytest.raises(InputError, match="rail_shortest"):
+        kinematic_heights(t, {1: g}, {1: a}, [("left", T0)], V, 0.0, noise_gap=2e-6, noise_acceleration=0.02,
+                          rail_shortest=bad)
 
 
 def settling(t, start):

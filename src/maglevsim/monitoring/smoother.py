@@ -149,6 +149,7 @@ def estimate_smoother(record: Record, params: Parameters | None = None, *, calib
                       cross_talk: float = 0.05, cross_talk_distance: float = 3.0,
                       joint_window: float | str | None = "auto", joint_heights: str = "kinematic",
                       height_window: float = 0.6, height_rail_scale: float | str = "auto",
+                      height_rail_shortest: float | str | None = "auto",
                       speed_tolerance=None) -> Estimate:
     """Joints and full-band rail profiles with error bars from an onboard record (module docstring).
 
@@ -228,6 +229,9 @@ def estimate_smoother(record: Record, params: Parameters | None = None, *, calib
         The kinematic fit's rail level (factor on the rail spectrum's); ``"auto"`` (default): the
         level of highest likelihood over the record's windows
         (:func:`~maglevsim.monitoring.smoother_heights.kinematic_heights`).
+    height_rail_shortest : float, None or "auto", [m]
+        The kinematic fit's rail's shortest wavelength (None: none); ``"auto"`` (default): chosen
+        with the level, by the same likelihood.
     speed_from_lag : bool
         Correct the record's speed by the front-to-rear lag (:func:`lag_speed_scale`; a
         tachometer's scale error, within 5 %; default on), weighted against the tachometer by
@@ -354,7 +358,8 @@ def estimate_smoother(record: Record, params: Parameters | None = None, *, calib
                                     [(rail, tau) for (rail, _, _), tau in zip(found, starts)], v, p.l_v / v,
                                     noise_gap=float(np.mean([s for c, s in zip(chans, sig) if c[0] == "g"])),
                                     noise_acceleration=float(np.mean([s for c, s in zip(chans, sig) if c[0] == "a"])),
-                                    window=height_window, rail_scale=height_rail_scale, length=length,
+                                    window=height_window, rail_scale=height_rail_scale,
+                                    rail_shortest=height_rail_shortest, length=length,
                                     anti_aliasing=anti_aliasing, gain_std=gstd,
                                     common_std=_common_std(calibration, corners) if gstd else None)
             ok = np.isfinite(kin.heights)
@@ -362,6 +367,7 @@ def estimate_smoother(record: Record, params: Parameters | None = None, *, calib
             explained = joints_in_record(found, heights, tpl, Y.shape[0])
             info["kinematic_heights"] = {"joints": int(ok.sum()), "of": len(found), "chi2": kin.chi2,
                                          "window_m": height_window, "rail_scale": kin.rail_scale,
+                                         "rail_shortest_m": kin.rail_shortest,
                                          **{k: (float(x) if math.isfinite(x) else None) for k, x in (
                                              ("gap_factor", kin.gap_factor), ("gap_factor_std", kin.gap_factor_std),
                                              ("gap_correction", kin.gap_correction),

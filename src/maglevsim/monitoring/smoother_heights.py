@@ -23,7 +23,12 @@ corner of its rail, by generalized least squares over a window of ``window`` met
   windows, since the rail's short waves are the rail's own and the prior's level is no measurement
   of them): in space
   ``C(xi) = A_v Omega_c^2 pi / (2 (Omega_c^2 - Omega_r^2)) (exp(-Omega_r xi) / Omega_r - exp(-Omega_c xi) / Omega_c)``,
-  the cosine transform of the one-sided spectrum.
+  the cosine transform of the one-sided spectrum. The spectrum's ``k^-4`` tail would have the rail
+  carry waves down to the sensors' resolution; a rail may have none below a metre (the bench's
+  rails stop at 1 m), and a prior that has them shares each step's height with waves that are not
+  there. So the level is chosen together with the rail's shortest wavelength, of
+  :data:`RAIL_SHORTEST` (a low-pass on the spectrum, :func:`rail_covariance`), by the same
+  likelihood: on the realistic bench at 20 m/s this took the heights' noise from 1.2 to 0.7 um.
 - ``D``: the double integration (cumulative trapezoids), so ``sigma_a^2 D D^T`` is the
   accelerometer's white noise in ``y``; ``sigma_g`` the gap's. ``z_k`` itself is integrated at 8 times
   the record's rate after band-limited interpolation: at the record's rate the trapezoid rule loses
@@ -41,6 +46,7 @@ heights fitted again.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -48,25 +54,39 @@ import numpy as np
 import scipy.linalg
 import scipy.signal
 
+from ..errors import InputError
 from ..geometry import RAIL_CORNERS
 from ..inputs import cosine_step
 from .smoother_joints import _antialias
 from .smoother_model import RAIL_SPECTRUM
 
-__all__ = ["rail_covariance", "KinematicHeights", "kinematic_heights", "gap_factor", "RAIL_SCALES"]
+__all__ = ["rail_covariance", "KinematicHeights", "kinematic_heights", "gap_factor", "RAIL_SCALES", "RAIL_SHORTEST"]
 
 #: The rail levels (factors on :data:`.smoother_model.RAIL_SPECTRUM`'s) the fit chooses among.
 RAIL_SCALES = (1e-3, 3e-3, 1e-2, 3e-2, 0.1, 0.3, 1.0, 3.0, 10.0)
 
+#: The rail's shortest wavelengths [m] the fit chooses among (None: the spectrum as it is, down to
+#: the sensors' resolution).
+RAIL_SHORTEST = (None, 0.25, 0.5, 1.0, 2.0)
 
-def rail_covariance(lag: np.ndarray, scale: float = 1.0) -> np.ndarray:
+
+def rail_covariance(lag: np.ndarray, scale: float = 1.0, shortest: float | None = None) -> np.ndarray:
     """Covariance of the rail's profile at space lags ``lag`` (module docstring).
+
+    With ``shortest``, the spectrum is the rail spectrum times the low-pass
+    ``1 / (1 + (k / k_c)^8)``, ``k_c = 2 pi / shortest``: a rail with no waves much shorter than
+    ``shortest``. Its covariance is the closed form less the cosine transform of the spectrum's
+    part above the cut, ``S(k) (k / k_c)^8 / (1 + (k / k_c)^8)``, integrated numerically (trapezoids
+    up to ``40 k_c``; that part is negligible at the lowest wavenumbers, where the closed form
+    holds the spectrum's peak).
 
     Parameters
     ----------
     lag : ndarray, any shape, [m]
     scale : float
         Factor on the spectrum's level ``A_v``.
+    shortest : float or None, [m], > 0
+        The rail's shortest wavelength; None: the spectrum as it is.
 
     Returns
     -------
@@ -75,7 +95,17 @@ def rail_covariance(lag: np.ndarray, scale: float = 1.0) -> np.ndarray:
     A, Oc, Or = RAIL_SPECTRUM
     xi = np.abs(np.asarray(lag, dtype=float))
     k = scale * A * Oc**2 * math.pi / (2.0 * (Oc**2 - Or**2))
-    return k * (np.exp(-Or * xi) / Or - np.exp(-Oc * xi) / Oc)
+    full = k * (np.exp(-Or * xi) / Or - np.exp(-Oc * xi) / Oc)
+    if shortest is None:
+        return full
+    kc = 2.0 * math.pi / float(shortest)
+    w = np.linspace(0.0, 40.0 * kc, 20001)
+    r = (w / kc) ** 8
+    above = scale * A * Oc**2 / ((w**2 + Or**2) * (w**2 + Oc**2)) * r / (1.0 + r)
+    weights = np.full(w.size, w[1] - w[0])
+    weights[[0, -1]] *= 0.5
+    lags, where = np.unique(xi, return_inverse=True)
+    return full - (np.cos(np.outer(lags, w)) @ (above * weights))[where].reshape(xi.shape)
 
 
 #: Samples beyond each end of a window that the band-limited upsampling of the accelerations reads,
@@ -116,16 +146,24 @@ class _Window:
     logdet: float            # log det C + log det of the whitened quadratic's normal matrix
 
 
-def _window(n_side: int, dt: float, speed: float, sig_g: float, sig_a: float, rail_scale: float, length: float,
-            anti_aliasing: bool, oversample: int, search: float) -> _Window:
+@dataclass(frozen=True, eq=False)
+class _Shapes:
+    """What a window of ``2 n_side + 1`` samples needs besides the covariance."""
+
+    D: np.ndarray            # double integration
+    DDt: np.ndarray          # D D^T
+    P: np.ndarray            # the quadratic in time, (n, 3)
+    S: np.ndarray            # (n_cand, n) the step's shapes, through the logger's FIR
+    offsets: np.ndarray      # (n_cand,) step start minus the window's centre sample [samples]
+
+
+@functools.lru_cache(maxsize=16)
+def _shapes(n_side: int, dt: float, speed: float, length: float, anti_aliasing: bool, oversample: int,
+            search: float) -> _Shapes:
     n = 2 * n_side + 1
     k = np.arange(n) - n_side
-    C_rail = rail_covariance(speed * dt * (k[:, None] - k[None, :]), rail_scale)
     D = _double_integral(n, dt)
-    C = C_rail + sig_g**2 * np.eye(n) + sig_a**2 * (D @ D.T)
-    L = scipy.linalg.cholesky(C, lower=True)
-    tt = k * dt / (n_side * dt)
-    Q, Rp = np.linalg.qr(scipy.linalg.solve_triangular(L, np.column_stack([np.ones(n), tt, tt**2]), lower=True))
+    tt = k / n_side
     # the step's shape on a fine grid, through the logger's FIR
     dtf = dt / oversample
     u = np.arange(-(n_side + 8) * oversample, (n_side + 8) * oversample + 1) * dtf
@@ -135,14 +173,34 @@ def _window(n_side: int, dt: float, speed: float, sig_g: float, sig_a: float, ra
     reach = int(math.ceil(search + 1.0))
     offsets = np.arange(-reach * oversample, reach * oversample + 1) / oversample
     S = np.stack([np.interp(k - off, u / dt, fine) for off in offsets])
-    Sw = scipy.linalg.solve_triangular(L, S.T, lower=True).T
+    out = _Shapes(D, D @ D.T, np.column_stack([np.ones(n), tt, tt**2]), S, offsets)
+    for a in (out.D, out.DDt, out.P, out.S, out.offsets):
+        a.setflags(write=False)             # shared by every call of the same window (the cache)
+    return out
+
+
+@functools.lru_cache(maxsize=16)
+def _unit_covariance(n_side: int, step: float, shortest: float | None) -> np.ndarray:
+    """:func:`rail_covariance` at level 1 between the samples of a window, ``step`` [m] apart."""
+    k = np.arange(2 * n_side + 1)
+    out = rail_covariance(step * (k[:, None] - k[None, :]), 1.0, shortest)
+    out.setflags(write=False)
+    return out
+
+
+def _window(shapes: _Shapes, sig_g: float, sig_a: float, C_rail: np.ndarray) -> _Window:
+    """The window of :func:`_shapes`, the rail's covariance ``C_rail`` over it."""
+    C = C_rail + sig_g**2 * np.eye(C_rail.shape[0]) + sig_a**2 * shapes.DDt
+    L = scipy.linalg.cholesky(C, lower=True)
+    Q, Rp = np.linalg.qr(scipy.linalg.solve_triangular(L, shapes.P, lower=True))
+    Sw = scipy.linalg.solve_triangular(L, shapes.S.T, lower=True).T
     Sw -= (Sw @ Q) @ Q.T
     norms = np.sum(Sw * Sw, axis=1)
     # the GLS weights w (h = w y) and the rail part of their variance, w C_rail w^T
     W = scipy.linalg.solve_triangular(L.T, (Sw / norms[:, None]).T, lower=False).T
     rail_var = np.einsum("ci,ij,cj->c", W, C_rail, W)
     logdet = 2.0 * float(np.sum(np.log(np.diag(L))) + np.sum(np.log(np.abs(np.diag(Rp)))))
-    return _Window(L, Q, Sw, norms, rail_var, offsets, D, logdet)
+    return _Window(L, Q, Sw, norms, rail_var, shapes.offsets, shapes.D, logdet)
 
 
 def _looks(t: np.ndarray, gaps: dict, accelerations: dict, joints, lag: float, n_side: int) -> list:
@@ -168,17 +226,21 @@ def _looks(t: np.ndarray, gaps: dict, accelerations: dict, joints, lag: float, n
 def _fit(win: _Window, looks: list, search: float) -> tuple[list, float]:
     """Each look's step: (joint, corner index, centre, candidate, height, residual), and the
     restricted log-likelihood of them all."""
-    out, loglik = [], 0.0
-    for j, c, m, centre, y, _ in looks:
-        yw = scipy.linalg.solve_triangular(win.L, y, lower=True)
-        yw -= win.Q @ (win.Q.T @ yw)
-        cand = np.abs(win.offsets - centre) <= search
-        crit = (win.shapes[cand] @ yw)**2 / win.norms[cand]
-        q = np.flatnonzero(cand)[int(np.argmax(crit))]
-        resid = float(yw @ yw - crit.max())
-        out.append((j, c, m, q, float(win.shapes[q] @ yw / win.norms[q]), resid))
-        # the restricted (REML) log-likelihood of the look, the quadratic and the step fixed effects
-        loglik -= 0.5 * (win.logdet + math.log(win.norms[q]) + resid)
+    if not looks:
+        return [], 0.0
+    Yw = scipy.linalg.solve_triangular(win.L, np.column_stack([look[4] for look in looks]), lower=True)
+    Yw -= win.Q @ (win.Q.T @ Yw)
+    proj = win.shapes @ Yw                                  # (candidates, looks)
+    crit = proj**2 / win.norms[:, None]
+    centres = np.array([look[3] for look in looks])
+    crit[np.abs(win.offsets[:, None] - centres[None, :]) > search] = -np.inf
+    best = np.argmax(crit, axis=0)
+    cols = np.arange(len(looks))
+    resid = np.sum(Yw * Yw, axis=0) - crit[best, cols]
+    out = [(j, c, m, int(q), float(proj[q, i] / win.norms[q]), float(r))
+           for i, ((j, c, m, *_), q, r) in enumerate(zip(looks, best, resid))]
+    # the restricted (REML) log-likelihood of the looks, the quadratic and the step fixed effects
+    loglik = -0.5 * float(np.sum(win.logdet + np.log(win.norms[best]) + resid))
     return out, loglik
 
 
@@ -263,6 +325,8 @@ class KinematicHeights:
         Corners used per joint (0, 1 or 2).
     rail_scale : float
         The rail spectrum's level the fit used (``"auto"``: the one of highest likelihood).
+    rail_shortest : float or None, [m]
+        The rail's shortest wavelength the fit used (None: none).
     gap_factor, gap_factor_std : float, [1]
         The gaps' common gain factor against the accelerometers as the joints measured it
         (:func:`gap_factor`; NaN where not measured), and its standard error.
@@ -281,11 +345,13 @@ class KinematicHeights:
     gap_factor_std: float = math.nan
     gap_correction: float = 0.0
     gap_correction_std: float = math.nan
+    rail_shortest: float | None = None
 
 
 def kinematic_heights(t: np.ndarray, gaps: dict, accelerations: dict, joints, speed: float, lag: float, *,
                       noise_gap: float, noise_acceleration: float, window: float = 0.6, max_samples: int = 200,
-                      rail_scale: float | str = "auto", length: float = 0.02, anti_aliasing: bool = True,
+                      rail_scale: float | str = "auto", rail_shortest: float | str | None = "auto",
+                      length: float = 0.02, anti_aliasing: bool = True,
                       oversample: int = 8, search: float = 1.5, gain_std: dict | None = None,
                       common_std: tuple[float, float] | None = None, factor_window: float = 0.05) -> KinematicHeights:
     """Each joint's height from ``gap + double-integrated acceleration`` at its rail's corners.
@@ -311,6 +377,11 @@ def kinematic_heights(t: np.ndarray, gaps: dict, accelerations: dict, joints, sp
         Factor on the rail spectrum's level; ``"auto"``: the one of :data:`RAIL_SCALES` whose fit
         has the highest restricted likelihood over all the windows (the rail's own short-wave
         level, read off the record).
+    rail_shortest : float, None or "auto", [m]
+        The rail's shortest wavelength (:func:`rail_covariance`); None: none, the spectrum as it
+        is; ``"auto"``: the one of :data:`RAIL_SHORTEST` chosen with the level, by the same
+        likelihood. A rail without short waves is then not taken to have them: the step's height is
+        not shared with short waves that are not there.
     length : float, [m]
         The joints' transition length (eq. 19).
     anti_aliasing : bool
@@ -335,30 +406,37 @@ def kinematic_heights(t: np.ndarray, gaps: dict, accelerations: dict, joints, sp
     -------
     KinematicHeights
     """
+    if not (rail_shortest is None or rail_shortest == "auto"
+            or (isinstance(rail_shortest, (int, float)) and math.isfinite(rail_shortest) and rail_shortest > 0)):
+        raise InputError(f"rail_shortest: expected a wavelength > 0 m, None or 'auto', got {rail_shortest!r}")
     dt = float(t[1] - t[0])
     n_side = int(min(max_samples, max(8, round(window / (speed * dt)))))
     n = 2 * n_side + 1
     # every usable window's signal, gap plus the acceleration integrated twice
     looks = _looks(t, gaps, accelerations, joints, lag, n_side)
 
-    def window_of(scale, sides):
-        return _window(sides, dt, speed, noise_gap, noise_acceleration, scale, length, anti_aliasing, oversample,
-                       search)
+    def window_of(scale, shortest, sides):
+        return _window(_shapes(sides, dt, float(speed), float(length), bool(anti_aliasing), int(oversample),
+                               float(search)),
+                       noise_gap, noise_acceleration, scale * _unit_covariance(sides, float(speed * dt), shortest))
 
-    if rail_scale == "auto":
-        fits = [(w,) + _fit(w, looks, search) for w in (window_of(scale, n_side) for scale in RAIL_SCALES)]
-        best = int(np.argmax([f[2] for f in fits])) if looks else RAIL_SCALES.index(1.0)
-        scale = RAIL_SCALES[best]
+    scales = RAIL_SCALES if rail_scale == "auto" else (float(rail_scale),)
+    shortests = RAIL_SHORTEST if rail_shortest == "auto" else (rail_shortest,)
+    models = [(sc, sh) for sh in shortests for sc in scales]
+    if len(models) > 1 and looks:
+        fits = [(w,) + _fit(w, looks, search) for w in (window_of(sc, sh, n_side) for sc, sh in models)]
+        best = int(np.argmax([f[2] for f in fits]))
         win, out, _ = fits[best]
     else:
-        scale = float(rail_scale)
-        win = window_of(scale, n_side)
+        best = models.index((1.0, None)) if (1.0, None) in models else 0
+        win = window_of(*models[best], n_side)
         out, _ = _fit(win, looks, search)
+    scale, shortest = models[best]
     factor = factor_sd = math.nan
     correction, correction_sd = 0.0, math.nan
     if common_std is not None and out:
         f_side = int(min(max_samples, max(8, round(factor_window / dt))))
-        f_win = win if f_side == n_side else window_of(scale, f_side)
+        f_win = win if f_side == n_side else window_of(scale, shortest, f_side)
         f_looks = looks if f_side == n_side else _looks(t, gaps, accelerations, joints, lag, f_side)
         steps = {(j, c): (q, h) for j, c, m, q, h, _ in out}
         factor, factor_sd = gap_factor(f_win, f_looks, steps, [RAIL_CORNERS[joints[j][0]][c] for j, c, *_ in f_looks])
@@ -401,4 +479,5 @@ def kinematic_heights(t: np.ndarray, gaps: dict, accelerations: dict, joints, sp
                 v += (heights[j] * float(np.mean(sds)))**2
         stds[j] = math.sqrt(v)
         starts[j] = start[j, 0] if ok[0] else tau
-    return KinematicHeights(heights, stds, starts, chi2, used, scale, factor, factor_sd, correction, correction_sd)
+    return KinematicHeights(heights, stds, starts, chi2, used, scale, factor, factor_sd, correction, correction_sd,
+                            shortest)
