@@ -157,6 +157,38 @@ def test_lag_recovers_a_tachometer_scale_error():
     assert scale == pytest.approx(1.01, rel=1e-5)
 
 
+def test_lag_averages_a_noisy_tachometer_over_the_joints_spacing():
+    """Sparse bumps every 0.8 s and a tachometer 1 % low with 0.05 m/s of white noise: the distance
+    between the two looks carries the noise's integral over the lag. Averaged over 0.2 s, shorter
+    than the bumps' spacing, each of the ``J`` bumps sees its own average of the noise, and the
+    scale's RMS error over 12 seeds is the analytic
+    ``sqrt(sigma^2 dt / W / J - sigma^2 dt / T) / v`` (the record's own mean taken out, as the
+    true scale, ``v T / int v_record``, holds it) within 30 %. Averaged over 1 s (the default),
+    longer than the spacing, the bumps share their noise with the record's mean, and the error is
+    at most half of that."""
+    dt, v_true, l_v, T, sigma = 5e-4, 20.0, 0.5, 8.0, 0.05
+    t = np.arange(int(T / dt)) * dt
+    centres = v_true * (0.4 + 0.8 * np.arange(10))
+
+    def rail(x):
+        return sum(1e-4 * np.exp(-0.5 * ((x - c) / 0.03) ** 2) for c in centres)
+
+    errs = {1.0: [], 0.2: []}
+    for seed in range(12):
+        rng = np.random.default_rng([5, seed])
+        front = rail(v_true * t + l_v) + 1e-8 * rng.standard_normal(t.size)
+        rear = rail(v_true * t) + 1e-8 * rng.standard_normal(t.size)
+        speed = v_true / 1.01 + sigma * rng.standard_normal(t.size)
+        rec = Record(t, {"g1": front, "g2": rear}, speed, 0.0, "synthetic")
+        true = v_true * (t[-1] - t[0]) / float(np.trapezoid(speed, t))
+        errs[1.0].append(lag_speed_scale(rec, l_v)[0] - true)
+        errs[0.2].append(lag_speed_scale(rec, l_v, smooth=0.2)[0] - true)
+    rms = {k: math.sqrt(np.mean(np.square(v))) for k, v in errs.items()}
+    expected = math.sqrt(sigma**2 * dt / 0.2 / centres.size - sigma**2 * dt / T) / v_true
+    assert rms[0.2] == pytest.approx(expected, rel=0.3)
+    assert rms[1.0] < 0.5 * rms[0.2]
+
+
 def test_lag_takes_the_body_out_with_the_accelerations():
     """Gaps that read the rail minus a body motion common to both corners (a heave at 100-200 Hz,
     no lag front to rear): from the gaps alone the lag is pulled off; with the accelerations

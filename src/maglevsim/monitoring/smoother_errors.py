@@ -89,7 +89,7 @@ def band_std(freqs: np.ndarray, density: np.ndarray, speed: float, band: tuple[f
 
 
 def lag_speed_scale(record: Record, l_v: float, *, shortest: float = 0.02,
-                    longest: float | None = None, smooth: float = 0.2, taper: float = 0.1) -> tuple[float, float]:
+                    longest: float | None = None, smooth: float = 1.0, taper: float = 0.1) -> tuple[float, float]:
     """The tachometer's scale from the distance the rear gap sensors lag the front ones.
 
     The rear corner of a rail reads what the front one read ``l_v`` earlier in the track: in the
@@ -106,9 +106,16 @@ def lag_speed_scale(record: Record, l_v: float, *, shortest: float = 0.02,
     form; the interpolation is exact for the band). This works with a varying speed.
 
     Measured on 67 records per speed of the realistic bench (``benchmarks/estimate.py``'s honest
-    datasets; the tachometer 1.1e-4 RMS off): the scale's RMS error is 0.42e-4 at 12 m/s and 0.63e-4
-    at 30 m/s (0.61e-4 and 0.94e-4 from the gaps alone with a Hann taper, biased +0.12e-4 at
-    12 m/s by the body's response).
+    datasets; the tachometer 1.1e-4 RMS off): the scale's RMS error was 0.42e-4 at 12 m/s and
+    0.63e-4 at 30 m/s with the speed averaged over 0.2 s (0.61e-4 and 0.94e-4 from the gaps alone
+    with a Hann taper, biased +0.12e-4 at 12 m/s by the body's response). The tachometer's white
+    noise enters through the distance between the two looks, its integral over the lag ``l_v / v``;
+    averaged over less than the joints' spacing, each joint sees its own. Over 1 s (a local line,
+    Savitzky-Golay, exact for a steady acceleration and at the ends), on the first 30 records per
+    speed: 0.20e-4 at 12 m/s (0.40e-4 over 0.2 s), 0.28e-4 at 20 m/s (0.31e-4), 0.66e-4 at 30 m/s
+    (unchanged). At 30 m/s what is left is the gaps' noise: on a noise-free record of the same
+    bench the error is 0.05e-4, and the Cramer-Rao bound of the 2 um gap noise on the band's
+    slopes is 0.49e-4.
 
     Parameters
     ----------
@@ -120,8 +127,9 @@ def lag_speed_scale(record: Record, l_v: float, *, shortest: float = 0.02,
         The wavelengths used (at least 2.5 grid steps); ``longest`` by default 0.2 m with the
         accelerations, 0.1 m without (where the gap alone reads the rail).
     smooth : float, [s]
-        The record's speed is averaged over this before it is integrated: its white noise would
-        otherwise jitter the distance between the two looks.
+        The record's speed is averaged over this (a local straight line, Savitzky-Golay) before it
+        is integrated: its white noise would otherwise jitter the distance between the two looks.
+        Longer than the joints' spacing, the joints share their noise's average.
     taper : float, [1]
         The Tukey window's tapered fraction.
 
@@ -133,11 +141,9 @@ def lag_speed_scale(record: Record, l_v: float, *, shortest: float = 0.02,
         The shift ``D`` found in the record's distance (NaN without one).
     """
     speed = np.asarray(record.speed, dtype=float) * np.ones(record.t.size)
-    width = max(1, int(round(smooth / record.dt)))
-    if width > 1 and speed.size > 2 * width:        # the tachometer's white noise, not its scale
-        kernel = np.ones(width) / width
-        pad = np.pad(speed, width, mode="edge")
-        speed = np.convolve(pad, kernel, mode="same")[width:-width]
+    width = min(int(round(smooth / record.dt)) // 2 * 2 + 1, (speed.size - 1) // 2 * 2 + 1)
+    if width > 2:                                   # the tachometer's white noise, not its scale
+        speed = scipy.signal.savgol_filter(speed, width, 1, mode="interp")
     X = np.concatenate([[0.0], np.cumsum(0.5 * (speed[1:] + speed[:-1]) * np.diff(record.t))])
     if X[-1] <= 4 * l_v:
         return 1.0, math.nan
