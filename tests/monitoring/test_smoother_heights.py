@@ -198,7 +198,7 @@ def test_a_rail_without_short_waves_gives_more_precise_heights():
         assert math.sqrt(np.mean(((f.heights - heights) / f.stds) ** 2)) < 1.4
 
 
-@pytest.mark.parametrize("bad", [0.0, -1.0, math.inf, "short"])
+@pytest.mark.parametrize("bad", [0.0, -1.0, math.inf, "short", True])
 def test_a_shortest_wavelength_must_be_a_length(bad):
     t, g, a = record(3e-4, "slow", np.random.default_rng(0))
     with pytest.raises(InputError, match="rail_shortest"):

@@ -157,7 +157,7 @@ class _Shapes:
     offsets: np.ndarray      # (n_cand,) step start minus the window's centre sample [samples]
 
 
-@functools.lru_cache(maxsize=16)
+@functools.lru_cache(maxsize=4)               # a call uses two window lengths at most
 def _shapes(n_side: int, dt: float, speed: float, length: float, anti_aliasing: bool, oversample: int,
             search: float) -> _Shapes:
     n = 2 * n_side + 1
@@ -179,7 +179,7 @@ def _shapes(n_side: int, dt: float, speed: float, length: float, anti_aliasing: 
     return out
 
 
-@functools.lru_cache(maxsize=16)
+@functools.lru_cache(maxsize=8)               # a call uses each shortest wavelength in turn
 def _unit_covariance(n_side: int, step: float, shortest: float | None) -> np.ndarray:
     """:func:`rail_covariance` at level 1 between the samples of a window, ``step`` [m] apart."""
     k = np.arange(2 * n_side + 1)
@@ -407,7 +407,8 @@ def kinematic_heights(t: np.ndarray, gaps: dict, accelerations: dict, joints, sp
     KinematicHeights
     """
     if not (rail_shortest is None or rail_shortest == "auto"
-            or (isinstance(rail_shortest, (int, float)) and math.isfinite(rail_shortest) and rail_shortest > 0)):
+            or (isinstance(rail_shortest, (int, float)) and not isinstance(rail_shortest, bool)
+                and math.isfinite(rail_shortest) and rail_shortest > 0)):
         raise InputError(f"rail_shortest: expected a wavelength > 0 m, None or 'auto', got {rail_shortest!r}")
     dt = float(t[1] - t[0])
     n_side = int(min(max_samples, max(8, round(window / (speed * dt)))))
