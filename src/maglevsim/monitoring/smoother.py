@@ -236,8 +236,8 @@ def estimate_smoother(record: Record, params: Parameters | None = None, *, calib
         Correct the record's speed by the front-to-rear lag (:func:`lag_speed_scale`; a
         tachometer's scale error, within 5 %; default on), weighted against the tachometer by
         ``speed_tolerance``. On a record of the example bench (``examples/bench_base.toml``: a
-        tachometer 0.19 % off) it finds the scale to 3e-5 and the joints within 0.1 m go from 25 %
-        to 100 %, their positions from 66 to 5.5 mm RMS.
+        tachometer 0.19 % off) it finds the scale to 1e-5 and the joints within 0.1 m go from 25 %
+        to 100 %, their positions from 66 to 3.1 mm RMS.
     speed_tolerance : float, str or Quantity, [1], optional
         The tachometer's scale error, one standard deviation (``1e-4``, ``"0.01 %"``). Given, the
         scale applied is the lag's and the tachometer's combined by their variances,
@@ -247,7 +247,8 @@ def estimate_smoother(record: Record, params: Parameters | None = None, *, calib
         (the tachometer 1.1e-4 RMS off) that is within 0.42e-4 / 0.35e-4 / 0.63e-4 RMS at 12 / 20 /
         30 m/s, where replacing the tachometer only when the lag differs from it by more than 3 of
         its standard errors was within 0.72e-4 / 0.61e-4 / 0.93e-4; told the bench's 1e-4, within
-        0.44e-4 / 0.34e-4 / 0.58e-4 (BENCHMARKS.md).
+        0.44e-4 / 0.34e-4 / 0.58e-4 (BENCHMARKS.md, seventh stop, the speed averaged over 0.2 s;
+        averaged over 1 s, the lag's own error is halved at 12 m/s: :func:`lag_speed_scale`).
 
     Returns
     -------
