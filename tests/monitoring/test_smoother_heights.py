@@ -279,3 +279,52 @@ def test_the_gaps_common_factor_without_noise():
     few = kinematic_heights(t, {1: g}, {1: a}, joints[:3], V, 0.0, noise_gap=2e-6, noise_acceleration=0.02,
                             common_std=(0.05, 1e-5))
     assert math.isnan(few.gap_factor) and few.gap_correction == 0.0 and math.isnan(few.gap_correction_std)
+
+
+def test_each_corners_gap_factor_against_its_own_accelerometer():
+    """The front corners of the two rails, their gaps read 1.5 % and 0.5 % large (accelerometers
+    right): each corner's own factor comes back within three of its errors of the truth on every
+    seed, and each gap is corrected by its own (the common share of the pooled factor plus the
+    corner's deviation, shrunk by its noise). One correction for both would leave the rails'
+    heights 1 % apart (6 um on a 0.6 mm step); corrected per corner they agree within 0.4 %, and
+    come back within three of their errors."""
+    truth = {1: 0.015, 3: 0.005}
+    for seed in range(3):
+        recs = {k: factor_record(f, np.random.default_rng([seed, k]), HEIGHTS) for k, f in truth.items()}
+        starts = recs[1][3]
+        t = recs[1][0]
+        joints = [("left", s) for s in starts] + [("right", s) for s in starts]
+        gaps, accs = {k: r[1] for k, r in recs.items()}, {k: r[2] for k, r in recs.items()}
+        out = kinematic_heights(t, gaps, accs, joints, V, 0.0, noise_gap=2e-6, noise_acceleration=0.02,
+                                common_std=(0.01, 1e-5))
+        assert set(out.corner_factors) == {1, 3}
+        for k, (kk, sd) in out.corner_factors.items():
+            assert abs(kk - truth[k]) < 3 * sd
+        assert abs(out.acceleration_correction) < 1e-3
+        truth_h = np.concatenate([HEIGHTS, HEIGHTS])
+        assert np.all(np.abs(out.heights - truth_h) < 3 * out.stds)
+        rel = out.heights / truth_h - 1.0
+        assert abs(np.mean(rel[:HEIGHTS.size]) - np.mean(rel[HEIGHTS.size:])) < 4e-3
+    # a corner alone has no other to compare with: its gap takes the pooled correction
+    one = kinematic_heights(t, {1: gaps[1]}, {1: accs[1]}, joints[:HEIGHTS.size], V, 0.0, noise_gap=2e-6,
+                            noise_acceleration=0.02, common_std=(0.01, 1e-5))
+    assert one.corner_corrections[1] == pytest.approx(one.gap_correction)
+
+
+def test_the_accelerometers_share_of_the_factor_is_taken_out_of_the_accelerations():
+    """Noise-free, the gap right and the accelerometer reading 3 % large, told the gaps exact and
+    the accelerometer uncertain: the factor (-3 %) is the accelerometer's, so the accelerations are
+    divided by 1.03 and every height comes back within 0.1 %. Not corrected, the body's
+    displacement in the window carries part of the accelerometer's 3 % into every height: more
+    than 0.15 % (0.23 % on this record's settling)."""
+    t, g, a, starts = factor_record(0.0, np.random.default_rng(0), HEIGHTS, noise=(0.0, 0.0))
+    a = (a - 0.05) * 1.03 + 0.05
+    joints = [("left", s) for s in starts]
+    kw = dict(noise_gap=2e-6, noise_acceleration=0.02)
+    out = kinematic_heights(t, {1: g}, {1: a}, joints, V, 0.0, common_std=(1e-5, 0.05), **kw)
+    assert abs(out.gap_factor - (1 / 1.03 - 1)) < 2.5e-3
+    assert abs(out.gap_correction) < 1e-5
+    assert out.acceleration_correction == pytest.approx(out.gap_correction - out.gap_factor)
+    assert np.all(np.abs(out.heights / HEIGHTS - 1.0) < 1e-3)
+    plain = kinematic_heights(t, {1: g}, {1: a}, joints, V, 0.0, **kw)
+    assert np.all(np.abs(plain.heights / HEIGHTS - 1.0) > 1.5e-3)

@@ -372,7 +372,12 @@ def estimate_smoother(record: Record, params: Parameters | None = None, *, calib
                                          **{k: (float(x) if math.isfinite(x) else None) for k, x in (
                                              ("gap_factor", kin.gap_factor), ("gap_factor_std", kin.gap_factor_std),
                                              ("gap_correction", kin.gap_correction),
-                                             ("gap_correction_std", kin.gap_correction_std))}}
+                                             ("gap_correction_std", kin.gap_correction_std))},
+                                         "gap_factor_by_corner": {str(k): [float(x) for x in v]
+                                                                  for k, v in kin.corner_factors.items()},
+                                         "gap_correction_by_corner": {str(k): float(x)
+                                                                      for k, x in kin.corner_corrections.items()},
+                                         "acceleration_correction": float(kin.acceleration_correction)}
     free = Y - explained
     if ratio is not None:                      # the record at the controller's instants t[0] + k / rate
         free = scipy.signal.resample_poly(free, ratio.numerator, ratio.denominator, axis=0)

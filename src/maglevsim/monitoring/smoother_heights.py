@@ -39,16 +39,18 @@ The front and rear windows see the same rail, so their rail parts are taken as f
 only the sensors' noise averages down. With a calibration, the gap gain's standard error adds
 ``(H sd_gain)^2``: the gains' common factor, which the calibration cannot determine
 (:mod:`.calibrate`), was the floor of every height. The joints' transients measure that factor
-for the gaps against the accelerometers (:func:`gap_factor`); given the calibration's stated
-errors of both kinds (``common_std``), the gaps are corrected by its expected share and the
-heights fitted again.
+for the gaps against the accelerometers (:func:`gap_factor`), pooled and per corner; given the
+calibration's stated errors of both kinds (``common_std``), the gaps are corrected by the pooled
+factor's expected share plus each corner's deviation from it (shrunk by the corners' spread),
+the accelerations by the rest of the pooled factor, so that gap and ``z`` agree on one scale, and
+the heights fitted again.
 """
 
 from __future__ import annotations
 
 import functools
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.linalg
@@ -244,7 +246,7 @@ def _fit(win: _Window, looks: list, search: float) -> tuple[list, float]:
     return out, loglik
 
 
-def gap_factor(win: _Window, looks: list, steps: dict, corners: list) -> tuple[float, float]:
+def gap_factor(win: _Window, looks: list, steps: dict, corners: list, by_corner: bool = False) -> tuple:
     """The gaps' common gain factor against the accelerometers, from the joints' transients.
 
     With the gap read ``(1 + kappa)`` times too large, the rail under the corner reads
@@ -270,11 +272,15 @@ def gap_factor(win: _Window, looks: list, steps: dict, corners: list) -> tuple[f
         Each look's step, from the heights' fit.
     corners : list of int
         Each look's corner.
+    by_corner : bool
+        Also return each corner's own factor, its looks pooled alone.
 
     Returns
     -------
     kappa, std : float, [1]
         NaN where no corner has three joints besides the one fitted.
+    per_corner : dict corner -> (kappa, std), only with ``by_corner``
+        The corners with three joints besides each one fitted.
     """
     n = looks[0][4].size if looks else 0
     grid = np.arange(n, dtype=float)
@@ -286,10 +292,11 @@ def gap_factor(win: _Window, looks: list, steps: dict, corners: list) -> tuple[f
     # less its own
     total = {k: (hs[corners == k] @ zal[corners == k], float(hs[corners == k] @ hs[corners == k]),
                  int(np.sum(corners == k))) for k in set(corners.tolist())}
-    num = den = 0.0
+    num, den = {}, {}
     chis = []
     for i, ((j, c, m, centre, y, g), (q, h)) in enumerate(use):
-        zsum, hsum, count = total[int(corners[i])]
+        k = int(corners[i])
+        zsum, hsum, count = total[k]
         if count - 1 < 3:
             continue
         b = np.interp(grid - win.offsets[q], grid, (zsum - h * zal[i]) / (hsum - h * h))
@@ -302,11 +309,16 @@ def gap_factor(win: _Window, looks: list, steps: dict, corners: list) -> tuple[f
         inv = np.linalg.inv(normal)
         beta = inv @ np.array([sw @ yw, bw @ yw])
         chis.append(float(yw @ yw - beta @ (normal @ beta)) / (n - 5))
-        num -= beta[1] * h / inv[1, 1]
-        den += h * h / inv[1, 1]
-    if not den > 0:
-        return math.nan, math.nan
-    return num / den, math.sqrt(max(1.0, float(np.mean(chis))) / den)
+        num[k] = num.get(k, 0.0) - beta[1] * h / inv[1, 1]
+        den[k] = den.get(k, 0.0) + h * h / inv[1, 1]
+    inflate = max(1.0, float(np.mean(chis))) if chis else 1.0
+    total_den = sum(den.values())
+    if not total_den > 0:
+        return (math.nan, math.nan, {}) if by_corner else (math.nan, math.nan)
+    pooled = (sum(num.values()) / total_den, math.sqrt(inflate / total_den))
+    if not by_corner:
+        return pooled
+    return pooled + ({k: (num[k] / den[k], math.sqrt(inflate / den[k])) for k in sorted(den)},)
 
 
 @dataclass(frozen=True)
@@ -331,8 +343,17 @@ class KinematicHeights:
         The gaps' common gain factor against the accelerometers as the joints measured it
         (:func:`gap_factor`; NaN where not measured), and its standard error.
     gap_correction, gap_correction_std : float, [1]
-        The factor the gaps were divided by, less 1 (0 where none), and the gaps' common factor's
-        standard error after it (NaN where none).
+        The gaps' common correction (the expected share of ``gap_factor``; 0 where none), and the
+        common factor's standard error after it (NaN where none).
+    corner_factors : dict corner -> (float, float), [1]
+        Each corner's gap factor against its own accelerometer, and its standard error
+        (:func:`gap_factor` per corner; empty where not measured).
+    corner_corrections : dict corner -> float, [1]
+        What each corner's gap was divided by, less 1: the common correction plus the corner's
+        deviation from the pooled factor, shrunk (empty where none).
+    acceleration_correction : float, [1]
+        What the accelerations were divided by, less 1: the common correction less the pooled
+        factor (0 where none).
     """
 
     heights: np.ndarray
@@ -346,6 +367,9 @@ class KinematicHeights:
     gap_correction: float = 0.0
     gap_correction_std: float = math.nan
     rail_shortest: float | None = None
+    corner_factors: dict = field(default_factory=dict)
+    corner_corrections: dict = field(default_factory=dict)
+    acceleration_correction: float = 0.0
 
 
 def kinematic_heights(t: np.ndarray, gaps: dict, accelerations: dict, joints, speed: float, lag: float, *,
@@ -394,10 +418,22 @@ def kinematic_heights(t: np.ndarray, gaps: dict, accelerations: dict, joints, sp
         The standard error of each gap gain (a calibration's): adds ``(height x sd)^2``.
     common_std : (float, float), [1], optional
         The standard errors of the gaps' and of the accelerometers' common gain factors (a
-        calibration's). Given, the gaps' common factor against the accelerometers is measured on
-        the joints' transients (:func:`gap_factor`) and the gaps corrected by its share,
-        ``kappa sg^2 / (sg^2 + sa^2 + sd_kappa^2)`` (the gaps' factor's expectation given the
-        measured difference of the two; its standard error then replaces ``gain_std``'s).
+        calibration's). Given, the gaps' factor against the accelerometers is measured on the
+        joints' transients (:func:`gap_factor`), pooled (``kappa``) and per corner (``kappa_k``),
+        and the record corrected:
+
+        - the gaps' common correction is ``c = kappa sg^2 / (sg^2 + sa^2 + sd_kappa^2)``, the
+          gaps' factor's expectation given the measured difference of the two kinds; its standard
+          error then replaces ``gain_std``'s;
+        - each corner's gap is divided by ``1 + c + v_k (kappa_k - kappa)``, with
+          ``v_k = s^2 / (s^2 + sd_k^2)`` and ``s^2`` the corners' deviations' variance less their
+          noise's (zero with one corner). The corner's differences are put on its gap: after the
+          calibration the accelerometers' relative gains are the better known (the rigid body's
+          relation fixes them: 0.04-0.09 % on the realistic bench, the gaps' 0.2 %);
+        - the accelerations are divided by ``1 + c - kappa``: gap and ``z`` then agree on one scale.
+          Corrected on the gaps alone, the body's displacement in the window weighed the two
+          kinds' errors differently (on the realistic bench 1.2 and -0.2 times the heights at
+          20 m/s).
     factor_window : float, [s]
         Half the window of :func:`gap_factor`, in time: the body's response to a step takes its
         time, whatever the speed.
@@ -435,18 +471,38 @@ def kinematic_heights(t: np.ndarray, gaps: dict, accelerations: dict, joints, sp
     scale, shortest = models[best]
     factor = factor_sd = math.nan
     correction, correction_sd = 0.0, math.nan
+    per_corner, gap_corr, rel_var, acc_corr = {}, {}, {}, 0.0
     if common_std is not None and out:
         f_side = int(min(max_samples, max(8, round(factor_window / dt))))
         f_win = win if f_side == n_side else window_of(scale, shortest, f_side)
         f_looks = looks if f_side == n_side else _looks(t, gaps, accelerations, joints, lag, f_side)
         steps = {(j, c): (q, h) for j, c, m, q, h, _ in out}
-        factor, factor_sd = gap_factor(f_win, f_looks, steps, [RAIL_CORNERS[joints[j][0]][c] for j, c, *_ in f_looks])
+        factor, factor_sd, per_corner = gap_factor(f_win, f_looks, steps,
+                                                   [RAIL_CORNERS[joints[j][0]][c] for j, c, *_ in f_looks],
+                                                   by_corner=True)
         if math.isfinite(factor):
             sg, sa = common_std
             total = sg**2 + sa**2 + factor_sd**2
             correction = factor * sg**2 / total
             correction_sd = math.sqrt(sg**2 * (sa**2 + factor_sd**2) / total)
-            looks = [(j, c, m, centre, y - correction / (1.0 + correction) * g, g / (1.0 + correction))
+            # each corner's gap against its own accelerometer: its deviation from the pooled factor,
+            # shrunk by the corners' spread (their deviations' variance less their noise's: the
+            # method of moments)
+            dev = {k: kk - factor for k, (kk, _) in per_corner.items()}
+            noise = {k: sd**2 for k, (_, sd) in per_corner.items()}
+            spread = (max(0.0, float(sum(d**2 for d in dev.values()) / (len(dev) - 1) - np.mean(list(noise.values()))))
+                      if len(dev) > 1 else 0.0)
+            gap_corr = {k: correction + (spread / (spread + noise[k]) * dev[k] if spread > 0 else 0.0)
+                        for k in gaps}
+            rel_var = {k: (spread * noise[k] / (spread + noise[k]) if k in noise and spread > 0 else 0.0)
+                       for k in gaps}
+            # the accelerometers carry the rest of the difference: gap and z then agree on one scale,
+            # whose error is the correction's (the body's displacement in the window no longer weighs
+            # the two kinds' errors differently)
+            acc_corr = correction - factor
+            looks = [(j, c, m, centre,
+                      g / (1.0 + gap_corr[RAIL_CORNERS[joints[j][0]][c]]) + (y - g) / (1.0 + acc_corr),
+                      g / (1.0 + gap_corr[RAIL_CORNERS[joints[j][0]][c]]))
                      for j, c, m, centre, y, g in looks]
             out, _ = _fit(win, looks, search)
     est = np.full((len(joints), 2), np.nan)
@@ -473,7 +529,8 @@ def kinematic_heights(t: np.ndarray, gaps: dict, accelerations: dict, joints, sp
         v = np.mean(np.sqrt(var[j, ok, 0]))**2 + np.sum(var[j, ok, 1]) / ok.sum()**2
         v *= inflate
         if math.isfinite(correction_sd):
-            v += (heights[j] * correction_sd)**2
+            rel = float(np.mean([rel_var.get(k, 0.0) for k, o in zip(RAIL_CORNERS[rail], ok) if o]))
+            v += heights[j]**2 * (correction_sd**2 + rel)
         elif gain_std:
             sds = [gain_std[k] for k, o in zip(RAIL_CORNERS[rail], ok) if o and k in gain_std]
             if sds:
@@ -481,4 +538,4 @@ def kinematic_heights(t: np.ndarray, gaps: dict, accelerations: dict, joints, sp
         stds[j] = math.sqrt(v)
         starts[j] = start[j, 0] if ok[0] else tau
     return KinematicHeights(heights, stds, starts, chi2, used, scale, factor, factor_sd, correction, correction_sd,
-                            shortest)
+                            shortest, per_corner, gap_corr, acc_corr)
