@@ -328,3 +328,23 @@ def test_the_accelerometers_share_of_the_factor_is_taken_out_of_the_acceleration
     assert np.all(np.abs(out.heights / HEIGHTS - 1.0) < 1e-3)
     plain = kinematic_heights(t, {1: g}, {1: a}, joints, V, 0.0, **kw)
     assert np.all(np.abs(plain.heights / HEIGHTS - 1.0) > 1.5e-3)
+
+
+def test_the_calibrations_shift_of_the_accelerometers_is_undone_in_the_split():
+    """Noise-free, gap and accelerometer right, but the accelerations divided by 1.02 (a
+    calibration that moved the accelerometers' common by 2 %): the factor measured is +2 %, all
+    of it the calibration's. Told that shift (``acceleration_gain``), the split of the rest by the
+    priors leaves the gaps uncorrected and puts the 2 % back on the accelerations: every height
+    within 0.1 %. Not told, the gaps take their prior's share of the 2 % (0.67 % with priors of
+    0.35 and 0.5 %) and the heights are more than 0.3 % off."""
+    t, g, a, starts = factor_record(0.0, np.random.default_rng(0), HEIGHTS, noise=(0.0, 0.0))
+    a = (a - 0.05) / 1.02 + 0.05
+    joints = [("left", s) for s in starts]
+    kw = dict(noise_gap=2e-6, noise_acceleration=0.02, common_std=(0.0035, 0.005))
+    told = kinematic_heights(t, {1: g}, {1: a}, joints, V, 0.0, acceleration_gain=math.log(1.02), **kw)
+    assert abs(told.gap_factor - 0.02) < 2.5e-3
+    assert abs(told.gap_correction) < 1.5e-3
+    assert np.all(np.abs(told.heights / HEIGHTS - 1.0) < 1e-3)
+    blind = kinematic_heights(t, {1: g}, {1: a}, joints, V, 0.0, **kw)
+    assert blind.gap_correction == pytest.approx(blind.gap_factor * 0.0035**2 / (0.0035**2 + 0.005**2 + blind.gap_factor_std**2))
+    assert np.all(np.abs(blind.heights / HEIGHTS - 1.0) > 3e-3)

@@ -116,18 +116,26 @@ def linear_stretch(record: Record, c_0: float, *, excursion: float = 0.5, margin
                  f"from its median: a contact?); the estimate stops {margin:g} s before")
 
 
-def _common_std(calibration, corners) -> tuple[float, float] | None:
-    """The standard errors of the gaps' and the accelerometers' common gain factors in a
-    calibration: the RMS of each kind's stated errors, which hold the common factor's (the
-    calibration's own, :mod:`.calibrate`). None without a calibration or a kind's gains."""
+def _common_prior(calibration, corners) -> tuple[tuple[float, float], float] | None:
+    """The priors of the gaps' and the accelerometers' common gain factors a calibration holds, and
+    the accelerometers' common log gain it applied (``corners``' mean).
+
+    The calibration (:mod:`.calibrate`) holds the gaps' and currents' common factor at its prior,
+    ``gain_tolerance / sqrt(n)`` for the mean of their ``n`` log gains; each accelerometer has the
+    tolerance as its prior, so their mean over the ``n_a`` corners has ``gain_tolerance /
+    sqrt(n_a)``. What the calibration moved the accelerometers' common by comes through the force
+    law's scale (a 1 % nuisance) and is given back to the joints' transients, which measure the gaps
+    against the accelerometers directly. None without a calibration, its tolerance or a kind's gains.
+    """
     if calibration is None:
         return None
     v = calibration.values
-    g = [v[f"gain_g{k}"][1] for k in corners if f"gain_g{k}" in v]
-    a = [v[f"gain_a{k}"][1] for k in corners if f"gain_a{k}" in v]
-    if not g or not a:
+    tol = calibration.info.get("gain_tolerance")
+    n_gi = sum(1 for c in "gi" for k in (1, 2, 3, 4) if f"gain_{c}{k}" in v)
+    a = [math.log(v[f"gain_a{k}"][0]) for k in corners if f"gain_a{k}" in v]
+    if not tol or not n_gi or not a or not any(f"gain_g{k}" in v for k in corners):
         return None
-    return math.sqrt(float(np.mean(np.square(g)))), math.sqrt(float(np.mean(np.square(a))))
+    return (tol / math.sqrt(n_gi), tol / math.sqrt(len(a))), float(np.mean(a))
 
 
 def _channels(record: Record) -> tuple[str, ...]:
@@ -362,7 +370,8 @@ def estimate_smoother(record: Record, params: Parameters | None = None, *, calib
                                     window=height_window, rail_scale=height_rail_scale,
                                     rail_shortest=height_rail_shortest, length=length,
                                     anti_aliasing=anti_aliasing, gain_std=gstd,
-                                    common_std=_common_std(calibration, corners) if gstd else None)
+                                    **({"common_std": prior[0], "acceleration_gain": prior[1]}
+                                       if gstd and (prior := _common_prior(calibration, corners)) else {}))
             ok = np.isfinite(kin.heights)
             heights, stds = np.where(ok, kin.heights, heights), np.where(ok, kin.stds, stds)
             explained = joints_in_record(found, heights, tpl, Y.shape[0])

@@ -377,7 +377,8 @@ def kinematic_heights(t: np.ndarray, gaps: dict, accelerations: dict, joints, sp
                       rail_scale: float | str = "auto", rail_shortest: float | str | None = "auto",
                       length: float = 0.02, anti_aliasing: bool = True,
                       oversample: int = 8, search: float = 1.5, gain_std: dict | None = None,
-                      common_std: tuple[float, float] | None = None, factor_window: float = 0.05) -> KinematicHeights:
+                      common_std: tuple[float, float] | None = None, acceleration_gain: float = 0.0,
+                      factor_window: float = 0.05) -> KinematicHeights:
     """Each joint's height from ``gap + double-integrated acceleration`` at its rail's corners.
 
     Parameters
@@ -422,9 +423,10 @@ def kinematic_heights(t: np.ndarray, gaps: dict, accelerations: dict, joints, sp
         joints' transients (:func:`gap_factor`), pooled (``kappa``) and per corner (``kappa_k``),
         and the record corrected:
 
-        - the gaps' common correction is ``c = kappa sg^2 / (sg^2 + sa^2 + sd_kappa^2)``, the
-          gaps' factor's expectation given the measured difference of the two kinds; its standard
-          error then replaces ``gain_std``'s;
+        - the gaps' common correction is ``c = (kappa - a_c) sg^2 / (sg^2 + sa^2 + sd_kappa^2)``,
+          the gaps' factor's expectation given the measured difference of the two kinds, ``a_c``
+          the ``acceleration_gain`` the accelerations were already divided by; its standard error
+          then replaces ``gain_std``'s;
         - each corner's gap is divided by ``1 + c + v_k (kappa_k - kappa)``, with
           ``v_k = s^2 / (s^2 + sd_k^2)`` and ``s^2`` the corners' deviations' variance less their
           noise's (zero with one corner). The corner's differences are put on its gap: after the
@@ -434,6 +436,12 @@ def kinematic_heights(t: np.ndarray, gaps: dict, accelerations: dict, joints, sp
           Corrected on the gaps alone, the body's displacement in the window weighed the two
           kinds' errors differently (on the realistic bench 1.2 and -0.2 times the heights at
           20 m/s).
+    acceleration_gain : float, [1]
+        The log of the common gain the accelerations were divided by (a calibration's mean over
+        the corners), undone in the common correction: with ``common_std`` the priors of both
+        kinds' common factors, the split of the measured difference is the priors', whatever the
+        calibration did to the accelerometers' common (it is fixed only through the force law's
+        scale).
     factor_window : float, [s]
         Half the window of :func:`gap_factor`, in time: the body's response to a step takes its
         time, whatever the speed.
@@ -483,7 +491,8 @@ def kinematic_heights(t: np.ndarray, gaps: dict, accelerations: dict, joints, sp
         if math.isfinite(factor):
             sg, sa = common_std
             total = sg**2 + sa**2 + factor_sd**2
-            correction = factor * sg**2 / total
+            # the gaps against the accelerometers as logged: the calibration's common on these undone
+            correction = (factor - acceleration_gain) * sg**2 / total
             correction_sd = math.sqrt(sg**2 * (sa**2 + factor_sd**2) / total)
             # each corner's gap against its own accelerometer: its deviation from the pooled factor,
             # shrunk by the corners' spread (their deviations' variance less their noise's: the
