@@ -362,6 +362,8 @@ def estimate_smoother(record: Record, params: Parameters | None = None, *, calib
         if corners:
             gstd = ({k: calibration.values[f"gain_g{k}"][1] for k in corners if f"gain_g{k}" in calibration.values}
                     if calibration is not None and apply_calibration else None)
+            prior = _common_prior(calibration, corners) if gstd else None
+            factor_options = {"common_std": prior[0], "acceleration_gain": prior[1]} if prior else {}
             kin = kinematic_heights(t, {k: record.channels[f"g{k}"] for k in corners},
                                     {k: record.channels[f"a{k}"] for k in corners},
                                     [(rail, tau) for (rail, _, _), tau in zip(found, starts)], v, p.l_v / v,
@@ -369,9 +371,7 @@ def estimate_smoother(record: Record, params: Parameters | None = None, *, calib
                                     noise_acceleration=float(np.mean([s for c, s in zip(chans, sig) if c[0] == "a"])),
                                     window=height_window, rail_scale=height_rail_scale,
                                     rail_shortest=height_rail_shortest, length=length,
-                                    anti_aliasing=anti_aliasing, gain_std=gstd,
-                                    **({"common_std": prior[0], "acceleration_gain": prior[1]}
-                                       if gstd and (prior := _common_prior(calibration, corners)) else {}))
+                                    anti_aliasing=anti_aliasing, gain_std=gstd, **factor_options)
             ok = np.isfinite(kin.heights)
             heights, stds = np.where(ok, kin.heights, heights), np.where(ok, kin.stds, stds)
             explained = joints_in_record(found, heights, tpl, Y.shape[0])

@@ -40,10 +40,11 @@ only the sensors' noise averages down. With a calibration, the gap gain's standa
 ``(H sd_gain)^2``: the gains' common factor, which the calibration cannot determine
 (:mod:`.calibrate`), was the floor of every height. The joints' transients measure that factor
 for the gaps against the accelerometers (:func:`gap_factor`), pooled and per corner; given the
-calibration's stated errors of both kinds (``common_std``), the gaps are corrected by the pooled
-factor's expected share plus each corner's deviation from it (shrunk by the corners' spread),
-the accelerations by the rest of the pooled factor, so that gap and ``z`` agree on one scale, and
-the heights fitted again.
+priors the calibration holds both kinds' common factors to (``common_std``) and its shift of the
+accelerometers' (``acceleration_gain``), the gaps are corrected by the pooled factor's expected
+share plus each corner's deviation from it (shrunk by the corners' spread), the accelerations by
+the rest of the pooled factor, so that gap and ``z`` agree on one scale, and the heights fitted
+again.
 """
 
 from __future__ import annotations
