@@ -348,3 +348,19 @@ def test_the_calibrations_shift_of_the_accelerometers_is_undone_in_the_split():
     blind = kinematic_heights(t, {1: g}, {1: a}, joints, V, 0.0, **kw)
     assert blind.gap_correction == pytest.approx(blind.gap_factor * 0.0035**2 / (0.0035**2 + 0.005**2 + blind.gap_factor_std**2))
     assert np.all(np.abs(blind.heights / HEIGHTS - 1.0) > 3e-3)
+
+
+def test_a_corner_with_too_few_joints_for_its_own_factor_takes_the_common_one():
+    """Two corners of the left rail with factors of their own (gaps 1.5 % and 0.5 % large) and a
+    corner of the right rail that met three joints only, too few for a factor of its own: that
+    corner takes the common correction, and its heights come back within three of their errors."""
+    t, g1, a1, starts = factor_record(0.015, np.random.default_rng([0, 1]), HEIGHTS)
+    _, g2, a2, _ = factor_record(0.005, np.random.default_rng([0, 2]), HEIGHTS)
+    _, g3, a3, _ = factor_record(0.01, np.random.default_rng([0, 3]), HEIGHTS)
+    joints = [("left", s) for s in starts] + [("right", s) for s in starts[:3]]
+    out = kinematic_heights(t, {1: g1, 2: g2, 3: g3}, {1: a1, 2: a2, 3: a3}, joints, V, 0.0,
+                            noise_gap=2e-6, noise_acceleration=0.02, common_std=(0.01, 1e-5))
+    assert set(out.corner_factors) == {1, 2}
+    assert out.corner_corrections[3] == pytest.approx(out.gap_correction)
+    truth = np.concatenate([HEIGHTS, HEIGHTS[:3]])
+    assert np.all(np.abs(out.heights - truth) < 3 * out.stds)

@@ -502,10 +502,10 @@ def kinematic_heights(t: np.ndarray, gaps: dict, accelerations: dict, joints, sp
             noise = {k: sd**2 for k, (_, sd) in per_corner.items()}
             spread = (max(0.0, float(sum(d**2 for d in dev.values()) / (len(dev) - 1) - np.mean(list(noise.values()))))
                       if len(dev) > 1 else 0.0)
-            gap_corr = {k: correction + (spread / (spread + noise[k]) * dev[k] if spread > 0 else 0.0)
-                        for k in gaps}
-            rel_var = {k: (spread * noise[k] / (spread + noise[k]) if k in noise and spread > 0 else 0.0)
-                       for k in gaps}
+            # a corner without a factor of its own (fewer than four joints) takes the common one
+            shrink = {k: spread / (spread + noise[k]) if spread > 0 else 0.0 for k in dev}
+            gap_corr = {k: correction + shrink.get(k, 0.0) * dev.get(k, 0.0) for k in gaps}
+            rel_var = {k: shrink[k] * noise[k] for k in dev}
             # the accelerometers carry the rest of the difference: gap and z then agree on one scale,
             # whose error is the correction's (the body's displacement in the window no longer weighs
             # the two kinds' errors differently)
