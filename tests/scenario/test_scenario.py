@@ -115,6 +115,27 @@ def test_bad_scenarios_one_line_naming_the_key(tmp_path, text, key, fragment):
     assert "\n" not in msg
 
 
+@pytest.mark.parametrize("rate, logger, warns", [("2 kHz", "", True), ("10 kHz", "", False),
+                                                   ("2 kHz", '[noise.logger]\nanti_aliasing = "none"\n', False)])
+def test_a_fir_logger_at_the_simulation_s_own_rate_is_noted(rate, logger, warns):
+    """The FIR logger (the default) at ``run.sample_rate`` filters nothing: the record would be the
+    simulation's point samples, so loading says so, naming both keys; a faster simulation, or a
+    logger asked for point samples, is not noted."""
+    import warnings
+
+    text = (f'[run]\nduration = "1 s"\nsample_rate = "{rate}"\n[noise]\nseed = 1\nlogging_rate = "2 kHz"\n'
+            + logger)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        Scenario.from_text(text, where="s.toml")
+    notes = [str(w.message) for w in caught if "logging_rate" in str(w.message)]
+    if warns:
+        assert len(notes) == 1 and notes[0].startswith("s.toml: noise.logging_rate") and "run.sample_rate" in notes[0]
+        assert "\n" not in notes[0]
+    else:
+        assert notes == []
+
+
 # -- dotted paths ---------------------------------------------------------------------------------
 def test_with_values_replaces_dotted_paths_and_validates():
     s = scenario(EXAMPLE)

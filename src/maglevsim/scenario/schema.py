@@ -39,6 +39,7 @@ from __future__ import annotations
 
 import math
 import tomllib
+import warnings
 from pathlib import Path
 from typing import Callable
 
@@ -362,13 +363,19 @@ def _noise(root: _Reader, sample_rate: float) -> NoiseModel | None:
         bias = r.quantity("acceleration_bias", "acceleration", value=bias_raw)
     rate = r.quantity("logging_rate", "frequency", None, check=lambda v: 0 < v <= sample_rate * (1 + 1e-12),
                       expected=f"a rate > 0 Hz and at most run.sample_rate ({sample_rate:g} Hz)")
+    logger = _logger(r)
+    if rate is not None and rate >= sample_rate * (1 - 1e-12) and logger.anti_aliasing == "fir":
+        warnings.warn(f"{r.where}: noise.logging_rate equals run.sample_rate ({sample_rate:g} Hz), so the logger's FIR "
+                      "anti-aliasing does nothing and the record is the simulation's point samples (a joint's "
+                      "accelerations alias into it); a run.sample_rate several times the logging rate (the bench's "
+                      "10 kHz for 2 kHz) gives an anti-aliased record", stacklevel=4)
     return NoiseModel(seed=r.integer("seed", minimum=0),
                       gap=r.quantity("gap", "length", 0.0, **nonneg),
                       current=r.quantity("current", "current", 0.0, **nonneg),
                       acceleration=r.quantity("acceleration", "acceleration", 0.0, **nonneg),
                       acceleration_bias=bias,
                       acceleration_drift=r.quantity("acceleration_drift", "acceleration_random_walk", 0.0, **nonneg),
-                      quantization=q, logging_rate=rate, logger=_logger(r))
+                      quantization=q, logging_rate=rate, logger=logger)
 
 
 
