@@ -240,6 +240,11 @@ def per_scenario(summary) -> dict:
     return {k: v / summary.ran * 1e3 for k, v in (summary.timings or {}).items()}
 
 
+def _text(value) -> str:
+    """An HDF5 string attribute: str in the dataset's format 2, bytes before."""
+    return value.decode() if isinstance(value, bytes) else str(value)
+
+
 def realistic(args) -> int:
     """The example bench campaign (sampled-nonlinear truth) against the same campaign with a linear truth."""
     import tomllib
@@ -261,8 +266,8 @@ def realistic(args) -> int:
     (folder / "linear_campaign.toml").write_text(text.replace("bench_base.toml", "linear_base.toml"))
     report: dict = {"machine": machine(), "scenarios": n, "workers": args.workers}
     print(report["machine"])
-    print(f"example bench campaign: 10 s at 2 kHz, {n} scenarios, {args.workers} local workers; "
-          f"load average before: {load()}")
+    print(f"example bench campaign: {base['run']['duration']} simulated at {base['run']['sample_rate']}, logged at "
+          f"{base['noise']['logging_rate']}, {n} scenarios, {args.workers} local workers; load average before: {load()}")
     rows = []
     for name, file in (("sampled-nonlinear truth (examples/bench_campaign.toml)", "bench_campaign.toml"),
                        ("linear truth (the same, [model] removed)", "linear_campaign.toml")):
@@ -270,7 +275,7 @@ def realistic(args) -> int:
         meter = CoreMeter()
         summary = run_campaign(load_campaign(folder / file), out, workers=args.workers, progress=meter.sample)
         with h5py.File(out, "r") as f:
-            models = {g["truth"].attrs["truth_model"].decode() for g in f["scenarios"].values() if "truth" in g}
+            models = {_text(g["truth"].attrs["truth_model"]) for g in f["scenarios"].values() if "truth" in g}
         rows.append((name, summary, meter.cores, models))
         out.unlink()
         print(f"load average after: {load()}")

@@ -26,8 +26,9 @@ Anti-aliasing (:attr:`Logger.anti_aliasing`):
 - ``"none"``: point samples of the simulation, linear interpolation between its samples (the
   impulsive content of an acceleration after a joint aliases into the record).
 
-With no logging rate (the simulation's own samples are the record) ``"fir"`` and ``"none"`` do
-nothing; ``"butterworth"`` still filters.
+With no logging rate, or the simulation's own (the simulation's samples are the record), ``"fir"``
+and ``"none"`` do nothing; ``"butterworth"`` still filters. A FIR-logged record needs a simulation
+faster than the logger (the bench: 10 kHz for 2 kHz).
 
 Calibration (per sensor, drawn once per ``seed`` from ``numpy.random.default_rng([seed, 1])``,
 independent of the record's length and of the noise draws): every gap, current and acceleration
