@@ -42,17 +42,28 @@ def draw(index: int, seed: int = 15) -> dict:
             "noise.acceleration_bias": "0.05 m/s^2", "run.sample_rate": "16 kHz"}
 
 
+def base_scenario():
+    """examples/bench_base.toml with this benchmark's guideway: one series of joints on both rails
+    at once (``guideway.joints.spacing`` and ``.seed`` drawn), as when its figures were measured."""
+    import tomllib
+
+    from maglevsim.scenario import Scenario
+
+    data = tomllib.loads(BASE.read_text())
+    data["guideway"]["joints"] = {"spacing": "12 m", "height": {"uniform": ["0.1 mm", "1 mm"]}, "seed": 3}
+    return Scenario.from_dict(data, where=str(BASE))
+
+
 def make_record(index: int, cache: Path) -> Path:
     """Simulate scenario ``index`` (if not cached); its record and truth in ``cache``."""
     from maglevsim.campaign.worker import simulate_scenario
     from maglevsim.fidelity.magnet import magnet_law, pd_equilibrium
     from maglevsim.logger import draw_calibration
-    from maglevsim.scenario import Scenario
 
     out = cache / f"s{index:04d}.npz"
     if out.exists():
         return out
-    sc = Scenario.from_toml(BASE).with_values(draw(index))
+    sc = base_scenario().with_values(draw(index))
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         tabs = simulate_scenario(sc)

@@ -3,6 +3,7 @@ where the jumps' windows are, that the logged forces fail to explain the acceler
 (the sampled-nonlinear truth through the anti-aliased logger, the true vehicle and force law), and
 the inertias' intervals on realistic records of the calibration bench."""
 
+import tomllib
 import warnings
 from pathlib import Path
 
@@ -36,7 +37,9 @@ def bench(index, quiet=False):
             "vehicle.tau_s": f"{rng.uniform(0.03, 0.2):.5f} ms", "noise.logger.gain_error": float(rng.uniform(0, 0.02)),
             "guideway.joints.seed": 1000 + index, "guideway.random.seed": 2000 + index, "noise.seed": 3000 + index,
             "noise.acceleration_bias": "0.05 m/s^2", "run.sample_rate": "16 kHz"}
-    sc = Scenario.from_toml(BASE).with_values({**draw, **(QUIET if quiet else {})})
+    data = tomllib.loads(BASE.read_text())          # one series of joints on both rails at once
+    data["guideway"]["joints"] = {"spacing": "12 m", "height": {"uniform": ["0.1 mm", "1 mm"]}, "seed": 3}
+    sc = Scenario.from_dict(data, where=str(BASE)).with_values({**draw, **(QUIET if quiet else {})})
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         m = simulate_scenario(sc)["measured"]

@@ -72,6 +72,7 @@ def _sampled_truth_record(kind: str):
     if kind == "sampled-nonlinear":
         base["model"].update(contact_gap="0 mm", on_contact="stop")
     base["run"].update(duration="4 s", sample_rate="10 kHz", speed="20 m/s")
+    base["guideway"]["joints"] = {"spacing": "12 m", "height": {"uniform": ["0.1 mm", "1 mm"]}, "seed": 3}  # both rails
     base["noise"]["logger"] = {"anti_aliasing": "fir"}
     base["noise"].pop("acceleration_drift", None)
     base["noise"]["acceleration_bias"] = "0 m/s^2"
