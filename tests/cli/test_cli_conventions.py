@@ -130,6 +130,26 @@ def test_quiet_drops_the_bar_on_a_terminal(campaign, tmp_path, where):
     assert code == 0 and err == "" and "6 of 6 scenarios" in out
 
 
+def test_a_campaign_s_warnings_come_back_from_its_worker_processes_as_lines(tmp_path):
+    """A scenario's warnings, raised in a worker process, are printed by the command as its own
+    one-line warnings, the same lines as with the scenarios run in the command's process (not
+    Python's raw two-line form, which names a source line); ``-q`` drops them."""
+    (tmp_path / "base.toml").write_text(WARNED + '[noise]\nseed = 1\ngap = "2 um"\n')
+    (tmp_path / "c.toml").write_text('[campaign]\nbase = "base.toml"\nscenarios = 2\nseed = 1\n')
+    said = {}
+    for workers in ("1", "2"):
+        code, out, err = cli("campaign", tmp_path / "c.toml", "--out", tmp_path / f"w{workers}.h5", "--workers",
+                             workers, cwd=tmp_path)
+        lines = err.splitlines()
+        assert code == 0 and "2 of 2 scenarios" in out, err
+        assert lines and all(line.startswith("maglevsim campaign: warning: ") for line in lines), err
+        said[workers] = sorted(lines)
+    assert said["1"] == said["2"]
+    code, out, err = cli("campaign", tmp_path / "c.toml", "--out", tmp_path / "q.h5", "--workers", "2", "-q",
+                         cwd=tmp_path)
+    assert code == 0 and err == "" and "2 of 2 scenarios" in out
+
+
 def test_quiet_drops_notes_and_warnings_not_errors(tmp_path):
     (tmp_path / "s.toml").write_text(WARNED)
     code, _, err = cli("run", tmp_path / "s.toml", "--out", tmp_path / "loud", "--no-plots", cwd=tmp_path)

@@ -45,7 +45,7 @@ from .store import CampaignStore
 from .local import _Local, _Serial, default_workers
 from .scheduler import _Dask, check_scheduler
 from .spool import _clear_spool
-from .worker import job_from_campaign
+from .worker import job_from_campaign, reraise
 
 __all__ = ["run_campaign", "CampaignSummary", "MAX_SCENARIOS", "estimate_size"]
 
@@ -258,6 +258,7 @@ class _Tally:
             self.failures.append((outcome.index, outcome.reason))
         if self.progress is not None:
             self.progress(self.done, self.total, self.failed)
+        reraise(outcome)
 
 
 def _drive(ex, queue: deque, commit: Callable, scheduler: str | None) -> None:

@@ -37,7 +37,8 @@ def write_outcomes(file, outcomes: list[Outcome]) -> None:
                      "drawn": {p: (v if isinstance(v, str) else float(v)) for p, v in o.drawn.items()},
                      "seeds": {p: int(v) for p, v in o.seeds.items()}, "scenario": o.scenario, "tables": tables,
                      "timings": {p: float(v) for p, v in o.timings.items()},
-                     "attributes": {p: (v if isinstance(v, str) else float(v)) for p, v in o.attributes.items()}})
+                     "attributes": {p: (v if isinstance(v, str) else float(v)) for p, v in o.attributes.items()},
+                     "warnings": [list(w) for w in o.warnings]})
     arrays["meta"] = np.frombuffer(json.dumps(meta).encode("utf-8"), dtype=np.uint8)
     np.savez(file, **arrays)
 
@@ -62,7 +63,8 @@ def read_outcomes(path: str | os.PathLike) -> list[Outcome]:
                 tables = {name: Table(tuple(t["names"]), tuple(z[f"{k}.{name}.{j}"] for j in range(len(t["names"]))),
                                       tuple(t["units"])) for name, t in m["tables"].items()}
                 out.append(Outcome(int(m["index"]), m["status"], m["reason"], m["drawn"], m["seeds"], m["scenario"],
-                                   tables, m["timings"], m.get("attributes", {})))
+                                   tables, m["timings"], m.get("attributes", {}),
+                                   tuple((str(c), str(t)) for c, t in m.get("warnings", []))))
             return out
     except (OSError, ValueError, KeyError, TypeError, EOFError) as exc:
         raise CampaignError(f"{path}: not a batch of outcomes written by a worker ({type(exc).__name__}: {exc}); "

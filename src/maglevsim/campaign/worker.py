@@ -21,6 +21,7 @@ import shutil
 import tempfile
 import threading
 import time
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -28,7 +29,10 @@ import numpy as np
 from ..threads import one_blas_thread
 import tomli_w
 
-from ..errors import MaglevError
+from ..errors import MaglevError, RangeWarning
+from ..fidelity.magnet import UnphysicalMagnetWarning
+from ..identification.judgement import IdentifiabilityWarning
+from ..io.files import OutputWarning
 from ..loop import closed_loop
 from ..motion import CornerInputs, SpeedTable
 from ..noise import measure
@@ -120,6 +124,10 @@ class Outcome:
     attributes : dict name -> str or float
         Stored as attributes of the scenario's ``truth`` group: ``truth_model`` (the model that
         simulated it), ``m`` and ``design_mass`` [kg] (the vehicle and its magnets' design point).
+    warnings : tuple of (str, str)
+        The warnings the scenario raised, each once: its category's name and its message. A
+        worker process's own warnings would reach nobody's terminal (or reach it raw); the
+        process running the campaign raises them again (:func:`reraise`).
     """
 
     index: int
@@ -131,6 +139,7 @@ class Outcome:
     tables: dict
     timings: dict = field(default_factory=dict)
     attributes: dict = field(default_factory=dict)
+    warnings: tuple = ()
 
 
 # -- the draws --------------------------------------------------------------------------------------
@@ -339,18 +348,38 @@ def run_one(job: Job, index: int) -> Outcome:
     start = time.thread_time()
     changes, drawn, seeds = draw(job, index)
     text = ""
-    try:
-        scenario = _base(job).with_values(changes)
-        text = tomli_w.dumps(scenario.to_dict())
-        timings["scenario"] = time.thread_time() - start
-        tables = simulate_scenario(scenario, job.clean, timings)
-        attributes = {"truth_model": scenario.model, "m": scenario.params.m, "design_mass": scenario.design_mass}
-    except MaglevError as exc:
-        return Outcome(index, "failed", str(exc).replace("\n", " "), drawn, seeds, text, {}, timings)
-    except Exception as exc:            # a failing scenario must not stop the campaign
-        return Outcome(index, "failed", f"{type(exc).__name__}: {exc}".replace("\n", " "), drawn, seeds, text, {},
-                       timings)
-    return Outcome(index, "ok", "", drawn, seeds, text, tables, timings, attributes)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        try:
+            scenario = _base(job).with_values(changes)
+            text = tomli_w.dumps(scenario.to_dict())
+            timings["scenario"] = time.thread_time() - start
+            tables = simulate_scenario(scenario, job.clean, timings)
+            attributes = {"truth_model": scenario.model, "m": scenario.params.m, "design_mass": scenario.design_mass}
+            failure = None
+        except MaglevError as exc:
+            failure = str(exc).replace("\n", " ")
+        except Exception as exc:            # a failing scenario must not stop the campaign
+            failure = f"{type(exc).__name__}: {exc}".replace("\n", " ")
+    said = tuple(dict.fromkeys((w.category.__name__, str(w.message)) for w in caught))
+    if failure is not None:
+        return Outcome(index, "failed", failure, drawn, seeds, text, {}, timings, warnings=said)
+    return Outcome(index, "ok", "", drawn, seeds, text, tables, timings, attributes, said)
+
+
+#: The warnings a scenario may raise, by name (:func:`reraise`); any other is raised as a UserWarning.
+WARNINGS = {w.__name__: w for w in (RangeWarning, UnphysicalMagnetWarning, IdentifiabilityWarning, OutputWarning)}
+
+
+def reraise(outcome: Outcome) -> None:
+    """Raise again, in this process, the warnings ``outcome``'s scenario raised in its worker.
+
+    Parameters
+    ----------
+    outcome : Outcome
+    """
+    for name, message in outcome.warnings:
+        warnings.warn(message, WARNINGS.get(name, UserWarning), stacklevel=2)
 
 
 def run_batch(job: Job, indices) -> list[Outcome]:
