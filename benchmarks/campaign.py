@@ -240,11 +240,6 @@ def per_scenario(summary) -> dict:
     return {k: v / summary.ran * 1e3 for k, v in (summary.timings or {}).items()}
 
 
-def _text(value) -> str:
-    """An HDF5 string attribute: str in the dataset's format 2, bytes before."""
-    return value.decode() if isinstance(value, bytes) else str(value)
-
-
 def realistic(args) -> int:
     """The example bench campaign (sampled-nonlinear truth) against the same campaign with a linear truth."""
     import tomllib
@@ -252,6 +247,7 @@ def realistic(args) -> int:
     import tomli_w
 
     from maglevsim.campaign import load_campaign, run_campaign
+    from maglevsim.campaign.store import read_text
 
     examples = Path(__file__).resolve().parent.parent / "examples"
     folder = Path(args.dir) if args.dir else Path(tempfile.mkdtemp(prefix="maglevsim-bench-"))
@@ -275,7 +271,7 @@ def realistic(args) -> int:
         meter = CoreMeter()
         summary = run_campaign(load_campaign(folder / file), out, workers=args.workers, progress=meter.sample)
         with h5py.File(out, "r") as f:
-            models = {_text(g["truth"].attrs["truth_model"]) for g in f["scenarios"].values() if "truth" in g}
+            models = {read_text(g["truth"].attrs["truth_model"]) for g in f["scenarios"].values() if "truth" in g}
         rows.append((name, summary, meter.cores, models))
         out.unlink()
         print(f"load average after: {load()}")
@@ -382,7 +378,7 @@ def main(argv=None) -> int:
     bound = 60e3 * min(args.workers, os.cpu_count() or 1) / (work + stages.get("commit", 0.0))
     print(f"bound from the stages' CPU time of (c) (pickling and pipes left out) on {os.cpu_count()} idle cores: "
           f"{bound:.0f} per minute")
-    print(f"cores our processes got (CPU seconds per wall second): "
+    print("cores our processes got (CPU seconds per wall second): "
           + ", ".join(f"({k}) {v:.2f}" for k, v in cores.items()) + f" of {os.cpu_count()}")
     print(f"(d), (e) datasets identical to (c)'s: {same_dask}; (b)'s scenarios identical to (c)'s: {same_serial}")
     report.update(bound_per_minute=bound, cores_used=cores, dask_identical=same_dask, serial_identical=same_serial,
