@@ -19,7 +19,8 @@ resampling when no rate is given; :mod:`maglevsim.logger`), then adds::
 and finally rounds every channel to its quantization step (``step * round(y / step)``).
 
 Given the true speed and a logger with a tachometer, the record has ``speed_meas`` [m/s] too:
-``(1 + e_v) v`` sampled like the other channels, plus white noise of RMS ``logger.speed_noise``.
+``(1 + e_v) v`` sampled like the other channels, plus white noise of RMS ``logger.speed_noise``,
+never below zero (a tachometer reads a speed: a vehicle standing reads 0).
 
 Every noise draw comes from one ``numpy.random.default_rng(seed)``, always in the same order and
 size (gap noise, current noise, acceleration noise, drift increments, each of shape (n, 4), then
@@ -225,7 +226,8 @@ def measure(result: Result, hs: np.ndarray, noise: NoiseModel, *, speed: np.ndar
     names = NoiseModel.channels()
     units = {name: MEASURED_UNITS[g] for g in _GROUPS for name in names if name.startswith(_PREFIX[g])}
     if tach:
-        out.append((logged[:, 12] + (logger.speed_noise or 0.0) * rng.standard_normal(n))[:, None])
+        # a tachometer reads a speed, never below zero (a vehicle standing reads 0)
+        out.append(np.maximum(logged[:, 12] + (logger.speed_noise or 0.0) * rng.standard_normal(n), 0.0)[:, None])
         names += ("speed_meas",)
         units["speed_meas"] = "m/s"
     return Result(tl, np.hstack(out), names, units)

@@ -91,7 +91,7 @@ from typing import Mapping
 import numpy as np
 import pandas as pd
 
-from ..errors import MaglevError
+from ..errors import MaglevError, RecordError
 from ..parameters import PARAMETER_SPEC, Parameters
 from ..records import Record
 from .baseline import estimate_double_integration
@@ -443,6 +443,15 @@ def _require_speed(record: Record) -> None:
     """A plug-in's record has a speed, as the built-in methods require (:func:`~.results.onboard`):
     refused with the same line before any of the plug-in's code runs."""
     record.require(speed=True)
+    _require_moving(record, "a plug-in")
+
+
+def _require_moving(record: Record, method: str) -> None:
+    """Only the smoother's methods estimate a record whose vehicle stands still in places (in pieces,
+    :mod:`.smoother.varying`); the others, and plug-ins, take a moving vehicle: refused in one line."""
+    if record.speed is not None and np.any(record.speed <= 0):
+        raise RecordError(f"{record.source or 'record'}: the speed is 0 in places (the vehicle standing); "
+                          f"{method} takes a moving vehicle: use the method model")
 
 
 def _exit_words(exc: BaseException) -> str:
@@ -855,6 +864,7 @@ def estimate(record: Record, params: Parameters | None = None, method="model", o
             if options is not None and not isinstance(options, Mapping):
                 raise PluginError(f"options: the method {m.name} takes a mapping of keywords, got a "
                                   f"{type(options).__name__}")
+            _require_moving(record, f"the method {m.name}")
             est = METHODS[m.name](record, p, **dict(options or {}))
         return est if est.method == m.name else dataclasses.replace(est, method=m.name)
     return m(record, p, options)

@@ -62,7 +62,8 @@ class Record:
         Any of :data:`~maglevsim.records.channels.CHANNELS`, SI (``g`` [m], ``i`` [A],
         ``a`` [m/s^2]); NaN or infinite where a sample is missing (stored as NaN).
     speed : float, str, pint Quantity or array_like of shape (N,), [m/s], optional
-        Vehicle speed, > 0 at every sample; a scalar is held over the record. None: not known.
+        Vehicle speed, >= 0 at every sample (0: standing); a scalar is held over the record. None:
+        not known.
     start : float, str or pint Quantity, [m]
         Guideway coordinate of the front magnets at ``t[0]``.
     source : str
@@ -109,8 +110,9 @@ class Record:
                 speed = np.asarray(to_si_array(self.speed, "speed", name="speed", error=RecordError), dtype=float)
                 if speed.shape != t.shape:
                     raise RecordError(f"{where}: speed: expected {t.size} samples like t, got shape {speed.shape}")
-            if not np.all(np.isfinite(speed)) or np.any(speed <= 0):
-                raise RecordError(f"{where}: speed: expected a finite speed > 0 m/s at every sample")
+            if not np.all(np.isfinite(speed)) or np.any(speed < 0) or not np.any(speed > 0):
+                raise RecordError(f"{where}: speed: expected a finite speed >= 0 m/s at every sample (0: standing), "
+                                  f"> 0 somewhere")
 
         start = to_si(self.start, "length", name="start", error=RecordError, where=where)
         object.__setattr__(self, "t", t)

@@ -131,7 +131,7 @@ class _Rail:
         return loglik, chi2
 
 
-def identify_chain(t: np.ndarray, gaps: dict, accelerations: dict, joints, speed: float, lag: float, *,
+def identify_chain(t: np.ndarray, gaps: dict, accelerations: dict, joints, speed: float, lag, *,
                    noise_gap: float, noise_acceleration: float, length: float = 0.02, window: float = 0.6,
                    max_samples: int = 200, corners: int = 15, search: float = 3.0,
                    told: Chain | None = None) -> ChainFit | None:
@@ -144,8 +144,9 @@ def identify_chain(t: np.ndarray, gaps: dict, accelerations: dict, joints, speed
     joints : sequence of (rail, start)
         Each joint's rail and when the front magnet met it [s] (as found).
     speed : float, [m/s]
-    lag : float, [s]
-        ``l_v / v``.
+    lag : float or ndarray, shape (n_joints,), [s]
+        When the rear magnet meets a step after the front one (``l_v / v`` at a constant speed), for
+        every joint or for each.
     noise_gap, noise_acceleration : float, [m], [m/s^2]
     length : float, [m]
     window : float, [m]

@@ -61,6 +61,7 @@ from .model import smoother_model
 from .options import SmootherOptions
 from .sampled import sampled_smoother_model
 from .chain_fit import identify_chain
+from .varying import varying_speed
 from ...acquisition import LinearPhase, SampleHold, chain_from_mapping
 
 #: The log-likelihood by which another chain must fit the joints' transients better than the chain told
@@ -179,11 +180,7 @@ def _estimate(record: Record, p: Parameters, o: SmootherOptions, calibration, ap
     ``samples`` (the samples estimated)."""
     started = time.perf_counter()
     onboard(record)
-    (controller_rate, noise, threshold, min_height, min_separation, trim, passes, joint_channels, length, oversample,
-     anti_aliasing, tolerance, cross_talk, cross_talk_distance, joint_window, joint_heights) = (
-        o.controller_rate, o.noise, o.threshold, o.min_height, o.min_separation, o.trim, o.passes, o.joint_channels,
-        o.length, o.oversample, o.anti_aliasing, o.tolerance, o.cross_talk, o.cross_talk_distance, o.joint_window,
-        o.joint_heights)
+    min_separation = o.min_separation
     info: dict = {}
     if record.timebase is not None:          # the time column read as the grid it was printed from
         info["time_stamps"] = record.timebase.to_dict()
@@ -198,6 +195,21 @@ def _estimate(record: Record, p: Parameters, o: SmootherOptions, calibration, ap
         raise RecordError(f"min_separation: expected more than l_v = {p.l_v:g} m, got {min_separation:g} m")
     chans = _channels(record)
     record, cut_note = linear_stretch(record, p.c_0)
+    record, position_std = _speed_scaled(record, p, o, info)
+    if varying_speed(record.speed, record.dt, o.speed_band):
+        from .varying import estimate_pieces
+
+        return estimate_pieces(record, p, o, chans, info, position_std, cut_note, calibration, apply_calibration,
+                               label, fixed_chain=fixed_chain, state=state, started=started)
+    return _estimate_at(record, p, o, chans, info, position_std, cut_note, calibration, apply_calibration, label,
+                        fixed_chain=fixed_chain, state=state, started=started)
+
+
+def _speed_scaled(record: Record, p: Parameters, o: SmootherOptions, info: dict):
+    """The record with its speed's scale applied (the front-to-rear lag's, weighed against the
+    tachometer's tolerance; per window of ``speed_window`` on a long record), and the position error
+    that scale leaves (a function of the tachometer's distance from the record's start [m], or None);
+    what was found goes into ``info``."""
     tol = o.speed_tolerance
     distance = float(record.x_front()[-1] - record.start)
     position_std = None                       # X (the tachometer's distance) -> the speed's position error
@@ -235,14 +247,28 @@ def _estimate(record: Record, p: Parameters, o: SmootherOptions, calibration, ap
             position_std = functools.partial(_proportional, used_std)
     elif tol is not None:
         position_std = functools.partial(_proportional, tol)
-    X_record = record.x_front() - record.start
+    return record, position_std
+
+
+def _estimate_at(record: Record, p: Parameters, o: SmootherOptions, chans, info: dict, position_std, cut_note,
+                 calibration, apply_calibration: bool, label: str, *, fixed_chain=None, state: dict | None = None,
+                 started: float, model_speed: float | None = None, x_origin: float = 0.0) -> Estimate:
+    """Steps 1-5 of the module docstring on a record whose speed's scale is applied; the models at
+    ``model_speed`` (default the record's median speed); ``x_origin`` [m]: the tachometer's distance
+    from the start of the record the speed's scale was found on to this record's start."""
+    (controller_rate, noise, threshold, min_height, min_separation, trim, passes, joint_channels, length, oversample,
+     anti_aliasing, tolerance, cross_talk, cross_talk_distance, joint_window, joint_heights) = (
+        o.controller_rate, o.noise, o.threshold, o.min_height, o.min_separation, o.trim, o.passes, o.joint_channels,
+        o.length, o.oversample, o.anti_aliasing, o.tolerance, o.cross_talk, o.cross_talk_distance, o.joint_window,
+        o.joint_heights)
+    X_record = record.x_front() - record.start + x_origin
     t, dt = record.t, record.dt
     need = 0.4
     if t[-1] - t[0] < need:
         raise RecordError(f"{record.source}: the record is {t[-1] - t[0]:g} s long; the model method needs at least "
                           f"{need:g} s (a joint's window and the smoother's transient at each end)")
     trim = min(trim, 0.2 * (t[-1] - t[0]))
-    v = float(np.median(record.speed))
+    v = float(model_speed) if model_speed is not None else float(np.median(record.speed))
     if not v > 0:
         raise RecordError(f"{record.source}: the model method needs a positive speed, got a median of {v:g} m/s")
     # the acquisition chain told (options or the record's metadata); a delay left in the record by a
@@ -313,16 +339,37 @@ def _estimate(record: Record, p: Parameters, o: SmootherOptions, calibration, ap
         return ratio, pmodel, pgains, tpl, found, heights, stds, explained, starts
 
     sep = max(1, int(round(min_separation / (v * dt))))
+    x_front = record.x_front()
+
+    def rear_lags(starts):
+        """Each joint's lag from its front corner to its rear one [s]: the time the rear magnets take to
+        reach where the front ones met it, at the record's speed (``l_v / v`` at a constant speed)."""
+        tau = np.asarray(starts, dtype=float)
+        if not tau.size or x_front[-1] <= x_front[0]:
+            return np.full(tau.size, p.l_v / v)
+        reach = np.interp(np.interp(tau, t, x_front) + p.l_v, x_front, t)
+        return np.where(reach > tau, reach - tau, p.l_v / v)
+
+    def at_speed(starts) -> np.ndarray:
+        """The joints the kinematic fits read (their step's shape and the rail's covariance taken at
+        ``v``): every joint, or in a piece of a record of changing speed (``model_speed`` given) those
+        met within twice ``speed_band`` of ``v`` (the others are the neighbouring pieces')."""
+        lags = rear_lags(starts)
+        if model_speed is None:
+            return np.arange(lags.size)
+        return np.flatnonzero(np.abs(p.l_v / lags / v - 1.0) <= 2.0 * o.speed_band)
+
     chain = fixed_chain or told or LinearPhase()
     ratio, pmodel, pgains, tpl, found, heights, stds, explained, starts = detect(chain)
     # the acquisition chain: told, or identified from the joints' transients (gap plus the acceleration
     # integrated twice, where the record has both at a corner)
     kin_corners = [int(c[1]) for c in chans if c[0] == "a" and f"g{c[1]}" in chans]
     fit = None
-    if found and kin_corners and fixed_chain is None:
+    sel = at_speed(starts)
+    if sel.size and kin_corners and fixed_chain is None:
         fit = identify_chain(t, {k: record.channels[f"g{k}"] for k in kin_corners},
                              {k: record.channels[f"a{k}"] for k in kin_corners},
-                             [(rail, tau) for (rail, _, _), tau in zip(found, starts)], v, p.l_v / v,
+                             [(found[i][0], starts[i]) for i in sel], v, rear_lags(starts)[sel],
                              noise_gap=float(np.mean([s for c, s in zip(chans, sig) if c[0] == "g"])),
                              noise_acceleration=float(np.mean([s for c, s in zip(chans, sig) if c[0] == "a"])),
                              length=length, window=o.height_window, told=told)
@@ -350,7 +397,8 @@ def _estimate(record: Record, p: Parameters, o: SmootherOptions, calibration, ap
                                f"{fit.chain.delay * 1e3:.3g} ms) fits them better by a log-likelihood of {gain:.3g} over "
                                f"{fit.windows} windows; the heights may be off by a scale")
     info["acquisition"] = acquisition
-    if joint_heights == "kinematic" and found:
+    sel = at_speed(starts)
+    if joint_heights == "kinematic" and sel.size:
         corners = [int(c[1]) for c in chans if c[0] == "a" and f"g{c[1]}" in chans]
         if corners:
             gstd = ({k: calibration.values[f"gain_g{k}"][1] for k in corners if f"gain_g{k}" in calibration.values}
@@ -359,14 +407,23 @@ def _estimate(record: Record, p: Parameters, o: SmootherOptions, calibration, ap
             factor_options = {"common_std": prior[0], "acceleration_gain": prior[1]} if prior else {}
             kin = kinematic_heights(t, {k: record.channels[f"g{k}"] for k in corners},
                                     {k: record.channels[f"a{k}"] for k in corners},
-                                    [(rail, tau) for (rail, _, _), tau in zip(found, starts)], v, p.l_v / v,
+                                    [(found[i][0], starts[i]) for i in sel], v, rear_lags(starts)[sel],
                                     noise_gap=float(np.mean([s for c, s in zip(chans, sig) if c[0] == "g"])),
                                     noise_acceleration=float(np.mean([s for c, s in zip(chans, sig) if c[0] == "a"])),
                                     window=o.height_window, rail_scale=o.height_rail_scale,
                                     rail_shortest=o.height_rail_shortest, length=length,
                                     anti_aliasing=anti_aliasing, gain_std=gstd, chain=chain, **factor_options)
-            ok = np.isfinite(kin.heights)
-            heights, stds = np.where(ok, kin.heights, heights), np.where(ok, kin.stds, stds)
+            kin_h, kin_s = np.full(len(found), np.nan), np.full(len(found), np.nan)
+            kin_h[sel], kin_s[sel] = kin.heights, kin.stds
+            if model_speed is not None:
+                # a piece of a record of changing speed: the templates' lag is the piece's, not the
+                # joint's; the front corner's own kinematic fit says when it met the step
+                starts = list(starts)
+                for i, when in zip(sel, kin.starts):
+                    if math.isfinite(when):
+                        starts[i] = float(when)
+            ok = np.isfinite(kin_h)
+            heights, stds = np.where(ok, kin_h, heights), np.where(ok, kin_s, stds)
             explained = joints_in_record(found, heights, tpl, Y.shape[0])
             info["kinematic_heights"] = {"joints": int(ok.sum()), "of": len(found), "chi2": kin.chi2,
                                          "window_m": o.height_window, "rail_scale": kin.rail_scale,

@@ -243,13 +243,19 @@ def _window(shapes: _Shapes, sig_g: float, sig_a: float, C_rail: np.ndarray,
     return _Window(white, Sw, norms, shapes.offsets, shapes.D)
 
 
-def _looks(t: np.ndarray, gaps: dict, accelerations: dict, joints, lag: float, n_side: int) -> list:
+def _lags(lag, n: int) -> np.ndarray:
+    """``lag`` [s] (one for every joint, or one each) as one per joint."""
+    return np.broadcast_to(np.asarray(lag, dtype=float), (n,))
+
+
+def _looks(t: np.ndarray, gaps: dict, accelerations: dict, joints, lag, n_side: int) -> list:
     """Every usable window of ``2 n_side + 1`` samples: (joint, corner index, centre sample, the
     smoother's start less it [samples], ``y = gap + z``, the gap)."""
     dt = float(t[1] - t[0])
+    lags = _lags(lag, len(joints))
     looks = []
     for j, (rail, tau) in enumerate(joints):
-        for c, (corner, when) in enumerate(zip(RAIL_CORNERS[rail], (tau, tau + lag))):
+        for c, (corner, when) in enumerate(zip(RAIL_CORNERS[rail], (tau, tau + lags[j]))):
             if corner not in gaps or corner not in accelerations:
                 continue
             m = int(round((when - t[0]) / dt))
@@ -408,7 +414,7 @@ class KinematicHeights:
     acceleration_correction: float = 0.0
 
 
-def kinematic_heights(t: np.ndarray, gaps: dict, accelerations: dict, joints, speed: float, lag: float, *,
+def kinematic_heights(t: np.ndarray, gaps: dict, accelerations: dict, joints, speed: float, lag, *,
                       noise_gap: float, noise_acceleration: float, window: float = 0.6, max_samples: int = 200,
                       rail_scale: float | str = "auto", rail_shortest: float | str | None = "auto",
                       length: float = 0.02, anti_aliasing: bool = True,
@@ -426,8 +432,10 @@ def kinematic_heights(t: np.ndarray, gaps: dict, accelerations: dict, joints, sp
     joints : sequence of (rail, start)
         Each joint's rail and when the front magnet met it [s].
     speed : float, [m/s]
-    lag : float, [s]
-        When the rear magnet meets a step after the front one (``l_v / v``).
+        The speed the step's shape and the rail's covariance are taken at.
+    lag : float or ndarray, shape (n_joints,), [s]
+        When the rear magnet meets a step after the front one (``l_v / v`` at a constant speed), for
+        every joint or for each.
     noise_gap, noise_acceleration : float, [m], [m/s^2]
         White noise RMS per sample of a gap and an acceleration channel.
     window : float, [m]
@@ -553,6 +561,7 @@ def kinematic_heights(t: np.ndarray, gaps: dict, accelerations: dict, joints, sp
                       g / (1.0 + gap_corr[RAIL_CORNERS[joints[j][0]][c]]))
                      for j, c, m, centre, y, g in looks]
             out, _ = _fit(win, looks, search)
+    lags = _lags(lag, len(joints))
     est = np.full((len(joints), 2), np.nan)
     var = np.full((len(joints), 2, 2), np.nan)       # (rail part, noise part) per corner
     start = np.full((len(joints), 2), np.nan)
@@ -560,7 +569,7 @@ def kinematic_heights(t: np.ndarray, gaps: dict, accelerations: dict, joints, sp
     for j, c, m, q, h, resid in out:
         est[j, c] = h
         var[j, c] = (win.rail_var[q], max(0.0, 1.0 / win.norms[q] - win.rail_var[q]))
-        start[j, c] = t[0] + (m + win.offsets[q]) * dt - (lag if c else 0.0)
+        start[j, c] = t[0] + (m + win.offsets[q]) * dt - (lags[j] if c else 0.0)
         chis.append(resid / (n - 4))
     chi2 = float(np.mean(chis)) if chis else 1.0
     inflate = max(1.0, chi2)

@@ -54,6 +54,9 @@ OPTION_SPEC: dict[str, tuple[str, str, str]] = {
     "speed_tolerance": ("dimensionless", "", "the tachometer's scale error, one standard deviation; none: not told"),
     "speed_window": ("length", "m", "a record at least twice this long has its speed scale estimated per window"),
     "speed_slip": ("dimensionless", "", "the tachometer's scale's random walk, one standard deviation per window"),
+    "speed_band": ("dimensionless", "", "a record whose speed strays more than this from its median is estimated in "
+                                        "pieces of nearly constant speed"),
+    "min_speed": ("speed", "m/s", "below this speed the record is not estimated (the vehicle stopping, standing)"),
     "cross_talk": ("dimensionless", "", "a step smaller than this fraction of one on the other rail nearby is dropped"),
     "cross_talk_distance": ("length", "m", "how near that other step is"),
     "joint_window": ("time", "s", "a joint's height fitted on this time after each magnet meets it; auto; none"),
@@ -143,6 +146,15 @@ class SmootherOptions:
     speed_slip : float, [1]
         The tachometer's scale's random walk along a long record (slip, wear): one standard
         deviation of its change from one ``speed_window`` to the next. 0: a constant scale error.
+    speed_band : float, [1]
+        A record whose speed (smoothed over :data:`~maglevsim.monitoring.smoother.varying.SMOOTH`)
+        strays more than this fraction from its median is estimated in pieces (the vehicle
+        accelerating, braking, stopping: :mod:`~maglevsim.monitoring.smoother.varying`): each piece's
+        speed within ``speed_band`` of its own median, each estimated with the models at its speed.
+    min_speed : float, [m/s]
+        Where the vehicle is slower than this (stopping, standing at a station), the record is not
+        estimated: its joints are not looked for and the profile has no points there
+        (``estimate.json``'s ``speed_pieces`` says where).
     cross_talk : float
         A step smaller than this fraction of one on the other rail within ``cross_talk_distance``
         is dropped (the other's response leaking through the body where the vehicle differs).
@@ -200,6 +212,8 @@ class SmootherOptions:
     speed_tolerance: float | None = None
     speed_window: float = 200.0
     speed_slip: float = 0.0
+    speed_band: float = 0.02
+    min_speed: float = 2.0
     cross_talk: float = 0.05
     cross_talk_distance: float = 3.0
     joint_window: float | str | None = "auto"
@@ -249,7 +263,7 @@ class SmootherOptions:
         if window not in (None, "auto") and not window > 0:
             raise InputError(f"joint_window: expected a time > 0 s, 'auto' or None, got {window!r}")
         for key in ("controller_rate", "min_separation", "tolerance", "length", "height_window",
-                    "cross_talk_distance", "calibration_span", "speed_window"):
+                    "cross_talk_distance", "calibration_span", "speed_window", "speed_band", "min_speed"):
             value = getattr(self, key)
             if value is not None and not value > 0:
                 raise InputError(f"{key}: expected a value > 0, got {value!r}")

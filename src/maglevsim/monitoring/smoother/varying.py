@@ -1,0 +1,294 @@
+"""The full-band smoother on a record whose speed changes: pieces of nearly constant speed.
+
+The vehicle's loop does not depend on its speed; what does is how the rails reach it in time: the
+rail's spectrum in time (``v`` times its spectrum in space), a joint's transition (``length /
+v``) and the lag from a front corner to its rear one (``l_v / v``). The smoother's models are
+time-invariant (its gains are those of a steady state, :mod:`.kalman`), so a record of a vehicle
+accelerating, braking or stopping is estimated in *pieces*, each within ``speed_band`` of its
+own median speed, and each piece with the models at that speed::
+
+    speed    /‾‾‾‾‾‾‾‾‾‾‾\\___/‾‾‾‾‾
+    cores    |a|b|c|d|  e  |f|g|h| |i|j|k|  l  |     (each within speed_band of its median)
+    window d     |<--|d|-->|                        (reaching ``margin`` of track past its core)
+
+1. **Once, on the whole record** (:func:`~.estimator._estimate`, before it comes here): the
+   calibration applied, the linear stretch, the speed's scale from the front-to-rear lag (which
+   works at a changing speed, :func:`~.error_model.lag_speed_scale`) and the position error it
+   leaves; the positions of every piece are the whole record's, ``x(t) = x_0 + int v dt``.
+2. **The pieces**: the speed smoothed over :data:`SMOOTH` seconds; where it is below
+   ``min_speed`` (stopping, standing at a station) the record is not estimated; elsewhere cores
+   are grown from the start while the smoothed speed's largest value within one stays within
+   ``(1 + band) / (1 - band)`` of its smallest. Each core is estimated inside a window that
+   reaches :func:`margin` metres of track past it on either side (within the stretch of the
+   record the vehicle moves through), the models at the core's median speed
+   (:func:`~.estimator._estimate_at`). Each joint's lag from its front to its rear corner is the
+   time the rear magnets take to reach it at the record's own speed, exact at any speed. The
+   first piece that sees joints identifies the acquisition chain (or compares it with the chain
+   told) and chooses the kinematic fit's rail level; the later pieces take them as fixed.
+3. **Stitched** as the chunks of a long record are (:mod:`.chunked`): each joint from the piece
+   whose core holds the time its front magnets meet it (none lost or found twice at a seam); the
+   profile on one grid of the finest piece's spacing (the slowest piece's ``v dt``), each point
+   from the piece whose core holds it, each piece's level matched to the one before over
+   :data:`~.chunked.SEAM` metres about their seam; the band the one every piece claims.
+
+The margin covers a joint's whole fit (both magnets, the kinematic fit's window, the
+cross-talk distance) and two of :data:`PIECE_WAVE`. The joints' fits in a piece read only the
+joints met within twice ``speed_band`` of its speed; the front corner's own kinematic fit gives
+when a joint was met (the templates' lag is the piece's). The profile's longer waves (D1, D2)
+rest on many short windows whose levels are matched at their seams: at a changing speed they are
+far less certain than at one speed (the joints are not).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+import scipy.ndimage
+
+from ...errors import RecordError
+from ...parameters import Parameters
+from ...records import Record
+from ..results import Estimate
+from .options import SmootherOptions
+
+__all__ = ["SMOOTH", "PIECE_WAVE", "smoothed_speed", "varying_speed", "margin", "plan_pieces", "estimate_pieces"]
+
+#: The time the speed is averaged over to plan the pieces [s] (the tachometer's white noise out; a
+#: vehicle's speed changes by a few per cent in it at most).
+SMOOTH = 0.5
+
+#: The wave a piece's window reaches twice past its core [m] (the D1 band's shortest): longer
+#: windows reach speeds far from the piece's, whose joints then misfit the models at its speed.
+PIECE_WAVE = 3.0
+
+
+def smoothed_speed(speed: np.ndarray, dt: float) -> np.ndarray:
+    """The speed averaged over :data:`SMOOTH` seconds (a moving average, reflected at the ends).
+
+    Parameters
+    ----------
+    speed : ndarray, shape (n,), [m/s]
+    dt : float, [s]
+
+    Returns
+    -------
+    ndarray, shape (n,), [m/s]
+    """
+    s = np.asarray(speed, dtype=float)
+    width = max(1, int(round(SMOOTH / dt)))
+    if width <= 1 or s.size < 2:
+        return s.copy()
+    return scipy.ndimage.uniform_filter1d(s, size=min(width, s.size), mode="reflect")
+
+
+def varying_speed(speed, dt: float, band: float) -> bool:
+    """Whether a record's smoothed speed strays more than ``band`` from its median anywhere.
+
+    Parameters
+    ----------
+    speed : ndarray, shape (n,), [m/s], or a float
+    dt : float, [s]
+    band : float, [1]
+
+    Returns
+    -------
+    bool
+    """
+    if np.ndim(speed) == 0:
+        return False
+    s = smoothed_speed(speed, dt)
+    med = float(np.median(s))
+    return bool(med <= 0 or np.any(np.abs(s - med) > band * med))
+
+
+def margin(p: Parameters, o: SmootherOptions) -> float:
+    """How far a piece's window reaches past its core [m] (module docstring).
+
+    Parameters
+    ----------
+    p : Parameters
+    o : SmootherOptions
+
+    Returns
+    -------
+    float, [m]
+    """
+    return p.l_v + 2 * o.height_window + o.min_separation + o.cross_talk_distance + o.length + 2 * PIECE_WAVE
+
+
+def plan_pieces(x: np.ndarray, speed: np.ndarray, band: float, min_speed: float, reach: float, *,
+                shortest: int = 2) -> tuple[list[tuple[int, int, int, int, float]], list[tuple[int, int]]]:
+    """The pieces of a record of changing speed, in samples (module docstring, step 2).
+
+    Parameters
+    ----------
+    x : ndarray, shape (n,), [m]
+        The front magnets' position at each sample (non-decreasing).
+    speed : ndarray, shape (n,), [m/s]
+        The smoothed speed.
+    band : float, [1]
+        A core's speeds stay within ``(1 + band) / (1 - band)`` of each other.
+    min_speed : float, [m/s]
+    reach : float, [m]
+        How far a window reaches past its core, within the stretch the vehicle moves through.
+    shortest : int
+        The fewest samples of a core.
+
+    Returns
+    -------
+    pieces : list of (w0, c0, c1, w1, v)
+        Window ``w0 .. w1 - 1`` around core ``c0 .. c1 - 1``, and the core's median speed ``v``.
+    still : list of (s0, s1)
+        The stretches below ``min_speed``, samples ``s0 .. s1 - 1``.
+    """
+    n = speed.size
+    moving = speed >= min_speed
+    ratio = (1.0 + band) / (1.0 - band) if band < 1 else math.inf
+    pieces, still = [], []
+    i = 0
+    while i < n:
+        if not moving[i]:
+            j = i + int(np.argmax(moving[i:])) if moving[i:].any() else n
+            still.append((i, j))
+            i = j
+            continue
+        end = i + int(np.argmax(~moving[i:])) if (~moving[i:]).any() else n     # this moving stretch's end
+        seg0 = i
+        while i < end:
+            s = speed[i:end]
+            hi, lo = np.maximum.accumulate(s), np.minimum.accumulate(s)
+            over = hi > ratio * lo
+            j = i + (int(np.argmax(over)) if over.any() else s.size)
+            j = max(j, min(end, i + shortest))
+            w0 = max(seg0, int(np.searchsorted(x, x[i] - reach, side="left")))
+            w1 = min(end, int(np.searchsorted(x, x[j - 1] + reach, side="right")))
+            pieces.append((w0, i, j, w1, float(np.median(speed[i:j]))))
+            i = j
+    return pieces, still
+
+
+def estimate_pieces(record: Record, p: Parameters, o: SmootherOptions, chans, info: dict, position_std, cut_note,
+                    calibration, apply_calibration: bool, label: str, *, fixed_chain=None, state: dict | None = None,
+                    started: float | None = None) -> Estimate:
+    """The smoother on a record of changing speed, in pieces (module docstring).
+
+    Called by :func:`~.estimator._estimate` with the record calibrated, cut to its linear stretch
+    and its speed's scale applied; the arguments are :func:`~.estimator._estimate_at`'s.
+
+    Returns
+    -------
+    Estimate
+        ``info["speed_pieces"]``: ``count``, ``band``, ``min_speed_mps``, ``cores_s`` (each core's
+        first and last time), ``speeds_mps`` (each core's speed), ``not_estimated_s`` and
+        ``not_estimated_m`` (the stretches below ``min_speed``, in time and in the track).
+
+    Raises
+    ------
+    RecordError
+        The record is nowhere faster than ``min_speed``, or as :func:`~.estimator._estimate_at`.
+    """
+    from .chunked import SEAM
+    from .estimator import _estimate_at
+
+    started = time.perf_counter() if started is None else started
+    t, dt = record.t, record.dt
+    x_front = record.x_front()
+    speed = smoothed_speed(record.speed, dt)
+    reach = margin(p, o)
+    pieces, still = plan_pieces(x_front, speed, o.speed_band, o.min_speed, reach)
+    # a core too short to be estimated on its own (its window under the smoother's shortest record)
+    # is estimated with its window, but a window must span 0.4 s
+    pieces = [pc for pc in pieces if t[pc[3] - 1] - t[pc[0]] >= 0.4]
+    if not pieces:
+        raise RecordError(f"{record.source or 'record'}: the vehicle is nowhere faster than min_speed = "
+                          f"{o.min_speed:g} m/s for 0.4 s; nothing to estimate")
+    joints, notes, cores, speeds, chi2 = [], [], [], [], []
+    base_info: dict = {}
+    band = [0.0, math.inf]
+    chain = fixed_chain
+    kept, seam, level, boundary = [], None, np.zeros(2), -math.inf
+    step = min(v for *_, v in pieces) * dt
+    for k, (w0, c0, c1, w1, v) in enumerate(pieces):
+        sub = Record(t[w0:w1], {c: x[w0:w1] for c, x in record.channels.items()}, record.speed[w0:w1],
+                     float(x_front[w0]), record.source)
+        st: dict = {}
+        est = _estimate_at(sub, p, o, chans, dict(info), position_std, None, calibration, apply_calibration, label,
+                           fixed_chain=chain, state=st, started=started, model_speed=v,
+                           x_origin=float(x_front[w0] - record.start))
+        acq = est.info.get("acquisition", {})
+        if chain is None and (acq.get("identified") or acq.get("told")):
+            chain = st["chain"]
+        t_c0, t_c1 = t[c0], t[c1 - 1]
+        last = k == len(pieces) - 1
+        for j in est.joints:
+            if t_c0 <= j.t < t[c1] if c1 < t.size else t_c0 <= j.t:
+                joints.append(j)
+        for note in est.notes:
+            if note not in notes:
+                notes.append(note)
+        if not base_info:
+            base_info = dict(est.info)
+            kin = est.info.get("kinematic_heights")
+            if kin is not None:             # the kinematic fit's rail, chosen on the first piece, kept
+                o = o.replace(**{key: val for key, val, told in (
+                    ("height_rail_scale", kin["rail_scale"], o.height_rail_scale),
+                    ("height_rail_shortest", kin["rail_shortest_m"], o.height_rail_shortest)) if told == "auto"})
+        chi2.append((st["samples"], est.info.get("innovation_chi2", math.nan)))
+        band = [max(band[0], est.band[0]), min(band[1], est.band[1])]
+        cores.append([float(t_c0), float(t_c1)])
+        speeds.append(float(v))
+        # the profile: this core's stretch of track, on its level
+        if est.x.size:
+            lo_x = max(boundary, float(x_front[c0]), float(est.x[0]))
+            hi_x = min(float(x_front[c1]) if c1 < t.size else math.inf, float(est.x[-1]))
+            if seam is not None:
+                xs, ps = seam
+                both = (xs >= est.x[0]) & (xs <= est.x[-1])
+                if both.any():
+                    mine = np.column_stack([np.interp(xs[both], est.x, est.profile[:, r]) for r in range(2)])
+                    level = np.median(ps[both] - mine, axis=0)
+                else:
+                    level = np.zeros(2)
+            if hi_x > lo_x:
+                xg = lo_x + step * np.arange(int(math.floor((hi_x - lo_x) / step)) + (1 if last else 0))
+                xg = xg[xg <= hi_x]
+                prof = level + np.column_stack([np.interp(xg, est.x, est.profile[:, r]) for r in range(2)])
+                std = (np.column_stack([np.interp(xg, est.x, est.profile_std[:, r]) for r in range(2)])
+                       if est.profile_std is not None else np.full((xg.size, 2), math.nan))
+                kept.append((xg, prof, std))
+                boundary = hi_x
+            past = np.abs(est.x - hi_x) <= SEAM
+            seam = (est.x[past].copy(), level + est.profile[past]) if past.any() else None
+    xg = np.concatenate([q[0] for q in kept]) if kept else np.zeros(0)
+    prof = np.concatenate([q[1] for q in kept]) if kept else np.zeros((0, 2))
+    std = np.concatenate([q[2] for q in kept]) if kept else np.zeros((0, 2))
+    joints.sort(key=lambda j: (j.rail, j.x))
+    w = np.array([s for s, _ in chi2], dtype=float)
+    c = np.array([x for _, x in chi2], dtype=float)
+    out = dict(base_info)
+    lo_v, hi_v = float(np.min(speed)), float(np.max(speed))
+    out.update(runtime_s=time.perf_counter() - started, speed_mps=float(np.median(record.speed)),
+               innovation_chi2=float(np.sum(w * c) / np.sum(w)) if np.sum(w) else math.nan,
+               speed_pieces={"count": len(pieces), "band": float(o.speed_band), "min_speed_mps": float(o.min_speed),
+                             "cores_s": cores, "speeds_mps": speeds,
+                             "not_estimated_s": [[float(t[a]), float(t[b - 1])] for a, b in still],
+                             "not_estimated_m": [[float(x_front[a]), float(x_front[b - 1])] for a, b in still]})
+    notes.insert(0, f"the speed changes from {lo_v:.3g} to {hi_v:.3g} m/s: estimated in {len(pieces)} pieces within "
+                    f"{o.speed_band:.3g} of their own speeds")
+    if still:
+        total = sum(float(t[b - 1] - t[a]) for a, b in still)
+        notes.insert(1, f"slower than min_speed = {o.min_speed:g} m/s for {total:.3g} s in {len(still)} stretch(es): "
+                        f"not estimated there (estimate.json: speed_pieces)")
+    if cut_note:
+        notes.append(cut_note)
+    if not math.isfinite(band[1]) or band[1] < band[0]:
+        band = [band[0], band[0]]
+    if state is not None:
+        X_record = x_front - record.start
+        state.update(chain=chain if chain is not None else st.get("chain"), cut=cut_note is not None,
+                     samples=t.size, x_at=lambda tt: np.interp(tt, t, x_front),
+                     x_std_at=lambda tt: (position_std(np.interp(np.atleast_1d(tt), t, X_record))
+                                          if position_std is not None else np.full(np.size(tt), math.nan)))
+    return Estimate(label, tuple(joints), xg, prof, (float(band[0]), float(band[1])), tuple(notes), chans, out, std)
