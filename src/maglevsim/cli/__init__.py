@@ -73,7 +73,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_paper)
 
     p = sub.add_parser("estimate", help="estimate joint steps and rail profiles from an onboard record")
-    p.add_argument("measured", help="record: CSV with t and any of g1..g4, i1..i4, a1..a4 (SI units)")
+    p.add_argument("measured", help="record: CSV with t and any of g1..g4, i1..i4, a1..a4 (SI units); or a folder "
+                                    "of records (.csv, .h5, .mat) of one vehicle")
+    p.add_argument("more", nargs="*", metavar="MORE",
+                   help="more records of the same vehicle (methods model, smoother, calibrated): estimated together, "
+                        "the calibration and the acquisition chain from the first, one folder per record under --out")
     p.add_argument("--out", required=True, help="output folder")
     p.add_argument("--params", help="parameter file of the vehicle; default Table 1")
     p.add_argument("--speed", help="vehicle speed with unit, if the record has no 'speed' column")
@@ -112,6 +116,8 @@ def build_parser() -> argparse.ArgumentParser:
                                     "('butterworth 4 700 Hz', 'bessel 2 1.2 kHz', 'linear-phase', 'linear-phase 3 ms', "
                                     "'hold', 'coefficients b0 b1 / a0 a1 at 2 kHz', 'auto'); default run.json's "
                                     "beside the record, else identified from the record")
+    p.add_argument("--calibration", help="method model: a previous estimate.json whose calibration, acquisition "
+                                         "chain and rail level the records are estimated on (none made again)")
     p.add_argument("--chunk", help="methods model, smoother, calibrated: a record longer than 1.5 times this "
                                    "length of record (with unit, default '5 min') is estimated in chunks of it, "
                                    "in bounded memory with a progress bar; 'off': the whole record at once")

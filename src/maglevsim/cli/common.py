@@ -387,8 +387,12 @@ def command_paths(args) -> tuple[list, list]:
     if cmd in ("run", "compare-models", "validate", "identify", "score"):
         ins.append(Input("SCENARIO" if cmd == "run" else "--scenario", get("scenario"), what="scenario file (TOML)"))
     if cmd in ("estimate", "validate", "identify"):
-        ins += [Input("MEASURED", get("measured"), what="record file (CSV, .mat or HDF5)"),
+        ins += [Input("MEASURED", get("measured"), kind="any" if cmd == "estimate" else "file",
+                      what="record file (CSV, .mat or HDF5)"),
                 Input("--map", get("map"), what="mapping file (TOML)")]
+    if cmd == "estimate":
+        ins += [Input("MORE", f, what="record file (CSV, .mat or HDF5)") for f in get("more") or ()]
+        ins.append(Input("--calibration", get("calibration"), what="estimate file (estimate.json)"))
     if cmd == "campaign":
         ins.append(Input("CAMPAIGN", get("campaign"), what="campaign file (TOML)"))
     if cmd in ("status", "score-campaign"):

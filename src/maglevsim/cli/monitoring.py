@@ -6,7 +6,8 @@ from pathlib import Path
 
 from .common import CliError, check_out_folder, load_params, positive, quantity, speed
 
-__all__ = ["cmd_estimate", "cmd_score", "score_conditions", "method_timeout", "chunk_length", "CHUNK_DEFAULT"]
+__all__ = ["cmd_estimate", "cmd_score", "score_conditions", "method_timeout", "chunk_length", "CHUNK_DEFAULT",
+           "record_files", "folder_names", "RECORD_SUFFIXES"]
 
 
 def method_timeout(text: str | None) -> float:
@@ -78,6 +79,10 @@ def cmd_estimate(args) -> int:
     method = resolve_method(args.method, command=args.method_command, timeout=method_timeout(args.method_timeout))
     params = load_params(args.params)
     check_out_folder("--out", args.out)
+    files = record_files(args.measured, getattr(args, "more", None) or (), getattr(args, "calibration", None))
+    if files is not None:
+        return _estimate_batch(args, method, params, files, getattr(args, "controller_rate", None),
+                               getattr(args, "calibrate", None))
     v = speed("--speed", args.speed) if args.speed is not None else None
     x0 = quantity("--start", "length")(args.start) if args.start is not None else 0.0
     calibrate = getattr(args, "calibrate", None)
@@ -283,6 +288,200 @@ def _estimate_chunked(args, method, params, reader, chunk, rate, calibrate) -> i
         reader.close()
     _summary(method, estimate, out)
     return 0
+
+
+#: The files of a folder of records ``estimate`` reads (``maglevsim estimate FOLDER --out DIR``).
+RECORD_SUFFIXES = (".csv", ".h5", ".hdf5", ".mat")
+
+
+def record_files(measured: str, more=(), calibration: str | None = None) -> list[Path] | None:
+    """The records ``estimate`` estimates together, or None for one record estimated alone.
+
+    Parameters
+    ----------
+    measured : str
+        ``MEASURED``: a record, or a folder of records (its files of :data:`RECORD_SUFFIXES`, by name).
+    more : sequence of str
+        ``MORE``: the records after it.
+    calibration : str or None
+        ``--calibration``: with it, one record is estimated on the set-up it names too.
+
+    Returns
+    -------
+    list of Path or None
+        None: ``MEASURED`` alone, no ``--calibration`` (the single record's path).
+    """
+    first = Path(measured)
+    if first.is_dir():
+        found = sorted(p for p in first.iterdir() if p.is_file() and p.suffix.lower() in RECORD_SUFFIXES
+                       and not p.name.startswith("."))
+        if not found:
+            raise CliError(f"MEASURED: {measured} is a folder with no record files ({', '.join(RECORD_SUFFIXES)})")
+        if more:
+            raise CliError(f"MORE: {more[0]}: give either a folder of records or record files, not both")
+        return found
+    if not more and calibration is None:
+        return None
+    return [first, *(Path(m) for m in more)]
+
+
+def folder_names(files: list[Path]) -> list[str]:
+    """Each record's estimate folder under ``--out``: its file's name without the suffix, or with its
+    folder's name in front where two records share a name (``run1_measured``), or numbered.
+
+    Parameters
+    ----------
+    files : list of Path
+
+    Returns
+    -------
+    list of str
+        Distinct names, in the order of ``files``.
+    """
+    for name in (lambda p: p.stem, lambda p: f"{p.parent.name}_{p.stem}" if p.parent.name else p.stem):
+        names = [name(p) for p in files]
+        if len(set(names)) == len(names) and all(n and not n.startswith(".") for n in names):
+            return names
+    return [f"{k:03d}_{p.stem}" for k, p in enumerate(files)]
+
+
+def _batch_options(args, rate, calibrate):
+    """The smoother's options and ``calibrate`` of a batch, as the method asks (model, smoother, calibrated)."""
+    from ..monitoring import SmootherOptions
+    from ..monitoring.plugins import SMOOTHER_METHODS
+
+    if args.method in ("smoother", "calibrated"):
+        for option, value in (("--joint-heights", getattr(args, "joint_heights", None)),
+                              ("--logger", getattr(args, "logger", None)), ("--calibrate", calibrate),
+                              ("--calibration", getattr(args, "calibration", None))):
+            if value is not None:
+                raise CliError(f"{option}: only for --method model, not {args.method!r}")
+        tol = getattr(args, "speed_tolerance", None)
+        return SmootherOptions(
+            controller_rate=positive("--controller-rate", "frequency", rate) if rate is not None else None,
+            speed_tolerance=positive("--speed-tolerance", "dimensionless", tol, zero=True) if tol is not None
+            else None), SMOOTHER_METHODS[args.method]
+    return _smoother_options(args, rate), calibrate
+
+
+def _read_setup(path: str, params, options):
+    """The set-up ``--calibration`` names (:func:`maglevsim.monitoring.smoother.batch.setup_from_estimate`)."""
+    import json
+
+    from ..errors import InputError
+    from ..monitoring.smoother.batch import setup_from_estimate
+
+    try:
+        data = json.loads(Path(path).read_text(encoding="utf-8"))
+    except OSError as exc:
+        raise CliError(f"--calibration: {path}: cannot read it ({exc.strerror or exc})") from None
+    except ValueError as exc:
+        raise CliError(f"--calibration: {path}: not JSON ({exc}); expected an estimate.json") from None
+    try:
+        return setup_from_estimate(data, params, options=options, source=str(path))
+    except InputError as exc:
+        raise CliError(f"--calibration: {exc}") from None
+
+
+def _load_checked(path: Path, args, v, x0):
+    """One record of a batch, its memory checked before it is read whole (as a single record's)."""
+    from ..monitoring.smoother.chunked import chunk_memory
+    from ..ranges import check_memory
+    from ..records import load_record
+    from ..records.reader import open_record
+    from ..errors import RecordError
+
+    try:
+        reader = open_record(path, args.map, speed=v, start=x0)
+    except RecordError:                      # the whole record's loader says what is wrong
+        reader = None
+    if reader is not None:
+        reader.close()
+        check_memory(chunk_memory(reader.n, len(reader.names)), key=str(path), error=RecordError,
+                     advice="estimate it alone with --chunk (a length of record, '5 min')")
+        if not reader.streamed:
+            return reader.record
+    return load_record(path, args.map, speed=v, start=x0)
+
+
+def _estimate_batch(args, method, params, files: list[Path], rate, calibrate) -> int:
+    """``estimate`` of several records of one vehicle (or one on a ``--calibration``'s set-up):
+    :func:`maglevsim.monitoring.smoother.batch.estimate_with_setup` per record, one estimate folder
+    per record under ``--out`` (``--out`` itself for one record file), written as one output folder
+    with ``batch.json``. A record that cannot be estimated is one line on stderr; the others are
+    written, and the code is 2."""
+    import dataclasses
+    import json
+    import sys
+
+    from ..errors import MaglevError
+    from ..io import atomic_write_text, output_folder
+    from ..monitoring.smoother.batch import estimate_with_setup
+    from ..plots import estimate_figure, save_figure
+
+    label = args.method or args.method_command
+    if args.method_command is not None or args.method not in (None, "model", "smoother", "calibrated"):
+        raise CliError(f"MORE: several records (or --calibration) only for --method model, smoother or calibrated, "
+                       f"not {label!r}")
+    if getattr(args, "chunk", None) is not None:
+        raise CliError("--chunk: only for one record; the records of a batch are each estimated whole")
+    if args.start is not None and len(files) > 1:
+        raise CliError("--start: only for one record; each record of a batch starts at its own position (0 m)")
+    if getattr(args, "calibration", None) is not None and calibrate is not None:
+        raise CliError("--calibrate: not with --calibration (the calibration is the estimate file's)")
+    options, calibrate = _batch_options(args, rate, calibrate)
+    setup = _read_setup(args.calibration, params, options) if getattr(args, "calibration", None) else None
+    v = speed("--speed", args.speed) if args.speed is not None else None
+    x0 = quantity("--start", "length")(args.start) if args.start is not None else 0.0
+    alone = len(files) == 1 and not Path(args.measured).is_dir()
+    names = [None] if alone else folder_names(files)
+    out = Path(args.out)
+    rows, failed = [], []
+    with output_folder(out, "estimate", label="--out") as tmp:
+        for k, (path, name) in enumerate(zip(files, names)):
+            try:
+                record = _load_checked(path, args, v, x0)
+                estimate, setup = estimate_with_setup(record, setup, params, options=options, calibrate=calibrate,
+                                                      index=k)
+            except MaglevError as exc:
+                text = str(exc).replace("\n", " ")
+                text = text if str(path) in text else f"{path}: {text}"
+                if alone:
+                    raise CliError(text) from None
+                sys.stderr.write(f"maglevsim estimate: error: {text}\n")
+                failed.append(str(path))
+                rows.append({"record": str(path), "folder": None, "error": text})
+                continue
+            estimate = dataclasses.replace(estimate, method=method.label)
+            if record.timebase is not None and "time_stamps" not in estimate.info:
+                estimate = dataclasses.replace(estimate, info={**estimate.info,
+                                                               "time_stamps": record.timebase.to_dict()})
+            where = out if alone else out / name
+            estimate.write(where if alone else tmp / name)
+            save_figure(estimate_figure(record, estimate), (where if alone else tmp / name) / "estimate.png")
+            del record
+            rows.append({"record": str(path), "folder": name, "joints": len(estimate.joints), "error": None})
+            if alone:
+                _summary(method, estimate, out)
+            else:
+                lo, hi = estimate.band
+                print(f"{path}: {len(estimate.joints)} steps, wavelengths {lo:.3g} m to {hi:.3g} m -> {where}")
+                if len(rows) - len(failed) == 1:            # the set-up, once
+                    for cname, c in (estimate.info.get("calibration") or {}).items():
+                        print(f"calibrated {cname}: {c['estimate']:.6g} +- {c['std']:.2g} {c['unit']}")
+                    for note in estimate.notes:
+                        print(f"note: {note}")
+        if len(failed) == len(files):
+            raise CliError(f"no record could be estimated: {rows[0]['error']}")
+        if not alone:
+            atomic_write_text(tmp / "batch.json", json.dumps(
+                {"records": rows, "setup": setup.to_dict() if setup is not None else None}, indent=2) + "\n")
+    if not alone:
+        done = len(files) - len(failed)
+        print(f"estimated {done} of {len(files)} records on one set-up (calibration from "
+              f"{setup.calibration_from or 'none'}, acquisition chain from {setup.chain_from or 'none'}); "
+              f"wrote {out / 'batch.json'} and a folder per record")
+    return 2 if failed else 0
 
 
 def score_conditions(scenario: str | None, model: str | None, params: str | None) -> dict:

@@ -11,7 +11,7 @@ vehicle on its set-up made once (:mod:`.batch`, :func:`estimate_records`).
 
 from .estimator import CALIBRATE, CALIBRATION_SPAN, LABELS, NOISE_FLOOR, estimate_smoother, linear_stretch, noise_levels
 from .options import SmootherOptions
-from .batch import VehicleSetup, estimate_records, setup_from_estimate
+from .batch import VehicleSetup, estimate_records, estimate_with_setup, setup_from_estimate
 
 __all__ = ["estimate_smoother", "SmootherOptions", "CALIBRATE", "CALIBRATION_SPAN", "LABELS", "NOISE_FLOOR",
-           "linear_stretch", "noise_levels", "estimate_records", "setup_from_estimate", "VehicleSetup"]
+           "linear_stretch", "noise_levels", "estimate_records", "estimate_with_setup", "setup_from_estimate", "VehicleSetup"]

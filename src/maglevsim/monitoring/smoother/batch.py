@@ -40,7 +40,7 @@ from ..results import Estimate
 from .estimator import LABELS, _calibrated, _estimate, _settings
 from .options import SmootherOptions
 
-__all__ = ["VehicleSetup", "estimate_records", "setup_from_estimate", "CALIBRATED_KEYS"]
+__all__ = ["VehicleSetup", "estimate_records", "estimate_with_setup", "setup_from_estimate", "CALIBRATED_KEYS"]
 
 #: The vehicle's quantities a calibration replaces in the vehicle told (``Calibration.params``).
 CALIBRATED_KEYS = ("m", "I_xx", "I_yy", "K_z", "K_i", "f_amp", "tau_s")
@@ -128,6 +128,63 @@ def _fixed_rail(o: SmootherOptions, kin: Mapping | None) -> SmootherOptions:
         ("height_rail_shortest", kin["rail_shortest_m"], o.height_rail_shortest)) if told == "auto"})
 
 
+def estimate_with_setup(record: Record, setup: VehicleSetup | None = None, params: Parameters | None = None, *,
+                        options: SmootherOptions | Mapping | None = None, calibrate="auto",
+                        index: int = 0) -> tuple[Estimate, VehicleSetup]:
+    """One record's estimate on a vehicle's set-up, and the set-up for the records after it.
+
+    Parameters
+    ----------
+    record : Record
+        Estimated whole.
+    setup : VehicleSetup, optional
+        The set-up to estimate it on (then ``options`` and ``calibrate`` are not read); None: made
+        on this record (its calibration from its first ``calibration_span``); where its chain is
+        None, this record's estimate chooses the chain and the rail level.
+    params : Parameters, optional
+        The vehicle told (default Table 1), as :func:`~.estimator.estimate_smoother`'s.
+    options : SmootherOptions or mapping, optional
+        As :func:`~.estimator.estimate_smoother`'s (without ``setup``).
+    calibrate : {"auto", "on", "report", "off", True, False, None} or a calibration
+        As :func:`~.estimator.estimate_smoother`'s (without ``setup``).
+    index : int
+        The record's place in its batch (``info["batch_index"]``).
+
+    Returns
+    -------
+    estimate : Estimate
+        As :func:`~.estimator.estimate_smoother` returns it, with ``info["setup"]``
+        (:meth:`VehicleSetup.to_dict`) and ``info["batch_index"]``.
+    setup : VehicleSetup
+        The set-up with this record's chain and rail level where they were not chosen.
+
+    Raises
+    ------
+    InputError
+        ``calibrate``, ``options`` or ``setup`` is not as above.
+    MaglevError, RecordError
+        As :func:`~.estimator.estimate_smoother`.
+    """
+    if setup is not None and not isinstance(setup, VehicleSetup):
+        raise InputError(f"setup: expected a VehicleSetup, got a {type(setup).__name__}")
+    if not isinstance(record, Record):
+        raise InputError(f"record: expected a Record, got a {type(record).__name__}")
+    o, p, calibrate = _settings(options if setup is None else setup.options, params, calibrate)
+    with one_blas_thread():                 # small matrices, as estimate_smoother's
+        if setup is None:
+            setup = _calibration_setup(record, p, o, calibrate)
+        state: dict = {}
+        est = _estimate(record, p, setup.options, setup.calibration, setup.apply, setup.label,
+                        fixed_chain=setup.chain, state=state)
+    if setup.chain is None:                 # the chain and the rail level: this record's, kept
+        setup = dataclasses.replace(setup, chain=state["chain"],
+                                    options=_fixed_rail(setup.options, est.info.get("kinematic_heights")),
+                                    chain_from=record.source or f"record {index}")
+    est = dataclasses.replace(est, notes=est.notes + setup.notes,
+                              info={**est.info, "setup": setup.to_dict(), "batch_index": index})
+    return est, setup
+
+
 def estimate_records(records: Iterable[Record], params: Parameters | None = None, *,
                      options: SmootherOptions | Mapping | None = None, calibrate="auto",
                      setup: VehicleSetup | None = None) -> Iterator[Estimate]:
@@ -152,35 +209,20 @@ def estimate_records(records: Iterable[Record], params: Parameters | None = None
     Yields
     ------
     Estimate
-        Each record's, in order, as :func:`~.estimator.estimate_smoother` returns it; its
-        ``info["setup"]`` (:meth:`VehicleSetup.to_dict`) and ``info["batch_index"]`` (0 for the
-        first record).
+        Each record's, in order (:func:`estimate_with_setup`).
 
     Raises
     ------
     InputError
-        ``calibrate``, ``options`` or ``setup`` is not as above.
+        ``calibrate``, ``options``, ``setup`` or a record is not as above.
     MaglevError, RecordError
         As :func:`~.estimator.estimate_smoother` for the record being estimated (the records
-        before it have been yielded).
+        before it have been yielded; :func:`estimate_with_setup` goes on past a record that fails).
     """
-    if setup is not None and not isinstance(setup, VehicleSetup):
-        raise InputError(f"setup: expected a VehicleSetup, got a {type(setup).__name__}")
-    o, p, calibrate = _settings(options if setup is None else setup.options, params, calibrate)
+    _settings(options, params, calibrate)           # a bad option refused before the first record is read
     for k, record in enumerate(records):
-        if not isinstance(record, Record):
-            raise InputError(f"records: item {k}: expected a Record, got a {type(record).__name__}")
-        with one_blas_thread():             # small matrices, as estimate_smoother's
-            if setup is None:
-                setup = _calibration_setup(record, p, o, calibrate)
-            state: dict = {}
-            est = _estimate(record, p, setup.options, setup.calibration, setup.apply, setup.label,
-                            fixed_chain=setup.chain, state=state)
-        if setup.chain is None:             # the chain and the rail level: this record's, kept
-            setup = dataclasses.replace(setup, chain=state["chain"], options=_fixed_rail(setup.options, est.info.get("kinematic_heights")),
-                                        chain_from=record.source or f"record {k}")
-        yield dataclasses.replace(est, notes=est.notes + setup.notes,
-                                  info={**est.info, "setup": setup.to_dict(), "batch_index": k})
+        est, setup = estimate_with_setup(record, setup, params, options=options, calibrate=calibrate, index=k)
+        yield est
 
 
 def _chain_of(acquisition: Mapping) -> Chain:
