@@ -3,7 +3,8 @@
 Run: ``python benchmarks/estimate.py`` (``--quick``: 20 and 30 m/s, two scenarios each, 200 m;
 ``--methods model,double-integration,my_module:estimate`` any method specs ``maglevsim estimate
 --method`` accepts, default every built-in method; ``--method-command CMD`` a program;
-``--scenarios N``, ``--length``, ``--workers``, ``--dir`` to keep the datasets).
+``--scenarios N``, ``--length``, ``--workers``, ``--dir`` to keep the datasets; ``--profile
+accelerate`` or ``brake``: the speed changing over the run, :func:`speed_profile`).
 
 The bench, per speed (12, 20 and 30 m/s; one campaign each, so the figures are per speed): the
 example bench's base scenario (``examples/bench_base.toml``) over ``--length`` metres of guideway,
@@ -126,12 +127,34 @@ def logger_table(text: str | None) -> dict:
     raise SystemExit(f"--logger: {text!r} is not a chain the bench draws (linear-phase, butterworth, bessel, hold)")
 
 
-def base_scenario(speed: float, length: float, logger: str | None = None, sim_rate: str = SIM_RATE) -> dict:
+#: The speed profiles the bench runs (``--profile``): at the speed; accelerating evenly from
+#: :data:`ACCELERATE_FROM` to it over the length; braking evenly from it to a stop at the length's end,
+#: then standing for a second.
+PROFILES = ("constant", "accelerate", "brake")
+ACCELERATE_FROM = 5.0
+
+
+def speed_profile(speed: float, length: float, profile: str = "constant") -> tuple[float, object]:
+    """The run's duration [s] and its ``run.speed`` (a quantity, or a table of ``[time, speed]``)."""
+    if profile == "constant":
+        return length / speed + 1.0, f"{speed:g} m/s"
+    if profile == "accelerate":
+        T = 2.0 * length / (ACCELERATE_FROM + speed)
+        return T + 1.0, [["0 s", f"{ACCELERATE_FROM:g} m/s"], [f"{T:.6g} s", f"{speed:g} m/s"],
+                         [f"{T + 1.0:.6g} s", f"{speed:g} m/s"]]
+    if profile == "brake":
+        T = 2.0 * length / speed
+        return T + 1.0, [["0 s", f"{speed:g} m/s"], [f"{T:.6g} s", "0 m/s"], [f"{T + 1.0:.6g} s", "0 m/s"]]
+    raise SystemExit(f"--profile: expected one of {', '.join(PROFILES)}, got {profile!r}")
+
+
+def base_scenario(speed: float, length: float, logger: str | None = None, sim_rate: str = SIM_RATE,
+                  profile: str = "constant") -> dict:
     """The realistic base at ``speed``: examples/bench_base.toml with the bench's guideway and noise
-    (and the acquisition chain ``logger``, default the bench's FIR)."""
+    (and the acquisition chain ``logger``, default the bench's FIR; the speed ``profile``)."""
     base = tomllib.loads((EXAMPLES / "bench_base.toml").read_text())
-    base["run"].update(duration=f"{length / speed + 1.0:.6g} s", sample_rate=sim_rate, speed=f"{speed:g} m/s",
-                       start="0 m")
+    duration, run_speed = speed_profile(speed, length, profile)
+    base["run"].update(duration=f"{duration:.6g} s", sample_rate=sim_rate, speed=run_speed, start="0 m")
     high = "0.5 mm" if speed >= 30.0 else "1 mm"
     base["guideway"]["joints"] = [
         {"rail": rail, "spacing": "12 m", "first": first, "height": {"uniform": ["0.1 mm", high]}, "seed": seed}
@@ -164,12 +187,12 @@ def noise_bound(speed: float, band: tuple[float, float], p: float = 0.75) -> flo
 
 
 def run_datasets(folder: Path, speed: float, n: int, length: float, workers: int, logger: str | None = None,
-                 sim_rate: str = SIM_RATE, twin: bool = True) -> tuple[Path, Path | None, dict]:
+                 sim_rate: str = SIM_RATE, twin: bool = True, profile: str = "constant") -> tuple[Path, Path | None, dict]:
     """The realistic campaign and its linear twin at ``speed``: their datasets and what ran."""
     from maglevsim.campaign import load_campaign, run_campaign
 
     folder.mkdir(parents=True, exist_ok=True)
-    base = base_scenario(speed, length, logger, sim_rate)
+    base = base_scenario(speed, length, logger, sim_rate, profile)
     (folder / "bench_base.toml").write_text(tomli_w.dumps(base))
     twin = {k: v for k, v in base.items() if k != "model"}
     (folder / "linear_base.toml").write_text(tomli_w.dumps(twin))
@@ -252,6 +275,9 @@ def main(argv=None) -> int:
                                      "('butterworth 4 700 Hz'; default the bench's linear-phase FIR)")
     ap.add_argument("--sim-rate", default=SIM_RATE, help=f"the simulation's rate (default {SIM_RATE})")
     ap.add_argument("--cases", default=",".join(CASES), help=f"comma list of {', '.join(CASES)}")
+    ap.add_argument("--profile", default="constant", choices=PROFILES,
+                    help=f"the speed over the run: constant, accelerate (from {ACCELERATE_FROM:g} m/s to the speed "
+                         f"over the length), brake (from the speed to a stop at the length's end)")
     args = ap.parse_args(argv)
     n = args.scenarios or (2 if args.quick else 4)
     length = args.length or (200.0 if args.quick else 300.0)
@@ -261,7 +287,8 @@ def main(argv=None) -> int:
     methods = [resolve_method(m) for m in specs] + [resolve_method(command=c) for c in args.method_command]
     labels = [m.label for m in methods]
     print(machine())
-    print(f"load average before: {load()}; {n} scenarios of {length:g} m per speed, {args.workers} workers; "
+    print(f"load average before: {load()}; {n} scenarios of {length:g} m per speed ({args.profile}), "
+          f"{args.workers} workers; "
           f"methods: {', '.join(labels)}")
     print("honest: sampled-nonlinear truth, vehicle drawn around nominal (m, f_amp within 10 %, tau_s 0.03-0.2 ms, "
           "magnets of 150 kg), anti-aliased logger with calibration errors and a tachometer, estimator told Table 1, "
@@ -279,7 +306,7 @@ def main(argv=None) -> int:
             t0 = time.perf_counter()
             cases = tuple(c.strip() for c in args.cases.split(","))
             real, linear, info = run_datasets(folder, v, n, length, args.workers, args.logger, args.sim_rate,
-                                              twin="inverse crime" in cases)
+                                              twin="inverse crime" in cases, profile=args.profile)
             t1 = time.perf_counter()
             rows = score_all(real, linear, methods, args.workers, cases)
             t2 = time.perf_counter()

@@ -252,10 +252,12 @@ def _speed_scaled(record: Record, p: Parameters, o: SmootherOptions, info: dict)
 
 def _estimate_at(record: Record, p: Parameters, o: SmootherOptions, chans, info: dict, position_std, cut_note,
                  calibration, apply_calibration: bool, label: str, *, fixed_chain=None, state: dict | None = None,
-                 started: float, model_speed: float | None = None, x_origin: float = 0.0) -> Estimate:
+                 started: float, model_speed: float | None = None, x_origin: float = 0.0,
+                 own: tuple[float, float] | None = None) -> Estimate:
     """Steps 1-5 of the module docstring on a record whose speed's scale is applied; the models at
     ``model_speed`` (default the record's median speed); ``x_origin`` [m]: the tachometer's distance
-    from the start of the record the speed's scale was found on to this record's start."""
+    from the start of the record the speed's scale was found on to this record's start; ``own``
+    (``(t0, t1)`` [s]): ``state["explained_own"]`` is the response of the joints met then."""
     (controller_rate, noise, threshold, min_height, min_separation, trim, passes, joint_channels, length, oversample,
      anti_aliasing, tolerance, cross_talk, cross_talk_distance, joint_window, joint_heights) = (
         o.controller_rate, o.noise, o.threshold, o.min_height, o.min_separation, o.trim, o.passes, o.joint_channels,
@@ -353,11 +355,11 @@ def _estimate_at(record: Record, p: Parameters, o: SmootherOptions, chans, info:
     def at_speed(starts) -> np.ndarray:
         """The joints the kinematic fits read (their step's shape and the rail's covariance taken at
         ``v``): every joint, or in a piece of a record of changing speed (``model_speed`` given) those
-        met within twice ``speed_band`` of ``v`` (the others are the neighbouring pieces')."""
+        met within twice ``speed_band`` of ``v``, at least 1 % (the others are the neighbouring pieces')."""
         lags = rear_lags(starts)
         if model_speed is None:
             return np.arange(lags.size)
-        return np.flatnonzero(np.abs(p.l_v / lags / v - 1.0) <= 2.0 * o.speed_band)
+        return np.flatnonzero(np.abs(p.l_v / lags / v - 1.0) <= max(2.0 * o.speed_band, 0.01))
 
     chain = fixed_chain or told or LinearPhase()
     ratio, pmodel, pgains, tpl, found, heights, stds, explained, starts = detect(chain)
@@ -438,6 +440,12 @@ def _estimate_at(record: Record, p: Parameters, o: SmootherOptions, chans, info:
                                                                       for k, x in kin.corner_corrections.items()},
                                          "acceleration_correction": float(kin.acceleration_correction)}
     free = Y - explained
+    if own is not None and state is not None:
+        # the response of the joints this window owns (met within ``own``), for a caller that
+        # assembles a record's joints from several windows (:mod:`.varying`)
+        mine = [i for i, tau in enumerate(starts) if own[0] <= tau < own[1]]
+        state["explained_own"] = (joints_in_record([found[i] for i in mine], np.asarray(heights)[mine], tpl, Y.shape[0])
+                                  if mine else np.zeros_like(Y))
     if ratio is not None:                      # the record at the controller's instants t[0] + k / rate
         free = scipy.signal.resample_poly(free, ratio.numerator, ratio.denominator, axis=0)
     tp = t[0] + np.arange(free.shape[0]) * pmodel.dt
@@ -509,7 +517,7 @@ def _estimate_at(record: Record, p: Parameters, o: SmootherOptions, chans, info:
         notes.append(cut_note)
     notes += chain_notes
     if state is not None:
-        state.update(chain=chain, cut=cut_note is not None, samples=t.size,
+        state.update(chain=chain, cut=cut_note is not None, samples=t.size, explained=explained, noise=sig,
                      x_at=lambda tt: np.interp(tt, t, x_front),
                      x_std_at=lambda tt: (position_std(np.interp(np.atleast_1d(tt), t, X_record))
                                           if position_std is not None else np.full(np.size(tt), math.nan)))

@@ -14,6 +14,12 @@ needs only the innovations (so an hour of record does not store every state)::
     lam[k] = H^T S^-1 e[k] + Phi^T lam[k+1],   Phi = F (I - K H),   lam[N] = 0
     xs[k]  = x-[k] + P lam[k]
 
+A record whose speed changes is filtered with the gains *scheduled*: the record cut into
+segments, each with the steady gains of the model at its speed, the state carried from one to
+the next in physical units (the models' states are the same, scaled differently:
+:func:`predict_scheduled`, :func:`smooth_scheduled`); within a segment the filter is the steady
+one, at a seam it keeps what it knew.
+
 Its steady-state covariance is ``Ps = P - P L P`` with ``L = H^T S^-1 H + Phi^T L Phi`` (a discrete
 Lyapunov equation). Near the record's ends the gains are those of the middle (the smoother's
 transient is not modelled; the estimator trims it).
@@ -29,7 +35,8 @@ import scipy.linalg
 from ..._jit import njit
 from ..._pieces import Progress, pieces
 
-__all__ = ["SteadyGains", "dare", "steady_gains", "predict", "smooth_rows", "smoothed_covariance"]
+__all__ = ["SteadyGains", "dare", "steady_gains", "predict", "smooth_rows", "smoothed_covariance",
+           "predict_scheduled", "smooth_scheduled"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -286,3 +293,74 @@ def smoothed_covariance(gains: SteadyGains, H: np.ndarray) -> np.ndarray:
     L = scipy.linalg.solve_discrete_lyapunov(gains.Phi.T, H.T @ gains.HS.T)
     Ps = gains.P - gains.P @ L @ gains.P
     return 0.5 * (Ps + Ps.T)
+
+
+def predict_scheduled(segments, y: np.ndarray, rows) -> tuple[np.ndarray, np.ndarray]:
+    """The predictor with its gains scheduled by segment (module docstring), from ``x-[0] = 0``.
+
+    Parameters
+    ----------
+    segments : sequence of (k0, k1, gains, H, scale)
+        Samples ``k0 .. k1 - 1`` (contiguous, in order, covering ``y``) run with the
+        :class:`SteadyGains` ``gains`` of a model whose channels are ``H`` (n_y, n) and whose
+        state is the physical one over ``scale`` (n,) (:class:`~.model.SmootherModel`'s
+        ``state_scale``).
+    y : ndarray, shape (N, n_y)
+    rows : sequence of int
+
+    Returns
+    -------
+    e : ndarray, shape (N, n_y)
+        Innovations.
+    x_rows : ndarray, shape (N, len(rows))
+        The kept states of ``x-[k]``, each in its segment's scaling.
+    """
+    rows = np.asarray(rows, dtype=np.int64)
+    y = np.ascontiguousarray(y, dtype=float)
+    N = y.shape[0]
+    n = segments[0][2].Phi.shape[0]
+    e, xr = np.empty((N, y.shape[1])), np.empty((N, rows.size))
+    x, xn = np.zeros(n), np.zeros(n)
+    last = None
+    for k0, k1, gains, H, scale in segments:
+        if last is not None:
+            x *= last / scale                          # the state, physical, in this segment's scaling
+        Phi, FK, Hc = (np.ascontiguousarray(a) for a in (gains.Phi, gains.FK, H))
+        for a0, a1 in pieces(k1 - k0, first=4096):
+            _predict(Phi, FK, Hc, y, rows, k0 + a0, k0 + a1, x, xn, e, xr)
+        last = scale
+    return e, xr
+
+
+def smooth_scheduled(segments, e: np.ndarray, x_rows: np.ndarray, rows) -> np.ndarray:
+    """The smoothed states ``rows``, physical, with the gains scheduled as in :func:`predict_scheduled`.
+
+    Parameters
+    ----------
+    segments : sequence of (k0, k1, gains, H, scale)
+        As :func:`predict_scheduled`'s.
+    e : ndarray, shape (N, n_y)
+    x_rows : ndarray, shape (N, len(rows))
+        :func:`predict_scheduled`'s.
+    rows : sequence of int
+
+    Returns
+    -------
+    ndarray, shape (N, len(rows))
+        ``x_s[k, rows] * scale[rows]`` of each sample's segment.
+    """
+    rows = np.asarray(rows, dtype=np.int64)
+    e, xr = np.ascontiguousarray(e), np.ascontiguousarray(x_rows)
+    n = segments[0][2].Phi.shape[0]
+    out = np.empty_like(xr)
+    lam, ln = np.zeros(n), np.zeros(n)
+    later = None
+    for k0, k1, gains, H, scale in reversed(segments):
+        if later is not None:
+            lam *= scale / later                       # lam^T x is the same in either scaling
+        PhiT, HS, Prows = (np.ascontiguousarray(a) for a in (gains.Phi.T, gains.HS, gains.P[rows]))
+        for d0, d1 in pieces(k1 - k0, first=4096):
+            _adjoint(PhiT, HS, Prows, e, xr, k1 - d1, k1 - d0, lam, ln, out)
+        out[k0:k1] *= scale[rows][None, :]
+        later = scale
+    return out

@@ -77,6 +77,10 @@ class SmootherModel:
         ``r_k = rail_unit[k] * x[rail_rows[k]]``.
     dt : float, [s]
     speed : float, [m/s]
+    state_scale : ndarray, shape (n,), optional
+        Every state's scale: the model's state is ``x / state_scale`` (unit stationary variance of
+        the added states); models of one vehicle at two speeds have the same states, scaled
+        differently (:func:`~maglevsim.monitoring.smoother.kalman.predict_scheduled`).
     """
 
     F: np.ndarray
@@ -88,6 +92,7 @@ class SmootherModel:
     rail_unit: np.ndarray
     dt: float
     speed: float
+    state_scale: np.ndarray | None = None
 
     @property
     def n(self) -> int:
@@ -318,4 +323,4 @@ def smoother_model(p: Parameters, channels, speed: float, dt: float, noise: np.n
     F, Q = (_held if noise_sampling == "held" else _van_loan)(A_s, G_s, dt)
     rail_rows = np.array([ir + 2 * k for k in range(4)])
     R = np.asarray(noise, dtype=float) ** 2
-    return SmootherModel(F, Q, H_s, R, tuple(channels), rail_rows, s[rail_rows], float(dt), float(speed))
+    return SmootherModel(F, Q, H_s, R, tuple(channels), rail_rows, s[rail_rows], float(dt), float(speed), s)

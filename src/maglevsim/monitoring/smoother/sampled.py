@@ -138,4 +138,5 @@ def sampled_smoother_model(p: Parameters, channels, speed: float, rate: float, n
     H_s = H * s[None, :]
     rail_rows = np.array([ir + 2 * k for k in range(4)])
     R = np.asarray(noise, dtype=float) ** 2
-    return SmootherModel(F_s, 0.5 * (Q_s + Q_s.T), H_s, R, tuple(channels), rail_rows, s[rail_rows], T, float(speed))
+    return SmootherModel(F_s, 0.5 * (Q_s + Q_s.T), H_s, R, tuple(channels), rail_rows, s[rail_rows], T, float(speed),
+                         s)

@@ -210,13 +210,15 @@ def estimate_pieces(record: Record, p: Parameters, o: SmootherOptions, chans, in
     chain = fixed_chain
     kept, seam, level, boundary = [], None, np.zeros(2), -math.inf
     step = min(v for *_, v in pieces) * dt
+    explained, noise = None, []
     for k, (w0, c0, c1, w1, v) in enumerate(pieces):
         sub = Record(t[w0:w1], {c: x[w0:w1] for c, x in record.channels.items()}, record.speed[w0:w1],
                      float(x_front[w0]), record.source)
         st: dict = {}
         est = _estimate_at(sub, p, o, chans, dict(info), position_std, None, calibration, apply_calibration, label,
                            fixed_chain=chain, state=st, started=started, model_speed=v,
-                           x_origin=float(x_front[w0] - record.start))
+                           x_origin=float(x_front[w0] - record.start),
+                           own=(float(t[c0]), float(t[c1]) if c1 < t.size else math.inf))
         acq = est.info.get("acquisition", {})
         if chain is None and (acq.get("identified") or acq.get("told")):
             chain = st["chain"]
@@ -236,6 +238,10 @@ def estimate_pieces(record: Record, p: Parameters, o: SmootherOptions, chans, in
                     ("height_rail_scale", kin["rail_scale"], o.height_rail_scale),
                     ("height_rail_shortest", kin["rail_shortest_m"], o.height_rail_shortest)) if told == "auto"})
         chi2.append((st["samples"], est.info.get("innovation_chi2", math.nan)))
+        if explained is None:
+            explained = np.zeros((t.size, st["explained"].shape[1]))
+        explained[w0:w1] += st["explained_own"]            # each joint's response from the piece that owns it
+        noise.append((c1 - c0, st["noise"]))
         band = [max(band[0], est.band[0]), min(band[1], est.band[1])]
         cores.append([float(t_c0), float(t_c1)])
         speeds.append(float(v))
@@ -265,6 +271,11 @@ def estimate_pieces(record: Record, p: Parameters, o: SmootherOptions, chans, in
     prof = np.concatenate([q[1] for q in kept]) if kept else np.zeros((0, 2))
     std = np.concatenate([q[2] for q in kept]) if kept else np.zeros((0, 2))
     joints.sort(key=lambda j: (j.rail, j.x))
+    if explained is not None and xg.size:
+        # the profile: one pass of the smoother over each stretch the vehicle moves through, its gains
+        # scheduled by the pieces' speeds, on the record less the joints' responses
+        sig = sum(k * np.asarray(x) for k, x in noise) / sum(k for k, _ in noise)
+        prof = _scheduled_profile(record, p, o, chans, pieces, explained, sig, chain, joints, xg, prof)
     w = np.array([s for s, _ in chi2], dtype=float)
     c = np.array([x for _, x in chi2], dtype=float)
     out = dict(base_info)
@@ -292,3 +303,95 @@ def estimate_pieces(record: Record, p: Parameters, o: SmootherOptions, chans, in
                      x_std_at=lambda tt: (position_std(np.interp(np.atleast_1d(tt), t, X_record))
                                           if position_std is not None else np.full(np.size(tt), math.nan)))
     return Estimate(label, tuple(joints), xg, prof, (float(band[0]), float(band[1])), tuple(notes), chans, out, std)
+
+
+#: The speed band of one set of gains in the profile's pass (:func:`_scheduled_profile`): the pieces'
+#: cores joined while their speeds stay within it.
+PROFILE_BAND = 0.05
+
+
+def _stretches(pieces) -> list[tuple[int, int, list]]:
+    """The moving stretches (consecutive cores) of a plan: (first sample, end, their pieces)."""
+    out: list = []
+    for pc in pieces:
+        if out and out[-1][1] == pc[1]:
+            out[-1][1] = pc[2]
+            out[-1][2].append(pc)
+        else:
+            out.append([pc[1], pc[2], [pc]])
+    return [tuple(x) for x in out]
+
+
+def _scheduled_profile(record: Record, p: Parameters, o: SmootherOptions, chans, pieces, explained: np.ndarray,
+                       sig: np.ndarray, chain, joints, xg: np.ndarray, prof: np.ndarray) -> np.ndarray:
+    """The profile at ``xg`` [m] (module docstring): each moving stretch smoothed in one pass with the
+    gains of the model at each group of cores' speed (:func:`~.kalman.predict_scheduled`), the
+    front and rear corners averaged in the track coordinate, plus the joints' steps; ``prof``
+    where no stretch reaches."""
+    from fractions import Fraction
+
+    import scipy.signal
+
+    from ...geometry import RAIL_CORNERS
+    from ...inputs import cosine_steps
+    from .kalman import predict_scheduled, smooth_scheduled, steady_gains
+    from .model import smoother_model
+    from .sampled import sampled_smoother_model
+
+    t, dt = record.t, record.dt
+    x_front = record.x_front()
+    Y = np.column_stack([record.channels[c] for c in chans])
+    rate = o.controller_rate
+    options = dict(rail_scale=o.rail_scale, sigma_d=o.sigma_d, tau_d=o.tau_d, drift=o.drift)
+    ratio = Fraction(rate * dt).limit_denominator(1000) if rate else None
+    models: dict = {}
+
+    def model(v):
+        key = round(math.log(v) / math.log1p(PROFILE_BAND))
+        if key not in models:
+            vk = (1.0 + PROFILE_BAND) ** key
+            m = (sampled_smoother_model(p, chans, vk, rate, sig * math.sqrt(float(ratio)), **options) if rate
+                 else smoother_model(p, chans, vk, dt, sig, chain=chain, **options))
+            models[key] = (m, steady_gains(m.F, m.H, m.Q, m.R))
+        return models[key]
+
+    out = prof.copy()
+    for s0, s1, group in _stretches(pieces):
+        if t[s1 - 1] - t[s0] < 1.0:
+            continue
+        free = Y[s0:s1] - Y[s0:s1].mean(axis=0) - explained[s0:s1]
+        if ratio is not None:
+            free = scipy.signal.resample_poly(free, ratio.numerator, ratio.denominator, axis=0)
+        m0 = model(group[0][4])[0]
+        tp = t[s0] + np.arange(free.shape[0]) * m0.dt
+        keep = tp <= t[s1 - 1]
+        free, tp = free[keep], tp[keep]
+        segs, k = [], 0
+        for i, (_, c0, c1, _, v) in enumerate(group):
+            k1 = free.shape[0] if i == len(group) - 1 else int(np.searchsorted(tp, t[c1]))
+            if k1 <= k:
+                continue
+            m, g = model(v)
+            if segs and segs[-1][2] is g:
+                segs[-1][1] = k1
+            else:
+                segs.append([k, k1, g, m.H, m.state_scale])
+            k = k1
+        segs = [tuple(sg) for sg in segs]
+        rows = m0.rail_rows
+        e2, xr = predict_scheduled(segs, free, rows)
+        corners = smooth_scheduled(segs, e2, xr, rows)
+        if ratio is not None and chain.continuous() is not None:
+            tp = tp - chain.delay
+        inner = (tp >= t[s0] + o.trim) & (tp <= t[s1 - 1] - o.trim)
+        if inner.sum() < 4:
+            continue
+        xs = np.interp(tp[inner], t, x_front)
+        sel = (xg >= xs[0]) & (xg <= xs[-1] - p.l_v)
+        for r, (rail, (front, rear)) in enumerate(RAIL_CORNERS.items()):
+            hf = np.interp(xg[sel], xs, corners[inner, front - 1])
+            hr = np.interp(xg[sel], xs - p.l_v, corners[inner, rear - 1])
+            mine = [j for j in joints if j.rail == rail]
+            out[sel, r] = 0.5 * (hf + hr) + cosine_steps(xg[sel], [j.x for j in mine], [j.height for j in mine],
+                                                         o.length)
+    return out
