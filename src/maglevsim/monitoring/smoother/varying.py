@@ -275,7 +275,8 @@ def estimate_pieces(record: Record, p: Parameters, o: SmootherOptions, chans, in
         # the profile: one pass of the smoother over each stretch the vehicle moves through, its gains
         # scheduled by the pieces' speeds, on the record less the joints' responses
         sig = sum(k * np.asarray(x) for k, x in noise) / sum(k for k, _ in noise)
-        prof = _scheduled_profile(record, p, o, chans, pieces, explained, sig, chain, joints, xg, prof)
+        prof, std, band = _scheduled_profile(record, p, o, chans, pieces, explained, sig, chain, joints, xg, prof, std,
+                                             band)
     w = np.array([s for s, _ in chi2], dtype=float)
     c = np.array([x for _, x in chi2], dtype=float)
     out = dict(base_info)
@@ -323,17 +324,29 @@ def _stretches(pieces) -> list[tuple[int, int, list]]:
 
 
 def _scheduled_profile(record: Record, p: Parameters, o: SmootherOptions, chans, pieces, explained: np.ndarray,
-                       sig: np.ndarray, chain, joints, xg: np.ndarray, prof: np.ndarray) -> np.ndarray:
+                       sig: np.ndarray, chain, joints, xg: np.ndarray, prof: np.ndarray, std: np.ndarray, band):
     """The profile at ``xg`` [m] (module docstring): each moving stretch smoothed in one pass with the
     gains of the model at each group of cores' speed (:func:`~.kalman.predict_scheduled`), the
     front and rear corners averaged in the track coordinate, plus the joints' steps; ``prof``
-    where no stretch reaches."""
+    (and ``std``, ``band``) where no stretch reaches. The error bars: each model's error spectrum
+    (:func:`~.error_model.error_spectrum`); the band up to the longest wave within ``tolerance``
+    for the model at the record's median speed over its stretch's length (as a record at one
+    speed claims it); each point's standard deviation its own model's in that band (a slower
+    stretch's larger).
+
+    Returns
+    -------
+    profile : ndarray, shape (len(xg), 2), [m]
+    profile_std : ndarray, shape (len(xg), 2), [m]
+    band : (float, float), [m]
+    """
     from fractions import Fraction
 
     import scipy.signal
 
     from ...geometry import RAIL_CORNERS
     from ...inputs import cosine_steps
+    from .error_model import band_std, error_spectrum
     from .kalman import predict_scheduled, smooth_scheduled, steady_gains
     from .model import smoother_model
     from .sampled import sampled_smoother_model
@@ -355,7 +368,9 @@ def _scheduled_profile(record: Record, p: Parameters, o: SmootherOptions, chans,
             models[key] = (m, steady_gains(m.F, m.H, m.Q, m.R))
         return models[key]
 
-    out = prof.copy()
+    out, out_std = prof.copy(), std.copy()
+    spectra, claims, points = {}, [], []
+    short = 2.5 * float(np.max(record.speed)) * dt
     for s0, s1, group in _stretches(pieces):
         if t[s1 - 1] - t[s0] < 1.0:
             continue
@@ -377,6 +392,22 @@ def _scheduled_profile(record: Record, p: Parameters, o: SmootherOptions, chans,
             else:
                 segs.append([k, k1, g, m.H, m.state_scale])
             k = k1
+        # each model's error spectrum and the longest wave it keeps within tolerance over this stretch
+        for sg in segs:
+            m, g = next(mg for mg in models.values() if mg[1] is sg[2])
+            key = id(g)
+            if key not in spectra:
+                vk = m.speed
+                longest = max(10.0 * short, vk * (t[s1 - 1] - t[s0]))
+                freqs = np.geomspace(vk / (4 * longest), 0.5 / m.dt * 0.999, 400)
+                spectra[key] = (vk, freqs, error_spectrum(m, g, freqs, p.l_v / vk))
+            vk, freqs, dens = spectra[key]
+            lengths = vk / freqs[::-1]
+            cand = lengths[lengths > 2 * short]
+            if cand.size:
+                errs = np.array([band_std(freqs, dens, vk, (short, L), vk * dt).max() for L in cand])
+                ok = cand[errs <= o.tolerance]
+                claims.append((vk, float(ok.max()) if ok.size else float(cand[0])))
         segs = [tuple(sg) for sg in segs]
         rows = m0.rail_rows
         e2, xr = predict_scheduled(segs, free, rows)
@@ -388,10 +419,22 @@ def _scheduled_profile(record: Record, p: Parameters, o: SmootherOptions, chans,
             continue
         xs = np.interp(tp[inner], t, x_front)
         sel = (xg >= xs[0]) & (xg <= xs[-1] - p.l_v)
+        # each point's model: the segment its front corners' time falls in
+        at = np.interp(xg[sel], xs, tp[inner])
+        seg_of = np.searchsorted(tp[[sg[0] for sg in segs]], at, side="right") - 1
+        points.append((sel, [id(segs[max(i, 0)][2]) for i in seg_of]))
         for r, (rail, (front, rear)) in enumerate(RAIL_CORNERS.items()):
             hf = np.interp(xg[sel], xs, corners[inner, front - 1])
             hr = np.interp(xg[sel], xs - p.l_v, corners[inner, rear - 1])
             mine = [j for j in joints if j.rail == rail]
             out[sel, r] = 0.5 * (hf + hr) + cosine_steps(xg[sel], [j.x for j in mine], [j.height for j in mine],
                                                          o.length)
-    return out
+    if claims:
+        # the band of the record's median speed: slower stretches' points then carry the larger
+        # errors their models give them in it
+        v_mid = float(np.median(record.speed[record.speed >= o.min_speed]))
+        band = (short, max(min(claims, key=lambda c: abs(math.log(c[0] / v_mid)))[1], short))
+        stds = {key: band_std(freqs, dens, vk, band, vk * dt) for key, (vk, freqs, dens) in spectra.items()}
+        for sel, keys in points:
+            out_std[sel] = np.array([stds[k] for k in keys])
+    return out, out_std, band
