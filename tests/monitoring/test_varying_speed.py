@@ -9,6 +9,7 @@ import pytest
 import maglevsim as ms
 from maglevsim.errors import RecordError
 from maglevsim.monitoring import estimate
+from maglevsim.monitoring.score import score_bands, score_profile
 from maglevsim.monitoring.smoother.varying import plan_pieces, smoothed_speed, varying_speed
 from maglevsim.records import Record
 
@@ -80,7 +81,7 @@ seed = 4
     x_true = np.interp(m.t, run.inputs.t, run.inputs.x_front)
     speed = np.maximum(np.gradient(x_true, m.t), 0.0)          # the speed exact
     record = Record(m.t, {n.removesuffix("_meas"): m[n] for n in m.outputs}, speed=speed)
-    return record, run.joints
+    return record, run.joints, run
 
 
 def _matched(est, joints):
@@ -95,7 +96,7 @@ def test_the_joints_of_a_vehicle_accelerating_from_8_to_13_m_s_are_found_at_thei
     """Ideal case (the linear Table 1 loop, the vehicle as told, the speed exact): every joint found,
     and nothing else, its height within micrometres (the smoother at one speed is off by a hundred
     and more on such a record, and misses a third of its joints)."""
-    record, joints = _run('[["0 s", "8 m/s"], ["2 s", "13 m/s"]]', 2.0)
+    record, joints, run = _run('[["0 s", "8 m/s"], ["2 s", "13 m/s"]]', 2.0)
     lo, hi = 1.0, record.x_front()[-1] - 1.0
     true = [(j.rail, j.position, j.height) for j in joints if lo < j.position < hi]
     est = estimate(record, method="smoother", options={"speed_tolerance": 0})
@@ -104,10 +105,18 @@ def test_the_joints_of_a_vehicle_accelerating_from_8_to_13_m_s_are_found_at_thei
     assert all(p is not None for p in pairs) and sum(lo < j.x < hi for j in est.joints) == len(pairs)
     dx, dh = np.array([p[0] for p in pairs]), np.array([p[1] for p in pairs])
     assert np.sqrt(np.mean(dh ** 2)) < 10e-6 and np.abs(dx).max() < 0.01
+    # the profile, one pass of the smoother at the scheduled speeds: the rail's steps within a few
+    # per cent of their short-wave content (8 and 10 % on this record), its error bars not below what it gets
+    tr = run.inputs
+    rails = np.column_stack([tr.h[:, 0], tr.h[:, 2]])
+    short = [b for b in score_bands(est.x, est.profile, tr.x_front, rails) if b.band == "short"]
+    assert all(b.relative < 0.15 for b in short)
+    claimed = score_profile(est.x, est.profile, tr.x_front, rails, est.band)
+    assert claimed <= 2 * float(np.median(est.profile_std))
 
 
 def test_a_record_braking_to_a_stop_is_estimated_where_the_vehicle_moves_and_other_methods_refuse_it():
-    record, joints = _run('[["0 s", "12 m/s"], ["2 s", "0 m/s"], ["2.5 s", "0 m/s"]]', 2.5)
+    record, joints, _ = _run('[["0 s", "12 m/s"], ["2 s", "0 m/s"], ["2.5 s", "0 m/s"]]', 2.5)
     x_stop = record.x_front()[-1]
     est = estimate(record, method="smoother", options={"speed_tolerance": 0, "speed_band": 0.05})
     (lo, hi), = est.info["speed_pieces"]["not_estimated_m"]
