@@ -1,14 +1,19 @@
 """Conventions of a command-line tool: ``--version``, progress bars only on a terminal, ``--quiet``,
-``--out`` onto an existing file. The commands that need a terminal or worker processes run as
-subprocesses, the terminal a real pty; the others run in this process (:func:`cli_here`)."""
+``--out`` onto an existing file. The terminal is a real pty: the command runs on it as a subprocess
+once (:func:`cli`, the bar on a terminal of a given size), and otherwise in this process with its
+stderr on the pty (:func:`cli_on_a_terminal`); the other commands run in this process
+(:func:`cli_here`), a campaign's worker processes included."""
 
+import contextlib
 import fcntl
+import io
 import os
 import pty
 import struct
-import termios
 import subprocess
 import sys
+import termios
+import threading
 import tomllib
 from pathlib import Path
 
@@ -74,29 +79,63 @@ def cli(*args, cwd, stderr_pty=False, size=None):
     if not stderr_pty:
         r = subprocess.run(argv, capture_output=True, text=True, env=_env(), cwd=cwd, timeout=300)
         return r.returncode, r.stdout, r.stderr
-    master, slave = pty.openpty()
-    if size is not None:
-        fcntl.ioctl(slave, termios.TIOCSWINSZ, struct.pack("HHHH", *size, 0, 0))
+    master, slave = _terminal(size)
     try:
         proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=slave, stdin=subprocess.DEVNULL, env=_env(),
                                 cwd=cwd)
     finally:
         os.close(slave)
-    chunks = []
+    chunks: list = []
     try:
-        while True:
-            try:
-                data = os.read(master, 65536)
-            except OSError:                                # EIO: every end of the pty's slave is closed
-                break
-            if not data:
-                break
-            chunks.append(data)
+        _drain(master, chunks)
     finally:
         os.close(master)
     out = proc.stdout.read().decode()
     proc.stdout.close()
     return proc.wait(timeout=300), out, b"".join(chunks).decode(errors="replace")
+
+
+def _terminal(size=None) -> tuple[int, int]:
+    """A pty's two ends (master, slave), the slave's size ``size`` (lines, columns) if given, else 0 x 0."""
+    master, slave = pty.openpty()
+    if size is not None:
+        fcntl.ioctl(slave, termios.TIOCSWINSZ, struct.pack("HHHH", *size, 0, 0))
+    return master, slave
+
+
+def _drain(master: int, chunks: list) -> None:
+    """Read the pty's master end until every end of its slave is closed."""
+    while True:
+        try:
+            data = os.read(master, 65536)
+        except OSError:                                    # EIO: every end of the pty's slave is closed
+            return
+        if not data:
+            return
+        chunks.append(data)
+
+
+def cli_on_a_terminal(monkeypatch, *args, cwd, size=None):
+    """``maglevsim ARGS`` in this process, in ``cwd``, with its stderr on a pty (of ``size``, as
+    :func:`cli`); its exit code, stdout and what the terminal received."""
+    master, slave = _terminal(size)
+    chunks: list = []
+    reader = threading.Thread(target=_drain, args=(master, chunks), daemon=True)
+    reader.start()
+    monkeypatch.chdir(cwd)
+    out = io.StringIO()
+    try:
+        with open(slave, "w", encoding="utf-8") as terminal:
+            assert terminal.isatty()
+            with contextlib.redirect_stdout(out), contextlib.redirect_stderr(terminal):
+                try:
+                    code = main([str(a) for a in args])
+                except SystemExit as exc:             # argparse's errors
+                    code = exc.code
+    finally:
+        reader.join(30)
+        os.close(master)
+    return code, out.getvalue(), b"".join(chunks).decode(errors="replace")
 
 
 def cli_here(capsys, monkeypatch, *args, cwd):
@@ -126,28 +165,35 @@ def test_version_is_the_packages(capsys, monkeypatch):
 
 
 @pytest.mark.parametrize("size", [None, (30, 100)])
-def test_progress_bar_on_a_terminal_only(campaign, tmp_path, size):
-    code, out, err = cli("campaign", campaign, "--out", tmp_path / "tty.h5", "--workers", "1", cwd=tmp_path,
-                         stderr_pty=True, size=size)
+def test_progress_bar_on_a_terminal_only(campaign, tmp_path, size, capsys, monkeypatch):
+    if size is not None:
+        # the command's own process on a terminal of 30 x 100: the bar, within its width
+        code, out, err = cli("campaign", campaign, "--out", tmp_path / "tty.h5", "--workers", "1", cwd=tmp_path,
+                             stderr_pty=True, size=size)
+    else:
+        # a terminal that reports no size (0 x 0)
+        code, out, err = cli_on_a_terminal(monkeypatch, "campaign", campaign, "--out", tmp_path / "tty.h5",
+                                           "--workers", "1", cwd=tmp_path)
     assert code == 0, err
     assert "\r" in err and "6/6" in err and "scenario" in err            # tqdm's bar, redrawn in place
     if size is not None:
         assert max(len(line) for line in err.replace("\r", "\n").splitlines()) <= 100
         return
-    code, out, err = cli("campaign", campaign, "--out", tmp_path / "pipe.h5", "--workers", "1", cwd=tmp_path)
+    code, out, err = cli_here(capsys, monkeypatch, "campaign", campaign, "--out", tmp_path / "pipe.h5", "--workers",
+                              "1", cwd=tmp_path)
     assert code == 0 and err == ""                                       # a pipe or a log file: no bar
     assert "6 of 6 scenarios" in out
 
 
 @pytest.mark.parametrize("where", ["before", "after"])
-def test_quiet_drops_the_bar_on_a_terminal(campaign, tmp_path, where):
+def test_quiet_drops_the_bar_on_a_terminal(campaign, tmp_path, where, monkeypatch):
     args = ["campaign", campaign, "--out", tmp_path / "q.h5", "--workers", "1"]
     args = ["--quiet", *args] if where == "before" else [*args, "-q"]
-    code, out, err = cli(*args, cwd=tmp_path, stderr_pty=True)
+    code, out, err = cli_on_a_terminal(monkeypatch, *args, cwd=tmp_path)
     assert code == 0 and err == "" and "6 of 6 scenarios" in out
 
 
-def test_a_campaign_s_warnings_come_back_from_its_worker_processes_as_lines(tmp_path):
+def test_a_campaign_s_warnings_come_back_from_its_worker_processes_as_lines(tmp_path, capsys, monkeypatch):
     """A scenario's warnings, raised in a worker process, are printed by the command as its own
     one-line warnings, the same lines as with the scenarios run in the command's process (not
     Python's raw two-line form, which names a source line); ``-q`` drops them."""
@@ -155,15 +201,15 @@ def test_a_campaign_s_warnings_come_back_from_its_worker_processes_as_lines(tmp_
     (tmp_path / "c.toml").write_text('[campaign]\nbase = "base.toml"\nscenarios = 2\nseed = 1\n')
     said = {}
     for workers in ("1", "2"):
-        code, out, err = cli("campaign", tmp_path / "c.toml", "--out", tmp_path / f"w{workers}.h5", "--workers",
-                             workers, cwd=tmp_path)
+        code, out, err = cli_here(capsys, monkeypatch, "campaign", tmp_path / "c.toml", "--out",
+                                  tmp_path / f"w{workers}.h5", "--workers", workers, cwd=tmp_path)
         lines = err.splitlines()
         assert code == 0 and "2 of 2 scenarios" in out, err
         assert lines and all(line.startswith("maglevsim campaign: warning: ") for line in lines), err
         said[workers] = sorted(lines)
     assert said["1"] == said["2"]
-    code, out, err = cli("campaign", tmp_path / "c.toml", "--out", tmp_path / "q.h5", "--workers", "2", "-q",
-                         cwd=tmp_path)
+    code, out, err = cli_here(capsys, monkeypatch, "campaign", tmp_path / "c.toml", "--out", tmp_path / "q.h5",
+                              "--workers", "2", "-q", cwd=tmp_path)
     assert code == 0 and err == "" and "2 of 2 scenarios" in out
 
 
