@@ -35,9 +35,11 @@ seed = 1
 #: 2 kB a commit is 200 MB over a campaign of 100,000, which with the process's start (about 250 MB)
 #: stays within its budget of 500 MB; keeping one scenario's tables (11 samples of 24 columns, 2 kB)
 #: and their HDF5 objects, the group headers of the dataset in the cache, or the records of freed
-#: space exceeds it.
+#: space exceeds it. The growth is measured from commit FROM (the cache filled, the process's heap
+#: grown to its working size, within the first 100 commits) to commit N: over 500 commits, 2 kB a
+#: commit is 1 MB, 250 of the process's 4 kB pages.
 GROWTH_PER_COMMIT = 2_000
-FROM = 500
+FROM, N = 200, 700
 
 
 def _rss() -> int:
@@ -46,7 +48,7 @@ def _rss() -> int:
 
 
 def test_resident_memory_is_flat_in_the_scenarios_committed(tmp_path):
-    n = 1300
+    n = N
     (tmp_path / "base.toml").write_text(BASE)
     campaign = campaign_from_text(CAMPAIGN.format(n=n), base_dir=tmp_path)
     marks = {}
