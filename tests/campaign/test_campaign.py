@@ -446,9 +446,10 @@ BIG = 120
 
 @pytest.fixture(scope="module")
 def big_reference(tmp_path_factory):
-    """A larger campaign run uninterrupted, in this process (one worker)."""
+    """A larger campaign of shorter scenarios run uninterrupted, in this process (one worker)."""
     folder = tmp_path_factory.mktemp("big")
-    c = write_campaign(folder, CAMPAIGN.replace("scenarios = 80", f"scenarios = {BIG}"))
+    c = write_campaign(folder, CAMPAIGN.replace("scenarios = 80", f"scenarios = {BIG}"),
+                       BASE.replace('duration = "1 s"', 'duration = "0.2 s"'))
     run_campaign(load_campaign(c), folder / "reference.h5", workers=1)
     return c, folder / "reference.h5"
 
