@@ -85,12 +85,23 @@ def _committed(path: Path) -> dict[str, int]:
     return counts
 
 
-def _status_cli(path: Path) -> dict[str, str]:
-    """``maglevsim status`` in its own process, as a user runs it: its lines as a dict."""
-    out = subprocess.run([sys.executable, "-m", "maglevsim.cli", "status", str(path)], capture_output=True,
-                         text=True, timeout=120)
-    assert out.returncode == 0 and out.stderr == "", out.stderr
-    return dict(line.split(": ", 1) for line in out.stdout.strip().splitlines())
+def _status_cli(path: Path, own_process: bool = False) -> dict[str, str]:
+    """``maglevsim status``, its lines as a dict: in its own process as a user runs it, or in this one
+    (:func:`maglevsim.cli.main`, the function the command calls)."""
+    if own_process:
+        out = subprocess.run([sys.executable, "-m", "maglevsim.cli", "status", str(path)], capture_output=True,
+                             text=True, timeout=120)
+        code, stdout, stderr = out.returncode, out.stdout, out.stderr
+    else:
+        import contextlib
+        import io
+
+        stdout, stderr = io.StringIO(), io.StringIO()
+        with contextlib.redirect_stdout(stdout), contextlib.redirect_stderr(stderr):
+            code = main(["status", str(path)])
+        stdout, stderr = stdout.getvalue(), stderr.getvalue()
+    assert code == 0 and stderr == "", stderr
+    return dict(line.split(": ", 1) for line in stdout.strip().splitlines())
 
 
 @pytest.mark.slow
@@ -104,7 +115,7 @@ def test_status_while_a_campaign_runs_and_after(tmp_path):
             h5py.File(data, "r")
         committed = _committed(data)
         assert committed["ok"] + committed["failed"] == PAUSE_AT and committed["pending"] == TOTAL - PAUSE_AT
-        shown = _status_cli(data)
+        shown = _status_cli(data, own_process=True)
         assert shown["state"].startswith(f"running (pid {proc.pid} on ")
         assert shown["done"] == f"{PAUSE_AT} of {TOTAL}"
         assert (int(shown["ok"]), int(shown["failed"]), int(shown["pending"])) == (
