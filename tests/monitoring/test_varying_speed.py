@@ -105,8 +105,8 @@ def test_the_joints_of_a_vehicle_accelerating_from_8_to_13_m_s_are_found_at_thei
     assert all(p is not None for p in pairs) and sum(lo < j.x < hi for j in est.joints) == len(pairs)
     dx, dh = np.array([p[0] for p in pairs]), np.array([p[1] for p in pairs])
     assert np.sqrt(np.mean(dh ** 2)) < 10e-6 and np.abs(dx).max() < 0.01
-    # the profile, one pass of the smoother at the scheduled speeds: the rail's steps within a few
-    # per cent of their short-wave content (8 and 10 % on this record), its error bars not below what it gets
+    # the profile, one pass of the smoother at the scheduled speeds: the rail's steps to about a tenth
+    # of their short-wave content (8 and 10 % on this record), its error bars not below what it gets
     tr = run.inputs
     rails = np.column_stack([tr.h[:, 0], tr.h[:, 2]])
     short = [b for b in score_bands(est.x, est.profile, tr.x_front, rails) if b.band == "short"]
