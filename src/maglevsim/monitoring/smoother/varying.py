@@ -175,7 +175,33 @@ def estimate_pieces(record: Record, p: Parameters, o: SmootherOptions, chans, in
     """The smoother on a record of changing speed, in pieces (module docstring).
 
     Called by :func:`~.estimator._estimate` with the record calibrated, cut to its linear stretch
-    and its speed's scale applied; the arguments are :func:`~.estimator._estimate_at`'s.
+    and its speed's scale applied.
+
+    Parameters
+    ----------
+    record : Record
+        The whole record (its speed changing; 0 where the vehicle stands).
+    p : Parameters
+        The vehicle (calibrated, where the calibration is applied).
+    o : SmootherOptions
+    chans : tuple of str
+        The channels estimated on.
+    info : dict
+        What the estimate reports so far (the calibration, the speed's scale).
+    position_std : callable or None
+        The position error the speed's scale leaves, of the tachometer's distance [m].
+    cut_note : str or None
+        The note of a record cut where it leaves the linear range.
+    calibration : Calibration or None
+    apply_calibration : bool
+    label : str
+        The estimate's method.
+    fixed_chain : Chain, optional
+        The acquisition chain taken as it is (else identified on the first piece that sees joints).
+    state : dict, optional
+        Given what :func:`~.estimator._estimate`'s ``state`` is given, for the whole record.
+    started : float, optional, [s]
+        ``time.perf_counter()`` at the estimate's start.
 
     Returns
     -------
