@@ -203,7 +203,7 @@ def lag_speed_scale(record: Record, l_v: float, *, shortest: float = 0.02,
 
 def lag_speed_scale_std(record: Record, l_v: float, parts: int = 8) -> tuple[float, float]:
     """:func:`lag_speed_scale` on the whole record, and its standard error from ``parts``
-    consecutive parts of it (the spread of their scales over ``sqrt(parts)``). Eight parts by
+    consecutive parts of it of equal track (the spread of their scales over ``sqrt(parts)``). Eight parts by
     default: from four, the spread itself is so uncertain (three degrees of freedom) that on the
     bench's 30 m/s records 9 % of the errors exceeded 3 stated errors, against 3 % from eight.
 
@@ -223,10 +223,16 @@ def lag_speed_scale_std(record: Record, l_v: float, parts: int = 8) -> tuple[flo
     scale, lag = lag_speed_scale(record, l_v)
     if not math.isfinite(lag):
         return 1.0, math.inf
-    n = record.t.size
+    # parts of equal track (of equal time at a constant speed; at a changing speed a part near a stop
+    # would hold a few metres, and its scale the noise of a few joints)
+    X = record.x_front()
+    edges = np.searchsorted(X, np.linspace(X[0], X[-1], parts + 1))
+    edges[0], edges[-1] = 0, record.t.size
     scales = []
     for k in range(parts):
-        lo, hi = k * n // parts, (k + 1) * n // parts
+        lo, hi = int(edges[k]), int(edges[k + 1])
+        if hi - lo < 2:
+            continue
         speed = record.speed[lo:hi] if np.ndim(record.speed) else record.speed
         part = Record(record.t[lo:hi], {c: v[lo:hi] for c, v in record.channels.items()}, speed, record.start,
                       record.source)
