@@ -118,7 +118,7 @@ FORMAT_VERSION = 3
 #: float64 and contiguous, the truth at the simulation's rate).
 READ_VERSIONS = (1, 2, 3)
 #: The attribute ``storage`` of the datasets written here.
-STORAGE = ("numeric columns chunked, byte shuffle + deflate level 4 (HDF5 built-in filters); measured channels "
+STORAGE = ("numeric columns chunked, byte shuffle + deflate level 1 (HDF5 built-in filters); measured channels "
            "float32 where 2^-24 of the channel's largest value is under 1e-3 of its noise RMS, truth heights where it "
            "is under 1e-3 of the gap noise RMS, else float64; times, positions, speeds and clean outputs float64")
 _STATUS = ("pending", "ok", "failed")

@@ -17,6 +17,10 @@ with ``engine="h5netcdf"`` or ``"netcdf4"``, ``ncdump``) see named dimensions an
   HDF5's shuffle and deflate filters (:func:`compressed`), which every HDF5 reader applies; a
   column can also arrive compressed already (:func:`encode_column`, in another process), and its
   chunks are then stored as they are (``write_direct_chunk``), under the same filters.
+
+:func:`encode_column` deflates with ISA-L (the ``isal`` package: about ten times zlib's speed at
+its level 1, for a few per cent more bytes) where it is installed, else with zlib; either writes
+the zlib stream that HDF5's deflate filter inflates.
 """
 
 from __future__ import annotations
@@ -28,8 +32,13 @@ from typing import Mapping, Sequence
 import h5py
 import numpy as np
 
+try:
+    from isal import isal_zlib as _deflate
+except ImportError:                      # the declared dependency missing: zlib's own, slower
+    _deflate = zlib
+
 __all__ = ["write_columns", "column_units", "read_column", "time_attributes", "reattach_scales", "compressed",
-           "EncodedColumn", "encode_column", "TIME", "STRING", "CHUNK", "LEVEL"]
+           "EncodedColumn", "encode_column", "chunk_length", "TIME", "STRING", "CHUNK", "LEVEL"]
 
 #: The name of the time column, the tables' coordinate.
 TIME = "t"
@@ -46,10 +55,30 @@ def time_attributes() -> dict[str, str]:
     return {"units": "s", **_TIME_ATTRS}
 
 
-#: The chunk length of a compressed column [samples]: 64 k samples (256 kB of float32).
+#: The longest chunk of a compressed column [samples]: 64 k samples (256 kB of float32).
 CHUNK = 1 << 16
-#: The deflate level of a compressed column.
-LEVEL = 4
+#: The deflate level of a compressed column (HDF5's filter; :func:`encode_column`'s deflate).
+LEVEL = 1
+
+
+def chunk_length(n: int) -> int:
+    """Samples per chunk of a compressed column of ``n`` samples: equal chunks of at most :data:`CHUNK`.
+
+    ``ceil(n / k)`` with ``k = ceil(n / CHUNK)`` chunks, so that the last chunk's filling (HDF5
+    fills it up to a whole chunk) is less than one sample per chunk.
+
+    Parameters
+    ----------
+    n : int
+        Samples of the column.
+
+    Returns
+    -------
+    int, >= 1
+    """
+    n = max(1, int(n))
+    k = -(-n // CHUNK)
+    return -(-n // k)
 
 
 def compressed(n: int, level: int = LEVEL) -> dict:
@@ -57,7 +86,8 @@ def compressed(n: int, level: int = LEVEL) -> dict:
 
     HDF5's own filters, which h5py, netCDF-4 (xarray's ``h5netcdf`` and ``netcdf4`` engines) and
     MATLAB's ``h5read`` apply without a plug-in: the byte shuffle, then deflate (gzip) at
-    ``level``, in chunks of :data:`CHUNK` samples (the whole column when shorter). Lossless.
+    ``level``, in chunks of :func:`chunk_length` samples (the whole column when it has at most
+    :data:`CHUNK`). Lossless.
 
     Parameters
     ----------
@@ -70,7 +100,7 @@ def compressed(n: int, level: int = LEVEL) -> dict:
     -------
     dict
     """
-    return {"chunks": (max(1, min(n, CHUNK)),), "compression": "gzip", "compression_opts": level, "shuffle": True}
+    return {"chunks": (chunk_length(n),), "compression": "gzip", "compression_opts": level, "shuffle": True}
 
 
 @dataclass(frozen=True, eq=False)
@@ -123,9 +153,10 @@ def encode_column(data: np.ndarray, level: int = LEVEL) -> EncodedColumn:
 
     HDF5 filters each whole chunk, the last one filled up with the dataset's fill value (zero);
     its shuffle filter writes byte 0 of every element, then byte 1, and so on; its deflate
-    filter is zlib's ``compress2`` at the level (a zlib stream). Done here, the compression can
-    run in the process that made the column, and the file's one writer stores the chunks as they
-    are (:func:`write_columns`).
+    filter inflates a zlib stream, written here by ISA-L at ``min(level, 3)`` (its levels are 0
+    to 3) where the ``isal`` package is installed, else by zlib's ``compress2`` at the level.
+    Done here, the compression can run in the process that made the column, and the file's one
+    writer stores the chunks as they are (:func:`write_columns`).
 
     Parameters
     ----------
@@ -150,7 +181,7 @@ def encode_column(data: np.ndarray, level: int = LEVEL) -> EncodedColumn:
         if part.size < chunk:
             part = np.concatenate([part, np.zeros(chunk - part.size, dtype=data.dtype)])
         shuffled = part.view(np.uint8).reshape(chunk, size).T.tobytes() if size > 1 else part.tobytes()
-        out.append(zlib.compress(shuffled, level))
+        out.append(_deflate.compress(shuffled, min(level, 3) if _deflate is not zlib else level))
     return EncodedColumn(data.dtype.str, n, tuple(out), level)
 
 
