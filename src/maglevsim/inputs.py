@@ -60,8 +60,11 @@ def cosine_step(s: np.ndarray, height: float, length: float) -> np.ndarray:
     length = _si(length, "length", "length")
     if not length > 0:
         raise InputError(f"length: expected a finite length > 0 m, got {length!r}")
-    frac = np.clip(s / length, 0.0, 1.0)
-    return 0.5 * height * (1.0 - np.cos(np.pi * frac))
+    frac = s / length
+    c = np.where(frac >= 1.0, -1.0, 1.0)                  # cos(pi frac) past the step and before it (exact)
+    inside = ~((frac <= 0.0) | (frac >= 1.0))              # the transition (and NaN): its cosine
+    c[inside] = np.cos(np.pi * frac[inside])
+    return 0.5 * height * (1.0 - c)
 
 
 def jump(t: np.ndarray, corner: int, height: float, start: float, speed: float, length: float = 0.02) -> np.ndarray:
