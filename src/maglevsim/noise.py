@@ -197,35 +197,40 @@ def measure(result: Result, hs: np.ndarray, noise: NoiseModel, *, speed: np.ndar
         if speed.shape != t.shape:
             raise InputError(f"speed: expected shape {t.shape}, got {speed.shape}")
     cal = draw_calibration(noise.seed, logger)
-    clean = np.hstack([np.column_stack([result[f"c{k}"] for k in range(1, 5)]) + hs,
-                       np.column_stack([result[f"i{k}"] for k in range(1, 5)]),
-                       np.column_stack([result[f"a{k}"] for k in range(1, 5)])])
-    clean = clean * cal.gain[None, :] + cal.offset[None, :]
+    m = 13 if tach else 12
+    clean = np.empty((t.size, m))                  # [c + hs, i, a] (1 + e) + o, then the tachometer's (1 + e_v) v
+    for k in range(4):
+        np.add(result[f"c{k + 1}"], hs[:, k], out=clean[:, k])
+        clean[:, 4 + k] = result[f"i{k + 1}"]
+        clean[:, 8 + k] = result[f"a{k + 1}"]
+    clean[:, :12] *= cal.gain[None, :]
+    clean[:, :12] += cal.offset[None, :]
     if tach:
-        clean = np.column_stack([clean, cal.speed_gain * speed])
+        np.multiply(cal.speed_gain, speed, out=clean[:, 12])
     tl = noise.logging_times(t)
     n = tl.size
     logged = log_samples(t, clean, tl, logger, noise.logging_rate)
     rng = np.random.default_rng(noise.seed)
     white = {g: rng.standard_normal((n, 4)) for g in _GROUPS}
     steps = rng.standard_normal((n, 4))
-    out = []
+    y = np.empty((n, m))
     for j, g in enumerate(_GROUPS):
-        y = logged[:, 4 * j:4 * j + 4] + getattr(noise, g) * white[g]
+        block = y[:, 4 * j:4 * j + 4]
+        np.multiply(getattr(noise, g), white[g], out=block)
+        block += logged[:, 4 * j:4 * j + 4]
         if g == "acceleration":
-            y = y + np.asarray(noise.acceleration_bias)[None, :]
+            block += np.asarray(noise.acceleration_bias)[None, :]
             if noise.acceleration_drift > 0 and n > 1:
                 dt = np.diff(tl)[:, None]
-                walk = np.cumsum(noise.acceleration_drift * np.sqrt(dt) * steps[1:], axis=0)
-                y = y + np.vstack([np.zeros((1, 4)), walk])
+                block[1:] += np.cumsum(noise.acceleration_drift * np.sqrt(dt) * steps[1:], axis=0)
+                block[0] += 0.0                    # the walk's d(t_0) = 0, added as to every sample
         step = noise.quantization.get(g, 0.0)
         if step > 0:
-            y = step * np.round(y / step)
-        out.append(y)
+            block[...] = step * np.round(block / step)
     names = NoiseModel.channels()
     units = {name: MEASURED_UNITS[g] for g in _GROUPS for name in names if name.startswith(_PREFIX[g])}
     if tach:
-        out.append((logged[:, 12] + (logger.speed_noise or 0.0) * rng.standard_normal(n))[:, None])
+        y[:, 12] = logged[:, 12] + (logger.speed_noise or 0.0) * rng.standard_normal(n)
         names += ("speed_meas",)
         units["speed_meas"] = "m/s"
-    return Result(tl, np.hstack(out), names, units)
+    return Result(tl, y, names, units)
