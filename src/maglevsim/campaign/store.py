@@ -36,7 +36,8 @@ Storage (the attribute ``storage`` says it in the file): every numeric column is
 compressed by HDF5's byte shuffle and deflate filters (:func:`maglevsim.io.h5table.compressed`),
 lossless and read by h5py, netCDF-4 and MATLAB without a plug-in. The workers compress the
 columns (:func:`maglevsim.campaign.worker.encode_outcome`) and a commit stores their chunks as they
-are (``write_direct_chunk``): the compression runs on every worker, the writer only writes. The
+are (``write_direct_chunk``; ISA-L's deflate at level 1, :func:`maglevsim.io.h5table.encode_column`):
+the compression runs on every worker, the writer only writes. The
 truth and clean outputs are kept at the simulation's rate (``truth_rate = "simulation"``, the
 default), or at the logging rate (``[campaign] truth_rate = "logging"``: every ``M``-th
 simulation sample, the simulation's rate being ``M`` times the logging rate; a scenario whose

@@ -18,9 +18,9 @@ with ``engine="h5netcdf"`` or ``"netcdf4"``, ``ncdump``) see named dimensions an
   column can also arrive compressed already (:func:`encode_column`, in another process), and its
   chunks are then stored as they are (``write_direct_chunk``), under the same filters.
 
-:func:`encode_column` deflates with ISA-L (the ``isal`` package: about ten times zlib's speed at
-its level 1, for a few per cent more bytes) where it is installed, else with zlib; either writes
-the zlib stream that HDF5's deflate filter inflates.
+:func:`encode_column` deflates with ISA-L (the ``isal`` package: about eight times the speed of
+zlib's level 1 on a campaign's columns, for 5 % more bytes) where it is installed, else with
+zlib; either writes the zlib stream that HDF5's deflate filter inflates.
 """
 
 from __future__ import annotations
