@@ -111,6 +111,20 @@ def _direct_cases():
             "u2": rng.integers(0, 4096, 3_000).astype(np.uint16)}
 
 
+def test_chunks_are_equal_and_at_most_the_longest():
+    """A compressed column's chunks: as few as chunks of at most ``CHUNK`` samples allow, equal, and
+    filling the last one up to a whole chunk adds fewer samples than there are chunks."""
+    from maglevsim.io.h5table import CHUNK, chunk_length, compressed
+
+    for n in (1, 2, 5_001, CHUNK - 1, CHUNK, CHUNK + 1, 100_001, 2 * CHUNK, 2 * CHUNK + 123, 10 ** 6 + 1):
+        c = chunk_length(n)
+        count = -(-n // c)
+        assert c <= CHUNK and count == -(-n // CHUNK), n
+        assert 0 <= count * c - n < count, n
+        assert compressed(n)["chunks"] == (c,)
+    assert chunk_length(100_001) == 50_001 and chunk_length(20_001) == 20_001
+
+
 def test_precompressed_columns_read_as_hdf5_filters_write_them(tmp_path):
     """A column compressed by ``encode_column`` and stored with ``write_direct_chunk`` reads back, through
     HDF5's own shuffle and deflate filters, as the same column written by h5py with those filters; the
@@ -163,3 +177,21 @@ def test_precompressed_columns_open_in_xarray(tmp_path):
     assert a["g1"].dtype == np.float32 and a["g1"].attrs["units"] == "m"
     a.close()
     b.close()
+
+
+def test_precompressed_chunks_inflate_the_same_whichever_deflate_wrote_them(monkeypatch):
+    """ISA-L's deflate (the ``isal`` package) and zlib's, where it is missing, write chunks that zlib
+    inflates to the same shuffled bytes."""
+    import zlib
+
+    from maglevsim.io import h5table
+
+    for name, c in _direct_cases().items():
+        ours = h5table.encode_column(c)
+        monkeypatch.setattr(h5table, "_deflate", zlib)
+        plain = h5table.encode_column(c)
+        monkeypatch.undo()
+        assert len(ours.chunks) == len(plain.chunks), name
+        for a, b in zip(ours.chunks, plain.chunks):
+            assert zlib.decompress(a) == zlib.decompress(b), name
+        np.testing.assert_array_equal(plain.decode(), c, err_msg=name)
