@@ -36,7 +36,8 @@ Storage (the attribute ``storage`` says it in the file): every numeric column is
 compressed by HDF5's byte shuffle and deflate filters (:func:`maglevsim.io.h5table.compressed`),
 lossless and read by h5py, netCDF-4 and MATLAB without a plug-in. The workers compress the
 columns (:func:`maglevsim.campaign.worker.encode_outcome`) and a commit stores their chunks as they
-are (``write_direct_chunk``; ISA-L's deflate at level 1, :func:`maglevsim.io.h5table.encode_column`):
+are (``write_direct_chunk``; ISA-L's deflate at level 1, the truth's float32 heights at level 3,
+:func:`maglevsim.io.h5table.encode_column`):
 the compression runs on every worker, the writer only writes. The
 truth and clean outputs are kept at the simulation's rate (``truth_rate = "simulation"``, the
 default), or at the logging rate (``[campaign] truth_rate = "logging"``: every ``M``-th
@@ -119,7 +120,8 @@ FORMAT_VERSION = 3
 #: float64 and contiguous, the truth at the simulation's rate).
 READ_VERSIONS = (1, 2, 3)
 #: The attribute ``storage`` of the datasets written here.
-STORAGE = ("numeric columns chunked, byte shuffle + deflate level 1 (HDF5 built-in filters); measured channels "
+STORAGE = ("numeric columns chunked, byte shuffle + deflate level 1, the truth's float32 heights level 3 (HDF5 built-in "
+           "filters); measured channels "
            "float32 where 2^-24 of the channel's largest value is under 1e-3 of its noise RMS, truth heights where it "
            "is under 1e-3 of the gap noise RMS, else float64; times, positions, speeds and clean outputs float64")
 _STATUS = ("pending", "ok", "failed")

@@ -49,7 +49,7 @@ from ..errors import MaglevError, RangeWarning
 from ..fidelity.magnet import UnphysicalMagnetWarning
 from ..identification.judgement import IdentifiabilityWarning
 from ..io.files import OutputWarning
-from ..io.h5table import EncodedColumn, encode_column
+from ..io.h5table import LEVEL, EncodedColumn, encode_column
 from ..loop import closed_loop
 from ..motion import CornerInputs, SpeedTable
 from ..noise import measure
@@ -500,12 +500,19 @@ def _numeric(column) -> bool:
     return not isinstance(column, EncodedColumn) and column.size > 0 and column.dtype.kind in "biuf"
 
 
+#: The deflate level of the truth's float32 heights (:func:`encode_outcome`): smooth, the largest
+#: columns of a scenario, 4 % smaller at ISA-L's level 3 than at :data:`~maglevsim.io.h5table.LEVEL`
+#: for 2 ms of CPU a 10 s scenario at 10 kHz; every other column at ``LEVEL``.
+HEIGHTS_LEVEL = 3
+
+
 def encode_outcome(outcome: Outcome) -> Outcome:
     """``outcome`` with the columns the dataset compresses already compressed, as it stores them.
 
     Every numeric column of at least one sample of every table but ``joints``
     (:func:`maglevsim.io.h5table.encode_column`: the chunks of HDF5's shuffle and deflate
-    filters); the CPU seconds it took added to ``timings["compress"]``.
+    filters), the truth's float32 heights at :data:`HEIGHTS_LEVEL`, the others at
+    :data:`~maglevsim.io.h5table.LEVEL`; the CPU seconds it took added to ``timings["compress"]``.
 
     Parameters
     ----------
@@ -521,8 +528,9 @@ def encode_outcome(outcome: Outcome) -> Outcome:
     tables = {}
     for name, table in outcome.tables.items():
         if name != "joints":
-            table = Table(table.names, tuple(encode_column(c) if _numeric(c) else c for c in table.columns),
-                          table.units)
+            table = Table(table.names, tuple(
+                encode_column(c, HEIGHTS_LEVEL if name == "truth" and c.dtype == np.float32 else LEVEL)
+                if _numeric(c) else c for c in table.columns), table.units)
         tables[name] = table
     timings = dict(outcome.timings)
     timings["compress"] = timings.get("compress", 0.0) + time.thread_time() - start
