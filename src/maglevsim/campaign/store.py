@@ -35,13 +35,11 @@ Dataset on ``t`` with units.
 Storage (the attribute ``storage`` says it in the file): every numeric column is chunked and
 compressed by HDF5's byte shuffle and deflate filters (:func:`maglevsim.io.h5table.compressed`),
 lossless and read by h5py, netCDF-4 and MATLAB without a plug-in. The workers compress the
-columns (:func:`maglevsim.campaign.worker.encode_outcome`) and a commit stores their chunks as they
-are (``write_direct_chunk``; ISA-L's deflate at level 1, the truth's float32 heights at level 3,
-:func:`maglevsim.io.h5table.encode_column`):
-the compression runs on every worker, the writer only writes. The
-truth and clean outputs are kept at the simulation's rate (``truth_rate = "simulation"``, the
-default), or at the logging rate (``[campaign] truth_rate = "logging"``: every ``M``-th
-simulation sample, the simulation's rate being ``M`` times the logging rate; a scenario whose
+columns (:func:`maglevsim.campaign.worker.encode_outcome`: ISA-L's deflate at level 1, the truth's
+float32 heights at level 3) and a commit stores their chunks as they are (``write_direct_chunk``):
+the compression runs on every worker, the writer only writes. The truth and clean outputs are
+kept at the simulation's rate (``truth_rate = "simulation"``, the default), or at the logging rate
+(``[campaign] truth_rate = "logging"``: every ``M``-th simulation sample, the simulation's rate being ``M`` times the logging rate; a scenario whose
 rates are not in an integer ratio keeps its simulation's rate). A measured channel is float32 when float32's rounding, at most ``2^-24``
 of its largest value, is under a thousandth of its noise RMS, and so are the truth's heights
 against the gap sensors' noise RMS (:func:`maglevsim.campaign.worker.stored_tables`), float64
