@@ -542,14 +542,18 @@ def encode_outcome(outcome: Outcome) -> Outcome:
 #: adapting its mmap threshold, every array above 128 kB is fresh pages from the kernel and every free
 #: above 64 kB gives its pages back, so that a scenario's arrays cost their page faults at every run
 #: (about twice the CPU of the inputs and the noise). The worker keeps arrays up to 32 MB (glibc's own
-#: adaptive limit) on its heap, and its heap's top up to 64 MB.
+#: adaptive limit) on its heap, and its heap's top up to 64 MB. A local pool's worker asks the same:
+#: glibc's adaptive threshold still leaves it a part of those page faults (the linear campaign's
+#: inputs and noise cost about 1.4x what they cost with the settings).
 _MALLOPT = ((-3, 32 << 20), (-1, 64 << 20))        # M_MMAP_THRESHOLD, M_TRIM_THRESHOLD [bytes]
 _ALLOCATOR: list = []
 
 
 def _tune_allocator() -> None:
-    """Apply :data:`_MALLOPT` once per process where ``MALLOC_TRIM_THRESHOLD_`` is set (glibc only)."""
-    if _ALLOCATOR or "MALLOC_TRIM_THRESHOLD_" not in os.environ:
+    """Apply :data:`_MALLOPT` once per process (glibc only) in a worker: a process that a parent
+    started (a local pool's, a Dask nanny's), or one whose ``MALLOC_TRIM_THRESHOLD_`` is set; never
+    in the user's own process (``run_campaign(workers=1)``)."""
+    if _ALLOCATOR or ("MALLOC_TRIM_THRESHOLD_" not in os.environ and multiprocessing.parent_process() is None):
         return
     _ALLOCATOR.append(True)
     try:
