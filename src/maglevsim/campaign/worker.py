@@ -49,7 +49,7 @@ from ..errors import MaglevError, RangeWarning
 from ..fidelity.magnet import UnphysicalMagnetWarning
 from ..identification.judgement import IdentifiabilityWarning
 from ..io.files import OutputWarning
-from ..io.h5table import EncodedColumn, encode_column
+from ..io.h5table import LEVEL, EncodedColumn, encode_column
 from ..loop import closed_loop
 from ..motion import CornerInputs, SpeedTable
 from ..noise import measure
@@ -500,12 +500,19 @@ def _numeric(column) -> bool:
     return not isinstance(column, EncodedColumn) and column.size > 0 and column.dtype.kind in "biuf"
 
 
+#: The deflate level of the truth's float32 heights (:func:`encode_outcome`): smooth, the largest
+#: columns of a scenario, 4 % smaller at ISA-L's level 3 than at :data:`~maglevsim.io.h5table.LEVEL`
+#: for 2 ms of CPU a 10 s scenario at 10 kHz; every other column at ``LEVEL``.
+HEIGHTS_LEVEL = 3
+
+
 def encode_outcome(outcome: Outcome) -> Outcome:
     """``outcome`` with the columns the dataset compresses already compressed, as it stores them.
 
     Every numeric column of at least one sample of every table but ``joints``
     (:func:`maglevsim.io.h5table.encode_column`: the chunks of HDF5's shuffle and deflate
-    filters); the CPU seconds it took added to ``timings["compress"]``.
+    filters), the truth's float32 heights at :data:`HEIGHTS_LEVEL`, the others at
+    :data:`~maglevsim.io.h5table.LEVEL`; the CPU seconds it took added to ``timings["compress"]``.
 
     Parameters
     ----------
@@ -521,8 +528,9 @@ def encode_outcome(outcome: Outcome) -> Outcome:
     tables = {}
     for name, table in outcome.tables.items():
         if name != "joints":
-            table = Table(table.names, tuple(encode_column(c) if _numeric(c) else c for c in table.columns),
-                          table.units)
+            table = Table(table.names, tuple(
+                encode_column(c, HEIGHTS_LEVEL if name == "truth" and c.dtype == np.float32 else LEVEL)
+                if _numeric(c) else c for c in table.columns), table.units)
         tables[name] = table
     timings = dict(outcome.timings)
     timings["compress"] = timings.get("compress", 0.0) + time.thread_time() - start
@@ -534,14 +542,18 @@ def encode_outcome(outcome: Outcome) -> Outcome:
 #: adapting its mmap threshold, every array above 128 kB is fresh pages from the kernel and every free
 #: above 64 kB gives its pages back, so that a scenario's arrays cost their page faults at every run
 #: (about twice the CPU of the inputs and the noise). The worker keeps arrays up to 32 MB (glibc's own
-#: adaptive limit) on its heap, and its heap's top up to 64 MB.
+#: adaptive limit) on its heap, and its heap's top up to 64 MB. A local pool's worker asks the same:
+#: glibc's adaptive threshold still leaves it a part of those page faults (the linear campaign's
+#: inputs and noise cost about 1.4x what they cost with the settings).
 _MALLOPT = ((-3, 32 << 20), (-1, 64 << 20))        # M_MMAP_THRESHOLD, M_TRIM_THRESHOLD [bytes]
 _ALLOCATOR: list = []
 
 
 def _tune_allocator() -> None:
-    """Apply :data:`_MALLOPT` once per process where ``MALLOC_TRIM_THRESHOLD_`` is set (glibc only)."""
-    if _ALLOCATOR or "MALLOC_TRIM_THRESHOLD_" not in os.environ:
+    """Apply :data:`_MALLOPT` once per process (glibc only) in a worker: a process that a parent
+    started (a local pool's, a Dask nanny's), or one whose ``MALLOC_TRIM_THRESHOLD_`` is set; never
+    in the user's own process (``run_campaign(workers=1)``)."""
+    if _ALLOCATOR or ("MALLOC_TRIM_THRESHOLD_" not in os.environ and multiprocessing.parent_process() is None):
         return
     _ALLOCATOR.append(True)
     try:
