@@ -9,6 +9,7 @@ import pytest
 import maglevsim as ms
 from maglevsim.errors import RecordError
 from maglevsim.monitoring import estimate
+from maglevsim.monitoring.plugins import resolve_method
 from maglevsim.monitoring.score import score_bands, score_profile
 from maglevsim.monitoring.smoother.varying import plan_pieces, smoothed_speed, varying_speed
 from maglevsim.records import Record
@@ -127,3 +128,5 @@ def test_a_record_braking_to_a_stop_is_estimated_where_the_vehicle_moves_and_oth
     assert np.sqrt(np.mean(np.array([p[1] for p in pairs]) ** 2)) < 10e-6
     with pytest.raises(RecordError, match="the speed is 0 in places"):
         estimate(record, method="template")
+    with pytest.raises(RecordError, match="the speed is 0 in places"):
+        resolve_method("double-integration")(record, ms.Parameters.paper())

@@ -169,6 +169,7 @@ class BuiltinMethod:
             options = SmootherOptions(**{k: v for k, v in told.items() if v is not None})
             est = estimate_smoother(record, params, options=options, calibrate=SMOOTHER_METHODS[self.name])
         else:
+            _require_moving(record, f"the method {self.name}")
             est = METHODS[self.name](record, params)
         return est if est.method == self.name else dataclasses.replace(est, method=self.name)
 
