@@ -7,8 +7,15 @@ import os
 for _name in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_name, "1")
 
+import signal  # noqa: E402
+
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
+
+# Python's own Ctrl-C handler in every test process, whatever the shell that started the tests left:
+# a shell without job control starts a background command with SIGINT ignored, and the tests of
+# Ctrl-C (a command's, a plug-in's) are about the handler a user's terminal gives.
+signal.signal(signal.SIGINT, signal.default_int_handler)
 
 from maglevsim import Parameters, closed_loop  # noqa: E402
 
