@@ -447,13 +447,9 @@ def _slice_reader(path: Path, rmap: RecordMap, speed, start, max_nan_run) -> Rec
     time = rmap.time
     if time.matrix is not None:
         raise _Unsupported
-    try:
-        with open(path, "rb") as fh:
-            first = fh.read(128)
-    except FileNotFoundError:
-        raise RecordError(f"{path}: no such file") from None
-    except OSError as exc:
-        raise RecordError(f"{path}: cannot read ({exc.strerror or exc})") from None
+    from .stores import file_head
+
+    first = file_head(path)
     if h5py.is_hdf5(path):
         if first.startswith(b"MATLAB"):
             raise _Unsupported

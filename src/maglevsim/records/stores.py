@@ -29,7 +29,7 @@ import numpy as np
 from ..errors import RecordError
 from .mapping import ChannelSource
 
-__all__ = ["Store", "CsvStore", "MatStore", "H5Store", "open_store", "read_vector", "object_advice"]
+__all__ = ["Store", "CsvStore", "MatStore", "H5Store", "open_store", "read_vector", "object_advice", "file_head"]
 
 
 class Store:
@@ -496,6 +496,31 @@ def _is_struct_array(group) -> bool:
                                 and "MATLAB_class" not in c.attrs for c in fields)
 
 
+def file_head(path: Path) -> bytes:
+    """The first 128 bytes of a record file (its kind: HDF5, MATLAB, text).
+
+    Parameters
+    ----------
+    path : Path
+
+    Returns
+    -------
+    bytes
+
+    Raises
+    ------
+    RecordError
+        The file does not exist or cannot be read.
+    """
+    try:
+        with open(path, "rb") as fh:
+            return fh.read(128)
+    except FileNotFoundError:
+        raise RecordError(f"{path}: no such file") from None
+    except OSError as exc:
+        raise RecordError(f"{path}: cannot read ({exc.strerror or exc})") from None
+
+
 def open_store(path: Path, csv_options: Mapping) -> Store:
     """The store of a file, its format found from its first bytes (then its name).
 
@@ -519,13 +544,7 @@ def open_store(path: Path, csv_options: Mapping) -> Store:
     from ..io.paths import regular_file
 
     regular_file(path, "", "record file", error=RecordError)       # a FIFO or a device: never opened
-    try:
-        with open(path, "rb") as fh:
-            first = fh.read(128)
-    except FileNotFoundError:
-        raise RecordError(f"{path}: no such file") from None
-    except OSError as exc:
-        raise RecordError(f"{path}: cannot read ({exc.strerror or exc})") from None
+    first = file_head(path)
     import h5py
 
     if h5py.is_hdf5(path):

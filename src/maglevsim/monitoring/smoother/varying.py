@@ -241,18 +241,16 @@ def estimate_pieces(record: Record, p: Parameters, o: SmootherOptions, chans, in
         sub = Record(t[w0:w1], {c: x[w0:w1] for c, x in record.channels.items()}, record.speed[w0:w1],
                      float(x_front[w0]), record.source)
         st: dict = {}
+        t_end = float(t[c1]) if c1 < t.size else math.inf       # the core's end, the next core's start
         est = _estimate_at(sub, p, o, chans, dict(info), position_std, None, calibration, apply_calibration, label,
                            fixed_chain=chain, state=st, started=started, model_speed=v,
-                           x_origin=float(x_front[w0] - record.start),
-                           own=(float(t[c0]), float(t[c1]) if c1 < t.size else math.inf))
+                           x_origin=float(x_front[w0] - record.start), own=(float(t[c0]), t_end))
         acq = est.info.get("acquisition", {})
         if chain is None and (acq.get("identified") or acq.get("told")):
             chain = st["chain"]
         t_c0, t_c1 = t[c0], t[c1 - 1]
         last = k == len(pieces) - 1
-        for j in est.joints:
-            if t_c0 <= j.t < t[c1] if c1 < t.size else t_c0 <= j.t:
-                joints.append(j)
+        joints += [j for j in est.joints if t_c0 <= j.t < t_end]
         for note in est.notes:
             if note not in notes:
                 notes.append(note)
@@ -384,6 +382,7 @@ def _scheduled_profile(record: Record, p: Parameters, o: SmootherOptions, chans,
     options = dict(rail_scale=o.rail_scale, sigma_d=o.sigma_d, tau_d=o.tau_d, drift=o.drift)
     ratio = Fraction(rate * dt).limit_denominator(1000) if rate else None
     models: dict = {}
+    model_of: dict = {}                  # a set of gains' id -> its model
 
     def model(v):
         key = round(math.log(v) / math.log1p(PROFILE_BAND))
@@ -417,11 +416,12 @@ def _scheduled_profile(record: Record, p: Parameters, o: SmootherOptions, chans,
                 segs[-1][1] = k1
             else:
                 segs.append([k, k1, g, m.H, m.state_scale])
+                model_of[id(g)] = m
             k = k1
         # each model's error spectrum and the longest wave it keeps within tolerance over this stretch
         for sg in segs:
-            m, g = next(mg for mg in models.values() if mg[1] is sg[2])
-            key = id(g)
+            g = sg[2]
+            m, key = model_of[id(g)], id(g)
             if key not in spectra:
                 vk = m.speed
                 longest = max(10.0 * short, vk * (t[s1 - 1] - t[s0]))
