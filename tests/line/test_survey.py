@@ -170,3 +170,23 @@ def test_a_folder_of_another_survey_is_refused(tiny, capsys):
     other = survey_from_text(text, base_dir=TINY_SURVEY.parent, where="other.toml")
     with pytest.raises(Exception, match="holds another survey"):
         run_survey(other, out, workers=1)
+
+
+def test_a_pass_starting_at_a_station_reads_no_negative_speed(tmp_path):
+    """A tachometer reads a speed: standing at the station its noise is clipped at 0, never negative,
+    so the record is one the estimator accepts (its speed channel >= 0)."""
+    from maglevsim.records import load_record
+
+    text = (TINY_SURVEY.read_text().replace("days = 3", "days = 1").replace("passes_per_day = 2", "passes_per_day = 1")
+            .replace('start = ["0 m", "400 m"]', 'start = "0 m"')
+            .replace('slip_time = "10 s"', 'slip_time = "10 s"\nnoise = "0.2 m/s"')
+            .replace('duration = "20 s"', 'duration = "4 s"'))
+    survey = survey_from_text(text, base_dir=TINY_SURVEY.parent, where="s.toml")
+    run_survey(survey, tmp_path / "out", workers=1)
+    folder = tmp_path / "out" / "passes" / survey.pass_id(0)
+    truth = json.loads((tmp_path / "out" / "truth" / "passes" / f"{survey.pass_id(0)}.json").read_text())
+    assert truth["track"]["speed"][0] == 0.0                   # the pass starts standing at station A
+    speed = np.loadtxt(folder / "measured.csv", delimiter=",", skiprows=1)[:, -1]
+    assert speed.min() == 0.0 and (speed == 0.0).sum() > 10 and (speed > 0.0).sum() > 10
+    record = load_record(folder / "measured.csv")
+    assert record.speed is not None and np.min(record.speed) == 0.0

@@ -846,6 +846,7 @@ def simulate_pass(survey: Survey, index: int, vehicles: tuple[Vehicle, ...] | No
     v = table.speed(t)
     rng = np.random.default_rng([survey.seed, 4, index])
     tach = plan.odometer_scale * (1.0 + plan.slip_at(t)) * v + survey.odometer["noise"] * rng.standard_normal(t.size)
+    tach = np.maximum(tach, 0.0)       # a tachometer reads a speed, never below zero (standing at a station: 0)
     names = ("t",) + m.names[1:13] + ("speed",)
     record = np.column_stack([t, y, tach])
     info = {"pass_id": plan.pass_id, "line": survey.line.name, "vehicle": vehicle.vehicle_id, "time": plan.time,
