@@ -97,6 +97,30 @@ def test_chunks_find_the_joints_the_whole_record_finds(both):
         assert abs(jw.x - jc.x) < 0.002
 
 
+def test_positions_continue_across_the_seams_whatever_each_window_integrates_from(record, monkeypatch):
+    """Each window integrates its own speed (scale) from its own start, so at a seam its positions may
+    differ from the window before's by centimetres; they are made to continue there. A window whose
+    positions are all off by a constant (5 cm more each window) therefore gives the same joints and
+    profile as before, where without the continuation every core's joints would be off by its offset."""
+    parts = estimate_chunked(record, options=OPTIONS, calibrate="off", chunk=3.0, overlap=1.0)
+    real = chunked._estimate
+    calls = []
+
+    def offset(rec, *args, state, **kwargs):
+        est = real(rec, *args, state=state, **kwargs)
+        calls.append(None)
+        shifted, moved = chunked._shifted(est, state, 0.05 * len(calls))
+        state.update(moved)
+        return shifted
+
+    monkeypatch.setattr(chunked, "_estimate", offset)
+    again = estimate_chunked(record, options=OPTIONS, calibrate="off", chunk=3.0, overlap=1.0)
+    assert len(calls) == 3
+    assert [j.rail for j in again.joints] == [j.rail for j in parts.joints]
+    assert np.allclose([j.x for j in again.joints], [j.x + 0.05 for j in parts.joints], atol=1e-9)
+    assert np.allclose(again.x, parts.x + 0.05, atol=1e-9) and np.allclose(again.profile, parts.profile)
+
+
 def test_a_joint_on_a_seam_is_found_once(both):
     """The left joint at 60 m meets the front magnets at 3 s, the first seam: one joint there."""
     _, parts, _, _ = both

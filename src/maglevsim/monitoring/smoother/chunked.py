@@ -18,13 +18,16 @@ estimated inside a window that reaches ``overlap`` seconds into its neighbours::
 - **Per window**: the noise levels, the speed's scale (the front-to-rear lag, per window of
   ``speed_window`` within it), the models at its median speed, the joints and the profile
   (:func:`~.estimator._estimate`); the window's start is the front magnets' position there by the
-  window before it, its speed's scale applied.
+  window before it, and its positions are then moved to meet the window before's at the seam (the
+  two windows' speed scales differ by about 1e-4, which over an overlap of 200 m would otherwise
+  leave the positions a few centimetres apart there).
 - **Stitched**: the joints whose front magnets meet them within a window's core (each joint in
   exactly one core: none lost or found twice at a seam); the profile on one grid of the first
   window's spacing, each point from the window whose core holds it; a joint's position error
   ``x_std`` the window's own plus the error of the window's start, added (an upper bound: the
   windows' scales' errors are at most fully correlated); the band the one every window claims
-  (the longest of their shortest waves, the shortest of their longest).
+  (the longest of their shortest waves, the shortest of their longest); the stretches slower than
+  ``min_speed`` (``speed_pieces``) those of every window.
 
 The overlap covers the smoother's ``trim`` and a joint's whole fit (both magnets of a rail, the
 kinematic fit's window, the cross-talk distance): by default
@@ -251,6 +254,7 @@ def estimate_chunked(source, params: Parameters | None = None, *, options=None, 
     boundary = -math.inf
     rows_written, kept, gaps = 0, [], []
     seam, level = None, np.zeros(2)
+    anchor, stops = None, []                 # (time, position) of the seam before; each window's stops
     channels_used: tuple = ()
     stride = 1
     if profile_file is not None:
@@ -268,6 +272,13 @@ def estimate_chunked(source, params: Parameters | None = None, *, options=None, 
         est = _estimate(rec, p, o, calibration, apply, label, fixed_chain=chain, state=state)
         chain = state["chain"]
         t_c0, t_c1 = rec.t[c0 - w0], rec.t[min(c1, w1 - 1) - w0]
+        if anchor is not None:
+            # the window's positions continue the window before's at the seam: its own speed scale
+            # integrated from the window's start would leave them off there by the two scales'
+            # difference over the overlap (centimetres)
+            est, state = _shifted(est, state, anchor[1] - float(state["x_at"](anchor[0])))
+        stops.extend(((est.info.get("speed_pieces") or {}).get(k, []) for k in ("not_estimated_s",
+                                                                                   "not_estimated_m")))
         last = i == len(plan) - 1 or state["cut"]
         carried = x_std_start if i else 0.0
         for j in est.joints:
@@ -327,6 +338,7 @@ def estimate_chunked(source, params: Parameters | None = None, *, options=None, 
         if not last:
             t_next = rec.t[plan[i + 1][0] - w0]
             x_start = float(state["x_at"](t_next))
+            anchor = (float(t_c1), float(state["x_at"](t_c1)))
             own = float(np.asarray(state["x_std_at"](t_next)).ravel()[0])
             x_std_start = carried + own if math.isfinite(own) else carried
         del rec, est, state
@@ -341,6 +353,9 @@ def estimate_chunked(source, params: Parameters | None = None, *, options=None, 
     w = np.array([s for s, _ in chi2], dtype=float)
     c = np.array([x for _, x in chi2], dtype=float)
     info = dict(base_info)
+    if "speed_pieces" in info:
+        times, metres = _merged(stops[0::2]), _merged(stops[1::2])
+        info["speed_pieces"] = {**info["speed_pieces"], "not_estimated_s": times, "not_estimated_m": metres}
     info.update(runtime_s=time.perf_counter() - started,
                 innovation_chi2=float(np.sum(w * c) / np.sum(w)) if np.sum(w) else math.nan,
                 chunks={"count": len(cores), "chunk_s": float(chunk) if not whole else None,
@@ -352,3 +367,30 @@ def estimate_chunked(source, params: Parameters | None = None, *, options=None, 
         band = [band[0], band[0]]
     return Estimate(label, tuple(joints), xg, prof, (float(band[0]), float(band[1])), tuple(notes) + tuple(cal_notes),
                     channels_used, info, std)
+
+
+def _shifted(est: Estimate, state: dict, delta: float) -> tuple[Estimate, dict]:
+    """A window's estimate with every position moved by ``delta`` [m]."""
+    if delta == 0.0:
+        return est, state
+    joints = tuple(dataclasses.replace(j, x=j.x + delta) for j in est.joints)
+    info = dict(est.info)
+    if "speed_pieces" in info:
+        pieces = dict(info["speed_pieces"])
+        pieces["not_estimated_m"] = [[a + delta, b + delta] for a, b in pieces.get("not_estimated_m", [])]
+        info["speed_pieces"] = pieces
+    x_at = state["x_at"]
+    state = {**state, "x_at": lambda tt: np.asarray(x_at(tt)) + delta}
+    return dataclasses.replace(est, joints=joints, x=est.x + delta, info=info), state
+
+
+def _merged(lists) -> list[list[float]]:
+    """The union of the windows' stretches (each a list of [start, end]), overlaps joined."""
+    spans = sorted((float(a), float(b)) for spans in lists for a, b in spans)
+    out: list[list[float]] = []
+    for a, b in spans:
+        if out and a <= out[-1][1]:
+            out[-1][1] = max(out[-1][1], b)
+        else:
+            out.append([a, b])
+    return out
