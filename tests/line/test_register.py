@@ -48,6 +48,31 @@ def test_registration_recovers_chainage(seed):
     assert r.rms < 5e-3
 
 
+@pytest.mark.parametrize("told", [True, False])
+def test_a_stop_that_moves_the_odometer_is_a_jump_of_the_map(told):
+    """A vehicle standing at a station integrates its tachometer's noise: the odometer moves ahead
+    of the chainage by tens of centimetres within a few metres of pass positions. The map jumps there
+    (told the stretch where it stood, or found by the tracking when it is not), and every joint on
+    both sides keeps its chainage."""
+    rng = np.random.default_rng(11)
+    det = synthetic_pass(rng, start=4000.0, length=3000.0, missed=0.05, extra=4, slip=0.05)
+    stop_c = 5500.0
+    after = det["true"].fillna(0.0).to_numpy() > stop_c
+    after |= det["true"].isna().to_numpy() & (det["x"].to_numpy() > det["x"][det["true"] > stop_c].min())
+    det.loc[after, "x"] += 0.8                                   # 0.8 m of noise integrated while standing
+    x_stop = float(det["x"][(det["true"] <= stop_c)].max()) + 2.0
+    r = register_joints(det, LINE.joints, breaks=[(x_stop, x_stop + 2.0)] if told else None)
+    real = det["true"].notna().to_numpy()
+    err = r.chainage(det["x"].to_numpy()[real]) - det["true"].to_numpy()[real]
+    assert np.sqrt(np.mean(err ** 2)) < 5e-3 and np.max(np.abs(err)) < 10e-3
+    assert (r.matches["joint_id"].to_numpy()[real] >= 0).all()
+    assert r.breaks.size == 1 and x_stop - 30.0 < r.breaks[0] < x_stop + 30.0
+    # the inverse map puts each joint back at its pass position, on either side of the jump
+    assert np.allclose(r.position(r.chainage(det["x"].to_numpy()[real])), det["x"].to_numpy()[real], atol=1e-9)
+    # a single line over the whole pass would miss one side: the old failure, half the joints unmatched
+    assert r.matched >= real.sum()
+
+
 def test_refused_passes():
     rng = np.random.default_rng(5)
     det = synthetic_pass(rng)

@@ -37,7 +37,7 @@ import pandas as pd
 
 from ..errors import LineError, MaglevError
 from ..monitoring.bands import band_filter
-from .register import Registration, detections_of, register_joints
+from .register import Registration, detections_of, register_joints, stops_of
 from .spec import BANDS, Line
 from .store import SurveyStore
 
@@ -343,6 +343,7 @@ def analyse_pass(line: Line, ep: EstimatedPass, *, landmarks: pd.DataFrame | Non
         raise LineError(f"{where}: the pass is of line {meta.line!r}, not {line.name!r} (pass.json's line)")
     det = detections_of(est)
     registry = line.joints
+    registration = {"breaks": stops_of(est), **(registration or {})}
     new_land = None
     if len(registry):
         reg = register_joints(det, registry, where=where, **(registration or {}))

@@ -16,13 +16,19 @@ The map is piecewise linear in ``x`` with knots every ``knot_spacing`` (50 m: th
    one offset win clearly; when a proposal at least ``2 seed_gate`` away scores nearly as well
    (``ambiguity``: a regular stretch of girders), the odometer's start decides if it is within a
    quarter of the rivals' distance of one of them, else the pass is refused as ambiguous.
-2. **Growing**: the matches of the seed fit ``a + b x``; the matched stretch grows by half again
-   each round, nearest neighbours are matched within a gate around the prediction, and the line
-   is fitted again, until the whole pass is matched.
-3. **Bending**: the piecewise linear map is fitted by least squares to the matches (with a small
-   penalty on the second difference of its knot values, so a stretch without joints follows its
-   neighbours), the matches re-made within ``gate`` of it and outliers beyond ``5`` robust
-   standard deviations (and ``outlier``) dropped, three times.
+2. **Tracking**: the matches of the seed fit ``a + b x``; the pass is then followed in steps of
+   ``knot_spacing``, each step's detections matched within ``seed_gate`` of the line fitted to the
+   matches of the last ``track_length`` before it. Where the pass stood or crawled (``breaks``:
+   the stretches the estimator left out, slower than its ``min_speed``, where a tachometer
+   integrates its own noise) the map may jump: the stretch after it is seeded again, offsets
+   within ``jump`` of the prediction scored on its first ``seed_length``, as in step 1. A step
+   whose detections mostly match nothing is such a jump the pass did not announce, and is seeded
+   again the same way.
+3. **Bending**: in each piece between jumps, a piecewise linear map with knots every
+   ``knot_spacing`` is fitted by least squares to the matches (with a small penalty on the second
+   difference of its knot values, so a stretch without joints follows its neighbours), the
+   matches re-made within ``gate`` of it and outliers beyond ``5`` robust standard deviations
+   (and ``outlier``) dropped, three times.
 
 The registration's residual is the RMS and the worst of ``m(x_i) - c_i`` over the matched joints.
 A pass is refused (:class:`~maglevsim.errors.LineError`, one line with the reason) when it has
@@ -40,7 +46,7 @@ passes are dropped.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import pandas as pd
@@ -48,7 +54,7 @@ import pandas as pd
 from ..errors import LineError
 from .spec import RAILS
 
-__all__ = ["Registration", "build_registry", "detections_of", "register_joints", "register_pass"]
+__all__ = ["Registration", "build_registry", "detections_of", "register_joints", "register_pass", "stops_of"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -73,6 +79,10 @@ class Registration:
         Mean ``dm/dx`` (1 + the odometer's scale error, with a sign: > 1 when the odometer reads short).
     offset : float, [m]
         ``m(x_0) - x_0`` at the first detection.
+    breaks : ndarray, shape (p - 1,), [m]
+        Pass positions where the map jumps (a stop, or a jump found by the tracking): the map's
+        ``p`` pieces are ``x < breaks[0]``, ..., ``x >= breaks[-1]``; ``knots`` and ``values``
+        are the pieces' knots one after the other (``pieces``).
     """
 
     knots: np.ndarray
@@ -83,6 +93,15 @@ class Registration:
     worst: float
     scale: float
     offset: float
+    breaks: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    sizes: tuple = ()
+
+    @property
+    def pieces(self) -> list[tuple[np.ndarray, np.ndarray]]:
+        """The map's pieces between jumps, each ``(knots, values)``."""
+        sizes = self.sizes or (self.knots.size,)
+        ends = np.cumsum((0,) + tuple(sizes))
+        return [(self.knots[a:b], self.values[a:b]) for a, b in zip(ends[:-1], ends[1:])]
 
     def chainage(self, x) -> np.ndarray:
         """The registered chainage [m] of pass positions ``x``.
@@ -93,14 +112,11 @@ class Registration:
             Odometer positions of the pass.
         """
         x = np.asarray(x, dtype=float)
-        k, v = self.knots, self.values
-        if k.size == 1:
-            out = v[0] + (x - k[0])
-        else:
-            out = np.interp(x, k, v)
-            lo, hi = x < k[0], x > k[-1]
-            out = np.where(lo, v[0] + (x - k[0]) * (v[1] - v[0]) / (k[1] - k[0]), out)
-            out = np.where(hi, v[-1] + (x - k[-1]) * (v[-1] - v[-2]) / (k[-1] - k[-2]), out)
+        piece = np.searchsorted(self.breaks, x, side="right")
+        out = np.empty(x.shape)
+        for p, (k, v) in enumerate(self.pieces):
+            sel = piece == p
+            out[sel] = _piece_map(k, v, x[sel])
         return float(out) if out.ndim == 0 else out
 
     def position(self, chainage) -> np.ndarray | float:
@@ -111,13 +127,13 @@ class Registration:
         chainage : float or array_like, [m]
         """
         c = np.asarray(chainage, dtype=float)
-        k, v = self.knots, self.values
-        if k.size == 1:
-            out = k[0] + (c - v[0])
-        else:
-            out = np.interp(c, v, k)
-            out = np.where(c < v[0], k[0] + (c - v[0]) * (k[1] - k[0]) / (v[1] - v[0]), out)
-            out = np.where(c > v[-1], k[-1] + (c - v[-1]) * (k[-1] - k[-2]) / (v[-1] - v[-2]), out)
+        pieces = self.pieces
+        out = _piece_inverse(*pieces[0], c)
+        # each piece owns the chainage from where it starts (its map at its first break) on
+        for p in range(1, len(pieces)):
+            k, v = pieces[p]
+            start = _piece_map(k, v, np.array([self.breaks[p - 1]]))[0]
+            out = np.where(c >= start, _piece_inverse(k, v, c), out)
         return float(out) if out.ndim == 0 else out
 
     @property
@@ -141,6 +157,40 @@ def detections_of(estimate) -> pd.DataFrame:
     rows = [(j.rail, j.x, j.height, j.height_std) for j in estimate.joints]
     return pd.DataFrame(rows, columns=["rail", "x", "height", "height_std"]).astype(
         {"x": float, "height": float, "height_std": float})
+
+
+def _piece_map(k: np.ndarray, v: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """One piece's map: linear between its knots and beyond its ends."""
+    if k.size == 1:
+        return v[0] + (x - k[0])
+    out = np.interp(x, k, v)
+    out = np.where(x < k[0], v[0] + (x - k[0]) * (v[1] - v[0]) / (k[1] - k[0]), out)
+    return np.where(x > k[-1], v[-1] + (x - k[-1]) * (v[-1] - v[-2]) / (k[-1] - k[-2]), out)
+
+
+def _piece_inverse(k: np.ndarray, v: np.ndarray, c: np.ndarray) -> np.ndarray:
+    """The inverse of :func:`_piece_map`."""
+    if k.size == 1:
+        return k[0] + (c - v[0])
+    out = np.interp(c, v, k)
+    out = np.where(c < v[0], k[0] + (c - v[0]) * (k[1] - k[0]) / (v[1] - v[0]), out)
+    return np.where(c > v[-1], k[-1] + (c - v[-1]) * (k[-1] - k[-2]) / (v[-1] - v[-2]), out)
+
+
+def stops_of(estimate) -> list[tuple[float, float]]:
+    """The stretches of pass positions an estimate left out, slower than its ``min_speed``.
+
+    Parameters
+    ----------
+    estimate : maglevsim.monitoring.Estimate
+
+    Returns
+    -------
+    list of (float, float), [m]
+        ``info["speed_pieces"]["not_estimated_m"]`` (none for an estimate at one speed).
+    """
+    info = estimate.info if isinstance(estimate.info, dict) else {}
+    return [(float(lo), float(hi)) for lo, hi in (info.get("speed_pieces") or {}).get("not_estimated_m", [])]
 
 
 def _hat(x: np.ndarray, knots: np.ndarray) -> np.ndarray:
@@ -207,7 +257,8 @@ def register_joints(detections: pd.DataFrame, registry: pd.DataFrame, *, knot_sp
                     search: float = 60.0, seed_length: float = 150.0, seed_gate: float = 0.3,
                     max_scale: float = 0.006, scale_step: float = 0.0015,
                     gate: float = 0.15, min_matched: int = 6, min_share: float = 0.5, max_rms: float = 0.02,
-                    ambiguity: float = 0.8, outlier: float = 0.02, where: str = "pass") -> Registration:
+                    ambiguity: float = 0.8, outlier: float = 0.02, track_length: float = 300.0, jump: float = 5.0,
+                    breaks=None, where: str = "pass") -> Registration:
     """Register detected joints to a joint registry (module docstring).
 
     Parameters
@@ -237,6 +288,13 @@ def register_joints(detections: pd.DataFrame, registry: pd.DataFrame, *, knot_sp
         residuals' robust standard deviation).
     ambiguity : float
         A second offset scoring this share of the best one's matches makes the seed ambiguous.
+    track_length : float, [m]
+        The tracking predicts each step from the matches of this much of the pass before it.
+    jump : float, [m]
+        Largest jump of the map looked for at a stop (or where the tracking loses the joints).
+    breaks : sequence of (float, float), optional, [m]
+        Stretches of the pass positions where the vehicle stood or crawled (the map may jump
+        across each); :func:`register_pass` reads them from the estimate.
     where : str
         The pass, for messages.
 
@@ -305,44 +363,155 @@ def register_joints(detections: pd.DataFrame, registry: pd.DataFrame, *, knot_sp
         raise LineError(f"{where}: cannot register: ambiguous start (offsets {a_best:+.2f} m and "
                         f"{props[rivals][np.argmax(per_offset[rivals])]:+.2f} m fit {int(per_offset[best])} and "
                         f"{int(per_offset[rivals].max())} joints)")
-    # 2. grow a + b x from the seed over the pass
+    # 2. track the pass from the seed, piece by piece (a new piece after each stop or jump)
     a, b = x0 + a_best - b_best * x0, b_best
-    span = seed_length
     xmax = x[order[-1]]
-    while True:
-        sel = x <= x0 + span
-        ids, c = _nearest(a + b * x[sel], rails[sel], reg, max(seed_gate, gate))
-        ok = ids >= 0
-        if ok.sum() >= 2:
-            a, b = _fit_line(x[sel][ok], c[ok])
-        if x0 + span >= xmax:
-            break
-        span *= 1.5
-    # 3. bend at the knots
-    nk = max(2, int(np.ceil((xmax - x0) / knot_spacing)) + 1)
-    knots = np.linspace(x0, xmax, nk) if xmax > x0 else np.array([x0])
-    values = a + b * knots
+    g0 = max(seed_gate, gate)
+    stops = sorted(0.5 * (lo + hi) for lo, hi in (breaks if breaks is not None else ()) if x0 < 0.5 * (lo + hi) < xmax)
+    pieces = [{"start": x0, "a": a, "b": b}]
+    match = np.full(n, -1, dtype=np.int64)                 # the piece each matched detection belongs to
+    chain_of = np.full(n, np.nan)
+
+    def take(sel, a_, b_, piece):
+        ids, c = _nearest(a_ + b_ * x[sel], rails[sel], reg, g0)
+        idx = np.flatnonzero(sel)[ids >= 0]
+        match[idx], chain_of[idx] = piece, c[ids >= 0]
+        return idx.size
+
+    def local_line(piece, upto):
+        sel = (match == piece) & (x <= upto) & (x >= upto - track_length)
+        if np.count_nonzero(sel) >= 3 and np.ptp(x[sel]) > 0.25 * track_length:
+            return _fit_line(x[sel], chain_of[sel])
+        sel = match == piece
+        if np.count_nonzero(sel) >= 2:
+            return _fit_line(x[sel], chain_of[sel])
+        return pieces[piece]["a"], pieces[piece]["b"]
+
+    def reseed(at, a_, b_):
+        """The offset of the stretch from ``at`` against the line ``a_ + b_ x``: (offset, matches), or None."""
+        sel = (x >= at) & (x <= at + seed_length)
+        if np.count_nonzero(sel) < 3:
+            return None
+        pred = a_ + b_ * x[sel]
+        props = []
+        for xi_pred, rail in zip(pred, rails[sel]):
+            chain = reg[rail][0]
+            lo, hi = np.searchsorted(chain, [xi_pred - jump, xi_pred + jump])
+            props.extend(chain[lo:hi] - xi_pred)
+        if not props:
+            return None
+        props = np.unique(np.round(np.asarray(props), 3))
+        score = np.array([np.count_nonzero(_nearest(pred + d, rails[sel], reg, seed_gate)[0] >= 0) for d in props])
+        best = int(np.argmax(score))
+        rivals = (np.abs(props - props[best]) > 2 * seed_gate) & (score >= ambiguity * score[best])
+        if rivals.any():
+            # a regular stretch: the prediction decides, as the odometer's start does for the seed
+            gap_ = np.min(np.abs(props[rivals] - props[best]))
+            near = int(np.argmin(np.where(score >= ambiguity * score[best], np.abs(props), np.inf)))
+            if abs(props[near]) >= 0.25 * gap_:
+                raise LineError(f"{where}: cannot register: ambiguous jump at {at:.1f} m of the pass (offsets "
+                                f"{props[best]:+.2f} m and {props[rivals][np.argmax(score[rivals])]:+.2f} m fit "
+                                f"{int(score[best])} and {int(score[rivals].max())} joints)")
+            best = near
+        if score[best] < 3:
+            return None
+        return float(props[best]), sel
+
+    take(first, a, b, 0)
+    pieces[0]["a"], pieces[0]["b"] = local_line(0, x0 + seed_length)
+    pos = x0 + seed_length
+    while pos < xmax:
+        piece = len(pieces) - 1
+        stop = next((q for q in stops if pos < q <= pos + knot_spacing), None)
+        nxt = stop if stop is not None else min(pos + knot_spacing, xmax)
+        a_l, b_l = local_line(piece, pos)
+        sel = (x > pos) & (x <= nxt)
+        ids, _ = _nearest(a_l + b_l * x[sel], rails[sel], reg, g0)
+        lost = sel.sum() >= 3 and np.count_nonzero(ids >= 0) < 0.5 * sel.sum()
+        at = stop if stop is not None else (pos if lost else None)
+        if at is None:
+            take(sel, a_l, b_l, piece)
+            pos = nxt
+            continue
+        if stop is not None:
+            take(sel, a_l, b_l, piece)
+            a_l, b_l = local_line(piece, stop)
+        found = reseed(at, a_l, b_l)
+        if found is None or (stop is None and abs(found[0]) <= seed_gate):
+            if stop is None:
+                take(sel, a_l, b_l, piece)          # no jump after all: the step's matches as they are
+            pos = nxt
+            continue
+        if stop is None:
+            # the jump is inside the step: before the first detection the new offset explains and
+            # the old one does not (those before it keep the old piece)
+            # (looked for from the piece's last match: a short step before this one may hold it)
+            mine = match == piece
+            since = (x > (x[mine].max() if mine.any() else pos)) & (x <= nxt)
+            old_ids, _ = _nearest(a_l + b_l * x[since], rails[since], reg, g0)
+            new_ids, _ = _nearest(a_l + found[0] + b_l * x[since], rails[since], reg, g0)
+            fresh = x[since][(new_ids >= 0) & (old_ids < 0)]
+            if fresh.size:
+                first_new = float(fresh.min())
+                before = x[x < first_new]
+                at = 0.5 * (float(before.max()) + first_new) if before.size else first_new
+                take(since & (x < at), a_l, b_l, piece)
+                found = reseed(at, a_l, b_l) or found
+        d, stretch = found
+        pieces.append({"start": at, "a": a_l + d, "b": b_l})
+        take(stretch, a_l + d, b_l, piece + 1)
+        pos = at + seed_length
+    # pieces with too few matches for a map of their own join the piece before them
+    kept = [0]
+    for p in range(1, len(pieces)):
+        if np.count_nonzero(match == p) >= 3:
+            kept.append(p)
+        else:
+            match[match == p] = kept[-1]
+    starts = np.array([pieces[p]["start"] for p in kept])
+    breaks_out = starts[1:]
+    piece_of = np.searchsorted(breaks_out, x, side="right")
+    # 3. bend each piece at its knots
     lam = 1e-3
-    g = max(seed_gate, gate)
     keep = np.ones(n, dtype=bool)
-    for it in range(4):
-        m_hat = _map(knots, values, x)
-        ids, c = _nearest(m_hat, rails, reg, g)
-        ok = (ids >= 0) & keep
-        if ok.sum() < 2:
-            break
-        A = _hat(x[ok], knots)
-        D = np.diff(np.eye(knots.size), 2, axis=0) if knots.size > 2 else np.zeros((0, knots.size))
-        lhs = A.T @ A + lam * D.T @ D + 1e-9 * np.eye(knots.size)
-        rhs = A.T @ c[ok]
-        values = np.linalg.solve(lhs, rhs)
-        res = _map(knots, values, x[ok]) - c[ok]
-        sigma = max(1.4826 * np.median(np.abs(res - np.median(res))), 1e-4)
-        bad = np.zeros(n, dtype=bool)
-        bad[np.flatnonzero(ok)[np.abs(res) > max(5 * sigma, outlier)]] = True
-        keep &= ~bad
-        g = max(gate, 6 * sigma) if it < 2 else gate
-    m_hat = _map(knots, values, x)
+    all_knots, all_values, sizes = [], [], []
+    for q, p in enumerate(kept):
+        mine = piece_of == q
+        xs_p = x[mine]
+        lo_p, hi_p = (xs_p.min(), xs_p.max()) if xs_p.size else (starts[q], starts[q])
+        nk = max(2, int(np.ceil((hi_p - lo_p) / knot_spacing)) + 1)
+        knots = np.linspace(lo_p, hi_p, nk) if hi_p > lo_p else np.array([lo_p])
+        sel = match == p
+        a_p, b_p = _fit_line(x[sel], chain_of[sel]) if np.count_nonzero(sel) >= 2 else (pieces[p]["a"], pieces[p]["b"])
+        values = a_p + b_p * knots
+        g = g0
+        for it in range(4):
+            if it == 0:                                    # the tracking's matches first
+                ok, c = match[mine] == p, chain_of[mine]
+            else:
+                m_hat = _map(knots, values, xs_p)
+                ids, c = _nearest(m_hat, rails[mine], reg, g)
+                ok = (ids >= 0) & keep[mine]
+            if ok.sum() < 2:
+                break
+            A = _hat(xs_p[ok], knots)
+            D = np.diff(np.eye(knots.size), 2, axis=0) if knots.size > 2 else np.zeros((0, knots.size))
+            lhs = A.T @ A + lam * D.T @ D + 1e-9 * np.eye(knots.size)
+            values = np.linalg.solve(lhs, A.T @ c[ok])
+            res = _map(knots, values, xs_p[ok]) - c[ok]
+            sigma = max(1.4826 * np.median(np.abs(res - np.median(res))), 1e-4)
+            bad = np.flatnonzero(mine)[np.flatnonzero(ok)[np.abs(res) > max(5 * sigma, outlier)]]
+            keep[bad] = False
+            g = max(gate, 6 * sigma) if it < 2 else gate
+        all_knots.append(knots)
+        all_values.append(values)
+        sizes.append(knots.size)
+    knots, values = np.concatenate(all_knots), np.concatenate(all_values)
+    m_hat = np.empty(n)
+    for q in range(len(kept)):
+        mine = piece_of == q
+        m_hat[mine] = _piece_map(all_knots[q], all_values[q], x[mine])
+    g = gate
     ids, c = _nearest(m_hat, rails, reg, g)
     ids = np.where(keep, ids, -1)
     c = np.where(keep, c, np.nan)
@@ -364,9 +533,11 @@ def register_joints(detections: pd.DataFrame, registry: pd.DataFrame, *, knot_sp
     in_span = sum(int(np.count_nonzero((chain >= lo) & (chain <= hi))) for chain, _ in reg.values())
     table = pd.DataFrame({"index": det.index.to_numpy(), "rail": rails, "x": x, "chainage": m_hat,
                           "joint_id": ids, "registry_chainage": c, "residual": res})
-    scale = float((values[-1] - values[0]) / (knots[-1] - knots[0])) if knots.size > 1 else 1.0
+    spans = [(k[-1] - k[0], v[-1] - v[0]) for k, v in zip(all_knots, all_values) if k.size > 1]
+    scale = float(sum(dv for _, dv in spans) / sum(dk for dk, _ in spans)) if spans else 1.0
     return Registration(knots=knots, values=values, matches=table, missed=max(0, in_span - matched), rms=rms,
-                        worst=worst, scale=scale, offset=float(values[0] - knots[0]))
+                        worst=worst, scale=scale, offset=float(values[0] - knots[0]), breaks=breaks_out,
+                        sizes=tuple(sizes))
 
 
 def _map(knots, values, x):
@@ -392,7 +563,7 @@ def register_pass(estimate, line_or_registry, **options) -> Registration:
     Registration
     """
     registry = line_or_registry if isinstance(line_or_registry, pd.DataFrame) else line_or_registry.joints
-    return register_joints(detections_of(estimate), registry, **options)
+    return register_joints(detections_of(estimate), registry, **{"breaks": stops_of(estimate), **options})
 
 
 def build_registry(passes: list[pd.DataFrame], *, min_share: float = 0.5, merge: float = 1.0,
