@@ -541,3 +541,20 @@ def test_the_front_to_rear_lag_corrects_a_tachometer_scale_error():
     assert run["speed_tolerance"] == 0.0 and run_metadata(slow)["speed_tolerance"] is None
     told = resolve_method("smoother")(slow, Parameters.paper(), run)
     assert told.info["speed_tolerance"] == 0.0 and told.info["speed_scale_used"] == 1.0
+
+
+def test_the_band_errors_of_many_longest_waves_at_once_are_each_band_s():
+    """``band_std_longest`` (every band ``(shortest, L)`` in one array operation) against
+    ``band_std`` of each band in turn, and growing with ``L`` (the estimator's band search takes
+    the longest ``L`` within tolerance)."""
+    from maglevsim.monitoring.smoother.error_model import band_std, band_std_longest
+
+    rng = np.random.default_rng(3)
+    for v, dx in ((20.0, 0.01), (3.0, 0.0015)):
+        freqs = np.geomspace(v / 800.0, 999.0, 400)
+        dens = np.abs(rng.normal(size=(400, 2))) * 1e-12 / freqs[:, None] ** 2
+        short = 2.5 * v / 2000.0
+        longest = (v / freqs[::-1])[v / freqs[::-1] > 2 * short]
+        each = np.array([band_std(freqs, dens, v, (short, L), dx) for L in longest])
+        assert np.allclose(band_std_longest(freqs, dens, v, short, longest, dx), each, rtol=1e-13, atol=0.0)
+        assert np.all(np.diff(each, axis=0) >= 0.0)

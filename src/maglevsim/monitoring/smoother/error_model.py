@@ -25,7 +25,7 @@ from ...geometry import RAIL_CORNERS
 from ...records import Record
 from ..bands import band_gain
 
-__all__ = ["error_spectrum", "band_std", "lag_speed_scale", "lag_speed_scale_std", "SpeedScale", "piecewise_speed_scale"]
+__all__ = ["error_spectrum", "band_std", "band_std_longest", "lag_speed_scale", "lag_speed_scale_std", "SpeedScale", "piecewise_speed_scale"]
 
 
 def error_spectrum(model, gains, freqs: np.ndarray, lag: float) -> np.ndarray:
@@ -89,6 +89,32 @@ def band_std(freqs: np.ndarray, density: np.ndarray, speed: float, band: tuple[f
     """
     g = band_gain(speed / freqs, band, dx) ** 2
     return np.sqrt(np.trapezoid(density * g[:, None], freqs, axis=0))
+
+
+def band_std_longest(freqs: np.ndarray, density: np.ndarray, speed: float, shortest: float, longest: np.ndarray,
+                     dx: float) -> np.ndarray:
+    """:func:`band_std` of the bands ``(shortest, L)`` for every ``L`` of ``longest`` at once.
+
+    Parameters
+    ----------
+    freqs : ndarray, shape (n_f,), [Hz]
+    density : ndarray, shape (n_f, 2), [m^2/Hz]
+    speed : float, [m/s]
+    shortest : float, [m]
+    longest : ndarray, shape (n_L,), [m]
+    dx : float, [m]
+
+    Returns
+    -------
+    ndarray, shape (n_L, 2)
+    """
+    wavelength = speed / np.asarray(freqs, dtype=float)
+    low = band_gain(wavelength, (shortest, math.inf), dx)
+    fs = 1.0 / dx
+    r = np.tan(np.pi / (wavelength * fs))[None, :] / np.tan(np.pi / (np.asarray(longest, dtype=float)[:, None] * fs))
+    with np.errstate(divide="ignore", over="ignore"):
+        g = low[None, :] / (1 + r ** (-2.0 * 4))
+    return np.sqrt(np.trapezoid(density[None, :, :] * (g ** 2)[:, :, None], freqs, axis=1))
 
 
 def lag_speed_scale(record: Record, l_v: float, *, shortest: float = 0.02,

@@ -56,7 +56,7 @@ from ..results import Estimate, StepEstimate, onboard, robust_std
 from .kalman import predict, smooth_rows, steady_gains
 from .heights import kinematic_heights
 from .joints import fit_joints, innovation_templates, joints_in_record
-from .error_model import band_std, error_spectrum, lag_speed_scale_std, piecewise_speed_scale
+from .error_model import band_std, band_std_longest, error_spectrum, lag_speed_scale_std, piecewise_speed_scale
 from .model import smoother_model
 from .options import SmootherOptions
 from .sampled import sampled_smoother_model
@@ -498,8 +498,8 @@ def _estimate_at(record: Record, p: Parameters, o: SmootherOptions, chans, info:
     dens = error_spectrum(pmodel, pgains, freqs, p.l_v / v)
     # the error of [short, L] grows as L grows: the longest L within tolerance
     lengths = v / freqs[::-1]                                           # increasing wavelengths
-    errs = np.array([band_std(freqs, dens, v, (short, L), dx).max() for L in lengths[lengths > 2 * short]])
     cand = lengths[lengths > 2 * short]
+    errs = band_std_longest(freqs, dens, v, short, cand, dx).max(axis=1)
     ok = cand[errs <= tolerance]
     band = (short, float(ok.max()) if ok.size else float(cand[0]))
     std = band_std(freqs, dens, v, band, dx)

@@ -370,7 +370,7 @@ def _scheduled_profile(record: Record, p: Parameters, o: SmootherOptions, chans,
 
     from ...geometry import RAIL_CORNERS
     from ...inputs import cosine_steps
-    from .error_model import band_std, error_spectrum
+    from .error_model import band_std, band_std_longest, error_spectrum
     from .kalman import predict_scheduled, smooth_scheduled, steady_gains
     from .model import smoother_model
     from .sampled import sampled_smoother_model
@@ -431,7 +431,7 @@ def _scheduled_profile(record: Record, p: Parameters, o: SmootherOptions, chans,
             lengths = vk / freqs[::-1]
             cand = lengths[lengths > 2 * short]
             if cand.size:
-                errs = np.array([band_std(freqs, dens, vk, (short, L), vk * dt).max() for L in cand])
+                errs = band_std_longest(freqs, dens, vk, short, cand, vk * dt).max(axis=1)
                 ok = cand[errs <= o.tolerance]
                 claims.append((vk, float(ok.max()) if ok.size else float(cand[0])))
         segs = [tuple(sg) for sg in segs]
