@@ -5,6 +5,7 @@ import sqlite3
 
 import numpy as np
 import pandas as pd
+import pytest
 from conftest import PIECE
 
 from maglevsim.cli import main
@@ -40,6 +41,23 @@ def test_segments_of_a_known_profile():
     assert np.allclose(d1["value_std"], 5e-6)
     # registration of the exact joints on a regular line (every girder 20 m): the odometer's start decides
     assert res.registration.rms < 1e-6 and abs(res.registration.offset) < 1e-6
+
+
+@pytest.mark.parametrize("level, quality", [(0.25, "good"), (0.6, "poor")])
+def test_a_pass_missing_the_level_joints_is_good_one_missing_most_is_poor(level, quality):
+    """Joints level to within the detection floor are missed by every pass: a pass that misses a
+    quarter of the registry's joints in its span is good, one that misses most of them is not."""
+    line = parse_line({"line": {"name": "t", "length": "1 km"},
+                       "girder": [{"start": f"{20 * k} m", "end": f"{20 * (k + 1)} m"} for k in range(50)]})
+    rng = np.random.default_rng(4)
+    seen = [k for k in range(1, 50) if rng.random() >= level]
+    x = np.arange(0.0, 1000.0, 0.05)
+    joints = tuple(StepEstimate(rail, 20.0 * k, 1e-4, 1e-6, k) for k in seen for rail in ("left", "right"))
+    est = Estimate("m", joints, x, np.zeros((x.size, 2)), (0.05, 100.0), profile_std=np.full((x.size, 2), 5e-6))
+    meta = PassMeta("p", "t", "V", "2026-01-01T00:00:00Z", 0.0, 0, "up", 0.0, 0.0, "")
+    row = analyse_pass(line, EstimatedPass(meta, est, (20.0, 20.0, 20.0), 50.0, 0.0)).row
+    assert row["joints_matched"] == 2 * len(seen) and row["registration_rms"] < 1e-6
+    assert row["quality"] == quality
 
 
 def test_line_command_end_to_end(passes, tmp_path, capsys):

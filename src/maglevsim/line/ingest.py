@@ -42,6 +42,7 @@ from .spec import BANDS, Line
 from .store import SurveyStore
 
 __all__ = [
+    "QUALITY_MISSED",
     "QUALITY_RMS",
     "EstimatedPass",
     "PassMeta",
@@ -56,6 +57,12 @@ __all__ = [
 
 #: Registration residual [m] up to which a pass's quality is ``good``.
 QUALITY_RMS = 5e-3
+#: Largest share of the registry's joints in a pass's span that a ``good`` pass misses. A joint
+#: level to within the estimator's detection floor (tens of um at speed) is missed by every pass:
+#: on a line of near-level joints (the example line: steps about 0.1 mm, a quarter under 35 um)
+#: a good pass misses about a fifth of them, and a pass that misses half has lost a channel or
+#: its speed.
+QUALITY_MISSED = 0.4
 _RECORD_NAMES = ("measured.csv", "measured.h5", "measured.mat", "record.csv")
 
 
@@ -367,7 +374,7 @@ def analyse_pass(line: Line, ep: EstimatedPass, *, landmarks: pd.DataFrame | Non
     n_det = len(det)
     matched = reg.matched
     share = matched / n_det if n_det else 0.0
-    good = reg.rms <= QUALITY_RMS and share >= 0.8 and reg.missed <= 0.2 * max(matched, 1)
+    good = reg.rms <= QUALITY_RMS and share >= 0.8 and reg.missed <= QUALITY_MISSED * (matched + reg.missed)
     cal = est.info.get("calibration") if isinstance(est.info, dict) else None
     row = {"pass_id": meta.pass_id, "line": meta.line, "vehicle": meta.vehicle, "time": meta.time, "t": meta.t,
            "day": meta.day, "direction": meta.direction, "speed_min": ep.speeds[0], "speed_mean": ep.speeds[1],
