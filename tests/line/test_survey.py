@@ -172,9 +172,10 @@ def test_a_folder_of_another_survey_is_refused(tiny, capsys):
         run_survey(other, out, workers=1)
 
 
-def test_a_pass_starting_at_a_station_reads_no_negative_speed(tmp_path):
+def test_a_pass_starting_at_a_station_reads_no_negative_speed(tmp_path, capsys):
     """A tachometer reads a speed: standing at the station its noise is clipped at 0, never negative,
-    so the record is one the estimator accepts (its speed channel >= 0)."""
+    so the record is one the estimator accepts (its speed channel >= 0). (Run by the command line,
+    ``-q`` after the subcommand as after every other: nothing on stderr.)"""
     from maglevsim.records import load_record
 
     text = (TINY_SURVEY.read_text().replace("days = 3", "days = 1").replace("passes_per_day = 2", "passes_per_day = 1")
@@ -182,7 +183,12 @@ def test_a_pass_starting_at_a_station_reads_no_negative_speed(tmp_path):
             .replace('slip_time = "10 s"', 'slip_time = "10 s"\nnoise = "0.2 m/s"')
             .replace('duration = "20 s"', 'duration = "4 s"'))
     survey = survey_from_text(text, base_dir=TINY_SURVEY.parent, where="s.toml")
-    run_survey(survey, tmp_path / "out", workers=1)
+    shutil.copy(TINY_SURVEY.parent / "tiny_line.toml", tmp_path / "tiny_line.toml")
+    (tmp_path / "s.toml").write_text(text)
+    capsys.readouterr()
+    assert main(["line", "survey", str(tmp_path / "s.toml"), "--out", str(tmp_path / "out"), "--workers", "1",
+                 "-q"]) == 0
+    assert capsys.readouterr().err == ""
     folder = tmp_path / "out" / "passes" / survey.pass_id(0)
     truth = json.loads((tmp_path / "out" / "truth" / "passes" / f"{survey.pass_id(0)}.json").read_text())
     assert truth["track"]["speed"][0] == 0.0                   # the pass starts standing at station A

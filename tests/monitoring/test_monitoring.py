@@ -198,3 +198,23 @@ def test_score_dir_windows_the_joints_with_l_v(tmp_path):
         blind = score_dir(est, truth)
     assert (told.n_true, told.recall) == (1, 1.0)
     assert (blind.n_true, blind.recall) == (2, 0.5)
+
+
+def test_the_summary_gives_the_profile_error_along_the_record(tmp_path, capsys):
+    """``estimate``'s summary line of the profile's error: one figure per rail where it is the same
+    along the record; the median and the range where it changes (a slow stretch's error is larger),
+    never the first point's alone."""
+    from types import SimpleNamespace
+
+    from maglevsim.cli.monitoring import _summary
+    from maglevsim.monitoring import Estimate
+
+    x = np.linspace(0.0, 10.0, 11)
+    even = Estimate("model", (), x, np.zeros((11, 2)), (0.05, 20.0), profile_std=np.full((11, 2), 4e-5))
+    _summary(SimpleNamespace(label="model"), even, tmp_path)
+    assert "profile error (1 sd, in that band): left 40 um, right 40 um\n" in capsys.readouterr().out
+    std = np.column_stack([np.r_[6.6e-4, np.full(10, 3e-5)], np.r_[2e-4, np.full(10, 3.4e-5)]])
+    varying = Estimate("model", (), x, np.zeros((11, 2)), (0.05, 20.0), profile_std=std)
+    _summary(SimpleNamespace(label="model"), varying, tmp_path)
+    assert ("profile error (1 sd, in that band): left 30 um (median; 30 to 660 along the record), "
+            "right 34 um (median; 34 to 200 along the record)") in capsys.readouterr().out

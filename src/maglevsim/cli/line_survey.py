@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import argparse
 import signal
 import sys
 
@@ -30,6 +31,8 @@ def add_survey_parser(sub) -> None:
     p.add_argument("--workers", type=int, help="local worker processes (default: one per core; 1: this process)")
     p.add_argument("--scheduler", help="run on the Dask distributed cluster whose scheduler is at this address "
                                        "(tcp://host:8786)")
+    p.add_argument("-q", "--quiet", action="store_true", default=argparse.SUPPRESS,
+                   help="print no progress, notes or warnings (errors are still printed)")
     p.set_defaults(func=cmd_line_survey, out_updates=True)
 
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 from .common import CliError, check_out_folder, load_params, positive, quantity, speed
@@ -157,14 +158,24 @@ def cmd_estimate(args) -> int:
 
 def _summary(method, estimate, out: Path) -> None:
     """The lines ``estimate`` prints: the steps, the band, the profile's error, the calibration, notes."""
+    import numpy as np
+
     lo, hi = estimate.band
     print(f"{method.label}: {len(estimate.joints)} steps ({len(estimate.joints_on('left'))} left, "
           f"{len(estimate.joints_on('right'))} right) from {', '.join(estimate.channels)}")
     print(f"profile: wavelengths {lo:.3g} m to {hi:.3g} m" + (" plus the steps" if method.label in ("model", "template")
                                                               else ""))
-    if estimate.profile_std is not None:
-        print(f"profile error (1 sd, in that band): left {estimate.profile_std[0, 0] * 1e6:.3g} um, "
-              f"right {estimate.profile_std[0, 1] * 1e6:.3g} um")
+    if estimate.profile_std is not None and np.isfinite(estimate.profile_std).any():
+        # one figure per rail where it is the same along the record; at a changing speed the median
+        # and the range (a slow stretch's error is larger)
+        cells = []
+        for r, rail in enumerate(("left", "right")):
+            s_r = estimate.profile_std[:, r][np.isfinite(estimate.profile_std[:, r])] * 1e6
+            lo_s, mid, hi_s = (float(np.min(s_r)), float(np.median(s_r)), float(np.max(s_r))) if s_r.size else (
+                math.nan,) * 3
+            cells.append(f"{rail} {mid:.3g} um" + (f" (median; {lo_s:.3g} to {hi_s:.3g} along the record)"
+                                                    if hi_s > 1.01 * lo_s else ""))
+        print("profile error (1 sd, in that band): " + ", ".join(cells))
     for name, c in (estimate.info.get("calibration") or {}).items():
         print(f"calibrated {name}: {c['estimate']:.6g} +- {c['std']:.2g} {c['unit']}")
     for note in estimate.notes:
