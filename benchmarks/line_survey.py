@@ -1,0 +1,403 @@
+"""End-to-end benchmark of a line over time (:mod:`maglevsim.line`): a survey simulated, ingested, scored.
+
+**The survey.** The package's example survey (``example_survey.toml``: the realistic truth
+``sampled-nonlinear``, a fleet of 6 vehicles, odometers of 0.2 % scale error and slip, a joint's
+step growing 0.1 mm a week from day 10 at 2010.997 m left, a pier settling at 6005 m, a joint
+replaced on day 20 at 2994.68 m left, the girders' daily thermal camber) with its passes cut
+short by text replacement: each pass starts at ``--start`` (default 1900 m, mid-line, so it runs
+at the line's speed, 25.5 to 30 m/s) and lasts ``--duration`` (default 50 s: about 1.3 to 1.5
+km, holding the growing joint and the replaced one), ``--days`` days of ``--passes-per-day``
+passes (default 24 x 4: the replacement on day 20 is seen on four days). Simulated in this process
+(``workers=1``) and ingested pass by pass (:func:`maglevsim.line.ingest.ingest_pass`, method
+``model``) into a survey store; both resume in ``--out`` (a rerun does only what is missing, and
+keeps the seconds measured before in ``OUT/bench_times.json``).
+
+**Scored against the survey's truth** (``OUT/truth/``), which the estimator is never told:
+
+1. *Registration*: each matched joint's registered chainage (the store's ``joints.chainage``)
+   against the true chainage of the joint it was matched to (``truth/days/NNN.csv``); RMS per pass
+   and worst joint. A detection is *misregistered* when the joint nearest the detection's true
+   position (its odometer position taken back to time through the record's own speed channel,
+   then to chainage through the pass's true track ``truth/passes/<id>.json``, less the pass's
+   median offset between the two) is not the joint it was matched to. Passes refused are counted.
+2. *Fusion*: the state of every joint-rail after all passes (:func:`maglevsim.line.judge.assess`,
+   the ``value`` ``maglevsim line state`` judges) against the last day's true steps; beside it each
+   pass's own step estimates against its day's truth. The same for the D1 segments
+   (``truth/days/NNN_segments.csv``, which hold no camber: the camber is in the passes' truth).
+3. *Change detection and judgement*: the state judged after the passes of each day in turn (the
+   store read up to that day), the first day each item is alarmed. The growing joint's first
+   alarm against the day its true step is first 0.05 mm above its day-0 step; every other alarm on
+   an item whose truth has not changed and is within the limit alarmed is false, per joint-day
+   (or segment-day) observed.
+4. *Speed*: seconds of one core per pass simulated, per pass ingested and per minute of record
+   ingested.
+
+Run: ``python benchmarks/line_survey.py --out /tmp/line_survey`` (``--quick``: 3 days of one
+10 s pass, a smoke run).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from maglevsim.errors import MaglevError
+from maglevsim.line import load_line
+from maglevsim.line.fusion import line_state
+from maglevsim.line.ingest import ingest_pass, pass_folders, read_pass_meta
+from maglevsim.line.judge import judge
+from maglevsim.line.store import SurveyStore
+from maglevsim.line.survey import EXAMPLE_SURVEY, pending_passes, run_survey, survey_from_text
+
+GROWTH = (2010.997, "left")
+MAINTENANCE = (2994.68, "left")
+
+
+def survey_text(days: int, per_day: int, start: str, duration: str) -> str:
+    """The example survey's text with the bench's days, passes and pass length."""
+    text = EXAMPLE_SURVEY.read_text(encoding="utf-8")
+    swaps = [("days = 30\n", f"days = {days}\n"), ("passes_per_day = 4\n", f"passes_per_day = {per_day}\n"),
+             ('start = "0 m"                     # from station A, to the line\'s end\n',
+              f'start = "{start}"\nduration = "{duration}"\n')]
+    for old, new in swaps:
+        if old not in text:
+            raise SystemExit(f"example_survey.toml: {old.strip()!r} not found; update the bench's replacements")
+        text = text.replace(old, new, 1)
+    return text
+
+
+# -- the runs ---------------------------------------------------------------------------------------
+def _times(out: Path) -> dict:
+    path = out / "bench_times.json"
+    return json.loads(path.read_text()) if path.is_file() else {"simulate": {}, "ingest": {}}
+
+
+def _save_times(out: Path, times: dict) -> None:
+    (out / "bench_times.json").write_text(json.dumps(times, indent=1) + "\n")
+
+
+def simulate(survey, out: Path) -> None:
+    todo = pending_passes(survey, out) if out.exists() else list(range(survey.passes))
+    times = _times(out) if out.exists() else {"simulate": {}, "ingest": {}}
+    clock = {"wall": time.perf_counter(), "cpu": time.process_time(), "calls": 0}
+
+    def progress(done, total, failed):
+        # called once at the start, then after each pass, in the order of `todo` (one process)
+        now, cpu = time.perf_counter(), time.process_time()
+        k = clock["calls"] - 1
+        if 0 <= k < len(todo):
+            pid = survey.pass_id(todo[k])
+            times["simulate"][pid] = {"wall": now - clock["wall"], "cpu": cpu - clock["cpu"]}
+            print(f"  simulated {pid} ({done}/{total}): {now - clock['wall']:.1f} s", flush=True)
+        clock["calls"] += 1
+        clock["wall"], clock["cpu"] = now, cpu
+
+    print(f"survey: {survey.passes} passes, {len(todo)} to simulate", flush=True)
+    summary = run_survey(survey, out, workers=1, progress=progress)
+    _save_times(out, times)
+    if summary.failures:
+        for pid, why in summary.failures:
+            print(f"  FAILED {pid}: {why}")
+
+
+def ingest(out: Path, line) -> list[tuple[str, str]]:
+    store_dir = out / "store"
+    times = _times(out)
+    refused = []
+    with SurveyStore.open(store_dir, line=line.name, create=True) as store:
+        metas = sorted((read_pass_meta(f) for f in pass_folders(out)), key=lambda m: (m.t, m.pass_id))
+        have = store.pass_ids()
+        todo = [m for m in metas if m.pass_id not in have]
+        print(f"ingestion: {len(metas)} passes, {len(todo)} to ingest", flush=True)
+        for m in todo:
+            w0, c0 = time.perf_counter(), time.process_time()
+            try:
+                res = ingest_pass(store, line, m.folder)
+            except MaglevError as exc:
+                refused.append((m.pass_id, str(exc)))
+                print(f"  refused {m.pass_id}: {exc}", flush=True)
+                continue
+            wall, cpu = time.perf_counter() - w0, time.process_time() - c0
+            times["ingest"][m.pass_id] = {"wall": wall, "cpu": cpu, "record": res.row["duration"]}
+            _save_times(out, times)
+            r = res.registration
+            print(f"  ingested {m.pass_id}: {wall:.1f} s, {r.matched}/{len(r.matches)} joints, "
+                  f"{r.rms * 1e3:.2f} mm RMS", flush=True)
+    (out / "bench_refused.json").write_text(json.dumps(
+        {**(json.loads((out / "bench_refused.json").read_text()) if (out / "bench_refused.json").is_file() else {}),
+         **dict(refused)}, indent=1) + "\n")
+    return refused
+
+
+# -- the truth --------------------------------------------------------------------------------------
+def truth_day(out: Path, day: int) -> pd.DataFrame:
+    return pd.read_csv(out / "truth" / "days" / f"{day:03d}.csv")
+
+
+def truth_segments(out: Path, day: int) -> pd.DataFrame:
+    return pd.read_csv(out / "truth" / "days" / f"{day:03d}_segments.csv")
+
+
+def _rms(v) -> float:
+    v = np.asarray(v, dtype=float)
+    return float(np.sqrt(np.mean(v ** 2))) if v.size else float("nan")
+
+
+def _joint_id(line, chainage: float, rail: str) -> int:
+    j = line.joints[line.joints["rail"] == rail]
+    return int(j.iloc[int(np.argmin(np.abs(j["chainage"].to_numpy() - chainage)))]["joint_id"])
+
+
+# -- 1. registration ---------------------------------------------------------------------------------
+def score_registration(out: Path, store: SurveyStore, refused: dict) -> dict:
+    joints = store.joints(matched=False)
+    passes = store.passes()
+    rows = []
+    for p in passes.itertuples():
+        tr = json.loads((out / "truth" / "passes" / f"{p.pass_id}.json").read_text())
+        info = json.loads((out / "passes" / p.pass_id / "pass.json").read_text())
+        rec = pd.read_csv(out / "passes" / p.pass_id / "measured.csv", usecols=["t", "speed"])
+        t, v = rec["t"].to_numpy(float), rec["speed"].to_numpy(float)
+        x_rec = info["chainage_start"] + np.concatenate([[0.0], np.cumsum(0.5 * (v[1:] + v[:-1]) * np.diff(t))])
+        truth = truth_day(out, int(p.day)).set_index(["joint_id", "rail"])
+        g = joints[joints["pass_id"] == p.pass_id]
+        m = g[g["joint_id"] >= 0]
+        c_true = truth.loc[list(zip(m["joint_id"], m["rail"])), "chainage"].to_numpy(float)
+        err = m["chainage"].to_numpy(float) - c_true
+        # where the pass truly was at each detection: odometer position -> time -> true chainage
+        t_det = np.interp(m["x"].to_numpy(float), x_rec, t)
+        where = np.interp(t_det, tr["track"]["t"], tr["track"]["chainage"])
+        shift = float(np.median(where - c_true)) if len(m) else 0.0
+        wrong = 0
+        for c, rail, jid in zip(where - shift, m["rail"], m["joint_id"]):
+            on = truth.xs(rail, level="rail")
+            nearest = int(on.index[int(np.argmin(np.abs(on["chainage"].to_numpy(float) - c)))])
+            wrong += nearest != int(jid)
+        lo, hi = float(np.min(where)), float(np.max(where))
+        n_true = int(((truth["chainage"] >= lo) & (truth["chainage"] <= hi)).sum())
+        rows.append({"pass_id": p.pass_id, "matched": len(m), "extra": int((g["joint_id"] < 0).sum()),
+                     "true_in_span": n_true, "rms": _rms(err), "worst": float(np.max(np.abs(err))),
+                     "wrong": wrong, "shift": shift, "store_rms": p.registration_rms,
+                     "odometer_scale": tr["odometer_scale"]})
+    df = pd.DataFrame(rows)
+    return {"table": df, "refused": refused}
+
+
+# -- 2. fusion ---------------------------------------------------------------------------------------
+def score_fusion(out: Path, store: SurveyStore, line, state: pd.DataFrame, last_day: int) -> dict:
+    truth = truth_day(out, last_day).set_index(["joint_id", "rail"])
+    j = state[state["kind"] == "joint"]
+    c_true = truth.loc[list(zip(j["item_id"], j["rail"])), "step"].to_numpy(float)
+    err = j["value"].to_numpy(float) - c_true
+    grow = (_joint_id(line, *GROWTH), GROWTH[1])
+    maint = (_joint_id(line, *MAINTENANCE), MAINTENANCE[1])
+    changed = np.array([(int(a), b) in (grow, maint) for a, b in zip(j["item_id"], j["rail"])])
+    joints = store.joints()
+    single = []
+    for pid, g in joints.groupby("pass_id"):
+        tday = truth_day(out, int(g["day"].iloc[0])).set_index(["joint_id", "rail"])
+        s_true = tday.loc[list(zip(g["joint_id"], g["rail"])), "step"].to_numpy(float)
+        single.append(_rms(g["step"].to_numpy(float) - s_true))
+    seg_truth = truth_segments(out, last_day).set_index(["start", "rail", "band"])
+    s = state[(state["kind"] == "segment") & (state["quantity"] == "D1")]
+    key = [(round(a, 6), b, "D1") for a, b in zip(s["chainage"], s["rail"])]
+    seg_truth.index = pd.MultiIndex.from_tuples([(round(a, 6), b, c) for a, b, c in seg_truth.index])
+    v_true = seg_truth.loc[key, "value"].to_numpy(float)
+    seg_err = s["value"].to_numpy(float) - v_true
+    segs = store.segments()
+    seg_single = []
+    for pid, g in segs[segs["band"] == "D1"].groupby("pass_id"):
+        st = truth_segments(out, int(g["day"].iloc[0]))
+        st.index = pd.MultiIndex.from_tuples([(round(a, 6), b, c) for a, b, c in
+                                              zip(st["start"], st["rail"], st["band"])])
+        vt = st.loc[[(round(a, 6), b, "D1") for a, b in zip(g["start"], g["rail"])], "value"].to_numpy(float)
+        seg_single.append(_rms(g["value"].to_numpy(float) - vt))
+    return {"joint_rails": len(j), "rms": _rms(err), "rms_unchanged": _rms(err[~changed]),
+            "worst_unchanged": float(np.max(np.abs(err[~changed]))) if (~changed).any() else float("nan"),
+            "bias": float(np.mean(err[~changed])),
+            "changed": {f"{a[0]} {a[1]}": float(err[changed][k]) for k, a in
+                        enumerate([x for x, c in zip(zip(j["item_id"].astype(int), j["rail"]), changed) if c])},
+            "passes_min": int(j["n_recent"].min()), "passes_max": int(j["n_recent"].max()),
+            "single_median": float(np.median(single)), "single_range": (float(np.min(single)), float(np.max(single))),
+            "d1_segment_rails": len(s), "d1_rms": _rms(seg_err), "d1_bias": float(np.mean(seg_err)) if len(s) else
+            float("nan"), "d1_single_median": float(np.median(seg_single)) if seg_single else float("nan"),
+            "d1_passes": int(s["n_recent"].median()) if len(s) else 0}
+
+
+# -- 3. change detection and judgement ---------------------------------------------------------------
+class _UpTo:
+    """The store read up to the end of a day (what :func:`line_state` reads)."""
+
+    def __init__(self, store, day):
+        self.store, self.day = store, day
+
+    def passes(self):
+        p = self.store.passes()
+        return p[p["day"] <= self.day]
+
+    def joints(self):
+        j = self.store.joints()
+        return j[j["day"] <= self.day]
+
+    def segments(self):
+        s = self.store.segments()
+        return s[s["day"] <= self.day]
+
+    def landmarks(self):
+        return self.store.landmarks()
+
+
+def score_changes(out: Path, store: SurveyStore, line, days: list[int]) -> dict:
+    first_alarm: dict = {}
+    observed = {"joint": 0, "segment": 0}
+    truth0 = truth_day(out, 0).set_index(["joint_id", "rail"])["step"]
+    seg0 = truth_segments(out, 0)
+    seg0 = {(round(a, 6), b, c): v for a, b, c, v in zip(seg0["start"], seg0["rail"], seg0["band"], seg0["value"])}
+    false, true_alarms = [], []
+    for day in days:
+        state = line_state(_UpTo(store, day), line)
+        if state.empty:
+            continue
+        state, alarms = judge(state, line)
+        seen_today = state[state["last_t"] >= 0]
+        tj = truth_day(out, day).set_index(["joint_id", "rail"])["step"]
+        ts = truth_segments(out, day)
+        ts = {(round(a, 6), b, c): v for a, b, c, v in zip(ts["start"], ts["rail"], ts["band"], ts["value"])}
+        for kind in observed:
+            observed[kind] += int((seen_today["kind"] == kind).sum())
+        for a in alarms.itertuples():
+            key = (a.kind, int(a.item_id), a.rail, a.quantity, a.level)
+            if key in first_alarm:
+                continue
+            first_alarm[key] = day
+            if a.kind == "joint":
+                now, then = float(tj[(a.item_id, a.rail)]), float(truth0[(a.item_id, a.rail)])
+            else:
+                k = (round(a.chainage, 6), a.rail, a.quantity)
+                now, then = ts[k], seg0[k]
+            changed = abs(now - then) > 1e-12
+            if a.level == "change":
+                real = changed
+            else:
+                lim = line.limit(a.quantity, a.rail).levels()[a.level]
+                real = (abs(now) if a.kind == "joint" else now) > lim
+            (true_alarms if real else false).append({"day": day, "kind": a.kind, "item": int(a.item_id),
+                                                     "rail": a.rail, "quantity": a.quantity, "level": a.level,
+                                                     "chainage": a.chainage, "true_change_m": now - then,
+                                                     "message": a.message})
+    gid = _joint_id(line, *GROWTH)
+    steps = [float(truth_day(out, d).set_index(["joint_id", "rail"])["step"][(gid, GROWTH[1])]) for d in days]
+    cross = next((d for d, s in zip(days, steps) if s - steps[0] > 0.05e-3), None)
+    grow_alarm = min((d for (kind, jid, rail, _, _), d in first_alarm.items()
+                      if kind == "joint" and jid == gid and rail == GROWTH[1]), default=None)
+    mid = _joint_id(line, *MAINTENANCE)
+    maint_alarm = min((d for (kind, jid, rail, _, _), d in first_alarm.items()
+                       if kind == "joint" and jid == mid and rail == MAINTENANCE[1]), default=None)
+    return {"first_alarm": first_alarm, "false": false, "true": true_alarms, "observed": observed,
+            "growth_joint": gid, "growth_cross_day": cross, "growth_alarm_day": grow_alarm,
+            "maintenance_joint": mid, "maintenance_alarm_day": maint_alarm,
+            "maintenance_step": (float(truth0[(mid, MAINTENANCE[1])]),
+                                 float(truth_day(out, days[-1]).set_index(["joint_id", "rail"])["step"][
+                                     (mid, MAINTENANCE[1])]))}
+
+
+# -- the report --------------------------------------------------------------------------------------
+def _met(ok: bool) -> str:
+    return "met" if ok else "NOT met"
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--days", type=int, default=24)
+    ap.add_argument("--passes-per-day", type=int, default=4)
+    ap.add_argument("--duration", default="50 s")
+    ap.add_argument("--start", default="1900 m")
+    ap.add_argument("--out", default="line_survey_bench", help="folder of the survey and its store (kept: a rerun "
+                                                                 "resumes)")
+    ap.add_argument("--quick", action="store_true", help="3 days of one 10 s pass")
+    args = ap.parse_args()
+    if args.quick:
+        args.days, args.passes_per_day, args.duration = 3, 1, "10 s"
+    out = Path(args.out)
+    survey = survey_from_text(survey_text(args.days, args.passes_per_day, args.start, args.duration),
+                              base_dir=EXAMPLE_SURVEY.parent, where="line_survey.toml")
+    simulate(survey, out)
+    line = load_line(out / "line.toml")
+    ingest(out, line)
+    refused = json.loads((out / "bench_refused.json").read_text()) if (out / "bench_refused.json").is_file() else {}
+    times = _times(out)
+
+    with SurveyStore.open(out / "store", line=line.name) as store:
+        reg = score_registration(out, store, refused)
+        passes = store.passes()
+        days = sorted(int(d) for d in passes["day"].unique())
+        t0 = time.perf_counter()
+        state = line_state(store, line)
+        state, alarms = judge(state, line)
+        t_state = time.perf_counter() - t0
+        fus = score_fusion(out, store, line, state, days[-1])
+        ch = score_changes(out, store, line, days)
+
+    r = reg["table"]
+    print(f"\nsurvey: {survey.passes} passes ({args.days} days x {args.passes_per_day}), start {args.start}, "
+          f"{args.duration} each; ingested {len(r)}, refused {len(refused)}")
+    print("\n1. registration (registered chainage of each matched joint vs its true chainage)")
+    print(f"   per pass RMS: median {np.median(r['rms']) * 1e3:.2f} mm, worst pass {r['rms'].max() * 1e3:.2f} mm "
+          f"(target 5 mm: {_met(r['rms'].max() <= 5e-3)}); worst joint {r['worst'].max() * 1e3:.2f} mm "
+          f"(target 10 mm: {_met(r['worst'].max() <= 10e-3)})")
+    print(f"   matched {r['matched'].sum()} of {r['true_in_span'].sum()} true joint-rails in the passes' spans, "
+          f"{r['extra'].sum()} extra detections; misregistered joints {r['wrong'].sum()} in "
+          f"{int((r['wrong'] > 0).sum())} passes, refused {len(refused)} "
+          f"(target none: {_met(r['wrong'].sum() == 0 and not refused)})")
+    print(f"   odometer scale errors {np.min(r['odometer_scale']) - 1:+.4%} to {np.max(r['odometer_scale']) - 1:+.4%}; "
+          f"store's own residual median {np.median(r['store_rms']) * 1e3:.2f} mm")
+    print("\n2. fusion (state after all passes vs the last day's truth)")
+    print(f"   joints: {fus['joint_rails']} joint-rails, {fus['passes_min']}-{fus['passes_max']} passes fused; "
+          f"RMS {fus['rms'] * 1e6:.2f} um all, {fus['rms_unchanged'] * 1e6:.2f} um unchanged "
+          f"(bias {fus['bias'] * 1e6:+.2f} um, worst {fus['worst_unchanged'] * 1e6:.2f} um) "
+          f"(target 0.5 um: {_met(fus['rms'] <= 0.5e-6)}); changed joints' errors "
+          + ", ".join(f"{k}: {v * 1e6:+.2f} um" for k, v in fus["changed"].items()))
+    print(f"   single pass: median RMS {fus['single_median'] * 1e6:.2f} um "
+          f"({fus['single_range'][0] * 1e6:.2f}-{fus['single_range'][1] * 1e6:.2f})")
+    print(f"   D1 segments: {fus['d1_segment_rails']} segment-rails ({fus['d1_passes']} passes), RMS "
+          f"{fus['d1_rms'] * 1e6:.2f} um (bias {fus['d1_bias'] * 1e6:+.2f} um) "
+          f"(target 5 um: {_met(fus['d1_rms'] <= 5e-6)}); single pass median {fus['d1_single_median'] * 1e6:.2f} um")
+    print("\n3. change detection and judgement (the state judged after each day)")
+    print(f"   growing joint {ch['growth_joint']} left: true step +0.05 mm above day 0 on day {ch['growth_cross_day']}, "
+          f"first alarmed on day {ch['growth_alarm_day']} (target within 2 days: "
+          f"{_met(ch['growth_alarm_day'] is not None and ch['growth_cross_day'] is not None and ch['growth_alarm_day'] <= ch['growth_cross_day'] + 2)})")
+    ms = ch["maintenance_step"]
+    print(f"   replaced joint {ch['maintenance_joint']} left (day 20, {ms[0] * 1e3:.3f} -> {ms[1] * 1e3:.3f} mm): "
+          f"first alarmed on day {ch['maintenance_alarm_day']}")
+    print("   settlement at 6005 m: outside the stretch the passes cover; not measured")
+    jd, sd = ch["observed"]["joint"], ch["observed"]["segment"]
+    fj = [a for a in ch["false"] if a["kind"] == "joint"]
+    fs = [a for a in ch["false"] if a["kind"] == "segment"]
+    print(f"   false alarms: {len(fj)} in {jd} joint-days ({len(fj) / max(jd, 1) * 1e4:.1f} per 10,000; target 1: "
+          f"{_met(len(fj) / max(jd, 1) <= 1e-4)}), {len(fs)} in {sd} segment-days")
+    for a in ch["false"]:
+        print(f"     day {a['day']}: [{a['level']}] {a['message']}")
+    print(f"   true alarms: {len(ch['true'])}")
+    for a in ch["true"]:
+        print(f"     day {a['day']}: [{a['level']}] {a['message']}")
+    print(f"   alarms of the final judgement: {len(alarms)}; state and judgement {t_state:.1f} s")
+    print("\n4. speed (seconds of this process: wall / CPU)")
+    sim = pd.DataFrame(times["simulate"]).T
+    ing = pd.DataFrame(times["ingest"]).T
+    if len(sim):
+        print(f"   simulation: {sim['wall'].median():.1f} / {sim['cpu'].median():.1f} s per pass (median of {len(sim)})")
+    if len(ing):
+        per_min = ing["wall"] / (ing["record"] / 60.0)
+        print(f"   ingestion: {ing['wall'].median():.1f} / {ing['cpu'].median():.1f} s per pass of "
+              f"{ing['record'].median():.1f} s (median of {len(ing)}); {per_min.median():.1f} s per minute of record "
+              f"(target 1 min per 8 min: 7.5 s per minute of record: {_met(per_min.median() <= 7.5)})")
+
+
+if __name__ == "__main__":
+    main()
