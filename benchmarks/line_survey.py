@@ -260,17 +260,17 @@ def score_changes(out: Path, store: SurveyStore, line, days: list[int]) -> dict:
     seg0 = truth_segments(out, 0)
     seg0 = {(round(a, 6), b, c): v for a, b, c, v in zip(seg0["start"], seg0["rail"], seg0["band"], seg0["value"])}
     false, true_alarms = [], []
+    joints_all, segs_all = store.joints(), store.segments()
     for day in days:
         state = line_state(_UpTo(store, day), line)
         if state.empty:
             continue
         state, alarms = judge(state, line)
-        seen_today = state[state["last_t"] >= 0]
         tj = truth_day(out, day).set_index(["joint_id", "rail"])["step"]
         ts = truth_segments(out, day)
         ts = {(round(a, 6), b, c): v for a, b, c, v in zip(ts["start"], ts["rail"], ts["band"], ts["value"])}
-        for kind in observed:
-            observed[kind] += int((seen_today["kind"] == kind).sum())
+        observed["joint"] += len(joints_all[joints_all["day"] == day][["joint_id", "rail"]].drop_duplicates())
+        observed["segment"] += len(segs_all[segs_all["day"] == day][["band", "segment_id", "rail"]].drop_duplicates())
         for a in alarms.itertuples():
             key = (a.kind, int(a.item_id), a.rail, a.quantity, a.level)
             if key in first_alarm:
@@ -305,6 +305,46 @@ def score_changes(out: Path, store: SurveyStore, line, days: list[int]) -> dict:
             "maintenance_step": (float(truth0[(mid, MAINTENANCE[1])]),
                                  float(truth_day(out, days[-1]).set_index(["joint_id", "rail"])["step"][
                                      (mid, MAINTENANCE[1])]))}
+
+
+def score_judgement(out: Path, line, state: pd.DataFrame, alarms: pd.DataFrame, days: list[int]) -> dict:
+    """Of the limit alarms of the final judgement, the share truly beyond their level (precision);
+    of the items truly beyond a level on each of the last seven days, the share alarmed at it or
+    higher (recall); joints and segments together, each level apart."""
+    from maglevsim.line.spec import LEVELS
+
+    week = [d for d in days if d > days[-1] - 7]
+    tj = {d: truth_day(out, d).set_index(["joint_id", "rail"])["step"] for d in week}
+    tsg = {}
+    for d in week:
+        t = truth_segments(out, d)
+        tsg[d] = {(round(a, 6), b, c): v for a, b, c, v in zip(t["start"], t["rail"], t["band"], t["value"])}
+
+    def true_value(kind, item, rail, quantity, chainage, d):
+        if kind == "joint":
+            return abs(float(tj[d][(item, rail)]))
+        return tsg[d][(round(chainage, 6), rail, quantity)]
+
+    lim_alarms = alarms[alarms["level"] != "change"]
+    out_rows = {}
+    for k, lv in enumerate(LEVELS):
+        alarmed = {(a.kind, int(a.item_id), a.rail, a.quantity) for a in lim_alarms.itertuples()
+                   if LEVELS.index(a.level) >= k}
+        at = [a for a in lim_alarms.itertuples() if a.level == lv]
+        right = sum(true_value(a.kind, int(a.item_id), a.rail, a.quantity, a.chainage, days[-1]) >
+                    line.limit(a.quantity, a.rail).levels()[lv] for a in at)
+        beyond = 0
+        caught = 0
+        for r in state.itertuples():
+            lim = line.limit(r.quantity, r.rail)
+            if lim is None:
+                continue
+            if all(true_value(r.kind, int(r.item_id), r.rail, r.quantity, r.chainage, d) > lim.levels()[lv]
+                   for d in week):
+                beyond += 1
+                caught += (r.kind, int(r.item_id), r.rail, r.quantity) in alarmed
+        out_rows[lv] = {"alarms": len(at), "right": int(right), "beyond_week": beyond, "caught": caught}
+    return out_rows
 
 
 # -- the report --------------------------------------------------------------------------------------
@@ -343,6 +383,7 @@ def main() -> None:
         t_state = time.perf_counter() - t0
         fus = score_fusion(out, store, line, state, days[-1])
         ch = score_changes(out, store, line, days)
+        jdg = score_judgement(out, line, state, alarms, days)
 
     r = reg["table"]
     print(f"\nsurvey: {survey.passes} passes ({args.days} days x {args.passes_per_day}), start {args.start}, "
@@ -387,11 +428,19 @@ def main() -> None:
     for a in ch["true"]:
         print(f"     day {a['day']}: [{a['level']}] {a['message']}")
     print(f"   alarms of the final judgement: {len(alarms)}; state and judgement {t_state:.1f} s")
+    print("   judgement after the last day (limit alarms at 95 % confidence; joints and segments):")
+    for lv, v in jdg.items():
+        prec = v["right"] / v["alarms"] if v["alarms"] else float("nan")
+        rec = v["caught"] / v["beyond_week"] if v["beyond_week"] else float("nan")
+        print(f"     {lv}: {v['alarms']} alarms, {v['right']} truly beyond ({prec:.1%}; target 95 %); "
+              f"{v['beyond_week']} truly beyond it all the last week, {v['caught']} alarmed ({rec:.1%}; target 99 %)")
     print("\n4. speed (seconds of this process: wall / CPU)")
     sim = pd.DataFrame(times["simulate"]).T
     ing = pd.DataFrame(times["ingest"]).T
     if len(sim):
-        print(f"   simulation: {sim['wall'].median():.1f} / {sim['cpu'].median():.1f} s per pass (median of {len(sim)})")
+        # the passes come back in batches (several at one commit): the mean, not the median
+        print(f"   simulation: {sim['wall'].mean():.2f} / {sim['cpu'].mean():.2f} s per pass (mean of {len(sim)}, the "
+              f"record written included; the days' truth files before them not)")
     if len(ing):
         per_min = ing["wall"] / (ing["record"] / 60.0)
         print(f"   ingestion: {ing['wall'].median():.1f} / {ing['cpu'].median():.1f} s per pass of "
