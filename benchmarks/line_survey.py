@@ -57,6 +57,7 @@ from maglevsim.line.survey import EXAMPLE_SURVEY, pending_passes, run_survey, su
 
 GROWTH = (2010.997, "left")
 MAINTENANCE = (2994.68, "left")
+SETTLEMENT = (6005.009, 5)              # chainage [m], first day
 
 
 def survey_text(days: int, per_day: int, start: str, duration: str) -> str:
@@ -259,7 +260,7 @@ def score_changes(out: Path, store: SurveyStore, line, days: list[int]) -> dict:
     truth0 = truth_day(out, 0).set_index(["joint_id", "rail"])["step"]
     seg0 = truth_segments(out, 0)
     seg0 = {(round(a, 6), b, c): v for a, b, c, v in zip(seg0["start"], seg0["rail"], seg0["band"], seg0["value"])}
-    false, true_alarms = [], []
+    false, true_alarms, settle = [], [], []
     joints_all, segs_all = store.joints(), store.segments()
     for day in days:
         state = line_state(_UpTo(store, day), line)
@@ -287,6 +288,8 @@ def score_changes(out: Path, store: SurveyStore, line, days: list[int]) -> dict:
             else:
                 lim = line.limit(a.quantity, a.rail).levels()[a.level]
                 real = (abs(now) if a.kind == "joint" else now) > lim
+            if a.kind == "segment" and a.chainage <= SETTLEMENT[0] < a.chainage + line.segments[a.quantity]:
+                settle.append((day, a.quantity, a.rail, a.level))
             (true_alarms if real else false).append({"day": day, "kind": a.kind, "item": int(a.item_id),
                                                      "rail": a.rail, "quantity": a.quantity, "level": a.level,
                                                      "chainage": a.chainage, "true_change_m": now - then,
@@ -299,7 +302,13 @@ def score_changes(out: Path, store: SurveyStore, line, days: list[int]) -> dict:
     mid = _joint_id(line, *MAINTENANCE)
     maint_alarm = min((d for (kind, jid, rail, _, _), d in first_alarm.items()
                        if kind == "joint" and jid == mid and rail == MAINTENANCE[1]), default=None)
-    return {"first_alarm": first_alarm, "false": false, "true": true_alarms, "observed": observed,
+    seen = joints_all[(joints_all["joint_id"] == mid) & (joints_all["rail"] == MAINTENANCE[1])]["day"]
+    covered = set(zip(joints_all["joint_id"], joints_all["rail"]))
+    segs_settle = segs_all[(segs_all["start"] <= SETTLEMENT[0]) & (segs_all["end"] > SETTLEMENT[0])]
+    return {"growth_covered": (gid, GROWTH[1]) in covered, "maintenance_covered": (mid, MAINTENANCE[1]) in covered,
+            "settlement_covered": len(segs_settle) > 0, "settlement_alarms": settle,
+            "maintenance_seen": (int(seen.min()), int(seen.max())) if len(seen) else None,
+            "first_alarm": first_alarm, "false": false, "true": true_alarms, "observed": observed,
             "growth_joint": gid, "growth_cross_day": cross, "growth_alarm_day": grow_alarm,
             "maintenance_joint": mid, "maintenance_alarm_day": maint_alarm,
             "maintenance_step": (float(truth0[(mid, MAINTENANCE[1])]),
@@ -410,13 +419,27 @@ def main() -> None:
           f"{fus['d1_rms'] * 1e6:.2f} um (bias {fus['d1_bias'] * 1e6:+.2f} um) "
           f"(target 5 um: {_met(fus['d1_rms'] <= 5e-6)}); single pass median {fus['d1_single_median'] * 1e6:.2f} um")
     print("\n3. change detection and judgement (the state judged after each day)")
-    print(f"   growing joint {ch['growth_joint']} left: true step +0.05 mm above day 0 on day {ch['growth_cross_day']}, "
-          f"first alarmed on day {ch['growth_alarm_day']} (target within 2 days: "
-          f"{_met(ch['growth_alarm_day'] is not None and ch['growth_cross_day'] is not None and ch['growth_alarm_day'] <= ch['growth_cross_day'] + 2)})")
+    if ch["growth_covered"]:
+        ok = ch["growth_alarm_day"] is not None and ch["growth_cross_day"] is not None and \
+            ch["growth_alarm_day"] <= ch["growth_cross_day"] + 2
+        print(f"   growing joint {ch['growth_joint']} left: true step +0.05 mm above day 0 on day "
+              f"{ch['growth_cross_day']}, first alarmed on day {ch['growth_alarm_day']} (target within 2 days: {_met(ok)})")
+    else:
+        print(f"   growing joint {ch['growth_joint']} left: outside the stretch the passes cover; not measured")
     ms = ch["maintenance_step"]
-    print(f"   replaced joint {ch['maintenance_joint']} left (day 20, {ms[0] * 1e3:.3f} -> {ms[1] * 1e3:.3f} mm): "
-          f"first alarmed on day {ch['maintenance_alarm_day']}")
-    print("   settlement at 6005 m: outside the stretch the passes cover; not measured")
+    if ch["maintenance_covered"]:
+        print(f"   replaced joint {ch['maintenance_joint']} left (day 20, {ms[0] * 1e3:.3f} -> {ms[1] * 1e3:.3f} mm): "
+              f"first alarmed on day {ch['maintenance_alarm_day']}; detected on days {ch['maintenance_seen']}")
+    else:
+        print(f"   replaced joint {ch['maintenance_joint']} left: outside the stretch the passes cover")
+    if ch["settlement_covered"]:
+        first = min((a[0] for a in ch["settlement_alarms"]), default=None)
+        print(f"   settlement at {SETTLEMENT[0]} m from day {SETTLEMENT[1]}: first alarm on a segment holding it on day "
+              f"{first} (target within a week, by day {SETTLEMENT[1] + 7}: "
+              f"{_met(first is not None and first <= SETTLEMENT[1] + 7)}); "
+              + ", ".join(f"day {d} {q} {r} {lv}" for d, q, r, lv in ch["settlement_alarms"]))
+    else:
+        print(f"   settlement at {SETTLEMENT[0]} m: outside the stretch the passes cover; not measured")
     jd, sd = ch["observed"]["joint"], ch["observed"]["segment"]
     fj = [a for a in ch["false"] if a["kind"] == "joint"]
     fs = [a for a in ch["false"] if a["kind"] == "segment"]
