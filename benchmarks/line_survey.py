@@ -26,9 +26,12 @@ keeps the seconds measured before in ``OUT/bench_times.json``).
    (``truth/days/NNN_segments.csv``, which hold no camber: the camber is in the passes' truth).
 3. *Change detection and judgement*: the state judged after the passes of each day in turn (the
    store read up to that day), the first day each item is alarmed. The growing joint's first
-   alarm against the day its true step is first 0.05 mm above its day-0 step; every other alarm on
-   an item whose truth has not changed and is within the limit alarmed is false, per joint-day
-   (or segment-day) observed.
+   alarm against the day its true step is first 0.05 mm above its day-0 step; the settlement's
+   first change alarm on a segment holding it (where the passes cover it: ``--start "5800 m"
+   --duration "25 s"``) against its first day; every other alarm on an item whose truth has not
+   changed and is within the limit alarmed is false, per joint-day (or segment-day) observed. Of
+   the final judgement's limit alarms, the share truly beyond their level, and of the items truly
+   beyond a level all the last week, the share alarmed at it.
 4. *Speed*: seconds of one core per pass simulated, per pass ingested and per minute of record
    ingested.
 
@@ -288,7 +291,8 @@ def score_changes(out: Path, store: SurveyStore, line, days: list[int]) -> dict:
             else:
                 lim = line.limit(a.quantity, a.rail).levels()[a.level]
                 real = (abs(now) if a.kind == "joint" else now) > lim
-            if a.kind == "segment" and a.chainage <= SETTLEMENT[0] < a.chainage + line.segments[a.quantity]:
+            if a.kind == "segment" and a.level == "change" and \
+                    a.chainage <= SETTLEMENT[0] < a.chainage + line.segments[a.quantity]:
                 settle.append((day, a.quantity, a.rail, a.level))
             (true_alarms if real else false).append({"day": day, "kind": a.kind, "item": int(a.item_id),
                                                      "rail": a.rail, "quantity": a.quantity, "level": a.level,
@@ -434,7 +438,7 @@ def main() -> None:
         print(f"   replaced joint {ch['maintenance_joint']} left: outside the stretch the passes cover")
     if ch["settlement_covered"]:
         first = min((a[0] for a in ch["settlement_alarms"]), default=None)
-        print(f"   settlement at {SETTLEMENT[0]} m from day {SETTLEMENT[1]}: first alarm on a segment holding it on day "
+        print(f"   settlement at {SETTLEMENT[0]} m from day {SETTLEMENT[1]}: first change alarm on a segment holding it on day "
               f"{first} (target within a week, by day {SETTLEMENT[1] + 7}: "
               f"{_met(first is not None and first <= SETTLEMENT[1] + 7)}); "
               + ", ".join(f"day {d} {q} {r} {lv}" for d, q, r, lv in ch["settlement_alarms"]))
