@@ -43,7 +43,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import time
 from pathlib import Path
 
@@ -56,7 +55,12 @@ from maglevsim.line.fusion import line_state
 from maglevsim.line.ingest import ingest_pass, pass_folders, read_pass_meta
 from maglevsim.line.judge import judge
 from maglevsim.line.store import SurveyStore
-from maglevsim.line.survey import EXAMPLE_SURVEY, pending_passes, run_survey, survey_from_text
+from maglevsim.line.survey import (
+    EXAMPLE_SURVEY,
+    pending_passes,
+    run_survey,
+    survey_from_text,
+)
 
 GROWTH = (2010.997, "left")
 MAINTENANCE = (2994.68, "left")
@@ -423,7 +427,10 @@ def main() -> None:
           f"{fus['d1_rms'] * 1e6:.2f} um (bias {fus['d1_bias'] * 1e6:+.2f} um) "
           f"(target 5 um: {_met(fus['d1_rms'] <= 5e-6)}); single pass median {fus['d1_single_median'] * 1e6:.2f} um")
     print("\n3. change detection and judgement (the state judged after each day)")
-    if ch["growth_covered"]:
+    if ch["growth_covered"] and ch["growth_cross_day"] is None:
+        print(f"   growing joint {ch['growth_joint']} left: not 0.05 mm above its day-0 step within the survey's days; "
+              f"not measured (first alarmed on day {ch['growth_alarm_day']})")
+    elif ch["growth_covered"]:
         ok = ch["growth_alarm_day"] is not None and ch["growth_cross_day"] is not None and \
             ch["growth_alarm_day"] <= ch["growth_cross_day"] + 2
         print(f"   growing joint {ch['growth_joint']} left: true step +0.05 mm above day 0 on day "
