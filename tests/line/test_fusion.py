@@ -86,6 +86,30 @@ def test_pass_factors_recover_gains():
     assert np.abs(got / np.median(got) - truth / np.median(truth)).max() < 5e-3
 
 
+def test_pass_factors_are_each_rail_s():
+    """Each rail's gap sensors have their own gains: a vehicle 0.7 % high on the left and 0.7 % low on
+    the right is corrected on each rail, not by one factor between them (which would leave 0.7 % on
+    both rails' steps, a change of a large joint by its passes' error bars)."""
+    rng = np.random.default_rng(9)
+    steps = rng.uniform(0.1e-3, 1e-3, 40) * rng.choice([-1, 1], 40)
+    gain = {("A", "left"): 1.007, ("A", "right"): 0.993, ("B", "left"): 0.998, ("B", "right"): 1.004}
+    rows, vehicles = [], []
+    for p in range(16):
+        veh = "AB"[p % 2]
+        vehicles.append(veh)
+        for rail in ("left", "right"):
+            rows += [(f"p{p}", j, rail, gain[veh, rail] * steps[j] + rng.normal(0, 1e-7), 1e-7) for j in range(40)]
+    joints = pd.DataFrame(rows, columns=["pass_id", "joint_id", "rail", "step", "step_std"])
+    passes = pd.DataFrame({"pass_id": [f"p{p}" for p in range(16)], "vehicle": vehicles})
+    f = pass_factors(joints, passes)
+    assert len(f) == 32 and set(f["rail"]) == {"left", "right"}
+    for rail in ("left", "right"):
+        mine = f[f["rail"] == rail].set_index("pass_id")["factor"]
+        truth = np.array([gain[v, rail] for v in vehicles])
+        truth = truth / np.median(truth)                        # each joint's reference: its median pass
+        assert np.abs(mine[[f"p{p}" for p in range(16)]].to_numpy() / np.median(mine) - truth).max() < 5e-4
+
+
 LINE = parse_line({"line": {"name": "t", "length": "1 km"},
                    "girder": [{"start": f"{20 * k} m", "end": f"{20 * (k + 1)} m"} for k in range(30)]})
 

@@ -1,13 +1,15 @@
 """Each joint's and segment's state fused over passes, its trend, and a change detector.
 
-**The pass's common factor.** A vehicle's sensor gains and calibration scale every joint of a
-pass alike: ``y_pj = (1 + g_p) s_j + e_pj``. :func:`pass_factors` estimates ``g_p`` for each pass
-as the median over its joints of ``y_pj / s_j - 1`` (``s_j`` each joint's median over passes;
-only joints with ``|s_j|`` at least ``10`` of their passes' standard deviations count), and a
-pass with fewer than ``min_joints`` such joints takes its vehicle's median. Dividing by
-``1 + g_p`` removes the vehicle's calibration from every history (the joints' and the
-segments' alike), and a change of one joint moves no robust mean; the factor's own uncertainty is added to each value's error bar
-(``sigma^2 = (sigma_pj / f_p)^2 + (y_pj sigma_f / f_p)^2``).
+**The pass's common factor on each rail.** A vehicle's sensor gains and calibration scale every
+joint of a rail in a pass alike: ``y_prj = (1 + g_pr) s_rj + e_prj`` (each rail's gap sensors
+have their own gains, so the two rails' factors differ by up to the sensors' calibration, about
+1 %). :func:`pass_factors` estimates ``g_pr`` for each pass and rail as the robust fused mean over
+the rail's joints of ``y_prj / s_rj - 1`` (``s_rj`` each joint's median over passes; only joints
+with ``|s_rj|`` at least ``10`` of their passes' standard deviations count), and a pass's rail
+with fewer than ``min_joints`` such joints takes its vehicle's median on that rail. Dividing by
+``1 + g_pr`` removes the vehicle's calibration from every history (the joints' and the
+segments' alike), and a change of one joint moves no robust mean; the factor's own uncertainty is
+added to each value's error bar (``sigma^2 = (sigma_prj / f_pr)^2 + (y_prj sigma_f / f_pr)^2``).
 
 **Fusion** (:func:`fuse`): the inverse-variance weighted mean of the passes, ``mu = sum w_i y_i /
 sum w_i``, ``w_i = 1 / sigma_i^2``, made robust by Huber's weights (``w_i`` times
@@ -358,7 +360,7 @@ def self_starting(y, s) -> np.ndarray:
 
 def pass_factors(joints: pd.DataFrame, passes: pd.DataFrame, *, min_joints: int = 10,
                  significance: float = 10.0) -> pd.DataFrame:
-    """Each pass's common factor ``1 + g_p`` on the joint steps (module docstring).
+    """Each pass's common factor ``1 + g_pr`` on each rail's joint steps (module docstring).
 
     Parameters
     ----------
@@ -367,13 +369,15 @@ def pass_factors(joints: pd.DataFrame, passes: pd.DataFrame, *, min_joints: int 
     passes : DataFrame
         ``pass_id``, ``vehicle``.
     min_joints : int
+        Fewest joints of a pass's rail that give its factor (else its vehicle's median on the rail).
     significance : float
-        A joint counts where ``|s_j|`` is at least this many of its passes' median ``step_std``.
+        A joint counts where ``|s_rj|`` is at least this many of its passes' median ``step_std``.
 
     Returns
     -------
     DataFrame
-        ``pass_id``, ``factor`` (``1 + g_p``), ``factor_std``, ``joints`` (how many joints gave it).
+        One row per pass and rail: ``pass_id``, ``rail``, ``factor`` (``1 + g_pr``),
+        ``factor_std``, ``joints`` (how many joints gave it).
     """
     j = joints[joints["joint_id"] >= 0]
     ref = j.groupby(["joint_id", "rail"]).agg(ref=("step", "median"), sd=("step_std", "median")).reset_index()
@@ -381,20 +385,22 @@ def pass_factors(joints: pd.DataFrame, passes: pd.DataFrame, *, min_joints: int 
     j = j[np.abs(j["ref"]) >= significance * j["sd"].fillna(0.0)]
     j = j.assign(ratio=j["step"] / j["ref"] - 1.0, ratio_std=j["step_std"].fillna(j["sd"]) / np.abs(j["ref"]))
     rows = []
-    for pid, g in j.groupby("pass_id"):
+    for (pid, rail), g in j.groupby(["pass_id", "rail"]):
         f = fuse(g["ratio"].to_numpy(float), g["ratio_std"].to_numpy(float))
-        rows.append((pid, f.value, f.std, len(g)))
-    per = pd.DataFrame(rows, columns=["pass_id", "g", "g_std", "joints"])
-    out = passes[["pass_id", "vehicle"]].merge(per, on="pass_id", how="left")
+        rows.append((pid, rail, f.value, f.std, len(g)))
+    per = pd.DataFrame(rows, columns=["pass_id", "rail", "g", "g_std", "joints"])
+    rails = pd.DataFrame({"rail": sorted(set(joints["rail"])) or ["left", "right"]})
+    out = passes[["pass_id", "vehicle"]].merge(rails, how="cross").merge(per, on=["pass_id", "rail"], how="left")
     out["joints"] = out["joints"].fillna(0).astype(int)
     ok = out["joints"] >= min_joints
-    veh = out[ok].groupby("vehicle")["g"].median()
-    vstd = out[ok].groupby("vehicle")["g"].std()
-    g = np.where(ok, out["g"], out["vehicle"].map(veh).fillna(0.0))
-    gs = np.where(ok, out["g_std"], out["vehicle"].map(vstd).fillna(0.0))
+    by_vehicle = out[ok].groupby(["vehicle", "rail"])["g"]
+    key = list(zip(out["vehicle"], out["rail"]))
+    veh, vstd = by_vehicle.median().to_dict(), by_vehicle.std().to_dict()
+    g = np.where(ok, out["g"], [veh.get(k, 0.0) for k in key])
+    gs = np.where(ok, out["g_std"], [vstd.get(k, 0.0) for k in key])
     out["factor"] = 1.0 + np.nan_to_num(g.astype(float))
     out["factor_std"] = np.nan_to_num(gs.astype(float))
-    return out[["pass_id", "factor", "factor_std", "joints"]]
+    return out[["pass_id", "rail", "factor", "factor_std", "joints"]]
 
 
 def _item_state(t, day, y, s, pass_ids, *, window, reference, arl, k, periodic, t_now):
@@ -452,7 +458,7 @@ def line_state(store, line, *, window: float = 14.0, reference: int = 20, arl: f
     k : float
         The CUSUM's reference value [standard deviations].
     correct_passes : bool
-        Remove each pass's common factor (:func:`pass_factors`, from the joints) from the joint steps
+        Remove each pass's common factor on each rail (:func:`pass_factors`, from the joints) from the joint steps
         and the segment values alike (the same sensors' gains scale both).
 
     Returns
@@ -473,13 +479,18 @@ def line_state(store, line, *, window: float = 14.0, reference: int = 20, arl: f
         return pd.DataFrame(rows)
     t_now = float(passes["t"].max())
     factors = pass_factors(joints, passes) if correct_passes and len(joints) else None
-    fmap = dict(zip(factors["pass_id"], factors["factor"])) if factors is not None else {}
+    fmap = (dict(zip(zip(factors["pass_id"], factors["rail"]), factors["factor"])) if factors is not None else {})
+    smap = (dict(zip(zip(factors["pass_id"], factors["rail"]), factors["factor_std"])) if factors is not None
+            else {})
     reg = line.joints if len(line.joints) else store.landmarks()
     where = {(int(a), b): float(c) for a, b, c in zip(reg["joint_id"], reg["rail"], reg["chainage"])}
-    smap = dict(zip(factors["pass_id"], factors["factor_std"])) if factors is not None else {}
+
+    def per_rail(table, mapping, default):
+        return np.array([mapping.get(k, default) for k in zip(table["pass_id"], table["rail"])], dtype=float)
+
     if len(joints):
-        f = joints["pass_id"].map(fmap).fillna(1.0).to_numpy() if fmap else np.ones(len(joints))
-        fs = joints["pass_id"].map(smap).fillna(0.0).to_numpy() if smap else np.zeros(len(joints))
+        f = per_rail(joints, fmap, 1.0)
+        fs = per_rail(joints, smap, 0.0)
         step = joints["step"].to_numpy(float) / f
         joints = joints.assign(step=step, step_std=np.hypot(joints["step_std"] / np.abs(f), step * fs))
         for (jid, rail), g in joints.groupby(["joint_id", "rail"], sort=True):
@@ -490,8 +501,8 @@ def line_state(store, line, *, window: float = 14.0, reference: int = 20, arl: f
             rows.append({"kind": "joint", "item_id": int(jid), "rail": rail, "quantity": "joint_step",
                          "chainage": c, "end": c, **st})
     if len(segments):
-        f = segments["pass_id"].map(fmap).fillna(1.0).to_numpy() if fmap else np.ones(len(segments))
-        fs = segments["pass_id"].map(smap).fillna(0.0).to_numpy() if smap else np.zeros(len(segments))
+        f = per_rail(segments, fmap, 1.0)
+        fs = per_rail(segments, smap, 0.0)
         value = segments["value"].to_numpy(float) / np.abs(f)
         segments = segments.assign(value=value, value_std=np.hypot(segments["value_std"] / np.abs(f), value * fs))
         for (band, sid, rail), g in segments.groupby(["band", "segment_id", "rail"], sort=True):
