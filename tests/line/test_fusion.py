@@ -153,3 +153,39 @@ def test_change_told_from_calibration_and_camber(tmp_path):
     assert np.abs(other["fused"].to_numpy() / truth - np.median(other["fused"].to_numpy() / truth)).max() < 0.01
     d2 = state[state["quantity"] == "D2"]
     assert (d2["camber"] > 20e-6).all()
+
+
+def test_a_joint_no_longer_seen_is_reported_gone_and_one_seen_now_and_then_is_not(tmp_path):
+    """Joint 5 is renewed level on day 10: the passes over it after that detect nothing there (its
+    step below the detection floor), so its state is 0 within the floor and a change since day 10,
+    not its last detected step kept silently. Joint 9, near the floor, is detected by half the passes
+    at random: a few misses in a row are no change. Nothing else changes."""
+    from maglevsim.line.judge import judge
+
+    rng = np.random.default_rng(12)
+    store = SurveyStore.create(tmp_path / "s", "t")
+    steps = rng.uniform(0.2e-3, 0.8e-3, 31)
+    steps[9] = 3e-5
+    t0 = 1.767e9
+    for p in range(60):
+        t = t0 + p * DAY / 3
+        day = int((t - t0) // DAY)
+        rows = []
+        for j in range(1, 31):
+            if (j == 5 and day >= 10) or (j == 9 and rng.random() < 0.5):
+                continue                                        # missed: below the detection floor
+            for rail in ("left", "right"):
+                rows.append((j, rail, 20.0 * (j - 1), 20.0 * (j - 1), steps[j] + rng.normal(0, 2e-6), 2e-6, 1e-3))
+        joints = pd.DataFrame(rows, columns=["joint_id", "rail", "chainage", "x", "step", "step_std", "x_std"])
+        store.add_pass({"pass_id": f"p{p:03d}", "line": "t", "vehicle": "V", "time": "x", "t": t, "day": day},
+                       joints, joints.iloc[:0][[]].assign(segment_id=[], rail=[], band=[], start=[], end=[],
+                                                          value=[], value_std=[]))
+    state = line_state(store, LINE, arl=1e4)
+    gone = state[state["vanished"].astype(bool)]
+    assert sorted(zip(gone["item_id"], gone["rail"])) == [(5, "left"), (5, "right")]
+    assert (gone["value"] == 0.0).all() and (gone["change_since_day"] == 10).all()
+    assert (gone["value_std"] < 0.1e-3).all()                   # the floor: the smallest steps the passes report
+    assert list(state[state["change"]]["item_id"].unique()) == [5]
+    _, alarms = judge(state, LINE)
+    mine = alarms[alarms["level"] == "change"]
+    assert len(mine) == 2 and mine["message"].str.contains("no longer seen since day 10").all()

@@ -48,8 +48,11 @@ import pandas as pd
 from scipy.optimize import brentq
 
 __all__ = [
+    "COVER_MARGIN",
     "DAY",
     "HUBER_C",
+    "VANISH_PASSES",
+    "VANISH_RATE",
     "Cusum",
     "Fused",
     "Trend",
@@ -67,6 +70,14 @@ __all__ = [
 HUBER_C = 1.345
 #: Seconds in a day.
 DAY = 86400.0
+#: Passes in a row over a joint that no longer see it (after it was seen by at least
+#: :data:`VANISH_RATE` of the passes over it) before it is reported gone: levelled below the
+#: detection floor, or renewed by maintenance.
+VANISH_PASSES = 4
+VANISH_RATE = 0.9
+#: A pass covers a joint this far [m] inside the first and last joint it registered (a joint at a
+#: record's very end is left out by the smoother's trim).
+COVER_MARGIN = 10.0
 
 
 @dataclass(frozen=True)
@@ -436,8 +447,30 @@ def _item_state(t, day, y, s, pass_ids, *, window, reference, arl, k, periodic, 
         "change_since_day": int(day[since]) if change else -1,
         "change_since_t": float(t[since]) if change else float("nan"),
         "change_alarm_t": float(t[start + c.alarm]) if change else float("nan"),
-        "last_t": float(t[-1]), "passes": ",".join(pass_ids[recent]),
+        "last_t": float(t[-1]), "passes": ",".join(pass_ids[recent]), "vanished": False,
     }
+
+
+def _vanished(st: dict, seen: np.ndarray, span: pd.DataFrame, chainage: float, floor: float) -> None:
+    """Mark a joint's state gone (``vanished``, a change towards 0) where the last
+    :data:`VANISH_PASSES` or more passes over it all missed it, after the passes before saw it at
+    least :data:`VANISH_RATE` of the time with a step of at least two detection floors: its step
+    is now below the floor (``value`` 0, ``value_std`` the floor), since the first pass that missed it."""
+    over = span[(span["min"] + COVER_MARGIN <= chainage) & (span["max"] - COVER_MARGIN >= chainage)]
+    t_over, day_over = over["t"].to_numpy(float), over["day"].to_numpy()
+    order = np.argsort(t_over)
+    t_over, day_over = t_over[order], day_over[order]
+    last = float(np.max(seen))
+    after = t_over > last
+    before = np.count_nonzero(t_over <= last)
+    if (np.count_nonzero(after) < VANISH_PASSES or seen.size < VANISH_RATE * max(before, 1)
+            or abs(st["fused"]) < 2.0 * floor):
+        return
+    first = int(np.argmax(after))
+    st.update(vanished=True, change=True, change_side=-int(np.sign(st["fused"])), value=0.0, value_std=floor,
+              change_since_day=int(day_over[first]), change_since_t=float(t_over[first]),
+              change_alarm_t=float(t_over[first + VANISH_PASSES - 1]), slope=float("nan"),
+              slope_std=float("nan"))
 
 
 def line_state(store, line, *, window: float = 14.0, reference: int = 20, arl: float = 1e5, k: float = 0.5,
@@ -469,7 +502,9 @@ def line_state(store, line, *, window: float = 14.0, reference: int = 20, arl: f
         ``end`` [m], and the columns of the state: ``value``, ``value_std`` (the state at the last
         pass), ``fused``, ``fused_std``, ``slope``, ``slope_std`` [per day], ``camber``, ``first``,
         ``first_std``, ``change``, ``change_side``, ``change_since_day``, ``change_since_t`` [s],
-        ``change_alarm_t`` [s], ``n_passes``, ``n_recent``, ``last_t`` [s], ``passes``.
+        ``change_alarm_t`` [s], ``n_passes``, ``n_recent``, ``last_t`` [s], ``passes``,
+        ``vanished`` (a joint the last passes over it no longer see: its step below the detection
+        floor, a change towards 0; ``value`` 0 and ``value_std`` the floor).
     """
     passes = store.passes()
     joints = store.joints()
@@ -489,6 +524,10 @@ def line_state(store, line, *, window: float = 14.0, reference: int = 20, arl: f
         return np.array([mapping.get(k, default) for k in zip(table["pass_id"], table["rail"])], dtype=float)
 
     if len(joints):
+        # each pass's registered span, and the detection floor: the smallest steps passes report
+        span = joints.groupby("pass_id")["chainage"].agg(["min", "max"])
+        span = span.join(passes.set_index("pass_id")[["t", "day"]], how="inner")
+        floor = float(np.percentile(np.abs(joints["step"].to_numpy(float)), 1))
         f = per_rail(joints, fmap, 1.0)
         fs = per_rail(joints, smap, 0.0)
         step = joints["step"].to_numpy(float) / f
@@ -498,6 +537,7 @@ def line_state(store, line, *, window: float = 14.0, reference: int = 20, arl: f
                              g["step_std"].to_numpy(float), g["pass_id"].to_numpy(str), window=window,
                              reference=reference, arl=arl, k=k, periodic=False, t_now=t_now)
             c = where.get((int(jid), rail), float(g["chainage"].median()))
+            _vanished(st, g["t"].to_numpy(float), span, c, floor)
             rows.append({"kind": "joint", "item_id": int(jid), "rail": rail, "quantity": "joint_step",
                          "chainage": c, "end": c, **st})
     if len(segments):

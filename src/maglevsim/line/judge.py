@@ -153,9 +153,15 @@ def judge(state: pd.DataFrame, line: Line, *, confidence: float = CONFIDENCE,
                                "evidence": json.dumps({**evidence, "limit_m": level_value}, default=float),
                                "raised": raised})
         if change_alarms and row["change"]:
-            direction = "grown" if row["change_side"] > 0 else "fallen"
-            msg = (f"{where}: changed: {direction} from {_fmt_len(row['first'])} to {_fmt_len(row['value'])} +- "
-                   f"{_fmt_std(row['value_std'])} since day {int(row['change_since_day'])} (CUSUM)")
+            gone = row.get("vanished", False)
+            if isinstance(gone, (bool, np.bool_)) and gone:
+                msg = (f"{where}: no longer seen since day {int(row['change_since_day'])}: the step of "
+                       f"{_fmt_len(row['fused'])} is now below the detection floor of about "
+                       f"{_fmt_len(row['value_std'])} (levelled, or the joint renewed)")
+            else:
+                direction = "grown" if row["change_side"] > 0 else "fallen"
+                msg = (f"{where}: changed: {direction} from {_fmt_len(row['first'])} to {_fmt_len(row['value'])} +- "
+                       f"{_fmt_std(row['value_std'])} since day {int(row['change_since_day'])} (CUSUM)")
             alarms.append({"kind": row["kind"], "item_id": int(row["item_id"]), "rail": row["rail"],
                            "quantity": row["quantity"], "level": "change", "chainage": float(row["chainage"]),
                            "since_day": int(row["change_since_day"]), "since_time": _iso(row["change_since_t"]),
