@@ -83,6 +83,8 @@ class Registration:
         Pass positions where the map jumps (a stop, or a jump found by the tracking): the map's
         ``p`` pieces are ``x < breaks[0]``, ..., ``x >= breaks[-1]``; ``knots`` and ``values``
         are the pieces' knots one after the other (``pieces``).
+    sizes : tuple of int
+        How many of ``knots`` each piece has (empty: one piece).
     """
 
     knots: np.ndarray
