@@ -11,7 +11,9 @@ from conftest import PIECE
 from maglevsim.cli import main
 from maglevsim.line import EXAMPLE_LINE, load_line, parse_line
 from maglevsim.line.ingest import EstimatedPass, PassMeta, analyse_pass
+from maglevsim.line.spec import BANDS
 from maglevsim.monitoring import Estimate, StepEstimate
+from maglevsim.monitoring.bands import band_filter as ms_band_filter
 from maglevsim.monitoring.bands import band_gain
 
 LINE = str(EXAMPLE_LINE)
@@ -41,6 +43,37 @@ def test_segments_of_a_known_profile():
     assert np.allclose(d1["value_std"], 5e-6)
     # registration of the exact joints on a regular line (every girder 20 m): the odometer's start decides
     assert res.registration.rms < 1e-6 and abs(res.registration.offset) < 1e-6
+
+
+def test_segments_are_each_segment_s_mean_squares_nan_where_a_point_is():
+    """The segments' values from running sums against each segment's own mean of squares (a mask
+    per segment): the same values, and NaN where the profile's error bar is NaN in the segment."""
+    line = parse_line({"line": {"name": "t", "length": "1 km"},
+                       "girder": [{"start": f"{20 * k} m", "end": f"{20 * (k + 1)} m"} for k in range(50)]})
+    rng = np.random.default_rng(6)
+    x = np.arange(0.0, 1000.0, 0.05)
+    prof = np.column_stack([np.convolve(rng.normal(0, 1e-4, x.size), np.ones(50) / 50, mode="same")
+                            for _ in range(2)])
+    std = np.full((x.size, 2), 5e-6) * (1 + rng.random((x.size, 2)))
+    std[(x > 510) & (x < 515), 1] = np.nan
+    joints = tuple(StepEstimate(rail, 20.0 * k, 1e-4, 1e-6, k) for k in range(1, 50) for rail in ("left", "right"))
+    est = Estimate("m", joints, x, prof, (0.05, 100.0), profile_std=std)
+    meta = PassMeta("p", "t", "V", "2026-01-01T00:00:00Z", 0.0, 0, "up", 0.0, 0.0, "")
+    res = analyse_pass(line, EstimatedPass(meta, est, (20.0, 20.0, 20.0), 50.0, 0.0))
+    c = res.registration.chainage(x)
+    seen_nan = 0
+    for row in res.segments.itertuples():
+        r = 0 if row.rail == "left" else 1
+        sel = (c >= row.start) & (c < row.end)
+        filt = ms_band_filter(x, prof, BANDS[row.band])
+        assert row.value == pytest.approx(np.sqrt(np.mean(filt[sel, r] ** 2)), rel=1e-9)
+        direct = np.sqrt(np.mean(std[sel, r] ** 2))
+        if np.isnan(direct):
+            seen_nan += 1
+            assert np.isnan(row.value_std)
+        else:
+            assert row.value_std == pytest.approx(direct, rel=1e-9)
+    assert seen_nan >= 2                                   # the D1 and D2 segments holding 510-515 m
 
 
 @pytest.mark.parametrize("level, quality", [(0.25, "good"), (0.6, "poor")])

@@ -304,20 +304,27 @@ def _segments(line: Line, est, reg: Registration) -> pd.DataFrame:
         inner = (c >= c[0] + trim) & (c <= c[-1] - trim)
         if not inner.any():
             continue
+        first, last = c[inner][0], c[inner][-1]
+        # each segment's mean squares from running sums over the points in chainage order (a pass
+        # of 10 km on a 1 mm grid has 10^7 points: no mask per segment)
+        order = np.argsort(c, kind="stable")
+        cs = c[order]
+        both = np.column_stack([filt[order], np.asarray(est.profile_std, dtype=float)[order]
+                                if est.profile_std is not None else np.full((cs.size, 2), np.nan)])
+        sums = np.zeros((cs.size + 1, 4))
+        sums[1:] = np.cumsum(np.nan_to_num(both, nan=0.0) ** 2, axis=0)
+        gaps = np.zeros((cs.size + 1, 4))          # a segment with a NaN point is NaN, as its mean would be
+        gaps[1:] = np.cumsum(np.isnan(both), axis=0)
         step = line.segments[band]
-        starts = line.segment_starts(band)
-        for k, s in enumerate(starts):
-            e = min(s + step, line.chainage_end)
-            if s < c[inner][0] or e > c[inner][-1]:
+        starts = np.asarray(line.segment_starts(band), dtype=float)
+        ends = np.minimum(starts + step, line.chainage_end)
+        i0, i1 = np.searchsorted(cs, starts, side="left"), np.searchsorted(cs, ends, side="left")
+        for k, (s, e, a, b) in enumerate(zip(starts, ends, i0, i1)):
+            if s < first or e > last or b - a < 4:
                 continue
-            sel = (c >= s) & (c < e)
-            if sel.sum() < 4:
-                continue
+            rms = np.where(gaps[b] > gaps[a], np.nan, np.sqrt(np.maximum(sums[b] - sums[a], 0.0) / (b - a)))
             for r, rail in enumerate(("left", "right")):
-                v = float(np.sqrt(np.mean(filt[sel, r] ** 2)))
-                sd = float(np.sqrt(np.mean(est.profile_std[sel, r] ** 2))) if est.profile_std is not None \
-                    else float("nan")
-                rows.append((k, rail, band, float(s), float(e), v, sd))
+                rows.append((k, rail, band, float(s), float(e), float(rms[r]), float(rms[2 + r])))
     return pd.DataFrame(rows, columns=["segment_id", "rail", "band", "start", "end", "value", "value_std"])
 
 
