@@ -27,7 +27,9 @@ own median speed, and each piece with the models at that speed::
    told) and chooses the kinematic fit's rail level; the later pieces take them as fixed.
 3. **Stitched** as the chunks of a long record are (:mod:`.chunked`): each joint from the piece
    whose core holds the time its front magnets meet it (none lost or found twice at a seam); the
-   profile on one grid of the finest piece's spacing (the slowest piece's ``v dt``), each point
+   profile on one grid of the fastest piece's spacing (its ``v dt``: the band's shortest wave,
+   ``2.5 v_max dt``, has 2.5 points a wave, as at one speed; the slow pieces' finer spacing would
+   only multiply the points, 13 times from 2 to 27 m/s), each point
    from the piece whose core holds it, each piece's level matched to the one before over
    :data:`~.chunked.SEAM` metres about their seam; the band the one every piece claims.
 
@@ -235,7 +237,7 @@ def estimate_pieces(record: Record, p: Parameters, o: SmootherOptions, chans, in
     band = [0.0, math.inf]
     chain = fixed_chain
     kept, seam, level, boundary = [], None, np.zeros(2), -math.inf
-    step = min(v for *_, v in pieces) * dt
+    step = max(v for *_, v in pieces) * dt
     explained, noise = None, []
     for k, (w0, c0, c1, w1, v) in enumerate(pieces):
         sub = Record(t[w0:w1], {c: x[w0:w1] for c, x in record.channels.items()}, record.speed[w0:w1],
