@@ -130,12 +130,12 @@ class Registration:
         """
         c = np.asarray(chainage, dtype=float)
         pieces = self.pieces
-        out = _piece_inverse(*pieces[0], c)
+        out = _piece_map(pieces[0][1], pieces[0][0], c)
         # each piece owns the chainage from where it starts (its map at its first break) on
         for p in range(1, len(pieces)):
             k, v = pieces[p]
             start = _piece_map(k, v, np.array([self.breaks[p - 1]]))[0]
-            out = np.where(c >= start, _piece_inverse(k, v, c), out)
+            out = np.where(c >= start, _piece_map(v, k, c), out)
         return float(out) if out.ndim == 0 else out
 
     @property
@@ -162,21 +162,13 @@ def detections_of(estimate) -> pd.DataFrame:
 
 
 def _piece_map(k: np.ndarray, v: np.ndarray, x: np.ndarray) -> np.ndarray:
-    """One piece's map: linear between its knots and beyond its ends."""
+    """One piece's map: linear between its knots and beyond its ends (``_piece_map(v, k, c)`` is its
+    inverse)."""
     if k.size == 1:
         return v[0] + (x - k[0])
     out = np.interp(x, k, v)
     out = np.where(x < k[0], v[0] + (x - k[0]) * (v[1] - v[0]) / (k[1] - k[0]), out)
     return np.where(x > k[-1], v[-1] + (x - k[-1]) * (v[-1] - v[-2]) / (k[-1] - k[-2]), out)
-
-
-def _piece_inverse(k: np.ndarray, v: np.ndarray, c: np.ndarray) -> np.ndarray:
-    """The inverse of :func:`_piece_map`."""
-    if k.size == 1:
-        return k[0] + (c - v[0])
-    out = np.interp(c, v, k)
-    out = np.where(c < v[0], k[0] + (c - v[0]) * (k[1] - k[0]) / (v[1] - v[0]), out)
-    return np.where(c > v[-1], k[-1] + (c - v[-1]) * (k[-1] - k[-2]) / (v[-1] - v[-2]), out)
 
 
 def stops_of(estimate) -> list[tuple[float, float]]:
