@@ -31,52 +31,6 @@ def pytest_xdist_auto_num_workers(config):
     return max(1, min(cores, MAX_WORKERS))
 
 
-def pytest_configure(config):
-    """Compile the package's numba kernels once, in pytest's controlling process, before the test
-    workers start.
-
-    numba keeps each compiled kernel on disk (``maglevsim._jit``); but on a fresh install the cache
-    is empty, and every test worker and every process a test starts (campaign workers, command
-    lines) compiles the same kernels side by side until one of them has written it. Running the
-    kernels here first, on a short sampled-data run, its estimate, a linear batch and the line's
-    change detector, leaves the cache written for all of them. On a warm cache this loads the
-    kernels and costs a few seconds. Without test workers (``-n 0``) nothing is done: one process
-    compiles each kernel once as the tests reach it.
-    """
-    if hasattr(config, "workerinput") or not config.pluginmanager.hasplugin("xdist"):
-        return
-    if config.getoption("numprocesses", None) in (None, 0, "0"):
-        return
-    _compile_kernels()
-
-
-def _compile_kernels():
-    import contextlib
-    import io
-    import tempfile
-    from pathlib import Path
-
-    from maglevsim import jump, simulate
-    from maglevsim.cli import main
-    from maglevsim.line.fusion import cusum
-
-    base = Path(__file__).resolve().parents[1] / "examples" / "bench_base.toml"
-    with tempfile.TemporaryDirectory(prefix="maglevsim-kernels-") as tmp:
-        scenario = Path(tmp) / "scenario.toml"
-        scenario.write_text(base.read_text().replace('duration = "10 s"', 'duration = "1 s"'))
-        with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
-            for argv in (["run", str(scenario), "--out", f"{tmp}/run", "--no-plots"],
-                         ["estimate", f"{tmp}/run/measured.csv", "--out", f"{tmp}/est"]):
-                if main(argv) != 0:
-                    raise RuntimeError(f"compiling the kernels: maglevsim {' '.join(argv)} failed")
-    loop = closed_loop(Parameters.paper())
-    t = np.arange(2000) * 1e-4
-    h = jump(t, corner=1, height=1e-4, start=0.05, speed=20.0)
-    simulate(loop, t, h)
-    simulate(loop, t, np.stack([h, h]))
-    cusum(np.zeros(50))
-
-
 @pytest.fixture(scope="session")
 def params():
     return Parameters.paper()
