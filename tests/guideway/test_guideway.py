@@ -273,3 +273,21 @@ def test_guideway_sums_components_and_lists_joints():
                                                                    ("both", 30.0)]
     with pytest.raises(InputError, match="components"):
         Guideway(("a joint",))
+
+
+def test_many_single_joints_sum_as_each_joint_s_own_profile():
+    """A guideway of hundreds of single joints (a line's, on either rail or both, two transition
+    lengths) evaluated at once equals the sum of each joint's own profile, on an increasing grid,
+    on positions in any order, and at a transition's two ends."""
+    from maglevsim.guideway import Guideway, Joint
+
+    rng = np.random.default_rng(21)
+    n = 300
+    joints = [Joint(str(rng.choice(["left", "right", "both"])), float(p), float(h), float(length))
+              for p, h, length in zip(np.sort(rng.uniform(0.0, 1000.0, n)), rng.normal(0.0, 1e-3, n),
+                                      rng.choice([0.02, 0.05], n))]
+    g = Guideway(tuple(joints))
+    for x in (np.linspace(-5.0, 1005.0, 100001), rng.uniform(-5.0, 1005.0, 20000),
+              np.array([joints[7].position + joints[7].length, joints[7].position])):
+        each = sum(j.profile(x) for j in joints)
+        assert np.allclose(g.profile(x), each, rtol=0.0, atol=1e-15)

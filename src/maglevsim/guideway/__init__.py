@@ -80,8 +80,16 @@ class Guideway:
         if x.ndim != 1:
             raise InputError(f"x: expected a 1-D array of positions, got shape {x.shape}")
         r = np.zeros((x.size, 2))
-        for c in self.components:
-            r += c.profile(x)
+        run: list[Joint] = []                   # consecutive single joints, summed at once
+        for c in self.components + (None,):
+            if isinstance(c, Joint):
+                run.append(c)
+                continue
+            if run:
+                r += _steps_profile(x, run) if len(run) > 1 else run[0].profile(x)
+                run = []
+            if c is not None:
+                r += c.profile(x)
         return r
 
     def joints(self, x_min: float = -math.inf, x_max: float = math.inf) -> list[Joint]:
@@ -105,3 +113,24 @@ class Guideway:
             elif isinstance(c, JointSeries):
                 out.extend(c.joints(x_min, x_max))
         return sorted(out, key=lambda j: (j.position, j.rail))
+
+
+def _steps_profile(x: np.ndarray, steps: list[Joint]) -> np.ndarray:
+    """The sum of single joints' profiles, shape (N, 2) [m], in ``O(N + J log N)``: each transition
+    evaluated where it is, the heights beyond it by one cumulative sum (:func:`maglevsim.inputs.cosine_steps`),
+    not every joint over every sample (a line of 1,000 joints under a pass of 10^6 samples)."""
+    from ..inputs import cosine_steps
+
+    order = None if x.size < 2 or bool(np.all(np.diff(x) >= 0)) else np.argsort(x, kind="stable")
+    xs = x if order is None else x[order]
+    out = np.zeros((x.size, 2))
+    for r, rail in enumerate(("left", "right")):
+        mine = [j for j in steps if j.rail in (rail, "both")]
+        for length in sorted({j.length for j in mine}):
+            same = [j for j in mine if j.length == length]
+            out[:, r] += cosine_steps(xs, [j.position for j in same], [j.height for j in same], length)
+    if order is not None:
+        unsorted = np.empty_like(out)
+        unsorted[order] = out
+        out = unsorted
+    return out
