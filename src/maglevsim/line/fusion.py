@@ -451,15 +451,15 @@ def _item_state(t, day, y, s, pass_ids, *, window, reference, arl, k, periodic, 
     }
 
 
-def _vanished(st: dict, seen: np.ndarray, span: pd.DataFrame, chainage: float, floor: float) -> None:
+def _vanished(st: dict, seen: np.ndarray, span: tuple, chainage: float, floor: float) -> None:
     """Mark a joint's state gone (``vanished``, a change towards 0) where the last
     :data:`VANISH_PASSES` or more passes over it all missed it, after the passes before saw it at
     least :data:`VANISH_RATE` of the time with a step of at least two detection floors: its step
-    is now below the floor (``value`` 0, ``value_std`` the floor), since the first pass that missed it."""
-    over = span[(span["min"] + COVER_MARGIN <= chainage) & (span["max"] - COVER_MARGIN >= chainage)]
-    t_over, day_over = over["t"].to_numpy(float), over["day"].to_numpy()
-    order = np.argsort(t_over)
-    t_over, day_over = t_over[order], day_over[order]
+    is now below the floor (``value`` 0, ``value_std`` the floor), since the first pass that missed it.
+    ``span``: each pass's first and last registered chainage, time and day, in time order."""
+    lo, hi, t_all, day_all = span
+    over = (lo + COVER_MARGIN <= chainage) & (hi - COVER_MARGIN >= chainage)
+    t_over, day_over = t_all[over].astype(float), day_all[over]
     last = float(np.max(seen))
     after = t_over > last
     before = np.count_nonzero(t_over <= last)
@@ -514,22 +514,24 @@ def line_state(store, line, *, window: float = 14.0, reference: int = 20, arl: f
         return pd.DataFrame(rows)
     t_now = float(passes["t"].max())
     factors = pass_factors(joints, passes) if correct_passes and len(joints) else None
-    fmap = (dict(zip(zip(factors["pass_id"], factors["rail"]), factors["factor"])) if factors is not None else {})
-    smap = (dict(zip(zip(factors["pass_id"], factors["rail"]), factors["factor_std"])) if factors is not None
-            else {})
     reg = line.joints if len(line.joints) else store.landmarks()
     where = {(int(a), b): float(c) for a, b, c in zip(reg["joint_id"], reg["rail"], reg["chainage"])}
 
-    def per_rail(table, mapping, default):
-        return np.array([mapping.get(k, default) for k in zip(table["pass_id"], table["rail"])], dtype=float)
+    def per_rail(table):
+        """Each row's pass-and-rail factor and its standard deviation (1 and 0 where none)."""
+        if factors is None:
+            return np.ones(len(table)), np.zeros(len(table))
+        m = table[["pass_id", "rail"]].merge(factors[["pass_id", "rail", "factor", "factor_std"]],
+                                             on=["pass_id", "rail"], how="left")
+        return m["factor"].fillna(1.0).to_numpy(float), m["factor_std"].fillna(0.0).to_numpy(float)
 
     if len(joints):
         # each pass's registered span, and the detection floor: the smallest steps passes report
         span = joints.groupby("pass_id")["chainage"].agg(["min", "max"])
-        span = span.join(passes.set_index("pass_id")[["t", "day"]], how="inner")
+        span = span.join(passes.set_index("pass_id")[["t", "day"]], how="inner").sort_values("t")
+        span = tuple(span[k].to_numpy() for k in ("min", "max", "t", "day"))
         floor = float(np.percentile(np.abs(joints["step"].to_numpy(float)), 1))
-        f = per_rail(joints, fmap, 1.0)
-        fs = per_rail(joints, smap, 0.0)
+        f, fs = per_rail(joints)
         step = joints["step"].to_numpy(float) / f
         joints = joints.assign(step=step, step_std=np.hypot(joints["step_std"] / np.abs(f), step * fs))
         for (jid, rail), g in joints.groupby(["joint_id", "rail"], sort=True):
@@ -541,8 +543,7 @@ def line_state(store, line, *, window: float = 14.0, reference: int = 20, arl: f
             rows.append({"kind": "joint", "item_id": int(jid), "rail": rail, "quantity": "joint_step",
                          "chainage": c, "end": c, **st})
     if len(segments):
-        f = per_rail(segments, fmap, 1.0)
-        fs = per_rail(segments, smap, 0.0)
+        f, fs = per_rail(segments)
         value = segments["value"].to_numpy(float) / np.abs(f)
         segments = segments.assign(value=value, value_std=np.hypot(segments["value_std"] / np.abs(f), value * fs))
         for (band, sid, rail), g in segments.groupby(["band", "segment_id", "rail"], sort=True):
