@@ -295,6 +295,12 @@ def _segments(line: Line, est, reg: Registration) -> pd.DataFrame:
     c = np.asarray(reg.chainage(x), dtype=float)
     lo_e, hi_e = est.band
     dx = (x[-1] - x[0]) / (x.size - 1)
+    # each segment's mean squares from running sums over the points in chainage order (a pass of
+    # 10 km on a 1 mm grid has 10^7 points: no mask per segment)
+    order = np.argsort(c, kind="stable")
+    cs = c[order]
+    std_sorted = (np.asarray(est.profile_std, dtype=float)[order] if est.profile_std is not None
+                  else np.full((cs.size, 2), np.nan))
     for band, (lo, hi) in BANDS.items():
         # the estimate must claim the band (its shortest wave within two grid steps of the band's)
         if hi > hi_e * 1.0001 or (lo > 0 and lo < lo_e * 0.9999) or (lo == 0 and lo_e > 2.5 * dx):
@@ -305,12 +311,7 @@ def _segments(line: Line, est, reg: Registration) -> pd.DataFrame:
         if not inner.any():
             continue
         first, last = c[inner][0], c[inner][-1]
-        # each segment's mean squares from running sums over the points in chainage order (a pass
-        # of 10 km on a 1 mm grid has 10^7 points: no mask per segment)
-        order = np.argsort(c, kind="stable")
-        cs = c[order]
-        both = np.column_stack([filt[order], np.asarray(est.profile_std, dtype=float)[order]
-                                if est.profile_std is not None else np.full((cs.size, 2), np.nan)])
+        both = np.column_stack([filt[order], std_sorted])
         sums = np.zeros((cs.size + 1, 4))
         sums[1:] = np.cumsum(np.nan_to_num(both, nan=0.0) ** 2, axis=0)
         gaps = np.zeros((cs.size + 1, 4))          # a segment with a NaN point is NaN, as its mean would be
