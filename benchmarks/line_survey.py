@@ -54,6 +54,7 @@ from maglevsim.line import load_line
 from maglevsim.line.fusion import line_state
 from maglevsim.line.ingest import ingest_pass, pass_folders, read_pass_meta
 from maglevsim.line.judge import judge
+from maglevsim.line.settlement import SETTLEMENT as SETTLEMENT_Q, SETTLEMENT_BAND, SETTLEMENT_WIDTH
 from maglevsim.line.store import SurveyStore
 from maglevsim.line.survey import (
     EXAMPLE_SURVEY,
@@ -64,7 +65,7 @@ from maglevsim.line.survey import (
 
 GROWTH = (2010.997, "left")
 MAINTENANCE = (2994.68, "left")
-SETTLEMENT = (6005.009, 5)              # chainage [m], first day
+SETTLEMENT = (6005.009, 5, 0.5e-3, 30)  # chainage [m], first day, depth [m], days to its depth
 
 
 def survey_text(days: int, per_day: int, start: str, duration: str) -> str:
@@ -263,7 +264,7 @@ class _UpTo:
 
 def score_changes(out: Path, store: SurveyStore, line, days: list[int]) -> dict:
     first_alarm: dict = {}
-    observed = {"joint": 0, "segment": 0}
+    observed = {"joint": 0, "segment": 0, "settlement": 0}
     truth0 = truth_day(out, 0).set_index(["joint_id", "rail"])["step"]
     seg0 = truth_segments(out, 0)
     seg0 = {(round(a, 6), b, c): v for a, b, c, v in zip(seg0["start"], seg0["rail"], seg0["band"], seg0["value"])}
@@ -278,7 +279,10 @@ def score_changes(out: Path, store: SurveyStore, line, days: list[int]) -> dict:
         ts = truth_segments(out, day)
         ts = {(round(a, 6), b, c): v for a, b, c, v in zip(ts["start"], ts["rail"], ts["band"], ts["value"])}
         observed["joint"] += len(joints_all[joints_all["day"] == day][["joint_id", "rail"]].drop_duplicates())
-        observed["segment"] += len(segs_all[segs_all["day"] == day][["band", "segment_id", "rail"]].drop_duplicates())
+        today = segs_all[segs_all["day"] == day]
+        plain = today["band"] != SETTLEMENT_Q
+        observed["segment"] += len(today[plain][["band", "segment_id", "rail"]].drop_duplicates())
+        observed["settlement"] += len(today[~plain][["segment_id"]].drop_duplicates())
         for a in alarms.itertuples():
             key = (a.kind, int(a.item_id), a.rail, a.quantity, a.level)
             if key in first_alarm:
@@ -286,6 +290,11 @@ def score_changes(out: Path, store: SurveyStore, line, days: list[int]) -> dict:
             first_alarm[key] = day
             if a.kind == "joint":
                 now, then = float(tj[(a.item_id, a.rail)]), float(truth0[(a.item_id, a.rail)])
+            elif a.quantity == SETTLEMENT_Q:
+                # a settlement point's fit sees the dip within its template's reach (w + 70 m)
+                near = abs(a.chainage - SETTLEMENT[0]) < SETTLEMENT_WIDTH + SETTLEMENT_BAND[1]
+                now, then = (SETTLEMENT[2] * min(1.0, max(0.0, (day - SETTLEMENT[1]) / SETTLEMENT[3])) if near
+                             else 0.0), 0.0
             else:
                 k = (round(a.chainage, 6), a.rail, a.quantity)
                 now, then = ts[k], seg0[k]
@@ -295,8 +304,9 @@ def score_changes(out: Path, store: SurveyStore, line, days: list[int]) -> dict:
             else:
                 lim = line.limit(a.quantity, a.rail).levels()[a.level]
                 real = (abs(now) if a.kind == "joint" else now) > lim
-            if a.kind == "segment" and a.level == "change" and \
-                    a.chainage <= SETTLEMENT[0] < a.chainage + line.segments[a.quantity]:
+            if a.kind == "segment" and a.level == "change" and (
+                    abs(a.chainage - SETTLEMENT[0]) < SETTLEMENT_WIDTH + SETTLEMENT_BAND[1] if a.quantity == SETTLEMENT_Q
+                    else a.chainage <= SETTLEMENT[0] < a.chainage + line.segments[a.quantity]):
                 settle.append((day, a.quantity, a.rail, a.level))
             (true_alarms if real else false).append({"day": day, "kind": a.kind, "item": int(a.item_id),
                                                      "rail": a.rail, "quantity": a.quantity, "level": a.level,
@@ -453,9 +463,12 @@ def main() -> None:
         print(f"   settlement at {SETTLEMENT[0]} m: outside the stretch the passes cover; not measured")
     jd, sd = ch["observed"]["joint"], ch["observed"]["segment"]
     fj = [a for a in ch["false"] if a["kind"] == "joint"]
-    fs = [a for a in ch["false"] if a["kind"] == "segment"]
+    fs = [a for a in ch["false"] if a["kind"] == "segment" and a["quantity"] != SETTLEMENT_Q]
+    fp = [a for a in ch["false"] if a["quantity"] == SETTLEMENT_Q]
+    pd_ = ch["observed"]["settlement"]
     print(f"   false alarms: {len(fj)} in {jd} joint-days ({len(fj) / max(jd, 1) * 1e4:.1f} per 10,000; target 1: "
-          f"{_met(len(fj) / max(jd, 1) <= 1e-4)}), {len(fs)} in {sd} segment-days")
+          f"{_met(len(fj) / max(jd, 1) <= 1e-4)}), {len(fs)} in {sd} segment-days, {len(fp)} in {pd_} "
+          f"settlement-point-days")
     for a in ch["false"]:
         print(f"     day {a['day']}: [{a['level']}] {a['message']}")
     print(f"   true alarms: {len(ch['true'])}")

@@ -63,6 +63,8 @@ def test_segments_are_each_segment_s_mean_squares_nan_where_a_point_is():
     c = res.registration.chainage(x)
     seen_nan = 0
     for row in res.segments.itertuples():
+        if row.band == "settlement":                       # a settlement point: tests/line/test_settlement.py
+            continue
         r = 0 if row.rail == "left" else 1
         sel = (c >= row.start) & (c < row.end)
         filt = ms_band_filter(x, prof, BANDS[row.band])
@@ -74,6 +76,10 @@ def test_segments_are_each_segment_s_mean_squares_nan_where_a_point_is():
         else:
             assert row.value_std == pytest.approx(direct, rel=1e-9)
     assert seen_nan >= 2                                   # the D1 and D2 segments holding 510-515 m
+    # the settlement points every 12.5 m, 95 m (w + 70 m) in from the pass's ends, on both rails
+    points = res.segments[res.segments["band"] == "settlement"]
+    assert sorted(set(points["start"])) == pytest.approx(list(np.arange(100.0, 900.1, 12.5)))
+    assert (points.groupby("segment_id").size() == 2).all()
 
 
 @pytest.mark.parametrize("level, quality", [(0.25, "good"), (0.6, "poor")])

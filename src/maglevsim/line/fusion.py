@@ -20,7 +20,9 @@ than their error bars say. A pass without an error bar (NULL) gets the passes' r
 
 **Trend** (:func:`trend`): weighted least squares of ``y = a + b (t - t_last) [+ c cos(2 pi tau)
 + d sin(2 pi tau)]`` over the last ``window`` days, ``tau`` the time of day in days: the periodic
-terms (on D2 segments) hold a girder's daily thermal camber, which is no change. ``b`` is the
+terms (on D2 segments and settlement points) hold a girder's daily thermal camber, which is no
+change. A settlement point (:mod:`.settlement`) is one item on rail ``both``: each pass's mean of
+the two rails' fitted depths, the factors removed first. ``b`` is the
 trend per day and ``a`` the state at the last pass, each with its standard deviation from the
 fit's covariance (scaled by the Birge ratio as above).
 
@@ -46,6 +48,8 @@ from .._jit import njit
 import numpy as np
 import pandas as pd
 from scipy.optimize import brentq
+
+from .settlement import SETTLEMENT
 
 __all__ = [
     "COVER_MARGIN",
@@ -451,6 +455,22 @@ def _item_state(t, day, y, s, pass_ids, *, window, reference, arl, k, periodic, 
     }
 
 
+def _rails_mean(segments: pd.DataFrame, band: str) -> pd.DataFrame:
+    """The rows of ``band`` replaced by the mean of the two rails' values of each pass and point
+    (rail ``both``; the standard deviation ``sqrt(s_l^2 + s_r^2) / 2``), where a pass has both."""
+    mine = segments["band"] == band
+    if not mine.any():
+        return segments
+    rows = segments[mine]
+    cols = ["pass_id", "segment_id"]
+    left = rows[rows["rail"] == "left"]
+    right = rows[rows["rail"] == "right"][[*cols, "value", "value_std"]]
+    both = left.merge(right, on=cols, how="inner", suffixes=("", "_r"))
+    both = both.assign(rail="both", value=0.5 * (both["value"] + both["value_r"]),
+                       value_std=0.5 * np.hypot(both["value_std"], both["value_std_r"]))[segments.columns]
+    return pd.concat([segments[~mine], both], ignore_index=True)
+
+
 def _vanished(st: dict, seen: np.ndarray, span: tuple, chainage: float, floor: float) -> None:
     """Mark a joint's state gone (``vanished``, a change towards 0) where the last
     :data:`VANISH_PASSES` or more passes over it all missed it, after the passes before saw it at
@@ -546,10 +566,12 @@ def line_state(store, line, *, window: float = 14.0, reference: int = 20, arl: f
         f, fs = per_rail(segments)
         value = segments["value"].to_numpy(float) / np.abs(f)
         segments = segments.assign(value=value, value_std=np.hypot(segments["value_std"] / np.abs(f), value * fs))
+        segments = _rails_mean(segments, SETTLEMENT)
         for (band, sid, rail), g in segments.groupby(["band", "segment_id", "rail"], sort=True):
             st = _item_state(g["t"].to_numpy(float), g["day"].to_numpy(), g["value"].to_numpy(float),
                              g["value_std"].to_numpy(float), g["pass_id"].to_numpy(str), window=window,
-                             reference=reference, arl=arl, k=k, periodic=(band == "D2"), t_now=t_now)
+                             reference=reference, arl=arl, k=k, periodic=band in ("D2", SETTLEMENT),
+                             t_now=t_now)
             rows.append({"kind": "segment", "item_id": int(sid), "rail": rail, "quantity": band,
                          "chainage": float(g["start"].iloc[0]), "end": float(g["end"].iloc[0]), **st})
     return pd.DataFrame(rows)

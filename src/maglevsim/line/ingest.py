@@ -16,6 +16,8 @@ A pass is a folder (``docs/manual/line.md``) with ``measured.csv`` (any record
    segment; NULL where the method gives none), the RMS over each segment of the line of the profile band-passed
    (:func:`maglevsim.monitoring.bands.band_filter`) on the pass's grid, where the estimate's band
    covers the band and the segment lies inside the pass, one longest wavelength in from its ends;
+   and the D2 profile's settlement points (:mod:`.settlement`, ``band`` ``settlement``, ``start``
+   and ``end`` the point), ``w + 70 m`` in from the pass's ends;
 3. the pass written to the store in one transaction (:meth:`.SurveyStore.add_pass`).
 
 A pass already in the store is refused before anything is estimated (duplicate), as is a pass of
@@ -38,6 +40,7 @@ import pandas as pd
 from ..errors import LineError, MaglevError
 from ..monitoring.bands import band_filter
 from .register import Registration, detections_of, register_joints, stops_of
+from .settlement import SETTLEMENT, SETTLEMENT_BAND, SETTLEMENT_WIDTH, settlement_fit, settlement_points
 from .spec import BANDS, Line
 from .store import SurveyStore
 
@@ -301,11 +304,14 @@ def _segments(line: Line, est, reg: Registration) -> pd.DataFrame:
     cs = c[order]
     std_sorted = (np.asarray(est.profile_std, dtype=float)[order] if est.profile_std is not None
                   else np.full((cs.size, 2), np.nan))
+    d2 = None
     for band, (lo, hi) in BANDS.items():
         # the estimate must claim the band (its shortest wave within two grid steps of the band's)
         if hi > hi_e * 1.0001 or (lo > 0 and lo < lo_e * 0.9999) or (lo == 0 and lo_e > 2.5 * dx):
             continue
         filt = band_filter(x, np.asarray(est.profile, dtype=float), (lo, hi))
+        if (lo, hi) == SETTLEMENT_BAND:
+            d2 = filt
         trim = hi
         inner = (c >= c[0] + trim) & (c <= c[-1] - trim)
         if not inner.any():
@@ -326,6 +332,15 @@ def _segments(line: Line, est, reg: Registration) -> pd.DataFrame:
             rms = np.where(gaps[b] > gaps[a], np.nan, np.sqrt(np.maximum(sums[b] - sums[a], 0.0) / (b - a)))
             for r, rail in enumerate(("left", "right")):
                 rows.append((k, rail, band, float(s), float(e), float(rms[r]), float(rms[2 + r])))
+    if d2 is not None:
+        points = settlement_points(line.chainage_start, line.chainage_end)
+        keep, depth, depth_std = settlement_fit(x, d2, est.profile_std, c, points,
+                                                trim=SETTLEMENT_BAND[1] + SETTLEMENT_WIDTH)
+        for k, a, sa in zip(keep, depth, depth_std):
+            for r, rail in enumerate(("left", "right")):
+                if math.isfinite(a[r]):
+                    rows.append((int(k), rail, SETTLEMENT, float(points[k]), float(points[k]), float(a[r]),
+                                 float(sa[r])))
     return pd.DataFrame(rows, columns=["segment_id", "rail", "band", "start", "end", "value", "value_std"])
 
 

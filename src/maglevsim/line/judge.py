@@ -10,7 +10,8 @@ limit ``L`` is
 An item's class is the highest level it is more likely beyond than not (``P >= 0.5``), ``ok``
 below the alert level, ``no limit`` where the line sets none. An alarm is raised for the highest
 level it is beyond with at least ``confidence`` (default 95 %), and for a change the CUSUM
-detected (:mod:`.fusion`, at the false-alarm rate it states). Each alarm says what (the quantity
+detected (:mod:`.fusion`, at the false-alarm rate it states); a settlement point (:mod:`.settlement`)
+has no limit, only its change. Each alarm says what (the quantity
 and level), where (chainage, rail), since when (the change's start; for a value above a limit
 that rises, where its trend crossed the limit; else its first pass), and its evidence (the
 value, its standard deviation, the trend, the probability, the passes fused).
@@ -27,6 +28,7 @@ import pandas as pd
 from scipy.stats import norm
 
 from .fusion import DAY
+from .settlement import SETTLEMENT, SETTLEMENT_BAND, SETTLEMENT_WIDTH, ring
 from .spec import LEVELS, Line
 
 __all__ = ["CLASSES", "CONFIDENCE", "assess", "exceedance", "judge"]
@@ -127,8 +129,10 @@ def judge(state: pd.DataFrame, line: Line, *, confidence: float = CONFIDENCE,
     alarms = []
     for _, row in state.iterrows():
         lim = line.limit(row["quantity"], row["rail"])
-        what = "joint" if row["kind"] == "joint" else f"{row['quantity']} segment"
-        where = f"{what} {row['item_id']} ({row['rail']} rail, chainage {row['chainage']:.3f} m)"
+        what = ("joint" if row["kind"] == "joint" else "settlement point" if row["quantity"] == SETTLEMENT
+                else f"{row['quantity']} segment")
+        rails = "both rails" if row["rail"] == "both" else f"{row['rail']} rail"
+        where = f"{what} {row['item_id']} ({rails}, chainage {row['chainage']:.3f} m)"
         evidence = {"value_m": row["value"], "value_std_m": row["value_std"], "slope_m_per_day": row["slope"],
                     "slope_std_m_per_day": row["slope_std"], "first_m": row["first"], "n_passes": int(row["n_passes"]),
                     "n_recent": int(row["n_recent"]), "passes": row["passes"].split(",") if row["passes"] else []}
@@ -170,7 +174,47 @@ def judge(state: pd.DataFrame, line: Line, *, confidence: float = CONFIDENCE,
                            "evidence": json.dumps(evidence, default=float), "raised": raised})
     cols = ["kind", "item_id", "rail", "quantity", "level", "chainage", "since_day", "since_time", "probability",
             "value", "value_std", "message", "evidence", "raised"]
-    return state, pd.DataFrame(alarms, columns=cols)
+    return state, _one_per_dip(pd.DataFrame(alarms, columns=cols), state)
+
+
+def _one_per_dip(alarms: pd.DataFrame, state: pd.DataFrame) -> pd.DataFrame:
+    """One alarm per settling (or rising) dip, at the alarmed settlement point whose neighbours'
+    changes match the fit's ring best (:mod:`.settlement`), of the settlement points alarmed within
+    ``w + 70 m`` of one another; its message gives the direction of that least-squares dip, the
+    point's own change and the neighbours it stands for."""
+    mine = (alarms["quantity"] == SETTLEMENT).to_numpy() & (alarms["level"] == "change").to_numpy()
+    if not mine.any():
+        return alarms
+    sp = state[state["quantity"] == SETTLEMENT]
+    xs = sp["chainage"].to_numpy(float)
+    change = (sp["value"] - sp["first"]).to_numpy(float)
+    ok = np.isfinite(change)
+    xs, change = xs[ok], change[ok]
+    rows = alarms[mine]
+    c = rows["chainage"].to_numpy(float)
+    reach = SETTLEMENT_WIDTH + SETTLEMENT_BAND[1]
+    depth = np.empty(c.size)
+    for i, ci in enumerate(c):
+        near = np.abs(xs - ci) < 2 * reach
+        r = ring(xs[near] - ci)
+        depth[i] = float(r @ change[near] / (r @ r))
+    keep = np.ones(c.size, dtype=bool)
+    messages = rows["message"].to_numpy(object).copy()
+    for i in range(c.size):
+        near = np.flatnonzero((np.abs(c - c[i]) < reach) & (np.arange(c.size) != i))
+        if near.size and (np.abs(depth[near]) > abs(depth[i])).any():
+            keep[i] = False
+            continue
+        row = rows.iloc[i]
+        here = sp[sp["item_id"] == row["item_id"]].iloc[0]
+        messages[i] = (f"settlement point {int(row['item_id'])} (both rails, chainage {c[i]:.3f} m): "
+                       f"{'settling' if depth[i] > 0 else 'rising'}: the D2 dip fitted here changed by "
+                       f"{_fmt_len(here['value'] - here['first'])} +- {_fmt_std(here['value_std'])} since day "
+                       f"{int(row['since_day'])} (CUSUM)"
+                       + (f"; {near.size} neighbouring points within {reach:g} m alarmed too" if near.size else ""))
+    out = alarms.copy()
+    out.loc[out.index[mine], "message"] = messages
+    return out.drop(index=out.index[mine][~keep]).reset_index(drop=True)
 
 
 def _iso(t: float) -> str | None:

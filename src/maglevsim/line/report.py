@@ -109,6 +109,11 @@ def _history(store, alarm, line: Line) -> bytes:
     if alarm["kind"] == "joint":
         h = store.joint_history(alarm["item_id"], alarm["rail"])
         y, s = h["step"].to_numpy(), h["step_std"].to_numpy()
+    elif alarm["rail"] == "both":                  # a settlement point: the two rails' mean
+        left, right = (store.segment_history(alarm["quantity"], alarm["item_id"], r) for r in RAILS)
+        h = left.merge(right[["pass_id", "value", "value_std"]], on="pass_id", suffixes=("", "_r"))
+        y = 0.5 * (h["value"].to_numpy() + h["value_r"].to_numpy())
+        s = 0.5 * np.hypot(h["value_std"].to_numpy(dtype=float), h["value_std_r"].to_numpy(dtype=float))
     else:
         h = store.segment_history(alarm["quantity"], alarm["item_id"], alarm["rail"])
         y, s = h["value"].to_numpy(), h["value_std"].to_numpy(dtype=float)

@@ -16,7 +16,8 @@ Tables (the columns are documented in ``docs/manual/line.md``):
 - ``joints``: one row per detected joint per pass (``joint_id`` -1 for a detection no registry
   joint matched), its registered ``chainage`` [m], odometer ``x`` [m], ``step`` and ``step_std``
   [m], ``x_std`` [m], the pass's ``t`` and ``day``, and ``k`` (its rank in the pass);
-- ``segments``: one row per segment, rail and band per pass: ``start``, ``end`` [m], ``value`` and
+- ``segments``: one row per segment, rail and band per pass (``band`` ``settlement``: a
+  settlement point of :mod:`.settlement`, ``value`` its fitted depth): ``start``, ``end`` [m], ``value`` and
   ``value_std`` [m RMS];
 - ``landmarks``: the joint registry learned from passes where the line has none (``joint_id``,
   ``rail``, ``chainage`` [m], ``chainage_std`` [m], ``passes`` that saw it, ``covered``: passes

@@ -1,0 +1,113 @@
+"""The settlement fit against the least-squares property it rests on, and a settling pier told from a
+thermal camber and a vehicle's calibration by the line's state."""
+
+import math
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from maglevsim.line import parse_line
+from maglevsim.line.fusion import DAY, line_state
+from maglevsim.line.judge import judge
+from maglevsim.line.settlement import (
+    SETTLEMENT,
+    SETTLEMENT_BAND,
+    SETTLEMENT_STEP,
+    SETTLEMENT_WIDTH,
+    settlement_fit,
+    settlement_points,
+)
+from maglevsim.line.store import SurveyStore
+from maglevsim.monitoring.bands import band_filter
+
+LINE = parse_line({"line": {"name": "t", "length": "1 km"}})
+
+
+def _dip(x, centre, depth):
+    u = (x - centre) / SETTLEMENT_WIDTH
+    return np.where(np.abs(u) < 1, -depth * 0.5 * (1 + np.cos(np.pi * u)), 0.0)
+
+
+def test_points_every_step_from_the_line_start():
+    p = settlement_points(100.0, 1100.0)
+    assert p[0] == 100.0 and p[-1] == 1100.0
+    assert np.allclose(np.diff(p), SETTLEMENT_STEP)
+
+
+def test_fit_returns_the_depth_of_a_dip_of_its_shape_and_nothing_far_from_it():
+    """The fit is linear in the profile, and a dip of the template's shape and width, band-passed
+    as the template is, is the template times its depth: fit(roughness + dip) - fit(roughness) is
+    the depth at the dip's centre (exactly, but for the band filter's end effects, far from here)
+    and 0 beyond the template's reach (w + 70 m)."""
+    rng = np.random.default_rng(7)
+    x = np.arange(0.0, 1200.0, 0.05)
+    rough = np.cumsum(rng.normal(0, 2e-5, (x.size, 2)), axis=0)       # a random walk, mm-scale
+    dip = np.column_stack([_dip(x, 600.0, 0.3e-3), _dip(x, 600.0, 0.1e-3)])
+    std = np.full((x.size, 2), 20e-6)
+    points = settlement_points(0.0, 1200.0)
+    trim = SETTLEMENT_BAND[1] + SETTLEMENT_WIDTH
+    k0, a0, s0 = settlement_fit(x, band_filter(x, rough, SETTLEMENT_BAND), std, x, points, trim=trim)
+    k1, a1, _ = settlement_fit(x, band_filter(x, rough + dip, SETTLEMENT_BAND), std, x, points, trim=trim)
+    assert np.array_equal(k0, k1)
+    assert points[k0].min() >= trim and points[k0].max() <= 1200.0 - 0.05 - trim
+    change = a1 - a0
+    at = int(np.flatnonzero(points[k0] == 600.0)[0])
+    assert change[at] == pytest.approx([0.3e-3, 0.1e-3], rel=2e-3)
+    # the fit rings as the band-pass does: one point away -0.8 of the depth; beyond 2 (w + 70 m) under 1 %
+    near = np.abs(points[k0] - 600.0) == SETTLEMENT_WIDTH
+    assert np.all(change[near] / [0.3e-3, 0.1e-3] < -0.5)
+    far = np.abs(points[k0] - 600.0) >= 2 * (SETTLEMENT_WIDTH + SETTLEMENT_BAND[1])
+    assert np.abs(change[far]).max() < 0.01 * 0.3e-3
+    # the standard deviation: the RMS of a constant profile_std is that constant
+    assert np.allclose(s0, 20e-6, rtol=1e-6)
+    # registered chainage offset from the grid: the same depths at the shifted points
+    k2, a2, _ = settlement_fit(x, band_filter(x, rough + dip, SETTLEMENT_BAND), std, x + 2 * SETTLEMENT_STEP,
+                               points, trim=trim)
+    assert a2[np.flatnonzero(points[k2] == 625.0)[0]] == pytest.approx(a1[at], rel=1e-9)
+
+
+def test_a_settling_pier_is_alarmed_and_a_camber_and_a_calibration_are_not(tmp_path):
+    """Settlement points every 12.5 m over 1 km, 100 passes of two vehicles 3 % apart in gain (30 joints
+    give each pass's factor), each point's value its roughness projection (up to 5 mm) plus a daily camber of 40 um and noise of
+    60 um per rail; the point at 500 m settles 0.5 mm over 30 days from day 5, on both rails. Only
+    points near it are alarmed, as settling (the depth grows), after day 5; the line's state holds
+    the two rails' mean."""
+    rng = np.random.default_rng(12)
+    store = SurveyStore.create(tmp_path / "s", "t")
+    points = settlement_points(0.0, 1000.0)
+    base = rng.uniform(-5e-3, 5e-3, (points.size, 2))
+    response = np.clip(1 - np.abs(points - 500.0) / SETTLEMENT_WIDTH, 0, None)   # the fit's reach, roughly
+    steps = rng.uniform(0.2e-3, 0.8e-3, 31)       # the joints that give each pass's factor per rail
+    gains = {"A": 1.03, "B": 0.97}
+    t0 = 1.767e9
+    for p in range(100):
+        t = t0 + p * DAY / 4 + rng.uniform(0, 3600)
+        day = int((t - t0) // DAY)
+        veh = "A" if p % 2 else "B"
+        depth = 0.5e-3 * min(1.0, max(0.0, (t - t0 - 5 * DAY) / (30 * DAY)))
+        camber = 40e-6 * math.cos(2 * math.pi * (t % DAY) / DAY)
+        value = gains[veh] * (base + depth * response[:, None] + camber) + rng.normal(0, 60e-6, base.shape)
+        segs = pd.DataFrame([(k, rail, SETTLEMENT, points[k], points[k], value[k, r], 60e-6)
+                             for k in range(points.size) for r, rail in enumerate(("left", "right"))],
+                            columns=["segment_id", "rail", "band", "start", "end", "value", "value_std"])
+        joints = pd.DataFrame([(j, rail, 30.0 * j, 30.0 * j, gains[veh] * steps[j] + rng.normal(0, 2e-6), 2e-6, 1e-3)
+                               for j in range(1, 31) for rail in ("left", "right")],
+                              columns=["joint_id", "rail", "chainage", "x", "step", "step_std", "x_std"])
+        store.add_pass({"pass_id": f"p{p:03d}", "line": "t", "vehicle": veh, "time": "x", "t": t, "day": day},
+                       joints, segs)
+    state = line_state(store, LINE)            # the default false-alarm rate, 1e-5 per pass and item
+    sp = state[state["quantity"] == SETTLEMENT]
+    assert set(sp["rail"]) == {"both"} and len(sp) == points.size
+    # the state is the rails' mean: each point's first state within the noise of the truth's mean
+    first = sp.sort_values("item_id")["first"].to_numpy()
+    assert np.abs(first - base.mean(axis=1)).max() < 60e-6
+    alarmed = sp[sp["change"]]
+    assert len(alarmed) >= 1
+    assert (np.abs(alarmed["chainage"] - 500.0) < SETTLEMENT_WIDTH).all()
+    assert (alarmed["change_since_day"] >= 5).all()
+    # one alarm, at the dip's centre, settling; the camber and the calibration raise none
+    _, alarms = judge(state, LINE)
+    mine = alarms[alarms["quantity"] == SETTLEMENT]
+    assert len(mine) == 1 and mine["chainage"].iloc[0] == 500.0
+    assert "settling" in mine["message"].iloc[0] and "both rails" in mine["message"].iloc[0]
