@@ -362,6 +362,7 @@ def score_judgement(out: Path, line, state: pd.DataFrame, alarms: pd.DataFrame, 
                     line.limit(a.quantity, a.rail).levels()[lv] for a in at)
         beyond = 0
         caught = 0
+        missed = []
         for r in state.itertuples():
             lim = line.limit(r.quantity, r.rail)
             if lim is None:
@@ -369,8 +370,14 @@ def score_judgement(out: Path, line, state: pd.DataFrame, alarms: pd.DataFrame, 
             if all(true_value(r.kind, int(r.item_id), r.rail, r.quantity, r.chainage, d) > lim.levels()[lv]
                    for d in week):
                 beyond += 1
-                caught += (r.kind, int(r.item_id), r.rail, r.quantity) in alarmed
-        out_rows[lv] = {"alarms": len(at), "right": int(right), "beyond_week": beyond, "caught": caught}
+                hit = (r.kind, int(r.item_id), r.rail, r.quantity) in alarmed
+                caught += hit
+                if not hit:     # how far beyond its level the item truly is, in the state's standard deviations
+                    margin = true_value(r.kind, int(r.item_id), r.rail, r.quantity, r.chainage, days[-1]) - \
+                        lim.levels()[lv]
+                    missed.append((r.quantity, r.rail, r.chainage, margin, r.value_std))
+        out_rows[lv] = {"alarms": len(at), "right": int(right), "beyond_week": beyond, "caught": caught,
+                        "missed": missed}
     return out_rows
 
 
@@ -481,6 +488,9 @@ def main() -> None:
         rec = v["caught"] / v["beyond_week"] if v["beyond_week"] else float("nan")
         print(f"     {lv}: {v['alarms']} alarms, {v['right']} truly beyond ({prec:.1%}; target 95 %); "
               f"{v['beyond_week']} truly beyond it all the last week, {v['caught']} alarmed ({rec:.1%}; target 99 %)")
+        for q, r, c, margin, sd in v["missed"]:
+            print(f"       not alarmed: {q} {r} at {c:.1f} m, truly {margin * 1e6:+.1f} um beyond the {lv} level, "
+                  f"the state's standard deviation {sd * 1e6:.1f} um ({margin / sd:.2f} of them)")
     print("\n4. speed (seconds of this process: wall / CPU)")
     sim = pd.DataFrame(times["simulate"]).T
     ing = pd.DataFrame(times["ingest"]).T

@@ -17,7 +17,7 @@ A pass is a folder (``docs/manual/line.md``) with ``measured.csv`` (any record
    (:func:`maglevsim.monitoring.bands.band_filter`) on the pass's grid, where the estimate's band
    covers the band and the segment lies inside the pass, one longest wavelength in from its ends;
    and the D2 profile's settlement points (:mod:`.settlement`, ``band`` ``settlement``, ``start``
-   and ``end`` the point), ``w + 70 m`` in from the pass's ends;
+   and ``end`` the point), :data:`~.settlement.SETTLEMENT_TRIM` in from the pass's ends;
 3. the pass written to the store in one transaction (:meth:`.SurveyStore.add_pass`).
 
 A pass already in the store is refused before anything is estimated (duplicate), as is a pass of
@@ -40,7 +40,7 @@ import pandas as pd
 from ..errors import LineError, MaglevError
 from ..monitoring.bands import band_filter
 from .register import Registration, detections_of, register_joints, stops_of
-from .settlement import SETTLEMENT, SETTLEMENT_BAND, SETTLEMENT_WIDTH, settlement_fit, settlement_points
+from .settlement import SETTLEMENT, SETTLEMENT_BAND, SETTLEMENT_TRIM, settlement_fit, settlement_points
 from .spec import BANDS, Line
 from .store import SurveyStore
 
@@ -334,8 +334,7 @@ def _segments(line: Line, est, reg: Registration) -> pd.DataFrame:
                 rows.append((k, rail, band, float(s), float(e), float(rms[r]), float(rms[2 + r])))
     if d2 is not None:
         points = settlement_points(line.chainage_start, line.chainage_end)
-        keep, depth, depth_std = settlement_fit(x, d2, est.profile_std, c, points,
-                                                trim=SETTLEMENT_BAND[1] + SETTLEMENT_WIDTH)
+        keep, depth, depth_std = settlement_fit(x, d2, est.profile_std, c, points, trim=SETTLEMENT_TRIM)
         for k, a, sa in zip(keep, depth, depth_std):
             for r, rail in enumerate(("left", "right")):
                 if math.isfinite(a[r]):

@@ -28,7 +28,7 @@ import pandas as pd
 from scipy.stats import norm
 
 from .fusion import DAY
-from .settlement import SETTLEMENT, SETTLEMENT_BAND, SETTLEMENT_WIDTH, ring
+from .settlement import SETTLEMENT, SETTLEMENT_BAND, SETTLEMENT_WIDTH
 from .spec import LEVELS, Line
 
 __all__ = ["CLASSES", "CONFIDENCE", "assess", "exceedance", "judge"]
@@ -162,6 +162,10 @@ def judge(state: pd.DataFrame, line: Line, *, confidence: float = CONFIDENCE,
                 msg = (f"{where}: no longer seen since day {int(row['change_since_day'])}: the step of "
                        f"{_fmt_len(row['fused'])} is now below the detection floor of about "
                        f"{_fmt_len(row['value_std'])} (levelled, or the joint renewed)")
+            elif row["quantity"] == SETTLEMENT:
+                direction = "settling" if row["value"] > row["first"] else "rising"
+                msg = (f"{where}: {direction}: the D2 dip fitted here changed by {_fmt_len(row['value'] - row['first'])} +- "
+                       f"{_fmt_std(row['value_std'])} since day {int(row['change_since_day'])} (CUSUM)")
             else:
                 direction = "grown" if row["change_side"] > 0 else "fallen"
                 msg = (f"{where}: changed: {direction} from {_fmt_len(row['first'])} to {_fmt_len(row['value'])} +- "
@@ -178,40 +182,27 @@ def judge(state: pd.DataFrame, line: Line, *, confidence: float = CONFIDENCE,
 
 
 def _one_per_dip(alarms: pd.DataFrame, state: pd.DataFrame) -> pd.DataFrame:
-    """One alarm per settling (or rising) dip, at the alarmed settlement point whose neighbours'
-    changes match the fit's ring best (:mod:`.settlement`), of the settlement points alarmed within
-    ``w + 70 m`` of one another; its message gives the direction of that least-squares dip, the
-    point's own change and the neighbours it stands for."""
+    """One alarm per settling (or rising) dip: of the settlement points alarmed within ``w + 70 m``
+    of one another (the fit rings: :mod:`.settlement`), the one whose CUSUM alarmed first, the
+    strongest response of a dip, which keeps it from one judgement to the next; its message says
+    how many neighbours it stands for."""
     mine = (alarms["quantity"] == SETTLEMENT).to_numpy() & (alarms["level"] == "change").to_numpy()
     if not mine.any():
         return alarms
-    sp = state[state["quantity"] == SETTLEMENT]
-    xs = sp["chainage"].to_numpy(float)
-    change = (sp["value"] - sp["first"]).to_numpy(float)
-    ok = np.isfinite(change)
-    xs, change = xs[ok], change[ok]
+    first = state[state["quantity"] == SETTLEMENT].set_index("item_id")["change_alarm_t"]
     rows = alarms[mine]
     c = rows["chainage"].to_numpy(float)
+    when = first.reindex(rows["item_id"].to_numpy()).to_numpy(float)
     reach = SETTLEMENT_WIDTH + SETTLEMENT_BAND[1]
-    depth = np.empty(c.size)
-    for i, ci in enumerate(c):
-        near = np.abs(xs - ci) < 2 * reach
-        r = ring(xs[near] - ci)
-        depth[i] = float(r @ change[near] / (r @ r))
     keep = np.ones(c.size, dtype=bool)
     messages = rows["message"].to_numpy(object).copy()
     for i in range(c.size):
         near = np.flatnonzero((np.abs(c - c[i]) < reach) & (np.arange(c.size) != i))
-        if near.size and (np.abs(depth[near]) > abs(depth[i])).any():
+        earlier = (when[near] < when[i]) | ((when[near] == when[i]) & (near < i))
+        if near.size and earlier.any():
             keep[i] = False
-            continue
-        row = rows.iloc[i]
-        here = sp[sp["item_id"] == row["item_id"]].iloc[0]
-        messages[i] = (f"settlement point {int(row['item_id'])} (both rails, chainage {c[i]:.3f} m): "
-                       f"{'settling' if depth[i] > 0 else 'rising'}: the D2 dip fitted here changed by "
-                       f"{_fmt_len(here['value'] - here['first'])} +- {_fmt_std(here['value_std'])} since day "
-                       f"{int(row['since_day'])} (CUSUM)"
-                       + (f"; {near.size} neighbouring points within {reach:g} m alarmed too" if near.size else ""))
+        elif near.size:
+            messages[i] += f"; {near.size} neighbouring points within {reach:g} m alarmed too"
     out = alarms.copy()
     out.loc[out.index[mine], "message"] = messages
     return out.drop(index=out.index[mine][~keep]).reset_index(drop=True)

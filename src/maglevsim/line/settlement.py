@@ -19,11 +19,10 @@ as the reference. Its standard deviation is the RMS of the estimate's ``profile_
 rails, and the rails' estimation errors are nearly independent: the mean's noise is about
 ``1 / sqrt(2)`` of one rail's), and a change of that mean is a settlement (or a heave) at ``x_k``.
 
-The fit rings as the band-pass does (:func:`ring`): a dip at ``x_k`` moves the fits one point
-either side by about -0.8 of its depth. Where several points' changes are alarmed, the dip is where
-the changes ``D_j`` of all points within ``w + 70 m`` match the ring best: the alarmed point ``k``
-of the largest ``|m_k|``, ``m_k = sum_j ring(x_j - x_k) D_j / sum_j ring(x_j - x_k)^2``, the
-least-squares depth of one dip at ``x_k`` (its sign: settling or rising).
+The fit rings as the band-pass does: a dip at ``x_k`` moves the fits one point either side by
+about -0.8 of its depth and two points away by 0.4 (under 1 % beyond ``2 (w + 70 m)``). So a dip
+alarms a cluster of points, the one at the dip first (its response is the strongest), its
+neighbours later as "rising": the alarms of a cluster are one (:mod:`.judge`).
 """
 
 from __future__ import annotations
@@ -32,8 +31,8 @@ import numpy as np
 
 from ..monitoring.bands import band_filter
 
-__all__ = ["SETTLEMENT", "SETTLEMENT_BAND", "SETTLEMENT_STEP", "SETTLEMENT_WIDTH", "ring", "settlement_fit",
-           "settlement_points"]
+__all__ = ["SETTLEMENT", "SETTLEMENT_BAND", "SETTLEMENT_STEP", "SETTLEMENT_TRIM", "SETTLEMENT_WIDTH",
+           "settlement_fit", "settlement_points"]
 
 #: The quantity's name in the store's ``segments.band`` and the state's ``quantity``.
 SETTLEMENT = "settlement"
@@ -41,6 +40,10 @@ SETTLEMENT = "settlement"
 SETTLEMENT_BAND = (25.0, 70.0)
 #: Half-width ``w`` of the dip fitted [m]: a pier's settlement trough over about a span each side.
 SETTLEMENT_WIDTH = 25.0
+#: A point is fitted this far [m] inside a pass's ends (``w`` plus two longest waves): nearer the
+#: ends a pass's D2 profile scatters about twice as much as inside (the smoother's and the band
+#: filter's ends), more than its ``profile_std`` says.
+SETTLEMENT_TRIM = SETTLEMENT_WIDTH + 2 * SETTLEMENT_BAND[1]
 #: Spacing of the points fitted [m], half the width: a dip between two points is fitted at
 #: least 0.9 of its depth by the nearer one.
 SETTLEMENT_STEP = 12.5
@@ -70,27 +73,6 @@ def _template(h: float) -> np.ndarray:
     dip = np.where(np.abs(u) < w, 0.5 * (1.0 + np.cos(np.pi * u / w)), 0.0)
     phi = band_filter(u, dip, SETTLEMENT_BAND)
     return phi[np.abs(u) <= w + longest]
-
-
-def ring(offsets) -> np.ndarray:
-    """The fit's response at ``offsets`` [m] from a dip of the fitted shape and unit depth.
-
-    ``<phi(. - d), phi> / <phi, phi>``: 1 at the dip, about -0.8 one :data:`SETTLEMENT_STEP` either
-    side of it and 0.4 two steps away (the band-pass rings), under 1 % beyond ``2 (w + 70 m)``.
-
-    Parameters
-    ----------
-    offsets : array_like, [m]
-
-    Returns
-    -------
-    ndarray, the shape of ``offsets``
-    """
-    h = 0.25
-    phi = _template(h)
-    auto = np.correlate(phi, phi, mode="full") / float(phi @ phi)
-    lags = h * (np.arange(auto.size) - (phi.size - 1))
-    return np.interp(np.asarray(offsets, dtype=float), lags, auto, left=0.0, right=0.0)
 
 
 def settlement_fit(x: np.ndarray, g: np.ndarray, std: np.ndarray | None, chainage: np.ndarray,
