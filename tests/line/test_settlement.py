@@ -94,8 +94,10 @@ def test_a_settling_pier_is_alarmed_and_a_camber_and_a_calibration_are_not(tmp_p
         joints = pd.DataFrame([(j, rail, 30.0 * j, 30.0 * j, gains[veh] * steps[j] + rng.normal(0, 2e-6), 2e-6, 1e-3)
                                for j in range(1, 31) for rail in ("left", "right")],
                               columns=["joint_id", "rail", "chainage", "x", "step", "step_std", "x_std"])
-        store.add_pass({"pass_id": f"p{p:03d}", "line": "t", "vehicle": veh, "time": "x", "t": t, "day": day},
-                       joints, segs)
+        store.add_pass({"pass_id": f"p{p:03d}", "line": "t", "vehicle": veh, "time": "x", "t": t, "day": day,
+                        "speed_min": 25.0, "speed_mean": 27.0, "speed_max": 30.0, "method": "model", "scale": 1.0,
+                        "registration_rms": 1e-3, "registration_worst": 2e-3, "joints_detected": 60,
+                        "joints_matched": 60, "joints_missed": 0, "quality": "good"}, joints, segs)
     state = line_state(store, LINE)            # the default false-alarm rate, 1e-5 per pass and item
     sp = state[state["quantity"] == SETTLEMENT]
     assert set(sp["rail"]) == {"both"} and len(sp) == points.size
@@ -111,3 +113,9 @@ def test_a_settling_pier_is_alarmed_and_a_camber_and_a_calibration_are_not(tmp_p
     mine = alarms[alarms["quantity"] == SETTLEMENT]
     assert len(mine) == 1 and mine["chainage"].iloc[0] == 500.0
     assert "settling" in mine["message"].iloc[0] and "both rails" in mine["message"].iloc[0]
+    # the report draws the alarm's history: each pass's mean of the two rails
+    from maglevsim.line.report import write_report
+
+    files = write_report(store, LINE, tmp_path / "report", max_figures=50)
+    page = files["report"].read_text(encoding="utf-8")
+    assert "settlement point" in page and "settling" in page
