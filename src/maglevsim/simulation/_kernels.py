@@ -3,9 +3,11 @@
 The recurrence works on one real buffer per record, shape (K, n + m): per sample the state
 ``z`` (n) and then the input ``u`` (m). In modal form the first ``nc`` state columns are the real
 parts of ``nc`` complex modes, the next ``nc`` their imaginary parts, and the last ``nr`` the real
-modes (a layout that the compiler vectorizes). Keeping the
-input beside the state lets the drive be formed in the loop, and the outputs be one matrix
-product ``[z | u] @ [C; D]``.
+modes (a layout that the compiler vectorizes). Keeping the input beside the state makes the
+outputs one matrix product ``[z | u] @ [C; D]``. A single record's drive ``P^T [u[k-1], u[k]]``
+is one matrix product over the chunk before its scan (the loop then costs only the modes'
+multiplications, about 20 ns a sample of the paper's loop against 60 with the drive in the loop);
+a batch forms it in the loop, each record on its own thread.
 
 Subnormal numbers: a fast mode that is no longer driven decays geometrically into the subnormal
 range (below 2.2e-308), where arithmetic is about a hundred times slower. States smaller in
@@ -20,7 +22,7 @@ import numpy as np
 
 from .._jit import njit
 
-__all__ = ["modal_scan", "modal_scan_batch", "dense_scan", "TINY"]
+__all__ = ["modal_scan_driven", "modal_scan_batch", "dense_scan", "TINY"]
 
 TINY = 1e-280
 
@@ -57,23 +59,43 @@ def _scan(mu_re, mu_im, mu_real, P, buf, z0):
             row[c] = v if abs(v) > TINY else 0.0
 
 
-@njit(cache=True, nogil=True)
-def modal_scan(mu_re, mu_im, mu_real, P, buf, z0):
+@njit(cache=True, nogil=True, fastmath={"contract"})
+def modal_scan_driven(mu_re, mu_im, mu_real, drive, buf, z0):
     """In place over ``buf`` (K, n + m) = [z | u]: row 0 of z = ``z0``; for k >= 1
-    ``z[k] = mu * z[k-1] + P[:m]^T u[k-1] + P[m:]^T u[k]``."""
-    _scan(mu_re, mu_im, mu_real, P, buf, z0)
+    ``z[k] = mu * z[k-1] + drive[k]``, ``drive`` (K, n) the drive ``P[:m]^T u[k-1] + P[m:]^T u[k]``
+    of each sample (row 0 unused), one matrix product over the chunk beforehand
+    (:meth:`maglevsim.simulation.Stepper.scan`): the loop holds only the modes' multiplications."""
+    K = buf.shape[0]
+    nc = mu_re.size
+    nr = mu_real.size
+    for j in range(2 * nc + nr):
+        buf[0, j] = z0[j]
+    for k in range(1, K):
+        prev = buf[k - 1]
+        row = buf[k]
+        d = drive[k]
+        for j in range(nc):
+            re = d[j] + mu_re[j] * prev[j] - mu_im[j] * prev[nc + j]
+            im = d[nc + j] + mu_re[j] * prev[nc + j] + mu_im[j] * prev[j]
+            row[j] = re if abs(re) > TINY else 0.0
+            row[nc + j] = im if abs(im) > TINY else 0.0
+        for j in range(nr):
+            c = 2 * nc + j
+            v = d[c] + mu_real[j] * prev[c]
+            row[c] = v if abs(v) > TINY else 0.0
 
 
 @njit(cache=True, parallel=True)
 def modal_scan_batch(mu_re, mu_im, mu_real, P, buf, z0):
-    """:func:`modal_scan` over a batch: ``buf`` (B, K, n + m), ``z0`` (B, n)."""
+    """:func:`modal_scan_driven` over a batch, the drive formed in the loop: ``buf`` (B, K, n + m),
+    ``z0`` (B, n); ``z[k] = mu * z[k-1] + P[:m]^T u[k-1] + P[m:]^T u[k]``."""
     for b in numba.prange(buf.shape[0]):
         _scan(mu_re, mu_im, mu_real, P, buf[b], z0[b])
 
 
 @njit(cache=True, nogil=True)
 def dense_scan(Phi, P, buf, x0):
-    """As :func:`modal_scan` with a dense real ``Phi`` (n, n): ``x[k] = Phi x[k-1] + drive``."""
+    """As :func:`modal_scan_batch` for one record with a dense real ``Phi`` (n, n): ``x[k] = Phi x[k-1] + drive``."""
     K = buf.shape[0]
     n = Phi.shape[0]
     m = P.shape[0] // 2

@@ -223,7 +223,9 @@ class Stepper:
         -------
         int
         """
-        return (batch or 1) * (K + 1) * (self.n_states + self.n_inputs)
+        rows = (batch or 1) * (K + 1) * (self.n_states + self.n_inputs)
+        # one record in modal form: also each sample's inputs [u[k-1], u[k]] and their drive
+        return rows + (0 if batch or self.method != "modal" else (K + 1) * (2 * self.n_inputs + self.n_states))
 
     def scan(self, state: StreamState, u: np.ndarray, *, work: np.ndarray | None = None
              ) -> tuple[np.ndarray, StreamState]:
@@ -257,9 +259,20 @@ class Stepper:
         if not first:
             buf[..., 0, n:] = state.u_last
         z0 = np.ascontiguousarray(state.z)
-        if self.method == "modal":
-            scan = _kernels.modal_scan_batch if lead else _kernels.modal_scan
-            scan(self.mu_re, self.mu_im, self.mu_real, self.P, buf, z0)
+        if self.method == "modal" and not lead:
+            # the drive of every sample by one matrix product (the loop then holds only the modes)
+            rest = work[size:size + K * (2 * m + n)]
+            if rest.size < K * (2 * m + n):
+                rest = np.empty(K * (2 * m + n))
+            uu = rest[:K * 2 * m].reshape(K, 2 * m)
+            drive = rest[K * 2 * m:K * (2 * m + n)].reshape(K, n)
+            uu[0] = 0.0
+            uu[1:, :m] = buf[:-1, n:]
+            uu[1:, m:] = buf[1:, n:]
+            np.matmul(uu, self.P, out=drive)
+            _kernels.modal_scan_driven(self.mu_re, self.mu_im, self.mu_real, drive, buf, z0)
+        elif self.method == "modal":
+            _kernels.modal_scan_batch(self.mu_re, self.mu_im, self.mu_real, self.P, buf, z0)
         elif lead:
             for b in range(buf.shape[0]):
                 _kernels.dense_scan(self.Phi, self.P, buf[b], z0[b])
