@@ -59,8 +59,7 @@ def simulate_stream(sys: LinearSystem, dt: float, chunks: Iterable[np.ndarray], 
             batch_shape = u.shape[:-2]
         elif u.shape[:-2] != batch_shape:
             raise InputError(f"chunk {j}: expected batch shape {batch_shape}, got {u.shape[:-2]}")
-        batch = u.shape[0] if u.ndim == 3 else 1
-        need = batch * (u.shape[-2] + 1) * (sys.n_states + m)
+        need = stepper.work_size(u.shape[-2], u.shape[0] if u.ndim == 3 else None)
         if work is None or work.size < need:
             work = np.empty(need)
         y, state = stepper.advance(state, u, work=work)
@@ -131,8 +130,8 @@ def simulate_to_hdf5(path: str | os.PathLike, sys: LinearSystem, dt: float, chun
                 check_finite(f"chunk {j}", u)
                 if done + u.shape[0] > n_samples:
                     raise InputError(f"chunks: more than n_samples = {n_samples} samples given")
-                if work is None or work.size < (u.shape[0] + 1) * (sys.n_states + m):
-                    work = np.empty((u.shape[0] + 1) * (sys.n_states + m))
+                if work is None or work.size < stepper.work_size(u.shape[0]):
+                    work = np.empty(stepper.work_size(u.shape[0]))
                 y, state = stepper.advance(state, u, work=work)
                 ds[done:done + u.shape[0]] = y.astype(dtype, copy=False)
                 done += u.shape[0]
