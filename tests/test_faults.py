@@ -1,12 +1,18 @@
 """Faults for real: SIGKILL and SIGINT at chosen moments of ``run``, ``analyze`` and ``paper``, a
 read-only target and a full disk (a real tmpfs).
 
-The signal is sent by the command to itself from inside a chosen call, never after a sleep: a
-``sitecustomize`` on the child's path (``FAULT`` below) wraps ``os.replace`` (the last step of
-every :func:`maglevsim.io.atomic_write`: the k-th call is the k-th file, the manifest last) or the
-step that puts the finished folder in place. After each, ``--out`` holds nothing or a complete
-folder (its manifest verified against the bytes), and a rerun gives the same files, byte for
-byte, as an uninterrupted run.
+The signal is sent by the command to itself from inside a chosen call, never after a sleep: the
+child process, before it runs the command, installs ``FAULT`` below, which wraps ``os.replace``
+(the last step of every :func:`maglevsim.io.atomic_write`: the k-th call is the k-th file, the
+manifest last) or the step that puts the finished folder in place. After each, ``--out`` holds
+nothing or a complete folder (its manifest verified against the bytes), and a rerun gives the same
+files, byte for byte, as an uninterrupted run.
+
+The child is forked from the test's process, which has the package and its libraries imported
+already (a new interpreter spends about 3 s of CPU importing them before the command starts, 18
+times): it is a process of its own, which the signal kills or interrupts as it would the
+``maglevsim`` command, and whose exit status and stderr are the command's. The installed command's
+own start (``python -m maglevsim``) is run by tests/cli/test_cli.py.
 """
 
 from __future__ import annotations
@@ -14,10 +20,12 @@ from __future__ import annotations
 import contextlib
 import json
 import os
+import select
 import signal
 import subprocess
 import sys
 import tempfile
+import time
 from pathlib import Path
 
 import pytest
@@ -110,8 +118,6 @@ def reference(tmp_path_factory):
     """Each command's files from an uninterrupted run (in this process)."""
     d = tmp_path_factory.mktemp("reference")
     (d / "s.toml").write_text(SCENARIO)
-    (d / "gate").mkdir()
-    (d / "gate" / "sitecustomize.py").write_text(FAULT)
     refs = {}
     for name, args in COMMANDS.items():
         with contextlib.redirect_stdout(open(os.devnull, "w")):
@@ -125,14 +131,56 @@ def reference(tmp_path_factory):
 
 
 def _interrupted(d: Path, argv: list[str], fault: str):
-    """Run the CLI in a child that signals itself at ``fault``; its exit code and stderr."""
-    env = dict(os.environ, MAGLEVSIM_TEST_FAULT=fault,
-               PYTHONPATH=os.pathsep.join(p for p in (str(d / "gate"), os.environ.get("PYTHONPATH")) if p))
-    # a child inherits an ignored SIGINT through exec: start it with the default, as a shell does
-    proc = subprocess.run([sys.executable, "-m", "maglevsim.cli", *argv], stdout=subprocess.DEVNULL,
-                          stderr=subprocess.PIPE, env=env, text=True, timeout=600,
-                          preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
-    return proc.returncode, proc.stderr
+    """Run the CLI in a child process that signals itself at ``fault``; its exit code (``-N`` when
+    killed by signal N) and stderr.
+
+    The child is forked from this process (see the module's docstring) and runs ``FAULT``, then
+    ``maglevsim ARGV`` with Python's own Ctrl-C handler, as a shell starts the command; its
+    stdout goes to /dev/null, its stderr to a pipe read here."""
+    read_end, write_end = os.pipe()
+    pid = os.fork()
+    if pid == 0:                                                 # the child: never returns
+        code = 1
+        try:
+            os.close(read_end)
+            devnull = os.open(os.devnull, os.O_WRONLY)
+            os.dup2(devnull, 1)
+            os.dup2(write_end, 2)
+            sys.stdout = open(1, "w", closefd=False)
+            sys.stderr = open(2, "w", closefd=False)
+            signal.signal(signal.SIGINT, signal.default_int_handler)
+            os.environ["MAGLEVSIM_TEST_FAULT"] = fault
+            exec(compile(FAULT, "FAULT", "exec"), {"__name__": "fault"})      # noqa: S102 - the test's own code
+            code = main(argv)
+        except SystemExit as exc:
+            code = exc.code if isinstance(exc.code, int) else 1
+        except BaseException:                                    # noqa: BLE001 - reported on the child's stderr
+            import traceback
+            traceback.print_exc()
+        finally:
+            with contextlib.suppress(BaseException):
+                sys.stdout.flush()
+                sys.stderr.flush()
+            os._exit(code if isinstance(code, int) else 1)
+    os.close(write_end)
+    err, deadline = b"", time.monotonic() + 600
+    with os.fdopen(read_end, "rb") as pipe:                  # to its end: the child's exit closes it
+        while time.monotonic() < deadline:
+            if select.select([pipe], [], [], 1.0)[0]:
+                chunk = pipe.read1(65536)
+                if not chunk:
+                    break
+                err += chunk
+    while True:
+        done, status = os.waitpid(pid, os.WNOHANG)
+        if done:
+            break
+        if time.monotonic() > deadline:
+            os.kill(pid, signal.SIGKILL)
+            os.waitpid(pid, 0)
+            raise AssertionError(f"maglevsim {' '.join(argv)} did not end within 600 s")
+        time.sleep(0.01)
+    return os.waitstatus_to_exitcode(status), err.decode()
 
 
 def _check_interrupted(code, err, sig, command):
