@@ -75,39 +75,56 @@ def write_campaign(folder, campaign=CAMPAIGN, base=BASE):
     return folder / "c.toml"
 
 
-def _named(f, names, key, value):
-    """A dimension scale's attribute with its object references as the names they point to
-    (``names``: object id hash -> path; ``h5py``'s ``.name`` of a dereferenced object searches the
-    file each time)."""
-    if key == "DIMENSION_LIST":
-        return np.array([[names[hash(f[r].id)] for r in refs] for refs in value])
-    if key == "REFERENCE_LIST":
-        return np.array([(names[hash(f[r].id)], int(d)) for r, d in value])
-    return np.asarray(value)
-
-
 def h5_items(path):
     """Every dataset and attribute of a file, by path (``name@attr``), except the creation time;
-    object references (of dimension scales) as the names of what they point to."""
-    items = {}
-    with h5py.File(path, "r") as f:
-        names = {hash(f.id): "/"}
-        f.visititems(lambda name, obj: names.__setitem__(hash(obj.id), "/" + name))
+    object references (of dimension scales) as the names of what they point to.
 
+    One walk of the file: each object's name is kept by its object id as it is visited, and the
+    references are turned into names once every object has been seen."""
+    raw, ids = {}, {}
+    with h5py.File(path, "r") as f:
         def visit(name, obj):
+            ids[hash(obj.id)] = name if name == "/" else "/" + name
             for key, value in obj.attrs.items():
-                items[f"{name}@{key}"] = (_named(f, names, key, value), obj.attrs.get_id(key).dtype)
+                raw[f"{name}@{key}"] = (key, value, obj.attrs.get_id(key).dtype)
             if isinstance(obj, h5py.Dataset):
-                items[name] = (obj[()], obj.dtype)
+                raw[name] = (None, obj[()], obj.dtype)
         visit("/", f)
         f.visititems(visit)
+
+        def named(ref):              # h5py's ``f[ref].name`` searches the file each time
+            return ids[hash(h5py.h5r.dereference(ref, f.id))]
+
+        items = {}
+        for path_key, (key, value, dtype) in raw.items():
+            if key == "DIMENSION_LIST":
+                value = np.array([[named(r) for r in refs] for refs in value])
+            elif key == "REFERENCE_LIST":
+                value = np.array([(named(r), int(d)) for r, d in value])
+            elif key is not None:
+                value = np.asarray(value)
+            items[path_key] = (value, dtype)
     del items["/@created"]
     return items
 
 
+#: :func:`h5_items` of the files read so far, by (path, size, modification time): the module's
+#: reference datasets are compared with many files and read once.
+_READ: dict[tuple, dict] = {}
+
+
+def _items_of(path) -> dict:
+    st = os.stat(path)
+    key = (str(path), st.st_size, st.st_mtime_ns)
+    if key not in _READ:
+        _READ[key] = h5_items(path)
+    return _READ[key]
+
+
 def assert_same_dataset(a, b):
-    """``a`` and ``b`` (paths, or ``b`` the :func:`h5_items` of one already read) hold the same items."""
-    ia, ib = h5_items(a), (b if isinstance(b, dict) else h5_items(b))
+    """``a`` and ``b`` (paths, or ``b`` the :func:`h5_items` of one already read) hold the same
+    items; ``b``, the reference, read once while its file is unchanged."""
+    ia, ib = h5_items(a), (b if isinstance(b, dict) else _items_of(b))
     assert sorted(ia) == sorted(ib)
     for key in ia:
         (va, ta), (vb, tb) = ia[key], ib[key]
