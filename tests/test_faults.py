@@ -146,8 +146,8 @@ def _interrupted(d: Path, argv: list[str], fault: str):
             devnull = os.open(os.devnull, os.O_WRONLY)
             os.dup2(devnull, 1)
             os.dup2(write_end, 2)
-            sys.stdout = open(1, "w", closefd=False)
-            sys.stderr = open(2, "w", closefd=False)
+            sys.stdout = open(1, "w", closefd=False)       # noqa: SIM115 - the child's streams, to its end
+            sys.stderr = open(2, "w", closefd=False)       # noqa: SIM115
             signal.signal(signal.SIGINT, signal.default_int_handler)
             os.environ["MAGLEVSIM_TEST_FAULT"] = fault
             exec(compile(FAULT, "FAULT", "exec"), {"__name__": "fault"})      # noqa: S102 - the test's own code
