@@ -48,6 +48,21 @@ def test_a_rail_without_short_waves_is_the_cosine_transform_of_its_low_passed_sp
     assert rail_covariance(np.array(lag), 0.5, shortest) == pytest.approx(0.5 * numeric, rel=1e-5)
 
 
+
+@pytest.mark.parametrize("shortest", [0.25, 1.0])
+def test_a_window_of_lags_is_each_lag_s_cosine_transform(shortest):
+    """A window's lags (``step`` times the samples' differences: the sums of cosines by the angles'
+    sum) against each lag alone (the cosines summed directly, checked above against QUADPACK)."""
+    step, n = 0.0127, 301
+    k = np.arange(n)
+    lags = step * (k[:, None] - k[None, :])
+    window = rail_covariance(lags, 0.5, shortest) - rail_covariance(lags, 0.5)        # the part cut
+    each = np.array([float(rail_covariance(np.array(step * m), 0.5, shortest) - rail_covariance(np.array(step * m), 0.5))
+                     for m in range(n)])
+    assert each[0] < 0
+    assert window == pytest.approx(each[np.abs(k[:, None] - k[None, :])], rel=0.0, abs=1e-9 * abs(each[0]))
+
+
 V, DT, T0, LENGTH = 20.0, 5e-4, 1.0, 0.02
 
 

@@ -108,7 +108,27 @@ def rail_covariance(lag: np.ndarray, scale: float = 1.0, shortest: float | None 
     weights = np.full(w.size, w[1] - w[0])
     weights[[0, -1]] *= 0.5
     lags, where = np.unique(xi, return_inverse=True)
-    return full - (np.cos(np.outer(lags, w)) @ (above * weights))[where].reshape(xi.shape)
+    return full - _cosine_sums(lags, w, above * weights)[where].reshape(xi.shape)
+
+
+def _cosine_sums(lags: np.ndarray, w: np.ndarray, a: np.ndarray) -> np.ndarray:
+    """``sum_j a_j cos(lags_i w_j)`` for every lag (increasing, >= 0).
+
+    Lags on a grid from zero, ``lags_m = m s`` (a window's samples), by the angles' sum: with ``m =
+    q B + r``, ``cos(m s w) = cos(q B s w) cos(r s w) - sin(q B s w) sin(r s w)``, two matrix
+    products of ``B ~ sqrt(m_max)`` rows each, the cosines of ``2 B`` rows instead of ``m_max``
+    (equal to the direct sum to rounding).
+    """
+    M = lags.size
+    if M > 16 and lags[0] == 0.0 and np.array_equal(lags, lags[1] * np.arange(M)):
+        B = int(math.ceil(math.sqrt(M)))
+        Q = -(-M // B)
+        s = float(lags[1])
+        outer = np.outer(s * B * np.arange(Q), w)
+        inner = np.outer(s * np.arange(B), w)
+        sums = (np.cos(outer) * a) @ np.cos(inner).T - (np.sin(outer) * a) @ np.sin(inner).T
+        return sums.ravel()[:M]
+    return np.cos(np.outer(lags, w)) @ a
 
 
 #: Samples beyond each end of a window that the band-limited upsampling of the accelerations reads,
