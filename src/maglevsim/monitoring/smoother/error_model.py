@@ -57,8 +57,9 @@ def error_spectrum(model, gains, freqs: np.ndarray, lag: float) -> np.ndarray:
     EX, HX = E @ X, H @ X
     z = np.exp(2j * math.pi * np.asarray(freqs, dtype=float) * model.dt)
     d = 1.0 / (z[:, None] - lam[None, :])                                   # (n_f, n)
-    TE = np.einsum("rn,fn,nm->frm", EX, d, XiL)                            # rails from the noise
-    TH = np.einsum("yn,fn,nm->fym", HX, d, XiL)                            # channels from the noise
+    # rails and channels from the noise: (E X) diag(d_f) (X^-1 Lq) at every frequency, one batched product
+    T = (np.concatenate([EX, HX])[None, :, :] * d[:, None, :]) @ XiL       # (n_f, 4 + n_y, n)
+    TE, TH = T[:, :4], T[:, 4:]
     Syy = TH @ np.conj(np.swapaxes(TH, 1, 2)) + np.diag(model.R)[None]
     Sry = TE @ np.conj(np.swapaxes(TH, 1, 2))
     Srr = TE @ np.conj(np.swapaxes(TE, 1, 2))
