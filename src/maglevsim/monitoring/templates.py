@@ -22,7 +22,7 @@ from ..parameters import Parameters
 from ..simulation import simulate
 from ..units import to_si
 
-__all__ = ["StepTemplate", "step_template"]
+__all__ = ["StepTemplate", "step_template", "step_response"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -124,6 +124,29 @@ def step_template(params: Parameters, rail: str, speed: float, dt: float, channe
     -------
     StepTemplate
     """
+    s, values = step_response(params, rail, speed, dt, channels, oversample=oversample, pre=pre, post=post,
+                              sensor_offset=sensor_offset, length=length)
+    spline = make_interp_spline(s, values, k=3)
+    return StepTemplate(rail, tuple(channels), s, values, spline, spline.derivative())
+
+
+def step_response(params: Parameters, rail: str, speed: float, dt: float, channels: tuple[str, ...], *,
+                  oversample: int = 16, pre: float = 0.02, post: float = 0.35, sensor_offset: float = 0.0,
+                  length: float = 0.02) -> tuple[np.ndarray, np.ndarray]:
+    """The samples of :func:`step_template` on its fine grid, without its splines (for a caller
+    that interpolates them itself, linearly).
+
+    Parameters
+    ----------
+    params, rail, speed, dt, channels, oversample, pre, post, sensor_offset, length
+        As :func:`step_template`.
+
+    Returns
+    -------
+    s : ndarray, shape (L,), [s]
+        Time relative to the front magnet meeting the step.
+    values : ndarray, shape (L, n_channels), [m/m, A/m, (m/s^2)/m]
+    """
     speed = to_si(speed, "speed", name="speed", error=InputError)
     dt = to_si(dt, "time", name="dt", error=InputError)
     pre = to_si(pre, "time", name="pre", error=InputError)
@@ -157,5 +180,4 @@ def step_template(params: Parameters, rail: str, speed: float, dt: float, channe
     for j, ch in enumerate(channels):
         if ch[0] == "g":                     # the sensor reads the gap under it: c + hs
             values[:, j] += hs[:, int(ch[1]) - 1]
-    spline = make_interp_spline(s, values, k=3)
-    return StepTemplate(rail, tuple(channels), s, values, spline, spline.derivative())
+    return s, values

@@ -2,7 +2,7 @@
 
 A joint is a step of the rail (eq. 19) that the smooth rail process of :mod:`.model`
 cannot follow. Its effect on the record is the closed loop's response ``T`` to a unit step
-(:func:`maglevsim.monitoring.templates.step_template`, passed through the logger's anti-aliasing
+(:func:`maglevsim.monitoring.templates.step_response`, passed through the logger's anti-aliasing
 filter when there is one), and its effect on the innovations of the steady-state predictor
 (:mod:`.kalman`) is that response passed through the same predictor, ``phi = Innov(T)``: the
 predictor is linear and time-invariant, so ``e = e_0 + sum_j H_j phi(t - tau_j)`` with ``e_0`` white
@@ -34,7 +34,7 @@ import scipy.sparse.linalg
 from ...geometry import RAIL_CORNERS
 from ...logger import fir_design
 from .kalman import SteadyGains, predict
-from ..templates import step_template
+from ..templates import step_response
 
 __all__ = ["InnovationTemplates", "innovation_templates", "fit_joints", "joints_in_record"]
 
@@ -171,17 +171,16 @@ def innovation_templates(params, gains: SteadyGains, H: np.ndarray, channels, sp
     full = tuple(full_channels or channels)
     sub = [full.index(c) for c in channels]
     for rail in RAIL_CORNERS:
-        tpl = step_template(params, rail, speed, dt, full, oversample=oversample,
-                            pre=(n_pre + 2) * dt, post=post + 2 * dt, length=length)
-        values = through_chain(tpl.values, dt / oversample, dt, chain, anti_aliasing)
-        fine = dict(s=tpl.s, v=values)
-        out = np.empty((oversample, L, len(full)))
-        for ph in range(oversample):
-            s = (np.arange(L) - n_pre) * dt - ph * dt / oversample
-            out[ph] = np.column_stack([np.interp(s, fine["s"], fine["v"][:, j], left=0.0) for j in range(len(full))])
+        s_fine, v_fine = step_response(params, rail, speed, dt, full, oversample=oversample,
+                                       pre=(n_pre + 2) * dt, post=post + 2 * dt, length=length)
+        fine = dict(s=s_fine, v=through_chain(v_fine, dt / oversample, dt, chain, anti_aliasing))
+        # every phase's samples at once: s[ph, k] = (k - n_pre) dt - ph dt / oversample
+        s = (np.arange(L) - n_pre)[None, :] * dt - (np.arange(oversample) * dt / oversample)[:, None]
+        out = np.stack([np.interp(s, fine["s"], fine["v"][:, j], left=0.0) for j in range(len(full))], axis=-1)
         rec[rail] = out
         n_fit = min(L, n_pre + int(np.ceil(fit_post / dt)) + 1)
-        inn[rail] = np.stack([predict(gains, H, out[ph][:, sub], [0])[0][:n_fit] for ph in range(oversample)])
+        # the predictor is causal: its first n_fit innovations read the first n_fit samples only
+        inn[rail] = np.stack([predict(gains, H, out[ph, :n_fit][:, sub], [0])[0] for ph in range(oversample)])
         wt[rail] = inn[rail] @ Sinv
         fwt[rail] = wt[rail]
         if early is not None:
