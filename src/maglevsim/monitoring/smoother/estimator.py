@@ -253,11 +253,15 @@ def _speed_scaled(record: Record, p: Parameters, o: SmootherOptions, info: dict)
 def _estimate_at(record: Record, p: Parameters, o: SmootherOptions, chans, info: dict, position_std, cut_note,
                  calibration, apply_calibration: bool, label: str, *, fixed_chain=None, state: dict | None = None,
                  started: float, model_speed: float | None = None, x_origin: float = 0.0,
-                 own: tuple[float, float] | None = None) -> Estimate:
+                 own: tuple[float, float] | None = None, error_bars: bool = True) -> Estimate:
     """Steps 1-5 of the module docstring on a record whose speed's scale is applied; the models at
     ``model_speed`` (default the record's median speed); ``x_origin`` [m]: the tachometer's distance
     from the start of the record the speed's scale was found on to this record's start; ``own``
-    (``(t0, t1)`` [s]): ``state["explained_own"]`` is the response of the joints met then."""
+    (``(t0, t1)`` [s]): ``state["explained_own"]`` is the response of the joints met then.
+    ``error_bars`` False (with ``state``): steps 4 and 5 left to the caller, who may not need them
+    (:mod:`.varying`): ``state["error_bars"]()`` returns the ``band``, the ``profile_std`` row
+    (shape (2,), [m], the same at every point) and the ``info`` entries they make; until then the
+    estimate's band is ``(shortest, NaN)``, its ``profile_std`` NaN and ``info`` without them."""
     (controller_rate, noise, threshold, min_height, min_separation, trim, passes, joint_channels, length, oversample,
      anti_aliasing, tolerance, cross_talk, cross_talk_distance, joint_window, joint_heights) = (
         o.controller_rate, o.noise, o.threshold, o.min_height, o.min_separation, o.trim, o.passes, o.joint_channels,
@@ -494,21 +498,32 @@ def _estimate_at(record: Record, p: Parameters, o: SmootherOptions, chans, info:
     # -- error bars and band ---------------------------------------------------------------------------
     short = 2.5 * float(np.max(record.speed)) * dt
     longest = max(10.0 * short, v * (t[-1] - t[0]))
-    freqs = np.geomspace(v / (4 * longest), 0.5 / pmodel.dt * 0.999, 400)
-    dens = error_spectrum(pmodel, pgains, freqs, p.l_v / v)
-    # the error of [short, L] grows as L grows: the longest L within tolerance
-    lengths = v / freqs[::-1]                                           # increasing wavelengths
-    cand = lengths[lengths > 2 * short]
-    errs = band_std_longest(freqs, dens, v, short, cand, dx).max(axis=1)
-    ok = cand[errs <= tolerance]
-    band = (short, float(ok.max()) if ok.size else float(cand[0]))
-    std = band_std(freqs, dens, v, band, dx)
+
+    def errors():
+        """The band, the profile's standard deviation (shape (2,), [m]) and their ``info`` entries."""
+        freqs = np.geomspace(v / (4 * longest), 0.5 / pmodel.dt * 0.999, 400)
+        dens = error_spectrum(pmodel, pgains, freqs, p.l_v / v)
+        # the error of [short, L] grows as L grows: the longest L within tolerance
+        lengths = v / freqs[::-1]                                           # increasing wavelengths
+        cand = lengths[lengths > 2 * short]
+        errs = band_std_longest(freqs, dens, v, short, cand, dx).max(axis=1)
+        ok = cand[errs <= tolerance]
+        band = (short, float(ok.max()) if ok.size else float(cand[0]))
+        std = band_std(freqs, dens, v, band, dx)
+        return band, std, {"profile_std_m": {"left": float(std[0]), "right": float(std[1])},
+                           "band_std_m": {name: [float(x) for x in band_std(freqs, dens, v, (lo, hi), dx)]
+                                          for name, lo, hi in (("short", short, 3.0), ("D1", 3.0, 25.0),
+                                                               ("D2", 25.0, 70.0))}}
+
+    if error_bars or state is None:
+        band, std, error_info = errors()
+    else:
+        band, std, error_info = (short, math.nan), np.full(2, math.nan), {}
+        state["error_bars"] = errors
     profile_std = np.repeat(std[None, :], xg.size, axis=0)
     info.update({"runtime_s": time.perf_counter() - started, "speed_mps": v,
                  "noise_std": {c: float(s) for c, s in zip(chans, sig)},
-                 "innovation_chi2": chi2, "profile_std_m": {"left": float(std[0]), "right": float(std[1])},
-                 "band_std_m": {name: [float(x) for x in band_std(freqs, dens, v, (lo, hi), dx)]
-                                for name, lo, hi in (("short", short, 3.0), ("D1", 3.0, 25.0), ("D2", 25.0, 70.0))},
+                 "innovation_chi2": chi2, **error_info,
                  "controller_rate_hz": controller_rate, "vehicle": {"m": p.m, "K_z": p.K_z, "K_i": p.K_i,
                                                                      "f_amp": p.f_amp, "tau_s": p.tau_s}})
     notes = [] if {"i", "a"} <= {c[0] for c in chans} else \

@@ -234,7 +234,7 @@ def estimate_pieces(record: Record, p: Parameters, o: SmootherOptions, chans, in
                           f"{o.min_speed:g} m/s for 0.4 s; nothing to estimate")
     joints, notes, cores, speeds, chi2 = [], [], [], [], []
     base_info: dict = {}
-    band = [0.0, math.inf]
+    bands, errors = [], []             # each piece's band (None: not computed yet) and its error bars' function
     chain = fixed_chain
     kept, seam, level, boundary = [], None, np.zeros(2), -math.inf
     step = max(v for *_, v in pieces) * dt
@@ -246,7 +246,8 @@ def estimate_pieces(record: Record, p: Parameters, o: SmootherOptions, chans, in
         t_end = float(t[c1]) if c1 < t.size else math.inf       # the core's end, the next core's start
         est = _estimate_at(sub, p, o, chans, dict(info), position_std, None, calibration, apply_calibration, label,
                            fixed_chain=chain, state=st, started=started, model_speed=v,
-                           x_origin=float(x_front[w0] - record.start), own=(float(t[c0]), t_end))
+                           x_origin=float(x_front[w0] - record.start), own=(float(t[c0]), t_end),
+                           error_bars=k == 0)
         acq = est.info.get("acquisition", {})
         if chain is None and (acq.get("identified") or acq.get("told")):
             chain = st["chain"]
@@ -268,7 +269,11 @@ def estimate_pieces(record: Record, p: Parameters, o: SmootherOptions, chans, in
             explained = np.zeros((t.size, st["explained"].shape[1]))
         explained[w0:w1] += st["explained_own"]            # each joint's response from the piece that owns it
         noise.append((c1 - c0, st["noise"]))
-        band = [max(band[0], est.band[0]), min(band[1], est.band[1])]
+        # the error bars of a piece after the first only where the profile's pass does not give them
+        # (:func:`_scheduled_profile`): its band, and its points no stretch of that pass reaches
+        bands.append(est.band if k == 0 else None)
+        errors.append((est.profile_std[0] if est.profile_std is not None and est.profile_std.shape[0] else
+                       np.full(2, math.nan)) if k == 0 else st["error_bars"])
         cores.append([float(t_c0), float(t_c1)])
         speeds.append(float(v))
         # the profile: this core's stretch of track, on its level
@@ -287,22 +292,35 @@ def estimate_pieces(record: Record, p: Parameters, o: SmootherOptions, chans, in
                 xg = lo_x + step * np.arange(int(math.floor((hi_x - lo_x) / step)) + (1 if last else 0))
                 xg = xg[xg <= hi_x]
                 prof = level + np.column_stack([np.interp(xg, est.x, est.profile[:, r]) for r in range(2)])
-                std = (np.column_stack([np.interp(xg, est.x, est.profile_std[:, r]) for r in range(2)])
-                       if est.profile_std is not None else np.full((xg.size, 2), math.nan))
-                kept.append((xg, prof, std))
+                kept.append((xg, prof, np.full(xg.size, k)))      # a piece's error bars: one row at every point
                 boundary = hi_x
             past = np.abs(est.x - hi_x) <= SEAM
             seam = (est.x[past].copy(), level + est.profile[past]) if past.any() else None
     xg = np.concatenate([q[0] for q in kept]) if kept else np.zeros(0)
     prof = np.concatenate([q[1] for q in kept]) if kept else np.zeros((0, 2))
-    std = np.concatenate([q[2] for q in kept]) if kept else np.zeros((0, 2))
+    owner = np.concatenate([q[2] for q in kept]) if kept else np.zeros(0, dtype=int)
     joints.sort(key=lambda j: (j.rail, j.x))
+
+    def piece_errors(k):
+        """Piece ``k``'s band and profile standard deviation (shape (2,), [m]), computed once."""
+        if callable(errors[k]):
+            bands[k], errors[k], _ = errors[k]()
+        return bands[k], errors[k]
+
+    std, covered, band = np.zeros((xg.size, 2)), np.zeros(xg.size, dtype=bool), None
     if explained is not None and xg.size:
         # the profile: one pass of the smoother over each stretch the vehicle moves through, its gains
         # scheduled by the pieces' speeds, on the record less the joints' responses
         sig = sum(k * np.asarray(x) for k, x in noise) / sum(k for k, _ in noise)
-        prof, std, band = _scheduled_profile(record, p, o, chans, pieces, explained, sig, chain, joints, xg, prof, std,
-                                             band)
+        prof, std, covered, band = _scheduled_profile(record, p, o, chans, pieces, explained, sig, chain, joints, xg,
+                                                      prof)
+    for k in np.unique(owner[~covered]):
+        std[(owner == k) & ~covered] = piece_errors(int(k))[1]
+    if band is None:                    # the band every piece claims
+        band = [0.0, math.inf]
+        for k in range(len(pieces)):
+            b = piece_errors(k)[0]
+            band = [max(band[0], b[0]), min(band[1], b[1])]
     w = np.array([s for s, _ in chi2], dtype=float)
     c = np.array([x for _, x in chi2], dtype=float)
     out = dict(base_info)
@@ -350,11 +368,12 @@ def _stretches(pieces) -> list[tuple[int, int, list]]:
 
 
 def _scheduled_profile(record: Record, p: Parameters, o: SmootherOptions, chans, pieces, explained: np.ndarray,
-                       sig: np.ndarray, chain, joints, xg: np.ndarray, prof: np.ndarray, std: np.ndarray, band):
+                       sig: np.ndarray, chain, joints, xg: np.ndarray, prof: np.ndarray):
     """The profile at ``xg`` [m] (module docstring): each moving stretch smoothed in one pass with the
     gains of the model at each group of cores' speed (:func:`~.kalman.predict_scheduled`), the
     front and rear corners averaged in the track coordinate, plus the joints' steps; ``prof``
-    (and ``std``, ``band``) where no stretch reaches. The error bars: each model's error spectrum
+    where no stretch reaches (there the caller puts the pieces' error bars, and where no stretch
+    claims a band, the pieces' band). The error bars: each model's error spectrum
     (:func:`~.error_model.error_spectrum`); the band up to the longest wave within ``tolerance``
     for the model at the record's median speed over its stretch's length (as a record at one
     speed claims it); each point's standard deviation its own model's in that band (a slower
@@ -364,7 +383,11 @@ def _scheduled_profile(record: Record, p: Parameters, o: SmootherOptions, chans,
     -------
     profile : ndarray, shape (len(xg), 2), [m]
     profile_std : ndarray, shape (len(xg), 2), [m]
-    band : (float, float), [m]
+        Where ``covered``; 0 elsewhere.
+    covered : ndarray of bool, shape (len(xg),)
+        The points given their error bars (none where no stretch claims a band).
+    band : (float, float) or None, [m]
+        None: no stretch claims one.
     """
     from fractions import Fraction
 
@@ -395,7 +418,8 @@ def _scheduled_profile(record: Record, p: Parameters, o: SmootherOptions, chans,
             models[key] = (m, steady_gains(m.F, m.H, m.Q, m.R))
         return models[key]
 
-    out, out_std = prof.copy(), std.copy()
+    out, out_std = prof.copy(), np.zeros((xg.size, 2))
+    covered, band = np.zeros(xg.size, dtype=bool), None
     spectra, claims, points = {}, [], []
     short = 2.5 * float(np.max(record.speed)) * dt
     for s0, s1, group in _stretches(pieces):
@@ -465,4 +489,5 @@ def _scheduled_profile(record: Record, p: Parameters, o: SmootherOptions, chans,
         stds = {key: band_std(freqs, dens, vk, band, vk * dt) for key, (vk, freqs, dens) in spectra.items()}
         for sel, keys in points:
             out_std[sel] = np.array([stds[k] for k in keys])
-    return out, out_std, band
+            covered |= sel
+    return out, out_std, covered, band
