@@ -115,19 +115,26 @@ def _cosine_sums(lags: np.ndarray, w: np.ndarray, a: np.ndarray) -> np.ndarray:
     """``sum_j a_j cos(lags_i w_j)`` for every lag (increasing, >= 0).
 
     Lags on a grid from zero, ``lags_m = m s`` (a window's samples), by the angles' sum: with ``m =
-    q B + r``, ``cos(m s w) = cos(q B s w) cos(r s w) - sin(q B s w) sin(r s w)``, two matrix
-    products of ``B ~ sqrt(m_max)`` rows each, the cosines of ``2 B`` rows instead of ``m_max``
-    (equal to the direct sum to rounding).
+    q B + r``, ``cos(m s w) = Re(exp(i q B s w) exp(i r s w))``, one complex matrix product of ``B ~
+    sqrt(m_max)`` rows by ``B``, the rows the powers of ``exp(i s w)`` and ``exp(i B s w)`` (at most
+    ``B`` products each: equal to the direct sum to rounding) instead of ``m_max`` rows of cosines.
     """
     M = lags.size
     if M > 16 and lags[0] == 0.0 and np.array_equal(lags, lags[1] * np.arange(M)):
         B = int(math.ceil(math.sqrt(M)))
         Q = -(-M // B)
         s = float(lags[1])
-        outer = np.outer(s * B * np.arange(Q), w)
-        inner = np.outer(s * np.arange(B), w)
-        sums = (np.cos(outer) * a) @ np.cos(inner).T - (np.sin(outer) * a) @ np.sin(inner).T
-        return sums.ravel()[:M]
+
+        def powers(z, n):
+            out = np.empty((n, z.size), dtype=complex)
+            out[0] = 1.0
+            if n > 1:
+                out[1:] = np.cumprod(np.broadcast_to(z, (n - 1, z.size)), axis=0)
+            return out
+
+        outer = powers(np.exp(1j * (s * B) * w), Q) * a
+        inner = powers(np.exp(1j * s * w), B)
+        return (outer @ inner.T).real.ravel()[:M]
     return np.cos(np.outer(lags, w)) @ a
 
 
