@@ -150,53 +150,65 @@ def steady_gains(F: np.ndarray, H: np.ndarray, Q: np.ndarray, R: np.ndarray) -> 
 
 
 @njit(cache=True)
-def _predict(Phi, FK, H, y, rows, k0, k1, x, xn, e, xr):
+def _predict(PhiT, FKT, HT, y, rows, k0, k1, x, xn, e, xr):
     """Samples ``k0 .. k1 - 1`` of the predictor into ``e``, ``xr``; ``x`` (n,) carries ``x-[k0]``
-    in and ``x-[k1]`` out (``xn`` scratch)."""
+    in and ``x-[k1]`` out (``xn`` scratch). The matrices are given transposed (``Phi^T``, ``(F K)^T``,
+    ``H^T``): the inner loops run over a row of the result, contiguous (vectorized), each element's
+    sum in the order of the matrix-vector product's own."""
     ny = y.shape[1]
-    n = Phi.shape[0]
+    n = PhiT.shape[0]
     a, b = x, xn
     for k in range(k0, k1):
         for i in range(ny):
-            acc = y[k, i]
-            for j in range(n):
-                acc -= H[i, j] * a[j]
-            e[k, i] = acc
+            e[k, i] = y[k, i]
+        for j in range(n):
+            aj = a[j]
+            for i in range(ny):
+                e[k, i] -= HT[j, i] * aj
         for i in range(rows.size):
             xr[k, i] = a[rows[i]]
         for i in range(n):
-            acc = 0.0
-            for j in range(n):
-                acc += Phi[i, j] * a[j]
-            for j in range(ny):
-                acc += FK[i, j] * y[k, j]
-            b[i] = acc
+            b[i] = 0.0
+        for j in range(n):
+            aj = a[j]
+            for i in range(n):
+                b[i] += PhiT[j, i] * aj
+        for j in range(ny):
+            yj = y[k, j]
+            for i in range(n):
+                b[i] += FKT[j, i] * yj
         a, b = b, a
     if (k1 - k0) % 2 == 1:
         x[:] = xn
 
 
 @njit(cache=True)
-def _adjoint(PhiT, HS, Prows, e, xr, k0, k1, lam, ln, out):
+def _adjoint(Phi, HST, ProwsT, e, xr, k0, k1, lam, ln, out):
     """Samples ``k1 - 1`` down to ``k0`` of the adjoint pass into ``out``; ``lam`` (n,) carries the
-    adjoint state in and out (``ln`` scratch)."""
+    adjoint state in and out (``ln`` scratch). The matrices are given transposed (``Phi`` for the
+    product with ``Phi^T``, ``(H^T S^-1)^T``, ``P[rows]^T``), as :func:`_predict`'s."""
     ny = e.shape[1]
-    n = PhiT.shape[0]
+    n = Phi.shape[0]
+    m = ProwsT.shape[1]
     a, b = lam, ln
     for k in range(k1 - 1, k0 - 1, -1):
         for i in range(n):
-            acc = 0.0
-            for j in range(n):
-                acc += PhiT[i, j] * a[j]
-            for j in range(ny):
-                acc += HS[i, j] * e[k, j]
-            b[i] = acc
+            b[i] = 0.0
+        for j in range(n):
+            aj = a[j]
+            for i in range(n):
+                b[i] += Phi[j, i] * aj
+        for j in range(ny):
+            ej = e[k, j]
+            for i in range(n):
+                b[i] += HST[j, i] * ej
         a, b = b, a
-        for i in range(Prows.shape[0]):
-            acc = xr[k, i]
-            for j in range(n):
-                acc += Prows[i, j] * a[j]
-            out[k, i] = acc
+        for i in range(m):
+            out[k, i] = xr[k, i]
+        for j in range(n):
+            aj = a[j]
+            for i in range(m):
+                out[k, i] += ProwsT[j, i] * aj
     if (k1 - k0) % 2 == 1:
         lam[:] = ln
 
@@ -230,13 +242,13 @@ def predict(gains: SteadyGains, H: np.ndarray, y: np.ndarray, rows, *, progress:
         The kept states of ``x-[k]``.
     """
     rows = np.asarray(rows, dtype=np.int64)
-    Phi, FK, H = (np.ascontiguousarray(a) for a in (gains.Phi, gains.FK, H))
+    PhiT, FKT, HT = (np.ascontiguousarray(a.T) for a in (gains.Phi, gains.FK, H))
     y = np.ascontiguousarray(y, dtype=float)
-    N, n = y.shape[0], Phi.shape[0]
+    N, n = y.shape[0], PhiT.shape[0]
     e, xr = np.empty((N, y.shape[1])), np.empty((N, rows.size))
     x, xn = np.zeros(n), np.zeros(n)
     for k0, k1 in pieces(N, first=4096, size=chunk):
-        _predict(Phi, FK, H, y, rows, k0, k1, x, xn, e, xr)
+        _predict(PhiT, FKT, HT, y, rows, k0, k1, x, xn, e, xr)
         if progress is not None:
             progress(k1, N)
     return e, xr
@@ -266,13 +278,13 @@ def smooth_rows(gains: SteadyGains, e: np.ndarray, x_rows: np.ndarray, rows, *, 
     ndarray, shape (N, len(rows))
     """
     rows = np.asarray(rows, dtype=np.int64)
-    PhiT, HS, Prows = (np.ascontiguousarray(a) for a in (gains.Phi.T, gains.HS, gains.P[rows]))
+    Phi, HST, ProwsT = (np.ascontiguousarray(a) for a in (gains.Phi, gains.HS.T, gains.P[rows].T))
     e, xr = np.ascontiguousarray(e), np.ascontiguousarray(x_rows)
-    N, n = e.shape[0], PhiT.shape[0]
+    N, n = e.shape[0], Phi.shape[0]
     out = np.empty_like(xr)
     lam, ln = np.zeros(n), np.zeros(n)
     for d0, d1 in pieces(N, first=4096, size=chunk):        # counted from the end
-        _adjoint(PhiT, HS, Prows, e, xr, N - d1, N - d0, lam, ln, out)
+        _adjoint(Phi, HST, ProwsT, e, xr, N - d1, N - d0, lam, ln, out)
         if progress is not None:
             progress(d1, N)
     return out
@@ -325,9 +337,9 @@ def predict_scheduled(segments, y: np.ndarray, rows) -> tuple[np.ndarray, np.nda
     for k0, k1, gains, H, scale in segments:
         if last is not None:
             x *= last / scale                          # the state, physical, in this segment's scaling
-        Phi, FK, Hc = (np.ascontiguousarray(a) for a in (gains.Phi, gains.FK, H))
+        PhiT, FKT, HT = (np.ascontiguousarray(a.T) for a in (gains.Phi, gains.FK, H))
         for a0, a1 in pieces(k1 - k0, first=4096):
-            _predict(Phi, FK, Hc, y, rows, k0 + a0, k0 + a1, x, xn, e, xr)
+            _predict(PhiT, FKT, HT, y, rows, k0 + a0, k0 + a1, x, xn, e, xr)
         last = scale
     return e, xr
 
@@ -358,9 +370,9 @@ def smooth_scheduled(segments, e: np.ndarray, x_rows: np.ndarray, rows) -> np.nd
     for k0, k1, gains, H, scale in reversed(segments):
         if later is not None:
             lam *= scale / later                       # lam^T x is the same in either scaling
-        PhiT, HS, Prows = (np.ascontiguousarray(a) for a in (gains.Phi.T, gains.HS, gains.P[rows]))
+        Phi, HST, ProwsT = (np.ascontiguousarray(a) for a in (gains.Phi, gains.HS.T, gains.P[rows].T))
         for d0, d1 in pieces(k1 - k0, first=4096):
-            _adjoint(PhiT, HS, Prows, e, xr, k1 - d1, k1 - d0, lam, ln, out)
+            _adjoint(Phi, HST, ProwsT, e, xr, k1 - d1, k1 - d0, lam, ln, out)
         out[k0:k1] *= scale[rows][None, :]
         later = scale
     return out
