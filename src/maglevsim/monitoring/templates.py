@@ -15,9 +15,9 @@ import numpy as np
 from scipy.interpolate import make_interp_spline
 
 from ..errors import InputError
+from ._loops import vehicle_loop
 from ..geometry import RAIL_CORNERS
 from ..inputs import cosine_step
-from ..loop import closed_loop
 from ..parameters import Parameters
 from ..simulation import simulate
 from ..units import to_si
@@ -163,7 +163,7 @@ def step_response(params: Parameters, rail: str, speed: float, dt: float, channe
     s = (np.arange(n_pre + int(np.ceil(post / dtf)) + 1) - n_pre) * dtf
     front, rear = RAIL_CORNERS[rail]
     separate = sensor_offset != 0.0
-    loop = closed_loop(params, separate_sensor_input=separate)
+    loop = vehicle_loop(params, separate)
     h = np.zeros((s.size, 4))
     h[:, front - 1] = cosine_step(speed * s, 1.0, length)
     h[:, rear - 1] = cosine_step(speed * s - params.l_v, 1.0, length)

@@ -45,7 +45,7 @@ import scipy.linalg
 
 from ...blocks.body import kinematics
 from ...errors import InputError
-from ...loop import closed_loop
+from .._loops import vehicle_loop
 from ...parameters import Parameters
 from ...simulation.discrete import held_input_exponential, noise_covariance_exponential
 
@@ -295,7 +295,7 @@ def smoother_model(p: Parameters, channels, speed: float, dt: float, noise: np.n
     if not speed > 0:
         raise InputError(f"speed: expected > 0 m/s, got {speed!r}")
     pl = p.replace(tau_s=p.tau_s + extra_delay) if extra_delay else p
-    loop = closed_loop(pl)
+    loop = vehicle_loop(pl)
     rows = loop.output_index(channels)
     C, D = loop.C[rows], loop.D[rows]
     nl = loop.n_states
