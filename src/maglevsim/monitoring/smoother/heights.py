@@ -128,8 +128,8 @@ def _cosine_sums(lags: np.ndarray, w: np.ndarray, a: np.ndarray) -> np.ndarray:
         def powers(z, n):
             out = np.empty((n, z.size), dtype=complex)
             out[0] = 1.0
-            for r in range(1, n):
-                out[r] = out[r - 1] * z
+            if n > 1:
+                out[1:] = np.cumprod(np.broadcast_to(z, (n - 1, z.size)), axis=0)
             return out
 
         outer = powers(np.exp(1j * (s * B) * w), Q) * a
