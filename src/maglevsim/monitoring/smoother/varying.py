@@ -419,6 +419,9 @@ def _scheduled_profile(record: Record, p: Parameters, o: SmootherOptions, chans,
         return models[key]
 
     out, out_std = prof.copy(), np.zeros((xg.size, 2))
+    claim_of: dict = {}
+    steps = {rail: ([j.x for j in joints if j.rail == rail], [j.height for j in joints if j.rail == rail])
+             for rail in RAIL_CORNERS}
     covered, band = np.zeros(xg.size, dtype=bool), None
     spectra, claims, points = {}, [], []
     short = 2.5 * float(np.max(record.speed)) * dt
@@ -453,13 +456,17 @@ def _scheduled_profile(record: Record, p: Parameters, o: SmootherOptions, chans,
                 longest = max(10.0 * short, vk * (t[s1 - 1] - t[s0]))
                 freqs = np.geomspace(vk / (4 * longest), 0.5 / m.dt * 0.999, 400)
                 spectra[key] = (vk, freqs, error_spectrum(m, g, freqs, p.l_v / vk))
-            vk, freqs, dens = spectra[key]
-            lengths = vk / freqs[::-1]
-            cand = lengths[lengths > 2 * short]
-            if cand.size:
-                errs = band_std_longest(freqs, dens, vk, short, cand, vk * dt).max(axis=1)
-                ok = cand[errs <= o.tolerance]
-                claims.append((vk, float(ok.max()) if ok.size else float(cand[0])))
+            if key not in claim_of:                 # a model's claim is the same in every stretch
+                vk, freqs, dens = spectra[key]
+                lengths = vk / freqs[::-1]
+                cand = lengths[lengths > 2 * short]
+                claim_of[key] = None
+                if cand.size:
+                    errs = band_std_longest(freqs, dens, vk, short, cand, vk * dt).max(axis=1)
+                    ok = cand[errs <= o.tolerance]
+                    claim_of[key] = (vk, float(ok.max()) if ok.size else float(cand[0]))
+            if claim_of[key] is not None:
+                claims.append(claim_of[key])
         segs = [tuple(sg) for sg in segs]
         rows = m0.rail_rows
         e2, xr = predict_scheduled(segs, free, rows)
@@ -474,20 +481,18 @@ def _scheduled_profile(record: Record, p: Parameters, o: SmootherOptions, chans,
         # each point's model: the segment its front corners' time falls in
         at = np.interp(xg[sel], xs, tp[inner])
         seg_of = np.searchsorted(tp[[sg[0] for sg in segs]], at, side="right") - 1
-        points.append((sel, [id(segs[max(i, 0)][2]) for i in seg_of]))
+        points.append((sel, [id(sg[2]) for sg in segs], np.maximum(seg_of, 0)))
         for r, (rail, (front, rear)) in enumerate(RAIL_CORNERS.items()):
             hf = np.interp(xg[sel], xs, corners[inner, front - 1])
             hr = np.interp(xg[sel], xs - p.l_v, corners[inner, rear - 1])
-            mine = [j for j in joints if j.rail == rail]
-            out[sel, r] = 0.5 * (hf + hr) + cosine_steps(xg[sel], [j.x for j in mine], [j.height for j in mine],
-                                                         o.length)
+            out[sel, r] = 0.5 * (hf + hr) + cosine_steps(xg[sel], *steps[rail], o.length)
     if claims:
         # the band of the record's median speed: slower stretches' points then carry the larger
         # errors their models give them in it
         v_mid = float(np.median(record.speed[record.speed >= o.min_speed]))
         band = (short, max(min(claims, key=lambda c: abs(math.log(c[0] / v_mid)))[1], short))
         stds = {key: band_std(freqs, dens, vk, band, vk * dt) for key, (vk, freqs, dens) in spectra.items()}
-        for sel, keys in points:
-            out_std[sel] = np.array([stds[k] for k in keys])
+        for sel, keys, seg in points:
+            out_std[sel] = np.array([stds[k] for k in keys]).reshape(-1, 2)[seg]
             covered |= sel
     return out, out_std, covered, band
