@@ -220,13 +220,26 @@ class _Shapes:
     offsets: np.ndarray      # (n_cand,) step start minus the window's centre sample [samples]
 
 
+@functools.lru_cache(maxsize=4)
+def _integration(n_side: int, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A window's double integration ``D``, ``D D^T`` and the quadratic in time (shape (n, 3)):
+    the same for every speed whose window has ``n_side`` samples a side (a slow record's pieces
+    all have :func:`kinematic_heights`'s ``max_samples``)."""
+    n = 2 * n_side + 1
+    tt = (np.arange(n) - n_side) / n_side
+    D = _double_integral(n, dt)
+    out = (D, D @ D.T, np.column_stack([np.ones(n), tt, tt**2]))
+    for a in out:
+        a.setflags(write=False)
+    return out
+
+
 @functools.lru_cache(maxsize=4)               # a call uses two window lengths at most
 def _shapes(n_side: int, dt: float, speed: float, length: float, anti_aliasing: bool, oversample: int,
             search: float, chain=None) -> _Shapes:
     n = 2 * n_side + 1
     k = np.arange(n) - n_side
-    D = _double_integral(n, dt)
-    tt = k / n_side
+    D, DDt, P = _integration(n_side, dt)
     # the step's shape on a fine grid, through the logger's FIR
     dtf = dt / oversample
     u = np.arange(-(n_side + 8) * oversample, (n_side + 8) * oversample + 1) * dtf
@@ -235,7 +248,7 @@ def _shapes(n_side: int, dt: float, speed: float, length: float, anti_aliasing: 
     reach = int(math.ceil(search + 1.0))
     offsets = np.arange(-reach * oversample, reach * oversample + 1) / oversample
     S = np.stack([np.interp(k - off, u / dt, fine) for off in offsets])
-    out = _Shapes(D, D @ D.T, np.column_stack([np.ones(n), tt, tt**2]), S, offsets)
+    out = _Shapes(D, DDt, P, S, offsets)
     for a in (out.D, out.DDt, out.P, out.S, out.offsets):
         a.setflags(write=False)             # shared by every call of the same window (the cache)
     return out
