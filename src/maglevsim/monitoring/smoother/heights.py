@@ -108,7 +108,34 @@ def rail_covariance(lag: np.ndarray, scale: float = 1.0, shortest: float | None 
     weights = np.full(w.size, w[1] - w[0])
     weights[[0, -1]] *= 0.5
     lags, where = np.unique(xi, return_inverse=True)
-    return full - (np.cos(np.outer(lags, w)) @ (above * weights))[where].reshape(xi.shape)
+    return full - _cosine_sums(lags, w, above * weights)[where].reshape(xi.shape)
+
+
+def _cosine_sums(lags: np.ndarray, w: np.ndarray, a: np.ndarray) -> np.ndarray:
+    """``sum_j a_j cos(lags_i w_j)`` for every lag (increasing, >= 0).
+
+    Lags on a grid from zero, ``lags_m = m s`` (a window's samples), by the angles' sum: with ``m =
+    q B + r``, ``cos(m s w) = Re(exp(i q B s w) exp(i r s w))``, one complex matrix product of ``B ~
+    sqrt(m_max)`` rows by ``B``, the rows the powers of ``exp(i s w)`` and ``exp(i B s w)`` (at most
+    ``B`` products each: equal to the direct sum to rounding) instead of ``m_max`` rows of cosines.
+    """
+    M = lags.size
+    if M > 16 and lags[0] == 0.0 and np.array_equal(lags, lags[1] * np.arange(M)):
+        B = int(math.ceil(math.sqrt(M)))
+        Q = -(-M // B)
+        s = float(lags[1])
+
+        def powers(z, n):
+            out = np.empty((n, z.size), dtype=complex)
+            out[0] = 1.0
+            if n > 1:
+                out[1:] = np.cumprod(np.broadcast_to(z, (n - 1, z.size)), axis=0)
+            return out
+
+        outer = powers(np.exp(1j * (s * B) * w), Q) * a
+        inner = powers(np.exp(1j * s * w), B)
+        return (outer @ inner.T).real.ravel()[:M]
+    return np.cos(np.outer(lags, w)) @ a
 
 
 #: Samples beyond each end of a window that the band-limited upsampling of the accelerations reads,
@@ -193,13 +220,26 @@ class _Shapes:
     offsets: np.ndarray      # (n_cand,) step start minus the window's centre sample [samples]
 
 
+@functools.lru_cache(maxsize=4)
+def _integration(n_side: int, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A window's double integration ``D``, ``D D^T`` and the quadratic in time (shape (n, 3)):
+    the same for every speed whose window has ``n_side`` samples a side (a slow record's pieces
+    all have :func:`kinematic_heights`'s ``max_samples``)."""
+    n = 2 * n_side + 1
+    tt = (np.arange(n) - n_side) / n_side
+    D = _double_integral(n, dt)
+    out = (D, D @ D.T, np.column_stack([np.ones(n), tt, tt**2]))
+    for a in out:
+        a.setflags(write=False)
+    return out
+
+
 @functools.lru_cache(maxsize=4)               # a call uses two window lengths at most
 def _shapes(n_side: int, dt: float, speed: float, length: float, anti_aliasing: bool, oversample: int,
             search: float, chain=None) -> _Shapes:
     n = 2 * n_side + 1
     k = np.arange(n) - n_side
-    D = _double_integral(n, dt)
-    tt = k / n_side
+    D, DDt, P = _integration(n_side, dt)
     # the step's shape on a fine grid, through the logger's FIR
     dtf = dt / oversample
     u = np.arange(-(n_side + 8) * oversample, (n_side + 8) * oversample + 1) * dtf
@@ -208,7 +248,7 @@ def _shapes(n_side: int, dt: float, speed: float, length: float, anti_aliasing: 
     reach = int(math.ceil(search + 1.0))
     offsets = np.arange(-reach * oversample, reach * oversample + 1) / oversample
     S = np.stack([np.interp(k - off, u / dt, fine) for off in offsets])
-    out = _Shapes(D, D @ D.T, np.column_stack([np.ones(n), tt, tt**2]), S, offsets)
+    out = _Shapes(D, DDt, P, S, offsets)
     for a in (out.D, out.DDt, out.P, out.S, out.offsets):
         a.setflags(write=False)             # shared by every call of the same window (the cache)
     return out
