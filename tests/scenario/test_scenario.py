@@ -211,7 +211,11 @@ def test_progress_runs_in_exact_chunks():
     assert list(steps) == [chunk] * 5 + [n - 5 * chunk]
     scale = np.abs(whole.result.y).max(axis=0)                            # rounding only
     assert np.all(np.abs(chunked.result.y - whole.result.y) <= 1e-9 * scale)
-    np.testing.assert_allclose(chunked.result.x_final, whole.result.x_final, rtol=1e-9, atol=1e-15)
+    # the state to rounding: each chunk's drive is one matrix product, which BLAS may round by an ulp
+    # otherwise in a matrix of another height, and x = T z carries that at about 1e-16 of the
+    # largest state (about 82 here) into every one
+    np.testing.assert_allclose(chunked.result.x_final, whole.result.x_final, rtol=1e-9,
+                               atol=1e-15 * np.abs(whole.result.x_final).max())
     # the joint at 15 m (reached at 0.75 s, sample 1500, the third chunk) moves the clearance
     assert np.abs(whole.result["c1"][1600:] - whole.result["c1"][0]).max() > 1e-4
 

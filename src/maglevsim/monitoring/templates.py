@@ -138,8 +138,24 @@ def step_response(params: Parameters, rail: str, speed: float, dt: float, channe
 
     Parameters
     ----------
-    params, rail, speed, dt, channels, oversample, pre, post, sensor_offset, length
-        As :func:`step_template`.
+    params : Parameters
+        The vehicle.
+    rail : str
+        ``"left"`` (corners 1, 2) or ``"right"`` (corners 3, 4).
+    speed : float, [m/s]
+        Speed at which the step is crossed (> 0).
+    dt : float, [s]
+        The record's step.
+    channels : tuple of str
+        Record channel names, as :func:`step_template`.
+    oversample : int
+        The grid is ``oversample`` times finer than ``dt``.
+    pre, post : float, [s]
+        Window before and after the front magnet meets the step.
+    sensor_offset : float, [m]
+        Gap sensors mounted this far ahead of their magnets.
+    length : float, [m]
+        Transition length of the joint (eq. 19).
 
     Returns
     -------
