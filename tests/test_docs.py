@@ -39,6 +39,8 @@ from pathlib import Path
 import pytest
 import yaml
 
+import maglevsim
+
 ROOT = Path(__file__).resolve().parents[1]
 DOCS = ROOT / "docs"
 NO_RUN = "<!-- no-run -->"
@@ -52,7 +54,10 @@ README_COMMANDS = (
 
 def _env() -> dict[str, str]:
     env = dict(os.environ)
-    env["PYTHONPATH"] = os.pathsep.join([str(ROOT / "src"), *filter(None, [env.get("PYTHONPATH")])])
+    # the copy of the package this process imports (installed, or src/ when editable): the site build
+    # and the pages' commands share its compiled kernels' disk cache
+    env["PYTHONPATH"] = os.pathsep.join([str(Path(maglevsim.__file__).resolve().parents[1]),
+                                         *filter(None, [env.get("PYTHONPATH")])])
     env["MPLBACKEND"] = "Agg"
     env["NO_MKDOCS_2_WARNING"] = "1"        # mkdocs-material's notice about its successor, printed on every build
     return env

@@ -124,7 +124,7 @@ sample_rate = "500 kHz"
 
 def _env() -> dict:
     env = dict(os.environ)
-    env["PYTHONPATH"] = str(ROOT / "src") + os.pathsep + env.get("PYTHONPATH", "")
+    env["PYTHONPATH"] = str(Path(ms.__file__).resolve().parents[1]) + os.pathsep + env.get("PYTHONPATH", "")
     env.pop("TQDM_DISABLE", None)
     return env
 

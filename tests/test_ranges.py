@@ -15,13 +15,16 @@ import numpy as np
 import pandas as pd
 import pytest
 
+import maglevsim
 from maglevsim import OUTPUTS, RangeWarning, Scenario, ScenarioError, run_scenario
 from maglevsim.cli import main
 from maglevsim.ranges import (HEIGHT_MAX, SENSOR_OFFSET_MAX, SPEED_MAX, check_memory, format_bytes, memory_limit)
 from maglevsim.scenario.run import run_bytes
 from maglevsim._timebase import sample_count, sample_times
 
-SRC = str(Path(__file__).resolve().parents[1] / "src")
+# the copy of the package this test process imports (an installed one, or src/ when editable), so that
+# the processes a test starts share its compiled kernels' disk cache
+SRC = str(Path(maglevsim.__file__).resolve().parents[1])
 
 
 def run_text(duration="1 s", rate="1 kHz", speed="0 m/s", extra=""):

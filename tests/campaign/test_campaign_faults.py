@@ -20,6 +20,7 @@ import h5py
 import numpy as np
 import pytest
 
+import maglevsim
 from maglevsim.campaign import load_campaign, recover_store, run_campaign, score_campaign
 from maglevsim.campaign import execute, store
 from maglevsim.campaign import spool as spool_format
@@ -30,7 +31,9 @@ from test_campaign import BASE, assert_same_dataset, write_campaign
 
 pytestmark = pytest.mark.slow          # real processes, signals and file systems: seconds each
 
-SRC = str(Path(__file__).resolve().parents[2] / "src")
+# the copy of the package this test process imports (an installed one, or src/ when editable), so that
+# the processes a test starts share its compiled kernels' disk cache
+SRC = str(Path(maglevsim.__file__).resolve().parents[1])
 
 FAULT_BASE = BASE.replace('duration = "1 s"', 'duration = "0.5 s"')
 FAULT_CAMPAIGN = """

@@ -19,12 +19,15 @@ import h5py
 import numpy as np
 import pytest
 
+import maglevsim
 from maglevsim.campaign import load_campaign, run_campaign
 from maglevsim.errors import CampaignError
 
 pytestmark = pytest.mark.slow
 
-SRC = str(Path(__file__).resolve().parents[2] / "src")
+# the copy of the package this test process imports (an installed one, or src/ when editable), so that
+# the processes a test starts share its compiled kernels' disk cache
+SRC = str(Path(maglevsim.__file__).resolve().parents[1])
 
 BASE = """
 [run]

@@ -19,6 +19,7 @@ from pathlib import Path
 
 import pytest
 
+import maglevsim
 from maglevsim.cli import main
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -67,7 +68,7 @@ speed = "20 m/s"
 
 def _env() -> dict:
     env = dict(os.environ)
-    env["PYTHONPATH"] = str(ROOT / "src") + os.pathsep + env.get("PYTHONPATH", "")
+    env["PYTHONPATH"] = str(Path(maglevsim.__file__).resolve().parents[1]) + os.pathsep + env.get("PYTHONPATH", "")
     env.pop("TQDM_DISABLE", None)
     return env
 
