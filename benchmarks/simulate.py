@@ -16,8 +16,10 @@ the time per sample, the ratio against the peers run side by side in the same pr
 largest error against lsim (relative to each output's peak). Beside (a12) and (b12) it prints the
 limit it derives on this machine: per sample, the compiled recurrence alone, the output product
 for 12 outputs alone (both on one thread over a chunk in the cache) and writing 12 floats into
-fresh memory; their sum for one record on one core, half of it for a batch on two; and the CPU
-time of the run (both threads) against that sum, the figure a loaded machine changes least.
+fresh memory; for one record the slower of its two pipelined stages (the recurrence on one thread,
+the product and its writes on the other), for a batch half the sum (every part on each of two
+cores); and the CPU time of the run (both threads) against the sum, the figure a loaded machine
+changes least.
 ``--no-hour`` skips (c). (c) runs in a child process so that
 its peak memory (VmHWM) is its own; its error is checked against lsim over the first 2 x 10^5
 samples, and its final state against the dense recurrence streamed over the whole hour.
@@ -197,7 +199,10 @@ def case_logged(loop, B, N):
     samples = N * (B or 1)
     parts = derived_limit(loop, samples)
     cores = 1 if B is None else 2
-    limit = sum(parts.values()) / cores
+    # one record: the recurrence and the output product (and its writes) pipelined on two threads,
+    # bound by the slower stage; a batch: every part on each of two cores
+    limit = (max(parts["recurrence"], parts["product"] + parts["write"]) if B is None
+             else sum(parts.values()) / cores)
     name = f"(a12) one record, {N} samples, 12 outputs" if B is None else f"(b12) batch of {B} x {N} samples, 12 outputs"
     return {"case": name, "samples": samples, "ours_s": t_ours, "lsim_s": t_lsim, "err_vs_lsim": err,
             "vs_all_selected": same, "limit_s_per_sample": limit, "ours_cpu_s": min(cpu), "parts": parts, "cores": cores}
@@ -283,7 +288,7 @@ def main() -> None:
               f"lsim (12 outputs) {r['lsim_s']:.2f} s ({r['lsim_s'] * us:.2f} us/sample) -> "
               f"{r['lsim_s'] / r['ours_s']:.0f}x; limit {r['limit_s_per_sample'] * 1e6:.3f} us/sample "
               f"(recurrence {p['recurrence']:.0f} + product {p['product']:.0f} + write {p['write']:.0f} ns"
-              + (", on 2 cores" if r["cores"] == 2 else ", one core") + f") -> ours at "
+              + (", on 2 cores" if r["cores"] == 2 else "; the slower of the two pipelined stages") + f") -> ours at "
               f"{ours / r['limit_s_per_sample']:.2f}x the limit; CPU {r['ours_cpu_s'] * us:.3f} us/sample, "
               f"{r['ours_cpu_s'] / r['samples'] / sum(r['parts'].values()):.2f}x the parts' sum; max error vs lsim {r['err_vs_lsim']:.1e} of peak; "
               f"vs all 27 outputs selected {r['vs_all_selected']:.1e}")
