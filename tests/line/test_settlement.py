@@ -119,3 +119,19 @@ def test_a_settling_pier_is_alarmed_and_a_camber_and_a_calibration_are_not(tmp_p
     files = write_report(store, LINE, tmp_path / "report", max_figures=50)
     page = files["report"].read_text(encoding="utf-8")
     assert "settlement point" in page and "settling" in page
+
+
+def test_one_alarm_per_dip_and_a_point_folded_into_one_does_not_fold_another():
+    """Points alarmed at 500, 590 and 680 m in that order: 590 m is within w + 70 m of 500 m and
+    folds into it; 680 m is 180 m from 500 m, another dip, and keeps its alarm though 590 m (folded)
+    is within reach of it."""
+    from maglevsim.line.judge import _one_per_dip
+
+    c = np.array([500.0, 590.0, 680.0])
+    state = pd.DataFrame({"quantity": SETTLEMENT, "item_id": [40, 47, 54], "chainage": c,
+                          "change_alarm_t": [1.0, 2.0, 3.0]})
+    alarms = pd.DataFrame({"kind": "segment", "item_id": [54, 40, 47], "rail": "both", "quantity": SETTLEMENT,
+                           "level": "change", "chainage": [680.0, 500.0, 590.0], "message": "m"})
+    kept = _one_per_dip(alarms, state)
+    assert sorted(kept["chainage"]) == [500.0, 680.0]
+    assert kept.set_index("item_id").loc[40, "message"].endswith("1 neighbouring points within 95 m alarmed too")

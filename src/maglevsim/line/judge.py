@@ -182,10 +182,11 @@ def judge(state: pd.DataFrame, line: Line, *, confidence: float = CONFIDENCE,
 
 
 def _one_per_dip(alarms: pd.DataFrame, state: pd.DataFrame) -> pd.DataFrame:
-    """One alarm per settling (or rising) dip: of the settlement points alarmed within ``w + 70 m``
-    of one another (the fit rings: :mod:`.settlement`), the one whose CUSUM alarmed first, the
-    strongest response of a dip, which keeps it from one judgement to the next; its message says
-    how many neighbours it stands for."""
+    """One alarm per settling (or rising) dip: the settlement points alarmed, taken in the order
+    their CUSUMs alarmed (a dip's own point first: its response is the strongest, and the order
+    keeps it from one judgement to the next), each kept unless a point kept before lies within
+    ``w + 70 m`` of it (the fit rings: :mod:`.settlement`); a kept point's message says how many
+    neighbours it stands for."""
     mine = (alarms["quantity"] == SETTLEMENT).to_numpy() & (alarms["level"] == "change").to_numpy()
     if not mine.any():
         return alarms
@@ -194,15 +195,14 @@ def _one_per_dip(alarms: pd.DataFrame, state: pd.DataFrame) -> pd.DataFrame:
     c = rows["chainage"].to_numpy(float)
     when = first.reindex(rows["item_id"].to_numpy()).to_numpy(float)
     reach = SETTLEMENT_WIDTH + SETTLEMENT_BAND[1]
-    keep = np.ones(c.size, dtype=bool)
+    keep = np.zeros(c.size, dtype=bool)
+    for i in np.argsort(when, kind="stable"):
+        keep[i] = not np.any(keep & (np.abs(c - c[i]) < reach))
     messages = rows["message"].to_numpy(object).copy()
-    for i in range(c.size):
-        near = np.flatnonzero((np.abs(c - c[i]) < reach) & (np.arange(c.size) != i))
-        earlier = (when[near] < when[i]) | ((when[near] == when[i]) & (near < i))
-        if near.size and earlier.any():
-            keep[i] = False
-        elif near.size:
-            messages[i] += f"; {near.size} neighbouring points within {reach:g} m alarmed too"
+    for i in np.flatnonzero(keep):
+        near = np.count_nonzero(np.abs(c - c[i]) < reach) - 1
+        if near:
+            messages[i] += f"; {near} neighbouring points within {reach:g} m alarmed too"
     out = alarms.copy()
     out.loc[out.index[mine], "message"] = messages
     return out.drop(index=out.index[mine][~keep]).reset_index(drop=True)

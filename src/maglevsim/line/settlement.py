@@ -30,6 +30,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..monitoring.bands import band_filter
+from .spec import BANDS
 
 __all__ = ["SETTLEMENT", "SETTLEMENT_BAND", "SETTLEMENT_STEP", "SETTLEMENT_TRIM", "SETTLEMENT_WIDTH",
            "settlement_fit", "settlement_points"]
@@ -37,7 +38,7 @@ __all__ = ["SETTLEMENT", "SETTLEMENT_BAND", "SETTLEMENT_STEP", "SETTLEMENT_TRIM"
 #: The quantity's name in the store's ``segments.band`` and the state's ``quantity``.
 SETTLEMENT = "settlement"
 #: The band the dip is fitted in, shortest and longest wavelength [m] (EN 13848's D2).
-SETTLEMENT_BAND = (25.0, 70.0)
+SETTLEMENT_BAND = BANDS["D2"]
 #: Half-width ``w`` of the dip fitted [m]: a pier's settlement trough over about a span each side.
 SETTLEMENT_WIDTH = 25.0
 #: A point is fitted this far [m] inside a pass's ends (``w`` plus two longest waves): nearer the

@@ -27,6 +27,22 @@ __all__ = ["modal_scan_driven", "modal_scan_batch", "dense_scan", "TINY"]
 TINY = 1e-280
 
 
+@njit(inline="always", nogil=True, fastmath={"contract"})
+def _advance(mu_re, mu_im, mu_real, d, prev, row):
+    """One sample of the modes: ``row = mu * prev + d`` (complex pairs, then real modes), flushed
+    below :data:`TINY`."""
+    nc = mu_re.size
+    for j in range(nc):
+        re = d[j] + mu_re[j] * prev[j] - mu_im[j] * prev[nc + j]
+        im = d[nc + j] + mu_re[j] * prev[nc + j] + mu_im[j] * prev[j]
+        row[j] = re if abs(re) > TINY else 0.0
+        row[nc + j] = im if abs(im) > TINY else 0.0
+    for j in range(mu_real.size):
+        c = 2 * nc + j
+        v = d[c] + mu_real[j] * prev[c]
+        row[c] = v if abs(v) > TINY else 0.0
+
+
 @njit(cache=True, nogil=True, fastmath={"contract"})
 def _scan(mu_re, mu_im, mu_real, P, buf, z0):
     K = buf.shape[0]
@@ -48,15 +64,7 @@ def _scan(mu_re, mu_im, mu_real, P, buf, z0):
             b = row[n + i]
             for j in range(n):
                 d[j] += P[i, j] * a + P[m + i, j] * b
-        for j in range(nc):
-            re = d[j] + mu_re[j] * prev[j] - mu_im[j] * prev[nc + j]
-            im = d[nc + j] + mu_re[j] * prev[nc + j] + mu_im[j] * prev[j]
-            row[j] = re if abs(re) > TINY else 0.0
-            row[nc + j] = im if abs(im) > TINY else 0.0
-        for j in range(nr):
-            c = 2 * nc + j
-            v = d[c] + mu_real[j] * prev[c]
-            row[c] = v if abs(v) > TINY else 0.0
+        _advance(mu_re, mu_im, mu_real, d, prev, row)
 
 
 @njit(cache=True, nogil=True, fastmath={"contract"})
@@ -74,15 +82,7 @@ def modal_scan_driven(mu_re, mu_im, mu_real, drive, buf, z0):
         prev = buf[k - 1]
         row = buf[k]
         d = drive[k]
-        for j in range(nc):
-            re = d[j] + mu_re[j] * prev[j] - mu_im[j] * prev[nc + j]
-            im = d[nc + j] + mu_re[j] * prev[nc + j] + mu_im[j] * prev[j]
-            row[j] = re if abs(re) > TINY else 0.0
-            row[nc + j] = im if abs(im) > TINY else 0.0
-        for j in range(nr):
-            c = 2 * nc + j
-            v = d[c] + mu_real[j] * prev[c]
-            row[c] = v if abs(v) > TINY else 0.0
+        _advance(mu_re, mu_im, mu_real, d, prev, row)
 
 
 @njit(cache=True, parallel=True)
