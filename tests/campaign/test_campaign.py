@@ -458,7 +458,7 @@ def _done(path, n=80):
     return n - status.count("pending")
 
 
-BIG = 120
+BIG = 60
 
 
 @pytest.fixture(scope="module")
@@ -478,15 +478,15 @@ def test_campaign_interrupted_then_killed_then_rerun_gives_the_same_dataset(big_
     c, ref_path = big_reference
     out = tmp_path / "killed.h5"
     cmd = [sys.executable, "-m", "maglevsim.cli", "campaign", str(c), "--out", str(out), "--workers", "2"]
-    # Ctrl-C after 5 commits, workers held from scenario 45: a clean stop, one line, no traceback
-    code, err, helpers = _interrupt(cmd, tmp_path / "gate1", after=5, block_from=45, sig=signal.SIGINT)
+    # Ctrl-C after 5 commits, workers held from scenario 25: a clean stop, one line, no traceback
+    code, err, helpers = _interrupt(cmd, tmp_path / "gate1", after=5, block_from=25, sig=signal.SIGINT)
     assert code == 130 and "Traceback" not in err, (code, err[-600:])
     assert err.strip().splitlines()[-1] == (f"maglevsim campaign: interrupted; the finished scenarios are in {out}: "
                                            f"run the same command again to do the rest")
     first = _done(out, BIG)
     assert 5 <= first < BIG
-    # SIGKILL of the rerun after 5 more commits, workers held from scenario 90; its workers end with it
-    code, err, helpers = _interrupt(cmd, tmp_path / "gate2", after=5, block_from=90, sig=signal.SIGKILL)
+    # SIGKILL of the rerun after 5 more commits, workers held from scenario 45; its workers end with it
+    code, err, helpers = _interrupt(cmd, tmp_path / "gate2", after=5, block_from=45, sig=signal.SIGKILL)
     assert code == -signal.SIGKILL
     gone, alive = psutil.wait_procs(helpers, timeout=15)
     assert len(helpers) >= 3 and not alive

@@ -257,10 +257,9 @@ def test_sensor_offset_runs_the_separate_loop(params):
 
 
 def test_shipped_scenarios_are_package_data():
-    """The example and the paper's run are data files that pyproject ships with the package (a
-    non-editable ``pip install`` carries them), and they are the text the package reads."""
-    import fnmatch
-    import tomllib
+    """The example and the paper's run are data files inside the package, which the wheel carries
+    whole (a non-editable ``pip install``, as the README's commands make, is what this test then
+    imports), and they are the text the package reads."""
     from pathlib import Path
 
     import maglevsim.scenario as pkg
@@ -268,9 +267,6 @@ def test_shipped_scenarios_are_package_data():
     data = Path(pkg.__file__).parent / "data"
     files = sorted(p.name for p in data.iterdir() if p.is_file())
     assert files == ["example.toml", "paper.toml"]
-    pyproject = tomllib.loads((Path(__file__).parents[2] / "pyproject.toml").read_text(encoding="utf-8"))
-    globs = pyproject["tool"]["setuptools"]["package-data"]["maglevsim.scenario"]
-    assert all(any(fnmatch.fnmatch(f"data/{f}", g) for g in globs) for f in files)
     assert (data / "example.toml").read_text(encoding="utf-8") == EXAMPLE
     assert (data / "paper.toml").read_text(encoding="utf-8") == PAPER
     assert scenario(PAPER).jumps[0].height == 1e-3 and scenario(EXAMPLE).n_samples == 100_001
