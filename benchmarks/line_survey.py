@@ -214,9 +214,17 @@ def score_fusion(out: Path, store: SurveyStore, line, state: pd.DataFrame, last_
         s_true = tday.loc[list(zip(g["joint_id"], g["rail"])), "step"].to_numpy(float)
         single.append(_rms(g["step"].to_numpy(float) - s_true))
     seg_truth = truth_segments(out, last_day).set_index(["start", "rail", "band"])
+    seg_truth.index = pd.MultiIndex.from_tuples([(round(a, 6), b, c) for a, b, c in seg_truth.index])
+    # the independent check of the stated standard deviations: each state's error against the
+    # truth over its value_std, whose RMS is 1 where they are honest
+    z = {"joint_step": (err[~changed] / j["value_std"].to_numpy(float)[~changed])}
+    for band in ("D1", "D2"):
+        b = state[(state["kind"] == "segment") & (state["quantity"] == band)]
+        if len(b):
+            vt = seg_truth.loc[[(round(a, 6), r, band) for a, r in zip(b["chainage"], b["rail"])], "value"]
+            z[band] = (b["value"].to_numpy(float) - vt.to_numpy(float)) / b["value_std"].to_numpy(float)
     s = state[(state["kind"] == "segment") & (state["quantity"] == "D1")]
     key = [(round(a, 6), b, "D1") for a, b in zip(s["chainage"], s["rail"])]
-    seg_truth.index = pd.MultiIndex.from_tuples([(round(a, 6), b, c) for a, b, c in seg_truth.index])
     v_true = seg_truth.loc[key, "value"].to_numpy(float)
     seg_err = s["value"].to_numpy(float) - v_true
     segs = store.segments()
@@ -236,7 +244,9 @@ def score_fusion(out: Path, store: SurveyStore, line, state: pd.DataFrame, last_
             "single_median": float(np.median(single)), "single_range": (float(np.min(single)), float(np.max(single))),
             "d1_segment_rails": len(s), "d1_rms": _rms(seg_err), "d1_bias": float(np.mean(seg_err)) if len(s) else
             float("nan"), "d1_single_median": float(np.median(seg_single)) if seg_single else float("nan"),
-            "d1_passes": int(s["n_recent"].median()) if len(s) else 0}
+            "d1_passes": int(s["n_recent"].median()) if len(s) else 0,
+            "z": {q: (_rms(v), int(v.size), float(np.mean(np.abs(v) > 2)) if v.size else float("nan"))
+                  for q, v in z.items()}}
 
 
 # -- 3. change detection and judgement ---------------------------------------------------------------
@@ -443,6 +453,8 @@ def main() -> None:
     print(f"   D1 segments: {fus['d1_segment_rails']} segment-rails ({fus['d1_passes']} passes), RMS "
           f"{fus['d1_rms'] * 1e6:.2f} um (bias {fus['d1_bias'] * 1e6:+.2f} um) "
           f"(target 5 um: {_met(fus['d1_rms'] <= 5e-6)}); single pass median {fus['d1_single_median'] * 1e6:.2f} um")
+    print("   the states' standard deviations against their errors (error / value_std, RMS 1 where honest): "
+          + "; ".join(f"{q}: RMS {r:.2f} over {n}, {f:.0%} beyond 2" for q, (r, n, f) in fus["z"].items()))
     print("\n3. change detection and judgement (the state judged after each day)")
     if ch["growth_covered"] and ch["growth_cross_day"] is None:
         print(f"   growing joint {ch['growth_joint']} left: not 0.05 mm above its day-0 step within the survey's days; "

@@ -189,3 +189,81 @@ def test_a_joint_no_longer_seen_is_reported_gone_and_one_seen_now_and_then_is_no
     _, alarms = judge(state, LINE)
     mine = alarms[alarms["level"] == "change"]
     assert len(mine) == 2 and mine["message"].str.contains("no longer seen since day 10").all()
+
+
+def _segment_store(tmp_path, rng, *, passes=60, segments=60, noise=8e-6, stated=100e-6):
+    """D1 segments of a 1.5 km line: each a true RMS, the estimator's systematic error of the segment
+    (drawn once, of :data:`SYSTEMATIC`'s size) and each pass's gain on each rail (1 % RMS) and its
+    own noise of ``noise`` RMS, the passes' stated ``value_std`` ``stated`` (many times the noise)."""
+    from maglevsim.line.fusion import SYSTEMATIC
+
+    store = SurveyStore.create(tmp_path / "s", "t")
+    truth = rng.uniform(0.3e-3, 1.2e-3, (segments, 2))
+    bias = rng.normal(0.0, SYSTEMATIC["D1"], (segments, 2))
+    t0 = 1.767e9
+    for p in range(passes):
+        t = t0 + p * DAY / 4 + rng.uniform(0, 3600)
+        gain = 1 + rng.normal(0, 0.01, 2)
+        rows = [(k, rail, "D1", 25.0 * k, 25.0 * (k + 1),
+                 gain[r] * (truth[k, r] + bias[k, r]) + rng.normal(0, noise), stated)
+                for k in range(segments) for r, rail in enumerate(("left", "right"))]
+        segs = pd.DataFrame(rows, columns=["segment_id", "rail", "band", "start", "end", "value", "value_std"])
+        joints = pd.DataFrame(columns=["joint_id", "rail", "chainage", "x", "step", "step_std", "x_std"])
+        store.add_pass({"pass_id": f"p{p:03d}", "line": "t", "vehicle": "V", "time": "x", "t": t,
+                        "day": int((t - t0) // DAY)}, joints, segs)
+    return store, truth
+
+
+def test_segment_state_standard_deviation_is_honest(tmp_path):
+    """Passes that state 100 um for values good to 8 um: the state's standard deviation follows the
+    passes' scatter and the estimator's systematic error, so the states' errors against the truth
+    (relative to the fleet's median gain) over their standard deviations have an RMS near 1, and
+    no change is alarmed."""
+    rng = np.random.default_rng(33)
+    store, truth = _segment_store(tmp_path, rng)
+    state = line_state(store, LINE, arl=1e4)
+    d1 = state[state["quantity"] == "D1"].sort_values(["item_id", "rail"])
+    want = truth[d1["item_id"].to_numpy(), (d1["rail"] == "right").to_numpy().astype(int)]
+    err = d1["value"].to_numpy() - want * np.median(d1["value"].to_numpy() / want)
+    z = err / d1["value_std"].to_numpy()
+    # 120 states: the RMS of z within about 3 of its standard errors (1 / sqrt(240) = 6.5 %) of 1
+    assert len(z) == 120 and 0.8 < math.sqrt(np.mean(z ** 2)) < 1.2
+    assert (d1["value_std"] < 10e-6).all()
+    assert not state["change"].any()
+
+
+def test_ramp_glr_false_alarm_rate():
+    """Null histories drawn with another seed than the threshold's: the first alarms per pass at
+    the threshold of an ARL of 1000 passes are about 1 / 1000 (72 expected; 12 % standard error)."""
+    from maglevsim.line.fusion import first_alarm_rate, glr_null, glr_threshold
+
+    stat = glr_null(300, 60, seed=7)
+    rate = first_alarm_rate(stat, glr_threshold(1e3))
+    assert 0.6e-3 < rate < 1.35e-3
+
+
+def test_ramp_glr_detects_a_ramp_when_theory_says():
+    """A ramp of 0.25 noise standard deviations a day from day 5 (20 passes before it), 4 passes a
+    day, the level and the camber unknown: the noncentrality of the ramp's F at its true start,
+    lambda(d) = (b / sigma)^2 (k d^3 / 3 - (k d^2 / 2)^2 / (n_0 + k d)), reaches the threshold at
+    d*; the median first alarm falls within a day of d* (a little earlier: the GLR takes the best
+    start), the ramp's start is found near day 5, and its side is a rise."""
+    from maglevsim.line.fusion import glr_threshold, ramp_glr
+
+    b, k, n0 = 0.25, 4, 20
+    h = glr_threshold(1e5)
+    d = np.linspace(0.5, 30, 3000)
+    lam = b ** 2 * (k * d ** 3 / 3 - (k * d ** 2 / 2) ** 2 / (n0 + k * d))
+    d_star = float(d[np.argmax(lam >= h)])
+    rng = np.random.default_rng(41)
+    delays, starts = [], []
+    for _ in range(60):
+        n = 30 * k
+        t = (np.arange(n) // k + (6 + 16 * (np.arange(n) % k + rng.uniform(size=n)) / k) / 24) * DAY
+        y = 3.0 + 0.4 * np.cos(2 * np.pi * (t % DAY) / DAY) + b * np.maximum(t / DAY - 5.0, 0) + rng.normal(size=n)
+        g = ramp_glr(t, y, np.ones(n))
+        assert g.alarm >= 0 and g.side == 1
+        delays.append(t[g.alarm] / DAY - 5.0)
+        starts.append(t[g.start] / DAY)
+    assert d_star - 1.0 < np.median(delays) < d_star + 0.5
+    assert abs(np.median(starts) - 5.0) < 1.5

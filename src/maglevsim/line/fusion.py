@@ -52,20 +52,32 @@ from scipy.optimize import brentq
 from .settlement import SETTLEMENT
 
 __all__ = [
+    "BIRGE_FLOOR",
     "COVER_MARGIN",
     "DAY",
+    "FACTOR_BAND",
+    "GLR_WINDOW",
     "HUBER_C",
+    "SCATTER_DOF",
+    "SYSTEMATIC",
     "VANISH_PASSES",
     "VANISH_RATE",
     "Cusum",
     "Fused",
+    "Glr",
     "Trend",
+    "birge_ratio",
     "cusum",
     "cusum_arl",
     "cusum_threshold",
+    "first_alarm_rate",
     "fuse",
+    "glr_null",
+    "glr_threshold",
     "line_state",
     "pass_factors",
+    "profile_factors",
+    "ramp_glr",
     "self_starting",
     "trend",
 ]
@@ -79,6 +91,21 @@ DAY = 86400.0
 #: detection floor, or renewed by maintenance.
 VANISH_PASSES = 4
 VANISH_RATE = 0.9
+#: Degrees of freedom from which a segment's error bars are scaled to its passes' scatter
+#: (:func:`birge_ratio`), and the least ratio.
+SCATTER_DOF = 10
+BIRGE_FLOOR = 0.01
+#: The estimator's systematic error of a band's segment RMS [m], common to every pass over the
+#: segment (so no number of passes averages it away): the standard deviation added in quadrature
+#: to a segment's fused standard deviation. Measured against the truth on the line-survey bench
+#: (``benchmarks/line_survey.py``, the realistic vehicle, sampled-nonlinear truth, a fleet of
+#: six): the mean over 96 passes of each segment's error, 4.4-4.8 um RMS over the D1 segments and
+#: 3-6 um over the D2 segments of two stretches of the example line; no figure is measured for
+#: the short waves (the model method does not claim them), D1's is taken.
+SYSTEMATIC = {"short": 4.5e-6, "D1": 4.5e-6, "D2": 4.5e-6}
+#: The band whose segments give each pass's profile factor (:func:`profile_factors`): the girders'
+#: daily thermal camber, whose wavelength is twice a girder's (24-50 m), lies in D2, not here.
+FACTOR_BAND = "D1"
 #: A pass covers a joint this far [m] inside the first and last joint it registered (a joint at a
 #: record's very end is left out by the smoother's trim).
 COVER_MARGIN = 10.0
@@ -107,6 +134,37 @@ class Fused:
     weights: np.ndarray
 
 
+def birge_ratio(chi2: float, dof: int, *, deflate: bool = False) -> float:
+    """The Birge ratio ``sqrt(chi^2 / dof)`` a fit's error bars are scaled by.
+
+    At least 1 (the error bars are widened where the values scatter more than they say, never
+    narrowed), unless ``deflate`` and ``dof >=`` :data:`SCATTER_DOF`: then the ratio itself, down to
+    :data:`BIRGE_FLOOR`, so that error bars that overstate the passes' scatter are brought to it
+    (a segment's ``value_std``, the RMS of the estimate's pointwise ``profile_std``, is its error at
+    every wavelength the estimate claims, several times the error of a band's RMS). With ``dof``
+    degrees of freedom the ratio's own relative standard deviation is about ``1 / sqrt(2 dof)``
+    (under 16 % from :data:`SCATTER_DOF` on).
+
+    Parameters
+    ----------
+    chi2 : float
+        The weighted sum of squared residuals.
+    dof : int
+        Its degrees of freedom.
+    deflate : bool
+
+    Returns
+    -------
+    float
+    """
+    if dof <= 0 or not math.isfinite(chi2):
+        return 1.0
+    ratio = math.sqrt(max(chi2, 0.0) / dof)
+    if deflate and dof >= SCATTER_DOF:
+        return max(BIRGE_FLOOR, ratio)
+    return max(1.0, ratio)
+
+
 def _fill_std(y: np.ndarray, s: np.ndarray) -> np.ndarray:
     s = np.asarray(s, dtype=float).copy()
     bad = ~np.isfinite(s) | (s <= 0)
@@ -119,7 +177,7 @@ def _fill_std(y: np.ndarray, s: np.ndarray) -> np.ndarray:
     return s
 
 
-def fuse(values, stds, *, huber: float | None = HUBER_C, iterations: int = 20) -> Fused:
+def fuse(values, stds, *, huber: float | None = HUBER_C, iterations: int = 20, deflate: bool = False) -> Fused:
     """Robust inverse-variance weighted mean (module docstring).
 
     Parameters
@@ -130,6 +188,9 @@ def fuse(values, stds, *, huber: float | None = HUBER_C, iterations: int = 20) -
     huber : float or None
         Huber's constant; None: the plain weighted mean.
     iterations : int
+    deflate : bool
+        Scale the error bars by the Birge ratio below 1 too, where the passes scatter less than
+        they say (:func:`birge_ratio`).
 
     Returns
     -------
@@ -158,8 +219,7 @@ def fuse(values, stds, *, huber: float | None = HUBER_C, iterations: int = 20) -
     n = y.size
     birge = 1.0
     if n > 1:
-        chi2 = float(np.sum(w * (y - mu) ** 2))
-        birge = max(1.0, math.sqrt(chi2 / (n - 1)))
+        birge = birge_ratio(float(np.sum(w * (y - mu) ** 2)), n - 1, deflate=deflate)
     return Fused(mu, std * birge, n, birge, h)
 
 
@@ -202,7 +262,7 @@ def _design(t, t_ref, periodic: bool):
     return np.column_stack(cols)
 
 
-def trend(t, values, stds, *, periodic: bool = False) -> Trend:
+def trend(t, values, stds, *, periodic: bool = False, deflate: bool = False) -> Trend:
     """Weighted least-squares trend (module docstring).
 
     Parameters
@@ -211,6 +271,8 @@ def trend(t, values, stds, *, periodic: bool = False) -> Trend:
     values, stds : array_like, shape (n,)
     periodic : bool
         Add the daily periodic terms.
+    deflate : bool
+        Of :func:`birge_ratio`.
 
     Returns
     -------
@@ -221,7 +283,7 @@ def trend(t, values, stds, *, periodic: bool = False) -> Trend:
     s = _fill_std(y, stds)
     p = 4 if periodic else 2
     if y.size < p + 1 or np.ptp(t) < 1e-9:
-        f = fuse(y, s)
+        f = fuse(y, s, deflate=deflate)
         return Trend(f.value, f.std, 0.0, float("inf"), 0.0, y.size, f.birge, np.array([f.value, 0.0]))
     A = _design(t, t.max(), periodic)
     w = 1.0 / s ** 2
@@ -230,7 +292,7 @@ def trend(t, values, stds, *, periodic: bool = False) -> Trend:
     coef = cov @ (Aw.T @ y)
     res = y - A @ coef
     chi2 = float(np.sum(w * res ** 2))
-    birge = max(1.0, math.sqrt(chi2 / (y.size - p)))
+    birge = birge_ratio(chi2, y.size - p, deflate=deflate)
     cov = cov * birge ** 2
     amp = float(math.hypot(coef[2], coef[3])) if periodic else 0.0
     return Trend(float(coef[0]), float(math.sqrt(cov[0, 0])), float(coef[1]), float(math.sqrt(cov[1, 1])), amp,
@@ -373,6 +435,249 @@ def self_starting(y, s) -> np.ndarray:
     return z
 
 
+#: Days of passes the ramp GLR looks back over (:func:`ramp_glr`): a settlement of about a month
+#: and the level before it.
+GLR_WINDOW = 30.0
+#: Passes before a ramp's start, and after it, the GLR asks for (:func:`ramp_glr`).
+GLR_BEFORE = 8
+GLR_AFTER = 4
+
+
+@dataclass(frozen=True)
+class Glr:
+    """A ramp GLR run (:func:`ramp_glr`).
+
+    Parameters
+    ----------
+    alarm : int
+        Index of the first pass whose statistic exceeds the threshold, or -1.
+    start : int
+        Index of the pass the alarming ramp starts at (its origin ``t_j``), or -1.
+    side : int
+        +1 (a rising value), -1 (a falling one) or 0 (no alarm).
+    statistic : ndarray, shape (n,)
+        ``F_n``, the largest over the starts of the ramp's F statistic at each pass (0 where too
+        few passes).
+    threshold : float
+        The threshold on ``F_n``.
+    """
+
+    alarm: int
+    start: int
+    side: int
+    statistic: np.ndarray
+    threshold: float
+
+
+@njit(cache=True)
+def _glr_kernel(t, y, w, periodic, window, before, after):
+    n = t.size
+    p = 3 if periodic else 1
+    stat = np.zeros(n)
+    start = np.full(n, -1)
+    side = np.zeros(n)
+    X = np.ones((n, p))
+    if periodic:
+        for i in range(n):
+            tau = t[i] - np.floor(t[i])
+            X[i, 1] = np.cos(2 * np.pi * tau)
+            X[i, 2] = np.sin(2 * np.pi * tau)
+    lo = 0
+    for e in range(n):
+        while t[lo] <= t[e] - window:
+            lo += 1
+        m = e - lo + 1
+        if m < before + after + p + 2:
+            continue
+        G = np.zeros((p, p))
+        b = np.zeros(p)
+        yy = 0.0
+        for i in range(lo, e + 1):
+            for a in range(p):
+                b[a] += w[i] * X[i, a] * y[i]
+                for c in range(p):
+                    G[a, c] += w[i] * X[i, a] * X[i, c]
+            yy += w[i] * y[i] * y[i]
+        Gi = np.linalg.inv(G)
+        beta = Gi @ b
+        chi0 = yy - b @ beta
+        dof = m - p - 1
+        sw = 0.0
+        swt = 0.0
+        swtt = 0.0
+        swy = 0.0
+        swty = 0.0
+        swx = np.zeros(p)
+        swtx = np.zeros(p)
+        best = 0.0
+        for j in range(e - 1, lo + before - 2, -1):
+            i = j + 1                                   # the sums run over the passes after j
+            ti = t[i] - t[e]
+            sw += w[i]
+            swt += w[i] * ti
+            swtt += w[i] * ti * ti
+            swy += w[i] * y[i]
+            swty += w[i] * ti * y[i]
+            for a in range(p):
+                swx[a] += w[i] * X[i, a]
+                swtx[a] += w[i] * ti * X[i, a]
+            if e - j < after:
+                continue
+            tj = t[j] - t[e]
+            ux = swtx - tj * swx
+            uu = swtt - 2 * tj * swt + tj * tj * sw
+            ur = swty - tj * swy - ux @ beta
+            q = uu - ux @ (Gi @ ux)
+            if q <= 1e-12 * uu:
+                continue
+            num = ur * ur / q
+            chi1 = chi0 - num
+            if chi1 <= 0:
+                continue
+            f = num / (chi1 / dof)
+            if f > best:
+                best = f
+                start[e] = j
+                side[e] = 1.0 if ur > 0 else -1.0
+        stat[e] = best
+    return stat, start, side
+
+
+def ramp_glr(t, y, s, *, periodic: bool = True, threshold: float | None = None, arl: float = 1e5,
+             window: float = GLR_WINDOW) -> Glr:
+    """A generalized likelihood ratio test for a ramp starting at an unknown pass.
+
+    Over the passes of the last ``window`` days before each pass ``n`` (times ``t_i`` [day]), the
+    values ``y_i`` with weights ``1 / s_i^2`` are fitted by weighted least squares under
+
+    - H0: ``y_i = a + c cos(2 pi tau_i) + d sin(2 pi tau_i) + e_i`` (the level and the daily
+      thermal camber, ``tau`` the time of day; without ``periodic`` the level alone), and
+    - H1(j): H0 ``+ b (t_i - t_j)_+``, a ramp from pass ``j`` on (at least :data:`GLR_BEFORE` passes
+      of the window up to ``j``, :data:`GLR_AFTER` after it),
+
+    each with the common scale of the errors unknown. The statistic of a start ``j`` is the
+    ramp's F ratio ``F_j = (chi^2_0 - chi^2_1(j)) / (chi^2_1(j) / (m - p - 1))`` (``m`` passes in
+    the window, ``p`` the terms of H0): for Gaussian errors and a known ``j`` it is ``F(1, m - p -
+    1)``, whatever the error bars' scale (which only weights the passes against each other). The
+    GLR over the unknown start is ``F_n = max_j F_j``, and an alarm is raised at the first pass
+    with ``F_n`` above the threshold (:func:`glr_threshold`). The fit is by running sums over the
+    passes after each ``j``, ``O(m)`` per pass.
+
+    For a ramp of slope ``b`` over ``k`` passes a day with errors of standard deviation
+    ``sigma``, ``F`` at the true start grows as the noncentrality ``lambda = (b / sigma)^2 S``,
+    ``S = sum (t_i - t_j)_+^2 - (sum (t_i - t_j)_+)^2 / m`` (the ramp regressor's part the level
+    does not absorb): with ``n_0`` passes before the start and ``d`` days after it,
+    ``S ~ k d^3 / 3 - (k d^2 / 2)^2 / (n_0 + k d)``.
+
+    Parameters
+    ----------
+    t : array_like, shape (n,), [s]
+        In increasing order.
+    y, s : array_like, shape (n,)
+        The values and their standard deviations (relative weights; any common scale).
+    periodic : bool
+        Hold the daily periodic terms in both hypotheses.
+    threshold : float, optional
+        On ``F_n``; default :func:`glr_threshold` of ``arl``.
+    arl : float
+        The in-control average run length [passes] the default threshold is set for: a false
+        alarm rate of ``1 / arl`` per pass.
+    window : float, [day]
+
+    Returns
+    -------
+    Glr
+    """
+    t = np.asarray(t, dtype=float) / DAY
+    y = np.asarray(y, dtype=float)
+    w = 1.0 / np.asarray(s, dtype=float) ** 2
+    h = glr_threshold(arl) if threshold is None else float(threshold)
+    if t.size == 0:
+        return Glr(-1, -1, 0, np.zeros(0), h)
+    scale = float(np.max(np.abs(y - np.median(y)))) or 1.0
+    stat, start, side = _glr_kernel(t, (y - np.median(y)) / scale, w / np.mean(w), periodic, float(window),
+                                    GLR_BEFORE, GLR_AFTER)
+    over = np.flatnonzero(stat > h)
+    if over.size == 0:
+        return Glr(-1, -1, 0, stat, h)
+    a = int(over[0])
+    return Glr(a, int(start[a]), int(side[a]), stat, h)
+
+
+def glr_null(series: int, days: int, *, per_day: int = 4, seed: int = 20260101, periodic: bool = True,
+             window: float = GLR_WINDOW) -> np.ndarray:
+    """The ramp GLR's statistic ``F_n`` on ``series`` null histories (module docstring).
+
+    Each history is ``days`` days of ``per_day`` passes, the ``k``-th of a day at a uniformly random
+    time within the ``k``-th of ``per_day`` equal parts of 06:00-22:00 (the example survey's
+    schedule), its values independent standard normal (the statistic does not depend on the
+    level, the camber or the errors' scale), drawn from ``numpy.random.default_rng(seed)``.
+
+    Parameters
+    ----------
+    series, days, per_day : int
+    seed : int
+    periodic : bool
+    window : float, [day]
+
+    Returns
+    -------
+    ndarray, shape (series, days * per_day)
+    """
+    rng = np.random.default_rng(seed)
+    n = days * per_day
+    k = np.arange(n) % per_day
+    out = np.empty((series, n))
+    for r in range(series):
+        hours = 6.0 + 16.0 * (k + rng.uniform(size=n)) / per_day
+        t = np.arange(n) // per_day + hours / 24.0
+        y = rng.normal(size=n)
+        out[r] = _glr_kernel(t, y, np.ones(n), periodic, float(window), GLR_BEFORE, GLR_AFTER)[0]
+    return out
+
+
+#: The threshold on ``F_n`` for each in-control ARL [passes] (:func:`glr_threshold`):
+#: :func:`glr_null` of 20,000 histories of 60 days of 4 passes a day (4.8 million passes, the
+#: default ``seed``), each threshold the least on a grid of 0.05 for which the first alarms of the
+#: histories per pass observed until them (:func:`first_alarm_rate`) are at most ``1 / arl``:
+#: 4145, 466 and 46 histories alarmed (the last one's rate known to about 15 %).
+GLR_THRESHOLDS = {1e3: 13.45, 1e4: 20.25, 1e5: 29.0}
+
+
+def glr_threshold(arl: float) -> float:
+    """The ramp GLR's threshold on ``F_n`` for a false-alarm rate of ``1 / arl`` per pass.
+
+    Log-linear in ``arl`` between the simulated points of :data:`GLR_THRESHOLDS` (outside them,
+    extrapolated from the two nearest).
+
+    Parameters
+    ----------
+    arl : float
+        [passes], greater than 1.
+
+    Returns
+    -------
+    float
+    """
+    if not arl > 1:
+        raise ValueError(f"arl: expected more than 1 pass, got {arl!r}")
+    keys = np.array(sorted(GLR_THRESHOLDS))
+    vals = np.array([GLR_THRESHOLDS[k] for k in keys])
+    x = np.log10(keys)
+    lx = math.log10(arl)
+    i = int(np.clip(np.searchsorted(x, lx) - 1, 0, x.size - 2))
+    return float(vals[i] + (vals[i + 1] - vals[i]) * (lx - x[i]) / (x[i + 1] - x[i]))
+
+
+def first_alarm_rate(stat: np.ndarray, threshold: float) -> float:
+    """Of histories' statistics (shape (series, n)), the first alarms above ``threshold`` per
+    pass observed until them (a history without an alarm counts all its passes)."""
+    over = stat > threshold
+    hit = over.any(axis=1)
+    first = np.where(hit, np.argmax(over, axis=1) + 1, stat.shape[1])
+    return float(hit.sum() / first.sum())
+
+
 def pass_factors(joints: pd.DataFrame, passes: pd.DataFrame, *, min_joints: int = 10,
                  significance: float = 10.0) -> pd.DataFrame:
     """Each pass's common factor ``1 + g_pr`` on each rail's joint steps (module docstring).
@@ -418,7 +723,60 @@ def pass_factors(joints: pd.DataFrame, passes: pd.DataFrame, *, min_joints: int 
     return out[["pass_id", "rail", "factor", "factor_std", "joints"]]
 
 
-def _item_state(t, day, y, s, pass_ids, *, window, reference, arl, k, periodic, t_now):
+def profile_factors(segments: pd.DataFrame, passes: pd.DataFrame, *, band: str = FACTOR_BAND,
+                    min_segments: int = 10) -> pd.DataFrame:
+    """Each pass's common factor ``1 + h_pr`` on each rail's profile (module docstring).
+
+    The robust fused mean over the pass's ``band`` segments on the rail of ``v_prs / v_rs - 1``
+    (``v_rs`` each segment's median over passes), with the passes' own scatter as the error bars;
+    a pass's rail with fewer than ``min_segments`` segments takes its vehicle's median on the rail
+    (1 where none). A pass's profile is scaled by its own factor, not by its joint steps' (on the
+    line-survey bench the two correlate at about -0.5 over the passes, and dividing the segments by
+    the joints' factor raises the D1 values' error of a pass from 9 to 12 um RMS; by this factor it
+    falls to 6 um).
+
+    Parameters
+    ----------
+    segments : DataFrame
+        ``pass_id``, ``segment_id``, ``rail``, ``band``, ``value``.
+    passes : DataFrame
+        ``pass_id``, ``vehicle``.
+    band : str
+    min_segments : int
+
+    Returns
+    -------
+    DataFrame
+        One row per pass and rail: ``pass_id``, ``rail``, ``factor``, ``factor_std``, ``segments``.
+    """
+    s = segments[segments["band"] == band]
+    ref = s.groupby(["segment_id", "rail"])["value"].transform("median")
+    ok = ref.to_numpy(float) > 0
+    s = s[ok].assign(ratio=s["value"].to_numpy(float)[ok] / ref.to_numpy(float)[ok] - 1.0)
+    rows = []
+    for (pid, rail), g in s.groupby(["pass_id", "rail"]):
+        f = fuse(g["ratio"].to_numpy(float), np.full(len(g), np.nan))
+        rows.append((pid, rail, f.value, f.std, len(g)))
+    per = pd.DataFrame(rows, columns=["pass_id", "rail", "g", "g_std", "segments"])
+    rails = pd.DataFrame({"rail": ["left", "right"]})
+    out = passes[["pass_id", "vehicle"]].merge(rails, how="cross").merge(per, on=["pass_id", "rail"], how="left")
+    out["segments"] = out["segments"].fillna(0).astype(int)
+    good = out["segments"] >= min_segments
+    by_vehicle = out[good].groupby(["vehicle", "rail"])["g"]
+    key = list(zip(out["vehicle"], out["rail"]))
+    veh, vstd = by_vehicle.median().to_dict(), by_vehicle.std().to_dict()
+    g = np.where(good, out["g"], [veh.get(k, 0.0) for k in key])
+    gs = np.where(good, out["g_std"], [vstd.get(k, 0.0) for k in key])
+    out["factor"] = 1.0 + np.nan_to_num(g.astype(float))
+    out["factor_std"] = np.nan_to_num(gs.astype(float))
+    return out[["pass_id", "rail", "factor", "factor_std", "segments"]]
+
+
+def _item_state(t, day, y, s, pass_ids, *, window, reference, arl, k, periodic, t_now, deflate=False,
+                systematic=0.0, detector="cusum"):
+    """One item's state (:func:`line_state`). ``deflate``: the error bars scaled to the passes'
+    scatter (:func:`birge_ratio`); ``systematic``: added in quadrature to the state's standard
+    deviation (:data:`SYSTEMATIC`); ``detector``: ``"cusum"`` or ``"glr"`` (:func:`ramp_glr`)."""
     order = np.argsort(t)
     t, day, y, s, pass_ids = t[order], day[order], y[order], s[order], pass_ids[order]
     s = _fill_std(y, s)
@@ -426,31 +784,37 @@ def _item_state(t, day, y, s, pass_ids, *, window, reference, arl, k, periodic, 
     if recent.sum() < 2:
         recent = np.zeros(t.size, dtype=bool)
         recent[-min(t.size, 2):] = True
-    f = fuse(y[recent], s[recent])
-    tr = trend(t[recent], y[recent], s[recent], periodic=periodic)
+    f = fuse(y[recent], s[recent], deflate=deflate)
+    tr = trend(t[recent], y[recent], s[recent], periodic=periodic, deflate=deflate)
     nref = min(reference, t.size)
-    f0 = fuse(y[:nref], s[:nref])
+    f0 = fuse(y[:nref], s[:nref], deflate=deflate)
     periodic_part = np.zeros(t.size)
     if periodic and t.size >= 8:
         tall = trend(t, y, s, periodic=True)
         tau = (t % DAY) / DAY
         periodic_part = tall.coef[2] * np.cos(2 * np.pi * tau) + tall.coef[3] * np.sin(2 * np.pi * tau)
-        f0 = fuse(y[:nref] - periodic_part[:nref], s[:nref])
-    z = self_starting(y - periodic_part, s * f0.birge)
-    start = min(5, t.size)
-    c = cusum(z[start:], k=k, arl=arl) if t.size > start else None
-    change = c is not None and c.alarm >= 0
-    since = start + c.start if change else -1
+        f0 = fuse(y[:nref] - periodic_part[:nref], s[:nref], deflate=deflate)
+    if detector == "glr":
+        g = ramp_glr(t, y, s, periodic=periodic, arl=arl)
+        change = g.alarm >= 0
+        since, alarm_at, side = g.start, g.alarm, g.side
+    else:
+        z = self_starting(y - periodic_part, s * f0.birge)
+        start = min(5, t.size)
+        c = cusum(z[start:], k=k, arl=arl) if t.size > start else None
+        change = c is not None and c.alarm >= 0
+        since, alarm_at, side = (start + c.start, start + c.alarm, c.side) if change else (-1, -1, 0)
     significant = abs(tr.slope) > 3 * tr.slope_std if np.isfinite(tr.slope_std) else False
     value, value_std = (tr.level, tr.level_std) if significant else (f.value, f.std)
     return {
-        "n_passes": int(t.size), "n_recent": int(recent.sum()), "value": value, "value_std": value_std,
-        "fused": f.value, "fused_std": f.std, "slope": tr.slope, "slope_std": tr.slope_std,
+        "n_passes": int(t.size), "n_recent": int(recent.sum()), "value": value,
+        "value_std": math.hypot(value_std, systematic), "fused": f.value, "fused_std": math.hypot(f.std, systematic),
+        "slope": tr.slope, "slope_std": tr.slope_std,
         "camber": tr.amplitude, "first": f0.value, "first_std": f0.std,
-        "change": bool(change), "change_side": int(c.side) if change else 0,
+        "change": bool(change), "change_side": int(side) if change else 0,
         "change_since_day": int(day[since]) if change else -1,
         "change_since_t": float(t[since]) if change else float("nan"),
-        "change_alarm_t": float(t[start + c.alarm]) if change else float("nan"),
+        "change_alarm_t": float(t[alarm_at]) if change else float("nan"),
         "last_t": float(t[-1]), "passes": ",".join(pass_ids[recent]), "vanished": False,
     }
 
@@ -563,15 +927,23 @@ def line_state(store, line, *, window: float = 14.0, reference: int = 20, arl: f
             rows.append({"kind": "joint", "item_id": int(jid), "rail": rail, "quantity": "joint_step",
                          "chainage": c, "end": c, **st})
     if len(segments):
-        f, fs = per_rail(segments)
+        if correct_passes:
+            pf = profile_factors(segments, passes)
+            m = segments[["pass_id", "rail"]].merge(pf[["pass_id", "rail", "factor", "factor_std"]],
+                                                    on=["pass_id", "rail"], how="left")
+            f, fs = m["factor"].fillna(1.0).to_numpy(float), m["factor_std"].fillna(0.0).to_numpy(float)
+        else:
+            f, fs = np.ones(len(segments)), np.zeros(len(segments))
         value = segments["value"].to_numpy(float) / np.abs(f)
         segments = segments.assign(value=value, value_std=np.hypot(segments["value_std"] / np.abs(f), value * fs))
         segments = _rails_mean(segments, SETTLEMENT)
         for (band, sid, rail), g in segments.groupby(["band", "segment_id", "rail"], sort=True):
+            point = band == SETTLEMENT
             st = _item_state(g["t"].to_numpy(float), g["day"].to_numpy(), g["value"].to_numpy(float),
                              g["value_std"].to_numpy(float), g["pass_id"].to_numpy(str), window=window,
                              reference=reference, arl=arl, k=k, periodic=band in ("D2", SETTLEMENT),
-                             t_now=t_now)
+                             t_now=t_now, deflate=True, systematic=0.0 if point else SYSTEMATIC.get(band, 0.0),
+                             detector="glr" if point else "cusum")
             rows.append({"kind": "segment", "item_id": int(sid), "rail": rail, "quantity": band,
                          "chainage": float(g["start"].iloc[0]), "end": float(g["end"].iloc[0]), **st})
     return pd.DataFrame(rows)

@@ -9,8 +9,9 @@ limit ``L`` is
 
 An item's class is the highest level it is more likely beyond than not (``P >= 0.5``), ``ok``
 below the alert level, ``no limit`` where the line sets none. An alarm is raised for the highest
-level it is beyond with at least ``confidence`` (default 95 %), and for a change the CUSUM
-detected (:mod:`.fusion`, at the false-alarm rate it states); a settlement point (:mod:`.settlement`)
+level it is beyond with at least ``confidence`` (default 95 %), and for a change the change
+detector found (:mod:`.fusion`: a CUSUM, on a settlement point a ramp GLR, at the false-alarm
+rate it states); a settlement point (:mod:`.settlement`)
 has no limit, only its change. Each alarm says what (the quantity
 and level), where (chainage, rail), since when (the change's start; for a value above a limit
 that rises, where its trend crossed the limit; else its first pass), and its evidence (the
@@ -165,7 +166,7 @@ def judge(state: pd.DataFrame, line: Line, *, confidence: float = CONFIDENCE,
             elif row["quantity"] == SETTLEMENT:
                 direction = "settling" if row["value"] > row["first"] else "rising"
                 msg = (f"{where}: {direction}: the D2 dip fitted here changed by {_fmt_len(row['value'] - row['first'])} +- "
-                       f"{_fmt_std(row['value_std'])} since day {int(row['change_since_day'])} (CUSUM)")
+                       f"{_fmt_std(row['value_std'])} since day {int(row['change_since_day'])} (ramp GLR)")
             else:
                 direction = "grown" if row["change_side"] > 0 else "fallen"
                 msg = (f"{where}: changed: {direction} from {_fmt_len(row['first'])} to {_fmt_len(row['value'])} +- "
@@ -183,7 +184,7 @@ def judge(state: pd.DataFrame, line: Line, *, confidence: float = CONFIDENCE,
 
 def _one_per_dip(alarms: pd.DataFrame, state: pd.DataFrame) -> pd.DataFrame:
     """One alarm per settling (or rising) dip: the settlement points alarmed, taken in the order
-    their CUSUMs alarmed (a dip's own point first: its response is the strongest, and the order
+    their change detectors alarmed (a dip's own point first: its response is the strongest, and the order
     keeps it from one judgement to the next), each kept unless a point kept before lies within
     ``w + 70 m`` of it (the fit rings: :mod:`.settlement`); a kept point's message says how many
     neighbours it stands for."""
