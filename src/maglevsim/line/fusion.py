@@ -7,9 +7,11 @@ have their own gains, so the two rails' factors differ by up to the sensors' cal
 the rail's joints of ``y_prj / s_rj - 1`` (``s_rj`` each joint's median over passes; only joints
 with ``|s_rj|`` at least ``10`` of their passes' standard deviations count), and a pass's rail
 with fewer than ``min_joints`` such joints takes its vehicle's median on that rail. Dividing by
-``1 + g_pr`` removes the vehicle's calibration from every history (the joints' and the
-segments' alike), and a change of one joint moves no robust mean; the factor's own uncertainty is
-added to each value's error bar (``sigma^2 = (sigma_prj / f_pr)^2 + (y_prj sigma_f / f_pr)^2``).
+``1 + g_pr`` removes the vehicle's calibration from the joints' histories, and a change of one
+joint moves no robust mean; the factor's own uncertainty is added to each value's error bar
+(``sigma^2 = (sigma_prj / f_pr)^2 + (y_prj sigma_f / f_pr)^2``). A pass's profile has a factor
+of its own on each rail (:func:`profile_factors`, the same robust mean over the rail's
+:data:`FACTOR_BAND` segments), which divides its segment values and settlement points.
 
 **Fusion** (:func:`fuse`): the inverse-variance weighted mean of the passes, ``mu = sum w_i y_i /
 sum w_i``, ``w_i = 1 / sigma_i^2``, made robust by Huber's weights (``w_i`` times
@@ -17,6 +19,16 @@ sum w_i``, ``w_i = 1 / sigma_i^2``, made robust by Huber's weights (``w_i`` time
 iterated): a bad pass counts as one at ``c`` standard deviations. Its standard deviation is
 ``1 / sqrt(sum w_i)``, times the Birge ratio ``sqrt(chi^2 / (n - 1))`` when the passes scatter more
 than their error bars say. A pass without an error bar (NULL) gets the passes' robust scatter.
+
+**A segment's standard deviation.** A segment's ``value_std`` (the RMS over the segment of the
+estimate's pointwise ``profile_std``) is the error of the profile at every wavelength the
+estimate claims, not that of a band's RMS: on the line-survey bench 96 um against a D1 value's
+error of 6-9 um. So a segment's error bars are scaled by the Birge ratio below 1 too (the passes'
+own scatter, from :data:`SCATTER_DOF` degrees of freedom on; :func:`birge_ratio`), and its
+state's standard deviation is ``sqrt(sigma_fit^2 + sigma_sys^2)``: the fit's, which falls as
+``1 / sqrt(n)``, and the estimator's systematic error of the segment, common to every pass
+(:data:`SYSTEMATIC`, which no number of passes averages away). A joint's ``step_std`` matches its
+passes' errors (a z-score RMS of 0.9-1.1 on the bench) and its Birge ratio stays at least 1.
 
 **Trend** (:func:`trend`): weighted least squares of ``y = a + b (t - t_last) [+ c cos(2 pi tau)
 + d sin(2 pi tau)]`` over the last ``window`` days, ``tau`` the time of day in days: the periodic
@@ -26,7 +38,7 @@ the two rails' fitted depths, the factors removed first. ``b`` is the
 trend per day and ``a`` the state at the last pass, each with its standard deviation from the
 fit's covariance (scaled by the Birge ratio as above).
 
-**Change detection** (:func:`cusum`): a two-sided CUSUM of the standardized one-step-ahead
+**Change detection** of a joint or a band's segment (:func:`cusum`): a two-sided CUSUM of the standardized one-step-ahead
 departures ``z_i`` of each pass from the weighted mean of the passes before it
 (:func:`self_starting`; the periodic term removed first; ``s_i`` the pass's error bar times the
 Birge ratio of the first ``reference`` passes), from the fifth pass on:
@@ -37,6 +49,13 @@ Quality Control*, eq. 9.20), ``ARL_1 = (exp(2 k b) - 2 k b - 1) / (2 k^2)``, ``b
 and ``1 / ARL = 2 / ARL_1`` for the two sides: :func:`cusum_threshold` solves it for ``h`` from a
 target ARL. The stated false-alarm rate is ``1 / ARL`` per pass of each joint or segment. The
 change's start is the last pass where the alarming side was zero.
+
+**A settlement point's change** (:func:`ramp_glr`): a settling pier deepens its dip steadily,
+and a CUSUM tuned to a step is slow on a ramp; the point is tested by a generalized likelihood
+ratio for a ramp from an unknown pass against the level before it, the daily camber terms and
+the errors' scale estimated under both hypotheses. Its threshold (:func:`glr_threshold`) is
+simulated under the null (:func:`glr_null`, seeded) for the same ``1 / ARL`` per pass: at the
+default ARL of 10^5 passes and 4 passes a day, 4 10^-5 false alarms per point-day.
 """
 
 from __future__ import annotations
@@ -773,13 +792,17 @@ def profile_factors(segments: pd.DataFrame, passes: pd.DataFrame, *, band: str =
 
 
 def _item_state(t, day, y, s, pass_ids, *, window, reference, arl, k, periodic, t_now, deflate=False,
-                systematic=0.0, detector="cusum"):
+                systematic=0.0, detector="cusum", pooled=None):
     """One item's state (:func:`line_state`). ``deflate``: the error bars scaled to the passes'
-    scatter (:func:`birge_ratio`); ``systematic``: added in quadrature to the state's standard
-    deviation (:data:`SYSTEMATIC`); ``detector``: ``"cusum"`` or ``"glr"`` (:func:`ramp_glr`)."""
+    scatter (:func:`birge_ratio`); ``pooled``: the ratio they are scaled by first where the item has
+    fewer than :data:`SCATTER_DOF` + 1 passes (its band's pooled Birge ratio); ``systematic``: added
+    in quadrature to the state's standard deviation (:data:`SYSTEMATIC`); ``detector``:
+    ``"cusum"`` or ``"glr"`` (:func:`ramp_glr`)."""
     order = np.argsort(t)
     t, day, y, s, pass_ids = t[order], day[order], y[order], s[order], pass_ids[order]
     s = _fill_std(y, s)
+    if pooled is not None and t.size <= SCATTER_DOF:
+        s = s * pooled
     recent = t >= t_now - window * DAY
     if recent.sum() < 2:
         recent = np.zeros(t.size, dtype=bool)
@@ -870,13 +893,14 @@ def line_state(store, line, *, window: float = 14.0, reference: int = 20, arl: f
     reference : int
         Passes that make the first state.
     arl : float
-        The change detector's in-control ARL [passes of one item]: its false-alarm rate is ``1 / arl``
-        per pass of each joint or segment.
+        The change detectors' in-control ARL [passes of one item] (the CUSUM's and the ramp GLR's):
+        their false-alarm rate is ``1 / arl`` per pass of each joint, segment or settlement point.
     k : float
         The CUSUM's reference value [standard deviations].
     correct_passes : bool
-        Remove each pass's common factor on each rail (:func:`pass_factors`, from the joints) from the joint steps
-        and the segment values alike (the same sensors' gains scale both).
+        Remove each pass's common factor on each rail: the joints' (:func:`pass_factors`) from the
+        joint steps, the profile's (:func:`profile_factors`) from the segment values and the
+        settlement points.
 
     Returns
     -------
@@ -937,13 +961,23 @@ def line_state(store, line, *, window: float = 14.0, reference: int = 20, arl: f
         value = segments["value"].to_numpy(float) / np.abs(f)
         segments = segments.assign(value=value, value_std=np.hypot(segments["value_std"] / np.abs(f), value * fs))
         segments = _rails_mean(segments, SETTLEMENT)
+        # each band's Birge ratio pooled over its segments with enough passes, for those with few
+        chi2 = {}
+        for (band, sid, rail), g in segments.groupby(["band", "segment_id", "rail"], sort=True):
+            y, sd = g["value"].to_numpy(float), _fill_std(g["value"].to_numpy(float), g["value_std"].to_numpy(float))
+            if y.size > SCATTER_DOF:
+                fg = fuse(y, sd, deflate=True)
+                c = chi2.setdefault(band, [0.0, 0])
+                c[0] += fg.birge ** 2 * (y.size - 1)
+                c[1] += y.size - 1
+        pooled = {b: max(BIRGE_FLOOR, math.sqrt(c / d)) for b, (c, d) in chi2.items() if d}
         for (band, sid, rail), g in segments.groupby(["band", "segment_id", "rail"], sort=True):
             point = band == SETTLEMENT
             st = _item_state(g["t"].to_numpy(float), g["day"].to_numpy(), g["value"].to_numpy(float),
                              g["value_std"].to_numpy(float), g["pass_id"].to_numpy(str), window=window,
                              reference=reference, arl=arl, k=k, periodic=band in ("D2", SETTLEMENT),
                              t_now=t_now, deflate=True, systematic=0.0 if point else SYSTEMATIC.get(band, 0.0),
-                             detector="glr" if point else "cusum")
+                             detector="glr" if point else "cusum", pooled=pooled.get(band))
             rows.append({"kind": "segment", "item_id": int(sid), "rail": rail, "quantity": band,
                          "chainage": float(g["start"].iloc[0]), "end": float(g["end"].iloc[0]), **st})
     return pd.DataFrame(rows)
