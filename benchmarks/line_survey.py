@@ -51,10 +51,11 @@ import pandas as pd
 
 from maglevsim.errors import MaglevError
 from maglevsim.line import load_line
-from maglevsim.line.fusion import line_state
+from maglevsim.line.fusion import DAY, line_state, profile_factors
 from maglevsim.line.ingest import ingest_pass, pass_folders, read_pass_meta
 from maglevsim.line.judge import judge
-from maglevsim.line.settlement import SETTLEMENT as SETTLEMENT_Q, SETTLEMENT_BAND, SETTLEMENT_WIDTH
+from maglevsim.line.settlement import SETTLEMENT as SETTLEMENT_Q, SETTLEMENT_BAND, SETTLEMENT_STEP, SETTLEMENT_WIDTH
+from maglevsim.line.settlement import lag_covariance, matched_depth, settlement_response
 from maglevsim.line.store import SurveyStore
 from maglevsim.line.survey import (
     EXAMPLE_SURVEY,
@@ -391,6 +392,63 @@ def score_judgement(out: Path, line, state: pd.DataFrame, alarms: pd.DataFrame, 
     return out_rows
 
 
+def score_settlement_noise(store: SurveyStore, *, lags: int = 4, offset: float = 5.0) -> dict | None:
+    """The per-pass noise of a settlement point's depth, on the points farther than ``w + 70 m`` and
+    ``lags`` points from the settlement (where the truth does not change): each pass's two rails'
+    mean of its fits, each rail divided by the pass's profile factor, less each point's own level
+    and daily camber (least squares over the passes). Against it the contrast ``y_k - (y_{k-1} +
+    y_{k+1}) / 2`` over its response, and the generalized least-squares depth over ``2 lags + 1``
+    points (:func:`~maglevsim.line.settlement.matched_depth`) with the covariance estimated from the
+    other half of the passes (passes alternately in time), of a dip at a point and ``offset`` from
+    one; each the median over the points of the scatter over the passes."""
+    segs, passes = store.segments(), store.passes()
+    pts = segs[segs["band"] == SETTLEMENT_Q]
+    if pts.empty:
+        return None
+    f = profile_factors(segs, passes)
+    pts = pts.merge(f[["pass_id", "rail", "factor"]], on=["pass_id", "rail"], how="left")
+    pts = pts.assign(value=pts["value"] / pts["factor"].fillna(1.0))
+    mean = pts.pivot_table(index=["pass_id", "segment_id"], columns="rail", values="value").dropna()
+    both = mean.mean(axis=1).unstack("segment_id")
+    ids = np.arange(int(both.columns.min()), int(both.columns.max()) + 1)
+    both = both.reindex(columns=ids)
+    where = pts.groupby("segment_id")["start"].first().reindex(ids).to_numpy(float)
+    t = passes.set_index("pass_id").loc[both.index, "t"].to_numpy(float)
+    order = np.argsort(t)
+    Y, t = both.to_numpy(float)[order], t[order]
+    tau = (t % DAY) / DAY
+    A = np.column_stack([np.ones_like(t), np.cos(2 * np.pi * tau), np.sin(2 * np.pi * tau)])
+    R = np.full_like(Y, np.nan)
+    for k in range(Y.shape[1]):
+        ok = np.isfinite(Y[:, k])
+        if ok.sum() > 10:
+            R[ok, k] = Y[ok, k] - A[ok] @ np.linalg.lstsq(A[ok], Y[ok, k], rcond=None)[0]
+    far = np.abs(where - SETTLEMENT[0]) > SETTLEMENT_WIDTH + SETTLEMENT_BAND[1] + lags * SETTLEMENT_STEP
+    R[:, ~far] = np.nan                  # the settlement's points, and those whose neighbours reach it
+    n = 2 * lags + 1
+    centre = [k for k in range(lags, R.shape[1] - lags) if np.isfinite(R[:, k - lags:k + lags + 1]).all(axis=1).sum() > 20]
+    if not centre:
+        return None
+    single = [np.nanstd(R[:, k]) for k in centre]
+    contrast = [np.nanstd(R[:, k] - 0.5 * (R[:, k - 1] + R[:, k + 1])) / (1 - float(settlement_response(SETTLEMENT_STEP)))
+                for k in centre]
+    halves = [np.arange(R.shape[0]) % 2 == h for h in (0, 1)]
+    gls, gls_off, stated, stated_off = [], [], [], []
+    for h in (0, 1):
+        cov = lag_covariance(R[halves[1 - h]], 2 * lags)
+        for k in centre:
+            win = R[halves[h], k - lags:k + lags + 1]
+            full = np.isfinite(win).all(axis=1)
+            a, s = matched_depth(win[full], cov)
+            a5, s5 = matched_depth(win[full], cov, offset=offset)
+            gls.append(np.std(a)), gls_off.append(np.std(a5)), stated.append(s[0]), stated_off.append(s5[0])
+    return {"points": len(centre), "passes": int(np.isfinite(R[:, centre]).any(axis=1).sum()), "lags": lags, "n": n,
+            "offset": offset, "single": float(np.median(single)), "contrast": float(np.median(contrast)),
+            "gls": float(np.median(gls)), "gls_stated": float(np.median(stated)),
+            "gls_offset": float(np.median(gls_off)), "gls_offset_stated": float(np.median(stated_off)),
+            "response_offset": float(settlement_response(offset))}
+
+
 # -- the report --------------------------------------------------------------------------------------
 def _met(ok: bool) -> str:
     return "met" if ok else "NOT met"
@@ -427,6 +485,7 @@ def main() -> None:
         t_state = time.perf_counter() - t0
         fus = score_fusion(out, store, line, state, days[-1])
         ch = score_changes(out, store, line, days)
+        noise = score_settlement_noise(store)
         jdg = score_judgement(out, line, state, alarms, days)
 
     r = reg["table"]
@@ -488,6 +547,14 @@ def main() -> None:
     print(f"   false alarms: {len(fj)} in {jd} joint-days ({len(fj) / max(jd, 1) * 1e4:.1f} per 10,000; target 1: "
           f"{_met(len(fj) / max(jd, 1) <= 1e-4)}), {len(fs)} in {sd} segment-days, {len(fp)} in {pd_} "
           f"settlement-point-days")
+    if noise:
+        print(f"   settlement points' noise per pass ({noise['points']} points far from the settlement, {noise['passes']} "
+              f"passes): a point's fit {noise['single'] * 1e6:.1f} um; the contrast y_k - (y_k-1 + y_k+1) / 2 over its "
+              f"response {noise['contrast'] * 1e6:.1f} um; the least-squares depth over {noise['n']} points (covariance "
+              f"from the other half of the passes) {noise['gls'] * 1e6:.1f} um (stated {noise['gls_stated'] * 1e6:.1f}), "
+              f"of a dip {noise['offset']:g} m off a point {noise['gls_offset'] * 1e6:.1f} um (stated "
+              f"{noise['gls_offset_stated'] * 1e6:.1f}; the point's own fit over its response "
+              f"{noise['response_offset']:.2f}: {noise['single'] / noise['response_offset'] * 1e6:.1f} um)")
     for a in ch["false"]:
         print(f"     day {a['day']}: [{a['level']}] {a['message']}")
     print(f"   true alarms: {len(ch['true'])}")

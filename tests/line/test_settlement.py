@@ -135,3 +135,59 @@ def test_one_alarm_per_dip_and_a_point_folded_into_one_does_not_fold_another():
     kept = _one_per_dip(alarms, state)
     assert sorted(kept["chainage"]) == [500.0, 680.0]
     assert kept.set_index("item_id").loc[40, "message"].endswith("1 neighbouring points within 95 m alarmed too")
+
+
+def test_response_is_the_fit_of_a_dip_at_each_offset():
+    """``settlement_response`` (the template's autocorrelation) against the fit itself: a band-passed
+    dip at 600 m + u, fitted at the points; the fit at 600 m is ``rho(u)`` of the depth, and the
+    ringing is at two and four points (25 and 50 m), not at one."""
+    from maglevsim.line.settlement import settlement_response
+
+    x = np.arange(0.0, 1200.0, 0.25)
+    points = settlement_points(0.0, 1200.0)
+    trim = SETTLEMENT_BAND[1] + SETTLEMENT_WIDTH
+    at = None
+    for u in (0.0, 5.0, 12.5, 25.0, 37.5, 50.0, 70.0):
+        g = band_filter(x, _dip(x, 600.0 + u, 1e-3)[:, None].repeat(2, axis=1), SETTLEMENT_BAND)
+        k, a, _ = settlement_fit(x, g, None, x, points, trim=trim)
+        at = int(np.flatnonzero(points[k] == 600.0)[0])
+        assert a[at, 0] / 1e-3 == pytest.approx(float(settlement_response(u)), abs=2e-3)
+    rho = settlement_response(SETTLEMENT_STEP * np.arange(5))
+    assert abs(rho[1]) < 0.05 and rho[2] == pytest.approx(-0.8, abs=0.05) and rho[4] == pytest.approx(0.4, abs=0.05)
+
+
+def test_matched_depth_has_the_noise_of_its_theory_and_recovers_a_dip():
+    """Fits at 9 neighbouring points with a known covariance along the line (the response's own
+    correlation plus an independent part, as a profile error white in the band plus each fit's own):
+    the generalized least-squares depth of a dip 5 m from the centre recovers its depth, its scatter
+    over 20,000 passes is its stated standard deviation ``1 / sqrt(r^T C^-1 r)`` (computed here from
+    the covariance directly), below the centre point's own noise over its response, and the
+    covariance estimated from the passes (``lag_covariance``) gives the same; a pass missing the
+    points on one side still gets the depth, with a larger standard deviation."""
+    from maglevsim.line.settlement import lag_covariance, matched_depth, settlement_response
+
+    rng = np.random.default_rng(5)
+    K, sigma, depth, off = 4, 60e-6, 0.2e-3, 5.0
+    lag = np.arange(2 * K + 1)
+    cov = sigma ** 2 * (0.7 * settlement_response(SETTLEMENT_STEP * lag) + 0.3 * (lag == 0))
+    j = np.arange(-K, K + 1)
+    C = cov[np.abs(j[:, None] - j[None, :])]
+    r = settlement_response(SETTLEMENT_STEP * j - off)
+    theory = 1.0 / math.sqrt(r @ np.linalg.solve(C, r))
+    n = 20000
+    e = rng.multivariate_normal(np.zeros(j.size), C, size=n)
+    a, s = matched_depth(depth * r + e, cov, offset=off)
+    assert np.allclose(s, theory)
+    assert abs(a.mean() - depth) < 4 * theory / math.sqrt(n)
+    assert a.std() == pytest.approx(theory, rel=0.03)
+    # the single point: its noise over its response to the dip
+    assert theory < 0.9 * sigma / settlement_response(off)
+    est = lag_covariance(e, 2 * K)
+    assert np.allclose(est, cov, atol=0.03 * sigma ** 2)
+    a2, s2 = matched_depth(depth * r + e, est, offset=off)
+    assert a2.std() == pytest.approx(theory, rel=0.04)
+    y = depth * r + e
+    y[:, :3] = np.nan
+    a3, s3 = matched_depth(y, cov, offset=off)
+    assert (s3 > theory).all() and abs(a3.mean() - depth) < 4 * s3[0] / math.sqrt(n)
+    assert a3.std() == pytest.approx(s3[0], rel=0.03)

@@ -19,10 +19,24 @@ as the reference. Its standard deviation is the RMS of the estimate's ``profile_
 rails, and the rails' estimation errors are nearly independent: the mean's noise is about
 ``1 / sqrt(2)`` of one rail's), and a change of that mean is a settlement (or a heave) at ``x_k``.
 
-The fit rings as the band-pass does: a dip at ``x_k`` moves the fits one point either side by
-about -0.8 of its depth and two points away by 0.4 (under 1 % beyond ``2 (w + 70 m)``). So a dip
-alarms a cluster of points, the one at the dip first (its response is the strongest), its
-neighbours later as "rising": the alarms of a cluster are one (:mod:`.judge`).
+The fit rings as the band-pass does: a dip ``u`` from a point moves the point's fit by
+``rho(u)`` of its depth (:func:`settlement_response`: the template's correlation with the
+band-passed dip, ``phi`` itself but for the template's ends): 0.01 at one point (12.5 m), -0.80 at two (``w``), -0.085 at three,
+0.40 at four (``2 w``), under 1 % beyond ``2 (w + 70 m)``; a dip between two points reaches the
+nearer one by ``rho`` of its offset (0.80 at 5 m). So a dip alarms a cluster of points, the one at
+the dip first (its response is the strongest), its neighbours two points away later as "rising":
+the alarms of a cluster are one (:mod:`.judge`).
+
+**Neighbouring points.** The fits' errors are correlated along the line as the fit's response is
+(a profile error about white within the band gives the fits the correlation ``rho``: on the
+line-survey bench +0.13, -0.86, -0.3 and +0.53 at one to four points against ``rho``'s 0.01,
+-0.80, -0.085 and 0.40): the point fit is then the dip's matched filter already, and no
+combination of neighbouring points measures its depth with much less noise. The generalized
+least squares depth over ``2 K + 1`` neighbouring points (:func:`matched_depth`, the errors'
+covariance by lag :func:`lag_covariance`) is the measure of that: on the bench, with the
+covariance of one stretch applied to the other, 49 um per pass against a point's 59 um (the
+contrast ``y_k - (y_{k-1} + y_{k+1}) / 2``: 53-57 um), and it holds its noise for a dip anywhere
+between the points (49 um at 5 m, where the nearer point's fit sees 0.80 of the dip).
 """
 
 from __future__ import annotations
@@ -33,7 +47,7 @@ from ..monitoring.bands import band_filter
 from .spec import BANDS
 
 __all__ = ["SETTLEMENT", "SETTLEMENT_BAND", "SETTLEMENT_STEP", "SETTLEMENT_TRIM", "SETTLEMENT_WIDTH",
-           "settlement_fit", "settlement_points"]
+           "lag_covariance", "matched_depth", "settlement_fit", "settlement_points", "settlement_response"]
 
 #: The quantity's name in the store's ``segments.band`` and the state's ``quantity``.
 SETTLEMENT = "settlement"
@@ -124,3 +138,94 @@ def settlement_fit(x: np.ndarray, g: np.ndarray, std: np.ndarray | None, chainag
             var = np.convolve(np.asarray(std, dtype=float)[::m, r] ** 2, box, mode="same")
             s[:, r] = np.sqrt(np.interp(points[keep], cs[order], var[order]))
     return keep, a, s
+
+
+def settlement_response(u) -> np.ndarray:
+    """The fit's response ``rho(u)`` at a point to a dip of unit depth ``u`` from it (module docstring).
+
+    Parameters
+    ----------
+    u : float or array_like, [m]
+
+    Returns
+    -------
+    ndarray, the shape of ``u``
+    """
+    h, w, longest = 0.25, SETTLEMENT_WIDTH, SETTLEMENT_BAND[1]
+    phi = _template(h)
+    half = int(np.ceil(8 * (w + longest) / h))
+    v = h * np.arange(-half, half + 1)
+    dip = band_filter(v, np.where(np.abs(v) < w, 0.5 * (1.0 + np.cos(np.pi * v / w)), 0.0), SETTLEMENT_BAND)
+    ac = np.correlate(dip, phi, mode="same") / float(phi @ phi)     # the fit of the band-passed dip
+    return np.interp(np.abs(np.asarray(u, dtype=float)), v, ac, right=0.0)
+
+
+def lag_covariance(residuals: np.ndarray, lags: int) -> np.ndarray:
+    """The fits' error covariance by lag along the line, from passes' residuals.
+
+    Parameters
+    ----------
+    residuals : ndarray, shape (passes, points), [m]
+        Each pass's fits at consecutive points less each point's own mean (and any daily term);
+        NaN where a pass has no fit.
+    lags : int
+        The largest lag [points].
+
+    Returns
+    -------
+    ndarray, shape (lags + 1,), [m^2]
+        ``c_l``, the mean over the pairs of points ``l`` apart that a pass has both of of their
+        product (the errors taken stationary along the line).
+    """
+    r = np.asarray(residuals, dtype=float)
+    out = np.full(lags + 1, np.nan)
+    for lag in range(min(lags, r.shape[1] - 1) + 1):
+        prod = r[:, lag:] * r[:, :r.shape[1] - lag]
+        if np.isfinite(prod).any():
+            out[lag] = float(np.nanmean(prod))
+    return out
+
+
+def matched_depth(values: np.ndarray, cov: np.ndarray, *, offset: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+    """The generalized least-squares depth of a dip from ``2 K + 1`` neighbouring points' fits.
+
+    The fits ``y_j`` at the points ``j = -K..K`` about a centre point are ``y = a r + c + e``: ``r_j =
+    rho(j s - offset)`` (:func:`settlement_response`, ``s`` :data:`SETTLEMENT_STEP`) the response
+    to a dip of depth ``a`` at ``offset`` from the centre, ``c`` the roughness's own fits (each
+    pass's values less the points' reference: pass ``values`` that are departures from each point's
+    reference), ``e`` of covariance ``C_jl = cov[|j - l|]``. Then ``a = r^T C^-1 y / (r^T C^-1 r)``
+    with standard deviation ``1 / sqrt(r^T C^-1 r)``, over the points a pass has.
+
+    Parameters
+    ----------
+    values : ndarray, shape (passes, 2 K + 1), [m]
+        NaN where a pass has no fit.
+    cov : ndarray, shape (>= 2 K + 1,), [m^2]
+        :func:`lag_covariance`.
+    offset : float, [m]
+        Of the dip from the centre point.
+
+    Returns
+    -------
+    (ndarray, ndarray)
+        The depth and its standard deviation, each shape (passes,) [m] (NaN where a pass has none
+        of the points).
+    """
+    y = np.atleast_2d(np.asarray(values, dtype=float))
+    n = y.shape[1]
+    half = (n - 1) // 2
+    j = np.arange(n) - half
+    r = settlement_response(j * SETTLEMENT_STEP - offset)
+    C = np.asarray(cov, dtype=float)[np.abs(j[:, None] - j[None, :])]
+    depth = np.full(y.shape[0], np.nan)
+    std = np.full(y.shape[0], np.nan)
+    have = np.isfinite(y)
+    for pattern in np.unique(have, axis=0):
+        if not pattern.any():
+            continue
+        rows = np.all(have == pattern, axis=1)
+        w = np.linalg.solve(C[np.ix_(pattern, pattern)], r[pattern])
+        info = float(r[pattern] @ w)
+        depth[rows] = y[np.ix_(rows, pattern)] @ w / info
+        std[rows] = 1.0 / np.sqrt(info)
+    return depth, std
