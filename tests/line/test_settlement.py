@@ -54,7 +54,7 @@ def test_fit_returns_the_depth_of_a_dip_of_its_shape_and_nothing_far_from_it():
     change = a1 - a0
     at = int(np.flatnonzero(points[k0] == 600.0)[0])
     assert change[at] == pytest.approx([0.3e-3, 0.1e-3], rel=2e-3)
-    # the fit rings as the band-pass does: one point away -0.8 of the depth; beyond 2 (w + 70 m) under 1 %
+    # the fit rings as the band-pass does: w (two points) away -0.8 of the depth; beyond 2 (w + 70 m) under 1 %
     near = np.abs(points[k0] - 600.0) == SETTLEMENT_WIDTH
     assert np.all(change[near] / [0.3e-3, 0.1e-3] < -0.5)
     far = np.abs(points[k0] - 600.0) >= 2 * (SETTLEMENT_WIDTH + SETTLEMENT_BAND[1])

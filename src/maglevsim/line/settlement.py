@@ -33,10 +33,11 @@ line-survey bench +0.13, -0.86, -0.3 and +0.53 at one to four points against ``r
 -0.80, -0.085 and 0.40): the point fit is then the dip's matched filter already, and no
 combination of neighbouring points measures its depth with much less noise. The generalized
 least squares depth over ``2 K + 1`` neighbouring points (:func:`matched_depth`, the errors'
-covariance by lag :func:`lag_covariance`) is the measure of that: on the bench, with the
-covariance of one stretch applied to the other, 49 um per pass against a point's 59 um (the
-contrast ``y_k - (y_{k-1} + y_{k+1}) / 2``: 53-57 um), and it holds its noise for a dip anywhere
-between the points (49 um at 5 m, where the nearer point's fit sees 0.80 of the dip).
+covariance by lag :func:`lag_covariance`) is the measure of that: on the bench's two stretches,
+with the covariance of half the passes applied to the other half, 49-53 um per pass against a
+point's 59-64 um (the contrast ``y_k - (y_{k-1} + y_{k+1}) / 2`` over its response: 53-58 um);
+its one real gain is a dip between points, whose depth it keeps at that noise (49-54 um at 5 m
+from a point, where the point's own fit sees 0.80 of the dip: 74-79 um per unit of depth).
 """
 
 from __future__ import annotations
