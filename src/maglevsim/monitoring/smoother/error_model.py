@@ -118,28 +118,84 @@ def band_std_longest(freqs: np.ndarray, density: np.ndarray, speed: float, short
     return np.sqrt(np.trapezoid(density[None, :, :] * (g ** 2)[:, :, None], freqs, axis=1))
 
 
+#: Samples a side of the Lanczos kernel :func:`lag_speed_scale` reads a channel between its samples with.
+LANCZOS = 16
+
+
+def _smoothed_speed(speed: np.ndarray, dt: float, smooth: float, short: float) -> np.ndarray:
+    """The speed averaged over ``smooth`` seconds by a local line, and over ``short`` where the two
+    differ by more than the short one's noise allows (:func:`lag_speed_scale`)."""
+    n = speed.size
+    width = min(int(round(smooth / dt)) // 2 * 2 + 1, (n - 1) // 2 * 2 + 1)
+    if width <= 2:
+        return speed
+    out = scipy.signal.savgol_filter(speed, width, 1, mode="interp")
+    ws = min(int(round(short / dt)) // 2 * 2 + 1, width)
+    if ws > 2 and ws < width:
+        near = scipy.signal.savgol_filter(speed, ws, 1, mode="interp")
+        d2 = np.diff(speed, 2)
+        sigma = 1.4826 * float(np.median(np.abs(d2 - np.median(d2)))) / math.sqrt(6.0)
+        far = np.abs(out - near) > 4.0 * 2.0 * sigma / math.sqrt(ws)
+        out = np.where(far, near, out)
+    return out
+
+
+def _band_limited_at(grid: np.ndarray, X: np.ndarray, y: np.ndarray, half: int = LANCZOS,
+                     block: int = 1 << 15) -> np.ndarray:
+    """``y`` (one value per sample) at the points ``grid`` of the non-decreasing ``X`` (one per
+    sample), interpolated in the sample index with a Lanczos kernel of ``half`` samples a side
+    (normalized to sum to 1; exact at the samples)."""
+    y = np.asarray(y, dtype=float)
+    u = np.interp(grid, X, np.arange(X.size, dtype=float))
+    offsets = np.arange(-half + 1, half + 1)
+    out = np.empty(grid.size)
+    for b0 in range(0, grid.size, block):
+        ub = u[b0:b0 + block]
+        idx = np.floor(ub).astype(np.int64)[:, None] + offsets[None, :]
+        d = ub[:, None] - idx
+        kern = np.sinc(d) * np.sinc(d / half)
+        kern /= kern.sum(axis=1, keepdims=True)
+        out[b0:b0 + block] = np.sum(y[np.clip(idx, 0, y.size - 1)] * kern, axis=1)
+    return out
+
+
 def lag_speed_scale(record: Record, l_v: float, *, shortest: float = 0.02,
-                    longest: float | None = None, smooth: float = 1.0, taper: float = 0.1) -> tuple[float, float]:
+                    longest: float | None = None, smooth: float = 1.0, smooth_short: float = 0.1,
+                    taper: float = 0.1) -> tuple[float, float]:
     """The tachometer's scale from the distance the rear gap sensors lag the front ones.
 
     The rear corner of a rail reads what the front one read ``l_v`` earlier in the track: in the
     record's own distance ``X = int v_record dt`` (the tachometer's), the rear rail is the front one
     shifted by ``D = l_v / scale`` with ``scale = v_true / v_record``. The rail under each corner
     is its gap plus, where the corner has an accelerometer, the acceleration integrated twice
-    (``y_k = g_k + z_k``, eq. 18; in the wavenumber domain, ``A(k) / -(k v)^2``), so the body's
-    response, which differs front to rear, is taken out; with gaps alone it stays in and the band
-    stops at 10 cm. Both corners' first differences are put on a uniform grid of ``X`` (a Tukey
-    taper, ``taper`` of the record at its ends: every joint counts alike); their cross-spectrum
-    ``C(k) = R(k) F(k)^*`` is ``|F|^2 e^{-i k D}``. ``D`` maximizes the band-limited
-    cross-correlation ``rho(D) = Re sum_k C(k) e^{i k D}`` over the wavelengths ``[shortest,
-    longest]``: first on the grid, then by Newton's method (``rho'`` and ``rho''`` in closed
-    form; the interpolation is exact for the band). This works with a varying speed.
+    (``y_k = g_k + z_k``, eq. 18; in the track coordinate ``d^2 z / dX^2 = a / v^2`` at each
+    sample's own speed, the term in ``dv/dt`` dropped: it is ``v' z' / (v z'')``, about 1e-3 of
+    it at 1 m/s^2, then in the wavenumber domain ``A(k) / -k^2``), so the body's response, which
+    differs front to rear, is taken out; with gaps alone it stays in and the band stops at 10 cm.
+    Both corners' first differences are put on a uniform grid of ``X`` (a Tukey taper, ``taper``
+    of the record at its ends: every joint counts alike); their cross-spectrum ``C(k) = R(k)
+    F(k)^*`` is ``|F|^2 e^{-i k D}``. ``D`` maximizes the band-limited cross-correlation ``rho(D)
+    = Re sum_k C(k) e^{i k D}`` over the wavelengths ``[shortest, longest]``: first on the grid,
+    then by Newton's method (``rho'`` and ``rho''`` in closed form; the interpolation is exact for
+    the band). This works with a varying speed.
+
+    At a changing speed the grid of ``X`` is not the record's samples: each channel is read at
+    the grid's points by band-limited interpolation in the sample index (:func:`_band_limited_at`,
+    a Lanczos kernel of :data:`LANCZOS` samples a side). A straight line between two samples
+    would misplace the joints' edges, which fill the logger's band at speed, by a fraction of a
+    sample that differs front to rear (a joint's lag off by up to 1e-3 of ``l_v``). At one speed
+    the grid is the samples and both read the same.
 
     The gap plus the double-integrated acceleration takes the body's response out (from the gaps
     alone it biases the scale). The tachometer's white noise enters through the distance between
     the two looks, its integral over the lag ``l_v / v``; averaged over less than the joints'
-    spacing, each joint would see its own, so the speed is averaged over 1 s (a local line,
-    Savitzky-Golay, exact for a steady acceleration and at the ends). On 30 records per speed of
+    spacing, each joint would see its own, so the speed is averaged over ``smooth`` (1 s; a
+    local line, Savitzky-Golay, exact for a steady acceleration and at the ends). Where the
+    acceleration changes (a ramp's end), that line is off by up to ``|Delta a| smooth / 8`` (0.16
+    m/s for 1.25 m/s^2 over 1 s, 5e-3 of 30 m/s); there, where it differs from the line over
+    ``smooth_short`` by more than four of that one's standard deviations at the ends
+    (``8 sigma / sqrt(n)`` for ``n`` samples and the tachometer's white noise ``sigma`` from its
+    second differences), the short line is taken. On 30 records per speed of
     the realistic bench (the tachometer 1.1e-4 RMS off) the scale's RMS error is 0.20e-4 at
     12 m/s, 0.28e-4 at 20 m/s and 0.66e-4 at 30 m/s. At 30 m/s what is left is the gaps' noise: on a noise-free record of the same
     bench the error is 0.05e-4, and the Cramer-Rao bound of the 2 um gap noise on the band's
@@ -158,6 +214,8 @@ def lag_speed_scale(record: Record, l_v: float, *, shortest: float = 0.02,
         The record's speed is averaged over this (a local straight line, Savitzky-Golay) before it
         is integrated: its white noise would otherwise jitter the distance between the two looks.
         Longer than the joints' spacing, the joints share their noise's average.
+    smooth_short : float, [s]
+        The shorter average taken where the acceleration changes within ``smooth``.
     taper : float, [1]
         The Tukey window's tapered fraction.
 
@@ -168,11 +226,10 @@ def lag_speed_scale(record: Record, l_v: float, *, shortest: float = 0.02,
     lag : float, [m]
         The shift ``D`` found in the record's distance (NaN without one).
     """
-    speed = np.asarray(record.speed, dtype=float) * np.ones(record.t.size)
-    width = min(int(round(smooth / record.dt)) // 2 * 2 + 1, (speed.size - 1) // 2 * 2 + 1)
-    if width > 2:                                   # the tachometer's white noise, not its scale
-        speed = scipy.signal.savgol_filter(speed, width, 1, mode="interp")
+    speed = _smoothed_speed(np.asarray(record.speed, dtype=float) * np.ones(record.t.size), record.dt, smooth,
+                            smooth_short)
     X = np.concatenate([[0.0], np.cumsum(0.5 * (speed[1:] + speed[:-1]) * np.diff(record.t))])
+    X = np.maximum.accumulate(X)                    # a smoothed speed a hair below 0 at a standstill
     if X[-1] <= 4 * l_v:
         return 1.0, math.nan
     pairs = [(f, r) for f, r in RAIL_CORNERS.values() if f"g{f}" in record.channels and f"g{r}" in record.channels]
@@ -190,17 +247,20 @@ def lag_speed_scale(record: Record, l_v: float, *, shortest: float = 0.02,
         return 1.0, math.nan
     w = scipy.signal.windows.tukey(grid.size - 1, taper)
     if kinematic:
-        # the acceleration integrated twice (d^2/dX^2 = (1 / v^2) d^2/dt^2), then first-differenced
-        # as the gaps are
+        # the acceleration integrated twice in X (d^2/dX^2 = (1 / v^2) d^2/dt^2 at each sample's speed,
+        # floored at a quarter of the median: a standstill spans no track), then first-differenced as
+        # the gaps are
         twice = np.zeros(k.size, dtype=complex)
-        twice[1:] = (1.0 - np.exp(-1j * k[1:] * dx)) / -(k[1:] ** 2 * float(np.median(speed)) ** 2)
+        twice[1:] = (1.0 - np.exp(-1j * k[1:] * dx)) / -(k[1:] ** 2)
+        v2 = np.maximum(speed, 0.25 * float(np.median(speed))) ** 2
     C = np.zeros(k.size, dtype=complex)
     for front, rear in pairs:
         spectra = []
         for c in (front, rear):
-            y = np.fft.rfft(np.diff(np.interp(grid, X, record.channels[f"g{c}"])) * w, n)
+            y = np.fft.rfft(np.diff(_band_limited_at(grid, X, record.channels[f"g{c}"])) * w, n)
             if kinematic:
-                a = np.interp(grid, X, record.channels[f"a{c}"])[1:]
+                acc = np.asarray(record.channels[f"a{c}"], dtype=float)
+                a = _band_limited_at(grid, X, (acc - acc.mean()) / v2)[1:]
                 y = y + twice * np.fft.rfft((a - a.mean()) * w, n)
             spectra.append(y)
         C += spectra[1] * np.conj(spectra[0])
