@@ -183,8 +183,13 @@ def lag_speed_scale(record: Record, l_v: float, *, shortest: float = 0.02,
     the grid's points by band-limited interpolation in the sample index (:func:`_band_limited_at`,
     a Lanczos kernel of :data:`LANCZOS` samples a side). A straight line between two samples
     would misplace the joints' edges, which fill the logger's band at speed, by a fraction of a
-    sample that differs front to rear (a joint's lag off by up to 1e-3 of ``l_v``). At one speed
-    the grid is the samples and both read the same.
+    sample that differs front to rear. The grid's step
+    is that of the slowest tenth of the samples moving (faster ones are read between their
+    samples; slower ones, more than 2 % slower than the mean, would alias the joints' edges onto a
+    coarser grid), and the band stops at 2.5 steps of the fastest samples (above it their
+    logger's transition band). On a noise-free record accelerating from 8 to 35 m/s the scale is
+    then found to 1e-6 (0.6 to 1.5e-4 off on the samples' mean step with a straight line between
+    samples). At one speed the grid is the samples and both read the same.
 
     The gap plus the double-integrated acceleration takes the body's response out (from the gaps
     alone it biases the scale). The tachometer's white noise enters through the distance between
@@ -238,11 +243,19 @@ def lag_speed_scale(record: Record, l_v: float, *, shortest: float = 0.02,
     kinematic = all(f"a{c}" in record.channels for pair in pairs for c in pair)
     if longest is None:
         longest = 0.2 if kinematic else 0.1
+    # the grid: the samples' mean step; at a changing speed the step of the slowest tenth of the record
+    # moving (at most eight times finer), so that the slower samples are not aliased onto it; the band
+    # within what the fastest samples resolve (2.5 steps a wave, as at one speed)
     dx = float(X[-1] / (X.size - 1))
+    moving = speed[speed > 0.25 * float(np.median(speed))]
+    slow = float(np.percentile(moving, 10)) * record.dt if moving.size else dx
+    if slow < dx / 1.02:
+        dx = max(slow, dx / 8)
     grid = np.arange(0.0, X[-1], dx)
     n = scipy.fft.next_fast_len(grid.size, real=True)   # zero-padded: the cross-correlation is unchanged
     k = 2 * np.pi * np.fft.rfftfreq(n, dx)
-    band = (k >= 2 * np.pi / longest) & (k <= 2 * np.pi / max(shortest, 2.5 * dx))
+    fastest = 2.5 * float(np.max(speed)) * record.dt
+    band = (k >= 2 * np.pi / longest) & (k <= 2 * np.pi / max(shortest, 2.5 * dx, fastest))
     if not band.any():
         return 1.0, math.nan
     w = scipy.signal.windows.tukey(grid.size - 1, taper)
