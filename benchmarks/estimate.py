@@ -44,7 +44,7 @@ Each method is scored three ways, with the scoring of ``maglevsim score-campaign
   seeds), the estimator told that vehicle: the records are the model-based estimator's own model.
 
 Figures per speed and method: joints (recall, precision, height RMS error [um], position RMS
-error [mm]; matched within 0.1 m, over the stretch both magnets of a rail saw), the profile error RMS per waveband (short < 3 m, D1 3-25 m,
+error [mm], and below the table the largest position error over the scenarios; matched within 0.1 m, over the stretch both magnets of a rail saw), the profile error RMS per waveband (short < 3 m, D1 3-25 m,
 D2 25-70 m) per rail [um] and as a percentage of that rail's own content in the band (pooled
 over the scenarios: the RMS of the errors over the RMS of the contents), and the method's run
 time per hour of record [min] (wall clock, with ``--workers`` scoring processes on the machine's
@@ -220,7 +220,8 @@ def score_all(real: Path, linear: Path | None, methods: list, workers: int, case
             continue
         for s in score_campaign_methods(path, methods, params=params, workers=workers):
             row = s.by_quantity[s.by_quantity["quantity"] == "all"].iloc[0].to_dict()
-            row["per_scenario"] = s.per_scenario.set_index("index")[["d1_rmse_m", "height_rmse_m", "error"]]
+            row["per_scenario"] = s.per_scenario.set_index("index")[["d1_rmse_m", "height_rmse_m",
+                                                                      "position_max_error_m", "error"]]
             row["cases"] = sorted(set(s.per_scenario["case"]))
             row["failed"] = int((s.per_scenario["error"] != "").sum())
             row["skipped"] = s.skipped
@@ -254,6 +255,17 @@ def table(speed: float, rows: dict, labels: list[str]) -> str:
             lines.append(f"{label[-26:]:<26} {case:<18} {fmt(r['recall'], 100):>6} {fmt(r['precision'], 100):>6} "
                          f"{fmt(r['height_rmse_m'], 1e6):>8} {fmt(r['position_rmse_m'], 1e3):>8} "
                          f"{fmt(r['estimate_min_per_hour']):>6} | " + " ".join(cells) + note)
+    return "\n".join(lines)
+
+
+def worst_positions(rows: dict, labels: list[str]) -> str:
+    """The largest joint position error over the scenarios [mm], per method, for each case scored."""
+    lines = [f"largest position error [mm], {' / '.join(c for c in CASES if any((c, m) in rows for m in labels))}:"]
+    for label in labels:
+        cells = [fmt(float(rows[case, label]["per_scenario"]["position_max_error_m"].max()), 1e3)
+                 for case in CASES if (case, label) in rows]
+        if cells:
+            lines.append(f"  {label[-26:]:<26} " + " / ".join(cells))
     return "\n".join(lines)
 
 
@@ -317,6 +329,7 @@ def main(argv=None) -> int:
                     print(f"   {name} campaign: {failed} of {ok + failed} scenarios failed: "
                           + "; ".join(f"{i}: {r}" for i, r in reasons))
             print(table(v, rows, labels))
+            print(worst_positions(rows, labels))
             bound = {b: noise_bound(v, lim) for b, lim in (("D1", (3.0, 25.0)), ("D2", (25.0, 70.0)))}
             print(f"accelerometer-noise bound (p = 3/4, with the score filter's gain): D1 {bound['D1'] * 1e6:.3g} um, "
                   f"D2 {bound['D2'] * 1e6:.3g} um")
