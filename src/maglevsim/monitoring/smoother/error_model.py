@@ -141,21 +141,37 @@ def _smoothed_speed(speed: np.ndarray, dt: float, smooth: float, short: float) -
 
 
 def _band_limited_at(grid: np.ndarray, X: np.ndarray, y: np.ndarray, half: int = LANCZOS,
-                     block: int = 1 << 15) -> np.ndarray:
-    """``y`` (one value per sample) at the points ``grid`` of the non-decreasing ``X`` (one per
-    sample), interpolated in the sample index with a Lanczos kernel of ``half`` samples a side
-    (normalized to sum to 1; exact at the samples)."""
+                     block: int = 1 << 13) -> np.ndarray:
+    """``y`` (one value, or one row of channels, per sample) at the points ``grid`` of the
+    non-decreasing ``X`` (one per sample), interpolated in the sample index with a Lanczos kernel
+    of ``half`` samples a side (normalized to sum to 1; exact at the samples).
+
+    The kernel ``sinc(d) sinc(d / half)`` at ``d = f - o`` (``f`` the fractional index, ``o`` the
+    taps' integer offsets) from two sines and a cosine per point: ``sin(pi (f - o)) = (-1)^o sin(pi
+    f)`` and ``sin(pi (f - o) / half)`` by the angles' difference.
+
+    Returns
+    -------
+    ndarray, shape ``(grid.size,) + y.shape[1:]``
+    """
     y = np.asarray(y, dtype=float)
     u = np.interp(grid, X, np.arange(X.size, dtype=float))
     offsets = np.arange(-half + 1, half + 1)
-    out = np.empty(grid.size)
+    sign = np.where(offsets % 2 == 0, 1.0, -1.0)
+    c_o, s_o = np.cos(np.pi * offsets / half), np.sin(np.pi * offsets / half)
+    out = np.empty((grid.size,) + y.shape[1:])
     for b0 in range(0, grid.size, block):
         ub = u[b0:b0 + block]
-        idx = np.floor(ub).astype(np.int64)[:, None] + offsets[None, :]
-        d = ub[:, None] - idx
-        kern = np.sinc(d) * np.sinc(d / half)
+        k0 = np.floor(ub)
+        f = ub - k0
+        d = f[:, None] - offsets[None, :]
+        num = (np.sin(np.pi * f)[:, None] * sign[None, :]) * (np.sin(np.pi * f / half)[:, None] * c_o[None, :]
+                                                              - np.cos(np.pi * f / half)[:, None] * s_o[None, :])
+        with np.errstate(divide="ignore", invalid="ignore"):
+            kern = np.where(np.abs(d) < 1e-9, 1.0, num * half / (np.pi**2 * d * d))
         kern /= kern.sum(axis=1, keepdims=True)
-        out[b0:b0 + block] = np.sum(y[np.clip(idx, 0, y.size - 1)] * kern, axis=1)
+        idx = np.clip(k0.astype(np.int64)[:, None] + offsets[None, :], 0, y.shape[0] - 1)
+        out[b0:b0 + block] = np.einsum("ij,ij...->i...", kern, y[idx])
     return out
 
 
@@ -189,7 +205,8 @@ def lag_speed_scale(record: Record, l_v: float, *, shortest: float = 0.02,
     coarser grid), and the band stops at 2.5 steps of the fastest samples (above it their
     logger's transition band). On a noise-free record accelerating from 8 to 35 m/s the scale is
     then found to 1e-6 (0.6 to 1.5e-4 off on the samples' mean step with a straight line between
-    samples). At one speed the grid is the samples and both read the same.
+    samples). At one speed (within 2 %) the grid is the samples, to the tachometer's noise, and
+    they are read by a straight line: both corners alike, and cheaper.
 
     The gap plus the double-integrated acceleration takes the body's response out (from the gaps
     alone it biases the scale). The tachometer's white noise enters through the distance between
@@ -266,14 +283,24 @@ def lag_speed_scale(record: Record, l_v: float, *, shortest: float = 0.02,
         twice = np.zeros(k.size, dtype=complex)
         twice[1:] = (1.0 - np.exp(-1j * k[1:] * dx)) / -(k[1:] ** 2)
         v2 = np.maximum(speed, 0.25 * float(np.median(speed))) ** 2
+    # every channel read on the grid at once (one kernel for all); at one speed (within 2 %) the grid
+    # is the samples, to the tachometer's noise, and a straight line between them reads both corners alike
+    names = [f"g{c}" for pair in pairs for c in pair] + ([f"a{c}" for pair in pairs for c in pair] if kinematic else [])
+    columns = []
+    for name in names:
+        y = np.asarray(record.channels[name], dtype=float)
+        columns.append((y - y.mean()) / v2 if name[0] == "a" else y)
+    if float(np.min(speed)) > 0 and float(np.max(speed)) <= 1.02 * float(np.min(speed)):
+        on_grid = {name: np.interp(grid, X, y) for name, y in zip(names, columns)}
+    else:
+        on_grid = dict(zip(names, _band_limited_at(grid, X, np.column_stack(columns)).T))
     C = np.zeros(k.size, dtype=complex)
     for front, rear in pairs:
         spectra = []
         for c in (front, rear):
-            y = np.fft.rfft(np.diff(_band_limited_at(grid, X, record.channels[f"g{c}"])) * w, n)
+            y = np.fft.rfft(np.diff(on_grid[f"g{c}"]) * w, n)
             if kinematic:
-                acc = np.asarray(record.channels[f"a{c}"], dtype=float)
-                a = _band_limited_at(grid, X, (acc - acc.mean()) / v2)[1:]
+                a = on_grid[f"a{c}"][1:]
                 y = y + twice * np.fft.rfft((a - a.mean()) * w, n)
             spectra.append(y)
         C += spectra[1] * np.conj(spectra[0])
