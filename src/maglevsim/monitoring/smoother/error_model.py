@@ -264,7 +264,8 @@ def lag_speed_scale(record: Record, l_v: float, *, shortest: float = 0.02,
     # moving (at most eight times finer), so that the slower samples are not aliased onto it; the band
     # within what the fastest samples resolve (2.5 steps a wave, as at one speed)
     dx = float(X[-1] / (X.size - 1))
-    moving = speed[speed > 0.25 * float(np.median(speed))]
+    v_mid = float(np.median(speed[speed > 0]))         # the median while moving (X[-1] > 4 l_v: it moves)
+    moving = speed[speed > 0.25 * v_mid]
     slow = float(np.percentile(moving, 10)) * record.dt if moving.size else dx
     if slow < dx / 1.02:
         dx = max(slow, dx / 8)
@@ -278,11 +279,11 @@ def lag_speed_scale(record: Record, l_v: float, *, shortest: float = 0.02,
     w = scipy.signal.windows.tukey(grid.size - 1, taper)
     if kinematic:
         # the acceleration integrated twice in X (d^2/dX^2 = (1 / v^2) d^2/dt^2 at each sample's speed,
-        # floored at a quarter of the median: a standstill spans no track), then first-differenced as
-        # the gaps are
+        # floored at a quarter of the median while moving: a standstill spans no track), then
+        # first-differenced as the gaps are
         twice = np.zeros(k.size, dtype=complex)
         twice[1:] = (1.0 - np.exp(-1j * k[1:] * dx)) / -(k[1:] ** 2)
-        v2 = np.maximum(speed, 0.25 * float(np.median(speed))) ** 2
+        v2 = np.maximum(speed, 0.25 * v_mid) ** 2
     # every channel read on the grid at once (one kernel for all); at one speed (within 2 %) the grid
     # is the samples, to the tachometer's noise, and a straight line between them reads both corners alike
     names = [f"g{c}" for pair in pairs for c in pair] + ([f"a{c}" for pair in pairs for c in pair] if kinematic else [])
