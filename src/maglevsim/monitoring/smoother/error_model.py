@@ -118,28 +118,106 @@ def band_std_longest(freqs: np.ndarray, density: np.ndarray, speed: float, short
     return np.sqrt(np.trapezoid(density[None, :, :] * (g ** 2)[:, :, None], freqs, axis=1))
 
 
+#: Samples a side of the Lanczos kernel :func:`lag_speed_scale` reads a channel between its samples with.
+LANCZOS = 16
+
+
+def _smoothed_speed(speed: np.ndarray, dt: float, smooth: float, short: float) -> np.ndarray:
+    """The speed averaged over ``smooth`` seconds by a local line, and over ``short`` where the two
+    differ by more than the short one's noise allows (:func:`lag_speed_scale`)."""
+    n = speed.size
+    width = min(int(round(smooth / dt)) // 2 * 2 + 1, (n - 1) // 2 * 2 + 1)
+    if width <= 2:
+        return speed
+    out = scipy.signal.savgol_filter(speed, width, 1, mode="interp")
+    ws = min(int(round(short / dt)) // 2 * 2 + 1, width)
+    if ws > 2 and ws < width:
+        near = scipy.signal.savgol_filter(speed, ws, 1, mode="interp")
+        d2 = np.diff(speed, 2)
+        sigma = 1.4826 * float(np.median(np.abs(d2 - np.median(d2)))) / math.sqrt(6.0)
+        far = np.abs(out - near) > 4.0 * 2.0 * sigma / math.sqrt(ws)
+        out = np.where(far, near, out)
+    return out
+
+
+def _band_limited_at(grid: np.ndarray, X: np.ndarray, y: np.ndarray, half: int = LANCZOS,
+                     block: int = 1 << 13) -> np.ndarray:
+    """``y`` (one value, or one row of channels, per sample) at the points ``grid`` of the
+    non-decreasing ``X`` (one per sample), interpolated in the sample index with a Lanczos kernel
+    of ``half`` samples a side (normalized to sum to 1; exact at the samples).
+
+    The kernel ``sinc(d) sinc(d / half)`` at ``d = f - o`` (``f`` the fractional index, ``o`` the
+    taps' integer offsets) from two sines and a cosine per point: ``sin(pi (f - o)) = (-1)^o sin(pi
+    f)`` and ``sin(pi (f - o) / half)`` by the angles' difference.
+
+    Returns
+    -------
+    ndarray, shape ``(grid.size,) + y.shape[1:]``
+    """
+    y = np.asarray(y, dtype=float)
+    u = np.interp(grid, X, np.arange(X.size, dtype=float))
+    offsets = np.arange(-half + 1, half + 1)
+    sign = np.where(offsets % 2 == 0, 1.0, -1.0)
+    c_o, s_o = np.cos(np.pi * offsets / half), np.sin(np.pi * offsets / half)
+    out = np.empty((grid.size,) + y.shape[1:])
+    for b0 in range(0, grid.size, block):
+        ub = u[b0:b0 + block]
+        k0 = np.floor(ub)
+        f = ub - k0
+        d = f[:, None] - offsets[None, :]
+        num = (np.sin(np.pi * f)[:, None] * sign[None, :]) * (np.sin(np.pi * f / half)[:, None] * c_o[None, :]
+                                                              - np.cos(np.pi * f / half)[:, None] * s_o[None, :])
+        with np.errstate(divide="ignore", invalid="ignore"):
+            kern = np.where(np.abs(d) < 1e-9, 1.0, num * half / (np.pi**2 * d * d))
+        kern /= kern.sum(axis=1, keepdims=True)
+        idx = np.clip(k0.astype(np.int64)[:, None] + offsets[None, :], 0, y.shape[0] - 1)
+        out[b0:b0 + block] = np.einsum("ij,ij...->i...", kern, y[idx])
+    return out
+
+
 def lag_speed_scale(record: Record, l_v: float, *, shortest: float = 0.02,
-                    longest: float | None = None, smooth: float = 1.0, taper: float = 0.1) -> tuple[float, float]:
+                    longest: float | None = None, smooth: float = 1.0, smooth_short: float = 0.1,
+                    taper: float = 0.1) -> tuple[float, float]:
     """The tachometer's scale from the distance the rear gap sensors lag the front ones.
 
     The rear corner of a rail reads what the front one read ``l_v`` earlier in the track: in the
     record's own distance ``X = int v_record dt`` (the tachometer's), the rear rail is the front one
     shifted by ``D = l_v / scale`` with ``scale = v_true / v_record``. The rail under each corner
     is its gap plus, where the corner has an accelerometer, the acceleration integrated twice
-    (``y_k = g_k + z_k``, eq. 18; in the wavenumber domain, ``A(k) / -(k v)^2``), so the body's
-    response, which differs front to rear, is taken out; with gaps alone it stays in and the band
-    stops at 10 cm. Both corners' first differences are put on a uniform grid of ``X`` (a Tukey
-    taper, ``taper`` of the record at its ends: every joint counts alike); their cross-spectrum
-    ``C(k) = R(k) F(k)^*`` is ``|F|^2 e^{-i k D}``. ``D`` maximizes the band-limited
-    cross-correlation ``rho(D) = Re sum_k C(k) e^{i k D}`` over the wavelengths ``[shortest,
-    longest]``: first on the grid, then by Newton's method (``rho'`` and ``rho''`` in closed
-    form; the interpolation is exact for the band). This works with a varying speed.
+    (``y_k = g_k + z_k``, eq. 18; in the track coordinate ``d^2 z / dX^2 = a / v^2`` at each
+    sample's own speed, the term in ``dv/dt`` dropped: it is ``v' z' / (v z'')``, about 1e-3 of
+    it at 1 m/s^2, then in the wavenumber domain ``A(k) / -k^2``), so the body's response, which
+    differs front to rear, is taken out; with gaps alone it stays in and the band stops at 10 cm.
+    Both corners' first differences are put on a uniform grid of ``X`` (a Tukey taper, ``taper``
+    of the record at its ends: every joint counts alike); their cross-spectrum ``C(k) = R(k)
+    F(k)^*`` is ``|F|^2 e^{-i k D}``. ``D`` maximizes the band-limited cross-correlation ``rho(D)
+    = Re sum_k C(k) e^{i k D}`` over the wavelengths ``[shortest, longest]``: first on the grid,
+    then by Newton's method (``rho'`` and ``rho''`` in closed form; the interpolation is exact for
+    the band). This works with a varying speed.
+
+    At a changing speed the grid of ``X`` is not the record's samples: each channel is read at
+    the grid's points by band-limited interpolation in the sample index (:func:`_band_limited_at`,
+    a Lanczos kernel of :data:`LANCZOS` samples a side). A straight line between two samples
+    would misplace the joints' edges, which fill the logger's band at speed, by a fraction of a
+    sample that differs front to rear. The grid's step
+    is that of the slowest tenth of the samples moving (faster ones are read between their
+    samples; slower ones, more than 2 % slower than the mean, would alias the joints' edges onto a
+    coarser grid), and the band stops at 2.5 steps of the fastest samples (above it their
+    logger's transition band). On a noise-free record accelerating from 8 to 35 m/s the scale is
+    then found to 1e-6 (0.6 to 1.5e-4 off on the samples' mean step with a straight line between
+    samples). At one speed (within 2 %) the grid is the samples, to the tachometer's noise, and
+    they are read by a straight line: both corners alike, and cheaper.
 
     The gap plus the double-integrated acceleration takes the body's response out (from the gaps
     alone it biases the scale). The tachometer's white noise enters through the distance between
     the two looks, its integral over the lag ``l_v / v``; averaged over less than the joints'
-    spacing, each joint would see its own, so the speed is averaged over 1 s (a local line,
-    Savitzky-Golay, exact for a steady acceleration and at the ends). On 30 records per speed of
+    spacing, each joint would see its own, so the speed is averaged over ``smooth`` (1 s; a
+    local line, Savitzky-Golay, exact for a steady acceleration and at the ends). Where the
+    acceleration changes (a ramp's end), that line is off by up to ``|Delta a| smooth / 8`` (0.16
+    m/s for 1.25 m/s^2 over 1 s, 5e-3 of 30 m/s); there, where it differs from the line over
+    ``smooth_short`` by more than four of that one's standard deviations at the ends
+    (``8 sigma / sqrt(n)`` for ``n`` samples and the tachometer's white noise ``sigma`` from its
+    second differences), the short line is taken. On 30 records per speed of
     the realistic bench (the tachometer 1.1e-4 RMS off) the scale's RMS error is 0.20e-4 at
     12 m/s, 0.28e-4 at 20 m/s and 0.66e-4 at 30 m/s. At 30 m/s what is left is the gaps' noise: on a noise-free record of the same
     bench the error is 0.05e-4, and the Cramer-Rao bound of the 2 um gap noise on the band's
@@ -158,6 +236,8 @@ def lag_speed_scale(record: Record, l_v: float, *, shortest: float = 0.02,
         The record's speed is averaged over this (a local straight line, Savitzky-Golay) before it
         is integrated: its white noise would otherwise jitter the distance between the two looks.
         Longer than the joints' spacing, the joints share their noise's average.
+    smooth_short : float, [s]
+        The shorter average taken where the acceleration changes within ``smooth``.
     taper : float, [1]
         The Tukey window's tapered fraction.
 
@@ -168,11 +248,10 @@ def lag_speed_scale(record: Record, l_v: float, *, shortest: float = 0.02,
     lag : float, [m]
         The shift ``D`` found in the record's distance (NaN without one).
     """
-    speed = np.asarray(record.speed, dtype=float) * np.ones(record.t.size)
-    width = min(int(round(smooth / record.dt)) // 2 * 2 + 1, (speed.size - 1) // 2 * 2 + 1)
-    if width > 2:                                   # the tachometer's white noise, not its scale
-        speed = scipy.signal.savgol_filter(speed, width, 1, mode="interp")
+    speed = _smoothed_speed(np.asarray(record.speed, dtype=float) * np.ones(record.t.size), record.dt, smooth,
+                            smooth_short)
     X = np.concatenate([[0.0], np.cumsum(0.5 * (speed[1:] + speed[:-1]) * np.diff(record.t))])
+    X = np.maximum.accumulate(X)                    # a smoothed speed a hair below 0 at a standstill
     if X[-1] <= 4 * l_v:
         return 1.0, math.nan
     pairs = [(f, r) for f, r in RAIL_CORNERS.values() if f"g{f}" in record.channels and f"g{r}" in record.channels]
@@ -181,26 +260,48 @@ def lag_speed_scale(record: Record, l_v: float, *, shortest: float = 0.02,
     kinematic = all(f"a{c}" in record.channels for pair in pairs for c in pair)
     if longest is None:
         longest = 0.2 if kinematic else 0.1
+    # the grid: the samples' mean step; at a changing speed the step of the slowest tenth of the record
+    # moving (at most eight times finer), so that the slower samples are not aliased onto it; the band
+    # within what the fastest samples resolve (2.5 steps a wave, as at one speed)
     dx = float(X[-1] / (X.size - 1))
+    v_mid = float(np.median(speed[speed > 0]))         # the median while moving (X[-1] > 4 l_v: it moves)
+    moving = speed[speed > 0.25 * v_mid]
+    slow = float(np.percentile(moving, 10)) * record.dt if moving.size else dx
+    if slow < dx / 1.02:
+        dx = max(slow, dx / 8)
     grid = np.arange(0.0, X[-1], dx)
     n = scipy.fft.next_fast_len(grid.size, real=True)   # zero-padded: the cross-correlation is unchanged
     k = 2 * np.pi * np.fft.rfftfreq(n, dx)
-    band = (k >= 2 * np.pi / longest) & (k <= 2 * np.pi / max(shortest, 2.5 * dx))
+    fastest = 2.5 * float(np.max(speed)) * record.dt
+    band = (k >= 2 * np.pi / longest) & (k <= 2 * np.pi / max(shortest, 2.5 * dx, fastest))
     if not band.any():
         return 1.0, math.nan
     w = scipy.signal.windows.tukey(grid.size - 1, taper)
     if kinematic:
-        # the acceleration integrated twice (d^2/dX^2 = (1 / v^2) d^2/dt^2), then first-differenced
-        # as the gaps are
+        # the acceleration integrated twice in X (d^2/dX^2 = (1 / v^2) d^2/dt^2 at each sample's speed,
+        # floored at a quarter of the median while moving: a standstill spans no track), then
+        # first-differenced as the gaps are
         twice = np.zeros(k.size, dtype=complex)
-        twice[1:] = (1.0 - np.exp(-1j * k[1:] * dx)) / -(k[1:] ** 2 * float(np.median(speed)) ** 2)
+        twice[1:] = (1.0 - np.exp(-1j * k[1:] * dx)) / -(k[1:] ** 2)
+        v2 = np.maximum(speed, 0.25 * v_mid) ** 2
+    # every channel read on the grid at once (one kernel for all); at one speed (within 2 %) the grid
+    # is the samples, to the tachometer's noise, and a straight line between them reads both corners alike
+    names = [f"g{c}" for pair in pairs for c in pair] + ([f"a{c}" for pair in pairs for c in pair] if kinematic else [])
+    columns = []
+    for name in names:
+        y = np.asarray(record.channels[name], dtype=float)
+        columns.append((y - y.mean()) / v2 if name[0] == "a" else y)
+    if float(np.min(speed)) > 0 and float(np.max(speed)) <= 1.02 * float(np.min(speed)):
+        on_grid = {name: np.interp(grid, X, y) for name, y in zip(names, columns)}
+    else:
+        on_grid = dict(zip(names, _band_limited_at(grid, X, np.column_stack(columns)).T))
     C = np.zeros(k.size, dtype=complex)
     for front, rear in pairs:
         spectra = []
         for c in (front, rear):
-            y = np.fft.rfft(np.diff(np.interp(grid, X, record.channels[f"g{c}"])) * w, n)
+            y = np.fft.rfft(np.diff(on_grid[f"g{c}"]) * w, n)
             if kinematic:
-                a = np.interp(grid, X, record.channels[f"a{c}"])[1:]
+                a = on_grid[f"a{c}"][1:]
                 y = y + twice * np.fft.rfft((a - a.mean()) * w, n)
             spectra.append(y)
         C += spectra[1] * np.conj(spectra[0])
