@@ -689,8 +689,21 @@ def glr_threshold(arl: float) -> float:
 
 
 def first_alarm_rate(stat: np.ndarray, threshold: float) -> float:
-    """Of histories' statistics (shape (series, n)), the first alarms above ``threshold`` per
-    pass observed until them (a history without an alarm counts all its passes)."""
+    """The false-alarm rate per pass of simulated null histories: their first alarms above
+    ``threshold`` per pass observed until them (a history without an alarm counts all its passes).
+
+    Parameters
+    ----------
+    stat : ndarray, shape (n_series, n_passes)
+        Each history's statistic after each pass (as :func:`ramp_glr`'s ``statistic``).
+    threshold : float
+        The alarm threshold on ``stat``.
+
+    Returns
+    -------
+    float
+        First alarms per pass [1 / pass].
+    """
     over = stat > threshold
     hit = over.any(axis=1)
     first = np.where(hit, np.argmax(over, axis=1) + 1, stat.shape[1])
