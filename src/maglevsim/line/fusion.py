@@ -28,7 +28,8 @@ own scatter, from :data:`SCATTER_DOF` degrees of freedom on; :func:`birge_ratio`
 state's standard deviation is ``sqrt(sigma_fit^2 + sigma_sys^2)``: the fit's, which falls as
 ``1 / sqrt(n)``, and the estimator's systematic error of the segment, common to every pass
 (:data:`SYSTEMATIC`, which no number of passes averages away). A joint's ``step_std`` matches its
-passes' errors (a z-score RMS of 0.9-1.1 on the bench) and its Birge ratio stays at least 1.
+passes' errors (a z-score RMS of 0.9-1.1 on the bench) and its Birge ratio stays at least 1; its
+state's standard deviation adds the joint's systematic error in the same way.
 
 **Trend** (:func:`trend`): weighted least squares of ``y = a + b (t - t_last) [+ c cos(2 pi tau)
 + d sin(2 pi tau)]`` over the last ``window`` days, ``tau`` the time of day in days: the periodic
@@ -120,8 +121,11 @@ BIRGE_FLOOR = 0.01
 #: (``benchmarks/line_survey.py``, the realistic vehicle, sampled-nonlinear truth, a fleet of
 #: six): the mean over 96 passes of each segment's error, 4.4-4.8 um RMS over the D1 segments and
 #: 3-6 um over the D2 segments of two stretches of the example line; no figure is measured for
-#: the short waves (the model method does not claim them), D1's is taken.
-SYSTEMATIC = {"short": 4.5e-6, "D1": 4.5e-6, "D2": 4.5e-6}
+#: the short waves (the model method does not claim them), D1's is taken. A joint's step has one
+#: too (the rail's shape about the joint against the step the estimator fits, and the fleet's
+#: common gain, which no pass's factor sees): on the same bench the fused steps of the joints that
+#: did not change are 0.33 um RMS off the truth (+0.13 um on average) after up to 56 passes.
+SYSTEMATIC = {"short": 4.5e-6, "D1": 4.5e-6, "D2": 4.5e-6, "joint_step": 0.3e-6}
 #: The band whose segments give each pass's profile factor (:func:`profile_factors`): the girders'
 #: daily thermal camber, whose wavelength is twice a girder's (24-50 m), lies in D2, not here.
 FACTOR_BAND = "D1"
@@ -958,7 +962,8 @@ def line_state(store, line, *, window: float = 14.0, reference: int = 20, arl: f
         for (jid, rail), g in joints.groupby(["joint_id", "rail"], sort=True):
             st = _item_state(g["t"].to_numpy(float), g["day"].to_numpy(), g["step"].to_numpy(float),
                              g["step_std"].to_numpy(float), g["pass_id"].to_numpy(str), window=window,
-                             reference=reference, arl=arl, k=k, periodic=False, t_now=t_now)
+                             reference=reference, arl=arl, k=k, periodic=False, t_now=t_now,
+                             systematic=SYSTEMATIC["joint_step"])
             c = where.get((int(jid), rail), float(g["chainage"].median()))
             _vanished(st, g["t"].to_numpy(float), span, c, floor)
             rows.append({"kind": "joint", "item_id": int(jid), "rail": rail, "quantity": "joint_step",
