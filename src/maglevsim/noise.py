@@ -31,6 +31,7 @@ channel; the calibration comes from its own generator (:func:`maglevsim.logger.d
 from __future__ import annotations
 
 import math
+import threading
 from dataclasses import dataclass, field
 from typing import Mapping
 
@@ -164,6 +165,29 @@ class NoiseModel:
         return t[0] + np.arange(n) / self.logging_rate
 
 
+#: Largest scratch buffer of normal draws kept per thread [float64 values] (32 MB): a record's noise
+#: up to 262,144 logged samples reuses it, a longer one draws into fresh memory.
+_SCRATCH_MAX = 1 << 22
+_SCRATCH = threading.local()
+
+
+def _normal_draws(rng: np.random.Generator, n: int) -> np.ndarray:
+    """``4 n 4`` standard normal draws of ``rng``, shape (4, n, 4), in the order of four ``standard_normal((n, 4))``.
+
+    Drawn into one buffer kept per thread (up to :data:`_SCRATCH_MAX` values): the same numbers as
+    four fresh arrays, without a fresh array's page faults at every record. Valid until the next call.
+    """
+    size = 16 * n
+    if size > _SCRATCH_MAX:
+        return rng.standard_normal((4, n, 4))
+    buf = getattr(_SCRATCH, "normal", None)
+    if buf is None or buf.size < size:
+        buf = _SCRATCH.normal = np.empty(max(size, 1 << 16))
+    out = buf[:size].reshape(4, n, 4)
+    rng.standard_normal(out=out)
+    return out
+
+
 def measure(result: Result, hs: np.ndarray, noise: NoiseModel, *, speed: np.ndarray | None = None) -> Result:
     """The logged, noisy channels of a clean closed-loop result.
 
@@ -212,8 +236,9 @@ def measure(result: Result, hs: np.ndarray, noise: NoiseModel, *, speed: np.ndar
     n = tl.size
     logged = log_samples(t, clean, tl, logger, noise.logging_rate)
     rng = np.random.default_rng(noise.seed)
-    white = {g: rng.standard_normal((n, 4)) for g in _GROUPS}
-    steps = rng.standard_normal((n, 4))
+    draws = _normal_draws(rng, n)                  # the stream of four (n, 4) draws, in their order
+    white = {g: draws[j] for j, g in enumerate(_GROUPS)}
+    steps = draws[3]
     y = np.empty((n, m))
     for j, g in enumerate(_GROUPS):
         block = y[:, 4 * j:4 * j + 4]

@@ -300,6 +300,13 @@ def _array(value, name, error, element, convert_pint, convert_text, wanted: str)
         raise error(f"{name}: expected an array of numbers in {wanted}, got {type(value).__name__}") from None
 
 
+#: The text quantities read so far, ``(text, kind) -> magnitude`` in SI: a campaign reads the same
+#: few dozen texts in every scenario, and pint's parsing and conversion of one costs about 0.1 ms.
+#: Only texts that read as finite values are kept (an error is raised, with its key, every time).
+_PARSED: dict[tuple[str, str], float] = {}
+_PARSED_MAX = 4096
+
+
 def parse_quantity(key: str, value: object, kind: str, *, error=ValueError, where: str = "") -> float:
     """Parse ``value`` (``"-215 N/mm"`` or a bare number for dimensionless kinds) to SI.
 
@@ -340,6 +347,9 @@ def parse_quantity(key: str, value: object, kind: str, *, error=ValueError, wher
                         f"(for example \"{value} {target}\")")
         magnitude = float(value)
     elif isinstance(value, str):
+        known = _PARSED.get((value, kind))
+        if known is not None:
+            return known
         try:
             number, unit = split_quantity(value)
         except QuantitySyntaxError as exc:
@@ -347,6 +357,10 @@ def parse_quantity(key: str, value: object, kind: str, *, error=ValueError, wher
         if not unit and kind != "dimensionless":
             raise error(f"{prefix}{key}: missing unit in {value!r}: expected a quantity in {target}")
         magnitude = _in_target(number, unit, value, kind, prefix=f"{prefix}{key}", error=error)
+        if math.isfinite(magnitude):
+            if len(_PARSED) >= _PARSED_MAX:
+                _PARSED.clear()
+            _PARSED[(value, kind)] = magnitude
     else:
         raise error(f"{prefix}{key}: expected a string such as \"1.5 {target}\", got {type(value).__name__} {value!r}")
     if not math.isfinite(magnitude):
@@ -575,13 +589,24 @@ def parse_unit(unit: str):
     if not isinstance(unit, str):
         raise QuantitySyntaxError(f"expected a unit such as \"mm\", got {type(unit).__name__} {unit!r}")
     unit = unit.strip()
+    known = _UNITS.get(unit)
+    if known is not None:
+        return known
     _check_unit(unit, unit)
     if not unit:
         return _registry().Unit("")
     try:
-        return _registry().parse_units(unit)
+        parsed = _registry().parse_units(unit)
     except Exception:                   # pint's undefined-unit and syntax errors
         raise QuantitySyntaxError(f"unknown unit {unit!r}") from None
+    if len(_UNITS) >= _PARSED_MAX:
+        _UNITS.clear()
+    _UNITS[unit] = parsed
+    return parsed
+
+
+#: The unit expressions read so far (:func:`parse_unit`; pint's units are immutable), by their text.
+_UNITS: dict = {}
 
 
 def format_quantity(value_si: float, unit: str, kind: str) -> str:
