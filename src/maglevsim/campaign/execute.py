@@ -9,7 +9,7 @@ seed (:mod:`~maglevsim.campaign.draws`), and the workers return its tables to be
   ``forkserver`` start method; default one per core). Their outcomes come back through files
   of a spool folder beside the dataset, and only the files' names through the pool's pipes. The
   folder is this user's alone (mode 0700; one that is not is refused), and the files hold
-  arrays and JSON (``numpy.savez``, read without pickle), so a planted file cannot run code. A
+  raw arrays and JSON (:mod:`~maglevsim.campaign.spool`, read without pickle), so a planted file cannot run code. A
   worker that dies (killed, out of memory) takes its batch with it; the pool is started again
   and the batch redone, up to :data:`RESTARTS` times. Workers end when this process does.
 - ``scheduler="tcp://host:8786"``: the workers of an existing Dask distributed cluster

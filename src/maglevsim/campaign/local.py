@@ -119,7 +119,7 @@ def _worker_batch(indices, spool: str) -> str:
     that the pool would wait on for ever (as it would for megabytes of arrays).
     """
     outcomes = run_batch(_WORKER_JOB, indices)
-    fd, path = tempfile.mkstemp(dir=spool, prefix=f"batch-{indices[0]}-", suffix=".npz")
+    fd, path = tempfile.mkstemp(dir=spool, prefix=f"batch-{indices[0]}-", suffix=".spool")
     try:
         with os.fdopen(fd, "wb") as f:
             write_outcomes(f, outcomes)

@@ -1,4 +1,4 @@
-"""The local pool's spool: worker outcomes as NumPy arrays and JSON (never pickles), in a private folder."""
+"""The local pool's spool: worker outcomes as raw NumPy arrays and JSON (never pickles), in a private folder."""
 
 from __future__ import annotations
 
@@ -19,41 +19,59 @@ from .worker import Outcome, Table
 __all__ = ["write_outcomes", "read_outcomes", "make_spool"]
 
 
-def write_outcomes(file, outcomes: list[Outcome]) -> None:
-    """Write outcomes as arrays and JSON (``numpy.savez``): a format that cannot hold code.
+#: The first bytes of a spool file, then the JSON header's length (8 bytes, little-endian), the header, the data.
+MAGIC = b"maglevsim spool 1\n"
 
-    A compressed column (:class:`~maglevsim.io.h5table.EncodedColumn`) is one ``uint8`` array, its
-    chunks one after the other, and its dtype, size, level and chunk lengths in the JSON.
+
+def write_outcomes(file, outcomes: list[Outcome]) -> None:
+    """Write outcomes as raw arrays and a JSON header: a format that cannot hold code.
+
+    The file: :data:`MAGIC`, the header's length, the header (JSON: each outcome's fields and,
+    for each of its columns, where its bytes are, its dtype and shape), then the columns' bytes
+    one after the other. A compressed column (:class:`~maglevsim.io.h5table.EncodedColumn`) is
+    its chunks one after the other, its dtype, size, level and chunk lengths in the header. The
+    arrays are written as they are in memory (no copy, no checksum: the file lives for one
+    batch, in a folder private to this user).
 
     Parameters
     ----------
     file : binary file
     outcomes : list of Outcome
     """
-    arrays, meta = {}, []
-    for k, o in enumerate(outcomes):
+    parts, meta = [], []
+    offset = 0
+    for o in outcomes:
         tables = {}
         for name, table in o.tables.items():
-            encoded = {}
-            for j, column in enumerate(table.columns):
+            columns = []
+            for column in table.columns:
                 if isinstance(column, EncodedColumn):
-                    arrays[f"{k}.{name}.{j}"] = np.frombuffer(b"".join(column.chunks), dtype=np.uint8)
-                    encoded[str(j)] = [column.dtype, column.size, column.level, [len(c) for c in column.chunks]]
+                    columns.append({"at": offset, "encoded": [column.dtype, column.size, column.level,
+                                                              [len(c) for c in column.chunks]]})
+                    parts += column.chunks
+                    offset += column.nbytes
                 else:
-                    arrays[f"{k}.{name}.{j}"] = column
-            tables[name] = {"names": list(table.names), "units": list(table.units), "encoded": encoded}
+                    column = np.ascontiguousarray(column)
+                    if column.dtype.hasobject:
+                        raise ValueError(f"{name}: a column of Python objects cannot be spooled")
+                    columns.append({"at": offset, "dtype": column.dtype.str, "shape": list(column.shape)})
+                    parts.append(column)
+                    offset += column.nbytes
+            tables[name] = {"names": list(table.names), "units": list(table.units), "columns": columns}
         meta.append({"index": int(o.index), "status": o.status, "reason": o.reason,
                      "drawn": {p: (v if isinstance(v, str) else float(v)) for p, v in o.drawn.items()},
                      "seeds": {p: int(v) for p, v in o.seeds.items()}, "scenario": o.scenario, "tables": tables,
                      "timings": {p: float(v) for p, v in o.timings.items()},
                      "attributes": {p: (v if isinstance(v, str) else float(v)) for p, v in o.attributes.items()},
                      "warnings": [list(w) for w in o.warnings]})
-    arrays["meta"] = np.frombuffer(json.dumps(meta).encode("utf-8"), dtype=np.uint8)
-    np.savez(file, **arrays)
+    header = json.dumps({"outcomes": meta, "bytes": offset}).encode("utf-8")
+    file.write(MAGIC + len(header).to_bytes(8, "little") + header)
+    for part in parts:
+        file.write(part.data if isinstance(part, np.ndarray) else part)
 
 
 def read_outcomes(path: str | os.PathLike) -> list[Outcome]:
-    """Read what :func:`write_outcomes` wrote (never unpickling: ``allow_pickle=False``).
+    """Read what :func:`write_outcomes` wrote (raw arrays of numbers and fixed-length strings only).
 
     Parameters
     ----------
@@ -65,34 +83,54 @@ def read_outcomes(path: str | os.PathLike) -> list[Outcome]:
         The file is not such a file (it names the file).
     """
     try:
-        with np.load(path, allow_pickle=False) as z:
-            meta = json.loads(z["meta"].tobytes().decode("utf-8"))
-            out = []
-            for k, m in enumerate(meta):
-                tables = {name: Table(tuple(t["names"]),
-                                      tuple(_column(z[f"{k}.{name}.{j}"], t.get("encoded", {}).get(str(j)))
-                                            for j in range(len(t["names"]))),
-                                      tuple(t["units"])) for name, t in m["tables"].items()}
-                out.append(Outcome(int(m["index"]), m["status"], m["reason"], m["drawn"], m["seeds"], m["scenario"],
-                                   tables, m["timings"], m.get("attributes", {}),
-                                   tuple((str(c), str(t)) for c, t in m.get("warnings", []))))
-            return out
-    except (OSError, ValueError, KeyError, TypeError, EOFError) as exc:
+        with open(path, "rb") as f:
+            data = f.read()
+        if not data.startswith(MAGIC):
+            raise ValueError("not a spool file")
+        start = len(MAGIC) + 8
+        size = int.from_bytes(data[len(MAGIC):start], "little")
+        header = json.loads(data[start:start + size].decode("utf-8"))
+        body = start + size
+        if len(data) != body + int(header["bytes"]):
+            raise ValueError(f"{len(data)} bytes, the header says {body + int(header['bytes'])}")
+        out = []
+        for m in header["outcomes"]:
+            tables = {name: Table(tuple(t["names"]), tuple(_column(data, body, c) for c in t["columns"]),
+                                  tuple(t["units"])) for name, t in m["tables"].items()}
+            for t in tables.values():
+                if len(t.columns) != len(t.names):
+                    raise ValueError("a table's columns and names differ in number")
+            out.append(Outcome(int(m["index"]), m["status"], m["reason"], m["drawn"], m["seeds"], m["scenario"],
+                               tables, m["timings"], m.get("attributes", {}),
+                               tuple((str(c), str(t)) for c, t in m.get("warnings", []))))
+        return out
+    except (OSError, ValueError, KeyError, TypeError, EOFError, AttributeError) as exc:
         raise CampaignError(f"{path}: not a batch of outcomes written by a worker ({type(exc).__name__}: {exc}); "
                             f"was the spool folder tampered with?") from None
 
 
-def _column(array: np.ndarray, encoded: list | None):
-    """A column as :func:`write_outcomes` wrote it: the array, or the compressed column it holds."""
-    if encoded is None:
-        return array
-    dtype, size, level, lengths = encoded
-    data = array.tobytes()
-    if array.dtype != np.uint8 or sum(lengths) != len(data):
-        raise ValueError("a compressed column's chunks do not add up to its bytes")
-    ends = np.cumsum([0] + list(lengths))
-    return EncodedColumn(str(np.dtype(dtype).str), int(size),
-                         tuple(data[a:b] for a, b in zip(ends[:-1], ends[1:])), int(level))
+def _column(data: bytes, body: int, column: dict):
+    """A column as :func:`write_outcomes` wrote it: an array, or the compressed column it holds."""
+    at = body + int(column["at"])
+    encoded = column.get("encoded")
+    if encoded is not None:
+        dtype, size, level, lengths = encoded
+        if np.dtype(dtype).kind not in "biuf":
+            raise ValueError(f"a compressed column of dtype {np.dtype(dtype)} (numbers only)")
+        ends = at + np.cumsum([0] + [int(n) for n in lengths])
+        if ends[-1] > len(data) or min(lengths, default=0) < 0:
+            raise ValueError("a compressed column's chunks run past the file")
+        view = memoryview(data)                   # the chunks as views of the file's bytes: no copy
+        return EncodedColumn(str(np.dtype(dtype).str), int(size),
+                             tuple(view[a:b] for a, b in zip(ends[:-1], ends[1:])), int(level))
+    dtype = np.dtype(column["dtype"])
+    if dtype.hasobject or dtype.kind not in "biufcSU":
+        raise ValueError(f"a column of dtype {dtype} (numbers and strings of fixed length only)")
+    shape = tuple(int(n) for n in column["shape"])
+    count = int(np.prod(shape, dtype=np.int64))
+    if at + count * dtype.itemsize > len(data):
+        raise ValueError("a column runs past the file")
+    return np.frombuffer(data, dtype=dtype, count=count, offset=at).reshape(shape)
 
 
 def make_spool(spool: Path) -> None:

@@ -100,7 +100,7 @@ import numpy as np
 import tomli_w
 
 from ..errors import CampaignError
-from ..io.h5table import STRING, read_column, reattach_scales, write_columns
+from ..io.h5table import STRING, read_column, reattach_scales, write_attribute, write_columns
 from ..io import atomic_write
 from .status import ProgressFile
 from .spec import Campaign
@@ -785,14 +785,11 @@ class CampaignStore:
 
     def _write(self, outcome: Outcome) -> None:
         g = self.file["scenarios"][scenario_name(outcome.index, self.campaign.scenarios)]
-        drawn = g.create_group("drawn")
+        drawn = g.create_group("drawn").id
         for path, value in outcome.drawn.items():
-            if isinstance(value, str):
-                text_attr(drawn, path, value)
-            else:
-                drawn.attrs[path] = np.float64(value)
+            write_attribute(drawn, path, value if isinstance(value, str) else np.float64(value))
         for path, value in outcome.seeds.items():
-            drawn.attrs[path] = np.int64(value)
+            write_attribute(drawn, path, np.int64(value))
         if outcome.scenario:
             _text_dataset(g, "scenario", outcome.scenario)
         if outcome.reason:
@@ -803,10 +800,7 @@ class CampaignStore:
                           compress=name != "joints")
             if name == "truth":       # on the new child group: the scenario's own header is never grown
                 for key, value in outcome.attributes.items():
-                    if isinstance(value, str):
-                        text_attr(tg, key, value)
-                    else:
-                        tg.attrs[key] = np.float64(value)
+                    write_attribute(tg.id, key, value if isinstance(value, str) else np.float64(value))
         self.file.flush()
         g.attrs.modify("status", outcome.status)
         self.file.flush()

@@ -38,7 +38,7 @@ except ImportError:                      # the declared dependency missing: zlib
     _deflate = zlib
 
 __all__ = ["write_columns", "column_units", "read_column", "time_attributes", "reattach_scales", "compressed",
-           "EncodedColumn", "encode_column", "chunk_length", "TIME", "STRING", "CHUNK", "LEVEL"]
+           "EncodedColumn", "encode_column", "chunk_length", "write_attribute", "TIME", "STRING", "CHUNK", "LEVEL"]
 
 #: The name of the time column, the tables' coordinate.
 TIME = "t"
@@ -116,7 +116,7 @@ class EncodedColumn:
         The column's dtype (``numpy.dtype.str``, e.g. ``"<f4"``).
     size : int
         Samples of the column, >= 1.
-    chunks : tuple of bytes
+    chunks : tuple of bytes (or of memoryview, read from a spool file)
         Chunk ``k`` (samples ``k * chunk`` on, the last one padded with zeros to a whole chunk),
         byte-shuffled then deflated (zlib stream).
     level : int
@@ -199,12 +199,94 @@ def _dataset(group, name: str, data, compress: bool = False) -> h5py.Dataset:
 
 def _encoded_dataset(group, name: str, column: EncodedColumn) -> h5py.Dataset:
     """A dataset of :func:`compressed`'s layout and filters, its chunks written as they came."""
-    ds = group.create_dataset(name, shape=(column.size,), dtype=np.dtype(column.dtype),
-                              **compressed(column.size, column.level))
+    return h5py.Dataset(_encoded_id(group, name, column))
+
+
+# -- HDF5's own calls, for the many small objects of a table ----------------------------------------------
+# A campaign's commit creates a few dozen datasets and attributes; h5py's high-level calls spend most
+# of their time in Python (each dataset's property list and datatype built anew, the value's dtype
+# guessed). The calls below make the same HDF5 calls with the same property lists, datatypes and
+# dataspaces as ``group.create_dataset(name, shape=(n,), dtype=..., **compressed(n, level))`` and
+# ``obj.attrs[name] = value``, made once and kept.
+_DCPL: dict = {}
+_TYPES: dict = {}
+
+
+def _dcpl(chunk: int, level: int):
+    """The dataset creation property list of :func:`compressed`'s chunks and filters (as h5py fills it)."""
+    plist = _DCPL.get((chunk, level))
+    if plist is None:
+        plist = h5py.h5p.create(h5py.h5p.DATASET_CREATE)
+        plist.set_chunk((chunk,))
+        plist.set_shuffle()
+        plist.set_deflate(level)
+        plist.set_obj_track_times(False)
+        _DCPL[(chunk, level)] = plist
+    return plist
+
+
+def _types(dtype: np.dtype):
+    """h5py's datatypes of ``dtype``: the file's (logical) and the memory's."""
+    key = (dtype, h5py.check_string_dtype(dtype) is not None)        # a string's dtype equals an object's
+    pair = _TYPES.get(key)
+    if pair is None:
+        pair = _TYPES[key] = (h5py.h5t.py_create(dtype, logical=True), h5py.h5t.py_create(dtype))
+    return pair
+
+
+def _name(name: str) -> bytes | None:
+    """``name`` as h5py passes it to HDF5 (ASCII), or None for a name h5py would encode otherwise."""
+    return name.encode("ascii") if name.isascii() else None
+
+
+def _encoded_id(group, name: str, column: EncodedColumn):
+    """The low-level dataset of :func:`_encoded_dataset`."""
+    key = _name(name)
+    if key is None:
+        return group.create_dataset(name, shape=(column.size,), dtype=np.dtype(column.dtype),
+                                    **compressed(column.size, column.level)).id
     chunk = column.chunk
+    dsid = h5py.h5d.create(group.id, key, _types(np.dtype(column.dtype))[0],
+                           h5py.h5s.create_simple((column.size,), None), dcpl=_dcpl(chunk, column.level))
     for k, data in enumerate(column.chunks):
-        ds.id.write_direct_chunk((k * chunk,), data)
-    return ds
+        dsid.write_direct_chunk((k * chunk,), data)
+    return dsid
+
+
+def write_attribute(oid, name: str, value) -> None:
+    """A new attribute, as ``obj.attrs[name] = value`` writes it, of the object whose low-level id is ``oid``.
+
+    Parameters
+    ----------
+    oid : h5py.h5g.GroupID or h5py.h5d.DatasetID
+        The object's id (``obj.id``).
+    name : str
+    value : str, list of str, numpy.float64 or numpy.int64
+        A ``str`` as a variable-length UTF-8 string; a list of them as a 1-D array of such
+        strings (``obj.attrs.create(name, value, dtype=STRING)``); a number as its scalar.
+    """
+    key = _name(name)
+    if isinstance(value, str):
+        data = np.array(value, dtype=STRING)
+    elif isinstance(value, (list, tuple)):
+        data = np.asarray(list(value), dtype=STRING)
+    elif isinstance(value, (np.float64, np.int64)):
+        data = np.asarray(value)
+    else:
+        data = None
+    if key is None or data is None or h5py.h5a.exists(oid, key):
+        obj = h5py.Dataset(oid) if isinstance(oid, h5py.h5d.DatasetID) else h5py.Group(oid)
+        if isinstance(value, (list, tuple)):
+            obj.attrs.create(name, value, dtype=STRING)
+        else:
+            obj.attrs[name] = value
+        return
+    file_type, memory_type = _types(data.dtype)
+    attr = h5py.h5a.create(oid, key, file_type, h5py.h5s.create_simple(data.shape))
+    try:
+        attr.write(data, mtype=memory_type)
+    finally:
+        attr.close()
 
 
 def write_columns(group, names: Sequence[str], columns: Sequence[np.ndarray], units: Mapping[str, str] | Sequence[str],
@@ -231,23 +313,29 @@ def write_columns(group, names: Sequence[str], columns: Sequence[np.ndarray], un
     names = list(names)
     if not isinstance(units, Mapping):
         units = dict(zip(names, units))
-    group.attrs.create("columns", names, dtype=STRING)
+    write_attribute(group.id, "columns", names)
     if TIME in names:
-        scale = _dataset(group, TIME, columns[names.index(TIME)], compress)
-        scale.make_scale(TIME)
+        scale = _column_id(group, TIME, columns[names.index(TIME)], compress)
+        h5py.h5ds.set_scale(scale, TIME.encode())
         for key, value in time_attributes().items():
-            scale.attrs[key] = value
+            write_attribute(scale, key, value)
     else:
         first = columns[0] if len(columns) else ()
         n = first.size if isinstance(first, EncodedColumn) else len(first)
-        scale = group.create_dataset(dimension, shape=(n,), dtype="f4")
-        scale.make_scale(f"{_DIMENSION_ONLY}{n:10d}")
+        scale = group.create_dataset(dimension, shape=(n,), dtype="f4").id
+        h5py.h5ds.set_scale(scale, f"{_DIMENSION_ONLY}{n:10d}".encode())
     for name, data in zip(names, columns):
-        ds = scale if name == TIME else _dataset(group, name, data, compress)
+        ds = scale if name == TIME else _column_id(group, name, data, compress)
         if name != TIME:
-            ds.dims[0].attach_scale(scale)
+            h5py.h5ds.attach_scale(ds, scale, 0)
         if units.get(name):
-            ds.attrs["units"] = units[name]
+            write_attribute(ds, "units", units[name])
+
+
+def _column_id(group, name: str, data, compress: bool):
+    """The low-level dataset of a column (:func:`_dataset`)."""
+    return _encoded_id(group, name, data) if isinstance(data, EncodedColumn) else _dataset(group, name, data,
+                                                                                         compress).id
 
 
 def column_units(group) -> dict[str, str]:
