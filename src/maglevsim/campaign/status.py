@@ -32,13 +32,14 @@ import datetime
 import json
 import math
 import os
+import secrets
 import socket
 import time
 from dataclasses import dataclass
 from pathlib import Path
 
 from ..errors import CampaignError, MaglevError
-from ..io import atomic_write_text
+from ..io import atomic_write_text, staged
 
 __all__ = ["CampaignStatus", "campaign_status", "status_text", "ProgressFile", "progress_path", "process_start",
            "PROGRESS_FORMAT"]
@@ -148,16 +149,36 @@ class ProgressFile:
             self.record["in_flight"] = [b for b in flight if b]
         self._write()
 
+    _tmp: Path | None = None
+
     def _write(self) -> None:
+        """Replace the file atomically: the first time by :func:`maglevsim.io.atomic_write_text` (which
+        checks the target and removes what killed runs left), then through one temporary file of its
+        own (written, then renamed over the file: a commit pays one open and one rename)."""
+        text = json.dumps(self.record) + "\n"
         try:
-            atomic_write_text(self.path, json.dumps(self.record) + "\n")
+            if self._tmp is None:
+                atomic_write_text(self.path, text)
+                target = staged(self.path)
+                self._target = target
+                self._tmp = target.with_name(f".{target.name}.{os.getpid()}-{secrets.token_hex(4)}.tmp")
+                return
+            with open(self._tmp, "w", encoding="utf-8") as f:
+                f.write(text)
+            os.replace(self._tmp, self._target)
         except (OSError, MaglevError):
-            pass
+            if self._tmp is not None:
+                try:
+                    self._tmp.unlink(missing_ok=True)
+                except OSError:
+                    pass
 
     def close(self) -> None:
         """Remove the file (the run is over)."""
         try:
             self.path.unlink(missing_ok=True)
+            if self._tmp is not None:
+                self._tmp.unlink(missing_ok=True)
         except OSError:
             pass
 
