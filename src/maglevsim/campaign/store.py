@@ -345,9 +345,9 @@ def _write_skeleton(f: h5py.File, campaign: Campaign) -> None:
     _text_dataset(f, "base_resolved_toml", tomli_w.dumps(campaign.base.to_dict()))
     scenarios = f.create_group("scenarios")
     for i in range(campaign.scenarios):
-        g = scenarios.create_group(scenario_name(i, campaign.scenarios))
-        g.attrs["index"] = np.int64(i)
-        g.attrs.create("status", "pending", dtype=STRING)
+        g = scenarios.create_group(scenario_name(i, campaign.scenarios)).id
+        write_attribute(g, "index", np.int64(i))
+        write_attribute(g, "status", "pending")
 
 
 def create_store(path: str | os.PathLike, campaign: Campaign) -> None:
@@ -611,8 +611,10 @@ class CampaignStore:
         self.campaign = campaign
         self.file = None
         self.progress = None
+        created = False
         if not self.path.exists():
             self.file = _create_exclusive(self.path, campaign)
+            created = self.file is not None
         try:
             if self.file is None:                          # an existing dataset: read it first
                 self.file = _bound_cache(open_dataset(self.path, "r"))
@@ -631,7 +633,10 @@ class CampaignStore:
                     raise CampaignError(f"{exc}; {left} of its {campaign.scenarios} scenarios are still to run: copy "
                                         f"it to a writable folder and run the campaign into the copy") from None
             self._check(write=True)
-            self.status, broken = self._scan()
+            if created:                                    # written just now, every scenario pending and empty
+                self.status, broken = dict.fromkeys(range(campaign.scenarios), "pending"), []
+            else:
+                self.status, broken = self._scan()
             if broken:
                 self.file.close()
                 rebuild_store(self.path, broken)
