@@ -89,5 +89,17 @@ def sensor(p: Parameters, corner: int) -> LinearSystem:
         Corner number 1..4.
     """
     k = corner
-    return connect([anti_aliasing_filter(p, k), sampling_delay(p, k)], (f"c{k}", f"hs{k}"), (f"s{k}",),
-                   name=f"sensor {k}")
+    key = (p.K_sense, p.f_af, p.tau_s, k)
+    block = _SENSORS.get(key)
+    if block is None:
+        block = connect([anti_aliasing_filter(p, k), sampling_delay(p, k)], (f"c{k}", f"hs{k}"), (f"s{k}",),
+                        name=f"sensor {k}")
+        if len(_SENSORS) >= 256:
+            _SENSORS.clear()
+        _SENSORS[key] = block
+    return block
+
+
+#: The sensors built so far, by ``(K_sense, f_af, tau_s, corner)`` (a :class:`LinearSystem` is
+#: read-only): a campaign that varies other parameters builds every closed loop with the same four.
+_SENSORS: dict = {}
