@@ -42,7 +42,7 @@ from typing import Callable
 from ..errors import CampaignError
 from .spec import Campaign
 from .store import CampaignStore
-from .local import _Local, _Serial, default_workers
+from .local import _Local, _Serial, default_workers, start_forkserver
 from .scheduler import _Dask, check_scheduler
 from .spool import _clear_spool
 from .worker import job_from_campaign, reraise
@@ -333,6 +333,9 @@ def run_campaign(campaign: Campaign, out: str | os.PathLike, *, workers: int | N
     out = Path(out)
     spool = out.with_name(f".{out.name}.spool")
     new = not out.exists()
+    local = scheduler is None and (workers or default_workers()) > 1
+    if new and local:
+        start_forkserver()                                # its imports run while the size is checked
     if new:
         _check_size(campaign, out, campaign.scenarios, True)
     if scheduler is not None and new:

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import concurrent.futures as cf
 import multiprocessing
+import multiprocessing.forkserver
 import os
 import select
 import shutil
@@ -30,7 +31,7 @@ from .spool import make_spool, read_outcomes, write_outcomes
 from .store import write_error
 from .worker import Job, run_batch
 
-__all__ = ["RESTARTS", "default_workers", "watch_parent"]
+__all__ = ["RESTARTS", "PRELOAD", "default_workers", "start_forkserver", "watch_parent"]
 
 #: How many times a local pool whose worker died is started again before the run gives up.
 RESTARTS = 3
@@ -69,6 +70,25 @@ class _Serial:
 
 
 _WORKER_JOB: Job | None = None
+
+#: The modules the forkserver imports once, for every worker it forks.
+PRELOAD = ["maglevsim.campaign.worker"]
+
+
+def start_forkserver() -> None:
+    """Start the forkserver the local workers are forked from, if it is not running.
+
+    It imports :data:`PRELOAD` in its own process, in the background: a run that calls this
+    first checks the campaign's size and creates its dataset meanwhile, and its first workers are
+    forked from a server that is ready (or nearly). Best effort: a forkserver that cannot start
+    here is started (or fails) when the pool forks its first worker.
+    """
+    ctx = multiprocessing.get_context("forkserver")
+    ctx.set_forkserver_preload(PRELOAD)
+    try:
+        multiprocessing.forkserver.ensure_running()
+    except (OSError, ValueError):
+        pass
 
 
 def watch_parent(pid: int) -> None:
@@ -144,7 +164,7 @@ class _Local:
 
     def _start(self) -> None:
         ctx = multiprocessing.get_context("forkserver")
-        ctx.set_forkserver_preload(["maglevsim.campaign.worker"])
+        ctx.set_forkserver_preload(PRELOAD)
         self.pool = cf.ProcessPoolExecutor(self.capacity, mp_context=ctx, initializer=_init_worker,
                                            initargs=(self.job, os.getpid()))
 

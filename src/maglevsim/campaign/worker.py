@@ -46,8 +46,6 @@ from .._threads import one_blas_thread
 import tomli_w
 
 from ..errors import MaglevError, RangeWarning
-from ..fidelity.magnet import UnphysicalMagnetWarning
-from ..identification.judgement import IdentifiabilityWarning
 from ..io.files import OutputWarning
 from ..io.h5table import LEVEL, EncodedColumn, encode_column
 from ..loop import closed_loop
@@ -480,8 +478,13 @@ def run_one(job: Job, index: int) -> Outcome:
     return Outcome(index, "ok", "", drawn, seeds, text, tables, timings, attributes, said)
 
 
-#: The warnings a scenario may raise, by name (:func:`reraise`); any other is raised as a UserWarning.
-WARNINGS = {w.__name__: w for w in (RangeWarning, UnphysicalMagnetWarning, IdentifiabilityWarning, OutputWarning)}
+def _warnings() -> dict:
+    """The warnings a scenario may raise, by name (:func:`reraise`); any other is raised as a UserWarning.
+    Imported here, in the process that raises them again: a worker needs none of their modules."""
+    from ..fidelity.magnet import UnphysicalMagnetWarning
+    from ..identification.judgement import IdentifiabilityWarning
+
+    return {w.__name__: w for w in (RangeWarning, UnphysicalMagnetWarning, IdentifiabilityWarning, OutputWarning)}
 
 
 def reraise(outcome: Outcome) -> None:
@@ -491,8 +494,10 @@ def reraise(outcome: Outcome) -> None:
     ----------
     outcome : Outcome
     """
-    for name, message in outcome.warnings:
-        warnings.warn(message, WARNINGS.get(name, UserWarning), stacklevel=2)
+    if outcome.warnings:
+        known = _warnings()
+        for name, message in outcome.warnings:
+            warnings.warn(message, known.get(name, UserWarning), stacklevel=2)
 
 
 def _numeric(column) -> bool:
