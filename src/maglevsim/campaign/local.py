@@ -71,8 +71,8 @@ class _Serial:
 
 _WORKER_JOB: Job | None = None
 
-#: The modules the forkserver imports once, for every worker it forks.
-PRELOAD = ["maglevsim.campaign.worker"]
+#: The modules the forkserver imports once, for every worker it forks (:mod:`maglevsim.campaign._forkserver`).
+PRELOAD = ["maglevsim.campaign._forkserver"]
 
 
 def start_forkserver() -> None:
