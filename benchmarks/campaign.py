@@ -30,8 +30,8 @@ It runs, side by side in one session,
       ``MALLOC_TRIM_THRESHOLD_=65536``, which turns every large temporary array into fresh pages);
 
 and prints the rate (scenarios per minute, wall clock, from opening the dataset to the last
-commit), the CPU time per scenario of each stage (workers, and the parent's writing), the
-ratios, the load average of the machine (others share it), how many cores the run's processes
+commit), the CPU time per scenario of each stage (workers, and the parent's writing) and of every
+process of (c) together, the ratios, the load average of the machine (others share it), how many cores the run's processes
 got, and checks that (d)'s and (e)'s datasets are identical to (c)'s and (b)'s scenarios to
 (c)'s: every dataset and attribute but ``created``.
 """
@@ -416,8 +416,11 @@ def main(argv=None) -> int:
           f"{bound:.0f} per minute")
     print("cores our processes got (CPU seconds per wall second): "
           + ", ".join(f"({k}) {v:.2f}" for k, v in cores.items()) + f" of {os.cpu_count()}")
+    every = cores["c"] * local.seconds / local.ran * 1e3
+    print(f"CPU of every process of (c) (the stages, the spool, the pool, the workers' start) per scenario: "
+          f"{every:.1f} ms, at most {60e3 * min(args.workers, os.cpu_count() or 1) / every:.0f} per minute")
     print(f"(d), (e) datasets identical to (c)'s: {same_dask}; (b)'s scenarios identical to (c)'s: {same_serial}")
-    report.update(bound_per_minute=bound, cores_used=cores, dask_identical=same_dask, serial_identical=same_serial,
+    report.update(bound_per_minute=bound, cores_used=cores, cpu_ms_every_process_c=every, dask_identical=same_dask, serial_identical=same_serial,
                   load_after=load())
     if args.json:
         Path(args.json).write_text(json.dumps(report, indent=2) + "\n")

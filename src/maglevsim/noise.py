@@ -45,6 +45,8 @@ from .units import to_si, to_si_array
 __all__ = ["NoiseModel", "measure", "MEASURED_UNITS"]
 
 _GROUPS = ("gap", "current", "acceleration")
+#: The clean outputs a record's channels are made of, in the order of :meth:`NoiseModel.channels`.
+_CLEAN = tuple(f"{p}{k}" for p in "cia" for k in range(1, 5))
 _PREFIX = {"gap": "g", "current": "i", "acceleration": "a"}
 #: Unit of each measured channel group.
 MEASURED_UNITS = {"gap": "m", "current": "A", "acceleration": "m/s^2"}
@@ -224,10 +226,15 @@ def measure(result: Result, hs: np.ndarray, noise: NoiseModel, *, speed: np.ndar
     cal = draw_calibration(noise.seed, logger)
     m = 13 if tach else 12
     clean = np.empty((t.size, m))                  # [c + hs, i, a] (1 + e) + o, then the tachometer's (1 + e_v) v
-    for k in range(4):
-        np.add(result[f"c{k + 1}"], hs[:, k], out=clean[:, k])
-        clean[:, 4 + k] = result[f"i{k + 1}"]
-        clean[:, 8 + k] = result[f"a{k + 1}"]
+    if result.y.ndim == 2 and all(name in result.outputs for name in _CLEAN):
+        order = [result.outputs.index(name) for name in _CLEAN]
+        clean[:, :12] = result.y[:, :12] if order == list(range(12)) else result.y[:, order]
+        clean[:, :4] += hs                         # c + hs, whole rows at a time
+    else:
+        for k in range(4):
+            np.add(result[f"c{k + 1}"], hs[:, k], out=clean[:, k])
+            clean[:, 4 + k] = result[f"i{k + 1}"]
+            clean[:, 8 + k] = result[f"a{k + 1}"]
     clean[:, :12] *= cal.gain[None, :]
     clean[:, :12] += cal.offset[None, :]
     if tach:
@@ -241,9 +248,10 @@ def measure(result: Result, hs: np.ndarray, noise: NoiseModel, *, speed: np.ndar
     steps = draws[3]
     y = np.empty((n, m))
     for j, g in enumerate(_GROUPS):
+        np.multiply(getattr(noise, g), white[g], out=y[:, 4 * j:4 * j + 4])
+    y[:, :12] += logged[:, :12]                    # each channel's noise plus its logged signal, whole rows at a time
+    for j, g in enumerate(_GROUPS):
         block = y[:, 4 * j:4 * j + 4]
-        np.multiply(getattr(noise, g), white[g], out=block)
-        block += logged[:, 4 * j:4 * j + 4]
         if g == "acceleration":
             block += np.asarray(noise.acceleration_bias)[None, :]
             if noise.acceleration_drift > 0 and n > 1:
