@@ -31,6 +31,7 @@ channel; the calibration comes from its own generator (:func:`maglevsim.logger.d
 from __future__ import annotations
 
 import math
+import threading
 from dataclasses import dataclass, field
 from typing import Mapping
 
@@ -44,6 +45,8 @@ from .units import to_si, to_si_array
 __all__ = ["NoiseModel", "measure", "MEASURED_UNITS"]
 
 _GROUPS = ("gap", "current", "acceleration")
+#: The clean outputs a record's channels are made of, in the order of :meth:`NoiseModel.channels`.
+_CLEAN = tuple(f"{p}{k}" for p in "cia" for k in range(1, 5))
 _PREFIX = {"gap": "g", "current": "i", "acceleration": "a"}
 #: Unit of each measured channel group.
 MEASURED_UNITS = {"gap": "m", "current": "A", "acceleration": "m/s^2"}
@@ -164,6 +167,29 @@ class NoiseModel:
         return t[0] + np.arange(n) / self.logging_rate
 
 
+#: Largest scratch buffer of normal draws kept per thread [float64 values] (32 MB): a record's noise
+#: up to 262,144 logged samples reuses it, a longer one draws into fresh memory.
+_SCRATCH_MAX = 1 << 22
+_SCRATCH = threading.local()
+
+
+def _normal_draws(rng: np.random.Generator, n: int) -> np.ndarray:
+    """``4 n 4`` standard normal draws of ``rng``, shape (4, n, 4), in the order of four ``standard_normal((n, 4))``.
+
+    Drawn into one buffer kept per thread (up to :data:`_SCRATCH_MAX` values): the same numbers as
+    four fresh arrays, without a fresh array's page faults at every record. Valid until the next call.
+    """
+    size = 16 * n
+    if size > _SCRATCH_MAX:
+        return rng.standard_normal((4, n, 4))
+    buf = getattr(_SCRATCH, "normal", None)
+    if buf is None or buf.size < size:
+        buf = _SCRATCH.normal = np.empty(max(size, 1 << 16))
+    out = buf[:size].reshape(4, n, 4)
+    rng.standard_normal(out=out)
+    return out
+
+
 def measure(result: Result, hs: np.ndarray, noise: NoiseModel, *, speed: np.ndarray | None = None) -> Result:
     """The logged, noisy channels of a clean closed-loop result.
 
@@ -200,10 +226,15 @@ def measure(result: Result, hs: np.ndarray, noise: NoiseModel, *, speed: np.ndar
     cal = draw_calibration(noise.seed, logger)
     m = 13 if tach else 12
     clean = np.empty((t.size, m))                  # [c + hs, i, a] (1 + e) + o, then the tachometer's (1 + e_v) v
-    for k in range(4):
-        np.add(result[f"c{k + 1}"], hs[:, k], out=clean[:, k])
-        clean[:, 4 + k] = result[f"i{k + 1}"]
-        clean[:, 8 + k] = result[f"a{k + 1}"]
+    if result.y.ndim == 2 and all(name in result.outputs for name in _CLEAN):
+        order = [result.outputs.index(name) for name in _CLEAN]
+        clean[:, :12] = result.y[:, :12] if order == list(range(12)) else result.y[:, order]
+        clean[:, :4] += hs                         # c + hs, whole rows at a time
+    else:
+        for k in range(4):
+            np.add(result[f"c{k + 1}"], hs[:, k], out=clean[:, k])
+            clean[:, 4 + k] = result[f"i{k + 1}"]
+            clean[:, 8 + k] = result[f"a{k + 1}"]
     clean[:, :12] *= cal.gain[None, :]
     clean[:, :12] += cal.offset[None, :]
     if tach:
@@ -212,13 +243,15 @@ def measure(result: Result, hs: np.ndarray, noise: NoiseModel, *, speed: np.ndar
     n = tl.size
     logged = log_samples(t, clean, tl, logger, noise.logging_rate)
     rng = np.random.default_rng(noise.seed)
-    white = {g: rng.standard_normal((n, 4)) for g in _GROUPS}
-    steps = rng.standard_normal((n, 4))
+    draws = _normal_draws(rng, n)                  # the stream of four (n, 4) draws, in their order
+    white = {g: draws[j] for j, g in enumerate(_GROUPS)}
+    steps = draws[3]
     y = np.empty((n, m))
     for j, g in enumerate(_GROUPS):
+        np.multiply(getattr(noise, g), white[g], out=y[:, 4 * j:4 * j + 4])
+    y[:, :12] += logged[:, :12]                    # each channel's noise plus its logged signal, whole rows at a time
+    for j, g in enumerate(_GROUPS):
         block = y[:, 4 * j:4 * j + 4]
-        np.multiply(getattr(noise, g), white[g], out=block)
-        block += logged[:, 4 * j:4 * j + 4]
         if g == "acceleration":
             block += np.asarray(noise.acceleration_bias)[None, :]
             if noise.acceleration_drift > 0 and n > 1:

@@ -9,7 +9,7 @@ seed (:mod:`~maglevsim.campaign.draws`), and the workers return its tables to be
   ``forkserver`` start method; default one per core). Their outcomes come back through files
   of a spool folder beside the dataset, and only the files' names through the pool's pipes. The
   folder is this user's alone (mode 0700; one that is not is refused), and the files hold
-  arrays and JSON (``numpy.savez``, read without pickle), so a planted file cannot run code. A
+  raw arrays and JSON (:mod:`~maglevsim.campaign.spool`, read without pickle), so a planted file cannot run code. A
   worker that dies (killed, out of memory) takes its batch with it; the pool is started again
   and the batch redone, up to :data:`RESTARTS` times. Workers end when this process does.
 - ``scheduler="tcp://host:8786"``: the workers of an existing Dask distributed cluster
@@ -42,7 +42,7 @@ from typing import Callable
 from ..errors import CampaignError
 from .spec import Campaign
 from .store import CampaignStore
-from .local import _Local, _Serial, default_workers
+from .local import _Local, _Serial, default_workers, start_forkserver
 from .scheduler import _Dask, check_scheduler
 from .spool import _clear_spool
 from .worker import job_from_campaign, reraise
@@ -333,6 +333,9 @@ def run_campaign(campaign: Campaign, out: str | os.PathLike, *, workers: int | N
     out = Path(out)
     spool = out.with_name(f".{out.name}.spool")
     new = not out.exists()
+    local = scheduler is None and (workers or default_workers()) > 1
+    if new and local:
+        start_forkserver()                                # its imports run while the size is checked
     if new:
         _check_size(campaign, out, campaign.scenarios, True)
     if scheduler is not None and new:
