@@ -31,6 +31,32 @@ def pytest_xdist_auto_num_workers(config):
     return max(1, min(cores, MAX_WORKERS))
 
 
+#: Compiles (or loads) the exponential stepping's kernels into numba's disk cache: one call of a
+#: digital model compiles them all, about 10 s on a core, which every test process and every process
+#: a test starts would otherwise pay at once in a fresh install.
+_WARM_KERNELS = """
+import numpy as np
+import maglevsim as ms
+from maglevsim.fidelity import simulate_model
+t = np.arange(0, 0.02, 1e-4)
+simulate_model("sampled-nonlinear", ms.Parameters.paper(), t, ms.jump(t, corner=2, height=1e-4, start=0.01, speed=0.2))
+"""
+
+
+def pytest_sessionstart(session):
+    """Before the test workers start (in the process that starts them), the kernels' disk cache is
+    filled once, so that the workers and the processes their tests start load the kernels instead
+    of compiling them side by side. A failure here is left to the tests that use the kernels."""
+    config = session.config
+    if hasattr(config, "workerinput") or not getattr(config.option, "numprocesses", None):
+        return
+    import subprocess
+    import sys
+
+    subprocess.run([sys.executable, "-W", "ignore", "-c", _WARM_KERNELS], stdout=subprocess.DEVNULL,
+                   stderr=subprocess.DEVNULL, check=False, timeout=600)
+
+
 @pytest.fixture(scope="session")
 def params():
     return Parameters.paper()
