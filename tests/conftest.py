@@ -31,16 +31,25 @@ def pytest_xdist_auto_num_workers(config):
     return max(1, min(cores, MAX_WORKERS))
 
 
-#: Compiles (or loads) the exponential stepping's kernels into numba's disk cache: one call of a
-#: digital model compiles them all, about 10 s on a core, which every test process and every process
-#: a test starts would otherwise pay at once in a fresh install.
-_WARM_KERNELS = """
+#: Compile (or load) the kernels into numba's disk cache: one call of a digital model compiles the
+#: exponential stepping's (about 10 s on a core), a small Kalman smoother the estimator's (about 3 s),
+#: which every test process and every process a test starts would otherwise pay at once in a fresh
+#: install.
+_WARM_KERNELS = ("""
 import numpy as np
 import maglevsim as ms
 from maglevsim.fidelity import simulate_model
 t = np.arange(0, 0.02, 1e-4)
 simulate_model("sampled-nonlinear", ms.Parameters.paper(), t, ms.jump(t, corner=2, height=1e-4, start=0.01, speed=0.2))
-"""
+""", """
+import numpy as np
+from maglevsim.monitoring.smoother.kalman import predict, smooth_rows, steady_gains
+F, H = np.array([[1.0, 0.01], [0.0, 0.99]]), np.array([[1.0, 0.0]])
+gains = steady_gains(F, H, np.diag([1e-6, 1e-4]), np.array([[1e-2]]))
+y = np.random.default_rng(1).normal(size=(200, 1))
+e, xr = predict(gains, H, y, [0, 1])
+smooth_rows(gains, e, xr, [0, 1])
+""")
 
 
 def pytest_sessionstart(session):
@@ -53,8 +62,14 @@ def pytest_sessionstart(session):
     import subprocess
     import sys
 
-    subprocess.run([sys.executable, "-W", "ignore", "-c", _WARM_KERNELS], stdout=subprocess.DEVNULL,
-                   stderr=subprocess.DEVNULL, check=False, timeout=600)
+    procs = [subprocess.Popen([sys.executable, "-W", "ignore", "-c", code], stdout=subprocess.DEVNULL,
+                              stderr=subprocess.DEVNULL) for code in _WARM_KERNELS]
+    for proc in procs:
+        try:
+            proc.wait(timeout=600)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
 
 
 @pytest.fixture(scope="session")
