@@ -64,11 +64,11 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from .._jit import njit
 import numpy as np
 import pandas as pd
 from scipy.optimize import brentq
 
+from .._jit import njit
 from .settlement import SETTLEMENT
 
 __all__ = [
@@ -745,10 +745,18 @@ def pass_factors(joints: pd.DataFrame, passes: pd.DataFrame, *, min_joints: int 
         f = fuse(g["ratio"].to_numpy(float), g["ratio_std"].to_numpy(float))
         rows.append((pid, rail, f.value, f.std, len(g)))
     per = pd.DataFrame(rows, columns=["pass_id", "rail", "g", "g_std", "joints"])
-    rails = pd.DataFrame({"rail": sorted(set(joints["rail"])) or ["left", "right"]})
-    out = passes[["pass_id", "vehicle"]].merge(rails, how="cross").merge(per, on=["pass_id", "rail"], how="left")
-    out["joints"] = out["joints"].fillna(0).astype(int)
-    ok = out["joints"] >= min_joints
+    return _factors(per, passes, sorted(set(joints["rail"])) or ["left", "right"], "joints", min_joints)
+
+
+def _factors(per: pd.DataFrame, passes: pd.DataFrame, rails: list[str], count: str, least: int) -> pd.DataFrame:
+    """Each pass's factor ``1 + g`` on each rail from ``per`` (``pass_id``, ``rail``, ``g``,
+    ``g_std`` and the number ``count`` of items that gave it): a pass's rail with fewer than
+    ``least`` items takes its vehicle's median ``g`` on the rail (and their standard deviation), 0
+    where none."""
+    out = passes[["pass_id", "vehicle"]].merge(pd.DataFrame({"rail": rails}), how="cross")
+    out = out.merge(per, on=["pass_id", "rail"], how="left")
+    out[count] = out[count].fillna(0).astype(int)
+    ok = out[count] >= least
     by_vehicle = out[ok].groupby(["vehicle", "rail"])["g"]
     key = list(zip(out["vehicle"], out["rail"]))
     veh, vstd = by_vehicle.median().to_dict(), by_vehicle.std().to_dict()
@@ -756,7 +764,7 @@ def pass_factors(joints: pd.DataFrame, passes: pd.DataFrame, *, min_joints: int 
     gs = np.where(ok, out["g_std"], [vstd.get(k, 0.0) for k in key])
     out["factor"] = 1.0 + np.nan_to_num(g.astype(float))
     out["factor_std"] = np.nan_to_num(gs.astype(float))
-    return out[["pass_id", "rail", "factor", "factor_std", "joints"]]
+    return out[["pass_id", "rail", "factor", "factor_std", count]]
 
 
 def profile_factors(segments: pd.DataFrame, passes: pd.DataFrame, *, band: str = FACTOR_BAND,
@@ -794,18 +802,7 @@ def profile_factors(segments: pd.DataFrame, passes: pd.DataFrame, *, band: str =
         f = fuse(g["ratio"].to_numpy(float), np.full(len(g), np.nan))
         rows.append((pid, rail, f.value, f.std, len(g)))
     per = pd.DataFrame(rows, columns=["pass_id", "rail", "g", "g_std", "segments"])
-    rails = pd.DataFrame({"rail": ["left", "right"]})
-    out = passes[["pass_id", "vehicle"]].merge(rails, how="cross").merge(per, on=["pass_id", "rail"], how="left")
-    out["segments"] = out["segments"].fillna(0).astype(int)
-    good = out["segments"] >= min_segments
-    by_vehicle = out[good].groupby(["vehicle", "rail"])["g"]
-    key = list(zip(out["vehicle"], out["rail"]))
-    veh, vstd = by_vehicle.median().to_dict(), by_vehicle.std().to_dict()
-    g = np.where(good, out["g"], [veh.get(k, 0.0) for k in key])
-    gs = np.where(good, out["g_std"], [vstd.get(k, 0.0) for k in key])
-    out["factor"] = 1.0 + np.nan_to_num(g.astype(float))
-    out["factor_std"] = np.nan_to_num(gs.astype(float))
-    return out[["pass_id", "rail", "factor", "factor_std", "segments"]]
+    return _factors(per, passes, ["left", "right"], "segments", min_segments)
 
 
 def _item_state(t, day, y, s, pass_ids, *, window, reference, arl, k, periodic, t_now, deflate=False,
