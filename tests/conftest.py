@@ -33,7 +33,8 @@ def pytest_xdist_auto_num_workers(config):
 
 #: Compile (or load) the kernels into numba's disk cache: one call of a digital model compiles the
 #: exponential stepping's (about 10 s on a core), a small Kalman smoother the estimator's (about 3 s),
-#: which every test process and every process a test starts would otherwise pay at once in a fresh
+#: a single and a batched linear run the simulator's and two short series the line's change
+#: detectors' (about 3 s), which every test process and every process a test starts would otherwise pay at once in a fresh
 #: install.
 _WARM_KERNELS = ("""
 import numpy as np
@@ -49,6 +50,19 @@ gains = steady_gains(F, H, np.diag([1e-6, 1e-4]), np.array([[1e-2]]))
 y = np.random.default_rng(1).normal(size=(200, 1))
 e, xr = predict(gains, H, y, [0, 1])
 smooth_rows(gains, e, xr, [0, 1])
+""", """
+import numpy as np
+import maglevsim as ms
+from maglevsim.line.fusion import cusum, ramp_glr
+loop = ms.closed_loop(ms.Parameters.paper())
+t = np.arange(0, 0.02, 1e-4)
+h = ms.jump(t, corner=2, height=1e-4, start=0.01, speed=0.2)
+for hold in ("zoh", "foh"):
+    ms.simulate(loop, t, h, hold=hold)
+    ms.simulate(loop, t, np.stack([h, h]), hold=hold)
+rng = np.random.default_rng(1)
+cusum(rng.normal(size=50))
+ramp_glr(np.arange(40) / 4.0, rng.normal(size=40), np.ones(40))
 """)
 
 

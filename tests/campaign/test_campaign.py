@@ -1,6 +1,7 @@
 """Campaigns: draws, bad files, the dataset against run_scenario, resumption after SIGKILL, a lost
 worker, a real Dask LocalCluster, failures recorded, scoring."""
 
+import hashlib
 import io
 import math
 import os
@@ -572,7 +573,8 @@ def test_a_kill_after_any_write_of_a_commit_leaves_a_file_the_next_run_finishes(
     issues the same writes in the same order whatever the driver), and the file as it is after
     each prefix of those writes is resumed: each one opens, finishes, and equals the
     uninterrupted run's. Among them are files where the group's index points past the file's end,
-    and where the status does not read (its string in the global heap and its reference out of step)."""
+    and where the status does not read (its string in the global heap and its reference out of step).
+    Most prefixes resume to byte-identical files; each distinct one is compared item by item."""
     from maglevsim.campaign import store
     from maglevsim.campaign.worker import run_batch
 
@@ -597,7 +599,7 @@ def test_a_kill_after_any_write_of_a_commit_leaves_a_file_the_next_run_finishes(
     monkeypatch.undo()
     assert len(rec.log) > 20
     ref_items = h5_items(ref)                            # read once, compared with every resumed file
-    kinds = set()
+    kinds, finished = set(), set()
     for k in range(len(rec.log) + 1):
         image = bytearray(base)
         for entry in rec.log[:k]:
@@ -619,7 +621,10 @@ def test_a_kill_after_any_write_of_a_commit_leaves_a_file_the_next_run_finishes(
             assert read_text(f["scenarios/000000"].attrs["status"]) == "ok"
         summary = run_campaign(c, path, workers=1)
         assert summary.ran == (1 if status == "ok" else 2)
-        assert_same_dataset(path, ref_items)
+        digest = hashlib.sha256(path.read_bytes()).digest()
+        if digest not in finished:                       # a file byte-equal to one checked holds its items
+            assert_same_dataset(path, ref_items)
+            finished.add(digest)
         path.unlink()
     assert {"pending, no children", "pending, unreadable index", "pending, with children", "ok, with children",
             "unreadable status, with children"} <= kinds
