@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import math
+import threading
+from collections import OrderedDict
 from dataclasses import dataclass
 from functools import cached_property
 
@@ -19,6 +21,43 @@ _BLOCK = 512        # grid points per block of the random profile's sum
 _FADE = 4.0         # the fade between tiles covers at least this many longest wavelengths
 _TILE = 16          # a tile is this many fades long
 _CHUNK = 64         # blocks whose weights are built at once
+_CACHE_BLOCKS = 1024  # grid blocks kept by _GridCache (16 kB each with both realizations: 16 MB at most)
+
+
+class _GridCache:
+    """The random profiles' sums on their grid, by block, shared by every profile of the process.
+
+    A block's values depend only on the profile's realization (its seed, band, waves and
+    amplitudes) and the block's index, so a campaign whose scenarios share a guideway (a fixed
+    seed, varied vehicles and speeds) sums each block once per process instead of once per
+    scenario. Bounded by :data:`_CACHE_BLOCKS` blocks in all, the least recently used dropped
+    first; safe to use from several threads.
+    """
+
+    def __init__(self, limit: int = _CACHE_BLOCKS):
+        self.limit, self.blocks, self.lock = limit, OrderedDict(), threading.Lock()
+
+    def get(self, key: tuple, block: int) -> np.ndarray | None:
+        with self.lock:
+            value = self.blocks.get((key, block))
+            if value is not None:
+                self.blocks.move_to_end((key, block))
+            return value
+
+    def put(self, key: tuple, block: int, value: np.ndarray) -> None:
+        value.flags.writeable = False
+        with self.lock:
+            self.blocks[(key, block)] = value
+            self.blocks.move_to_end((key, block))
+            while len(self.blocks) > self.limit:
+                self.blocks.popitem(last=False)
+
+    def clear(self) -> None:
+        with self.lock:
+            self.blocks.clear()
+
+
+_GRID = _GridCache()
 
 
 @dataclass(frozen=True)
@@ -69,7 +108,7 @@ class RandomIrregularity:
     of the profile: its statistics (variance, PSD, the correlation and coherence between rails)
     converge in every realization as the profile grows, as a Gaussian process's do (the spread
     of the realized correlation over seeds is Bartlett's, falling like ``L^-1/2``: see
-    ``tests/test_rail_correlation.py``). One sum of ``K`` cosines for the whole track, with the
+    ``tests/guideway/test_rail_correlation.py``). One sum of ``K`` cosines for the whole track, with the
     two rails' waves at the same wavenumbers, does not: its realized correlation is a fixed
     random number however long the profile, and its coherence tends to 1 wherever the bins are
     finer than the analysis's resolution. The amplitudes are fixed, not random: every tile has
@@ -89,7 +128,10 @@ class RandomIrregularity:
     integer) covering the query, and interpolated by cubic Hermite polynomials between grid
     points (relative error below 1e-3 at the shortest wavelength, far less at longer ones). The
     interpolant on each grid interval depends only on its two ends, so ``r(x)`` depends only on
-    ``x`` (to rounding), not on what else is asked.
+    ``x`` (to rounding), not on what else is asked. The grid's sums are kept by the process in
+    blocks of 512 points (at most 1024 blocks, the least recently used dropped first), so the
+    passes of a survey over one line, or the scenarios of a campaign that keep one roughness seed,
+    sum each block once per process.
 
     Parameters
     ----------
@@ -197,34 +239,62 @@ class RandomIrregularity:
         """Variance of each rail's profile [m^2]: ``sum a_k^2 / 2``, the integral of S over the band."""
         return float(0.5 * np.sum(self._bins[1] ** 2))
 
-    def _turn(self, omega: np.ndarray) -> np.ndarray:
-        """``cos, sin(Omega_k dx m)`` for ``m < 512``, interleaved by ``k``: shape (512, 2K), shared by a tile's blocks.
+    def _tables(self, omega: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """A tile's tables of ``exp(i Omega_k dx m)``, ``m = 32 a + c`` (``a < 16``, ``c < 32``).
 
-        Row ``32 a + b`` is the product of the exact ``exp(i Omega dx 32 a)`` and ``exp(i Omega dx b)``
-        (one rounding more than ``exp`` itself, for a tenth of its cost), read as real pairs.
+        Returns ``coarse``, shape (16, K), complex: ``exp(i Omega dx 32 a)``; and ``fine``, shape
+        (2K, 32), real: the real and then the imaginary parts of ``exp(i Omega dx c)``, by column ``c``.
         """
         dx = self.grid_step
         coarse = np.exp(1j * np.outer(np.arange(0, _BLOCK, 32) * dx, omega))     # (16, K)
         fine = np.exp(1j * np.outer(np.arange(32) * dx, omega))                   # (32, K)
-        return (coarse[:, None, :] * fine[None, :, :]).reshape(_BLOCK, -1).view(float)
+        return coarse, np.ascontiguousarray(np.concatenate([fine.real, fine.imag], axis=1).T)
+
+    @cached_property
+    def _key(self) -> tuple:
+        """What a block of the grid depends on: the seed, the band and the waves' bins and amplitudes."""
+        edges, amplitude = self._bins
+        return self.seed, self.band, edges.tobytes(), amplitude.tobytes()
 
     def _sum_on_grid(self, j0: int, n: int, both: bool) -> np.ndarray:
         """``r, r'`` of A (and of B if ``both``) at the grid points ``x = (j0 + i) dx``, i < n.
 
         Returns an array of shape (1 or 2, n, 2): realization A (and B), then ``r`` [m] and
-        ``r'`` [m/m]. In blocks of ``B = 512`` points aligned on multiples of ``B`` (so a grid point
-        is always computed the same way, whatever the query); every block lies within one tile, or
-        within the fade of two. A tile's realization on a block: ``exp(i (Omega (x - nT) + phi))``
-        at the block's first point ``p_k`` times the tile's table ``exp(i Omega dx m)``, m < B,
-        shared by the tile's blocks; with ``w_k = a_k p_k`` and ``w'_k = a_k Omega_k p_k``,
-        ``s = Re(table w)`` and ``s' = -Im(table w')``: one real matrix product
-        ``[cos, sin] @ [[Re w, -Im w'], [-Im w, -Re w']]`` per block (of two columns: a product
-        that stays on one thread), then the fade's weights, ``r = w s`` and ``r' = w' s + w s'``.
+        ``r'`` [m/m]. Blocks summed before in this process (by any profile with the same
+        :attr:`_key`) are taken from the process's cache; the others are summed by
+        :meth:`_sum_blocks`, which gives a block the same values whatever the query.
+        """
+        b_first, b_last = j0 // _BLOCK, (j0 + n - 1) // _BLOCK
+        n_real = 2 if both else 1
+        key = (*self._key, n_real)
+        blocks = [_GRID.get(key, b) for b in range(b_first, b_last + 1)]
+        missing = [b_first + i for i, v in enumerate(blocks) if v is None]
+        if missing:
+            fresh = self._sum_blocks(missing[0], missing[-1], n_real)
+            for i in range(fresh.shape[1]):
+                b = missing[0] + i
+                _GRID.put(key, b, fresh[:, i].copy())             # its own memory, freed when dropped
+                blocks[b - b_first] = fresh[:, i]
+        out = (fresh if len(missing) == len(blocks) else np.stack(blocks, axis=1)).reshape(n_real, -1, 2)
+        first = b_first * _BLOCK
+        return out[:, j0 - first:j0 - first + n]
+
+    def _sum_blocks(self, b_first: int, b_last: int, n_real: int) -> np.ndarray:
+        """``r, r'`` of the first ``n_real`` realizations on the grid blocks ``b_first..b_last``.
+
+        Returns an array of shape (n_real, b_last - b_first + 1, B, 2). The blocks of ``B = 512``
+        points are aligned on multiples of ``B`` (so a grid point is always computed the same way,
+        whatever the query); every block lies within one tile, or within the fade of two. A tile's
+        realization on a block: with ``p_k = exp(i (Omega_k (x_0 - nT) + phi_k))`` at the block's
+        first point, ``w_k = a_k p_k`` and ``w'_k = a_k Omega_k p_k``, at its point ``m = 32 a + c``
+        ``s = Re sum_k w_k C_ak F_ck`` and ``s' = -Im sum_k w'_k C_ak F_ck`` (``C``, ``F``: the
+        tile's coarse and fine tables, :meth:`_tables`), that is one real matrix product
+        ``[[Re U, -Im U], [-Im V, -Re V]] @ [Re F, Im F]^T`` of the blocks' ``U = w C`` and
+        ``V = w' C`` rows (32 per block, one thread) against the tile's 32 columns; then the
+        fade's weights, ``r = w s`` and ``r' = w' s + w s'``.
         """
         dx, nd = self.grid_step, self._fade_blocks
         nt = _TILE * nd
-        b_first, b_last = j0 // _BLOCK, (j0 + n - 1) // _BLOCK                 # blocks, inclusive
-        n_real = 2 if both else 1
         out = np.zeros((n_real, b_last - b_first + 1, _BLOCK, 2))
         u = (np.arange(nd * _BLOCK) / (nd * _BLOCK)).reshape(nd, _BLOCK)
         w_in, w_out, d_in, d_out = _fade(u, self.tiling[1])                    # (nd, B) each
@@ -234,23 +304,24 @@ class RandomIrregularity:
             if lo > hi:
                 continue
             for r, wv in enumerate(self.tile(t)[:n_real]):
-                turn = self._turn(wv.omega)
+                coarse, fine = self._tables(wv.omega)
+                k = wv.omega.size
                 for c0 in range(lo, hi + 1, _CHUNK):
                     m = np.arange(c0, min(c0 + _CHUNK, hi + 1)) - t * nt             # block index in the tile
                     start = np.exp(1j * (np.outer(m * (_BLOCK * dx), wv.omega) + wv.phase))   # (nb, K)
-                    w, wd = wv.amplitude * start, (wv.amplitude * wv.omega) * start
-                    weights = np.empty((m.size, wv.omega.size, 2, 2))
-                    weights[:, :, 0, 0], weights[:, :, 1, 0] = w.real, -w.imag
-                    weights[:, :, 0, 1], weights[:, :, 1, 1] = -wd.imag, -wd.real
-                    part = np.matmul(turn, weights.reshape(m.size, -1, 2))             # (nb, B, 2)
+                    u = (wv.amplitude * start)[:, None, :] * coarse                    # (nb, 16, K)
+                    v = ((wv.amplitude * wv.omega) * start)[:, None, :] * coarse
+                    rows = np.empty((m.size, 2, 16, 2 * k))
+                    rows[:, 0, :, :k], rows[:, 0, :, k:] = u.real, -u.imag
+                    rows[:, 1, :, :k], rows[:, 1, :, k:] = -v.imag, -v.real
+                    part = (rows.reshape(-1, 2 * k) @ fine).reshape(m.size, 2, _BLOCK).transpose(0, 2, 1)
                     for sel, g, dg, i in ((m < nd, w_in, d_in, m), (m >= nt, w_out, d_out, m - nt)):
                         if np.any(sel):
                             s = part[sel, :, 0]
                             part[sel, :, 1] = dg[i[sel]] * s + g[i[sel]] * part[sel, :, 1]
                             part[sel, :, 0] = g[i[sel]] * s
                     out[r, m + t * nt - b_first] += part
-        first = b_first * _BLOCK
-        return out.reshape(n_real, -1, 2)[:, j0 - first:j0 - first + n]
+        return out
 
     def _realizations(self, x: np.ndarray, both: bool) -> np.ndarray:
         """A (and B if ``both``) at ``x``: shape (N, 1) or (N, 2) [m], Hermite-interpolated on the grid."""
