@@ -4,7 +4,9 @@ Run: ``python benchmarks/estimate.py`` (``--quick``: 20 and 30 m/s, two scenario
 ``--methods model,double-integration,my_module:estimate`` any method specs ``maglevsim estimate
 --method`` accepts, default every built-in method; ``--method-command CMD`` a program;
 ``--scenarios N``, ``--length``, ``--workers``, ``--dir`` to keep the datasets; ``--profile
-accelerate`` or ``brake``: the speed changing over the run, :func:`speed_profile`).
+accelerate`` or ``brake``: the speed changing over the run, :func:`speed_profile`; ``--tachometer
+S``: the tachometer's scale error drawn with the relative standard deviation ``S`` and told as its
+tolerance: ``0`` no scale error, told so; ``none`` no scale error and no tolerance told).
 
 The bench, per speed (12, 20 and 30 m/s; one campaign each, so the figures are per speed): the
 example bench's base scenario (``examples/bench_base.toml``) over ``--length`` metres of guideway,
@@ -22,7 +24,10 @@ example bench's base scenario (``examples/bench_base.toml``) over ``--length`` m
   acceleration 0.02 m/s^2 white and a 0.05 m/s^2 bias per accelerometer), logged at 2 kHz
   through the anti-aliased logger (linear-phase FIR, delay compensated) with the example bench's
   calibration errors (1 % gains, offsets) and a tachometer (0.01 % scale error, 0.05 m/s noise): the
-  estimator gets the measured speed, the truth keeps the real one.
+  estimator gets the measured speed, the truth keeps the real one. The sensors' gains are drawn per
+  scenario: a record's heights carry its own draw of their common factor, which no relation of the
+  record determines, so the heights of one record are one draw of that floor (printed per scenario,
+  median and largest, below the table).
 
 Each method is scored three ways, with the scoring of ``maglevsim score-campaign``
 (:func:`maglevsim.campaign.score_campaign_methods`, :mod:`maglevsim.monitoring.score`):
@@ -149,9 +154,11 @@ def speed_profile(speed: float, length: float, profile: str = "constant") -> tup
 
 
 def base_scenario(speed: float, length: float, logger: str | None = None, sim_rate: str = SIM_RATE,
-                  profile: str = "constant") -> dict:
+                  profile: str = "constant", tachometer: float | None = TACHOMETER_SCALE) -> dict:
     """The realistic base at ``speed``: examples/bench_base.toml with the bench's guideway and noise
-    (and the acquisition chain ``logger``, default the bench's FIR; the speed ``profile``)."""
+    (and the acquisition chain ``logger``, default the bench's FIR; the speed ``profile``; the
+    tachometer's scale error's standard deviation ``tachometer``, told to the estimator as its
+    tolerance: 0 no scale error, told so; None no scale error and no tolerance told)."""
     base = tomllib.loads((EXAMPLES / "bench_base.toml").read_text())
     duration, run_speed = speed_profile(speed, length, profile)
     base["run"].update(duration=f"{duration:.6g} s", sample_rate=sim_rate, speed=run_speed, start="0 m")
@@ -163,7 +170,10 @@ def base_scenario(speed: float, length: float, logger: str | None = None, sim_ra
     for key in ("acceleration_drift",):
         noise.pop(key, None)
     noise.update(NOISE, logging_rate=f"{LOG_RATE:g} Hz")
-    noise["logger"]["speed_gain_error"] = TACHOMETER_SCALE
+    if tachometer is None:
+        noise["logger"].pop("speed_gain_error", None)
+    else:
+        noise["logger"]["speed_gain_error"] = tachometer
     noise["logger"].update(logger_table(logger))
     return base
 
@@ -187,12 +197,13 @@ def noise_bound(speed: float, band: tuple[float, float], p: float = 0.75) -> flo
 
 
 def run_datasets(folder: Path, speed: float, n: int, length: float, workers: int, logger: str | None = None,
-                 sim_rate: str = SIM_RATE, twin: bool = True, profile: str = "constant") -> tuple[Path, Path | None, dict]:
+                 sim_rate: str = SIM_RATE, twin: bool = True, profile: str = "constant",
+                 tachometer: float | None = TACHOMETER_SCALE) -> tuple[Path, Path | None, dict]:
     """The realistic campaign and its linear twin at ``speed``: their datasets and what ran."""
     from maglevsim.campaign import load_campaign, run_campaign
 
     folder.mkdir(parents=True, exist_ok=True)
-    base = base_scenario(speed, length, logger, sim_rate, profile)
+    base = base_scenario(speed, length, logger, sim_rate, profile, tachometer)
     (folder / "bench_base.toml").write_text(tomli_w.dumps(base))
     twin = {k: v for k, v in base.items() if k != "model"}
     (folder / "linear_base.toml").write_text(tomli_w.dumps(twin))
@@ -269,6 +280,22 @@ def worst_positions(rows: dict, labels: list[str]) -> str:
     return "\n".join(lines)
 
 
+def per_scenario_heights(rows: dict, labels: list[str]) -> str:
+    """Each scenario's height RMS error [um], median and largest over the scenarios, per method,
+    for each case scored: one scenario's figure is one draw of its sensors' gains."""
+    lines = [f"height RMS error per scenario [um], median (largest), "
+             f"{' / '.join(c for c in CASES if any((c, m) in rows for m in labels))}:"]
+    for label in labels:
+        cells = []
+        for case in CASES:
+            if (case, label) in rows:
+                h = rows[case, label]["per_scenario"]["height_rmse_m"].dropna()
+                cells.append(f"{fmt(float(h.median()), 1e6)} ({fmt(float(h.max()), 1e6)})" if h.size else "n/a")
+        if cells:
+            lines.append(f"  {label[-26:]:<26} " + " / ".join(cells))
+    return "\n".join(lines)
+
+
 def main(argv=None) -> int:
     from maglevsim.monitoring.plugins import METHODS, resolve_method
 
@@ -290,7 +317,12 @@ def main(argv=None) -> int:
     ap.add_argument("--profile", default="constant", choices=PROFILES,
                     help=f"the speed over the run: constant, accelerate (from {ACCELERATE_FROM:g} m/s to the speed "
                          f"over the length), brake (from the speed to a stop at the length's end)")
+    ap.add_argument("--tachometer", default=f"{TACHOMETER_SCALE:g}",
+                    help=f"the tachometer's scale error, its relative standard deviation, told as its tolerance "
+                         f"(default {TACHOMETER_SCALE:g}; 0: no scale error, told so; none: no scale error, no "
+                         f"tolerance told)")
     args = ap.parse_args(argv)
+    tachometer = None if args.tachometer.strip().lower() == "none" else float(args.tachometer)
     n = args.scenarios or (2 if args.quick else 4)
     length = args.length or (200.0 if args.quick else 300.0)
     speeds = tuple(float(v) for v in args.speeds.split(",")) if args.speeds else ((20.0, 30.0) if args.quick
@@ -299,9 +331,9 @@ def main(argv=None) -> int:
     methods = [resolve_method(m) for m in specs] + [resolve_method(command=c) for c in args.method_command]
     labels = [m.label for m in methods]
     print(machine())
+    tach = "no scale error, no tolerance told" if tachometer is None else f"{tachometer:g}"
     print(f"load average before: {load()}; {n} scenarios of {length:g} m per speed ({args.profile}), "
-          f"{args.workers} workers; "
-          f"methods: {', '.join(labels)}")
+          f"{args.workers} workers; tachometer {tach}; methods: {', '.join(labels)}")
     print("honest: sampled-nonlinear truth, vehicle drawn around nominal (m, f_amp within 10 %, tau_s 0.03-0.2 ms, "
           "magnets of 150 kg), anti-aliased logger with calibration errors and a tachometer, estimator told Table 1, "
           "the controller's rate and the tachometer's stated tolerance")
@@ -318,7 +350,8 @@ def main(argv=None) -> int:
             t0 = time.perf_counter()
             cases = tuple(c.strip() for c in args.cases.split(","))
             real, linear, info = run_datasets(folder, v, n, length, args.workers, args.logger, args.sim_rate,
-                                              twin="inverse crime" in cases, profile=args.profile)
+                                              twin="inverse crime" in cases, profile=args.profile,
+                                              tachometer=tachometer)
             t1 = time.perf_counter()
             rows = score_all(real, linear, methods, args.workers, cases)
             t2 = time.perf_counter()
@@ -330,6 +363,7 @@ def main(argv=None) -> int:
                           + "; ".join(f"{i}: {r}" for i, r in reasons))
             print(table(v, rows, labels))
             print(worst_positions(rows, labels))
+            print(per_scenario_heights(rows, labels))
             bound = {b: noise_bound(v, lim) for b, lim in (("D1", (3.0, 25.0)), ("D2", (25.0, 70.0)))}
             print(f"accelerometer-noise bound (p = 3/4, with the score filter's gain): D1 {bound['D1'] * 1e6:.3g} um, "
                   f"D2 {bound['D2'] * 1e6:.3g} um")

@@ -162,3 +162,36 @@ def test_a_minute_long_record_keeps_its_positions():
     assert np.all(np.diff(sd[order]) >= -1e-9) and sd[order][0] < 0.2 * sd[order][-1]
     windows = est.info["speed_scale_windows"]
     assert len(windows) == 6 and all(abs(w["used"] * 1.002 - 1) < 2e-4 for w in windows)
+
+
+def _scale_and_rest(pairs, true):
+    """The heights' common relative error (the least-squares scale of the errors on the true heights)
+    and the RMS [m] of what it leaves."""
+    height = {(rail, round(x, 6)): h for rail, x, h in true}
+    h = np.array([height[j.rail, round(x, 6)] for x, j in pairs])
+    e = np.array([j.height for _, j in pairs]) - h
+    k = float(h @ e / (h @ h))
+    return k, float(np.sqrt(np.mean((e - k * h) ** 2))), float(np.sqrt(np.mean(e ** 2)))
+
+
+@pytest.mark.slow
+def test_a_long_records_heights_are_off_by_one_scale_and_nothing_grows_along_it():
+    """12.5 s at 30 m/s (375 m) of the sampled-nonlinear truth, the vehicle drawn within 10 %, the
+    example bench's logger (1 % gain errors) and its accelerometers' drifting bias, estimated as the
+    method ``model`` told the nominal vehicle, the calibration reading all of it: length costs the
+    heights nothing. Their error is one scale for the whole record, the gaps' common gain factor
+    that no relation of the record determines (on this draw of the gains 0.7 %, and 0.86 % on the
+    record's first 4 s alone: one draw of the heights' floor, whatever the length); the scale of
+    each third of the joints is within 0.25 % of the whole's (0.13 % measured), and what the scale
+    leaves is within 1.5 um RMS (the gaps' noise and the corners' own gains: 1.2 um measured)."""
+    from maglevsim.monitoring import SmootherOptions, estimate_smoother
+
+    rec, true = _run("30 m/s", "12.5 s", 7, high="0.5 mm")
+    est = estimate_smoother(rec, options=SmootherOptions(controller_rate="1.82 kHz", speed_tolerance=0.0))
+    pairs, n = _matched(est, true)
+    assert n > 50 and len(pairs) == n
+    scale, rest, _ = _scale_and_rest(pairs, true)
+    assert rest < 1.5e-6
+    order = sorted(pairs, key=lambda p: p[0])
+    for third in (order[:n // 3], order[n // 3:2 * n // 3], order[2 * n // 3:]):
+        assert abs(_scale_and_rest(third, true)[0] - scale) < 2.5e-3
