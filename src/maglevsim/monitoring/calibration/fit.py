@@ -386,15 +386,20 @@ class DynamicFit:
             d = np.zeros_like(th)
             d[p] = h
             dv[p] = (self.coefficients(th + d)[0] - self.coefficients(th - d)[0]) / (2 * h)
-        D = np.einsum("fab,prfb->prfa", self.R, np.conj(dv))
-        A = np.einsum("rf,prfa,qrfa->pq", w, np.conj(D), D).real
+        # the contractions as matrix products batched over the frequencies (BLAS), dv as (f, p r, z)
+        n_p, n_r, n_f, n_z = dv.shape
+        dv_f = np.ascontiguousarray(dv.transpose(2, 0, 1, 3)).reshape(n_f, n_p * n_r, n_z)
+        D = np.matmul(np.conj(dv_f), self.R.transpose(0, 2, 1)).reshape(n_f, n_p, n_r, -1)    # (f, p, r, a)
+        Dp = np.ascontiguousarray(D.transpose(1, 2, 0, 3)).reshape(n_p, n_r, -1)             # (p, r, f a)
+        A = np.matmul((np.conj(Dp) * np.repeat(w, D.shape[-1], axis=1)).reshape(n_p, -1), Dp.reshape(n_p, -1).T).real
         nc = max(2, min(clusters, self.n_seg))
         U = np.zeros((nc, th.size))
         s0 = 0
         for Z in segment_spectra(self.signals, self.n_total, self.n_per, self.bins, self.keep, self.deriv, self.fs):
             r = np.einsum("rfz,sfz->srf", v, Z)
-            dr = np.einsum("prfz,sfz->psrf", dv, Z)
-            u = np.einsum("rf,psrf,srf->sp", w, np.conj(dr), r).real
+            dr = np.matmul(dv_f, Z.transpose(1, 2, 0)).reshape(n_f, n_p, n_r, -1)                # (f, p, r, s)
+            g = w.T[:, :, None] * r.transpose(2, 1, 0)                                           # (f, r, s)
+            u = np.einsum("fprs,frs->sp", np.conj(dr), g).real
             ids = (np.arange(s0, s0 + Z.shape[0]) * nc) // self.n_seg
             np.add.at(U, ids, u)
             s0 += Z.shape[0]

@@ -31,7 +31,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ...acquisition import AnalogLowPass, Chain, LinearPhase, SampleHold
-from .heights import RAIL_SCALES, RAIL_SHORTEST, _fit, _looks, _shapes, _unit_covariance, _whitening, _window
+from .heights import RAIL_SCALES, RAIL_SHORTEST, _fit, _looks, _shapes, _stack, _unit_covariance, _whitening, _window
 
 __all__ = ["ChainFit", "identify_chain", "chain_loglik", "MARGIN", "FAMILY_ORDERS"]
 
@@ -115,8 +115,9 @@ class _Rail:
     fitted with two triangular solves (the window's covariance does not depend on the chain)."""
 
     def __init__(self, looks, n_side: int, dt: float, speed: float, noise_gap: float, noise_acceleration: float,
-                 scale: float, shortest) -> None:
+                 scale: float, shortest, Y: np.ndarray | None = None) -> None:
         self.looks, self.n = looks, 2 * n_side + 1
+        self.Y = Y                     # the looks' stack (heights._stack), shared by every rail level
         self.sig = (noise_gap, noise_acceleration)
         self.C_rail = scale * _unit_covariance(n_side, float(speed * dt), shortest)
         self.white = self.Yw = None
@@ -125,7 +126,7 @@ class _Rail:
         """The restricted log-likelihood of the windows with these step shapes, and the reduced chi-square."""
         if self.white is None:
             self.white = _whitening(shapes, *self.sig, self.C_rail)
-            self.Yw = self.white.whiten(np.column_stack([look[4] for look in self.looks]))
+            self.Yw = self.white.whiten(_stack(self.looks) if self.Y is None else self.Y)
         out, loglik = _fit(_window(shapes, *self.sig, self.C_rail, self.white), self.looks, search, self.Yw)
         chi2 = float(np.mean([r / (self.n - 4) for *_, r in out])) if out else 1.0
         return loglik, chi2
@@ -180,8 +181,10 @@ def identify_chain(t: np.ndarray, gaps: dict, accelerations: dict, joints, speed
             shapes[chain] = _shapes(n_side, dt, float(speed), float(length), True, 8, float(search), chain)
         return shapes[chain]
 
+    Y = _stack(looks)
+
     def rail(scale, shortest):
-        return _Rail(looks, n_side, dt, speed, noise_gap, noise_acceleration, scale, shortest)
+        return _Rail(looks, n_side, dt, speed, noise_gap, noise_acceleration, scale, shortest, Y)
 
     rails, levels = {}, {}                # each chain's best rail level, each level's candidates (a repeat is not refitted)
 

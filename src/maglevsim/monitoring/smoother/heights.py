@@ -144,10 +144,20 @@ def _cosine_sums(lags: np.ndarray, w: np.ndarray, a: np.ndarray) -> np.ndarray:
 _PAD, _UP = 20, 8
 
 
+@functools.cache
+def _up_taps() -> np.ndarray:
+    """The FIR ``scipy.signal.resample_poly`` designs for a factor of ``_UP`` (its default Kaiser
+    window), designed once: given it, every window's interpolation is the same, without the design."""
+    taps = scipy.signal.firwin(2 * 10 * _UP + 1, 1.0 / _UP, window=("kaiser", 5.0))
+    taps.setflags(write=False)
+    return taps
+
+
 def _integrated(a: np.ndarray, lo: int, hi: int, dt: float) -> np.ndarray:
     """``a`` integrated twice over samples ``lo:hi`` (from zero at ``lo``), at ``_UP`` times the rate
     after band-limited interpolation (``scipy.signal.resample_poly``), read at the record's samples."""
-    af = scipy.signal.resample_poly(a[lo - _PAD:hi + _PAD], _UP, 1)[_PAD * _UP:(hi - lo - 1 + _PAD) * _UP + 1]
+    af = scipy.signal.resample_poly(a[lo - _PAD:hi + _PAD], _UP, 1, window=_up_taps())[
+        _PAD * _UP:(hi - lo - 1 + _PAD) * _UP + 1]
     dtf = dt / _UP
     vel = np.concatenate([[0.0], np.cumsum(0.5 * (af[1:] + af[:-1]) * dtf)])
     return np.concatenate([[0.0], np.cumsum(0.5 * (vel[1:] + vel[:-1]) * dtf)])[::_UP]
@@ -309,13 +319,20 @@ def _looks(t: np.ndarray, gaps: dict, accelerations: dict, joints, lag, n_side: 
     return looks
 
 
-def _fit(win: _Window, looks: list, search: float, Yw: np.ndarray | None = None) -> tuple[list, float]:
+def _stack(looks: list) -> np.ndarray:
+    """The looks' ``y`` as the columns of one array, shape (n, n_looks)."""
+    return np.column_stack([look[4] for look in looks])
+
+
+def _fit(win: _Window, looks: list, search: float, Yw: np.ndarray | None = None,
+         Y: np.ndarray | None = None) -> tuple[list, float]:
     """Each look's step: (joint, corner index, centre, candidate, height, residual), and the
-    restricted log-likelihood of them all (``Yw``: the looks already whitened by ``win.white``)."""
+    restricted log-likelihood of them all (``Yw``: the looks already whitened by ``win.white``; ``Y``:
+    the looks' :func:`_stack`, shared by the fits of every rail level)."""
     if not looks:
         return [], 0.0
     if Yw is None:
-        Yw = win.white.whiten(np.column_stack([look[4] for look in looks]))
+        Yw = win.white.whiten(_stack(looks) if Y is None else Y)
     proj = win.shapes @ Yw                                  # (candidates, looks)
     crit = proj**2 / win.norms[:, None]
     centres = np.array([look[3] for look in looks])
@@ -323,8 +340,9 @@ def _fit(win: _Window, looks: list, search: float, Yw: np.ndarray | None = None)
     best = np.argmax(crit, axis=0)
     cols = np.arange(len(looks))
     resid = np.sum(Yw * Yw, axis=0) - crit[best, cols]
-    out = [(j, c, m, int(q), float(proj[q, i] / win.norms[q]), float(r))
-           for i, ((j, c, m, *_), q, r) in enumerate(zip(looks, best, resid))]
+    heights = proj[best, cols] / win.norms[best]
+    out = [(j, c, m, q, h, r)
+           for (j, c, m, *_), q, h, r in zip(looks, best.tolist(), heights.tolist(), resid.tolist())]
     # the restricted (REML) log-likelihood of the looks, the quadratic and the step fixed effects
     loglik = -0.5 * float(np.sum(win.logdet + np.log(win.norms[best]) + resid))
     return out, loglik
@@ -556,7 +574,8 @@ def kinematic_heights(t: np.ndarray, gaps: dict, accelerations: dict, joints, sp
     shortests = RAIL_SHORTEST if rail_shortest == "auto" else (rail_shortest,)
     models = [(sc, sh) for sh in shortests for sc in scales]
     if len(models) > 1 and looks:
-        fits = [(w,) + _fit(w, looks, search) for w in (window_of(sc, sh, n_side) for sc, sh in models)]
+        Y = _stack(looks)
+        fits = [(w,) + _fit(w, looks, search, Y=Y) for w in (window_of(sc, sh, n_side) for sc, sh in models)]
         best = int(np.argmax([f[2] for f in fits]))
         win, out, _ = fits[best]
     else:
