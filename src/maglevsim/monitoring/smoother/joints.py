@@ -27,6 +27,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+import scipy.fft
 import scipy.signal
 import scipy.sparse
 import scipy.sparse.linalg
@@ -192,12 +193,23 @@ def innovation_templates(params, gains: SteadyGains, H: np.ndarray, channels, sp
     return InnovationTemplates(rec, inn, wt, n_pre, Sinv, fwt)
 
 
-def _matched(e: np.ndarray, w: np.ndarray, a: float) -> np.ndarray:
-    """``c(n) / a`` with the template starting at sample ``n``: shape (N,)."""
-    c = np.zeros(e.shape[0])
-    for j in range(e.shape[1]):
-        c += scipy.signal.correlate(e[:, j], w[:, j], mode="full", method="fft")[w.shape[0] - 1:]
-    return c / a
+def _matched(e: np.ndarray, templates: dict) -> dict:
+    """For each ``name -> (w, a)`` of ``templates`` (``w`` shape (L, n_y)), ``c(n) / a`` with the
+    template starting at sample ``n``, ``c(n) = sum_k sum_j e[n + k, j] w[k, j]``: shape (N,).
+
+    The correlations in the frequency domain, the innovations' transforms shared by every template
+    and the channels summed before the one inverse transform per template (equal to the channels'
+    correlations summed in time to rounding)."""
+    N = e.shape[0]
+    longest = max(w.shape[0] for w, _ in templates.values())
+    n_fft = scipy.fft.next_fast_len(N + longest - 1, real=True)
+    E = scipy.fft.rfft(e, n_fft, axis=0)
+    out = {}
+    for name, (w, a) in templates.items():
+        L = w.shape[0]
+        W = scipy.fft.rfft(w[::-1], n_fft, axis=0)
+        out[name] = scipy.fft.irfft(np.einsum("fj,fj->f", E, W), n_fft)[L - 1:L - 1 + N] / a
+    return out
 
 
 def _peaks(z: np.ndarray, threshold: float, sep: int) -> np.ndarray:
@@ -327,12 +339,19 @@ def fit_joints(e: np.ndarray, tpl: InnovationTemplates, *, threshold: float = 8.
     for _ in range(passes):
         resid = e - _explained(joints, heights, tpl, N, "innov")
         new = []
+        matched = _matched(resid, {rail: (tpl.weighted[rail][0], a0[rail]) for rail in tpl.record})
         for rail in tpl.record:
-            z = _matched(resid, tpl.weighted[rail][0], a0[rail]) * np.sqrt(a0[rail])
-            for n in _peaks(z, threshold, min_separation):
-                if any(r == rail and abs(m - n) < min_separation for r, m, _ in joints):
-                    continue
-                new.append((rail, int(n), 0))
+            z = matched[rail] * np.sqrt(a0[rail])
+            peaks = _peaks(z, threshold, min_separation)
+            # a peak within min_separation of a joint of its rail found before is that joint: the
+            # nearest such joint is one of the two the peak sorts between
+            have = np.sort(np.array([m for r, m, _ in joints if r == rail], dtype=np.int64))
+            taken = np.zeros(peaks.size, dtype=bool)
+            if have.size:
+                k = np.searchsorted(have, peaks)
+                taken = ((np.abs(have[np.minimum(k, have.size - 1)] - peaks) < min_separation)
+                         | (np.abs(have[np.maximum(k - 1, 0)] - peaks) < min_separation))
+            new += [(rail, int(n), 0) for n in peaks[~taken]]
         if not new:
             break
         joints = joints + new
