@@ -153,14 +153,35 @@ def _up_taps() -> np.ndarray:
     return taps
 
 
-def _integrated(a: np.ndarray, lo: int, hi: int, dt: float) -> np.ndarray:
-    """``a`` integrated twice over samples ``lo:hi`` (from zero at ``lo``), at ``_UP`` times the rate
-    after band-limited interpolation (``scipy.signal.resample_poly``), read at the record's samples."""
-    af = scipy.signal.resample_poly(a[lo - _PAD:hi + _PAD], _UP, 1, window=_up_taps())[
-        _PAD * _UP:(hi - lo - 1 + _PAD) * _UP + 1]
+def _integrated(a: np.ndarray, lo, n: int, dt: float) -> np.ndarray:
+    """``a`` integrated twice over the ``n`` samples from ``lo`` (from zero at ``lo``), at ``_UP``
+    times the rate after band-limited interpolation (``scipy.signal.resample_poly``), read at the
+    record's samples: shape (n,); ``lo`` a sequence of starts, every window at once, shape (n, len(lo)).
+
+    The interpolation, the two cumulative trapezoids and the reading are linear and the same for
+    every window: one matrix (:func:`_integration_operator`) applied to the window's samples and
+    ``_PAD`` beyond each end (equal to the steps applied one after the other to rounding)."""
+    many = np.ndim(lo) > 0
+    starts = np.atleast_1d(lo)
+    seg = np.stack([a[s - _PAD:s + n + _PAD] for s in starts], axis=1)
+    out = _integration_operator(n, float(dt)) @ seg
+    return out if many else out[:, 0]
+
+
+@functools.lru_cache(maxsize=8)
+def _integration_operator(n: int, dt: float) -> np.ndarray:
+    """The matrix of :func:`_integrated` for windows of ``n`` samples, shape (n, n + 2 _PAD): each
+    unit sample of the padded window upsampled ``_UP`` times (``scipy.signal.resample_poly``, its
+    FIR :func:`_up_taps`), integrated twice by cumulative trapezoids from zero at the window's
+    first sample, and read at the record's samples."""
+    width = n + 2 * _PAD
+    af = scipy.signal.resample_poly(np.eye(width), _UP, 1, axis=0, window=_up_taps())[_PAD * _UP:(n - 1 + _PAD) * _UP + 1]
     dtf = dt / _UP
-    vel = np.concatenate([[0.0], np.cumsum(0.5 * (af[1:] + af[:-1]) * dtf)])
-    return np.concatenate([[0.0], np.cumsum(0.5 * (vel[1:] + vel[:-1]) * dtf)])[::_UP]
+    zero = np.zeros((1, width))
+    vel = np.concatenate([zero, np.cumsum(0.5 * (af[1:] + af[:-1]) * dtf, axis=0)])
+    out = np.ascontiguousarray(np.concatenate([zero, np.cumsum(0.5 * (vel[1:] + vel[:-1]) * dtf, axis=0)])[::_UP])
+    out.setflags(write=False)
+    return out
 
 
 def _double_integral(n: int, dt: float) -> np.ndarray:
@@ -303,7 +324,7 @@ def _looks(t: np.ndarray, gaps: dict, accelerations: dict, joints, lag, n_side: 
     smoother's start less it [samples], ``y = gap + z``, the gap)."""
     dt = float(t[1] - t[0])
     lags = _lags(lag, len(joints))
-    looks = []
+    windows = []
     for j, (rail, tau) in enumerate(joints):
         for c, (corner, when) in enumerate(zip(RAIL_CORNERS[rail], (tau, tau + lags[j]))):
             if corner not in gaps or corner not in accelerations:
@@ -311,11 +332,24 @@ def _looks(t: np.ndarray, gaps: dict, accelerations: dict, joints, lag, n_side: 
             m = int(round((when - t[0]) / dt))
             if m - n_side - _PAD < 0 or m + n_side + _PAD >= t.size:
                 continue                              # the window leaves the record
-            g = gaps[corner][m - n_side:m + n_side + 1]
-            y = g + _integrated(accelerations[corner], m - n_side, m + n_side + 1, dt)
-            if not np.all(np.isfinite(y)):
-                continue                              # a gap in the record
-            looks.append((j, c, m, (when - t[0]) / dt - m, y, g))
+            windows.append((j, c, m, (when - t[0]) / dt - m, corner))
+    # each corner's windows integrated together, in blocks (their memory bounded)
+    z = [None] * len(windows)
+    n = 2 * n_side + 1
+    for corner in {w[4] for w in windows}:
+        mine = [i for i, w in enumerate(windows) if w[4] == corner]
+        for b0 in range(0, len(mine), 256):
+            block = mine[b0:b0 + 256]
+            Z = _integrated(accelerations[corner], [windows[i][2] - n_side for i in block], n, dt)
+            for k, i in enumerate(block):
+                z[i] = Z[:, k]
+    looks = []
+    for (j, c, m, centre, corner), zk in zip(windows, z):
+        g = gaps[corner][m - n_side:m + n_side + 1]
+        y = g + zk
+        if not np.all(np.isfinite(y)):
+            continue                                  # a gap in the record
+        looks.append((j, c, m, centre, y, g))
     return looks
 
 

@@ -355,6 +355,7 @@ def fit_joints(e: np.ndarray, tpl: InnovationTemplates, *, threshold: float = 8.
         if not new:
             break
         joints = joints + new
+        norms = {}                                    # the templates' norms per phase, by rail and span
         for sweep in range(3):
             A, b = _normal(joints, tpl, e)
             heights = _solve(A, b)
@@ -375,7 +376,10 @@ def fit_joints(e: np.ndarray, tpl: InnovationTemplates, *, threshold: float = 8.
                     w = tpl.weighted[rail][:, s0 - m:s1 - m]
                     f = tpl.innov[rail][:, s0 - m:s1 - m]
                     c = np.einsum("pij,ij->p", w, local[s0 - lo:s1 - lo])
-                    aa = np.einsum("pij,pij->p", w, f)
+                    key = (rail, s0 - m, s1 - m)
+                    if key not in norms:
+                        norms[key] = np.einsum("pij,pij->p", w, f)
+                    aa = norms[key]
                     crit = np.where(aa > 0, c * c / np.where(aa > 0, aa, 1.0), -np.inf)
                     q = int(np.argmax(crit))
                     if crit[q] > best:
