@@ -27,7 +27,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.fft
 import scipy.signal
 import scipy.sparse
 import scipy.sparse.linalg
@@ -197,18 +196,18 @@ def _matched(e: np.ndarray, templates: dict) -> dict:
     """For each ``name -> (w, a)`` of ``templates`` (``w`` shape (L, n_y)), ``c(n) / a`` with the
     template starting at sample ``n``, ``c(n) = sum_k sum_j e[n + k, j] w[k, j]``: shape (N,).
 
-    The correlations in the frequency domain, the innovations' transforms shared by every template
-    and the channels summed before the one inverse transform per template (equal to the channels'
-    correlations summed in time to rounding)."""
+    Each channel's correlation by overlap-add (``scipy.signal.oaconvolve`` with the template
+    reversed: blocks of a few template lengths, not one transform of the whole record), equal to
+    one transform of the whole to rounding."""
     N = e.shape[0]
-    longest = max(w.shape[0] for w, _ in templates.values())
-    n_fft = scipy.fft.next_fast_len(N + longest - 1, real=True)
-    E = scipy.fft.rfft(e, n_fft, axis=0)
+    channels = np.ascontiguousarray(e.T)
     out = {}
     for name, (w, a) in templates.items():
         L = w.shape[0]
-        W = scipy.fft.rfft(w[::-1], n_fft, axis=0)
-        out[name] = scipy.fft.irfft(np.einsum("fj,fj->f", E, W), n_fft)[L - 1:L - 1 + N] / a
+        c = np.zeros(N)
+        for j in range(channels.shape[0]):
+            c += scipy.signal.oaconvolve(channels[j], w[::-1, j], mode="full")[L - 1:L - 1 + N]
+        out[name] = c / a
     return out
 
 
