@@ -122,28 +122,6 @@ def band_std_longest(freqs: np.ndarray, density: np.ndarray, speed: float, short
 LANCZOS = 16
 
 
-def _local_line(y: np.ndarray, width: int) -> np.ndarray:
-    """``scipy.signal.savgol_filter(y, width, 1, mode="interp")`` (``width`` odd, at most ``y.size``)
-    in time linear in ``y.size`` whatever ``width``.
-
-    A straight line fitted to a centred window is its mean at the centre: inside, the running mean
-    (from cumulative sums of ``y`` less its first value); within ``width // 2`` of each end, the line
-    fitted to the first (last) ``width`` samples, as Savitzky-Golay's ``"interp"`` takes it. Equal to
-    it to rounding (3e-13 of the values on a speed record of 10^6 samples)."""
-    half = width // 2
-    ref = float(y[0])
-    c = np.concatenate([[0.0], np.cumsum(y - ref)])
-    out = np.empty(y.size)
-    out[half:y.size - half] = ref + (c[width:] - c[:-width]) / width
-    if half:
-        u = np.arange(width) - half                       # the end windows' least-squares lines
-        for ends, into in ((y[:width], slice(0, half)), (y[y.size - width:], slice(y.size - half, y.size))):
-            mean = float(np.mean(ends))
-            slope = float(u @ (ends - mean)) / float(u @ u)
-            out[into] = mean + slope * (u[:half] if into.start == 0 else u[width - half:])
-    return out
-
-
 def _smoothed_speed(speed: np.ndarray, dt: float, smooth: float, short: float) -> np.ndarray:
     """The speed averaged over ``smooth`` seconds by a local line, and over ``short`` where the two
     differ by more than the short one's noise allows (:func:`lag_speed_scale`)."""
@@ -151,11 +129,10 @@ def _smoothed_speed(speed: np.ndarray, dt: float, smooth: float, short: float) -
     width = min(int(round(smooth / dt)) // 2 * 2 + 1, (n - 1) // 2 * 2 + 1)
     if width <= 2:
         return speed
-    speed = np.asarray(speed, dtype=float)
-    out = _local_line(speed, width)
+    out = scipy.signal.savgol_filter(speed, width, 1, mode="interp")
     ws = min(int(round(short / dt)) // 2 * 2 + 1, width)
     if ws > 2 and ws < width:
-        near = _local_line(speed, ws)
+        near = scipy.signal.savgol_filter(speed, ws, 1, mode="interp")
         d2 = np.diff(speed, 2)
         sigma = 1.4826 * float(np.median(np.abs(d2 - np.median(d2)))) / math.sqrt(6.0)
         far = np.abs(out - near) > 4.0 * 2.0 * sigma / math.sqrt(ws)
