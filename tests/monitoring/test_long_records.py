@@ -179,11 +179,12 @@ def test_a_long_records_heights_are_off_by_one_scale_and_nothing_grows_along_it(
     """12.5 s at 30 m/s (375 m) of the sampled-nonlinear truth, the vehicle drawn within 10 %, the
     example bench's logger (1 % gain errors) and its accelerometers' drifting bias, estimated as the
     method ``model`` told the nominal vehicle, the calibration reading all of it: length costs the
-    heights nothing. Their error is one scale for the whole record, the gaps' common gain factor
-    that no relation of the record determines (on this draw of the gains 0.7 %, and 0.86 % on the
-    record's first 4 s alone: one draw of the heights' floor, whatever the length); the scale of
-    each third of the joints is within 0.25 % of the whole's (0.13 % measured), and what the scale
-    leaves is within 1.5 um RMS (the gaps' noise and the corners' own gains: 1.2 um measured)."""
+    heights nothing. Their error is one scale for the whole record, the mean of the sensors' log
+    gain errors, which no relation of the record determines (on this draw of the gains 0.7 %, and
+    0.86 % on the record's first 4 s alone: one draw of the heights' floor, whatever the length);
+    the scale of each third of the joints is within 0.25 % of the whole's (0.13 % measured), and
+    what the scale leaves is within 1.5 um RMS (the gaps' noise and the corners' own gains: 1.2 um
+    measured)."""
     from maglevsim.monitoring import SmootherOptions, estimate_smoother
 
     rec, true = _run("30 m/s", "12.5 s", 7, high="0.5 mm")
