@@ -192,12 +192,23 @@ def innovation_templates(params, gains: SteadyGains, H: np.ndarray, channels, sp
     return InnovationTemplates(rec, inn, wt, n_pre, Sinv, fwt)
 
 
-def _matched(e: np.ndarray, w: np.ndarray, a: float) -> np.ndarray:
-    """``c(n) / a`` with the template starting at sample ``n``: shape (N,)."""
-    c = np.zeros(e.shape[0])
-    for j in range(e.shape[1]):
-        c += scipy.signal.correlate(e[:, j], w[:, j], mode="full", method="fft")[w.shape[0] - 1:]
-    return c / a
+def _matched(e: np.ndarray, templates: dict) -> dict:
+    """For each ``name -> (w, a)`` of ``templates`` (``w`` shape (L, n_y)), ``c(n) / a`` with the
+    template starting at sample ``n``, ``c(n) = sum_k sum_j e[n + k, j] w[k, j]``: shape (N,).
+
+    Each channel's correlation by overlap-add (``scipy.signal.oaconvolve`` with the template
+    reversed: blocks of a few template lengths, not one transform of the whole record), equal to
+    one transform of the whole to rounding."""
+    N = e.shape[0]
+    channels = np.ascontiguousarray(e.T)
+    out = {}
+    for name, (w, a) in templates.items():
+        L = w.shape[0]
+        c = np.zeros(N)
+        for j in range(channels.shape[0]):
+            c += scipy.signal.oaconvolve(channels[j], w[::-1, j], mode="full")[L - 1:L - 1 + N]
+        out[name] = c / a
+    return out
 
 
 def _peaks(z: np.ndarray, threshold: float, sep: int) -> np.ndarray:
@@ -327,15 +338,23 @@ def fit_joints(e: np.ndarray, tpl: InnovationTemplates, *, threshold: float = 8.
     for _ in range(passes):
         resid = e - _explained(joints, heights, tpl, N, "innov")
         new = []
+        matched = _matched(resid, {rail: (tpl.weighted[rail][0], a0[rail]) for rail in tpl.record})
         for rail in tpl.record:
-            z = _matched(resid, tpl.weighted[rail][0], a0[rail]) * np.sqrt(a0[rail])
-            for n in _peaks(z, threshold, min_separation):
-                if any(r == rail and abs(m - n) < min_separation for r, m, _ in joints):
-                    continue
-                new.append((rail, int(n), 0))
+            z = matched[rail] * np.sqrt(a0[rail])
+            peaks = _peaks(z, threshold, min_separation)
+            # a peak within min_separation of a joint of its rail found before is that joint: the
+            # nearest such joint is one of the two the peak sorts between
+            have = np.sort(np.array([m for r, m, _ in joints if r == rail], dtype=np.int64))
+            taken = np.zeros(peaks.size, dtype=bool)
+            if have.size:
+                k = np.searchsorted(have, peaks)
+                taken = ((np.abs(have[np.minimum(k, have.size - 1)] - peaks) < min_separation)
+                         | (np.abs(have[np.maximum(k - 1, 0)] - peaks) < min_separation))
+            new += [(rail, int(n), 0) for n in peaks[~taken]]
         if not new:
             break
         joints = joints + new
+        norms = {}                                    # the templates' norms per phase, by rail and span
         for sweep in range(3):
             A, b = _normal(joints, tpl, e)
             heights = _solve(A, b)
@@ -356,7 +375,10 @@ def fit_joints(e: np.ndarray, tpl: InnovationTemplates, *, threshold: float = 8.
                     w = tpl.weighted[rail][:, s0 - m:s1 - m]
                     f = tpl.innov[rail][:, s0 - m:s1 - m]
                     c = np.einsum("pij,ij->p", w, local[s0 - lo:s1 - lo])
-                    aa = np.einsum("pij,pij->p", w, f)
+                    key = (rail, s0 - m, s1 - m)
+                    if key not in norms:
+                        norms[key] = np.einsum("pij,pij->p", w, f)
+                    aa = norms[key]
                     crit = np.where(aa > 0, c * c / np.where(aa > 0, aa, 1.0), -np.inf)
                     q = int(np.argmax(crit))
                     if crit[q] > best:
