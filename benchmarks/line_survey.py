@@ -29,7 +29,9 @@ keeps the seconds measured before in ``OUT/bench_times.json``).
    alarm against the day its true step is first 0.05 mm above its day-0 step; the settlement's
    first change alarm on a segment holding it (where the passes cover it: ``--start "5800 m"
    --duration "25 s"``) against its first day; every other alarm on an item whose truth has not
-   changed and is within the limit alarmed is false, per joint-day (or segment-day) observed. Of
+   changed and is within the limit alarmed is false, per joint-day (or segment-day) observed. The
+   detectors are set per item-day (``--arl-days``, :func:`~maglevsim.line.fusion.line_state`'s
+   ``arl_days``): more passes a day test more often, so a rate per pass would grow per day. Of
    the final judgement's limit alarms, the share truly beyond their level, and of the items truly
    beyond a level all the last week, the share alarmed at it.
 4. *Speed*: seconds of one core per pass simulated, per pass ingested and per minute of record
@@ -51,7 +53,7 @@ import pandas as pd
 
 from maglevsim.errors import MaglevError
 from maglevsim.line import load_line
-from maglevsim.line.fusion import DAY, line_state, profile_factors
+from maglevsim.line.fusion import DAY, glr_threshold, line_state, profile_factors
 from maglevsim.line.ingest import ingest_pass, pass_folders, read_pass_meta
 from maglevsim.line.judge import judge
 from maglevsim.line.settlement import SETTLEMENT as SETTLEMENT_Q, SETTLEMENT_BAND, SETTLEMENT_STEP, SETTLEMENT_WIDTH
@@ -273,7 +275,7 @@ class _UpTo:
         return self.store.landmarks()
 
 
-def score_changes(out: Path, store: SurveyStore, line, days: list[int]) -> dict:
+def score_changes(out: Path, store: SurveyStore, line, days: list[int], arl_days: float) -> dict:
     first_alarm: dict = {}
     observed = {"joint": 0, "segment": 0, "settlement": 0}
     truth0 = truth_day(out, 0).set_index(["joint_id", "rail"])["step"]
@@ -282,7 +284,7 @@ def score_changes(out: Path, store: SurveyStore, line, days: list[int]) -> dict:
     false, true_alarms, settle = [], [], []
     joints_all, segs_all = store.joints(), store.segments()
     for day in days:
-        state = line_state(_UpTo(store, day), line)
+        state = line_state(_UpTo(store, day), line, arl_days=arl_days)
         if state.empty:
             continue
         state, alarms = judge(state, line)
@@ -460,6 +462,10 @@ def main() -> None:
     ap.add_argument("--passes-per-day", type=int, default=4)
     ap.add_argument("--duration", default="50 s")
     ap.add_argument("--start", default="1900 m")
+    ap.add_argument("--arl-days", type=float, default=25000.0,
+                    help="the change detectors' in-control ARL in days of one item (line_state's arl_days): "
+                         "1/ARL false alarms per item-day at any number of passes a day (default 25,000: "
+                         "10^5 passes at 4 a day)")
     ap.add_argument("--out", default="line_survey_bench", help="folder of the survey and its store (kept: a rerun "
                                                                  "resumes)")
     ap.add_argument("--quick", action="store_true", help="3 days of one 10 s pass")
@@ -480,11 +486,11 @@ def main() -> None:
         passes = store.passes()
         days = sorted(int(d) for d in passes["day"].unique())
         t0 = time.perf_counter()
-        state = line_state(store, line)
+        state = line_state(store, line, arl_days=args.arl_days)
         state, alarms = judge(state, line)
         t_state = time.perf_counter() - t0
         fus = score_fusion(out, store, line, state, days[-1])
-        ch = score_changes(out, store, line, days)
+        ch = score_changes(out, store, line, days, args.arl_days)
         noise = score_settlement_noise(store)
         jdg = score_judgement(out, line, state, alarms, days)
 
@@ -547,6 +553,10 @@ def main() -> None:
     print(f"   false alarms: {len(fj)} in {jd} joint-days ({len(fj) / max(jd, 1) * 1e4:.1f} per 10,000; target 1: "
           f"{_met(len(fj) / max(jd, 1) <= 1e-4)}), {len(fs)} in {sd} segment-days, {len(fp)} in {pd_} "
           f"settlement-point-days")
+    k_line = len(passes) / max(1, len(days))
+    print(f"   the detectors set for {1e4 / args.arl_days:.2g} false alarms per 10,000 item-days (ARL {args.arl_days:,.0f} "
+          f"days: {args.arl_days * k_line:,.0f} passes at {k_line:g} a day, {1 / (args.arl_days * k_line):.2g} per pass); "
+          f"the ramp GLR's threshold F = {glr_threshold(args.arl_days * k_line, k_line):.2f}")
     if noise:
         print(f"   settlement points' noise per pass ({noise['points']} points far from the settlement, {noise['passes']} "
               f"passes): a point's fit {noise['single'] * 1e6:.1f} um; the contrast y_k - (y_k-1 + y_k+1) / 2 over its "

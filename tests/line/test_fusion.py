@@ -242,6 +242,30 @@ def test_ramp_glr_false_alarm_rate():
     assert 0.6e-3 < rate < 1.35e-3
 
 
+@pytest.mark.parametrize("per_day", [2, 12])
+def test_ramp_glr_false_alarm_rate_per_day(per_day):
+    """At ``per_day`` passes a day, null histories drawn with another seed than the thresholds':
+    the first alarms per day at the threshold of an ARL of 250 days (250 ``per_day`` passes) are
+    about 1 / 250 (300 histories of 60 days: 72 expected; 12 % standard error)."""
+    from maglevsim.line.fusion import first_alarm_rate, glr_null, glr_threshold
+
+    stat = glr_null(300, 60, per_day=per_day, seed=7)
+    rate = first_alarm_rate(stat, glr_threshold(250.0 * per_day, per_day)) * per_day
+    assert 0.6 / 250 < rate < 1.35 / 250
+
+
+def test_glr_calibrate_is_the_least_threshold_holding_the_rate():
+    """glr_calibrate's threshold against the rate counted on glr_null's statistic of the same
+    draws: at most 1 / A per day at the threshold, more than that one grid step below it."""
+    from maglevsim.line.fusion import first_alarm_rate, glr_calibrate, glr_null
+
+    got = glr_calibrate([40.0], per_day=3, series=40, days=30, seed=5)
+    h = got[40.0]
+    stat = glr_null(40, 30, per_day=3, seed=5)
+    assert first_alarm_rate(stat, h) * 3 <= 1 / 40 < first_alarm_rate(stat, h - 0.05) * 3
+    assert got["alarms"][40.0] == int((stat > h).any(axis=1).sum())
+
+
 def test_ramp_glr_detects_a_ramp_when_theory_says():
     """A ramp of 0.25 noise standard deviations a day from day 5 (20 passes before it), 4 passes a
     day, the level and the camber unknown: the noncentrality of the ramp's F at its true start,

@@ -55,8 +55,15 @@ change's start is the last pass where the alarming side was zero.
 and a CUSUM tuned to a step is slow on a ramp; the point is tested by a generalized likelihood
 ratio for a ramp from an unknown pass against the level before it, the daily camber terms and
 the errors' scale estimated under both hypotheses. Its threshold (:func:`glr_threshold`) is
-simulated under the null (:func:`glr_null`, seeded) for the same ``1 / ARL`` per pass: at the
-default ARL of 10^5 passes and 4 passes a day, 4 10^-5 false alarms per point-day.
+simulated under the null (:func:`glr_calibrate`, seeded) for each number of passes a day: the
+statistic's null distribution depends on it (more passes, more starts tested; consecutive
+statistics more alike), so a threshold set at 4 passes a day does not hold its rate at 12.
+
+**False alarms per day.** Both detectors are set for ``1 / ARL`` false alarms per pass of an
+item, which is ``k / ARL`` per item-day at ``k`` passes a day: at the default ARL of 10^5
+passes, 4 10^-5 per item-day at 4 passes a day and 1.2 10^-4 at 12. :func:`line_state`'s
+``arl_days`` sets the ARL in days instead (``arl_days k`` passes at the line's ``k`` passes a
+day), which holds the rate per item-day whatever the traffic.
 """
 
 from __future__ import annotations
@@ -76,6 +83,7 @@ __all__ = [
     "COVER_MARGIN",
     "DAY",
     "FACTOR_BAND",
+    "GLR_THRESHOLDS",
     "GLR_WINDOW",
     "HUBER_C",
     "SCATTER_DOF",
@@ -92,6 +100,7 @@ __all__ = [
     "cusum_threshold",
     "first_alarm_rate",
     "fuse",
+    "glr_calibrate",
     "glr_null",
     "glr_threshold",
     "line_state",
@@ -500,6 +509,9 @@ def _glr_kernel(t, y, w, periodic, window, before, after):
     start = np.full(n, -1)
     side = np.zeros(n)
     X = np.ones((n, p))
+    swx = np.zeros(p)
+    swtx = np.zeros(p)
+    ux = np.zeros(p)
     if periodic:
         for i in range(n):
             tau = t[i] - np.floor(t[i])
@@ -530,8 +542,8 @@ def _glr_kernel(t, y, w, periodic, window, before, after):
         swtt = 0.0
         swy = 0.0
         swty = 0.0
-        swx = np.zeros(p)
-        swtx = np.zeros(p)
+        swx[:] = 0.0
+        swtx[:] = 0.0
         best = 0.0
         for j in range(e - 1, lo + before - 2, -1):
             i = j + 1                                   # the sums run over the passes after j
@@ -547,10 +559,17 @@ def _glr_kernel(t, y, w, periodic, window, before, after):
             if e - j < after:
                 continue
             tj = t[j] - t[e]
-            ux = swtx - tj * swx
+            for a in range(p):
+                ux[a] = swtx[a] - tj * swx[a]
             uu = swtt - 2 * tj * swt + tj * tj * sw
-            ur = swty - tj * swy - ux @ beta
-            q = uu - ux @ (Gi @ ux)
+            ur = swty - tj * swy
+            q = uu
+            for a in range(p):
+                ur -= ux[a] * beta[a]
+                g = 0.0
+                for c in range(p):
+                    g += Gi[a, c] * ux[c]
+                q -= ux[a] * g
             if q <= 1e-12 * uu:
                 continue
             num = ur * ur / q
@@ -567,7 +586,7 @@ def _glr_kernel(t, y, w, periodic, window, before, after):
 
 
 def ramp_glr(t, y, s, *, periodic: bool = True, threshold: float | None = None, arl: float = 1e5,
-             window: float = GLR_WINDOW) -> Glr:
+             per_day: float | None = None, window: float = GLR_WINDOW) -> Glr:
     """A generalized likelihood ratio test for a ramp starting at an unknown pass.
 
     Over the passes of the last ``window`` days before each pass ``n`` (times ``t_i`` [day]), the
@@ -601,10 +620,13 @@ def ramp_glr(t, y, s, *, periodic: bool = True, threshold: float | None = None, 
     periodic : bool
         Hold the daily periodic terms in both hypotheses.
     threshold : float, optional
-        On ``F_n``; default :func:`glr_threshold` of ``arl``.
+        On ``F_n``; default :func:`glr_threshold` of ``arl`` and ``per_day``.
     arl : float
         The in-control average run length [passes] the default threshold is set for: a false
-        alarm rate of ``1 / arl`` per pass.
+        alarm rate of ``1 / arl`` per pass, ``per_day / arl`` per day.
+    per_day : float, optional
+        Passes a day the default threshold is set for; default the passes given over the days
+        they fall on.
     window : float, [day]
 
     Returns
@@ -614,7 +636,9 @@ def ramp_glr(t, y, s, *, periodic: bool = True, threshold: float | None = None, 
     t = np.asarray(t, dtype=float) / DAY
     y = np.asarray(y, dtype=float)
     w = 1.0 / np.asarray(s, dtype=float) ** 2
-    h = glr_threshold(arl) if threshold is None else float(threshold)
+    if per_day is None:
+        per_day = t.size / max(1, np.unique(np.floor(t)).size)
+    h = glr_threshold(arl, per_day) if threshold is None else float(threshold)
     if t.size == 0:
         return Glr(-1, -1, 0, np.zeros(0), h)
     scale = float(np.max(np.abs(y - np.median(y)))) or 1.0
@@ -625,6 +649,13 @@ def ramp_glr(t, y, s, *, periodic: bool = True, threshold: float | None = None, 
         return Glr(-1, -1, 0, stat, h)
     a = int(over[0])
     return Glr(a, int(start[a]), int(side[a]), stat, h)
+
+
+def _null_times(rng, n: int, per_day: int) -> np.ndarray:
+    """The pass times [day] of a null history (:func:`glr_null`): one uniform draw per pass."""
+    k = np.arange(n) % per_day
+    hours = 6.0 + 16.0 * (k + rng.uniform(size=n)) / per_day
+    return np.arange(n) // per_day + hours / 24.0
 
 
 def glr_null(series: int, days: int, *, per_day: int = 4, seed: int = 20260101, periodic: bool = True,
@@ -649,34 +680,100 @@ def glr_null(series: int, days: int, *, per_day: int = 4, seed: int = 20260101, 
     """
     rng = np.random.default_rng(seed)
     n = days * per_day
-    k = np.arange(n) % per_day
     out = np.empty((series, n))
     for r in range(series):
-        hours = 6.0 + 16.0 * (k + rng.uniform(size=n)) / per_day
-        t = np.arange(n) // per_day + hours / 24.0
+        t = _null_times(rng, n, per_day)
         y = rng.normal(size=n)
         out[r] = _glr_kernel(t, y, np.ones(n), periodic, float(window), GLR_BEFORE, GLR_AFTER)[0]
     return out
 
 
-#: The threshold on ``F_n`` for each in-control ARL [passes] (:func:`glr_threshold`):
-#: :func:`glr_null` of 20,000 histories of 60 days of 4 passes a day (4.8 million passes, the
-#: default ``seed``), each threshold the least on a grid of 0.05 for which the first alarms of the
-#: histories per pass observed until them (:func:`first_alarm_rate`) are at most ``1 / arl``:
-#: 4145, 466 and 46 histories alarmed (the last one's rate known to about 15 %).
-GLR_THRESHOLDS = {1e3: 13.45, 1e4: 20.25, 1e5: 29.0}
+def glr_calibrate(arl_days, *, per_day: int, series: int = 20000, days: int = 60, seed: int = 20260101,
+                  grid: float = 0.05, periodic: bool = True, window: float = GLR_WINDOW) -> dict[float, float]:
+    """The ramp GLR's thresholds for false-alarm rates per item-day, at ``per_day`` passes a day.
+
+    The histories of :func:`glr_null` (the same draws, one history at a time, so that memory does
+    not grow with ``series``); for each ``A`` of ``arl_days`` the least threshold on a grid of
+    ``grid`` for which the histories' first alarms per day observed until them (per pass,
+    :func:`first_alarm_rate`, times ``per_day``) are at most ``1 / A``. Its cost grows as
+    ``series days per_day^2``: at 12 passes a day about 10 ms of one core per history of 60 days.
+
+    Parameters
+    ----------
+    arl_days : sequence of float
+        In-control average run lengths [days of one item].
+    per_day, series, days, seed : int
+    grid : float
+        The thresholds' resolution on ``F_n``.
+    periodic : bool
+    window : float, [day]
+
+    Returns
+    -------
+    dict
+        ``{A: threshold}``, and under the key ``"alarms"`` the number of histories alarmed at
+        each threshold (``{A: count}``): the rate's relative standard error is about
+        ``1 / sqrt(count)``.
+    """
+    rng = np.random.default_rng(seed)
+    n = days * per_day
+    levels = np.arange(1.0, 200.0, grid)
+    hits = np.zeros(levels.size)
+    passes = np.zeros(levels.size)
+    for _ in range(series):
+        t = _null_times(rng, n, per_day)
+        y = rng.normal(size=n)
+        stat = _glr_kernel(t, y, np.ones(n), periodic, float(window), GLR_BEFORE, GLR_AFTER)[0]
+        first = np.searchsorted(np.maximum.accumulate(stat), levels, side="right")   # first pass above
+        hit = first < n
+        hits += hit
+        passes += np.where(hit, first + 1, n)
+    per_day_rate = hits / passes * per_day
+    out: dict = {}
+    counts = {}
+    for a in arl_days:
+        ok = np.flatnonzero(per_day_rate <= 1.0 / a)
+        i = int(ok[0]) if ok.size else levels.size - 1
+        out[float(a)] = round(float(levels[i]), 10)
+        counts[float(a)] = int(hits[i])
+    out["alarms"] = counts
+    return out
 
 
-def glr_threshold(arl: float) -> float:
-    """The ramp GLR's threshold on ``F_n`` for a false-alarm rate of ``1 / arl`` per pass.
+#: The ramp GLR's threshold on ``F_n`` (:func:`glr_threshold`) for each number of passes a day and
+#: each in-control ARL [days of one item]: :func:`glr_calibrate` of 20,000 histories of 60 days
+#: (the default ``seed``), each threshold the least on a grid of 0.05 for which the histories'
+#: first alarms per day observed until them are at most ``1 / ARL``. At 4 passes a day the ARLs
+#: of 250, 2,500 and 25,000 days are those of 10^3, 10^4 and 10^5 passes. At every density 4,145
+#: to 4,382, 462 to 472 and 46 or 47 histories alarmed at the three: the last threshold's rate is
+#: known to about 15 %, about 0.5 on ``F_n``, so its spread over the densities (28.2 to 29.1) is
+#: that of the simulation; at the higher rates the threshold grows with the passes a day (more
+#: starts tested a day).
+GLR_THRESHOLDS = {
+    1: {250.0: 10.5, 2500.0: 18.75, 25000.0: 29.1},
+    2: {250.0: 12.1, 2500.0: 19.3, 25000.0: 28.95},
+    4: {250.0: 13.45, 2500.0: 20.25, 25000.0: 29.0},
+    8: {250.0: 14.65, 2500.0: 20.75, 25000.0: 29.1},
+    12: {250.0: 15.4, 2500.0: 21.2, 25000.0: 28.2},
+    16: {250.0: 15.9, 2500.0: 21.6, 25000.0: 28.25},
+}
 
-    Log-linear in ``arl`` between the simulated points of :data:`GLR_THRESHOLDS` (outside them,
-    extrapolated from the two nearest).
+
+def glr_threshold(arl: float, per_day: float = 4.0) -> float:
+    """The ramp GLR's threshold on ``F_n`` for a false-alarm rate of ``1 / arl`` per pass at
+    ``per_day`` passes a day (``per_day / arl`` per day).
+
+    At each number of passes a day of :data:`GLR_THRESHOLDS`, log-linear in the ARL in days
+    (``arl / per_day``) between its simulated points (outside them, extrapolated from the two
+    nearest); between those numbers, linear in ``log(per_day)``; below the least and above the
+    greatest, the threshold of that one (not simulated there).
 
     Parameters
     ----------
     arl : float
         [passes], greater than 1.
+    per_day : float
+        Passes a day, positive.
 
     Returns
     -------
@@ -684,12 +781,27 @@ def glr_threshold(arl: float) -> float:
     """
     if not arl > 1:
         raise ValueError(f"arl: expected more than 1 pass, got {arl!r}")
-    keys = np.array(sorted(GLR_THRESHOLDS))
-    vals = np.array([GLR_THRESHOLDS[k] for k in keys])
-    x = np.log10(keys)
-    lx = math.log10(arl)
-    i = int(np.clip(np.searchsorted(x, lx) - 1, 0, x.size - 2))
-    return float(vals[i] + (vals[i + 1] - vals[i]) * (lx - x[i]) / (x[i + 1] - x[i]))
+    if not per_day > 0:
+        raise ValueError(f"per_day: expected a positive number of passes a day, got {per_day!r}")
+    lx = math.log10(arl / per_day)
+
+    def at(k: int) -> float:
+        table = GLR_THRESHOLDS[k]
+        keys = np.array(sorted(table))
+        vals = np.array([table[a] for a in keys])
+        x = np.log10(keys)
+        i = int(np.clip(np.searchsorted(x, lx) - 1, 0, x.size - 2))
+        return float(vals[i] + (vals[i + 1] - vals[i]) * (lx - x[i]) / (x[i + 1] - x[i]))
+
+    ks = sorted(GLR_THRESHOLDS)
+    if per_day <= ks[0]:
+        return at(ks[0])
+    if per_day >= ks[-1]:
+        return at(ks[-1])
+    j = int(np.searchsorted(ks, per_day)) - 1
+    lo, hi = ks[j], ks[j + 1]
+    u = (math.log(per_day) - math.log(lo)) / (math.log(hi) - math.log(lo))
+    return (1 - u) * at(lo) + u * at(hi)
 
 
 def first_alarm_rate(stat: np.ndarray, threshold: float) -> float:
@@ -806,12 +918,12 @@ def profile_factors(segments: pd.DataFrame, passes: pd.DataFrame, *, band: str =
 
 
 def _item_state(t, day, y, s, pass_ids, *, window, reference, arl, k, periodic, t_now, deflate=False,
-                systematic=0.0, detector="cusum", pooled=None):
+                systematic=0.0, detector="cusum", pooled=None, per_day=None):
     """One item's state (:func:`line_state`). ``deflate``: the error bars scaled to the passes'
     scatter (:func:`birge_ratio`); ``pooled``: the ratio they are scaled by first where the item has
     fewer than :data:`SCATTER_DOF` + 1 passes (its band's pooled Birge ratio); ``systematic``: added
     in quadrature to the state's standard deviation (:data:`SYSTEMATIC`); ``detector``:
-    ``"cusum"`` or ``"glr"`` (:func:`ramp_glr`)."""
+    ``"cusum"`` or ``"glr"`` (:func:`ramp_glr`, its threshold for ``per_day`` passes a day)."""
     order = np.argsort(t)
     t, day, y, s, pass_ids = t[order], day[order], y[order], s[order], pass_ids[order]
     s = _fill_std(y, s)
@@ -832,7 +944,7 @@ def _item_state(t, day, y, s, pass_ids, *, window, reference, arl, k, periodic, 
         periodic_part = tall.coef[2] * np.cos(2 * np.pi * tau) + tall.coef[3] * np.sin(2 * np.pi * tau)
         f0 = fuse(y[:nref] - periodic_part[:nref], s[:nref], deflate=deflate)
     if detector == "glr":
-        g = ramp_glr(t, y, s, periodic=periodic, arl=arl)
+        g = ramp_glr(t, y, s, periodic=periodic, arl=arl, per_day=per_day)
         change = g.alarm >= 0
         since, alarm_at, side = g.start, g.alarm, g.side
     else:
@@ -895,7 +1007,7 @@ def _vanished(st: dict, seen: np.ndarray, span: tuple, chainage: float, floor: f
 
 
 def line_state(store, line, *, window: float = 14.0, reference: int = 20, arl: float = 1e5, k: float = 0.5,
-               correct_passes: bool = True) -> pd.DataFrame:
+               correct_passes: bool = True, arl_days: float | None = None) -> pd.DataFrame:
     """The state of every joint and segment of the line (module docstring).
 
     Parameters
@@ -908,13 +1020,19 @@ def line_state(store, line, *, window: float = 14.0, reference: int = 20, arl: f
         Passes that make the first state.
     arl : float
         The change detectors' in-control ARL [passes of one item] (the CUSUM's and the ramp GLR's):
-        their false-alarm rate is ``1 / arl`` per pass of each joint, segment or settlement point.
+        their false-alarm rate is ``1 / arl`` per pass of each joint, segment or settlement point,
+        so ``k / arl`` per item-day at the line's ``k`` passes a day (the store's passes over the
+        days they ran on; the ramp GLR's threshold is the one for ``k`` passes a day).
     k : float
         The CUSUM's reference value [standard deviations].
     correct_passes : bool
         Remove each pass's common factor on each rail: the joints' (:func:`pass_factors`) from the
         joint steps, the profile's (:func:`profile_factors`) from the segment values and the
         settlement points.
+    arl_days : float, optional
+        The in-control ARL in days of one item instead of ``arl``: the detectors' ARL in passes
+        is ``arl_days k``, a false-alarm rate of ``1 / arl_days`` per item-day whatever the
+        traffic.
 
     Returns
     -------
@@ -935,6 +1053,9 @@ def line_state(store, line, *, window: float = 14.0, reference: int = 20, arl: f
     if passes.empty:
         return pd.DataFrame(rows)
     t_now = float(passes["t"].max())
+    per_day = len(passes) / max(1, passes["day"].nunique())
+    if arl_days is not None:
+        arl = arl_days * per_day
     factors = pass_factors(joints, passes) if correct_passes and len(joints) else None
     reg = line.joints if len(line.joints) else store.landmarks()
     where = {(int(a), b): float(c) for a, b, c in zip(reg["joint_id"], reg["rail"], reg["chainage"])}
@@ -992,7 +1113,7 @@ def line_state(store, line, *, window: float = 14.0, reference: int = 20, arl: f
                              g["value_std"].to_numpy(float), g["pass_id"].to_numpy(str), window=window,
                              reference=reference, arl=arl, k=k, periodic=band in ("D2", SETTLEMENT),
                              t_now=t_now, deflate=True, systematic=0.0 if point else SYSTEMATIC.get(band, 0.0),
-                             detector="glr" if point else "cusum", pooled=pooled.get(band))
+                             detector="glr" if point else "cusum", pooled=pooled.get(band), per_day=per_day)
             rows.append({"kind": "segment", "item_id": int(sid), "rail": rail, "quantity": band,
                          "chainage": float(g["start"].iloc[0]), "end": float(g["end"].iloc[0]), **st})
     return pd.DataFrame(rows)
