@@ -143,6 +143,8 @@ def test_change_told_from_calibration_and_camber(tmp_path):
         store.add_pass({"pass_id": f"p{p:03d}", "line": "t", "vehicle": veh, "time": "x", "t": t, "day": day},
                        joints, segs)
     state = line_state(store, LINE, arl=1e4)
+    # 4 passes a day: an ARL of 2,500 days is one of 10^4 passes
+    pd.testing.assert_frame_equal(line_state(store, LINE, arl_days=2500.0), state)
     alarmed = state[state["change"]]
     assert list(zip(alarmed["kind"], alarmed["item_id"], alarmed["rail"])) == [("joint", 7, "left")]
     row = alarmed.iloc[0]
@@ -259,11 +261,11 @@ def test_glr_calibrate_is_the_least_threshold_holding_the_rate():
     draws: at most 1 / A per day at the threshold, more than that one grid step below it."""
     from maglevsim.line.fusion import first_alarm_rate, glr_calibrate, glr_null
 
-    got = glr_calibrate([40.0], per_day=3, series=40, days=30, seed=5)
-    h = got[40.0]
+    thresholds, alarms = glr_calibrate([40.0], per_day=3, series=40, days=30, seed=5)
+    h = thresholds[40.0]
     stat = glr_null(40, 30, per_day=3, seed=5)
     assert first_alarm_rate(stat, h) * 3 <= 1 / 40 < first_alarm_rate(stat, h - 0.05) * 3
-    assert got["alarms"][40.0] == int((stat > h).any(axis=1).sum())
+    assert alarms[40.0] == int((stat > h).any(axis=1).sum())
 
 
 def test_ramp_glr_detects_a_ramp_when_theory_says():

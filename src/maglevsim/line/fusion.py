@@ -57,7 +57,8 @@ ratio for a ramp from an unknown pass against the level before it, the daily cam
 the errors' scale estimated under both hypotheses. Its threshold (:func:`glr_threshold`) is
 simulated under the null (:func:`glr_calibrate`, seeded) for each number of passes a day: the
 statistic's null distribution depends on it (more passes, more starts tested; consecutive
-statistics more alike), so a threshold set at 4 passes a day does not hold its rate at 12.
+statistics more alike), so each density has its own (:data:`GLR_THRESHOLDS`): for 4 10^-3 false
+alarms per point-day, F = 13.45 at 4 passes a day and 15.4 at 12.
 
 **False alarms per day.** Both detectors are set for ``1 / ARL`` false alarms per pass of an
 item, which is ``k / ARL`` per item-day at ``k`` passes a day: at the default ARL of 10^5
@@ -689,7 +690,8 @@ def glr_null(series: int, days: int, *, per_day: int = 4, seed: int = 20260101, 
 
 
 def glr_calibrate(arl_days, *, per_day: int, series: int = 20000, days: int = 60, seed: int = 20260101,
-                  grid: float = 0.05, periodic: bool = True, window: float = GLR_WINDOW) -> dict[float, float]:
+                  grid: float = 0.05, periodic: bool = True,
+                  window: float = GLR_WINDOW) -> tuple[dict[float, float], dict[float, int]]:
     """The ramp GLR's thresholds for false-alarm rates per item-day, at ``per_day`` passes a day.
 
     The histories of :func:`glr_null` (the same draws, one history at a time, so that memory does
@@ -710,10 +712,9 @@ def glr_calibrate(arl_days, *, per_day: int, series: int = 20000, days: int = 60
 
     Returns
     -------
-    dict
-        ``{A: threshold}``, and under the key ``"alarms"`` the number of histories alarmed at
-        each threshold (``{A: count}``): the rate's relative standard error is about
-        ``1 / sqrt(count)``.
+    (dict, dict)
+        ``{A: threshold}``, and ``{A: count}`` the histories alarmed at each threshold (the
+        rate's relative standard error is about ``1 / sqrt(count)``).
     """
     rng = np.random.default_rng(seed)
     n = days * per_day
@@ -729,26 +730,24 @@ def glr_calibrate(arl_days, *, per_day: int, series: int = 20000, days: int = 60
         hits += hit
         passes += np.where(hit, first + 1, n)
     per_day_rate = hits / passes * per_day
-    out: dict = {}
-    counts = {}
+    thresholds, counts = {}, {}
     for a in arl_days:
         ok = np.flatnonzero(per_day_rate <= 1.0 / a)
         i = int(ok[0]) if ok.size else levels.size - 1
-        out[float(a)] = round(float(levels[i]), 10)
+        thresholds[float(a)] = round(float(levels[i]), 10)
         counts[float(a)] = int(hits[i])
-    out["alarms"] = counts
-    return out
+    return thresholds, counts
 
 
 #: The ramp GLR's threshold on ``F_n`` (:func:`glr_threshold`) for each number of passes a day and
 #: each in-control ARL [days of one item]: :func:`glr_calibrate` of 20,000 histories of 60 days
 #: (the default ``seed``), each threshold the least on a grid of 0.05 for which the histories'
 #: first alarms per day observed until them are at most ``1 / ARL``. At 4 passes a day the ARLs
-#: of 250, 2,500 and 25,000 days are those of 10^3, 10^4 and 10^5 passes. At every density 4,145
+#: of 250, 2,500 and 25,000 days are those of 10^3, 10^4 and 10^5 passes. At every density 4,132
 #: to 4,382, 462 to 472 and 46 or 47 histories alarmed at the three: the last threshold's rate is
-#: known to about 15 %, about 0.5 on ``F_n``, so its spread over the densities (28.2 to 29.1) is
-#: that of the simulation; at the higher rates the threshold grows with the passes a day (more
-#: starts tested a day).
+#: known to about 15 %, about 0.5 on ``F_n`` (28.2 to 29.95 over the densities). At the two
+#: higher rates the threshold grows with the passes a day (more starts tested a day), about 1 on
+#: ``F_n`` per doubling from 8 a day on.
 GLR_THRESHOLDS = {
     1: {250.0: 10.5, 2500.0: 18.75, 25000.0: 29.1},
     2: {250.0: 12.1, 2500.0: 19.3, 25000.0: 28.95},
@@ -756,6 +755,7 @@ GLR_THRESHOLDS = {
     8: {250.0: 14.65, 2500.0: 20.75, 25000.0: 29.1},
     12: {250.0: 15.4, 2500.0: 21.2, 25000.0: 28.2},
     16: {250.0: 15.9, 2500.0: 21.6, 25000.0: 28.25},
+    24: {250.0: 16.7, 2500.0: 22.25, 25000.0: 29.95},
 }
 
 
@@ -766,7 +766,8 @@ def glr_threshold(arl: float, per_day: float = 4.0) -> float:
     At each number of passes a day of :data:`GLR_THRESHOLDS`, log-linear in the ARL in days
     (``arl / per_day``) between its simulated points (outside them, extrapolated from the two
     nearest); between those numbers, linear in ``log(per_day)``; below the least and above the
-    greatest, the threshold of that one (not simulated there).
+    greatest (24 a day), the threshold of that one: not simulated there, and above 24 a day likely
+    low (the threshold grows with the passes a day), so the rate there may exceed ``1 / arl``.
 
     Parameters
     ----------
