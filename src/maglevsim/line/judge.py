@@ -216,7 +216,8 @@ def _iso(t: float) -> str | None:
 
 
 def assess(store, line: Line, *, confidence: float = CONFIDENCE, window: float = 14.0, reference: int = 20,
-           arl: float = 1e5, record: bool = True) -> tuple[pd.DataFrame, pd.DataFrame]:
+           arl: float = 1e5, record: bool = True,
+           arl_days: float | None = None) -> tuple[pd.DataFrame, pd.DataFrame]:
     """The line's state (:func:`maglevsim.line.fusion.line_state`) judged (:func:`judge`).
 
     Parameters
@@ -233,6 +234,9 @@ def assess(store, line: Line, *, confidence: float = CONFIDENCE, window: float =
         Of :func:`~maglevsim.line.fusion.line_state`.
     record : bool
         Write the alarms into the store's ``alarms`` table (replacing the last judgement's).
+    arl_days : float, optional, [days]
+        Of :func:`~maglevsim.line.fusion.line_state`: the ARL in days of one item instead of
+        ``arl``.
 
     Returns
     -------
@@ -241,7 +245,7 @@ def assess(store, line: Line, *, confidence: float = CONFIDENCE, window: float =
     """
     from .fusion import line_state
 
-    state = line_state(store, line, window=window, reference=reference, arl=arl)
+    state = line_state(store, line, window=window, reference=reference, arl=arl, arl_days=arl_days)
     if state.empty:
         return state, pd.DataFrame()
     state, alarms = judge(state, line, confidence=confidence)

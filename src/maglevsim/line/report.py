@@ -142,7 +142,8 @@ def _mm(v) -> str:
 
 
 def write_report(store, line: Line, out: str | Path, *, confidence: float = 0.95, window: float = 14.0,
-                 reference: int = 20, arl: float = 1e5, max_figures: int = 20) -> dict[str, Path]:
+                 reference: int = 20, arl: float = 1e5, max_figures: int = 20,
+                 arl_days: float | None = None) -> dict[str, Path]:
     """Write the report and the state's export (module docstring).
 
     Parameters
@@ -161,6 +162,8 @@ def write_report(store, line: Line, out: str | Path, *, confidence: float = 0.95
         Of :func:`maglevsim.line.judge.assess`.
     max_figures : int
         Alarms whose history is drawn.
+    arl_days : float, optional, [days]
+        Of :func:`maglevsim.line.judge.assess`.
 
     Returns
     -------
@@ -169,7 +172,8 @@ def write_report(store, line: Line, out: str | Path, *, confidence: float = 0.95
     """
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    state, alarms = assess(store, line, confidence=confidence, window=window, reference=reference, arl=arl)
+    state, alarms = assess(store, line, confidence=confidence, window=window, reference=reference, arl=arl,
+                           arl_days=arl_days)
     passes = store.passes()
     parts = [f"<h1>Line {line.name}: state</h1>"]
     if state.empty:
