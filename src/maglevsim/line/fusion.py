@@ -741,13 +741,14 @@ def glr_calibrate(arl_days, *, per_day: int, series: int = 20000, days: int = 60
 
 #: The ramp GLR's threshold on ``F_n`` (:func:`glr_threshold`) for each number of passes a day and
 #: each in-control ARL [days of one item]: :func:`glr_calibrate` of 20,000 histories of 60 days
-#: (the default ``seed``), each threshold the least on a grid of 0.05 for which the histories'
-#: first alarms per day observed until them are at most ``1 / ARL``. At 4 passes a day the ARLs
-#: of 250, 2,500 and 25,000 days are those of 10^3, 10^4 and 10^5 passes. At every density 4,132
-#: to 4,382, 462 to 472 and 46 or 47 histories alarmed at the three: the last threshold's rate is
-#: known to about 15 %, about 0.5 on ``F_n`` (28.2 to 29.95 over the densities). At the two
-#: higher rates the threshold grows with the passes a day (more starts tested a day), about 1 on
-#: ``F_n`` per doubling from 8 a day on.
+#: (the default ``seed``; at 48 passes a day 3,000), each threshold the least on a grid of 0.05 for
+#: which the histories' first alarms per day observed until them are at most ``1 / ARL``. At 4
+#: passes a day the ARLs of 250, 2,500 and 25,000 days are those of 10^3, 10^4 and 10^5 passes.
+#: Up to 24 a day 4,132 to 4,382, 462 to 472 and 46 or 47 histories alarmed at the three: the last
+#: threshold's rate is known to about 15 %, about 0.5 on ``F_n`` (28.2 to 29.95 over 1 to 24 a
+#: day); at 48 a day 620, 70 and 7 (the last within about 1.3). At the two higher rates the
+#: threshold grows with the passes a day (more starts tested a day), by 1 to 1.6 on ``F_n`` per
+#: doubling from 8 a day on.
 GLR_THRESHOLDS = {
     1: {250.0: 10.5, 2500.0: 18.75, 25000.0: 29.1},
     2: {250.0: 12.1, 2500.0: 19.3, 25000.0: 28.95},
@@ -756,6 +757,7 @@ GLR_THRESHOLDS = {
     12: {250.0: 15.4, 2500.0: 21.2, 25000.0: 28.2},
     16: {250.0: 15.9, 2500.0: 21.6, 25000.0: 28.25},
     24: {250.0: 16.7, 2500.0: 22.25, 25000.0: 29.95},
+    48: {250.0: 18.05, 2500.0: 23.85, 25000.0: 31.75},
 }
 
 
@@ -766,7 +768,7 @@ def glr_threshold(arl: float, per_day: float = 4.0) -> float:
     At each number of passes a day of :data:`GLR_THRESHOLDS`, log-linear in the ARL in days
     (``arl / per_day``) between its simulated points (outside them, extrapolated from the two
     nearest); between those numbers, linear in ``log(per_day)``; below the least and above the
-    greatest (24 a day), the threshold of that one: not simulated there, and above 24 a day likely
+    greatest (48 a day), the threshold of that one: not simulated there, and above 48 a day likely
     low (the threshold grows with the passes a day), so the rate there may exceed ``1 / arl``.
 
     Parameters
