@@ -19,7 +19,13 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.fft
+import scipy.ndimage
 import scipy.signal
+
+try:        # savgol_filter's edge fit (interp mode), to complete a convolution computed once (_SpeedLines)
+    from scipy.signal._savitzky_golay import _fit_edges_polyfit
+except ImportError:         # pragma: no cover
+    _fit_edges_polyfit = None
 
 from ...geometry import RAIL_CORNERS
 from ...records import Record
@@ -122,22 +128,83 @@ def band_std_longest(freqs: np.ndarray, density: np.ndarray, speed: float, short
 LANCZOS = 16
 
 
-def _smoothed_speed(speed: np.ndarray, dt: float, smooth: float, short: float) -> np.ndarray:
+def _smoothed_speed(speed: np.ndarray, dt: float, smooth: float, short: float, line=None) -> np.ndarray:
     """The speed averaged over ``smooth`` seconds by a local line, and over ``short`` where the two
-    differ by more than the short one's noise allows (:func:`lag_speed_scale`)."""
+    differ by more than the short one's noise allows (:func:`lag_speed_scale`); ``line(width)`` (default
+    Savitzky-Golay's of ``speed``, ``interp`` mode) is the local line of ``width`` samples."""
     n = speed.size
+    if line is None:
+        def line(w):
+            return scipy.signal.savgol_filter(speed, w, 1, mode="interp")
     width = min(int(round(smooth / dt)) // 2 * 2 + 1, (n - 1) // 2 * 2 + 1)
     if width <= 2:
         return speed
-    out = scipy.signal.savgol_filter(speed, width, 1, mode="interp")
+    out = line(width)
     ws = min(int(round(short / dt)) // 2 * 2 + 1, width)
     if ws > 2 and ws < width:
-        near = scipy.signal.savgol_filter(speed, ws, 1, mode="interp")
+        near = line(ws)
         d2 = np.diff(speed, 2)
         sigma = 1.4826 * float(np.median(np.abs(d2 - np.median(d2)))) / math.sqrt(6.0)
         far = np.abs(out - near) > 4.0 * 2.0 * sigma / math.sqrt(ws)
         out = np.where(far, near, out)
     return out
+
+
+class _SpeedLines:
+    """:func:`_smoothed_speed` of runs of one record's samples, from one convolution of the whole
+    record per width.
+
+    Savitzky-Golay's local line in ``interp`` mode is the convolution with its coefficients, but for
+    the half width at each end, where it is the line fitted to the first (last) ``width`` samples. A
+    run's line is then the record's convolution within it, and the fits at its own ends
+    (:func:`scipy.signal.savgol_filter`'s own edge fit): the same numbers as
+    ``savgol_filter`` on the run, at the cost of the fits alone (a window of the piecewise scale and
+    its parts, :func:`piecewise_speed_scale`, would otherwise convolve the record twice).
+
+    Parameters
+    ----------
+    speed : ndarray, shape (N,), [m/s]
+        The whole record's speed.
+    smooth, short : float, [s]
+        :func:`lag_speed_scale`'s ``smooth`` and ``smooth_short``.
+    offset : int
+        The first sample of the run this object reads (:meth:`at`).
+    """
+
+    def __init__(self, speed: np.ndarray, smooth: float, short: float, offset: int = 0, _cache: dict | None = None):
+        self.speed, self.smooth, self.short, self.offset = speed, smooth, short, offset
+        self._cache = {} if _cache is None else _cache
+
+    def at(self, lo: int) -> "_SpeedLines":
+        """The same lines, for runs starting ``lo`` samples later."""
+        return _SpeedLines(self.speed, self.smooth, self.short, self.offset + lo, self._cache)
+
+    def smoothed(self, n: int, dt: float) -> np.ndarray:
+        """:func:`_smoothed_speed` of the run of ``n`` samples (of mean step ``dt`` [s]) from :attr:`offset`."""
+        lo, hi = self.offset, self.offset + n
+        x = self.speed[lo:hi]
+
+        free = {int(round(s / dt)) // 2 * 2 + 1 for s in (self.smooth, self.short)}
+
+        def line(width):
+            if width not in free:           # a run shorter than the line: as short to filter alone
+                return scipy.signal.savgol_filter(x, width, 1, mode="interp")
+            conv = self._cache.get(width)
+            if conv is None:
+                conv = self._cache[width] = scipy.ndimage.convolve1d(
+                    self.speed, scipy.signal.savgol_coeffs(width, 1), mode="constant")
+            return _fit_edges(x, width, conv[lo:hi].copy())
+        return _smoothed_speed(x, dt, self.smooth, self.short, line)
+
+
+def _fit_edges(x: np.ndarray, width: int, y: np.ndarray) -> np.ndarray:
+    """``y`` (the convolution of ``x`` with the local line's coefficients of ``width`` samples) with
+    its first and last ``width // 2`` values the lines fitted to ``x``'s ends: ``savgol_filter(x,
+    width, 1, mode="interp")``, by scipy's own edge fit (the whole filter where scipy has none)."""
+    if _fit_edges_polyfit is None:
+        return scipy.signal.savgol_filter(x, width, 1, mode="interp")
+    out = _fit_edges_polyfit(x, width, 1, 0, 1.0, -1, y)
+    return y if out is None else out
 
 
 def _band_limited_at(grid: np.ndarray, X: np.ndarray, y: np.ndarray, half: int = LANCZOS,
@@ -177,7 +244,7 @@ def _band_limited_at(grid: np.ndarray, X: np.ndarray, y: np.ndarray, half: int =
 
 def lag_speed_scale(record: Record, l_v: float, *, shortest: float = 0.02,
                     longest: float | None = None, smooth: float = 1.0, smooth_short: float = 0.1,
-                    taper: float = 0.1) -> tuple[float, float]:
+                    taper: float = 0.1, lines: _SpeedLines | None = None) -> tuple[float, float]:
     """The tachometer's scale from the distance the rear gap sensors lag the front ones.
 
     The rear corner of a rail reads what the front one read ``l_v`` earlier in the track: in the
@@ -240,6 +307,9 @@ def lag_speed_scale(record: Record, l_v: float, *, shortest: float = 0.02,
         The shorter average taken where the acceleration changes within ``smooth``.
     taper : float, [1]
         The Tukey window's tapered fraction.
+    lines : _SpeedLines, optional
+        The smoothed speed from a longer record this one is a run of, starting at ``lines.offset``
+        (the same numbers, :class:`_SpeedLines`; its ``smooth`` and ``smooth_short`` taken).
 
     Returns
     -------
@@ -248,8 +318,11 @@ def lag_speed_scale(record: Record, l_v: float, *, shortest: float = 0.02,
     lag : float, [m]
         The shift ``D`` found in the record's distance (NaN without one).
     """
-    speed = _smoothed_speed(np.asarray(record.speed, dtype=float) * np.ones(record.t.size), record.dt, smooth,
-                            smooth_short)
+    if lines is not None:
+        speed = lines.smoothed(record.t.size, record.dt)
+    else:
+        speed = _smoothed_speed(np.asarray(record.speed, dtype=float) * np.ones(record.t.size), record.dt, smooth,
+                                smooth_short)
     X = np.concatenate([[0.0], np.cumsum(0.5 * (speed[1:] + speed[:-1]) * np.diff(record.t))])
     X = np.maximum.accumulate(X)                    # a smoothed speed a hair below 0 at a standstill
     if X[-1] <= 4 * l_v:
@@ -329,7 +402,8 @@ def lag_speed_scale(record: Record, l_v: float, *, shortest: float = 0.02,
     return l_v / D, D
 
 
-def lag_speed_scale_std(record: Record, l_v: float, parts: int = 8) -> tuple[float, float]:
+def lag_speed_scale_std(record: Record, l_v: float, parts: int = 8, *,
+                        lines: _SpeedLines | None = None) -> tuple[float, float]:
     """:func:`lag_speed_scale` on the whole record, and its standard error from ``parts``
     consecutive parts of it of equal track (the spread of their scales over ``sqrt(parts)``). Eight parts by
     default: from four, the spread itself is so uncertain (three degrees of freedom) that on the
@@ -340,6 +414,8 @@ def lag_speed_scale_std(record: Record, l_v: float, parts: int = 8) -> tuple[flo
     record : Record
     l_v : float, [m]
     parts : int, >= 2
+    lines : _SpeedLines, optional
+        The smoothed speed of a longer record this one is a run of (:func:`lag_speed_scale`).
 
     Returns
     -------
@@ -348,7 +424,7 @@ def lag_speed_scale_std(record: Record, l_v: float, parts: int = 8) -> tuple[flo
     std : float
         Its standard error (inf when the parts give fewer than two scales).
     """
-    scale, lag = lag_speed_scale(record, l_v)
+    scale, lag = lag_speed_scale(record, l_v, lines=lines)
     if not math.isfinite(lag):
         return 1.0, math.inf
     # parts of equal track (of equal time at a constant speed; at a changing speed a part near a stop
@@ -364,7 +440,7 @@ def lag_speed_scale_std(record: Record, l_v: float, parts: int = 8) -> tuple[flo
         speed = record.speed[lo:hi] if np.ndim(record.speed) else record.speed
         part = Record(record.t[lo:hi], {c: v[lo:hi] for c, v in record.channels.items()}, speed, record.start,
                       record.source)
-        sc, lg = lag_speed_scale(part, l_v)
+        sc, lg = lag_speed_scale(part, l_v, lines=lines.at(lo) if lines is not None else None)
         if math.isfinite(lg):
             scales.append(sc)
     if len(scales) < 2:
@@ -480,11 +556,13 @@ def piecewise_speed_scale(record: Record, l_v: float, tolerance: float | None, *
     idx = np.clip(np.searchsorted(X, bounds_x), 0, t.size - 1)
     idx[-1] = t.size - 1
     measured, measured_std = np.full(n_w, math.nan), np.full(n_w, math.inf)
+    # the speed's local lines of every window and its parts from one convolution of the record
+    lines = _SpeedLines(np.asarray(record.speed, dtype=float) * np.ones(t.size), 1.0, 0.1)
     for w in range(n_w):
         lo, hi = int(idx[w]), int(idx[w + 1]) + 1
         speed = record.speed[lo:hi]
         part = Record(t[lo:hi], {c: v[lo:hi] for c, v in record.channels.items()}, speed, record.start, record.source)
-        s, sd = lag_speed_scale_std(part, l_v)
+        s, sd = lag_speed_scale_std(part, l_v, lines=lines.at(lo))
         if math.isfinite(sd) and abs(s - 1.0) < limit:
             measured[w], measured_std[w] = s, sd
     tol = limit if tolerance is None else float(tolerance)
