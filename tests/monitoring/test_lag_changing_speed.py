@@ -11,7 +11,7 @@ import pytest
 import scipy.signal
 
 from maglevsim.inputs import cosine_steps
-from maglevsim.monitoring.smoother.error_model import _band_limited_at, _smoothed_speed, lag_speed_scale
+from maglevsim.monitoring.smoother.error_model import _band_limited_at, _smoothed_speed, _SpeedLines, lag_speed_scale
 from maglevsim.records import Record
 
 L_V = 0.5
@@ -81,6 +81,27 @@ def test_speed_average_follows_a_change_of_acceleration():
     # away from the kink (and the record's ends) the 1 s line is kept: its noise, not the short one's
     far = (np.abs(t - 4.0) > 0.6) & (t > 0.6) & (t < t[-1] - 0.6)
     assert np.std(used[far] - true[far]) < 2 * sigma / math.sqrt(int(round(1.0 / dt)))
+
+
+def test_speed_lines_of_runs_are_savgol_of_the_run():
+    """The local lines of runs of a record from one convolution of the whole record
+    (:class:`_SpeedLines`) are scipy's ``savgol_filter`` of each run alone to the last bit: runs
+    longer than the 1 s line, shorter ones (the line as long as the run), at a kink of the
+    acceleration (the 0.1 s line taken) and anywhere in the record."""
+    rng = np.random.default_rng(11)
+    dt = 5e-4
+    t = np.arange(int(30.0 / dt)) * dt
+    speed = 8.0 + 3.0 * np.minimum(t, 12.0) + 0.05 * rng.standard_normal(t.size)
+    lines = _SpeedLines(speed, 1.0, 0.1)
+    runs = [(0, 2001), (0, 9000), (23000, 1500), (5000, 24000), (t.size - 7000, 7000), (t.size - 300, 300)]
+    runs += [(int(rng.integers(0, t.size - 30000)), int(rng.integers(2100, 30000))) for _ in range(6)]
+    for lo, n in runs:
+        x = speed[lo:lo + n]
+
+        def savgol(w, x=x):
+            return scipy.signal.savgol_filter(x, w, 1, mode="interp")
+        expected = _smoothed_speed(x, dt, 1.0, 0.1, savgol)
+        assert np.array_equal(lines.at(lo).smoothed(n, dt), expected), (lo, n)
 
 
 def test_band_limited_reading_between_samples():
