@@ -16,6 +16,7 @@ from maglevsim.line.fusion import (
     fuse,
     line_state,
     pass_factors,
+    self_starting_t,
     trend,
 )
 from maglevsim.line.store import SurveyStore
@@ -69,6 +70,40 @@ def test_cusum_false_alarm_rate(k, arl):
     # Siegmund's approximation within a few per cent at these k, h)
     assert len(runs) > 500
     assert np.mean(runs) == pytest.approx(arl, rel=0.15)
+
+
+def test_self_starting_t_against_its_definition():
+    """The third value's departure by hand: two values before it, one degree of freedom."""
+    from scipy.stats import norm, t as student
+
+    y, s = np.array([1.0, 3.0, 6.0, 2.0]), np.array([1.0, 2.0, 1.0, 0.5])
+    z = self_starting_t(y, s)
+    w = 1 / s[:2] ** 2
+    m = np.sum(w * y[:2]) / np.sum(w)
+    beta2 = np.sum(w * (y[:2] - m) ** 2) / 1
+    t2 = (y[2] - m) / math.sqrt(beta2 * (s[2] ** 2 + 1 / np.sum(w)))
+    assert z[:2].tolist() == [0.0, 0.0]
+    assert z[2] == pytest.approx(norm.ppf(student.cdf(t2, 1)), rel=1e-12)
+
+
+def test_self_starting_t_is_standard_normal_at_any_scale():
+    """Values whose error bars are 0.07 of the stated ones (a segment's stated error bars are a
+    multiple of its scatter): the departures are standard normal and uncorrelated, and a CUSUM of
+    them alarms as often as one of true standard normal draws with the same threshold."""
+    rng = np.random.default_rng(11)
+    n, series, h = 60, 3000, cusum_threshold(300.0, 0.5)
+    zs, alarms, ref = [], 0, 0
+    for _ in range(series):
+        s = rng.uniform(0.5, 2.0, n)
+        z = self_starting_t(0.3 + 0.07 * s * rng.normal(size=n), s)[5:]
+        zs.append(z)
+        alarms += cusum(z, h=h).alarm >= 0
+        ref += cusum(rng.normal(size=z.size), h=h).alarm >= 0
+    z = np.concatenate(zs)
+    assert abs(z.mean()) < 4 / math.sqrt(z.size) and z.var() == pytest.approx(1.0, abs=0.02)
+    assert abs(np.corrcoef(z[:-1], z[1:])[0, 1]) < 0.01
+    p = (alarms + ref) / (2 * series)
+    assert abs(alarms - ref) / series < 4 * math.sqrt(2 * p * (1 - p) / series)
 
 
 def test_pass_factors_recover_gains():

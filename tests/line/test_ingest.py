@@ -137,6 +137,17 @@ def test_line_command_end_to_end(passes, tmp_path, capsys):
     assert "<h2>Map</h2>" in html and "p1" in html and "p2" in html
     state = json.loads((out / "state.json").read_text())
     assert state["line"] == "example" and len(state["items"]) >= 20
+    # the detectors' run length in days: A days at the store's k passes a day is A k passes
+    k = len(p) / p.day.nunique()
+    capsys.readouterr()
+    assert main(["line", "state", LINE, "--store", str(store), "--arl-days", "400"]) == 0
+    by_days = capsys.readouterr().out
+    assert main(["line", "state", LINE, "--store", str(store), "--arl", f"{400 * k:g}"]) == 0
+    assert capsys.readouterr().out == by_days
+    for option, value in (("--arl-days", "0.5"), ("--arl", "1"), ("--window", "0")):
+        assert main(["line", "state", LINE, "--store", str(store), option, value]) == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and option in err
     # the user's own SQL: one joint's history
     rows = db.execute("SELECT pass_id, step FROM joints WHERE joint_id = ? AND rail = 'left' ORDER BY t",
                       (int(j.joint_id.iloc[0]),)).fetchall()

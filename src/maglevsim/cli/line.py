@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import argparse
 import itertools
+import math
 import sys
 from pathlib import Path
 
@@ -64,6 +65,9 @@ def add_line_parser(sub) -> None:
         q.add_argument("--arl", type=float, default=1e5, help="the change detector's in-control average run "
                                                                "length in passes: its false-alarm rate is 1/ARL "
                                                                "per pass of each joint or segment (default 1e5)")
+        q.add_argument("--arl-days", type=float, default=None,
+                       help="the change detectors' in-control run length in days of one item instead of --arl: "
+                            "1/ARL false alarms per item-day at any number of passes a day (25000: 4e-5)")
         if name == "report":
             q.add_argument("--out", required=True, help="folder of report.html, state.csv, state.json, alarms.csv")
         q.set_defaults(func=cmd_line)
@@ -105,8 +109,9 @@ def cmd_line(args) -> int:
         if sc == "report":
             from ..line.report import write_report
 
-            _check_confidence(args.confidence)
-            paths = write_report(store, line, args.out, confidence=args.confidence, window=args.window, arl=args.arl)
+            _check_detectors(args)
+            paths = write_report(store, line, args.out, confidence=args.confidence, window=args.window, arl=args.arl,
+                                 arl_days=args.arl_days)
             print(f"wrote {', '.join(str(p) for p in paths.values())}")
             return 0
         if sc == "accept-joints":
@@ -117,6 +122,17 @@ def cmd_line(args) -> int:
 def _check_confidence(c: float) -> None:
     if not 0.5 <= c < 1:
         raise CliError(f"--confidence: expected a probability in [0.5, 1), got {c!r}")
+
+
+def _check_detectors(args) -> None:
+    """--confidence, --window, --arl and --arl-days within their ranges."""
+    _check_confidence(args.confidence)
+    if not (math.isfinite(args.window) and args.window > 0):
+        raise CliError(f"--window: expected a positive number of days, got {args.window!r}")
+    if not (math.isfinite(args.arl) and args.arl > 1):
+        raise CliError(f"--arl: expected more than 1 pass, got {args.arl!r}")
+    if args.arl_days is not None and not (math.isfinite(args.arl_days) and args.arl_days >= 1):
+        raise CliError(f"--arl-days: expected at least 1 day, got {args.arl_days!r}")
 
 
 def _ingest(args, line, store) -> int:
@@ -152,8 +168,9 @@ def _ingest(args, line, store) -> int:
 def _state(args, line, store) -> int:
     from ..line.judge import assess
 
-    _check_confidence(args.confidence)
-    state, alarms = assess(store, line, confidence=args.confidence, window=args.window, arl=args.arl)
+    _check_detectors(args)
+    state, alarms = assess(store, line, confidence=args.confidence, window=args.window, arl=args.arl,
+                           arl_days=args.arl_days)
     if state.empty:
         print(f"line {line.name}: no passes in the store")
         return 0

@@ -41,8 +41,9 @@ fit's covariance (scaled by the Birge ratio as above).
 
 **Change detection** of a joint or a band's segment (:func:`cusum`): a two-sided CUSUM of the standardized one-step-ahead
 departures ``z_i`` of each pass from the weighted mean of the passes before it
-(:func:`self_starting`; the periodic term removed first; ``s_i`` the pass's error bar times the
-Birge ratio of the first ``reference`` passes), from the fifth pass on:
+(:func:`self_starting_t`; the periodic term removed first; the passes' error bars taken as known
+up to a common factor, which the passes before each one estimate, so each ``z_i`` is standard
+normal under no change whatever the factor), from the fifth pass on:
 ``S+_i = max(0, S+_{i-1} + z_i - k)``, ``S-_i = max(0, S-_{i-1} - z_i - k)``, an alarm when
 either exceeds ``h``. For Gaussian ``z`` its in-control average run length (ARL, in passes) is,
 by Siegmund's approximation for each side (Siegmund 1985, eq. 2.56; Montgomery, *Statistical
@@ -109,6 +110,7 @@ __all__ = [
     "profile_factors",
     "ramp_glr",
     "self_starting",
+    "self_starting_t",
     "trend",
 ]
 
@@ -465,6 +467,49 @@ def self_starting(y, s) -> np.ndarray:
         m = swy[:-1] / sw[:-1]
         v = 1.0 / sw[:-1]
         z[1:] = (y[1:] - m) / np.sqrt(s[1:] ** 2 + v)
+    return z
+
+
+def self_starting_t(y, s) -> np.ndarray:
+    """One-step-ahead departures standardized by the scale the values before each one give.
+
+    The values are ``y_i ~ N(mu, beta^2 s_i^2)`` with the standard deviations ``s`` known up to a
+    common factor ``beta`` (a segment's error bars are a multiple of its passes' scatter). With
+    ``m``, ``v`` the weighted mean of the values before ``i`` and its variance (``w_j = 1 / s_j^2``,
+    as in :func:`self_starting`) and ``beta_hat^2 = sum_j w_j (y_j - m)^2 / (i - 1)`` over those
+    ``i`` values, ``T_i = (y_i - m) / (beta_hat sqrt(s_i^2 + v))`` is Student's t with ``i - 1``
+    degrees of freedom, independent of the earlier ``T`` (Hawkins 1987, the self-starting CUSUM
+    of unknown variance); ``z_i`` is the standard normal value of the same tail probability. So the
+    ``z_i`` are independent standard normal for any ``beta``, without a reference period whose
+    scale would stand for all later passes. ``z_0 = z_1 = 0``.
+
+    Parameters
+    ----------
+    y, s : array_like, shape (n,)
+
+    Returns
+    -------
+    ndarray, shape (n,)
+    """
+    from scipy.stats import norm, t as student
+
+    y = np.asarray(y, dtype=float)
+    s = np.asarray(s, dtype=float)
+    z = np.zeros(y.size)
+    if y.size < 3:
+        return z
+    w = 1.0 / s ** 2
+    d = y - np.median(y)                             # centred: the sums of squares keep their digits
+    sw, swd, swd2 = np.cumsum(w)[:-1], np.cumsum(w * d)[:-1], np.cumsum(w * d * d)[:-1]
+    m = swd / sw
+    q = np.maximum(swd2 - swd * m, 0.0)              # sum_j w_j (d_j - m)^2 over the values before
+    dof = np.arange(y.size - 1, dtype=float)         # i - 1 for the value i = 1 .. n - 1
+    i = np.arange(2, y.size)
+    scale = np.sqrt(q[1:] / dof[1:])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        tt = (d[i] - m[1:]) / (scale * np.sqrt(s[i] ** 2 + 1.0 / sw[1:]))
+    tail = student.sf(np.abs(tt), dof[1:])
+    z[2:] = np.where(np.isfinite(tt), np.sign(tt) * norm.isf(tail), 0.0)
     return z
 
 
@@ -951,7 +996,7 @@ def _item_state(t, day, y, s, pass_ids, *, window, reference, arl, k, periodic, 
         change = g.alarm >= 0
         since, alarm_at, side = g.start, g.alarm, g.side
     else:
-        z = self_starting(y - periodic_part, s * f0.birge)
+        z = self_starting_t(y - periodic_part, s)
         start = min(5, t.size)
         c = cusum(z[start:], k=k, arl=arl) if t.size > start else None
         change = c is not None and c.alarm >= 0
