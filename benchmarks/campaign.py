@@ -262,6 +262,7 @@ def realistic(args) -> int:
     import tomli_w
 
     from maglevsim.campaign import load_campaign, run_campaign
+    from maglevsim.guideway.roughness import _GRID
     from maglevsim.campaign.store import read_text
 
     examples = Path(__file__).resolve().parent.parent / "examples"
@@ -363,6 +364,7 @@ def main(argv=None) -> int:
         sub = load_campaign(folder / "subset.toml")
         # (a) and (b): one process
         t_naive = naive(sub, range(args.subset), folder / "naive.h5")
+        _GRID.clear()          # (b) sums its scenarios' roughness afresh, as (a) did, not from (a)'s blocks
         one = run_campaign(sub, folder / "serial.h5", workers=1)
         rows = [("(a) peer: run_scenario + h5py, 1 process", args.subset, t_naive, None),
                 ("(b) campaign, workers=1 (this process)", one.ran, one.seconds, one)]

@@ -38,3 +38,19 @@ def test_the_cache_drops_the_least_recently_used_block():
     assert cache.get(("k",), 1) is None and len(cache.blocks) == 3
     assert [cache.get(("k",), b)[0] for b in (0, 2)] == [0.0, 2.0]
     assert not cache.get(("k",), 0).flags.writeable        # shared values cannot be changed in place
+
+
+def test_a_profile_is_the_same_whatever_the_blas_threads():
+    """The campaign's workers run one BLAS thread, ``run_scenario`` in a user's session as many as
+    the library likes: their profiles (and so their datasets) are the same, bit for bit."""
+    import threadpoolctl
+
+    x = np.linspace(-50.0, 2500.0, 40_000)
+    roughness._GRID.clear()
+    with threadpoolctl.threadpool_limits(limits=1, user_api="blas"):
+        one = _profile(x)
+    roughness._GRID.clear()
+    with threadpoolctl.threadpool_limits(limits=2, user_api="blas"):
+        two = _profile(x)
+    roughness._GRID.clear()
+    np.testing.assert_array_equal(one, two)

@@ -10,6 +10,7 @@ from functools import cached_property
 
 import numpy as np
 
+from .._threads import one_blas_thread
 from ..errors import InputError
 from .common import _finite, _rails  # noqa: F401
 
@@ -290,7 +291,8 @@ class RandomIrregularity:
         ``s = Re sum_k w_k C_ak F_ck`` and ``s' = -Im sum_k w'_k C_ak F_ck`` (``C``, ``F``: the
         tile's coarse and fine tables, :meth:`_tables`), that is one real matrix product
         ``[[Re U, -Im U], [-Im V, -Re V]] @ [Re F, Im F]^T`` of the blocks' ``U = w C`` and
-        ``V = w' C`` rows (32 per block, one thread) against the tile's 32 columns; then the
+        ``V = w' C`` rows (32 per block, on one BLAS thread, so that the sums are the same in any
+        process) against the tile's 32 columns; then the
         fade's weights, ``r = w s`` and ``r' = w' s + w s'``.
         """
         dx, nd = self.grid_step, self._fade_blocks
@@ -314,7 +316,9 @@ class RandomIrregularity:
                     rows = np.empty((m.size, 2, 16, 2 * k))
                     rows[:, 0, :, :k], rows[:, 0, :, k:] = u.real, -u.imag
                     rows[:, 1, :, :k], rows[:, 1, :, k:] = -v.imag, -v.real
-                    part = (rows.reshape(-1, 2 * k) @ fine).reshape(m.size, 2, _BLOCK).transpose(0, 2, 1)
+                    with one_blas_thread():                  # the same sums whatever the BLAS threads
+                        part = rows.reshape(-1, 2 * k) @ fine
+                    part = part.reshape(m.size, 2, _BLOCK).transpose(0, 2, 1)
                     for sel, g, dg, i in ((m < nd, w_in, d_in, m), (m >= nt, w_out, d_out, m - nt)):
                         if np.any(sel):
                             s = part[sel, :, 0]
