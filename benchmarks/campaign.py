@@ -262,7 +262,6 @@ def realistic(args) -> int:
     import tomli_w
 
     from maglevsim.campaign import load_campaign, run_campaign
-    from maglevsim.guideway.roughness import _GRID
     from maglevsim.campaign.store import read_text
 
     examples = Path(__file__).resolve().parent.parent / "examples"
@@ -350,6 +349,7 @@ def main(argv=None) -> int:
         args.scenarios, args.subset = 200, 20
 
     from maglevsim.campaign import load_campaign, run_campaign
+    from maglevsim.guideway.roughness import _GRID
 
     folder = Path(args.dir) if args.dir else Path(tempfile.mkdtemp(prefix="maglevsim-bench-"))
     folder.mkdir(parents=True, exist_ok=True)
