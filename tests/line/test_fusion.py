@@ -74,7 +74,8 @@ def test_cusum_false_alarm_rate(k, arl):
 
 def test_self_starting_t_against_its_definition():
     """The third value's departure by hand: two values before it, one degree of freedom."""
-    from scipy.stats import norm, t as student
+    from scipy.stats import norm
+    from scipy.stats import t as student
 
     y, s = np.array([1.0, 3.0, 6.0, 2.0]), np.array([1.0, 2.0, 1.0, 0.5])
     z = self_starting_t(y, s)

@@ -460,14 +460,18 @@ def self_starting(y, s) -> np.ndarray:
     y = np.asarray(y, dtype=float)
     s = np.asarray(s, dtype=float)
     w = 1.0 / s ** 2
-    sw = np.cumsum(w)
-    swy = np.cumsum(w * y)
     z = np.zeros(y.size)
     if y.size > 1:
-        m = swy[:-1] / sw[:-1]
-        v = 1.0 / sw[:-1]
-        z[1:] = (y[1:] - m) / np.sqrt(s[1:] ** 2 + v)
+        sw, _, m = _before(y, w)
+        z[1:] = (y[1:] - m) / np.sqrt(s[1:] ** 2 + 1.0 / sw)
     return z
+
+
+def _before(y: np.ndarray, w: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """For each value from the second on, over the values before it: ``sum w``, ``sum w y`` and
+    the weighted mean (shape (n - 1,) each)."""
+    sw, swy = np.cumsum(w)[:-1], np.cumsum(w * y)[:-1]
+    return sw, swy, swy / sw
 
 
 def self_starting_t(y, s) -> np.ndarray:
@@ -491,7 +495,8 @@ def self_starting_t(y, s) -> np.ndarray:
     -------
     ndarray, shape (n,)
     """
-    from scipy.stats import norm, t as student
+    from scipy.stats import norm
+    from scipy.stats import t as student
 
     y = np.asarray(y, dtype=float)
     s = np.asarray(s, dtype=float)
@@ -500,9 +505,8 @@ def self_starting_t(y, s) -> np.ndarray:
         return z
     w = 1.0 / s ** 2
     d = y - np.median(y)                             # centred: the sums of squares keep their digits
-    sw, swd, swd2 = np.cumsum(w)[:-1], np.cumsum(w * d)[:-1], np.cumsum(w * d * d)[:-1]
-    m = swd / sw
-    q = np.maximum(swd2 - swd * m, 0.0)              # sum_j w_j (d_j - m)^2 over the values before
+    sw, swd, m = _before(d, w)
+    q = np.maximum(np.cumsum(w * d * d)[:-1] - swd * m, 0.0)     # sum_j w_j (d_j - m)^2 over the values before
     dof = np.arange(y.size - 1, dtype=float)         # i - 1 for the value i = 1 .. n - 1
     i = np.arange(2, y.size)
     scale = np.sqrt(q[1:] / dof[1:])
