@@ -8,10 +8,12 @@ import math
 
 import numpy as np
 import pytest
+import scipy.ndimage
 import scipy.signal
 
 from maglevsim.inputs import cosine_steps
-from maglevsim.monitoring.smoother.error_model import _band_limited_at, _smoothed_speed, _SpeedLines, lag_speed_scale
+from maglevsim.monitoring.smoother.error_model import (_band_limited_at, _convolved, _smoothed_speed, _SpeedLines,
+                                                     lag_speed_scale)
 from maglevsim.records import Record
 
 L_V = 0.5
@@ -102,6 +104,20 @@ def test_speed_lines_of_runs_are_savgol_of_the_run():
             return scipy.signal.savgol_filter(x, w, 1, mode="interp")
         expected = _smoothed_speed(x, dt, 1.0, 0.1, savgol)
         assert np.array_equal(lines.at(lo).smoothed(n, dt), expected), (lo, n)
+
+
+def test_convolution_is_scipys_to_the_last_bit():
+    """The speed lines' convolution (:func:`_convolved`) is ``scipy.ndimage.convolve1d`` with zeros
+    beyond the ends, bit for bit: symmetric weights of 3 to 2001 taps (its own loop, the terms in
+    scipy's order) on records shorter and longer than the weights, and uneven weights (scipy itself)."""
+    rng = np.random.default_rng(5)
+    for n in (7, 150, 4000, 50001):
+        x = 20.0 + rng.standard_normal(n)
+        for w in (3, 201, 2001):
+            c = scipy.signal.savgol_coeffs(w, 1)
+            assert np.array_equal(_convolved(x, c), scipy.ndimage.convolve1d(x, c, mode="constant")), (n, w)
+        for c in (rng.standard_normal(9), rng.standard_normal(4)):
+            assert np.array_equal(_convolved(x, c), scipy.ndimage.convolve1d(x, c, mode="constant")), (n, c.size)
 
 
 def test_band_limited_reading_between_samples():

@@ -27,6 +27,7 @@ try:        # savgol_filter's edge fit (interp mode), to complete a convolution 
 except ImportError:         # pragma: no cover
     _fit_edges_polyfit = None
 
+from ..._jit import njit
 from ...geometry import RAIL_CORNERS
 from ...records import Record
 from ..bands import band_gain
@@ -191,10 +192,58 @@ class _SpeedLines:
                 return scipy.signal.savgol_filter(x, width, 1, mode="interp")
             conv = self._cache.get(width)
             if conv is None:
-                conv = self._cache[width] = scipy.ndimage.convolve1d(
-                    self.speed, scipy.signal.savgol_coeffs(width, 1), mode="constant")
+                conv = self._cache[width] = _convolved(self.speed, scipy.signal.savgol_coeffs(width, 1))
             return _fit_edges(x, width, conv[lo:hi].copy())
         return _smoothed_speed(x, dt, self.smooth, self.short, line)
+
+
+def _convolved(x: np.ndarray, weights: np.ndarray) -> np.ndarray:
+    """``scipy.ndimage.convolve1d(x, weights, mode="constant")`` of an odd, symmetric ``weights``:
+    the same numbers, from a loop that runs over blocks of outputs (vectorized) rather than over
+    each output's taps (:func:`_symmetric_convolution`); any other ``weights`` by scipy itself.
+
+    Parameters
+    ----------
+    x : ndarray, shape (N,)
+    weights : ndarray, shape (w,)
+
+    Returns
+    -------
+    ndarray, shape (N,)
+    """
+    x = np.ascontiguousarray(x, dtype=float)
+    w = np.asarray(weights, dtype=float)[::-1]           # convolve1d correlates with the weights reversed
+    half = w.size // 2
+    # scipy's own test of symmetry, which selects the loop whose order of sums this reproduces
+    if w.size % 2 == 0 or np.any(np.abs(w[half + 1:] - w[:half][::-1]) > np.finfo(float).eps):
+        return scipy.ndimage.convolve1d(x, weights, mode="constant")
+    return _symmetric_convolution(x, np.ascontiguousarray(w), np.empty_like(x))
+
+
+@njit(cache=True)
+def _symmetric_convolution(x, w, out, block=1024):
+    """``out[c] = x[c] w[h] + sum_(k = h .. 1) (x[c - k] + x[c + k]) w[h - k]`` (``h`` the half
+    width, ``x`` zero beyond its ends), the terms added from the outermost pair in: the order of
+    :func:`scipy.ndimage.correlate1d`'s loop for symmetric weights, so the same numbers to the last
+    bit; here each pair of taps runs over a block of outputs at once."""
+    N = x.size
+    h = w.size // 2
+    xp = np.zeros(N + 2 * h)
+    xp[h:h + N] = x
+    centre = w[h]
+    for b0 in range(0, N, block):
+        n = min(block, N - b0)
+        o = out[b0:b0 + n]
+        mid = xp[b0 + h:b0 + h + n]
+        for i in range(n):
+            o[i] = mid[i] * centre
+        for k in range(h, 0, -1):
+            wk = w[h - k]
+            lo = xp[b0 + h - k:b0 + h - k + n]
+            hi = xp[b0 + h + k:b0 + h + k + n]
+            for i in range(n):
+                o[i] += (lo[i] + hi[i]) * wk
+    return out
 
 
 def _fit_edges(x: np.ndarray, width: int, y: np.ndarray) -> np.ndarray:

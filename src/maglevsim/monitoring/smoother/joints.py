@@ -31,6 +31,7 @@ import scipy.signal
 import scipy.sparse
 import scipy.sparse.linalg
 
+from ..._jit import njit
 from ...geometry import RAIL_CORNERS
 from ...logger import fir_design
 from .kalman import SteadyGains, predict
@@ -257,14 +258,31 @@ def _normal(joints, tpl: InnovationTemplates, e: np.ndarray, weighted: dict | No
 def _explained(joints, heights, tpl: InnovationTemplates, N: int, which: str) -> np.ndarray:
     """``sum_j H_j T_j`` in the record (``which="record"``) or the innovations."""
     src = tpl.record if which == "record" else tpl.innov
-    L = tpl.length if which == "record" else tpl.fit_length
-    first = next(iter(src.values()))
-    out = np.zeros((N, first.shape[3 - 1]))
-    for (rail, n, ph), h in zip(joints, heights):
-        lo, hi = max(n, 0), min(n + L, N)
-        if hi > lo:
-            out[lo:hi] += h * src[rail][ph][lo - n:hi - n]
+    rails = list(src)
+    stack = np.ascontiguousarray(np.stack([src[r] for r in rails]), dtype=float)     # (rails, phases, L, n_y)
+    out = np.zeros((N, stack.shape[3]))
+    if joints:
+        where = np.array([(rails.index(rail), n, ph) for rail, n, ph in joints], dtype=np.int64)
+        _add_steps(out, stack, where, np.asarray(heights, dtype=float))
     return out
+
+
+@njit(cache=True)
+def _add_steps(out, stack, where, heights):
+    """``out[n + k] += h stack[rail, phase, k]`` for each joint's ``(rail, n, phase)`` of ``where`` and
+    height ``h``, joint after joint (within the record): the numbers of ``out[lo:hi] += h * T[lo - n:hi
+    - n]`` one joint at a time."""
+    N, ny = out.shape
+    L = stack.shape[2]
+    for j in range(where.shape[0]):
+        r, n, ph = where[j, 0], where[j, 1], where[j, 2]
+        h = heights[j]
+        T = stack[r, ph]
+        for k in range(max(n, 0), min(n + L, N)):
+            o = out[k]
+            t = T[k - n]
+            for c in range(ny):
+                o[c] += h * t[c]
 
 
 def joints_in_record(joints, heights, tpl: InnovationTemplates, N: int) -> np.ndarray:

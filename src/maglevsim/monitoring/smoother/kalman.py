@@ -150,33 +150,49 @@ def steady_gains(F: np.ndarray, H: np.ndarray, Q: np.ndarray, R: np.ndarray) -> 
 
 
 @njit(cache=True)
+def _accumulate(b, M, v, first):
+    """``b[i] (+)= sum_j M[j, i] v[j]``, each ``b[i]``'s terms added one by one in the order of ``j``
+    (from 0 where ``first``), four rows of ``M`` at a time: ``b`` is loaded and stored once per four
+    terms, each element's sum the same as one term at a time."""
+    n, m = b.size, M.shape[0]
+    m4 = m - m % 4
+    if first:
+        for i in range(n):
+            b[i] = 0.0
+    for j in range(0, m4, 4):
+        v0, v1, v2, v3 = v[j], v[j + 1], v[j + 2], v[j + 3]
+        r0, r1, r2, r3 = M[j], M[j + 1], M[j + 2], M[j + 3]
+        for i in range(n):
+            b[i] = (((b[i] + r0[i] * v0) + r1[i] * v1) + r2[i] * v2) + r3[i] * v3
+    for j in range(m4, m):
+        vj = v[j]
+        rj = M[j]
+        for i in range(n):
+            b[i] += rj[i] * vj
+
+
+@njit(cache=True)
 def _predict(PhiT, FKT, HT, y, rows, k0, k1, x, xn, e, xr):
     """Samples ``k0 .. k1 - 1`` of the predictor into ``e``, ``xr``; ``x`` (n,) carries ``x-[k0]``
     in and ``x-[k1]`` out (``xn`` scratch). The matrices are given transposed (``Phi^T``, ``(F K)^T``,
     ``H^T``): the inner loops run over a row of the result, contiguous (vectorized), each element's
-    sum in the order of the matrix-vector product's own."""
+    sum in the order of the matrix-vector product's own (:func:`_accumulate`)."""
     ny = y.shape[1]
     n = PhiT.shape[0]
     a, b = x, xn
     for k in range(k0, k1):
+        ek, yk = e[k], y[k]
         for i in range(ny):
-            e[k, i] = y[k, i]
+            ek[i] = yk[i]
         for j in range(n):
             aj = a[j]
+            hj = HT[j]
             for i in range(ny):
-                e[k, i] -= HT[j, i] * aj
+                ek[i] -= hj[i] * aj
         for i in range(rows.size):
             xr[k, i] = a[rows[i]]
-        for i in range(n):
-            b[i] = 0.0
-        for j in range(n):
-            aj = a[j]
-            for i in range(n):
-                b[i] += PhiT[j, i] * aj
-        for j in range(ny):
-            yj = y[k, j]
-            for i in range(n):
-                b[i] += FKT[j, i] * yj
+        _accumulate(b, PhiT, a, True)
+        _accumulate(b, FKT, yk, False)
         a, b = b, a
     if (k1 - k0) % 2 == 1:
         x[:] = xn
@@ -192,23 +208,17 @@ def _adjoint(Phi, HST, ProwsT, e, xr, k0, k1, lam, ln, out):
     m = ProwsT.shape[1]
     a, b = lam, ln
     for k in range(k1 - 1, k0 - 1, -1):
-        for i in range(n):
-            b[i] = 0.0
-        for j in range(n):
-            aj = a[j]
-            for i in range(n):
-                b[i] += Phi[j, i] * aj
-        for j in range(ny):
-            ej = e[k, j]
-            for i in range(n):
-                b[i] += HST[j, i] * ej
+        _accumulate(b, Phi, a, True)
+        _accumulate(b, HST, e[k], False)
         a, b = b, a
+        ok = out[k]
         for i in range(m):
-            out[k, i] = xr[k, i]
+            ok[i] = xr[k, i]
         for j in range(n):
             aj = a[j]
+            pj = ProwsT[j]
             for i in range(m):
-                out[k, i] += ProwsT[j, i] * aj
+                ok[i] += pj[i] * aj
     if (k1 - k0) % 2 == 1:
         lam[:] = ln
 
