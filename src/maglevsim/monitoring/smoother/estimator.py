@@ -53,7 +53,7 @@ from ...inputs import cosine_steps
 from ...parameters import Parameters
 from ...records import CHANNELS, Record
 from ..results import Estimate, StepEstimate, onboard, robust_std
-from .kalman import predict, smooth_rows, steady_gains
+from .kalman import innovation_chi2, predict, smooth_rows, steady_gains
 from .heights import kinematic_heights
 from .joints import fit_joints, innovation_templates, joints_in_record
 from .error_model import band_std, band_std_longest, error_spectrum, lag_speed_scale_std, piecewise_speed_scale
@@ -118,8 +118,10 @@ def linear_stretch(record: Record, c_0: float, *, excursion: float = 0.5, margin
     gaps = [c for c in record.channels if c[0] == "g"]
     if not gaps:
         return record, None
-    G = np.column_stack([record.channels[c] for c in gaps])
-    far = np.any(np.abs(G - np.median(G, axis=0)) > excursion * c_0, axis=1)
+    far = np.zeros(record.t.size, dtype=bool)
+    for c in gaps:                                 # a channel at a time: no array of them all
+        g = record.channels[c]
+        far |= np.abs(g - np.median(g)) > excursion * c_0
     if not far.any():
         return record, None
     first = int(np.argmax(far))
@@ -292,7 +294,7 @@ def _estimate_at(record: Record, p: Parameters, o: SmootherOptions, chans, info:
                         record.source)
         told = LinearPhase()
     Y = np.column_stack([record.channels[c] for c in chans])
-    Y = Y - Y.mean(axis=0)
+    Y -= Y.mean(axis=0)
     if noise is None:
         sig = noise_levels(Y)
     else:
@@ -339,10 +341,11 @@ def _estimate_at(record: Record, p: Parameters, o: SmootherOptions, chans, info:
                                    anti_aliasing=anti_aliasing, full_channels=chans,
                                    early=_joint_window(length, v, chain) if auto_window else joint_window,
                                    lag=p.l_v / v, chain=chain)
-        found, heights, stds, explained = fit_joints(e, tpl, threshold=threshold, min_separation=sep, passes=passes,
-                                                     min_height=min_height)
+        # the joints' response in the record is made once, from the heights kept (below)
+        found, heights, stds, _ = fit_joints(e, tpl, threshold=threshold, min_separation=sep, passes=passes,
+                                             min_height=min_height, record_response=False)
         starts = [t[0] + (n + tpl.pre + ph / oversample) * dt for _, n, ph in found]
-        return ratio, pmodel, pgains, tpl, found, heights, stds, explained, starts
+        return ratio, pmodel, pgains, tpl, found, heights, stds, starts
 
     sep = max(1, int(round(min_separation / (v * dt))))
     x_front = record.x_front()
@@ -366,7 +369,7 @@ def _estimate_at(record: Record, p: Parameters, o: SmootherOptions, chans, info:
         return np.flatnonzero(np.abs(p.l_v / lags / v - 1.0) <= max(2.0 * o.speed_band, 0.01))
 
     chain = fixed_chain or told or LinearPhase()
-    ratio, pmodel, pgains, tpl, found, heights, stds, explained, starts = detect(chain)
+    ratio, pmodel, pgains, tpl, found, heights, stds, starts = detect(chain)
     # the acquisition chain: told, or identified from the joints' transients (gap plus the acceleration
     # integrated twice, where the record has both at a corner)
     kin_corners = [int(c[1]) for c in chans if c[0] == "a" and f"g{c[1]}" in chans]
@@ -391,7 +394,7 @@ def _estimate_at(record: Record, p: Parameters, o: SmootherOptions, chans, info:
                             "windows": fit.windows, "chi2": fit.chi2})
         if fit.chain != chain:
             chain = fit.chain
-            ratio, pmodel, pgains, tpl, found, heights, stds, explained, starts = detect(chain)
+            ratio, pmodel, pgains, tpl, found, heights, stds, starts = detect(chain)
     elif fit is not None:
         # the told chain against the one the transients fit best
         gain = fit.loglik - fit.loglik_told
@@ -430,7 +433,6 @@ def _estimate_at(record: Record, p: Parameters, o: SmootherOptions, chans, info:
                         starts[i] = float(when)
             ok = np.isfinite(kin_h)
             heights, stds = np.where(ok, kin_h, heights), np.where(ok, kin_s, stds)
-            explained = joints_in_record(found, heights, tpl, Y.shape[0])
             info["kinematic_heights"] = {"joints": int(ok.sum()), "of": len(found), "chi2": kin.chi2,
                                          "window_m": o.height_window, "rail_scale": kin.rail_scale,
                                          "rail_shortest_m": kin.rail_shortest,
@@ -443,23 +445,24 @@ def _estimate_at(record: Record, p: Parameters, o: SmootherOptions, chans, info:
                                          "gap_correction_by_corner": {str(k): float(x)
                                                                       for k, x in kin.corner_corrections.items()},
                                          "acceleration_correction": float(kin.acceleration_correction)}
-    free = Y - explained
+    explained = joints_in_record(found, heights, tpl, Y.shape[0])
     if own is not None and state is not None:
         # the response of the joints this window owns (met within ``own``), for a caller that
         # assembles a record's joints from several windows (:mod:`.varying`)
         mine = [i for i, tau in enumerate(starts) if own[0] <= tau < own[1]]
         state["explained_own"] = (joints_in_record([found[i] for i in mine], np.asarray(heights)[mine], tpl, Y.shape[0])
                                   if mine else np.zeros_like(Y))
+    free = np.subtract(Y, explained, out=Y)       # the record less the joints (Y is not read again)
     if ratio is not None:                      # the record at the controller's instants t[0] + k / rate
         free = scipy.signal.resample_poly(free, ratio.numerator, ratio.denominator, axis=0)
     tp = t[0] + np.arange(free.shape[0]) * pmodel.dt
-    keep = tp <= t[-1]
-    free, tp = free[keep], tp[keep]
+    keep = int(np.count_nonzero(tp <= t[-1]))            # the instants within the record: the first ones
+    free, tp = free[:keep], tp[:keep]
     e2, xr = predict(pgains, pmodel.H, free, pmodel.rail_rows)
     if ratio is not None and chain.continuous() is not None:
         tp = tp - chain.delay          # the sampled-data model has no chain: at its band, the chain's delay
 
-    chi2 = float(np.mean(np.sum((e2 @ np.linalg.inv(pgains.S)) * e2, axis=1)) / len(chans))
+    chi2 = innovation_chi2(e2, np.linalg.inv(pgains.S))
     x_front = record.x_front()
     joints = []
     taus = np.array(starts, dtype=float)
@@ -483,7 +486,8 @@ def _estimate_at(record: Record, p: Parameters, o: SmootherOptions, chans, info:
     joints = [j for j in joints if not cross_talk_of_other(j)]
     joints.sort(key=lambda j: (j.rail, j.x))
     # -- profile --------------------------------------------------------------------------------------
-    corners = smooth_rows(pgains, e2, xr, pmodel.rail_rows) * pmodel.rail_unit
+    corners = smooth_rows(pgains, e2, xr, pmodel.rail_rows)
+    corners *= pmodel.rail_unit
     dx = v * dt
     inner = (tp >= t[0] + trim) & (tp <= t[-1] - trim)
     xs = np.interp(tp[inner], t, x_front)

@@ -34,7 +34,7 @@ import scipy.sparse.linalg
 from ..._jit import njit
 from ...geometry import RAIL_CORNERS
 from ...logger import fir_design
-from .kalman import SteadyGains, predict
+from .kalman import SteadyGains, innovation_chi2, predict
 from ..templates import step_response
 
 __all__ = ["InnovationTemplates", "innovation_templates", "fit_joints", "joints_in_record"]
@@ -322,7 +322,8 @@ def _solve(A, b) -> np.ndarray:
 
 
 def fit_joints(e: np.ndarray, tpl: InnovationTemplates, *, threshold: float = 8.0, min_separation: int = 1,
-               passes: int = 3, min_height: float = 1e-6) -> tuple[list, np.ndarray, np.ndarray, np.ndarray]:
+               passes: int = 3, min_height: float = 1e-6,
+               record_response: bool = True) -> tuple[list, np.ndarray, np.ndarray, np.ndarray | None]:
     """Detect and fit the joints in the innovations (module docstring).
 
     Parameters
@@ -338,6 +339,9 @@ def fit_joints(e: np.ndarray, tpl: InnovationTemplates, *, threshold: float = 8.
         Rounds of detection on the innovations less the fitted steps.
     min_height : float, [m]
         Smaller fitted steps are dropped.
+    record_response : bool
+        Return the joints' response in the record's channels (``explained``); False: None, for a
+        caller that fits the heights again and makes it from those (:func:`joints_in_record`).
 
     Returns
     -------
@@ -345,8 +349,8 @@ def fit_joints(e: np.ndarray, tpl: InnovationTemplates, *, threshold: float = 8.
         ``start``: the template's first sample; the front magnet meets the step ``tpl.pre +
         phase / n_phase`` samples later.
     heights, stds : ndarray, shape (n_joints,), [m]
-    explained : ndarray, shape (N, n_y)
-        ``sum_j H_j T_j`` in the record's channels.
+    explained : ndarray, shape (N, n_y), or None
+        ``sum_j H_j T_j`` in the record's channels (None without ``record_response``).
     """
     N = e.shape[0]
     a0 = {r: float(np.sum(tpl.weighted[r][0] * tpl.innov[r][0])) for r in tpl.record}
@@ -354,7 +358,8 @@ def fit_joints(e: np.ndarray, tpl: InnovationTemplates, *, threshold: float = 8.
     heights = np.zeros(0)
     stds = np.zeros(0)
     for _ in range(passes):
-        resid = e - _explained(joints, heights, tpl, N, "innov")
+        resid = _explained(joints, heights, tpl, N, "innov")
+        np.subtract(e, resid, out=resid)              # e less the steps, in the steps' array
         new = []
         matched = _matched(resid, {rail: (tpl.weighted[rail][0], a0[rail]) for rail in tpl.record})
         for rail in tpl.record:
@@ -408,8 +413,9 @@ def fit_joints(e: np.ndarray, tpl: InnovationTemplates, *, threshold: float = 8.
         stds = np.sqrt(np.maximum(_inverse_diagonal(A), 0.0))
         # the model's misfit: the innovations left are wider than S says (a vehicle other than the
         # one told, the nonlinear magnet): deviations scaled by their reduced chi-square where above 1
-        resid = e - _explained(joints, heights, tpl, N, "innov")
-        chi2 = float(np.mean(np.sum((resid @ tpl.s_inv) * resid, axis=1))) / e.shape[1]
+        resid = _explained(joints, heights, tpl, N, "innov")
+        np.subtract(e, resid, out=resid)
+        chi2 = innovation_chi2(resid, tpl.s_inv)
         stds = stds * np.sqrt(max(1.0, chi2))
         keep = (np.abs(heights) > threshold * stds) & (np.abs(heights) >= min_height)
         joints = [j for j, k in zip(joints, keep) if k]
@@ -417,5 +423,5 @@ def fit_joints(e: np.ndarray, tpl: InnovationTemplates, *, threshold: float = 8.
         if joints:
             A, b = _normal(joints, tpl, e, tpl.fit_weighted)
             heights = _solve(A, b)
-    explained = _explained(joints, heights, tpl, N, "record")
+    explained = _explained(joints, heights, tpl, N, "record") if record_response else None
     return joints, heights, stds, explained

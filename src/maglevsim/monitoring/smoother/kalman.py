@@ -36,7 +36,7 @@ from ..._jit import njit
 from ..._pieces import Progress, pieces
 
 __all__ = ["SteadyGains", "dare", "steady_gains", "predict", "smooth_rows", "smoothed_covariance",
-           "predict_scheduled", "smooth_scheduled"]
+           "predict_scheduled", "smooth_scheduled", "innovation_chi2"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -298,6 +298,26 @@ def smooth_rows(gains: SteadyGains, e: np.ndarray, x_rows: np.ndarray, rows, *, 
         if progress is not None:
             progress(d1, N)
     return out
+
+
+def innovation_chi2(e: np.ndarray, s_inv: np.ndarray) -> float:
+    """The innovations' reduced chi-square: ``e[k] S^-1 e[k]^T`` averaged over the samples, over ``n_y``
+    (1 where the model holds).
+
+    Parameters
+    ----------
+    e : ndarray, shape (N, n_y)
+        Innovations.
+    s_inv : ndarray, shape (n_y, n_y)
+        The inverse of their covariance ``S``.
+
+    Returns
+    -------
+    float
+    """
+    q = e @ s_inv
+    q *= e                         # in place: one array of the record's size, not two
+    return float(np.mean(np.sum(q, axis=1))) / e.shape[1]
 
 
 def smoothed_covariance(gains: SteadyGains, H: np.ndarray) -> np.ndarray:
