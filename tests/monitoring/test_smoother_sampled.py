@@ -8,11 +8,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import scipy.signal
 
 from maglevsim.analysis.sampled import sampled_closed_loop
 from maglevsim.loop import closed_loop
 from maglevsim.monitoring.smoother import SmootherOptions, estimate_smoother
-from maglevsim.monitoring.smoother.sampled import sampled_smoother_model
+from maglevsim.monitoring.smoother.sampled import resampled, sampled_smoother_model
 from maglevsim.parameters import Parameters
 from maglevsim.records import Record
 
@@ -95,3 +96,16 @@ def test_on_a_record_of_the_sampled_loop_the_innovations_are_the_models():
     approx = estimate_smoother(rec, options=SmootherOptions(noise=noise, joint_window=None), calibrate="off")
     assert exact.info["innovation_chi2"] < 2.5
     assert approx.info["innovation_chi2"] > 8 * exact.info["innovation_chi2"]
+
+
+def test_resampled_is_scipys_resample_poly_to_the_last_bit():
+    """The record at the controller's rate (:func:`resampled`) is ``scipy.signal.resample_poly`` along
+    the samples, bit for bit: ratios down (2 kHz to 1.82 kHz), up, reducible and whole, records from
+    one sample to longer than the filter, one channel to twelve."""
+    rng = np.random.default_rng(9)
+    for n, m in ((1, 2), (7, 1), (300, 3), (20011, 12)):
+        y = rng.standard_normal((n, m))
+        for up, down in ((91, 100), (1, 3), (3, 2), (8, 1), (182, 200), (2, 2)):
+            expected = scipy.signal.resample_poly(y, up, down, axis=0)
+            got = resampled(y, up, down)
+            assert got.shape == expected.shape and np.array_equal(got, expected), (n, m, up, down)

@@ -54,7 +54,9 @@ def robust_std(x: np.ndarray) -> float:
         ``1.4826 median |x - median x|``, in the unit of ``x``.
     """
     x = np.asarray(x, dtype=float)
-    return float(1.4826 * np.median(np.abs(x - np.median(x))))
+    d = x - np.median(x)
+    np.abs(d, out=d)
+    return float(1.4826 * np.median(d, overwrite_input=True))       # d is this function's own
 
 
 @dataclass(frozen=True)

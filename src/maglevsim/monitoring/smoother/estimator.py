@@ -44,7 +44,6 @@ from fractions import Fraction
 from typing import Mapping
 
 import numpy as np
-import scipy.signal
 
 from ..._threads import one_blas_thread
 from ...errors import InputError, MaglevError, RecordError
@@ -59,7 +58,7 @@ from .joints import fit_joints, innovation_templates, joints_in_record
 from .error_model import band_std, band_std_longest, error_spectrum, lag_speed_scale_std, piecewise_speed_scale
 from .model import smoother_model
 from .options import SmootherOptions
-from .sampled import sampled_smoother_model
+from .sampled import resampled, sampled_smoother_model
 from .chain_fit import identify_chain
 from .varying import varying_speed
 from ...acquisition import LinearPhase, SampleHold, chain_from_mapping
@@ -454,7 +453,7 @@ def _estimate_at(record: Record, p: Parameters, o: SmootherOptions, chans, info:
                                   if mine else np.zeros_like(Y))
     free = np.subtract(Y, explained, out=Y)       # the record less the joints (Y is not read again)
     if ratio is not None:                      # the record at the controller's instants t[0] + k / rate
-        free = scipy.signal.resample_poly(free, ratio.numerator, ratio.denominator, axis=0)
+        free = resampled(free, ratio.numerator, ratio.denominator)
     tp = t[0] + np.arange(free.shape[0]) * pmodel.dt
     keep = int(np.count_nonzero(tp <= t[-1]))            # the instants within the record: the first ones
     free, tp = free[:keep], tp[:keep]

@@ -300,7 +300,7 @@ def smooth_rows(gains: SteadyGains, e: np.ndarray, x_rows: np.ndarray, rows, *, 
     return out
 
 
-def innovation_chi2(e: np.ndarray, s_inv: np.ndarray) -> float:
+def innovation_chi2(e: np.ndarray, s_inv: np.ndarray, block: int = 1 << 15) -> float:
     """The innovations' reduced chi-square: ``e[k] S^-1 e[k]^T`` averaged over the samples, over ``n_y``
     (1 where the model holds).
 
@@ -310,14 +310,20 @@ def innovation_chi2(e: np.ndarray, s_inv: np.ndarray) -> float:
         Innovations.
     s_inv : ndarray, shape (n_y, n_y)
         The inverse of their covariance ``S``.
+    block : int
+        Rows at a time.
 
     Returns
     -------
     float
     """
-    q = e @ s_inv
-    q *= e                         # in place: one array of the record's size, not two
-    return float(np.mean(np.sum(q, axis=1))) / e.shape[1]
+    # by blocks of rows: no array of the record's size besides the row sums (each row's the same numbers)
+    rows = np.empty(e.shape[0])
+    for k0 in range(0, e.shape[0], block):
+        q = e[k0:k0 + block] @ s_inv
+        q *= e[k0:k0 + block]
+        rows[k0:k0 + block] = np.sum(q, axis=1)
+    return float(np.mean(rows)) / e.shape[1]
 
 
 def smoothed_covariance(gains: SteadyGains, H: np.ndarray) -> np.ndarray:

@@ -27,14 +27,16 @@ import math
 
 import numpy as np
 import scipy.linalg
+import scipy.signal
 
+from ..._jit import njit
 from ...errors import InputError
 from ...fidelity.digital import discrete_pd, held_command, sampled_plant
 from ...parameters import Parameters
 from ...system import series_names
 from .model import SmootherModel, augment
 
-__all__ = ["sampled_smoother_model"]
+__all__ = ["resampled", "sampled_smoother_model"]
 
 
 def sampled_smoother_model(p: Parameters, channels, speed: float, rate: float, noise: np.ndarray, *,
@@ -140,3 +142,78 @@ def sampled_smoother_model(p: Parameters, channels, speed: float, rate: float, n
     R = np.asarray(noise, dtype=float) ** 2
     return SmootherModel(F_s, 0.5 * (Q_s + Q_s.T), H_s, R, tuple(channels), rail_rows, s[rail_rows], T, float(speed),
                          s)
+
+
+def resampled(y: np.ndarray, up: int, down: int) -> np.ndarray:
+    """The record at ``up / down`` times its rate: ``scipy.signal.resample_poly(y, up, down, axis=0)``
+    (its default FIR, a Kaiser window of beta 5 and ``10 max(up, down)`` taps a side at the upsampled
+    rate; zeros beyond the ends), the same numbers from the same polyphase loop run over a sample's
+    channels at once (a row of ``y``, contiguous) rather than a channel at a time (:func:`_polyphase`).
+
+    Parameters
+    ----------
+    y : ndarray, shape (N, n_y)
+    up, down : int, >= 1
+
+    Returns
+    -------
+    ndarray, shape (ceil(N up / down), n_y)
+    """
+    g = math.gcd(int(up), int(down))
+    up, down = int(up) // g, int(down) // g
+    y = np.ascontiguousarray(y, dtype=float)
+    if up == down == 1:
+        return y.copy()
+    n_in = y.shape[0]
+    n_out = -(-n_in * up // down)
+    half = 10 * max(up, down)
+    h = scipy.signal.firwin(2 * half + 1, 1.0 / max(up, down), window=("kaiser", 5.0)) * up
+    # resample_poly's padding of the filter: the output's samples at its centre
+    pre = down - half % down
+    remove = (half + pre) // down
+    post = 0
+    while _output_length(h.size + pre + post, n_in, up, down) < n_out + remove:
+        post += 1
+    h = np.concatenate([np.zeros(pre), h, np.zeros(post)])
+    # each phase's taps, reversed (upfirdn's arrangement): phase q holds h[q], h[q + up], ... flipped
+    flipped = np.ascontiguousarray(np.concatenate([h, np.zeros(-h.size % up)]).reshape(-1, up).T[:, ::-1].ravel())
+    out = np.zeros((_output_length(h.size, n_in, up, down), y.shape[1]))
+    _polyphase(y, flipped, up, down, out)
+    return out[remove:remove + n_out]
+
+
+def _output_length(n_h: int, n_in: int, up: int, down: int) -> int:
+    """Samples of the upsampled, filtered and downsampled signal (``scipy.signal.upfirdn``'s)."""
+    return ((n_in - 1) * up + n_h - 1) // down + 1
+
+
+@njit(cache=True)
+def _polyphase(x, flipped, up, down, out):
+    """``out`` (zeros, shape (n_out, n_y)) ``+=`` the input ``x`` (shape (N, n_y)) upsampled by ``up``,
+    filtered by the taps of ``flipped`` (:func:`resampled`'s arrangement) and downsampled by ``down``:
+    for each output, the taps in the order of ``scipy.signal.upfirdn``'s loop (the input's samples
+    ascending), every channel of a sample at once; beyond the input's end, zeros."""
+    N, m = x.shape
+    n_out = out.shape[0]
+    per_phase = flipped.size // up
+    t = 0
+    k = 0                      # the input's sample
+    j = 0                      # the output's
+    while j < n_out:
+        h = t * per_phase
+        first = k - per_phase + 1
+        if first < 0:
+            h -= first
+            first = 0
+        o = out[j]
+        for i in range(first, min(k + 1, N)):
+            tap = flipped[h]
+            row = x[i]
+            for c in range(m):
+                o[c] = o[c] + row[c] * tap
+            h += 1
+        j += 1
+        t += down
+        k += t // up
+        t = t % up
+    return out
