@@ -217,42 +217,79 @@ def _peaks(z: np.ndarray, threshold: float, sep: int) -> np.ndarray:
     return idx
 
 
+def _stacked(templates: dict) -> np.ndarray:
+    """A dict rail -> (n_phase, L, n_y) of templates as one array, shape (n_rails, n_phase, L, n_y)."""
+    return np.ascontiguousarray(np.stack(list(templates.values())), dtype=float)
+
+
+def _where(joints, rails) -> np.ndarray:
+    """The joints (list of (rail, start, phase)) as rows ``(rail's index in rails, start, phase)``."""
+    rails = list(rails)
+    return np.array([(rails.index(r), n, ph) for r, n, ph in joints], dtype=np.int64).reshape(-1, 3)
+
+
 def _normal(joints, tpl: InnovationTemplates, e: np.ndarray, weighted: dict | None = None):
     """Sparse normal equations ``A H = b`` of the joints (list of (rail, start, phase)).
 
     ``b_i = sum w_i e``, ``A_ij = sum w_i f_j`` with ``w`` the ``weighted`` templates (default
     ``tpl.weighted``; ``tpl.fit_weighted`` fits on the early samples only, where ``A`` is not
-    symmetric) and ``f`` those in the innovations."""
+    symmetric) and ``f`` those in the innovations: the sums of every pair of joints whose templates
+    overlap, in one compiled loop over the joints by start (:func:`_normal_sums`)."""
     weighted = tpl.weighted if weighted is None else weighted
     symmetric = weighted is tpl.weighted
-    L = tpl.fit_length
-    N = e.shape[0]
-    order = sorted(range(len(joints)), key=lambda j: joints[j][1])
-    rows, cols, vals = [], [], []
-    b = np.zeros(len(joints))
-    for a_pos, i in enumerate(order):
-        ri, ni, pi = joints[i]
-        wi = weighted[ri][pi]
-        lo, hi = max(ni, 0), min(ni + L, N)
-        b[i] = np.sum(wi[lo - ni:hi - ni] * e[lo:hi])
-        for j in order[a_pos:]:
-            rj, nj, pj = joints[j]
-            if nj - ni >= L:
-                break
-            fj = tpl.innov[rj][pj]
-            lo2, hi2 = max(nj, lo), min(ni + L, nj + L, N)
-            v = np.sum(wi[lo2 - ni:hi2 - ni] * fj[lo2 - nj:hi2 - nj]) if hi2 > lo2 else 0.0
-            rows.append(i)
-            cols.append(j)
-            vals.append(v)
-            if j != i:
-                if not symmetric and hi2 > lo2:
-                    v = np.sum(weighted[rj][pj][lo2 - nj:hi2 - nj] * tpl.innov[ri][pi][lo2 - ni:hi2 - ni])
-                rows.append(j)
-                cols.append(i)
-                vals.append(v)
+    where = _where(joints, tpl.innov)
+    order = np.array(sorted(range(len(joints)), key=lambda j: joints[j][1]), dtype=np.int64)
+    W, F = _stacked(weighted), _stacked(tpl.innov)
+    e = np.ascontiguousarray(e, dtype=float)
+    count = _normal_sums(where, order, W, F, e, symmetric, np.empty(0, np.int64), np.empty(0, np.int64),
+                         np.empty(0), np.empty(len(joints)))
+    rows, cols, vals, b = np.empty(count, np.int64), np.empty(count, np.int64), np.empty(count), np.zeros(len(joints))
+    _normal_sums(where, order, W, F, e, symmetric, rows, cols, vals, b)
     A = scipy.sparse.csc_matrix((vals, (rows, cols)), shape=(len(joints), len(joints)))
     return A, b
+
+
+@njit(cache=True)
+def _normal_sums(where, order, W, F, e, symmetric, rows, cols, vals, b):
+    """:func:`_normal`'s entries: with ``rows`` of size 0, only their count; else ``A``'s entries
+    into ``rows``, ``cols``, ``vals`` and the right-hand side into ``b``. Each joint ``i`` (by start,
+    ``order``) against itself and every later one whose template overlaps it: ``sum w_i f_j`` over
+    the overlap, and ``sum w_j f_i`` the other way (the same where ``symmetric``)."""
+    L = F.shape[2]
+    N, ny = e.shape
+    fill = rows.size > 0
+    count = 0
+    for a in range(order.size):
+        i = order[a]
+        ri, ni, pi = where[i, 0], where[i, 1], where[i, 2]
+        lo, hi = max(ni, 0), min(ni + L, N)
+        if fill:
+            acc = 0.0
+            for k in range(lo, hi):
+                for c in range(ny):
+                    acc += W[ri, pi, k - ni, c] * e[k, c]
+            b[i] = acc
+        for a2 in range(a, order.size):
+            j = order[a2]
+            rj, nj, pj = where[j, 0], where[j, 1], where[j, 2]
+            if nj - ni >= L:
+                break
+            if fill:
+                lo2, hi2 = max(nj, lo), min(min(ni + L, nj + L), N)
+                v = 0.0
+                for k in range(lo2, hi2):
+                    for c in range(ny):
+                        v += W[ri, pi, k - ni, c] * F[rj, pj, k - nj, c]
+                rows[count], cols[count], vals[count] = i, j, v
+                if j != i:
+                    if not symmetric:
+                        v = 0.0
+                        for k in range(lo2, hi2):
+                            for c in range(ny):
+                                v += W[rj, pj, k - nj, c] * F[ri, pi, k - ni, c]
+                    rows[count + 1], cols[count + 1], vals[count + 1] = j, i, v
+            count += 1 if j == i else 2
+    return count
 
 
 def _explained(joints, heights, tpl: InnovationTemplates, N: int, which: str) -> np.ndarray:
@@ -304,6 +341,44 @@ def joints_in_record(joints, heights, tpl: InnovationTemplates, N: int) -> np.nd
     return _explained(joints, heights, tpl, N, "record")
 
 
+@njit(cache=True)
+def _refined(e, explained, W, F, where, heights):
+    """Each joint's start and phase refined (:func:`fit_joints`, 2): on the innovations less the
+    other joints' fitted steps (``explained`` less its own), the template of every phase starting a
+    sample before, at and after its start, by the matched filter's criterion ``c^2 / a`` (``c = sum
+    w e``, ``a = sum w f``); the first best kept, the joint's own where none is better. ``where``:
+    rows (rail, start, phase); returns the same, refined."""
+    N, ny = e.shape
+    n_phase, L = F.shape[1], F.shape[2]
+    out = where.copy()
+    for j in range(where.shape[0]):
+        r, n, ph = where[j, 0], where[j, 1], where[j, 2]
+        h = heights[j]
+        lo, hi = max(n - 1, 0), min(n + 1 + L, N)
+        local = e[lo:hi] - explained[lo:hi]
+        for k in range(max(n, 0), min(n + L, N)):
+            for c in range(ny):
+                local[k - lo, c] += h * F[r, ph, k - n, c]
+        best = -np.inf
+        for dn in range(-1, 2):
+            m = n + dn
+            s0, s1 = max(m, lo), min(m + L, hi)
+            if s1 <= s0:
+                continue
+            for p in range(n_phase):
+                cc = 0.0
+                aa = 0.0
+                for k in range(s0, s1):
+                    for c in range(ny):
+                        w = W[r, p, k - m, c]
+                        cc += w * local[k - lo, c]
+                        aa += w * F[r, p, k - m, c]
+                if aa > 0 and cc * cc / aa > best:
+                    best = cc * cc / aa
+                    out[j, 1], out[j, 2] = m, p
+    return out
+
+
 def _inverse_diagonal(A, block: int = 256) -> np.ndarray:
     """The diagonal of ``A^-1`` for a sparse symmetric ``A`` (blocks of unit columns)."""
     n = A.shape[0]
@@ -353,6 +428,7 @@ def fit_joints(e: np.ndarray, tpl: InnovationTemplates, *, threshold: float = 8.
         ``sum_j H_j T_j`` in the record's channels (None without ``record_response``).
     """
     N = e.shape[0]
+    rails = list(tpl.innov)
     a0 = {r: float(np.sum(tpl.weighted[r][0] * tpl.innov[r][0])) for r in tpl.record}
     joints: list = []
     heights = np.zeros(0)
@@ -377,37 +453,15 @@ def fit_joints(e: np.ndarray, tpl: InnovationTemplates, *, threshold: float = 8.
         if not new:
             break
         joints = joints + new
-        norms = {}                                    # the templates' norms per phase, by rail and span
         for sweep in range(3):
             A, b = _normal(joints, tpl, e)
             heights = _solve(A, b)
             if sweep == 2:
                 break
             explained = _explained(joints, heights, tpl, N, "innov")
-            refined = []
-            for (rail, n, ph), h in zip(joints, heights):
-                lo, hi = max(n - 1, 0), min(n + 1 + tpl.fit_length, N)
-                local = e[lo:hi] - explained[lo:hi]
-                local[max(n, 0) - lo:min(n + tpl.fit_length, N) - lo] += h * tpl.innov[rail][ph][max(n, 0) - n:min(n + tpl.fit_length, N) - n]
-                best, best_key = -np.inf, (n, ph)
-                for dn in (-1, 0, 1):                     # every phase at once
-                    m = n + dn
-                    s0, s1 = max(m, lo), min(m + tpl.fit_length, hi)
-                    if s1 <= s0:
-                        continue
-                    w = tpl.weighted[rail][:, s0 - m:s1 - m]
-                    f = tpl.innov[rail][:, s0 - m:s1 - m]
-                    c = np.einsum("pij,ij->p", w, local[s0 - lo:s1 - lo])
-                    key = (rail, s0 - m, s1 - m)
-                    if key not in norms:
-                        norms[key] = np.einsum("pij,pij->p", w, f)
-                    aa = norms[key]
-                    crit = np.where(aa > 0, c * c / np.where(aa > 0, aa, 1.0), -np.inf)
-                    q = int(np.argmax(crit))
-                    if crit[q] > best:
-                        best, best_key = float(crit[q]), (m, q)
-                refined.append((rail, *best_key))
-            joints = refined
+            moved = _refined(np.ascontiguousarray(e, dtype=float), explained, _stacked(tpl.weighted),
+                             _stacked(tpl.innov), _where(joints, rails), np.asarray(heights, dtype=float))
+            joints = [(rails[r], int(n), int(ph)) for r, n, ph in moved]
         A, b = _normal(joints, tpl, e, tpl.fit_weighted)
         heights = _solve(A, b)
         stds = np.sqrt(np.maximum(_inverse_diagonal(A), 0.0))
