@@ -128,7 +128,7 @@ class _Rail:
             self.white = _whitening(shapes, *self.sig, self.C_rail)
             self.Yw = self.white.whiten(_stack(self.looks) if self.Y is None else self.Y)
         out, loglik = _fit(_window(shapes, *self.sig, self.C_rail, self.white), self.looks, search, self.Yw)
-        chi2 = float(np.mean([r / (self.n - 4) for *_, r in out])) if out else 1.0
+        chi2 = float(np.mean(out.resid / (self.n - 4))) if len(out) else 1.0
         return loglik, chi2
 
 

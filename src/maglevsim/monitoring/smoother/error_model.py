@@ -14,18 +14,15 @@
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
 import numpy as np
 import scipy.fft
+import scipy.linalg
 import scipy.ndimage
 import scipy.signal
-
-try:        # savgol_filter's edge fit (interp mode), to complete a convolution computed once (_SpeedLines)
-    from scipy.signal._savitzky_golay import _fit_edges_polyfit
-except ImportError:         # pragma: no cover
-    _fit_edges_polyfit = None
 
 from ..._jit import njit
 from ...geometry import RAIL_CORNERS
@@ -193,7 +190,7 @@ class _SpeedLines:
             conv = self._cache.get(width)
             if conv is None:
                 conv = self._cache[width] = _convolved(self.speed, scipy.signal.savgol_coeffs(width, 1))
-            return _fit_edges(x, width, conv[lo:hi].copy())
+            return _fit_edges(x, width, conv[lo:hi])
         return _smoothed_speed(x, dt, self.smooth, self.short, line)
 
 
@@ -249,11 +246,35 @@ def _symmetric_convolution(x, w, out, block=1024):
 def _fit_edges(x: np.ndarray, width: int, y: np.ndarray) -> np.ndarray:
     """``y`` (the convolution of ``x`` with the local line's coefficients of ``width`` samples) with
     its first and last ``width // 2`` values the lines fitted to ``x``'s ends: ``savgol_filter(x,
-    width, 1, mode="interp")``, by scipy's own edge fit (the whole filter where scipy has none)."""
-    if _fit_edges_polyfit is None:
-        return scipy.signal.savgol_filter(x, width, 1, mode="interp")
-    out = _fit_edges_polyfit(x, width, 1, 0, 1.0, -1, y)
-    return y if out is None else out
+    width, 1, mode="interp")``. Each end's line as scipy fits it (a least-squares fit on the
+    normalized Vandermonde matrix, ``scipy.linalg.lstsq``, evaluated by Horner's rule), the same
+    numbers; the matrix, the same for every run, made once (:func:`_edge_design`)."""
+    n, half = x.size, width // 2
+    lhs, scale, cond = _edge_design(width)
+    y = np.array(y, dtype=float)
+    for w0, i0, i1 in ((0, 0, half), (n - width, n - half, n)):
+        c = scipy.linalg.lstsq(lhs, x[w0:w0 + width, None], cond=cond)[0]
+        c = (c.T / scale).T
+        u = np.arange(i0 - w0, i1 - w0, dtype=float).reshape(-1, 1)
+        v = np.zeros_like(u)
+        for k in range(c.shape[0]):
+            v = v * u + c[k, ...]
+        y[i0:i1] = v[:, 0]
+    return y
+
+
+@functools.lru_cache(maxsize=8)
+def _edge_design(width: int) -> tuple[np.ndarray, np.ndarray, float]:
+    """The edge fit's design (scipy's polynomial fit of order 1 on ``width`` samples): the
+    Vandermonde matrix of ``0 .. width - 1`` with its columns normalized, their norms and the
+    least-squares cutoff ``width * eps``."""
+    t = np.arange(0, width, dtype=float)
+    lhs = t[:, None] ** np.flip(np.arange(2, dtype=float))[None, :]
+    scale = np.sqrt(np.sum(lhs * lhs, axis=0))
+    lhs /= scale
+    for a in (lhs, scale):
+        a.setflags(write=False)
+    return lhs, scale, width * np.finfo(float).eps
 
 
 def _band_limited_at(grid: np.ndarray, X: np.ndarray, y: np.ndarray, half: int = LANCZOS,

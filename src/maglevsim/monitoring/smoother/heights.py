@@ -51,6 +51,7 @@ from __future__ import annotations
 
 import functools
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -359,7 +360,7 @@ def _stack(looks: list) -> np.ndarray:
 
 
 def _fit(win: _Window, looks: list, search: float, Yw: np.ndarray | None = None,
-         Y: np.ndarray | None = None) -> tuple[list, float]:
+         Y: np.ndarray | None = None) -> tuple[Sequence, float]:
     """Each look's step: (joint, corner index, centre, candidate, height, residual), and the
     restricted log-likelihood of them all (``Yw``: the looks already whitened by ``win.white``; ``Y``:
     the looks' :func:`_stack`, shared by the fits of every rail level)."""
@@ -375,11 +376,29 @@ def _fit(win: _Window, looks: list, search: float, Yw: np.ndarray | None = None,
     cols = np.arange(len(looks))
     resid = np.sum(Yw * Yw, axis=0) - crit[best, cols]
     heights = proj[best, cols] / win.norms[best]
-    out = [(j, c, m, q, h, r)
-           for (j, c, m, *_), q, h, r in zip(looks, best.tolist(), heights.tolist(), resid.tolist())]
     # the restricted (REML) log-likelihood of the looks, the quadratic and the step fixed effects
     loglik = -0.5 * float(np.sum(win.logdet + np.log(win.norms[best]) + resid))
-    return out, loglik
+    return _Steps(looks, best, heights, resid), loglik
+
+
+class _Steps(Sequence):
+    """:func:`_fit`'s steps, a look's ``(joint, corner index, centre, candidate, height, residual)``,
+    made into tuples where they are read (a fit that compares rail levels or chains reads the
+    likelihood and the residuals alone)."""
+
+    def __init__(self, looks: list, best: np.ndarray, heights: np.ndarray, resid: np.ndarray) -> None:
+        self.looks, self.best, self.heights, self.resid = looks, best, heights, resid
+
+    @functools.cached_property
+    def _rows(self) -> list:
+        return [(j, c, m, q, h, r) for (j, c, m, *_), q, h, r in
+                zip(self.looks, self.best.tolist(), self.heights.tolist(), self.resid.tolist())]
+
+    def __len__(self) -> int:
+        return len(self.looks)
+
+    def __getitem__(self, i):
+        return self._rows[i]
 
 
 def gap_factor(win: _Window, looks: list, steps: dict, corners: list, by_corner: bool = False) -> tuple:

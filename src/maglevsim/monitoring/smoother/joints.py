@@ -346,11 +346,14 @@ def _refined(e, explained, W, F, where, heights):
     """Each joint's start and phase refined (:func:`fit_joints`, 2): on the innovations less the
     other joints' fitted steps (``explained`` less its own), the template of every phase starting a
     sample before, at and after its start, by the matched filter's criterion ``c^2 / a`` (``c = sum
-    w e``, ``a = sum w f``); the first best kept, the joint's own where none is better. ``where``:
-    rows (rail, start, phase); returns the same, refined."""
+    w e``, ``a = sum w f``); the first best kept, the joint's own where none is better. ``W``, ``F``:
+    the weighted templates and those in the innovations with the phase last, shape (n_rails, L, n_y,
+    n_phase) (every phase's sums at once); ``where``: rows (rail, start, phase); returns the same,
+    refined."""
     N, ny = e.shape
-    n_phase, L = F.shape[1], F.shape[2]
+    L, n_phase = F.shape[1], F.shape[3]
     out = where.copy()
+    cc, aa = np.empty(n_phase), np.empty(n_phase)
     for j in range(where.shape[0]):
         r, n, ph = where[j, 0], where[j, 1], where[j, 2]
         h = heights[j]
@@ -358,23 +361,25 @@ def _refined(e, explained, W, F, where, heights):
         local = e[lo:hi] - explained[lo:hi]
         for k in range(max(n, 0), min(n + L, N)):
             for c in range(ny):
-                local[k - lo, c] += h * F[r, ph, k - n, c]
+                local[k - lo, c] += h * F[r, k - n, c, ph]
         best = -np.inf
         for dn in range(-1, 2):
             m = n + dn
             s0, s1 = max(m, lo), min(m + L, hi)
             if s1 <= s0:
                 continue
+            cc[:] = 0.0
+            aa[:] = 0.0
+            for k in range(s0, s1):
+                for c in range(ny):
+                    x = local[k - lo, c]
+                    w, f = W[r, k - m, c], F[r, k - m, c]
+                    for p in range(n_phase):
+                        cc[p] += w[p] * x
+                        aa[p] += w[p] * f[p]
             for p in range(n_phase):
-                cc = 0.0
-                aa = 0.0
-                for k in range(s0, s1):
-                    for c in range(ny):
-                        w = W[r, p, k - m, c]
-                        cc += w * local[k - lo, c]
-                        aa += w * F[r, p, k - m, c]
-                if aa > 0 and cc * cc / aa > best:
-                    best = cc * cc / aa
+                if aa[p] > 0 and cc[p] * cc[p] / aa[p] > best:
+                    best = cc[p] * cc[p] / aa[p]
                     out[j, 1], out[j, 2] = m, p
     return out
 
@@ -429,6 +434,8 @@ def fit_joints(e: np.ndarray, tpl: InnovationTemplates, *, threshold: float = 8.
     """
     N = e.shape[0]
     rails = list(tpl.innov)
+    # the templates with the phase last, for the refinement (:func:`_refined`)
+    phase_last = [np.ascontiguousarray(_stacked(d).transpose(0, 2, 3, 1)) for d in (tpl.weighted, tpl.innov)]
     a0 = {r: float(np.sum(tpl.weighted[r][0] * tpl.innov[r][0])) for r in tpl.record}
     joints: list = []
     heights = np.zeros(0)
@@ -459,8 +466,8 @@ def fit_joints(e: np.ndarray, tpl: InnovationTemplates, *, threshold: float = 8.
             if sweep == 2:
                 break
             explained = _explained(joints, heights, tpl, N, "innov")
-            moved = _refined(np.ascontiguousarray(e, dtype=float), explained, _stacked(tpl.weighted),
-                             _stacked(tpl.innov), _where(joints, rails), np.asarray(heights, dtype=float))
+            moved = _refined(np.ascontiguousarray(e, dtype=float), explained, phase_last[0], phase_last[1],
+                             _where(joints, rails), np.asarray(heights, dtype=float))
             joints = [(rails[r], int(n), int(ph)) for r, n, ph in moved]
         A, b = _normal(joints, tpl, e, tpl.fit_weighted)
         heights = _solve(A, b)
