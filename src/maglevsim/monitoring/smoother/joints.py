@@ -201,13 +201,12 @@ def _matched(e: np.ndarray, templates: dict) -> dict:
     reversed: blocks of a few template lengths, not one transform of the whole record), equal to
     one transform of the whole to rounding."""
     N = e.shape[0]
-    channels = np.ascontiguousarray(e.T)
     out = {}
     for name, (w, a) in templates.items():
         L = w.shape[0]
         c = np.zeros(N)
-        for j in range(channels.shape[0]):
-            c += scipy.signal.oaconvolve(channels[j], w[::-1, j], mode="full")[L - 1:L - 1 + N]
+        for j in range(e.shape[1]):           # a column at a time (scipy reads it into its own blocks)
+            c += scipy.signal.oaconvolve(e[:, j], w[::-1, j], mode="full")[L - 1:L - 1 + N]
         out[name] = c / a
     return out
 
@@ -292,12 +291,17 @@ def _normal_sums(where, order, W, F, e, symmetric, rows, cols, vals, b):
     return count
 
 
-def _explained(joints, heights, tpl: InnovationTemplates, N: int, which: str) -> np.ndarray:
-    """``sum_j H_j T_j`` in the record (``which="record"``) or the innovations."""
+def _explained(joints, heights, tpl: InnovationTemplates, N: int, which: str,
+               out: np.ndarray | None = None) -> np.ndarray:
+    """``sum_j H_j T_j`` in the record (``which="record"``) or the innovations; into ``out`` (shape
+    (N, n_y), overwritten) where given: a fit that makes it again and again reuses one array."""
     src = tpl.record if which == "record" else tpl.innov
     rails = list(src)
     stack = np.ascontiguousarray(np.stack([src[r] for r in rails]), dtype=float)     # (rails, phases, L, n_y)
-    out = np.zeros((N, stack.shape[3]))
+    if out is None:
+        out = np.zeros((N, stack.shape[3]))
+    else:
+        out.fill(0.0)
     if joints:
         where = np.array([(rails.index(rail), n, ph) for rail, n, ph in joints], dtype=np.int64)
         _add_steps(out, stack, where, np.asarray(heights, dtype=float))
@@ -434,6 +438,7 @@ def fit_joints(e: np.ndarray, tpl: InnovationTemplates, *, threshold: float = 8.
     """
     N = e.shape[0]
     rails = list(tpl.innov)
+    scratch = np.empty(e.shape)            # the steps in the innovations, made again after every fit
     # the templates with the phase last, for the refinement (:func:`_refined`)
     phase_last = [np.ascontiguousarray(_stacked(d).transpose(0, 2, 3, 1)) for d in (tpl.weighted, tpl.innov)]
     a0 = {r: float(np.sum(tpl.weighted[r][0] * tpl.innov[r][0])) for r in tpl.record}
@@ -441,7 +446,7 @@ def fit_joints(e: np.ndarray, tpl: InnovationTemplates, *, threshold: float = 8.
     heights = np.zeros(0)
     stds = np.zeros(0)
     for _ in range(passes):
-        resid = _explained(joints, heights, tpl, N, "innov")
+        resid = _explained(joints, heights, tpl, N, "innov", scratch)
         np.subtract(e, resid, out=resid)              # e less the steps, in the steps' array
         new = []
         matched = _matched(resid, {rail: (tpl.weighted[rail][0], a0[rail]) for rail in tpl.record})
@@ -465,7 +470,7 @@ def fit_joints(e: np.ndarray, tpl: InnovationTemplates, *, threshold: float = 8.
             heights = _solve(A, b)
             if sweep == 2:
                 break
-            explained = _explained(joints, heights, tpl, N, "innov")
+            explained = _explained(joints, heights, tpl, N, "innov", scratch)
             moved = _refined(np.ascontiguousarray(e, dtype=float), explained, phase_last[0], phase_last[1],
                              _where(joints, rails), np.asarray(heights, dtype=float))
             joints = [(rails[r], int(n), int(ph)) for r, n, ph in moved]
@@ -474,7 +479,7 @@ def fit_joints(e: np.ndarray, tpl: InnovationTemplates, *, threshold: float = 8.
         stds = np.sqrt(np.maximum(_inverse_diagonal(A), 0.0))
         # the model's misfit: the innovations left are wider than S says (a vehicle other than the
         # one told, the nonlinear magnet): deviations scaled by their reduced chi-square where above 1
-        resid = _explained(joints, heights, tpl, N, "innov")
+        resid = _explained(joints, heights, tpl, N, "innov", scratch)
         np.subtract(e, resid, out=resid)
         chi2 = innovation_chi2(resid, tpl.s_inv)
         stds = stds * np.sqrt(max(1.0, chi2))
