@@ -42,6 +42,7 @@ undetermined, with the reason (a missing channel, or a record that does not exci
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 from typing import Mapping
@@ -194,10 +195,14 @@ def calibrate(record: Record, params: Parameters, *, sample_rate: float | None =
         The digital PD's discretization (:func:`maglevsim.fidelity.sampled.discrete_pd`).
     design_mass : float, [kg], optional
         The mass the magnets were made for; default ``params.m``.
-    magnet : {"nonlinear", "linear"}
+    magnet : {"nonlinear", "linear", "best"}
         The force law: docs/model.md's nonlinear magnet of the design load, or eq. 2 with
         ``params.K_z``, ``K_i`` held (a record of the linear model; then ``K_z``, ``K_i`` are
-        taken as given, not calibrated).
+        taken as given, not calibrated); "best": both fitted, and the one whose body relation
+        leaves the smaller part of the accelerations' power unexplained kept
+        (``info["other_law_unexplained"]`` the other's; the nonlinear law where there is no body
+        relation to tell them apart, or the linear one cannot be fitted), its standard errors alone
+        computed.
     gain_tolerance : float, [1]
         The sensors' calibration tolerance (standard deviation of a gain): each accelerometer's
         prior, and the prior that fixes the gaps' and currents' common factor, which a record
@@ -225,8 +230,36 @@ def calibrate(record: Record, params: Parameters, *, sample_rate: float | None =
     MaglevError
         Nothing at all can be determined (naming what is missing).
     """
-    if magnet not in ("nonlinear", "linear"):
-        raise MaglevError(f"magnet: expected 'nonlinear' or 'linear', got {magnet!r}")
+    if magnet not in ("nonlinear", "linear", "best"):
+        raise MaglevError(f"magnet: expected 'nonlinear', 'linear' or 'best', got {magnet!r}")
+    options = dict(sample_rate=sample_rate, discretization=discretization, design_mass=design_mass, gain_tolerance=gain_tolerance, offset_std=offset_std, noise=noise, segment=segment, band=band, gravity=gravity)
+    if magnet != "best":
+        return _fitted(record, params, magnet=magnet, **options)()
+    cal = _fitted(record, params, magnet="nonlinear", **options)()
+    mine = cal.info.get("body_unexplained")
+    if mine is None:
+        return cal
+    try:
+        linear = _fitted(record, params, magnet="linear", **options)
+    except MaglevError:
+        return cal
+    if linear.unexplained is None:
+        return cal
+    if linear.unexplained < mine:
+        try:
+            best, other = linear(), mine
+        except MaglevError:
+            return cal
+    else:
+        best, other = cal, linear.unexplained
+    return dataclasses.replace(best, info={**best.info, "other_law_unexplained": other})
+
+
+def _fitted(record: Record, params: Parameters, *, sample_rate, discretization, design_mass, magnet, gain_tolerance,
+            offset_std, noise, segment, band, gravity):
+    """:func:`calibrate`'s fit with the force law ``magnet``: a callable that makes the
+    Calibration (the standard errors, the assembly), its attribute ``unexplained`` the part of
+    the accelerations' power the fitted body relation leaves (None without one)."""
     record.require(uniform=True, min_samples=8)
     design_mass = params.m if design_mass is None else float(design_mass)
     forces = _Forces(params, design_mass, gravity, magnet)
@@ -299,39 +332,49 @@ def calibrate(record: Record, params: Parameters, *, sample_rate: float | None =
             sol = scipy.optimize.least_squares(lambda th: np.concatenate([fit.residual(centred(th)), prior_residual(th)]),
                                                theta, method="trf", x_scale=prior_sd * 0.05, bounds=(lower, np.inf))
             theta = sol.x
-        A, B, nc = fit.information(centred(theta))
     else:
         sol = scipy.optimize.least_squares(prior_residual, theta0, method="lm")
-        theta, A, B, nc = sol.x, np.zeros((_N, _N)), np.zeros((_N, _N)), 0
-    C = np.eye(_N)                                  # d centred / d theta
-    if gi_idx:
-        C[np.ix_(gi_idx, gi_idx)] -= 1.0 / len(gi_idx)
-    A, B = C.T @ A @ C, C.T @ B @ C
-    Jp = _jacobian(prior_residual, theta)
-    P = Jp.T @ Jp
-    Hinv = np.linalg.inv(A + P)
-    cov = Hinv @ (B + P) @ Hinv
-    var = np.maximum(np.diag(C @ Hinv @ C.T), np.diag(C @ cov @ C.T))
-    # a gain is determined when the record fixes it against the others of its kind
-    sd_test = np.sqrt(var)
-    if len(a_idx) > 1:
-        Ca = np.eye(_N)
-        Ca[np.ix_(a_idx, a_idx)] -= 1.0 / len(a_idx)
-        rel = np.maximum(np.diag(Ca @ C @ Hinv @ C.T @ Ca.T), np.diag(Ca @ C @ cov @ C.T @ Ca.T))
-        sd_test[a_idx] = np.sqrt(rel[a_idx] / (1.0 - 1.0 / len(a_idx)))
-    # the common factor's spread is the calibration tolerance's; the accelerometers are fixed
-    # against the gaps and currents, so it is theirs too
-    var[gi_idx + a_idx] += sd_common**2
-    sd = np.sqrt(var)
-    theta = centred(theta)
-    n_seg = fit.n_seg if fit is not None else 0
-    return _assemble(record, params, theta, sd, sd_test, prior_sd, missing, forces, design_mass, gravity, has, A,
-                     info={"band_hz": fit.band if fit else None, "segments": n_seg,
-                           "body_unexplained": fit.unexplained(theta) if fit is not None else None,
-                           "segment_s": n_per / fs, "clusters": nc, "magnet": magnet,
-                           "loop": "digital" if sample_rate else "continuous", "sample_rate": sample_rate,
-                           "design_mass": design_mass, "gain_tolerance": gain_tolerance,
-                           "offset_std": tuple(offset_std)})
+        theta = sol.x
+
+    def finish() -> Calibration:
+        """The Calibration: the information at the fitted vector (the sandwich of the spectra's Fisher
+        matrix and the clusters' scores, with the prior), the standard errors, the assembly."""
+        if fit is not None:
+            A, B, nc = fit.information(centred(theta))
+        else:
+            A, B, nc = np.zeros((_N, _N)), np.zeros((_N, _N)), 0
+        C = np.eye(_N)                                  # d centred / d theta
+        if gi_idx:
+            C[np.ix_(gi_idx, gi_idx)] -= 1.0 / len(gi_idx)
+        A, B = C.T @ A @ C, C.T @ B @ C
+        Jp = _jacobian(prior_residual, theta)
+        P = Jp.T @ Jp
+        Hinv = np.linalg.inv(A + P)
+        cov = Hinv @ (B + P) @ Hinv
+        var = np.maximum(np.diag(C @ Hinv @ C.T), np.diag(C @ cov @ C.T))
+        # a gain is determined when the record fixes it against the others of its kind
+        sd_test = np.sqrt(var)
+        if len(a_idx) > 1:
+            Ca = np.eye(_N)
+            Ca[np.ix_(a_idx, a_idx)] -= 1.0 / len(a_idx)
+            rel = np.maximum(np.diag(Ca @ C @ Hinv @ C.T @ Ca.T), np.diag(Ca @ C @ cov @ C.T @ Ca.T))
+            sd_test[a_idx] = np.sqrt(rel[a_idx] / (1.0 - 1.0 / len(a_idx)))
+        # the common factor's spread is the calibration tolerance's; the accelerometers are fixed
+        # against the gaps and currents, so it is theirs too
+        var[gi_idx + a_idx] += sd_common**2
+        sd = np.sqrt(var)
+        th = centred(theta)
+        n_seg = fit.n_seg if fit is not None else 0
+        return _assemble(record, params, th, sd, sd_test, prior_sd, missing, forces, design_mass, gravity, has, A,
+                         info={"band_hz": fit.band if fit else None, "segments": n_seg,
+                               "body_unexplained": fit.unexplained(th) if fit is not None else None,
+                               "segment_s": n_per / fs, "clusters": nc, "magnet": magnet,
+                               "loop": "digital" if sample_rate else "continuous", "sample_rate": sample_rate,
+                               "design_mass": design_mass, "gain_tolerance": gain_tolerance,
+                               "offset_std": tuple(offset_std)})
+
+    finish.unexplained = fit.unexplained(centred(theta)) if fit is not None else None
+    return finish
 
 
 def _statics(data, forces, c_0, n_per, offset_std, gravity):

@@ -682,17 +682,6 @@ def _calibration(run_calibration, record: Record, params: Parameters, rate: floa
     The design's nonlinear law (a real magnet) and eq. 2's linear law (a record of the linear
     model) are both fitted; the one whose body relation leaves the smaller part of the
     accelerations' power unexplained is kept (``info["other_law_unexplained"]`` the other's).
-    Without accelerometers there is no body relation to tell them apart: the nonlinear law."""
-    cal = run_calibration(record, params, sample_rate=rate, magnet="nonlinear")
-    mine = cal.info.get("body_unexplained")
-    if mine is None:
-        return cal
-    try:
-        lin = run_calibration(record, params, sample_rate=rate, magnet="linear")
-    except MaglevError:
-        return cal
-    theirs = lin.info.get("body_unexplained")
-    if theirs is None:
-        return cal
-    best, other = (lin, mine) if theirs < mine else (cal, theirs)
-    return dataclasses.replace(best, info={**best.info, "other_law_unexplained": other})
+    Without accelerometers there is no body relation to tell them apart: the nonlinear law
+    (``run_calibration``'s ``magnet="best"``, :func:`maglevsim.monitoring.calibration.calibrate`)."""
+    return run_calibration(record, params, sample_rate=rate, magnet="best")
