@@ -31,7 +31,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from ...acquisition import AnalogLowPass, Chain, LinearPhase, SampleHold
-from .heights import RAIL_SCALES, RAIL_SHORTEST, _fit, _looks, _shapes, _stack, _unit_covariance, _whitening, _window
+from .heights import (RAIL_SCALES, RAIL_SHORTEST, Whitened, _fit, _looks, _shapes, _stack, _unit_covariance,
+                      _whitening, _window)
 
 __all__ = ["ChainFit", "identify_chain", "chain_loglik", "MARGIN", "FAMILY_ORDERS"]
 
@@ -115,18 +116,24 @@ class _Rail:
     fitted with two triangular solves (the window's covariance does not depend on the chain)."""
 
     def __init__(self, looks, n_side: int, dt: float, speed: float, noise_gap: float, noise_acceleration: float,
-                 scale: float, shortest, Y: np.ndarray | None = None) -> None:
+                 scale: float, shortest, Y: np.ndarray | None = None, whitened: Whitened | None = None) -> None:
         self.looks, self.n = looks, 2 * n_side + 1
         self.Y = Y                     # the looks' stack (heights._stack), shared by every rail level
         self.sig = (noise_gap, noise_acceleration)
         self.C_rail = scale * _unit_covariance(n_side, float(speed * dt), shortest)
+        self.key = (n_side, float(speed * dt), scale, shortest, noise_gap, noise_acceleration)
+        self.whitened = whitened
         self.white = self.Yw = None
 
     def loglik(self, shapes, search: float) -> tuple[float, float]:
         """The restricted log-likelihood of the windows with these step shapes, and the reduced chi-square."""
         if self.white is None:
-            self.white = _whitening(shapes, *self.sig, self.C_rail)
-            self.Yw = self.white.whiten(_stack(self.looks) if self.Y is None else self.Y)
+            Y = _stack(self.looks) if self.Y is None else self.Y
+
+            def make():
+                white = _whitening(shapes, *self.sig, self.C_rail)
+                return white, white.whiten(Y)
+            self.white, self.Yw = make() if self.whitened is None else self.whitened.get(self.key, Y, make)
         out, loglik = _fit(_window(shapes, *self.sig, self.C_rail, self.white), self.looks, search, self.Yw)
         chi2 = float(np.mean(out.resid / (self.n - 4))) if len(out) else 1.0
         return loglik, chi2
@@ -135,7 +142,7 @@ class _Rail:
 def identify_chain(t: np.ndarray, gaps: dict, accelerations: dict, joints, speed: float, lag, *,
                    noise_gap: float, noise_acceleration: float, length: float = 0.02, window: float = 0.6,
                    max_samples: int = 200, corners: int = 15, search: float = 3.0,
-                   told: Chain | None = None) -> ChainFit | None:
+                   told: Chain | None = None, whitened: Whitened | None = None) -> ChainFit | None:
     """The acquisition chain of the record (module docstring).
 
     Parameters
@@ -159,6 +166,9 @@ def identify_chain(t: np.ndarray, gaps: dict, accelerations: dict, joints, speed
         How far the step's start may move from the one found.
     told : Chain, optional
         A chain told: its log-likelihood too (``loglik_told``).
+    whitened : Whitened, optional
+        The looks' whitening at each rail level, shared with the heights' fit of the same looks
+        (:func:`~.heights.kinematic_heights`).
 
     Returns
     -------
@@ -184,7 +194,7 @@ def identify_chain(t: np.ndarray, gaps: dict, accelerations: dict, joints, speed
     Y = _stack(looks)
 
     def rail(scale, shortest):
-        return _Rail(looks, n_side, dt, speed, noise_gap, noise_acceleration, scale, shortest, Y)
+        return _Rail(looks, n_side, dt, speed, noise_gap, noise_acceleration, scale, shortest, Y, whitened)
 
     rails, levels = {}, {}                # each chain's best rail level, each level's candidates (a repeat is not refitted)
 

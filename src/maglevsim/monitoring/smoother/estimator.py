@@ -53,7 +53,7 @@ from ...parameters import Parameters
 from ...records import CHANNELS, Record
 from ..results import Estimate, StepEstimate, onboard, robust_std
 from .kalman import innovation_chi2, predict, smooth_rows, steady_gains
-from .heights import kinematic_heights
+from .heights import Whitened, kinematic_heights
 from .joints import fit_joints, innovation_templates, joints_in_record
 from .error_model import band_std, band_std_longest, error_spectrum, lag_speed_scale_std, piecewise_speed_scale
 from .model import smoother_model
@@ -374,13 +374,14 @@ def _estimate_at(record: Record, p: Parameters, o: SmootherOptions, chans, info:
     kin_corners = [int(c[1]) for c in chans if c[0] == "a" and f"g{c[1]}" in chans]
     fit = None
     sel = at_speed(starts)
+    whitened = Whitened()            # the joints' looks whitened per rail level: the chain's fit and the heights'
     if sel.size and kin_corners and fixed_chain is None:
         fit = identify_chain(t, {k: record.channels[f"g{k}"] for k in kin_corners},
                              {k: record.channels[f"a{k}"] for k in kin_corners},
                              [(found[i][0], starts[i]) for i in sel], v, rear_lags(starts)[sel],
                              noise_gap=float(np.mean([s for c, s in zip(chans, sig) if c[0] == "g"])),
                              noise_acceleration=float(np.mean([s for c, s in zip(chans, sig) if c[0] == "a"])),
-                             length=length, window=o.height_window, told=told)
+                             length=length, window=o.height_window, told=told, whitened=whitened)
     acquisition = {**chain.to_dict(), "corner_std_hz": None, "delay_std_s": None, "told": told is not None,
                    "identified": False}
     if told is not None:
@@ -420,7 +421,8 @@ def _estimate_at(record: Record, p: Parameters, o: SmootherOptions, chans, info:
                                     noise_acceleration=float(np.mean([s for c, s in zip(chans, sig) if c[0] == "a"])),
                                     window=o.height_window, rail_scale=o.height_rail_scale,
                                     rail_shortest=o.height_rail_shortest, length=length,
-                                    anti_aliasing=anti_aliasing, gain_std=gstd, chain=chain, **factor_options)
+                                    anti_aliasing=anti_aliasing, gain_std=gstd, chain=chain, whitened=whitened,
+                                    **factor_options)
             kin_h, kin_s = np.full(len(found), np.nan), np.full(len(found), np.nan)
             kin_h[sel], kin_s[sel] = kin.heights, kin.stds
             if model_speed is not None:

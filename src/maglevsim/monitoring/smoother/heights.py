@@ -64,7 +64,8 @@ from ...inputs import cosine_step
 from .joints import through_chain
 from .model import RAIL_SPECTRUM
 
-__all__ = ["rail_covariance", "KinematicHeights", "kinematic_heights", "gap_factor", "RAIL_SCALES", "RAIL_SHORTEST"]
+__all__ = ["rail_covariance", "KinematicHeights", "kinematic_heights", "gap_factor", "RAIL_SCALES", "RAIL_SHORTEST",
+           "Whitened"]
 
 #: The rail levels (factors on :data:`.model.RAIL_SPECTRUM`'s) the fit chooses among.
 RAIL_SCALES = (1e-3, 3e-3, 1e-2, 3e-2, 0.1, 0.3, 1.0, 3.0, 10.0)
@@ -305,6 +306,31 @@ def _whitening(shapes: _Shapes, sig_g: float, sig_a: float, C_rail: np.ndarray) 
     return _Whitening(L, Q, logdet, C_rail)
 
 
+class Whitened:
+    """The joints' looks whitened at each rail level, shared by the fits that read the same looks
+    (the acquisition chain's, :func:`~.chain_fit.identify_chain`, and the heights',
+    :func:`kinematic_heights`): a level's covariance and whitening depend on the window, the noise
+    and the level alone (not on the chain or the step's candidates), so each is made once.
+
+    Used for looks equal to those it was first given (:meth:`get` compares them); other looks start
+    it afresh."""
+
+    def __init__(self) -> None:
+        self._Y: np.ndarray | None = None
+        self._levels: dict = {}
+
+    def get(self, key: tuple, Y: np.ndarray, make):
+        """The ``(whitening, whitened looks)`` of the level ``key`` for the looks' stack ``Y``
+        (shape (n, n_looks)), from ``make()`` the first time."""
+        if Y is not self._Y:
+            if self._Y is None or self._Y.shape != Y.shape or not np.array_equal(self._Y, Y):
+                self._levels = {}
+            self._Y = Y
+        if key not in self._levels:
+            self._levels[key] = make()
+        return self._levels[key]
+
+
 def _window(shapes: _Shapes, sig_g: float, sig_a: float, C_rail: np.ndarray,
             white: _Whitening | None = None) -> _Window:
     """The window of :func:`_shapes`, the rail's covariance ``C_rail`` over it (``white``: its
@@ -531,7 +557,7 @@ def kinematic_heights(t: np.ndarray, gaps: dict, accelerations: dict, joints, sp
                       length: float = 0.02, anti_aliasing: bool = True,
                       oversample: int = 8, search: float = 1.5, gain_std: dict | None = None,
                       common_std: tuple[float, float] | None = None, acceleration_gain: float = 0.0,
-                      factor_window: float = 0.05, chain=None) -> KinematicHeights:
+                      factor_window: float = 0.05, chain=None, whitened: Whitened | None = None) -> KinematicHeights:
     """Each joint's height from ``gap + double-integrated acceleration`` at its rail's corners.
 
     Parameters
@@ -603,6 +629,8 @@ def kinematic_heights(t: np.ndarray, gaps: dict, accelerations: dict, joints, sp
     chain : maglevsim.acquisition.Chain, optional
         The record's acquisition chain: the step's shape passes it
         (:func:`~maglevsim.monitoring.smoother.joints.through_chain`); None: ``anti_aliasing``.
+    whitened : Whitened, optional
+        The looks' whitening at each rail level, shared with the chain's fit of the same looks.
 
     Returns
     -------
@@ -628,7 +656,19 @@ def kinematic_heights(t: np.ndarray, gaps: dict, accelerations: dict, joints, sp
     models = [(sc, sh) for sh in shortests for sc in scales]
     if len(models) > 1 and looks:
         Y = _stack(looks)
-        fits = [(w,) + _fit(w, looks, search, Y=Y) for w in (window_of(sc, sh, n_side) for sc, sh in models)]
+        whitened = whitened if whitened is not None else Whitened()
+        fits = []
+        for sc, sh in models:
+            shapes = _shapes(n_side, dt, float(speed), float(length), bool(anti_aliasing), int(oversample),
+                             float(search), chain)
+            C_rail = sc * _unit_covariance(n_side, float(speed * dt), sh)
+
+            def make(shapes=shapes, C_rail=C_rail):
+                white = _whitening(shapes, noise_gap, noise_acceleration, C_rail)
+                return white, white.whiten(Y)
+            white, Yw = whitened.get((n_side, float(speed * dt), sc, sh, noise_gap, noise_acceleration), Y, make)
+            w = _window(shapes, noise_gap, noise_acceleration, C_rail, white)
+            fits.append((w,) + _fit(w, looks, search, Yw=Yw))
         best = int(np.argmax([f[2] for f in fits]))
         win, out, _ = fits[best]
     else:

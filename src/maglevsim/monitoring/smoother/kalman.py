@@ -203,7 +203,6 @@ def _adjoint(Phi, HST, ProwsT, e, xr, k0, k1, lam, ln, out):
     """Samples ``k1 - 1`` down to ``k0`` of the adjoint pass into ``out``; ``lam`` (n,) carries the
     adjoint state in and out (``ln`` scratch). The matrices are given transposed (``Phi`` for the
     product with ``Phi^T``, ``(H^T S^-1)^T``, ``P[rows]^T``), as :func:`_predict`'s."""
-    ny = e.shape[1]
     n = Phi.shape[0]
     m = ProwsT.shape[1]
     a, b = lam, ln
