@@ -320,8 +320,21 @@ class Whitened:
         self._levels: dict = {}
 
     def get(self, key: tuple, Y: np.ndarray, make):
-        """The ``(whitening, whitened looks)`` of the level ``key`` for the looks' stack ``Y``
-        (shape (n, n_looks)), from ``make()`` the first time."""
+        """The ``(whitening, whitened looks)`` of a rail level for the looks' stack, made once.
+
+        Parameters
+        ----------
+        key : tuple
+            The level: ``(n_side, step, scale, shortest, noise_gap, noise_acceleration)``.
+        Y : ndarray, shape (n, n_looks)
+            The looks' stack (:func:`_stack`).
+        make : callable
+            ``make()`` returns the pair, the first time the level is asked for.
+
+        Returns
+        -------
+        (_Whitening, ndarray of shape (n, n_looks))
+        """
         if Y is not self._Y:
             if self._Y is None or self._Y.shape != Y.shape or not np.array_equal(self._Y, Y):
                 self._levels = {}
