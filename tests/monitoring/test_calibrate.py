@@ -215,3 +215,18 @@ def test_digital_loop_delay_on_a_noisy_scipy_decimated_record(scipy_decimated):
     cal = calibrate(Record(t, chans, 20.0), ms.Parameters(m=TRUE["m"]), sample_rate=1820.0, magnet="linear")
     tau, sd, _ = cal.values["tau_s"]
     assert abs(tau - TRUE["tau_s"]) < 3 * sd and sd < 0.2 * TRUE["tau_s"], (tau, sd)
+
+
+def test_the_best_law_is_the_one_whose_body_relation_explains_more():
+    """``magnet="best"`` on a record of the linear model keeps eq. 2's linear law: its calibration is
+    the one ``magnet="linear"`` gives (every value and standard error), and it reports the nonlinear
+    law's unexplained part, which is the larger."""
+    rec = linear_record(duration=4.0, noise=np.random.default_rng(3))
+    best = calibrate(rec, nominal(), magnet="best")
+    lin = calibrate(rec, nominal(), magnet="linear")
+    nl = calibrate(rec, nominal(), magnet="nonlinear")
+    assert best.info["magnet"] == "linear"
+    assert best.values == lin.values and best.undetermined == lin.undetermined
+    assert best.info["other_law_unexplained"] == nl.info["body_unexplained"] > lin.info["body_unexplained"]
+    with pytest.raises(MaglevError, match="magnet: expected 'nonlinear', 'linear' or 'best'"):
+        calibrate(rec, nominal(), magnet="quadratic")
