@@ -14,19 +14,17 @@
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
 import numpy as np
 import scipy.fft
+import scipy.linalg
 import scipy.ndimage
 import scipy.signal
 
-try:        # savgol_filter's edge fit (interp mode), to complete a convolution computed once (_SpeedLines)
-    from scipy.signal._savitzky_golay import _fit_edges_polyfit
-except ImportError:         # pragma: no cover
-    _fit_edges_polyfit = None
-
+from ..._jit import njit
 from ...geometry import RAIL_CORNERS
 from ...records import Record
 from ..bands import band_gain
@@ -191,20 +189,92 @@ class _SpeedLines:
                 return scipy.signal.savgol_filter(x, width, 1, mode="interp")
             conv = self._cache.get(width)
             if conv is None:
-                conv = self._cache[width] = scipy.ndimage.convolve1d(
-                    self.speed, scipy.signal.savgol_coeffs(width, 1), mode="constant")
-            return _fit_edges(x, width, conv[lo:hi].copy())
+                conv = self._cache[width] = _convolved(self.speed, scipy.signal.savgol_coeffs(width, 1))
+            return _fit_edges(x, width, conv[lo:hi])
         return _smoothed_speed(x, dt, self.smooth, self.short, line)
+
+
+def _convolved(x: np.ndarray, weights: np.ndarray) -> np.ndarray:
+    """``scipy.ndimage.convolve1d(x, weights, mode="constant")`` of an odd, symmetric ``weights``:
+    the same numbers, from a loop that runs over blocks of outputs (vectorized) rather than over
+    each output's taps (:func:`_symmetric_convolution`); any other ``weights`` by scipy itself.
+
+    Parameters
+    ----------
+    x : ndarray, shape (N,)
+    weights : ndarray, shape (w,)
+
+    Returns
+    -------
+    ndarray, shape (N,)
+    """
+    x = np.ascontiguousarray(x, dtype=float)
+    w = np.asarray(weights, dtype=float)[::-1]           # convolve1d correlates with the weights reversed
+    half = w.size // 2
+    # scipy's own test of symmetry, which selects the loop whose order of sums this reproduces
+    if w.size % 2 == 0 or np.any(np.abs(w[half + 1:] - w[:half][::-1]) > np.finfo(float).eps):
+        return scipy.ndimage.convolve1d(x, weights, mode="constant")
+    return _symmetric_convolution(x, np.ascontiguousarray(w), np.empty_like(x))
+
+
+@njit(cache=True)
+def _symmetric_convolution(x, w, out, block=1024):
+    """``out[c] = x[c] w[h] + sum_(k = h .. 1) (x[c - k] + x[c + k]) w[h - k]`` (``h`` the half
+    width, ``x`` zero beyond its ends), the terms added from the outermost pair in: the order of
+    :func:`scipy.ndimage.correlate1d`'s loop for symmetric weights, so the same numbers to the last
+    bit; here each pair of taps runs over a block of outputs at once."""
+    N = x.size
+    h = w.size // 2
+    xp = np.zeros(N + 2 * h)
+    xp[h:h + N] = x
+    centre = w[h]
+    for b0 in range(0, N, block):
+        n = min(block, N - b0)
+        o = out[b0:b0 + n]
+        mid = xp[b0 + h:b0 + h + n]
+        for i in range(n):
+            o[i] = mid[i] * centre
+        for k in range(h, 0, -1):
+            wk = w[h - k]
+            lo = xp[b0 + h - k:b0 + h - k + n]
+            hi = xp[b0 + h + k:b0 + h + k + n]
+            for i in range(n):
+                o[i] += (lo[i] + hi[i]) * wk
+    return out
 
 
 def _fit_edges(x: np.ndarray, width: int, y: np.ndarray) -> np.ndarray:
     """``y`` (the convolution of ``x`` with the local line's coefficients of ``width`` samples) with
     its first and last ``width // 2`` values the lines fitted to ``x``'s ends: ``savgol_filter(x,
-    width, 1, mode="interp")``, by scipy's own edge fit (the whole filter where scipy has none)."""
-    if _fit_edges_polyfit is None:
-        return scipy.signal.savgol_filter(x, width, 1, mode="interp")
-    out = _fit_edges_polyfit(x, width, 1, 0, 1.0, -1, y)
-    return y if out is None else out
+    width, 1, mode="interp")``. Each end's line as scipy fits it (a least-squares fit on the
+    normalized Vandermonde matrix, ``scipy.linalg.lstsq``, evaluated by Horner's rule), the same
+    numbers; the matrix, the same for every run, made once (:func:`_edge_design`)."""
+    n, half = x.size, width // 2
+    lhs, scale, cond = _edge_design(width)
+    y = np.array(y, dtype=float)
+    for w0, i0, i1 in ((0, 0, half), (n - width, n - half, n)):
+        c = scipy.linalg.lstsq(lhs, x[w0:w0 + width, None], cond=cond)[0]
+        c = (c.T / scale).T
+        u = np.arange(i0 - w0, i1 - w0, dtype=float).reshape(-1, 1)
+        v = np.zeros_like(u)
+        for k in range(c.shape[0]):
+            v = v * u + c[k, ...]
+        y[i0:i1] = v[:, 0]
+    return y
+
+
+@functools.lru_cache(maxsize=8)
+def _edge_design(width: int) -> tuple[np.ndarray, np.ndarray, float]:
+    """The edge fit's design (scipy's polynomial fit of order 1 on ``width`` samples): the
+    Vandermonde matrix of ``0 .. width - 1`` with its columns normalized, their norms and the
+    least-squares cutoff ``width * eps``."""
+    t = np.arange(0, width, dtype=float)
+    lhs = t[:, None] ** np.flip(np.arange(2, dtype=float))[None, :]
+    scale = np.sqrt(np.sum(lhs * lhs, axis=0))
+    lhs /= scale
+    for a in (lhs, scale):
+        a.setflags(write=False)
+    return lhs, scale, width * np.finfo(float).eps
 
 
 def _band_limited_at(grid: np.ndarray, X: np.ndarray, y: np.ndarray, half: int = LANCZOS,

@@ -51,6 +51,7 @@ from __future__ import annotations
 
 import functools
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -63,7 +64,8 @@ from ...inputs import cosine_step
 from .joints import through_chain
 from .model import RAIL_SPECTRUM
 
-__all__ = ["rail_covariance", "KinematicHeights", "kinematic_heights", "gap_factor", "RAIL_SCALES", "RAIL_SHORTEST"]
+__all__ = ["rail_covariance", "KinematicHeights", "kinematic_heights", "gap_factor", "RAIL_SCALES", "RAIL_SHORTEST",
+           "Whitened"]
 
 #: The rail levels (factors on :data:`.model.RAIL_SPECTRUM`'s) the fit chooses among.
 RAIL_SCALES = (1e-3, 3e-3, 1e-2, 3e-2, 0.1, 0.3, 1.0, 3.0, 10.0)
@@ -304,6 +306,44 @@ def _whitening(shapes: _Shapes, sig_g: float, sig_a: float, C_rail: np.ndarray) 
     return _Whitening(L, Q, logdet, C_rail)
 
 
+class Whitened:
+    """The joints' looks whitened at each rail level, shared by the fits that read the same looks
+    (the acquisition chain's, :func:`~.chain_fit.identify_chain`, and the heights',
+    :func:`kinematic_heights`): a level's covariance and whitening depend on the window, the noise
+    and the level alone (not on the chain or the step's candidates), so each is made once.
+
+    Used for looks equal to those it was first given (:meth:`get` compares them); other looks start
+    it afresh."""
+
+    def __init__(self) -> None:
+        self._Y: np.ndarray | None = None
+        self._levels: dict = {}
+
+    def get(self, key: tuple, Y: np.ndarray, make):
+        """The ``(whitening, whitened looks)`` of a rail level for the looks' stack, made once.
+
+        Parameters
+        ----------
+        key : tuple
+            The level: ``(n_side, step, scale, shortest, noise_gap, noise_acceleration)``.
+        Y : ndarray, shape (n, n_looks)
+            The looks' stack (:func:`_stack`).
+        make : callable
+            ``make()`` returns the pair, the first time the level is asked for.
+
+        Returns
+        -------
+        (_Whitening, ndarray of shape (n, n_looks))
+        """
+        if Y is not self._Y:
+            if self._Y is None or self._Y.shape != Y.shape or not np.array_equal(self._Y, Y):
+                self._levels = {}
+            self._Y = Y
+        if key not in self._levels:
+            self._levels[key] = make()
+        return self._levels[key]
+
+
 def _window(shapes: _Shapes, sig_g: float, sig_a: float, C_rail: np.ndarray,
             white: _Whitening | None = None) -> _Window:
     """The window of :func:`_shapes`, the rail's covariance ``C_rail`` over it (``white``: its
@@ -359,7 +399,7 @@ def _stack(looks: list) -> np.ndarray:
 
 
 def _fit(win: _Window, looks: list, search: float, Yw: np.ndarray | None = None,
-         Y: np.ndarray | None = None) -> tuple[list, float]:
+         Y: np.ndarray | None = None) -> tuple[Sequence, float]:
     """Each look's step: (joint, corner index, centre, candidate, height, residual), and the
     restricted log-likelihood of them all (``Yw``: the looks already whitened by ``win.white``; ``Y``:
     the looks' :func:`_stack`, shared by the fits of every rail level)."""
@@ -375,11 +415,29 @@ def _fit(win: _Window, looks: list, search: float, Yw: np.ndarray | None = None,
     cols = np.arange(len(looks))
     resid = np.sum(Yw * Yw, axis=0) - crit[best, cols]
     heights = proj[best, cols] / win.norms[best]
-    out = [(j, c, m, q, h, r)
-           for (j, c, m, *_), q, h, r in zip(looks, best.tolist(), heights.tolist(), resid.tolist())]
     # the restricted (REML) log-likelihood of the looks, the quadratic and the step fixed effects
     loglik = -0.5 * float(np.sum(win.logdet + np.log(win.norms[best]) + resid))
-    return out, loglik
+    return _Steps(looks, best, heights, resid), loglik
+
+
+class _Steps(Sequence):
+    """:func:`_fit`'s steps, a look's ``(joint, corner index, centre, candidate, height, residual)``,
+    made into tuples where they are read (a fit that compares rail levels or chains reads the
+    likelihood and the residuals alone)."""
+
+    def __init__(self, looks: list, best: np.ndarray, heights: np.ndarray, resid: np.ndarray) -> None:
+        self.looks, self.best, self.heights, self.resid = looks, best, heights, resid
+
+    @functools.cached_property
+    def _rows(self) -> list:
+        return [(j, c, m, q, h, r) for (j, c, m, *_), q, h, r in
+                zip(self.looks, self.best.tolist(), self.heights.tolist(), self.resid.tolist())]
+
+    def __len__(self) -> int:
+        return len(self.looks)
+
+    def __getitem__(self, i):
+        return self._rows[i]
 
 
 def gap_factor(win: _Window, looks: list, steps: dict, corners: list, by_corner: bool = False) -> tuple:
@@ -512,7 +570,7 @@ def kinematic_heights(t: np.ndarray, gaps: dict, accelerations: dict, joints, sp
                       length: float = 0.02, anti_aliasing: bool = True,
                       oversample: int = 8, search: float = 1.5, gain_std: dict | None = None,
                       common_std: tuple[float, float] | None = None, acceleration_gain: float = 0.0,
-                      factor_window: float = 0.05, chain=None) -> KinematicHeights:
+                      factor_window: float = 0.05, chain=None, whitened: Whitened | None = None) -> KinematicHeights:
     """Each joint's height from ``gap + double-integrated acceleration`` at its rail's corners.
 
     Parameters
@@ -584,6 +642,8 @@ def kinematic_heights(t: np.ndarray, gaps: dict, accelerations: dict, joints, sp
     chain : maglevsim.acquisition.Chain, optional
         The record's acquisition chain: the step's shape passes it
         (:func:`~maglevsim.monitoring.smoother.joints.through_chain`); None: ``anti_aliasing``.
+    whitened : Whitened, optional
+        The looks' whitening at each rail level, shared with the chain's fit of the same looks.
 
     Returns
     -------
@@ -609,7 +669,19 @@ def kinematic_heights(t: np.ndarray, gaps: dict, accelerations: dict, joints, sp
     models = [(sc, sh) for sh in shortests for sc in scales]
     if len(models) > 1 and looks:
         Y = _stack(looks)
-        fits = [(w,) + _fit(w, looks, search, Y=Y) for w in (window_of(sc, sh, n_side) for sc, sh in models)]
+        whitened = whitened if whitened is not None else Whitened()
+        fits = []
+        for sc, sh in models:
+            shapes = _shapes(n_side, dt, float(speed), float(length), bool(anti_aliasing), int(oversample),
+                             float(search), chain)
+            C_rail = sc * _unit_covariance(n_side, float(speed * dt), sh)
+
+            def make(shapes=shapes, C_rail=C_rail):
+                white = _whitening(shapes, noise_gap, noise_acceleration, C_rail)
+                return white, white.whiten(Y)
+            white, Yw = whitened.get((n_side, float(speed * dt), sc, sh, noise_gap, noise_acceleration), Y, make)
+            w = _window(shapes, noise_gap, noise_acceleration, C_rail, white)
+            fits.append((w,) + _fit(w, looks, search, Yw=Yw))
         best = int(np.argmax([f[2] for f in fits]))
         win, out, _ = fits[best]
     else:

@@ -31,9 +31,10 @@ import scipy.signal
 import scipy.sparse
 import scipy.sparse.linalg
 
+from ..._jit import njit
 from ...geometry import RAIL_CORNERS
 from ...logger import fir_design
-from .kalman import SteadyGains, predict
+from .kalman import SteadyGains, innovation_chi2, predict
 from ..templates import step_response
 
 __all__ = ["InnovationTemplates", "innovation_templates", "fit_joints", "joints_in_record"]
@@ -200,13 +201,12 @@ def _matched(e: np.ndarray, templates: dict) -> dict:
     reversed: blocks of a few template lengths, not one transform of the whole record), equal to
     one transform of the whole to rounding."""
     N = e.shape[0]
-    channels = np.ascontiguousarray(e.T)
     out = {}
     for name, (w, a) in templates.items():
         L = w.shape[0]
         c = np.zeros(N)
-        for j in range(channels.shape[0]):
-            c += scipy.signal.oaconvolve(channels[j], w[::-1, j], mode="full")[L - 1:L - 1 + N]
+        for j in range(e.shape[1]):           # a column at a time (scipy reads it into its own blocks)
+            c += scipy.signal.oaconvolve(e[:, j], w[::-1, j], mode="full")[L - 1:L - 1 + N]
         out[name] = c / a
     return out
 
@@ -216,55 +216,114 @@ def _peaks(z: np.ndarray, threshold: float, sep: int) -> np.ndarray:
     return idx
 
 
+def _stacked(templates: dict) -> np.ndarray:
+    """A dict rail -> (n_phase, L, n_y) of templates as one array, shape (n_rails, n_phase, L, n_y)."""
+    return np.ascontiguousarray(np.stack(list(templates.values())), dtype=float)
+
+
+def _where(joints, rails) -> np.ndarray:
+    """The joints (list of (rail, start, phase)) as rows ``(rail's index in rails, start, phase)``."""
+    rails = list(rails)
+    return np.array([(rails.index(r), n, ph) for r, n, ph in joints], dtype=np.int64).reshape(-1, 3)
+
+
 def _normal(joints, tpl: InnovationTemplates, e: np.ndarray, weighted: dict | None = None):
     """Sparse normal equations ``A H = b`` of the joints (list of (rail, start, phase)).
 
     ``b_i = sum w_i e``, ``A_ij = sum w_i f_j`` with ``w`` the ``weighted`` templates (default
     ``tpl.weighted``; ``tpl.fit_weighted`` fits on the early samples only, where ``A`` is not
-    symmetric) and ``f`` those in the innovations."""
+    symmetric) and ``f`` those in the innovations: the sums of every pair of joints whose templates
+    overlap, in one compiled loop over the joints by start (:func:`_normal_sums`)."""
     weighted = tpl.weighted if weighted is None else weighted
     symmetric = weighted is tpl.weighted
-    L = tpl.fit_length
-    N = e.shape[0]
-    order = sorted(range(len(joints)), key=lambda j: joints[j][1])
-    rows, cols, vals = [], [], []
-    b = np.zeros(len(joints))
-    for a_pos, i in enumerate(order):
-        ri, ni, pi = joints[i]
-        wi = weighted[ri][pi]
-        lo, hi = max(ni, 0), min(ni + L, N)
-        b[i] = np.sum(wi[lo - ni:hi - ni] * e[lo:hi])
-        for j in order[a_pos:]:
-            rj, nj, pj = joints[j]
-            if nj - ni >= L:
-                break
-            fj = tpl.innov[rj][pj]
-            lo2, hi2 = max(nj, lo), min(ni + L, nj + L, N)
-            v = np.sum(wi[lo2 - ni:hi2 - ni] * fj[lo2 - nj:hi2 - nj]) if hi2 > lo2 else 0.0
-            rows.append(i)
-            cols.append(j)
-            vals.append(v)
-            if j != i:
-                if not symmetric and hi2 > lo2:
-                    v = np.sum(weighted[rj][pj][lo2 - nj:hi2 - nj] * tpl.innov[ri][pi][lo2 - ni:hi2 - ni])
-                rows.append(j)
-                cols.append(i)
-                vals.append(v)
+    where = _where(joints, tpl.innov)
+    order = np.array(sorted(range(len(joints)), key=lambda j: joints[j][1]), dtype=np.int64)
+    W, F = _stacked(weighted), _stacked(tpl.innov)
+    e = np.ascontiguousarray(e, dtype=float)
+    count = _normal_sums(where, order, W, F, e, symmetric, np.empty(0, np.int64), np.empty(0, np.int64),
+                         np.empty(0), np.empty(len(joints)))
+    rows, cols, vals, b = np.empty(count, np.int64), np.empty(count, np.int64), np.empty(count), np.zeros(len(joints))
+    _normal_sums(where, order, W, F, e, symmetric, rows, cols, vals, b)
     A = scipy.sparse.csc_matrix((vals, (rows, cols)), shape=(len(joints), len(joints)))
     return A, b
 
 
-def _explained(joints, heights, tpl: InnovationTemplates, N: int, which: str) -> np.ndarray:
-    """``sum_j H_j T_j`` in the record (``which="record"``) or the innovations."""
+@njit(cache=True)
+def _normal_sums(where, order, W, F, e, symmetric, rows, cols, vals, b):
+    """:func:`_normal`'s entries: with ``rows`` of size 0, only their count; else ``A``'s entries
+    into ``rows``, ``cols``, ``vals`` and the right-hand side into ``b``. Each joint ``i`` (by start,
+    ``order``) against itself and every later one whose template overlaps it: ``sum w_i f_j`` over
+    the overlap, and ``sum w_j f_i`` the other way (the same where ``symmetric``)."""
+    L = F.shape[2]
+    N, ny = e.shape
+    fill = rows.size > 0
+    count = 0
+    for a in range(order.size):
+        i = order[a]
+        ri, ni, pi = where[i, 0], where[i, 1], where[i, 2]
+        lo, hi = max(ni, 0), min(ni + L, N)
+        if fill:
+            acc = 0.0
+            for k in range(lo, hi):
+                for c in range(ny):
+                    acc += W[ri, pi, k - ni, c] * e[k, c]
+            b[i] = acc
+        for a2 in range(a, order.size):
+            j = order[a2]
+            rj, nj, pj = where[j, 0], where[j, 1], where[j, 2]
+            if nj - ni >= L:
+                break
+            if fill:
+                lo2, hi2 = max(nj, lo), min(min(ni + L, nj + L), N)
+                v = 0.0
+                for k in range(lo2, hi2):
+                    for c in range(ny):
+                        v += W[ri, pi, k - ni, c] * F[rj, pj, k - nj, c]
+                rows[count], cols[count], vals[count] = i, j, v
+                if j != i:
+                    if not symmetric:
+                        v = 0.0
+                        for k in range(lo2, hi2):
+                            for c in range(ny):
+                                v += W[rj, pj, k - nj, c] * F[ri, pi, k - ni, c]
+                    rows[count + 1], cols[count + 1], vals[count + 1] = j, i, v
+            count += 1 if j == i else 2
+    return count
+
+
+def _explained(joints, heights, tpl: InnovationTemplates, N: int, which: str,
+               out: np.ndarray | None = None) -> np.ndarray:
+    """``sum_j H_j T_j`` in the record (``which="record"``) or the innovations; into ``out`` (shape
+    (N, n_y), overwritten) where given: a fit that makes it again and again reuses one array."""
     src = tpl.record if which == "record" else tpl.innov
-    L = tpl.length if which == "record" else tpl.fit_length
-    first = next(iter(src.values()))
-    out = np.zeros((N, first.shape[3 - 1]))
-    for (rail, n, ph), h in zip(joints, heights):
-        lo, hi = max(n, 0), min(n + L, N)
-        if hi > lo:
-            out[lo:hi] += h * src[rail][ph][lo - n:hi - n]
+    rails = list(src)
+    stack = np.ascontiguousarray(np.stack([src[r] for r in rails]), dtype=float)     # (rails, phases, L, n_y)
+    if out is None:
+        out = np.zeros((N, stack.shape[3]))
+    else:
+        out.fill(0.0)
+    if joints:
+        where = np.array([(rails.index(rail), n, ph) for rail, n, ph in joints], dtype=np.int64)
+        _add_steps(out, stack, where, np.asarray(heights, dtype=float))
     return out
+
+
+@njit(cache=True)
+def _add_steps(out, stack, where, heights):
+    """``out[n + k] += h stack[rail, phase, k]`` for each joint's ``(rail, n, phase)`` of ``where`` and
+    height ``h``, joint after joint (within the record): the numbers of ``out[lo:hi] += h * T[lo - n:hi
+    - n]`` one joint at a time."""
+    N, ny = out.shape
+    L = stack.shape[2]
+    for j in range(where.shape[0]):
+        r, n, ph = where[j, 0], where[j, 1], where[j, 2]
+        h = heights[j]
+        T = stack[r, ph]
+        for k in range(max(n, 0), min(n + L, N)):
+            o = out[k]
+            t = T[k - n]
+            for c in range(ny):
+                o[c] += h * t[c]
 
 
 def joints_in_record(joints, heights, tpl: InnovationTemplates, N: int) -> np.ndarray:
@@ -286,6 +345,49 @@ def joints_in_record(joints, heights, tpl: InnovationTemplates, N: int) -> np.nd
     return _explained(joints, heights, tpl, N, "record")
 
 
+@njit(cache=True)
+def _refined(e, explained, W, F, where, heights):
+    """Each joint's start and phase refined (:func:`fit_joints`, 2): on the innovations less the
+    other joints' fitted steps (``explained`` less its own), the template of every phase starting a
+    sample before, at and after its start, by the matched filter's criterion ``c^2 / a`` (``c = sum
+    w e``, ``a = sum w f``); the first best kept, the joint's own where none is better. ``W``, ``F``:
+    the weighted templates and those in the innovations with the phase last, shape (n_rails, L, n_y,
+    n_phase) (every phase's sums at once); ``where``: rows (rail, start, phase); returns the same,
+    refined."""
+    N, ny = e.shape
+    L, n_phase = F.shape[1], F.shape[3]
+    out = where.copy()
+    cc, aa = np.empty(n_phase), np.empty(n_phase)
+    for j in range(where.shape[0]):
+        r, n, ph = where[j, 0], where[j, 1], where[j, 2]
+        h = heights[j]
+        lo, hi = max(n - 1, 0), min(n + 1 + L, N)
+        local = e[lo:hi] - explained[lo:hi]
+        for k in range(max(n, 0), min(n + L, N)):
+            for c in range(ny):
+                local[k - lo, c] += h * F[r, k - n, c, ph]
+        best = -np.inf
+        for dn in range(-1, 2):
+            m = n + dn
+            s0, s1 = max(m, lo), min(m + L, hi)
+            if s1 <= s0:
+                continue
+            cc[:] = 0.0
+            aa[:] = 0.0
+            for k in range(s0, s1):
+                for c in range(ny):
+                    x = local[k - lo, c]
+                    w, f = W[r, k - m, c], F[r, k - m, c]
+                    for p in range(n_phase):
+                        cc[p] += w[p] * x
+                        aa[p] += w[p] * f[p]
+            for p in range(n_phase):
+                if aa[p] > 0 and cc[p] * cc[p] / aa[p] > best:
+                    best = cc[p] * cc[p] / aa[p]
+                    out[j, 1], out[j, 2] = m, p
+    return out
+
+
 def _inverse_diagonal(A, block: int = 256) -> np.ndarray:
     """The diagonal of ``A^-1`` for a sparse symmetric ``A`` (blocks of unit columns)."""
     n = A.shape[0]
@@ -304,7 +406,8 @@ def _solve(A, b) -> np.ndarray:
 
 
 def fit_joints(e: np.ndarray, tpl: InnovationTemplates, *, threshold: float = 8.0, min_separation: int = 1,
-               passes: int = 3, min_height: float = 1e-6) -> tuple[list, np.ndarray, np.ndarray, np.ndarray]:
+               passes: int = 3, min_height: float = 1e-6,
+               record_response: bool = True) -> tuple[list, np.ndarray, np.ndarray, np.ndarray | None]:
     """Detect and fit the joints in the innovations (module docstring).
 
     Parameters
@@ -320,6 +423,9 @@ def fit_joints(e: np.ndarray, tpl: InnovationTemplates, *, threshold: float = 8.
         Rounds of detection on the innovations less the fitted steps.
     min_height : float, [m]
         Smaller fitted steps are dropped.
+    record_response : bool
+        Return the joints' response in the record's channels (``explained``); False: None, for a
+        caller that fits the heights again and makes it from those (:func:`joints_in_record`).
 
     Returns
     -------
@@ -327,16 +433,21 @@ def fit_joints(e: np.ndarray, tpl: InnovationTemplates, *, threshold: float = 8.
         ``start``: the template's first sample; the front magnet meets the step ``tpl.pre +
         phase / n_phase`` samples later.
     heights, stds : ndarray, shape (n_joints,), [m]
-    explained : ndarray, shape (N, n_y)
-        ``sum_j H_j T_j`` in the record's channels.
+    explained : ndarray, shape (N, n_y), or None
+        ``sum_j H_j T_j`` in the record's channels (None without ``record_response``).
     """
     N = e.shape[0]
+    rails = list(tpl.innov)
+    scratch = np.empty(e.shape)            # the steps in the innovations, made again after every fit
+    # the templates with the phase last, for the refinement (:func:`_refined`)
+    phase_last = [np.ascontiguousarray(_stacked(d).transpose(0, 2, 3, 1)) for d in (tpl.weighted, tpl.innov)]
     a0 = {r: float(np.sum(tpl.weighted[r][0] * tpl.innov[r][0])) for r in tpl.record}
     joints: list = []
     heights = np.zeros(0)
     stds = np.zeros(0)
     for _ in range(passes):
-        resid = e - _explained(joints, heights, tpl, N, "innov")
+        resid = _explained(joints, heights, tpl, N, "innov", scratch)
+        np.subtract(e, resid, out=resid)              # e less the steps, in the steps' array
         new = []
         matched = _matched(resid, {rail: (tpl.weighted[rail][0], a0[rail]) for rail in tpl.record})
         for rail in tpl.record:
@@ -354,44 +465,23 @@ def fit_joints(e: np.ndarray, tpl: InnovationTemplates, *, threshold: float = 8.
         if not new:
             break
         joints = joints + new
-        norms = {}                                    # the templates' norms per phase, by rail and span
         for sweep in range(3):
             A, b = _normal(joints, tpl, e)
             heights = _solve(A, b)
             if sweep == 2:
                 break
-            explained = _explained(joints, heights, tpl, N, "innov")
-            refined = []
-            for (rail, n, ph), h in zip(joints, heights):
-                lo, hi = max(n - 1, 0), min(n + 1 + tpl.fit_length, N)
-                local = e[lo:hi] - explained[lo:hi]
-                local[max(n, 0) - lo:min(n + tpl.fit_length, N) - lo] += h * tpl.innov[rail][ph][max(n, 0) - n:min(n + tpl.fit_length, N) - n]
-                best, best_key = -np.inf, (n, ph)
-                for dn in (-1, 0, 1):                     # every phase at once
-                    m = n + dn
-                    s0, s1 = max(m, lo), min(m + tpl.fit_length, hi)
-                    if s1 <= s0:
-                        continue
-                    w = tpl.weighted[rail][:, s0 - m:s1 - m]
-                    f = tpl.innov[rail][:, s0 - m:s1 - m]
-                    c = np.einsum("pij,ij->p", w, local[s0 - lo:s1 - lo])
-                    key = (rail, s0 - m, s1 - m)
-                    if key not in norms:
-                        norms[key] = np.einsum("pij,pij->p", w, f)
-                    aa = norms[key]
-                    crit = np.where(aa > 0, c * c / np.where(aa > 0, aa, 1.0), -np.inf)
-                    q = int(np.argmax(crit))
-                    if crit[q] > best:
-                        best, best_key = float(crit[q]), (m, q)
-                refined.append((rail, *best_key))
-            joints = refined
+            explained = _explained(joints, heights, tpl, N, "innov", scratch)
+            moved = _refined(np.ascontiguousarray(e, dtype=float), explained, phase_last[0], phase_last[1],
+                             _where(joints, rails), np.asarray(heights, dtype=float))
+            joints = [(rails[r], int(n), int(ph)) for r, n, ph in moved]
         A, b = _normal(joints, tpl, e, tpl.fit_weighted)
         heights = _solve(A, b)
         stds = np.sqrt(np.maximum(_inverse_diagonal(A), 0.0))
         # the model's misfit: the innovations left are wider than S says (a vehicle other than the
         # one told, the nonlinear magnet): deviations scaled by their reduced chi-square where above 1
-        resid = e - _explained(joints, heights, tpl, N, "innov")
-        chi2 = float(np.mean(np.sum((resid @ tpl.s_inv) * resid, axis=1))) / e.shape[1]
+        resid = _explained(joints, heights, tpl, N, "innov", scratch)
+        np.subtract(e, resid, out=resid)
+        chi2 = innovation_chi2(resid, tpl.s_inv)
         stds = stds * np.sqrt(max(1.0, chi2))
         keep = (np.abs(heights) > threshold * stds) & (np.abs(heights) >= min_height)
         joints = [j for j, k in zip(joints, keep) if k]
@@ -399,5 +489,5 @@ def fit_joints(e: np.ndarray, tpl: InnovationTemplates, *, threshold: float = 8.
         if joints:
             A, b = _normal(joints, tpl, e, tpl.fit_weighted)
             heights = _solve(A, b)
-    explained = _explained(joints, heights, tpl, N, "record")
+    explained = _explained(joints, heights, tpl, N, "record") if record_response else None
     return joints, heights, stds, explained
