@@ -13,7 +13,8 @@ the same 12 outputs (``C`` and ``D`` cut to their rows),
   (a12) one record of 10^6 samples,  (b12) a batch of 100 records of 2 x 10^4 samples,
 
 the time per sample, the ratio against the peers run side by side in the same process, and the
-largest error against lsim (relative to each output's peak). Beside (a12) and (b12) it prints the
+largest error against lsim (relative to each output's peak); each time is the best of 7 runs for
+maglevsim and of 2 for the peers. Beside (a12) and (b12) it prints the
 limit it derives on this machine: per sample, the compiled recurrence alone, the output product
 for 12 outputs alone (both on one thread over a chunk in the cache) and writing 12 floats into
 fresh memory; for one record the slower of its two pipelined stages (the recurrence on one thread,
@@ -89,6 +90,11 @@ def error_vs(y, ref) -> float:
     return float(np.max(np.max(np.abs(y - ref), axis=0) / np.max(np.abs(ref), axis=0)))
 
 
+#: Each timing is the best of its repeats (as ``timeit``): maglevsim's runs (0.1-0.3 s) of 7, the
+#: peers' (5-15 s, which average a shared machine's bursts over their length) of 2.
+REPEAT, PEER_REPEAT = 7, 2
+
+
 def timed(f, repeat=1):
     best, out = np.inf, None
     for _ in range(repeat):
@@ -108,10 +114,10 @@ def case_single(loop, N, quick):
     t = np.arange(N) * 1e-4
     h = guideway_input(t, rng.normal(0, 0.3e-3, size=(int(20 * t[-1] / 12) + 5, 2)))
     simulate(loop, t[:100], h[:100])                 # compile once (cached on disk afterwards)
-    t_ours, res = timed(lambda: simulate(loop, t, h), repeat=3)
-    t_lsim, (_, y_lsim, _) = timed(lambda: scipy.signal.lsim((loop.A, loop.B, loop.C, loop.D), h, t))
+    t_ours, res = timed(lambda: simulate(loop, t, h), repeat=REPEAT)
+    t_lsim, (_, y_lsim, _) = timed(lambda: scipy.signal.lsim((loop.A, loop.B, loop.C, loop.D), h, t), repeat=PEER_REPEAT)
     ss = loop.to_control()
-    t_ctrl, fr = timed(lambda: control.forced_response(ss, t, h.T))
+    t_ctrl, fr = timed(lambda: control.forced_response(ss, t, h.T), repeat=PEER_REPEAT)
     err = error_vs(res.y, y_lsim)
     err_ctrl = error_vs(fr.outputs.T, y_lsim)
     return {"case": f"(a) one record, {N} samples", "samples": N, "ours_s": t_ours, "lsim_s": t_lsim,
@@ -128,11 +134,11 @@ def case_batch(loop, B, N):
     t = np.arange(N) * 1e-4
     hb = np.stack([guideway_input(t, rng.normal(0, 0.3e-3, size=(int(20 * t[-1] / 12) + 5, 2))) for _ in range(B)])
     simulate(loop, t[:100], hb[:2, :100])
-    t_ours, res = timed(lambda: simulate(loop, t, hb), repeat=3)
+    t_ours, res = timed(lambda: simulate(loop, t, hb), repeat=REPEAT)
     lsys = (loop.A, loop.B, loop.C, loop.D)
-    t_lsim, refs = timed(lambda: [scipy.signal.lsim(lsys, hb[b], t)[1] for b in range(B)])
+    t_lsim, refs = timed(lambda: [scipy.signal.lsim(lsys, hb[b], t)[1] for b in range(B)], repeat=PEER_REPEAT)
     ss = loop.to_control()
-    t_ctrl, _ = timed(lambda: [control.forced_response(ss, t, hb[b].T) for b in range(B)])
+    t_ctrl, _ = timed(lambda: [control.forced_response(ss, t, hb[b].T) for b in range(B)], repeat=PEER_REPEAT)
     err = max(error_vs(res.y[b], refs[b]) for b in range(B))
     return {"case": f"(b) batch of {B} x {N} samples", "samples": B * N, "ours_s": t_ours, "lsim_s": t_lsim,
             "control_s": t_ctrl, "err_vs_lsim": err}
@@ -182,7 +188,7 @@ def case_logged(loop, B, N):
     records = [guideway_input(t, rng.normal(0, 0.3e-3, size=(int(20 * t[-1] / 12) + 5, 2))) for _ in range(B or 1)]
     h = records[0] if B is None else np.stack(records)
     simulate(loop, t[:100], h[..., :100, :], outputs=LOGGED)
-    t_ours, res = timed(lambda: simulate(loop, t, h, outputs=LOGGED), repeat=3)
+    t_ours, res = timed(lambda: simulate(loop, t, h, outputs=LOGGED), repeat=REPEAT)
     cpu = []
     for _ in range(3):
         c0 = time.process_time()
@@ -190,7 +196,7 @@ def case_logged(loop, B, N):
         cpu.append(time.process_time() - c0)
     idx = loop.output_index(LOGGED)
     lsys = (loop.A, loop.B, loop.C[idx], loop.D[idx])
-    t_lsim, refs = timed(lambda: [scipy.signal.lsim(lsys, u, t)[1] for u in records])
+    t_lsim, refs = timed(lambda: [scipy.signal.lsim(lsys, u, t)[1] for u in records], repeat=PEER_REPEAT)
     ys = [res.y] if B is None else list(res.y)
     err = max(error_vs(y, ref) for y, ref in zip(ys, refs))
     # the same outputs computed with all 27 and selected
