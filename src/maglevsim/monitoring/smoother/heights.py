@@ -146,15 +146,6 @@ def _cosine_sums(lags: np.ndarray, w: np.ndarray, a: np.ndarray) -> np.ndarray:
 _PAD, _UP = 20, 8
 
 
-@functools.cache
-def _up_taps() -> np.ndarray:
-    """The FIR ``scipy.signal.resample_poly`` designs for a factor of ``_UP`` (its default Kaiser
-    window), designed once: given it, every window's interpolation is the same, without the design."""
-    taps = scipy.signal.firwin(2 * 10 * _UP + 1, 1.0 / _UP, window=("kaiser", 5.0))
-    taps.setflags(write=False)
-    return taps
-
-
 def _integrated(a: np.ndarray, lo, n: int, dt: float) -> np.ndarray:
     """``a`` integrated twice over the ``n`` samples from ``lo`` (from zero at ``lo``), at ``_UP``
     times the rate after band-limited interpolation (``scipy.signal.resample_poly``), read at the
@@ -174,10 +165,10 @@ def _integrated(a: np.ndarray, lo, n: int, dt: float) -> np.ndarray:
 def _integration_operator(n: int, dt: float) -> np.ndarray:
     """The matrix of :func:`_integrated` for windows of ``n`` samples, shape (n, n + 2 _PAD): each
     unit sample of the padded window upsampled ``_UP`` times (``scipy.signal.resample_poly``, its
-    FIR :func:`_up_taps`), integrated twice by cumulative trapezoids from zero at the window's
+    default FIR), integrated twice by cumulative trapezoids from zero at the window's
     first sample, and read at the record's samples."""
     width = n + 2 * _PAD
-    af = scipy.signal.resample_poly(np.eye(width), _UP, 1, axis=0, window=_up_taps())[_PAD * _UP:(n - 1 + _PAD) * _UP + 1]
+    af = scipy.signal.resample_poly(np.eye(width), _UP, 1, axis=0)[_PAD * _UP:(n - 1 + _PAD) * _UP + 1]
     dtf = dt / _UP
     zero = np.zeros((1, width))
     vel = np.concatenate([zero, np.cumsum(0.5 * (af[1:] + af[:-1]) * dtf, axis=0)])

@@ -296,15 +296,13 @@ def _explained(joints, heights, tpl: InnovationTemplates, N: int, which: str,
     """``sum_j H_j T_j`` in the record (``which="record"``) or the innovations; into ``out`` (shape
     (N, n_y), overwritten) where given: a fit that makes it again and again reuses one array."""
     src = tpl.record if which == "record" else tpl.innov
-    rails = list(src)
-    stack = np.ascontiguousarray(np.stack([src[r] for r in rails]), dtype=float)     # (rails, phases, L, n_y)
+    stack = _stacked(src)                                    # (rails, phases, L, n_y)
     if out is None:
         out = np.zeros((N, stack.shape[3]))
     else:
         out.fill(0.0)
     if joints:
-        where = np.array([(rails.index(rail), n, ph) for rail, n, ph in joints], dtype=np.int64)
-        _add_steps(out, stack, where, np.asarray(heights, dtype=float))
+        _add_steps(out, stack, _where(joints, src), np.asarray(heights, dtype=float))
     return out
 
 
