@@ -7,6 +7,7 @@ import os
 for _name in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_name, "1")
 
+import contextlib  # noqa: E402
 import signal  # noqa: E402
 
 import numpy as np  # noqa: E402
@@ -66,24 +67,65 @@ ramp_glr(np.arange(40) / 4.0, rng.normal(size=40), np.ones(40))
 """)
 
 
+#: The environment variable naming the lock file the kernels' warm-up holds (see below).
+WARM_LOCK = "MAGLEVSIM_TEST_WARM_LOCK"
+_WARMING: list = []
+
+
 def pytest_sessionstart(session):
-    """Before the test workers start (in the process that starts them), the kernels' disk cache is
-    filled once, so that the workers and the processes their tests start load the kernels instead
-    of compiling them side by side. A failure here is left to the tests that use the kernels."""
+    """In the process that starts the test workers, the kernels' disk cache is filled once, so that
+    the workers and the processes their tests start load the kernels instead of compiling them side
+    by side. The warm-up runs while the workers start and collect the tests; each worker waits for
+    it before its first test (:func:`pytest_collection_finish`). A failure here is left to the
+    tests that use the kernels.
+
+    The warm-up's processes inherit an open file description holding an exclusive ``flock`` of the
+    lock file named in ``MAGLEVSIM_TEST_WARM_LOCK``: the lock is released when the last of them
+    ends, however it ends, and a worker's shared ``flock`` of the same file returns then."""
     config = session.config
     if hasattr(config, "workerinput") or not getattr(config.option, "numprocesses", None):
         return
+    import fcntl
     import subprocess
     import sys
+    import tempfile
 
-    procs = [subprocess.Popen([sys.executable, "-W", "ignore", "-c", code], stdout=subprocess.DEVNULL,
-                              stderr=subprocess.DEVNULL) for code in _WARM_KERNELS]
-    for proc in procs:
-        try:
-            proc.wait(timeout=600)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
+    fd, path = tempfile.mkstemp(prefix="maglevsim-warm-", suffix=".lock")
+    fcntl.flock(fd, fcntl.LOCK_EX)
+    try:
+        _WARMING.extend(subprocess.Popen([sys.executable, "-W", "ignore", "-c", code], stdout=subprocess.DEVNULL,
+                                         stderr=subprocess.DEVNULL, pass_fds=(fd,)) for code in _WARM_KERNELS)
+    finally:
+        os.close(fd)                      # the processes' copies hold the lock now
+    os.environ[WARM_LOCK] = path          # inherited by the workers, started after this hook
+
+
+def pytest_collection_finish(session):
+    """A test worker waits here, after its collection, until the kernels' warm-up has ended."""
+    path = os.environ.get(WARM_LOCK)
+    if not hasattr(session.config, "workerinput") or not path:
+        return
+    import fcntl
+
+    try:
+        fd = os.open(path, os.O_RDONLY)
+    except FileNotFoundError:             # the warm-up is over and its lock file removed
+        return
+    try:
+        fcntl.flock(fd, fcntl.LOCK_SH)
+    finally:
+        os.close(fd)
+
+
+def pytest_sessionfinish(session):
+    """The warm-up's processes reaped and its lock file removed (in the process that started them)."""
+    for proc in _WARMING:
+        proc.wait()
+    _WARMING.clear()
+    path = os.environ.pop(WARM_LOCK, None)
+    if path and not hasattr(session.config, "workerinput"):
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(path)
 
 
 @pytest.fixture(scope="session")

@@ -5,7 +5,6 @@ import hashlib
 import io
 import math
 import os
-import re
 import signal
 import subprocess
 import sys
@@ -669,7 +668,9 @@ def test_dask_local_cluster_gives_the_same_dataset(reference, tmp_path):
 
     c, ref_path, _ = reference
     out = tmp_path / "dask.h5"
-    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
+    # workers as threads of this process: tests/campaign/test_dask_cluster.py runs the same job on
+    # `dask scheduler` and `dask worker` processes
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=False, protocol="tcp", host="127.0.0.1",
                       dashboard_address=None) as cluster:
         summary = run_campaign(load_campaign(c), out, scheduler=cluster.scheduler_address)
     assert summary.ran == 80
