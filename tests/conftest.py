@@ -9,6 +9,7 @@ for _name in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
 
 import contextlib  # noqa: E402
 import signal  # noqa: E402
+import threading  # noqa: E402
 
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
@@ -69,7 +70,10 @@ ramp_glr(np.arange(40) / 4.0, rng.normal(size=40), np.ones(40))
 
 #: The environment variable naming the lock file the kernels' warm-up holds (see below).
 WARM_LOCK = "MAGLEVSIM_TEST_WARM_LOCK"
+#: Seconds the warm-up may take before its processes are killed (a compilation takes about 10 s).
+WARM_TIMEOUT = 600.0
 _WARMING: list = []
+_WARMING_TIMER: list = []
 
 
 def pytest_sessionstart(session):
@@ -98,6 +102,11 @@ def pytest_sessionstart(session):
     finally:
         os.close(fd)                      # the processes' copies hold the lock now
     os.environ[WARM_LOCK] = path          # inherited by the workers, started after this hook
+    # a warm-up that hangs is killed after WARM_TIMEOUT seconds, which releases the lock
+    timer = threading.Timer(WARM_TIMEOUT, lambda: [p.kill() for p in _WARMING if p.poll() is None])
+    timer.daemon = True
+    timer.start()
+    _WARMING_TIMER.append(timer)
 
 
 def pytest_collection_finish(session):
@@ -119,9 +128,12 @@ def pytest_collection_finish(session):
 
 def pytest_sessionfinish(session):
     """The warm-up's processes reaped and its lock file removed (in the process that started them)."""
+    for timer in _WARMING_TIMER:
+        timer.cancel()
     for proc in _WARMING:
         proc.wait()
     _WARMING.clear()
+    _WARMING_TIMER.clear()
     path = os.environ.pop(WARM_LOCK, None)
     if path and not hasattr(session.config, "workerinput"):
         with contextlib.suppress(FileNotFoundError):
