@@ -350,7 +350,8 @@ def score_changes(out: Path, store: SurveyStore, line, days: list[int], arl_days
 def score_judgement(out: Path, line, state: pd.DataFrame, alarms: pd.DataFrame, days: list[int]) -> dict:
     """Of the limit alarms of the final judgement, the share truly beyond their level (precision);
     of the items truly beyond a level on each of the last seven days, the share alarmed at it or
-    higher (recall); joints and segments together, each level apart."""
+    higher (recall); each level apart, joints and segments together and each kind alone
+    (``by_kind``: kind -> (truly beyond all the last week, alarmed))."""
     from maglevsim.line.spec import LEVELS
 
     week = [d for d in days if d > days[-1] - 7]
@@ -376,6 +377,7 @@ def score_judgement(out: Path, line, state: pd.DataFrame, alarms: pd.DataFrame, 
         beyond = 0
         caught = 0
         missed = []
+        by_kind = {}
         for r in state.itertuples():
             lim = line.limit(r.quantity, r.rail)
             if lim is None:
@@ -385,12 +387,14 @@ def score_judgement(out: Path, line, state: pd.DataFrame, alarms: pd.DataFrame, 
                 beyond += 1
                 hit = (r.kind, int(r.item_id), r.rail, r.quantity) in alarmed
                 caught += hit
+                n_beyond, n_caught = by_kind.get(r.kind, (0, 0))
+                by_kind[r.kind] = (n_beyond + 1, n_caught + int(hit))
                 if not hit:     # how far beyond its level the item truly is, in the state's standard deviations
                     margin = true_value(r.kind, int(r.item_id), r.rail, r.quantity, r.chainage, days[-1]) - \
                         lim.levels()[lv]
                     missed.append((r.quantity, r.rail, r.chainage, margin, r.value_std))
         out_rows[lv] = {"alarms": len(at), "right": int(right), "beyond_week": beyond, "caught": caught,
-                        "missed": missed}
+                        "missed": missed, "by_kind": by_kind}
     return out_rows
 
 
@@ -576,7 +580,8 @@ def main() -> None:
         prec = v["right"] / v["alarms"] if v["alarms"] else float("nan")
         rec = v["caught"] / v["beyond_week"] if v["beyond_week"] else float("nan")
         print(f"     {lv}: {v['alarms']} alarms, {v['right']} truly beyond ({prec:.1%}; target 95 %); "
-              f"{v['beyond_week']} truly beyond it all the last week, {v['caught']} alarmed ({rec:.1%}; target 99 %)")
+              f"{v['beyond_week']} truly beyond it all the last week, {v['caught']} alarmed ({rec:.1%}; target 99 %)"
+              + "".join(f"; {kind}s {c} of {b}" for kind, (b, c) in sorted(v["by_kind"].items())))
         for q, r, c, margin, sd in v["missed"]:
             print(f"       not alarmed: {q} {r} at {c:.1f} m, truly {margin * 1e6:+.1f} um beyond the {lv} level, "
                   f"the state's standard deviation {sd * 1e6:.1f} um ({margin / sd:.2f} of them)")
