@@ -201,8 +201,8 @@ def calibrate(record: Record, params: Parameters, *, sample_rate: float | None =
         taken as given, not calibrated); "best": both fitted, and the one whose body relation
         leaves the smaller part of the accelerations' power unexplained kept
         (``info["other_law_unexplained"]`` the other's; the nonlinear law where there is no body
-        relation to tell them apart, or the linear one cannot be fitted), its standard errors alone
-        computed.
+        relation to tell them apart, or the linear one cannot be fitted); the linear law's standard
+        errors computed only where it is kept.
     gain_tolerance : float, [1]
         The sensors' calibration tolerance (standard deviation of a gain): each accelerometer's
         prior, and the prior that fixes the gaps' and currents' common factor, which a record

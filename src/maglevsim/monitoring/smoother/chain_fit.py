@@ -32,7 +32,7 @@ import numpy as np
 
 from ...acquisition import AnalogLowPass, Chain, LinearPhase, SampleHold
 from .heights import (RAIL_SCALES, RAIL_SHORTEST, Whitened, _fit, _looks, _shapes, _stack, _unit_covariance,
-                      _whitening, _window)
+                      _window)
 
 __all__ = ["ChainFit", "identify_chain", "chain_loglik", "MARGIN", "FAMILY_ORDERS"]
 
@@ -129,11 +129,8 @@ class _Rail:
         """The restricted log-likelihood of the windows with these step shapes, and the reduced chi-square."""
         if self.white is None:
             Y = _stack(self.looks) if self.Y is None else self.Y
-
-            def make():
-                white = _whitening(shapes, *self.sig, self.C_rail)
-                return white, white.whiten(Y)
-            self.white, self.Yw = make() if self.whitened is None else self.whitened.get(self.key, Y, make)
+            whitened = self.whitened if self.whitened is not None else Whitened()
+            self.white, self.Yw = whitened.get(self.key, Y, shapes, *self.sig, self.C_rail)
         out, loglik = _fit(_window(shapes, *self.sig, self.C_rail, self.white), self.looks, search, self.Yw)
         chi2 = float(np.mean(out.resid / (self.n - 4))) if len(out) else 1.0
         return loglik, chi2

@@ -310,8 +310,10 @@ class Whitened:
         self._Y: np.ndarray | None = None
         self._levels: dict = {}
 
-    def get(self, key: tuple, Y: np.ndarray, make):
-        """The ``(whitening, whitened looks)`` of a rail level for the looks' stack, made once.
+    def get(self, key: tuple, Y: np.ndarray, shapes: _Shapes, sig_g: float, sig_a: float,
+            C_rail: np.ndarray) -> tuple[_Whitening, np.ndarray]:
+        """The ``(whitening, whitened looks)`` of a rail level for the looks' stack, made once
+        (:func:`_whitening` of the window, the noise and the level's ``C_rail``).
 
         Parameters
         ----------
@@ -319,8 +321,13 @@ class Whitened:
             The level: ``(n_side, step, scale, shortest, noise_gap, noise_acceleration)``.
         Y : ndarray, shape (n, n_looks)
             The looks' stack (:func:`_stack`).
-        make : callable
-            ``make()`` returns the pair, the first time the level is asked for.
+        shapes : _Shapes
+            The window's step shapes (:func:`_shapes`).
+        sig_g, sig_a : float
+            The gaps' and accelerations' noise RMS [m, m/s^2].
+        C_rail : ndarray, shape (n, n), [m^2]
+            The level's rail covariance over the window. These last four are read the first time
+            the level is asked for.
 
         Returns
         -------
@@ -331,7 +338,8 @@ class Whitened:
                 self._levels = {}
             self._Y = Y
         if key not in self._levels:
-            self._levels[key] = make()
+            white = _whitening(shapes, sig_g, sig_a, C_rail)
+            self._levels[key] = (white, white.whiten(Y))
         return self._levels[key]
 
 
@@ -661,16 +669,13 @@ def kinematic_heights(t: np.ndarray, gaps: dict, accelerations: dict, joints, sp
     if len(models) > 1 and looks:
         Y = _stack(looks)
         whitened = whitened if whitened is not None else Whitened()
+        shapes = _shapes(n_side, dt, float(speed), float(length), bool(anti_aliasing), int(oversample),
+                         float(search), chain)
         fits = []
         for sc, sh in models:
-            shapes = _shapes(n_side, dt, float(speed), float(length), bool(anti_aliasing), int(oversample),
-                             float(search), chain)
             C_rail = sc * _unit_covariance(n_side, float(speed * dt), sh)
-
-            def make(shapes=shapes, C_rail=C_rail):
-                white = _whitening(shapes, noise_gap, noise_acceleration, C_rail)
-                return white, white.whiten(Y)
-            white, Yw = whitened.get((n_side, float(speed * dt), sc, sh, noise_gap, noise_acceleration), Y, make)
+            white, Yw = whitened.get((n_side, float(speed * dt), sc, sh, noise_gap, noise_acceleration), Y,
+                                     shapes, noise_gap, noise_acceleration, C_rail)
             w = _window(shapes, noise_gap, noise_acceleration, C_rail, white)
             fits.append((w,) + _fit(w, looks, search, Yw=Yw))
         best = int(np.argmax([f[2] for f in fits]))
