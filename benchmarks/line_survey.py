@@ -29,7 +29,9 @@ keeps the seconds measured before in ``OUT/bench_times.json``).
    alarm against the day its true step is first 0.05 mm above its day-0 step; the settlement's
    first change alarm on a segment holding it (where the passes cover it: ``--start "5800 m"
    --duration "25 s"``) against its first day; every other alarm on an item whose truth has not
-   changed and is within the limit alarmed is false, per joint-day (or segment-day) observed. The
+   changed and is within the limit alarmed is false, per joint-day (or segment-day) observed; a
+   settlement point's change alarm within ``w + 70 m`` of one counted before is that dip's alarm,
+   placed by the day's judgement a point or two away, and not counted again. The
    detectors are set per item-day (``--arl-days``, :func:`~maglevsim.line.fusion.line_state`'s
    ``arl_days``): more passes a day test more often, so a rate per pass would grow per day. Of
    the final judgement's limit alarms, the share truly beyond their level, and of the items truly
@@ -281,7 +283,7 @@ def score_changes(out: Path, store: SurveyStore, line, days: list[int], arl_days
     truth0 = truth_day(out, 0).set_index(["joint_id", "rail"])["step"]
     seg0 = truth_segments(out, 0)
     seg0 = {(round(a, 6), b, c): v for a, b, c, v in zip(seg0["start"], seg0["rail"], seg0["band"], seg0["value"])}
-    false, true_alarms, settle = [], [], []
+    false, true_alarms, settle, dips = [], [], [], []
     joints_all, segs_all = store.joints(), store.segments()
     for day in days:
         state = line_state(_UpTo(store, day), line, arl_days=arl_days)
@@ -300,6 +302,12 @@ def score_changes(out: Path, store: SurveyStore, line, days: list[int], arl_days
             key = (a.kind, int(a.item_id), a.rail, a.quantity, a.level)
             if key in first_alarm:
                 continue
+            if a.quantity == SETTLEMENT_Q and a.level == "change":
+                # one alarm per dip: the judgement places a dip's alarm where its points' changes fit
+                # best, which may move by a point or two from one day to the next
+                if any(abs(a.chainage - c) < SETTLEMENT_WIDTH + SETTLEMENT_BAND[1] for c in dips):
+                    continue
+                dips.append(a.chainage)
             first_alarm[key] = day
             if a.kind == "joint":
                 now, then = float(tj[(a.item_id, a.rail)]), float(truth0[(a.item_id, a.rail)])

@@ -76,9 +76,11 @@ def test_segments_are_each_segment_s_mean_squares_nan_where_a_point_is():
         else:
             assert row.value_std == pytest.approx(direct, rel=1e-9)
     assert seen_nan >= 2                                   # the D1 and D2 segments holding 510-515 m
-    # the settlement points every 12.5 m, 165 m (w + 2 x 70 m) in from the pass's ends, on both rails
+    # the settlement points every 6.25 m, 165 m (w + 2 x 70 m) in from the pass's ends, on both rails
     points = res.segments[res.segments["band"] == "settlement"]
-    assert sorted(set(points["start"])) == pytest.approx(list(np.arange(175.0, 825.1, 12.5)))
+    lo, hi = float(c.min()) + 165.0, float(c.max()) - 165.0
+    want = 6.25 * np.arange(np.ceil(lo / 6.25), np.floor(hi / 6.25) + 1)
+    assert want.size > 90 and sorted(set(points["start"])) == pytest.approx(list(want))
     assert (points.groupby("segment_id").size() == 2).all()
 
 

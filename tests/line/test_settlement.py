@@ -19,7 +19,7 @@ from maglevsim.line.settlement import (
     settlement_points,
 )
 from maglevsim.line.store import SurveyStore
-from maglevsim.monitoring.bands import band_filter
+from maglevsim.monitoring.bands import band_filter, band_gain
 
 LINE = parse_line({"line": {"name": "t", "length": "1 km"}})
 
@@ -54,7 +54,7 @@ def test_fit_returns_the_depth_of_a_dip_of_its_shape_and_nothing_far_from_it():
     change = a1 - a0
     at = int(np.flatnonzero(points[k0] == 600.0)[0])
     assert change[at] == pytest.approx([0.3e-3, 0.1e-3], rel=2e-3)
-    # the fit rings as the band-pass does: w (two points) away -0.8 of the depth; beyond 2 (w + 70 m) under 1 %
+    # the fit rings as the band-pass does: w away -0.6 of the depth; beyond 2 (w + 70 m) under 1 %
     near = np.abs(points[k0] - 600.0) == SETTLEMENT_WIDTH
     assert np.all(change[near] / [0.3e-3, 0.1e-3] < -0.5)
     far = np.abs(points[k0] - 600.0) >= 2 * (SETTLEMENT_WIDTH + SETTLEMENT_BAND[1])
@@ -62,13 +62,13 @@ def test_fit_returns_the_depth_of_a_dip_of_its_shape_and_nothing_far_from_it():
     # the standard deviation: the RMS of a constant profile_std is that constant
     assert np.allclose(s0, 20e-6, rtol=1e-6)
     # registered chainage offset from the grid: the same depths at the shifted points
-    k2, a2, _ = settlement_fit(x, band_filter(x, rough + dip, SETTLEMENT_BAND), std, x + 2 * SETTLEMENT_STEP,
+    k2, a2, _ = settlement_fit(x, band_filter(x, rough + dip, SETTLEMENT_BAND), std, x + 4 * SETTLEMENT_STEP,
                                points, trim=trim)
     assert a2[np.flatnonzero(points[k2] == 625.0)[0]] == pytest.approx(a1[at], rel=1e-9)
 
 
 def test_a_settling_pier_is_alarmed_and_a_camber_and_a_calibration_are_not(tmp_path):
-    """Settlement points every 12.5 m over 1 km, 100 passes of two vehicles 3 % apart in gain (30 joints
+    """Settlement points every 6.25 m over 1 km, 100 passes of two vehicles 3 % apart in gain (30 joints
     give each pass's factor), each point's value its roughness projection (up to 5 mm) plus a daily camber of 40 um and noise of
     60 um per rail; the point at 500 m settles 0.5 mm over 30 days from day 5, on both rails. Only
     points near it are alarmed, as settling (the depth grows), after day 5; the line's state holds
@@ -107,11 +107,12 @@ def test_a_settling_pier_is_alarmed_and_a_camber_and_a_calibration_are_not(tmp_p
     alarmed = sp[sp["change"]]
     assert len(alarmed) >= 1
     assert (np.abs(alarmed["chainage"] - 500.0) < SETTLEMENT_WIDTH).all()
-    assert (alarmed["change_since_day"] >= 5).all()
+    # each point's ramp starts within two days of the truth's (the start is estimated from noisy passes)
+    assert (alarmed["change_since_day"] >= 3).all()
     # one alarm, at the dip's centre, settling; the camber and the calibration raise none
     _, alarms = judge(state, LINE)
     mine = alarms[alarms["quantity"] == SETTLEMENT]
-    assert len(mine) == 1 and mine["chainage"].iloc[0] == 500.0
+    assert len(mine) == 1 and mine["chainage"].iloc[0] == 500.0 and mine["since_day"].iloc[0] >= 5
     assert "settling" in mine["message"].iloc[0] and "both rails" in mine["message"].iloc[0]
     # the report draws the alarm's history: each pass's mean of the two rails
     from maglevsim.line.report import write_report
@@ -129,7 +130,7 @@ def test_one_alarm_per_dip_and_a_point_folded_into_one_does_not_fold_another():
 
     c = np.array([500.0, 590.0, 680.0])
     state = pd.DataFrame({"quantity": SETTLEMENT, "item_id": [40, 47, 54], "chainage": c,
-                          "change_alarm_t": [1.0, 2.0, 3.0]})
+                          "change_alarm_t": [1.0, 2.0, 3.0], "value": np.nan, "first": np.nan, "value_std": np.nan})
     alarms = pd.DataFrame({"kind": "segment", "item_id": [54, 40, 47], "rail": "both", "quantity": SETTLEMENT,
                            "level": "change", "chainage": [680.0, 500.0, 590.0], "message": "m"})
     kept = _one_per_dip(alarms, state)
@@ -152,8 +153,47 @@ def test_response_is_the_fit_of_a_dip_at_each_offset():
         k, a, _ = settlement_fit(x, g, None, x, points, trim=trim)
         at = int(np.flatnonzero(points[k] == 600.0)[0])
         assert a[at, 0] / 1e-3 == pytest.approx(float(settlement_response(u)), abs=2e-3)
-    rho = settlement_response(SETTLEMENT_STEP * np.arange(5))
-    assert abs(rho[1]) < 0.05 and rho[2] == pytest.approx(-0.8, abs=0.05) and rho[4] == pytest.approx(0.4, abs=0.05)
+    # the response's spectrum is the template's |Phi(k)|^2 k^4 (module docstring): never negative, and
+    # nothing at k = 0, so the response integrates to zero; half a step off it is at least 0.885
+    u = np.arange(-400.0, 400.0, 0.25)
+    rho = settlement_response(u)
+    assert rho.max() == pytest.approx(1.0) and abs(rho.sum()) < 1e-3 * np.abs(rho).sum()
+    spectrum = np.fft.rfft(np.fft.ifftshift(rho)).real
+    assert spectrum.min() > -1e-3 * spectrum.max()          # but for the template's ends
+    assert settlement_response(SETTLEMENT_STEP / 2) >= 0.885
+
+
+def test_the_fit_has_the_least_squares_noise_for_a_doubly_integrated_error():
+    """A D2 profile error of spectral density ``k^-4`` (white noise integrated twice, band-passed):
+    the fit with the template ``psi`` (the fourth derivative of the band-passed dip ``phi``) and
+    the fit with the dip itself scatter as least squares says, and the first by about a tenth less."""
+    from maglevsim.line.settlement import _template
+
+    h = 0.25
+    x = np.arange(0.0, 40_000.0, h)
+    phi, psi = _template(h)
+    points = settlement_points(0.0, 40_000.0)[::32]                 # 200 m apart: nearly independent
+    trim = SETTLEMENT_BAND[1] + SETTLEMENT_WIDTH
+    fits, plain = [], []
+    for seed in range(3):
+        e = np.cumsum(np.cumsum(np.random.default_rng(seed).normal(size=x.size))) * h ** 2
+        g = band_filter(x, np.column_stack([e, e]), SETTLEMENT_BAND)
+        k, a, _ = settlement_fit(x, g, None, x, points, trim=trim)
+        fits.append(a[:, 0])
+        full = -np.correlate(g[:, 0], phi, mode="same") / float(phi @ phi)       # the dip as template
+        plain.append(np.interp(points[k], x, full))
+    ratio = np.std(np.concatenate(fits)) / np.std(np.concatenate(plain))
+    # least squares: a template w's fit has the variance int |W|^2 S / (int W Phi*)^2, S the error's
+    # density, here the band filter's analytic gain squared over k^4
+    n = 1 << 16
+    kk = np.fft.rfftfreq(n, h)[1:]
+    with np.errstate(divide="ignore"):
+        S = band_gain(1.0 / kk, SETTLEMENT_BAND, h) ** 2 / kk ** 4
+    Phi, Psi = np.fft.rfft(phi, n)[1:], np.fft.rfft(psi, n)[1:]
+    var_psi = np.sum(np.abs(Psi) ** 2 * S) / np.sum((Psi * np.conj(Phi)).real) ** 2
+    var_phi = np.sum(np.abs(Phi) ** 2 * S) / np.sum(np.abs(Phi) ** 2) ** 2
+    theory = float(np.sqrt(var_psi / var_phi))
+    assert ratio == pytest.approx(theory, rel=0.06) and ratio < 0.95
 
 
 def test_matched_depth_has_the_noise_of_its_theory_and_recovers_a_dip():
@@ -191,3 +231,30 @@ def test_matched_depth_has_the_noise_of_its_theory_and_recovers_a_dip():
     a3, s3 = matched_depth(y, cov, offset=off)
     assert (s3 > theory).all() and abs(a3.mean() - depth) < 4 * s3[0] / math.sqrt(n)
     assert a3.std() == pytest.approx(s3[0], rel=0.03)
+
+
+def test_a_dips_alarm_is_placed_at_the_dip_when_a_rising_neighbour_alarms_first():
+    """A dip 0.1 mm deep at 600 m: each point's change since its reference is the fit's response
+    there (plus 5 um of noise). The point 18.75 m away, which sees -0.8 of it, alarms first as
+    "rising", the dip's own point a day later: the one alarm left is at 600 m, settling, and says
+    where the detector first alarmed."""
+    from maglevsim.line.judge import _one_per_dip
+    from maglevsim.line.settlement import settlement_response
+
+    points = settlement_points(300.0, 900.0)
+    ids = np.arange(points.size)
+    change = 1e-4 * settlement_response(points - 600.0) + np.random.default_rng(3).normal(0, 5e-6, points.size)
+    at = {581.25: 1.0, 600.0: 2.0}
+    state = pd.DataFrame({"quantity": SETTLEMENT, "item_id": ids, "chainage": points, "first": 1e-3,
+                          "value": 1e-3 + change, "value_std": 1e-5,
+                          "change_alarm_t": [at.get(float(p), np.nan) for p in points]})
+    alarmed = [int(np.flatnonzero(points == p)[0]) for p in at]
+    alarms = pd.DataFrame({"kind": "segment", "item_id": alarmed, "rail": "both", "quantity": SETTLEMENT,
+                           "level": "change", "chainage": list(at), "since_day": 5, "value": 0.0,
+                           "value_std": 0.0, "message": ["rising", "settling"]})
+    kept = _one_per_dip(alarms, state)
+    assert len(kept) == 1 and kept["chainage"].iloc[0] == 600.0
+    assert kept["item_id"].iloc[0] == int(np.flatnonzero(points == 600.0)[0])
+    message = kept["message"].iloc[0]
+    assert ": settling:" in message and "first alarmed at 581.250 m" in message
+    assert message.endswith("1 neighbouring points within 95 m alarmed too")

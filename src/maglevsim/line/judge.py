@@ -29,7 +29,7 @@ import pandas as pd
 from scipy.stats import norm
 
 from .fusion import DAY
-from .settlement import SETTLEMENT, SETTLEMENT_BAND, SETTLEMENT_WIDTH
+from .settlement import SETTLEMENT, SETTLEMENT_BAND, SETTLEMENT_WIDTH, settlement_response
 from .spec import LEVELS, Line
 
 __all__ = ["CLASSES", "CONFIDENCE", "assess", "exceedance", "judge"]
@@ -183,15 +183,22 @@ def judge(state: pd.DataFrame, line: Line, *, confidence: float = CONFIDENCE,
 
 
 def _one_per_dip(alarms: pd.DataFrame, state: pd.DataFrame) -> pd.DataFrame:
-    """One alarm per settling (or rising) dip: the settlement points alarmed, taken in the order
-    their change detectors alarmed (a dip's own point first: its response is the strongest, and the order
-    keeps it from one judgement to the next), each kept unless a point kept before lies within
-    ``w + 70 m`` of it (the fit rings: :mod:`.settlement`); a kept point's message says how many
-    neighbours it stands for."""
+    """One alarm per settling (or rising) dip, placed where the dip is.
+
+    The settlement points alarmed are taken in the order their change detectors alarmed, each kept
+    unless a point kept before lies within ``w + 70 m`` of it (the fit rings: :mod:`.settlement`).
+    A kept alarm is then placed at the dip: of the points within ``w + 70 m`` of it, the one ``x_0``
+    whose response ``rho(x_j - x_0)`` (:func:`~.settlement.settlement_response`) explains the
+    points' changes since their reference ``d_j`` best (the largest ``(sum_j rho_j d_j)^2 / sum_j
+    rho_j^2``: the least-squares dip of one depth, points' errors taken equal), so that a dip's
+    neighbours about 20 m away, which see -0.8 of it and may alarm first as "rising", name the dip
+    itself. The alarm takes that point's item, chainage, value and direction; its message says
+    where the detector first alarmed and how many neighbours the alarm stands for."""
     mine = (alarms["quantity"] == SETTLEMENT).to_numpy() & (alarms["level"] == "change").to_numpy()
     if not mine.any():
         return alarms
-    first = state[state["quantity"] == SETTLEMENT].set_index("item_id")["change_alarm_t"]
+    points = state[state["quantity"] == SETTLEMENT].set_index("item_id")
+    first = points["change_alarm_t"]
     rows = alarms[mine]
     c = rows["chainage"].to_numpy(float)
     when = first.reindex(rows["item_id"].to_numpy()).to_numpy(float)
@@ -199,14 +206,33 @@ def _one_per_dip(alarms: pd.DataFrame, state: pd.DataFrame) -> pd.DataFrame:
     keep = np.zeros(c.size, dtype=bool)
     for i in np.argsort(when, kind="stable"):
         keep[i] = not np.any(keep & (np.abs(c - c[i]) < reach))
-    messages = rows["message"].to_numpy(object).copy()
-    for i in np.flatnonzero(keep):
-        near = np.count_nonzero(np.abs(c - c[i]) < reach) - 1
-        if near:
-            messages[i] += f"; {near} neighbouring points within {reach:g} m alarmed too"
+    pc = points["chainage"].to_numpy(float)
+    change = (points["value"] - points["first"]).to_numpy(float)
     out = alarms.copy()
-    out.loc[out.index[mine], "message"] = messages
-    return out.drop(index=out.index[mine][~keep]).reset_index(drop=True)
+    index = out.index[mine]
+    for i in np.flatnonzero(keep):
+        near = np.flatnonzero((np.abs(pc - c[i]) < reach) & np.isfinite(change))
+        alarmed = np.count_nonzero(np.abs(c - c[i]) < reach) - 1
+        at = int(np.flatnonzero(pc == c[i])[0]) if np.any(pc == c[i]) else None
+        if near.size >= 2:
+            rho = settlement_response(pc[near][:, None] - pc[near][None, :])     # rows: points, columns: x_0
+            score = (change[near] @ rho) ** 2 / np.einsum("ij,ij->j", rho, rho)
+            at = int(near[int(np.argmax(score))])
+        msg = rows["message"].iloc[i]
+        if at is not None and pc[at] != c[i]:
+            item = points.iloc[at]
+            direction = "settling" if item["value"] > item["first"] else "rising"
+            msg = (f"settlement point {int(points.index[at])} (both rails, chainage {pc[at]:.3f} m): {direction}: "
+                   f"the D2 dip fitted here changed by {_fmt_len(item['value'] - item['first'])} +- "
+                   f"{_fmt_std(item['value_std'])} since day {int(rows['since_day'].iloc[i])} (ramp GLR, first "
+                   f"alarmed at {c[i]:.3f} m; placed where the changes of the {near.size} points within "
+                   f"{reach:g} m fit the dip's response best)")
+            out.loc[index[i], ["item_id", "chainage", "value", "value_std"]] = [
+                int(points.index[at]), float(pc[at]), float(item["value"]), float(item["value_std"])]
+        if alarmed:
+            msg += f"; {alarmed} neighbouring points within {reach:g} m alarmed too"
+        out.loc[index[i], "message"] = msg
+    return out.drop(index=index[~keep]).reset_index(drop=True)
 
 
 def _iso(t: float) -> str | None:

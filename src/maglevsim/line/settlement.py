@@ -6,38 +6,41 @@ settlement, ``w`` :data:`SETTLEMENT_WIDTH`). Its depth ``a`` adds little to a se
 (0.1 mm on a D2 roughness of 1.5 mm RMS changes the RMS by under 10 um), but the D2 profile
 itself moves by its shape. So each pass's D2 profile ``g`` (the profile band-passed to 25-70 m by
 :func:`maglevsim.monitoring.bands.band_filter`) is fitted, at points ``x_k`` every
-:data:`SETTLEMENT_STEP` along the line, with the band-passed dip ``phi`` (the same filter applied
-to the dip of unit depth) by least squares:
+:data:`SETTLEMENT_STEP` along the line, against the band-passed dip ``phi`` (the same filter
+applied to the dip of unit depth) by least squares weighted for the estimate's error:
 
-    a_k = - sum_i phi(x_i - x_k) g(x_i) / sum_i phi(x_i)^2,
+    a_k = - sum_i psi(x_i - x_k) g(x_i) / sum_i psi(x_i) phi(x_i),    psi = d^4 phi / dx^4,
 
-positive downward, one correlation over the pass. ``a_k`` holds the settlement's D2 part (a dip of
-the assumed shape exactly; about three quarters of a dip's depth reach the D2 band of an estimate)
-plus a constant, the guideway's own roughness projected on ``phi``, which change detection takes
-as the reference. Its standard deviation is the RMS of the estimate's ``profile_std`` over
-``|x - x_k| < w``. The two rails' values are averaged in the line's state (a pier carries both
-rails, and the rails' estimation errors are nearly independent: the mean's noise is about
-``1 / sqrt(2)`` of one rail's), and a change of that mean is a settlement (or a heave) at ``x_k``.
+positive downward, one correlation over the pass. A D2 profile's error is the accelerometers'
+noise integrated twice (at 25-70 m the vehicle follows the guideway and only the accelerations
+say where it is: ``docs/guide/monitoring-smoother.md``): its spectral density falls as ``k^-4``
+with the wavenumber ``k``, and the least-squares fit against an error of density ``S(k)`` weights
+the dip's spectrum ``Phi(k)`` by ``1 / S(k)``: ``Phi(k) k^4``, the fourth derivative (the dip
+itself, ``psi = phi``, is the fit for an error white in the band). On the line-survey bench
+(``benchmarks/line_survey.py``, 96 passes of a settlement's stretch) a point's noise per pass is
+50.8 um with ``psi`` against 63.5 um with ``phi`` (54.9 um with the second derivative). ``a_k``
+holds the settlement's D2 part (a dip of the assumed shape exactly; about three quarters of a
+dip's depth reach the D2 band of an estimate) plus a constant, the guideway's own roughness
+projected on ``psi``, which change detection takes as the reference. Its standard deviation is the
+RMS of the estimate's ``profile_std`` over ``|x - x_k| < w`` (a relative weight: the change
+detector estimates the errors' scale itself). The two rails' values are averaged in the line's
+state (a pier carries both rails, and the rails' estimation errors are nearly independent: the
+mean's noise is about ``1 / sqrt(2)`` of one rail's), and a change of that mean is a settlement
+(or a heave) at ``x_k``.
 
 The fit rings as the band-pass does: a dip ``u`` from a point moves the point's fit by
-``rho(u)`` of its depth (:func:`settlement_response`: the template's correlation with the
-band-passed dip, ``phi`` itself but for the template's ends): 0.01 at one point (12.5 m), -0.80 at two (``w``), -0.085 at three,
-0.40 at four (``2 w``), under 1 % beyond ``2 (w + 70 m)``; a dip between two points reaches the
-nearer one by ``rho`` of its offset (0.80 at 5 m). So a dip alarms a cluster of points, the one at
-the dip first (its response is the strongest), its neighbours two points away later as "rising":
-the alarms of a cluster are one (:mod:`.judge`).
+``rho(u)`` of its depth (:func:`settlement_response`, the template's correlation with the
+band-passed dip): 0.89 at 3.125 m (half a step, the farthest a dip lies from a point), 0.58 at
+6.25 m, -0.82 at 20 m, +0.43 at 41 m, under 1 % beyond ``2 (w + 70 m)``. So a dip alarms a
+cluster of points, those near it as "settling", those 15 to 25 m away as "rising": the alarms of a
+cluster are one, placed where the cluster's changes fit the response best (:mod:`.judge`).
 
-**Neighbouring points.** The fits' errors are correlated along the line as the fit's response is
-(a profile error about white within the band gives the fits the correlation ``rho``: on the
-line-survey bench +0.13, -0.86, -0.3 and +0.53 at one to four points against ``rho``'s 0.01,
--0.80, -0.085 and 0.40): the point fit is then the dip's matched filter already, and no
-combination of neighbouring points measures its depth with much less noise. The generalized
-least squares depth over ``2 K + 1`` neighbouring points (:func:`matched_depth`, the errors'
-covariance by lag :func:`lag_covariance`) is the measure of that: on the bench's two stretches,
-with the covariance of half the passes applied to the other half, 49-53 um per pass against a
-point's 59-64 um (the contrast ``y_k - (y_{k-1} + y_{k+1}) / 2`` over its response: 53-58 um);
-its one real gain is a dip between points, whose depth it keeps at that noise (49-54 um at 5 m
-from a point, where the point's own fit sees 0.80 of the dip: 74-79 um per unit of depth).
+**Neighbouring points.** The fits' errors are correlated along the line (about as the fit's
+response is), so a combination of neighbouring points could measure a dip's depth with less
+noise than its own point. The generalized least-squares depth over ``2 K + 1`` neighbouring points
+(:func:`matched_depth`, the errors' covariance by lag :func:`lag_covariance`) is the measure of
+that; the line-survey benchmark prints it (with the covariance of half the passes applied to the
+other half) beside a point's own fit.
 """
 
 from __future__ import annotations
@@ -60,9 +63,9 @@ SETTLEMENT_WIDTH = 25.0
 #: ends a pass's D2 profile scatters about twice as much as inside (the smoother's and the band
 #: filter's ends), more than its ``profile_std`` says.
 SETTLEMENT_TRIM = SETTLEMENT_WIDTH + 2 * SETTLEMENT_BAND[1]
-#: Spacing of the points fitted [m], half the width: a dip between two points is fitted at
-#: least 0.9 of its depth by the nearer one.
-SETTLEMENT_STEP = 12.5
+#: Spacing of the points fitted [m], a quarter of the width: a dip between two points is fitted
+#: by the nearer one at least 0.89 of its depth (:func:`settlement_response` at half a step).
+SETTLEMENT_STEP = 6.25
 
 
 def settlement_points(chainage_start: float, chainage_end: float) -> np.ndarray:
@@ -81,14 +84,25 @@ def settlement_points(chainage_start: float, chainage_end: float) -> np.ndarray:
     return chainage_start + SETTLEMENT_STEP * np.arange(n)
 
 
-def _template(h: float) -> np.ndarray:
-    """The band-passed dip of unit depth on a grid of spacing ``h`` [m], over ``|u| <= w + 70 m``."""
-    w, longest = SETTLEMENT_WIDTH, SETTLEMENT_BAND[1]
-    half = int(np.ceil(4 * (w + longest) / h))
+def _dip_band_passed(h: float, reach: float) -> tuple[np.ndarray, np.ndarray]:
+    """The grid ``u`` [m] of spacing ``h`` over ``|u| <= reach`` and the band-passed dip of unit depth on it."""
+    w = SETTLEMENT_WIDTH
+    half = int(np.ceil(reach / h))
     u = h * np.arange(-half, half + 1)
     dip = np.where(np.abs(u) < w, 0.5 * (1.0 + np.cos(np.pi * u / w)), 0.0)
-    phi = band_filter(u, dip, SETTLEMENT_BAND)
-    return phi[np.abs(u) <= w + longest]
+    return u, band_filter(u, dip, SETTLEMENT_BAND)
+
+
+def _template(h: float) -> tuple[np.ndarray, np.ndarray]:
+    """The band-passed dip ``phi`` and the template ``psi = d^4 phi / du^4`` (module docstring) on a
+    grid of spacing ``h`` [m], each over ``|u| <= w + 70 m``."""
+    w, longest = SETTLEMENT_WIDTH, SETTLEMENT_BAND[1]
+    u, phi = _dip_band_passed(h, 4 * (w + longest))
+    psi = phi
+    for _ in range(2):                        # two second differences: the fourth derivative
+        psi = np.convolve(psi, [1.0, -2.0, 1.0], mode="same") / h ** 2
+    keep = np.abs(u) <= w + longest
+    return phi[keep], psi[keep]
 
 
 def settlement_fit(x: np.ndarray, g: np.ndarray, std: np.ndarray | None, chainage: np.ndarray,
@@ -121,7 +135,7 @@ def settlement_fit(x: np.ndarray, g: np.ndarray, std: np.ndarray | None, chainag
     m = max(1, int(round(0.25 / dx)))              # the D2 band is smooth on a 0.25 m grid
     h = m * dx
     xs, gs, cs = x[::m], np.asarray(g, dtype=float)[::m], np.asarray(chainage, dtype=float)[::m]
-    phi = _template(h)
+    phi, psi = _template(h)
     lo, hi = float(np.min(cs)), float(np.max(cs))
     keep = np.flatnonzero((points >= lo + trim) & (points <= hi - trim))
     empty = np.zeros((0, 2))
@@ -133,7 +147,7 @@ def settlement_fit(x: np.ndarray, g: np.ndarray, std: np.ndarray | None, chainag
     box = np.ones(max(1, int(round(2 * SETTLEMENT_WIDTH / h))))
     box /= box.size
     for r in range(2):
-        fit = -np.correlate(gs[:, r], phi, mode="same") / float(phi @ phi)
+        fit = -np.correlate(gs[:, r], psi, mode="same") / float(phi @ psi)
         a[:, r] = np.interp(points[keep], cs[order], fit[order])
         if std is not None:
             var = np.convolve(np.asarray(std, dtype=float)[::m, r] ** 2, box, mode="same")
@@ -153,11 +167,9 @@ def settlement_response(u) -> np.ndarray:
     ndarray, the shape of ``u``
     """
     h, w, longest = 0.25, SETTLEMENT_WIDTH, SETTLEMENT_BAND[1]
-    phi = _template(h)
-    half = int(np.ceil(8 * (w + longest) / h))
-    v = h * np.arange(-half, half + 1)
-    dip = band_filter(v, np.where(np.abs(v) < w, 0.5 * (1.0 + np.cos(np.pi * v / w)), 0.0), SETTLEMENT_BAND)
-    ac = np.correlate(dip, phi, mode="same") / float(phi @ phi)     # the fit of the band-passed dip
+    phi, psi = _template(h)
+    v, dip = _dip_band_passed(h, 8 * (w + longest))
+    ac = np.correlate(dip, psi, mode="same") / float(phi @ psi)     # the fit of the band-passed dip
     return np.interp(np.abs(np.asarray(u, dtype=float)), v, ac, right=0.0)
 
 

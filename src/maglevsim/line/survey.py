@@ -376,7 +376,7 @@ def survey_from_text(text: str, *, base_dir: str | os.PathLike = ".", where: str
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise SurveyError(f"{where}: not valid TOML ({exc})") from None
-    root = _Table(data, "", where, _KEYS[""])
+    _Table(data, "", where, _KEYS[""])               # the top level's unknown keys refused
 
     def table(name: str) -> _Table:
         return _Table(data.get(name, {}), name, where, _KEYS[name])
