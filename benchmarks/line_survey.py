@@ -35,7 +35,10 @@ keeps the seconds measured before in ``OUT/bench_times.json``).
    detectors are set per item-day (``--arl-days``, :func:`~maglevsim.line.fusion.line_state`'s
    ``arl_days``): more passes a day test more often, so a rate per pass would grow per day. Of
    the final judgement's limit alarms, the share truly beyond their level, and of the items truly
-   beyond a level all the last week, the share alarmed at it.
+   beyond a level all the last week, the share alarmed at it. One survey is one draw of the
+   settlement's noise, so its alarm day is also simulated (:func:`settlement_delay`): 1,000 seeded
+   histories of one point at the per-pass noise the store's points show, at the survey's passes a
+   day and at 4, 8 and 12.
 4. *Speed*: seconds of one core per pass simulated, per pass ingested and per minute of record
    ingested.
 
@@ -55,7 +58,7 @@ import pandas as pd
 
 from maglevsim.errors import MaglevError
 from maglevsim.line import load_line
-from maglevsim.line.fusion import DAY, glr_threshold, line_state, profile_factors
+from maglevsim.line.fusion import DAY, glr_threshold, line_state, profile_factors, ramp_glr
 from maglevsim.line.ingest import ingest_pass, pass_folders, read_pass_meta
 from maglevsim.line.judge import judge
 from maglevsim.line.settlement import SETTLEMENT as SETTLEMENT_Q, SETTLEMENT_BAND, SETTLEMENT_STEP, SETTLEMENT_WIDTH
@@ -463,6 +466,36 @@ def score_settlement_noise(store: SurveyStore, *, lags: int = 4, offset: float =
             "response_offset": float(settlement_response(offset))}
 
 
+#: The settlement's D2 part grows by this much a day [m]: 0.5 mm over 30 days, of which about three
+#: quarters reach an estimate's D2 band (on the settlement's stretch the alarmed point's change on
+#: the day of its alarm is 0.78 of the true depth).
+SETTLEMENT_RATE = 0.75 * SETTLEMENT[2] / SETTLEMENT[3]
+
+
+def settlement_delay(sigma: float, per_day: int, *, histories: int = 1000, days: int = 24, arl_days: float = 25000.0,
+                     seed: int = 20261225) -> dict:
+    """The day the settlement is alarmed over simulated histories of one settlement point: ``per_day``
+    passes a day at uniform hours from 6 to 22 h, each the dip's D2 part (:data:`SETTLEMENT_RATE`
+    from :data:`SETTLEMENT`'s first day, times the fit's response at the dip's distance from the
+    nearest point) plus Gaussian noise of ``sigma`` (the per-pass noise the store's points show), the
+    ramp GLR (:func:`~maglevsim.line.fusion.ramp_glr`, the line state's detector) at its threshold
+    for ``arl_days`` per point. Returns the 10th, 50th and 90th percentile of the alarm day and the
+    share alarmed within a week of the start."""
+    rng = np.random.default_rng(seed)
+    off = abs(SETTLEMENT[0] - SETTLEMENT_STEP * round(SETTLEMENT[0] / SETTLEMENT_STEP))
+    rate = SETTLEMENT_RATE * float(settlement_response(off))
+    day = np.repeat(np.arange(days), per_day)
+    alarm = np.full(histories, np.inf)
+    for i in range(histories):
+        t = np.sort(day * DAY + rng.uniform(6.0, 22.0, day.size) * 3600.0)
+        y = rate * np.clip(t / DAY - SETTLEMENT[1], 0.0, None) + rng.normal(0.0, sigma, t.size)
+        g = ramp_glr(t, y, np.full(t.size, sigma), arl=arl_days * per_day, per_day=per_day)
+        if g.alarm >= 0:
+            alarm[i] = np.floor(t[g.alarm] / DAY)
+    return {"per_day": per_day, "histories": histories, "offset": off, "percentiles": np.percentile(alarm, [10, 50, 90]),
+            "within_week": float(np.mean(alarm <= SETTLEMENT[1] + 7))}
+
+
 # -- the report --------------------------------------------------------------------------------------
 def _met(ok: bool) -> str:
     return "met" if ok else "NOT met"
@@ -577,6 +610,12 @@ def main() -> None:
               f"of a dip {noise['offset']:g} m off a point {noise['gls_offset'] * 1e6:.1f} um (stated "
               f"{noise['gls_offset_stated'] * 1e6:.1f}; the point's own fit over its response "
               f"{noise['response_offset']:.2f}: {noise['single'] / noise['response_offset'] * 1e6:.1f} um)")
+        for k in sorted({args.passes_per_day, 4, 8, 12}):
+            dl = settlement_delay(noise["single"], k, arl_days=args.arl_days)
+            p10, p50, p90 = dl["percentiles"]
+            print(f"   the settlement's alarm day at this noise, {dl['histories']} simulated histories of {k} passes a day "
+                  f"(the dip {dl['offset']:.2f} m from a point): median {p50:g} (10-90 % {p10:g}-{p90:g}); within a "
+                  f"week (by day {SETTLEMENT[1] + 7}) {dl['within_week']:.0%}")
     for a in ch["false"]:
         print(f"     day {a['day']}: [{a['level']}] {a['message']}")
     print(f"   true alarms: {len(ch['true'])}")
