@@ -258,3 +258,23 @@ def test_a_dips_alarm_is_placed_at_the_dip_when_a_rising_neighbour_alarms_first(
     message = kept["message"].iloc[0]
     assert ": settling:" in message and "first alarmed at 581.250 m" in message
     assert message.endswith("1 neighbouring points within 95 m alarmed too")
+
+
+def test_a_dips_alarm_stays_at_its_only_alarmed_point():
+    """The same dip where only its own point has alarmed and the passes cover the line only from
+    25 m before it: the alarm stays at the point that alarmed, though with this draw of the noise
+    the point 18.75 m before it, not alarmed, fits the changes better."""
+    from maglevsim.line.judge import _one_per_dip
+    from maglevsim.line.settlement import settlement_response
+
+    points = settlement_points(575.0, 900.0)
+    change = 1e-4 * settlement_response(points - 600.0) + np.random.default_rng(6).normal(0, 30e-6, points.size)
+    state = pd.DataFrame({"quantity": SETTLEMENT, "item_id": np.arange(points.size), "chainage": points,
+                          "first": 0.0, "value": change, "value_std": 1e-5,
+                          "change_alarm_t": np.where(points == 600.0, 1.0, np.nan)})
+    k = int(np.flatnonzero(points == 600.0)[0])
+    alarms = pd.DataFrame({"kind": "segment", "item_id": [k], "rail": "both", "quantity": SETTLEMENT,
+                           "level": "change", "chainage": [600.0], "since_day": 5, "value": 0.0, "value_std": 0.0,
+                           "message": ["settlement point: settling"]})
+    kept = _one_per_dip(alarms, state)
+    assert len(kept) == 1 and kept["chainage"].iloc[0] == 600.0 and kept["message"].iloc[0] == "settlement point: settling"

@@ -187,12 +187,12 @@ def _one_per_dip(alarms: pd.DataFrame, state: pd.DataFrame) -> pd.DataFrame:
 
     The settlement points alarmed are taken in the order their change detectors alarmed, each kept
     unless a point kept before lies within ``w + 70 m`` of it (the fit rings: :mod:`.settlement`).
-    A kept alarm is then placed at the dip: of the points within ``w + 70 m`` of it, the one ``x_0``
-    whose response ``rho(x_j - x_0)`` (:func:`~.settlement.settlement_response`) explains the
-    points' changes since their reference ``d_j`` best (the largest ``(sum_j rho_j d_j)^2 / sum_j
-    rho_j^2``: the least-squares dip of one depth, points' errors taken equal), so that a dip's
-    neighbours about 20 m away, which see -0.8 of it and may alarm first as "rising", name the dip
-    itself. The alarm takes that point's item, chainage, value and direction; its message says
+    A kept alarm is then placed at the dip: of the points alarmed within ``w + 70 m`` of it, the one
+    ``x_0`` whose response ``rho(x_j - x_0)`` (:func:`~.settlement.settlement_response`) explains the
+    changes since their reference ``d_j`` of the points ``x_j`` within ``w + 70 m`` of ``x_0`` best
+    (the largest ``(sum_j rho_j d_j)^2 / sum_j rho_j^2``: the least-squares dip of one depth, the
+    points' errors taken equal), so that a dip's neighbours about 20 m away, which see -0.8 of it
+    and may alarm first as "rising", name the dip itself once its own point alarms. The alarm takes that point's item, chainage, value and direction; its message says
     where the detector first alarmed and how many neighbours the alarm stands for."""
     mine = (alarms["quantity"] == SETTLEMENT).to_numpy() & (alarms["level"] == "change").to_numpy()
     if not mine.any():
@@ -210,14 +210,19 @@ def _one_per_dip(alarms: pd.DataFrame, state: pd.DataFrame) -> pd.DataFrame:
     change = (points["value"] - points["first"]).to_numpy(float)
     out = alarms.copy()
     index = out.index[mine]
+    known = np.isfinite(change)
     for i in np.flatnonzero(keep):
-        near = np.flatnonzero((np.abs(pc - c[i]) < reach) & np.isfinite(change))
         alarmed = np.count_nonzero(np.abs(c - c[i]) < reach) - 1
-        at = int(np.flatnonzero(pc == c[i])[0]) if np.any(pc == c[i]) else None
-        if near.size >= 2:
-            rho = settlement_response(pc[near][:, None] - pc[near][None, :])     # rows: points, columns: x_0
-            score = (change[near] @ rho) ** 2 / np.einsum("ij,ij->j", rho, rho)
-            at = int(near[int(np.argmax(score))])
+        at, best, used = None, -np.inf, 0
+        for x0 in c[np.abs(c - c[i]) < reach]:
+            k = np.flatnonzero(pc == x0)
+            near = np.flatnonzero((np.abs(pc - x0) < reach) & known)
+            if k.size == 0 or near.size < 2:
+                continue
+            rho = settlement_response(pc[near] - x0)
+            score = float(change[near] @ rho) ** 2 / float(rho @ rho)
+            if score > best:
+                at, best, used = int(k[0]), score, near.size
         msg = rows["message"].iloc[i]
         if at is not None and pc[at] != c[i]:
             item = points.iloc[at]
@@ -225,7 +230,7 @@ def _one_per_dip(alarms: pd.DataFrame, state: pd.DataFrame) -> pd.DataFrame:
             msg = (f"settlement point {int(points.index[at])} (both rails, chainage {pc[at]:.3f} m): {direction}: "
                    f"the D2 dip fitted here changed by {_fmt_len(item['value'] - item['first'])} +- "
                    f"{_fmt_std(item['value_std'])} since day {int(rows['since_day'].iloc[i])} (ramp GLR, first "
-                   f"alarmed at {c[i]:.3f} m; placed where the changes of the {near.size} points within "
+                   f"alarmed at {c[i]:.3f} m; placed where the changes of the {used} points within "
                    f"{reach:g} m fit the dip's response best)")
             out.loc[index[i], ["item_id", "chainage", "value", "value_std"]] = [
                 int(points.index[at]), float(pc[at]), float(item["value"]), float(item["value_std"])]
