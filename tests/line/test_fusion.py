@@ -329,3 +329,29 @@ def test_ramp_glr_detects_a_ramp_when_theory_says():
         starts.append(t[g.start] / DAY)
     assert d_star - 1.0 < np.median(delays) < d_star + 0.5
     assert abs(np.median(starts) - 5.0) < 1.5
+
+
+def test_ramp_glr_winsorized_holds_its_rate_and_ignores_two_far_passes():
+    """The winsorized GLR (``clip``, the default) on glr_null's draws of another seed than the
+    threshold's: its first alarms per pass at the threshold of an ARL of 1000 passes are fewer than
+    the unclipped statistic's on the same draws, and at least 0.6 of them (about 0.8 simulated).
+    Two passes 4.5 standard deviations off among the last four of 12 days raise the unclipped
+    GLR's ramp (F 34.6 above 29.0 at an ARL of 10^5) and not the winsorized one's."""
+    from maglevsim.line.fusion import _null_times, first_alarm_rate, glr_null, glr_threshold, ramp_glr
+
+    h = glr_threshold(1e3)
+    plain = first_alarm_rate(glr_null(300, 60, seed=7), h)
+    rng = np.random.default_rng(7)
+    stats = []
+    for _ in range(300):                          # glr_null's draws, in its order
+        t = _null_times(rng, 240, 4)
+        y = rng.normal(size=240)
+        stats.append(ramp_glr(t * DAY, y, np.ones(240), threshold=h).statistic)
+    clipped = first_alarm_rate(np.array(stats), h)
+    assert 0.6 * plain <= clipped < plain
+    rng = np.random.default_rng(1)
+    t = _null_times(rng, 48, 4) * DAY
+    y = rng.normal(size=48)
+    y[[-4, -2]] += 4.5
+    assert ramp_glr(t, y, np.ones(48), clip=None).alarm >= 0
+    assert ramp_glr(t, y, np.ones(48)).alarm < 0

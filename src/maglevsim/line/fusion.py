@@ -85,6 +85,7 @@ __all__ = [
     "COVER_MARGIN",
     "DAY",
     "FACTOR_BAND",
+    "GLR_CLIP",
     "GLR_THRESHOLDS",
     "GLR_WINDOW",
     "HUBER_C",
@@ -523,6 +524,9 @@ GLR_WINDOW = 30.0
 #: Passes before a ramp's start, and after it, the GLR asks for (:func:`ramp_glr`).
 GLR_BEFORE = 8
 GLR_AFTER = 4
+#: A pass's departure from the no-change fit beyond this many robust standard deviations is pulled
+#: in to it before the ramp GLR (:func:`ramp_glr`'s ``clip``).
+GLR_CLIP = 2.5
 
 
 @dataclass(frozen=True)
@@ -636,7 +640,7 @@ def _glr_kernel(t, y, w, periodic, window, before, after):
 
 
 def ramp_glr(t, y, s, *, periodic: bool = True, threshold: float | None = None, arl: float = 1e5,
-             per_day: float | None = None, window: float = GLR_WINDOW) -> Glr:
+             per_day: float | None = None, window: float = GLR_WINDOW, clip: float | None = GLR_CLIP) -> Glr:
     """A generalized likelihood ratio test for a ramp starting at an unknown pass.
 
     Over the passes of the last ``window`` days before each pass ``n`` (times ``t_i`` [day]), the
@@ -654,6 +658,15 @@ def ramp_glr(t, y, s, *, periodic: bool = True, threshold: float | None = None, 
     GLR over the unknown start is ``F_n = max_j F_j``, and an alarm is raised at the first pass
     with ``F_n`` above the threshold (:func:`glr_threshold`). The fit is by running sums over the
     passes after each ``j``, ``O(m)`` per pass.
+
+    With ``clip``, each pass's departure from the H0 fit over all the passes given, in units of its
+    ``s_i``, is first pulled in to ``clip`` times their robust standard deviation (1.4826 times the
+    median absolute departure; winsorized): with as few as :data:`GLR_AFTER` passes after a start,
+    one pass 3.3 standard deviations off (a settlement point beside a joint of a 0.2 mm step on the
+    line-survey bench, in two surveys) would otherwise raise a ramp. A slow ramp's departures stay
+    within it until long after the alarm. Under Gaussian errors it lowers the rate of first alarms
+    to 0.8-0.85 of the unclipped statistic's (3,000 null histories of 60 days at 4 passes a day, F
+    above 13.45 and above 20): the thresholds, simulated without it, are slightly conservative.
 
     For a ramp of slope ``b`` over ``k`` passes a day with errors of standard deviation
     ``sigma``, ``F`` at the true start grows as the noncentrality ``lambda = (b / sigma)^2 S``,
@@ -678,6 +691,8 @@ def ramp_glr(t, y, s, *, periodic: bool = True, threshold: float | None = None, 
         Passes a day the default threshold is set for; default the passes given over the days
         they fall on.
     window : float, [day]
+    clip : float or None
+        Robust standard deviations a pass's departure is winsorized to; None: none.
 
     Returns
     -------
@@ -686,6 +701,8 @@ def ramp_glr(t, y, s, *, periodic: bool = True, threshold: float | None = None, 
     t = np.asarray(t, dtype=float) / DAY
     y = np.asarray(y, dtype=float)
     w = 1.0 / np.asarray(s, dtype=float) ** 2
+    if clip is not None and t.size > 3:
+        y = _winsorized(t, y, w, periodic, clip)
     if per_day is None:
         per_day = t.size / max(1, np.unique(np.floor(t)).size)
     h = glr_threshold(arl, per_day) if threshold is None else float(threshold)
@@ -699,6 +716,22 @@ def ramp_glr(t, y, s, *, periodic: bool = True, threshold: float | None = None, 
         return Glr(-1, -1, 0, stat, h)
     a = int(over[0])
     return Glr(a, int(start[a]), int(side[a]), stat, h)
+
+
+def _winsorized(t: np.ndarray, y: np.ndarray, w: np.ndarray, periodic: bool, clip: float) -> np.ndarray:
+    """``y`` with its departures from the weighted no-change fit (a level, and with ``periodic`` the
+    daily terms; ``t`` [day]) beyond ``clip`` robust standard deviations of the standardized
+    departures pulled in to them (:func:`ramp_glr`)."""
+    tau = t % 1.0
+    A = np.column_stack([np.ones_like(t), np.cos(2 * np.pi * tau), np.sin(2 * np.pi * tau)] if periodic
+                        else [np.ones_like(t)])
+    r = np.sqrt(w)
+    fit = A @ np.linalg.lstsq(A * r[:, None], y * r, rcond=None)[0]
+    z = (y - fit) * r
+    sigma = 1.4826 * float(np.median(np.abs(z)))
+    if not sigma > 0:
+        return y
+    return fit + np.clip(z, -clip * sigma, clip * sigma) / r
 
 
 def _null_times(rng, n: int, per_day: int) -> np.ndarray:
