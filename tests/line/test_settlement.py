@@ -278,3 +278,23 @@ def test_a_dips_alarm_stays_at_its_only_alarmed_point():
                            "message": ["settlement point: settling"]})
     kept = _one_per_dip(alarms, state)
     assert len(kept) == 1 and kept["chainage"].iloc[0] == 600.0 and kept["message"].iloc[0] == "settlement point: settling"
+
+
+def test_a_joints_change_seen_by_a_settlement_point_is_the_joints_alarm():
+    """A joint levelled on day 20 at 2994.68 m and a settlement point 11.6 m from it alarmed as
+    settling since day 20: one alarm, the joint's, which says the point saw it; a settlement point
+    30 m from the joint (beyond w), or 12 m from it but since day 14, keeps its own alarm."""
+    from maglevsim.line.judge import _joints_seen_in_d2
+
+    def alarms(rows):
+        return pd.DataFrame([{"kind": k, "item_id": i, "rail": r, "quantity": q, "level": "change", "chainage": c,
+                              "since_day": d, "message": m} for k, i, r, q, c, d, m in rows])
+
+    joint = ("joint", 162, "left", "joint_step", 2994.68, 20, "joint 162: no longer seen since day 20")
+    kept = _joints_seen_in_d2(alarms([joint, ("segment", 481, "both", SETTLEMENT, 3006.25, 20, "settling")]))
+    assert len(kept) == 1 and kept["kind"].iloc[0] == "joint"
+    assert kept["message"].iloc[0].endswith("the settlement point at 3006.250 m saw it in the D2 band (changed since day 20)")
+    for far in (("segment", 483, "both", SETTLEMENT, 3025.0, 20, "settling"),
+                ("segment", 481, "both", SETTLEMENT, 3006.25, 14, "settling")):
+        kept = _joints_seen_in_d2(alarms([joint, far]))
+        assert len(kept) == 2 and kept["message"].iloc[0] == joint[-1]

@@ -15,7 +15,9 @@ rate it states); a settlement point (:mod:`.settlement`)
 has no limit, only its change. Each alarm says what (the quantity
 and level), where (chainage, rail), since when (the change's start; for a value above a limit
 that rises, where its trend crossed the limit; else its first pass), and its evidence (the
-value, its standard deviation, the trend, the probability, the passes fused).
+value, its standard deviation, the trend, the probability, the passes fused). A settlement
+point's change that a joint's change within 25 m and 2 days of it explains is told in the
+joint's alarm, not as a settlement.
 """
 
 from __future__ import annotations
@@ -32,10 +34,13 @@ from .fusion import DAY
 from .settlement import SETTLEMENT, SETTLEMENT_BAND, SETTLEMENT_WIDTH, settlement_response
 from .spec import LEVELS, Line
 
-__all__ = ["CLASSES", "CONFIDENCE", "assess", "exceedance", "judge"]
+__all__ = ["CLASSES", "CONFIDENCE", "JOINT_DAYS", "assess", "exceedance", "judge"]
 
 #: Default confidence an alarm is raised at.
 CONFIDENCE = 0.95
+#: Days apart a joint's change and a settlement point's may start and still be one change
+#: (:func:`judge`: a joint's change seen in the D2 band).
+JOINT_DAYS = 2
 #: The classes, in increasing order.
 CLASSES: tuple[str, ...] = ("ok",) + LEVELS
 
@@ -179,7 +184,7 @@ def judge(state: pd.DataFrame, line: Line, *, confidence: float = CONFIDENCE,
                            "evidence": json.dumps(evidence, default=float), "raised": raised})
     cols = ["kind", "item_id", "rail", "quantity", "level", "chainage", "since_day", "since_time", "probability",
             "value", "value_std", "message", "evidence", "raised"]
-    return state, _one_per_dip(pd.DataFrame(alarms, columns=cols), state)
+    return state, _joints_seen_in_d2(_one_per_dip(pd.DataFrame(alarms, columns=cols), state))
 
 
 def _one_per_dip(alarms: pd.DataFrame, state: pd.DataFrame) -> pd.DataFrame:
@@ -238,6 +243,34 @@ def _one_per_dip(alarms: pd.DataFrame, state: pd.DataFrame) -> pd.DataFrame:
             msg += f"; {alarmed} neighbouring points within {reach:g} m alarmed too"
         out.loc[index[i], "message"] = msg
     return out.drop(index=index[~keep]).reset_index(drop=True)
+
+
+def _joints_seen_in_d2(alarms: pd.DataFrame) -> pd.DataFrame:
+    """A settlement point's change alarm that a joint's change explains folded into the joint's alarm.
+
+    A joint's step that changes (grows, falls, is levelled or renewed) changes the D2 profile about
+    it by the step's band-passed shape, which the settlement fit reads as a dip of some fraction of
+    the step (on the line-survey bench 0.8 of a 0.071 mm step 12 m away): a settlement point's
+    change alarm within ``w`` (:data:`~.settlement.SETTLEMENT_WIDTH`) of a joint alarmed for its
+    change, the two changes starting within :data:`JOINT_DAYS` days of each other, is that joint's
+    change, and the joint's alarm says the point saw it too."""
+    dips = np.flatnonzero((alarms["quantity"] == SETTLEMENT).to_numpy() & (alarms["level"] == "change").to_numpy())
+    joints = np.flatnonzero((alarms["kind"] == "joint").to_numpy() & (alarms["level"] == "change").to_numpy())
+    if dips.size == 0 or joints.size == 0:
+        return alarms
+    out = alarms.copy()
+    jc = out["chainage"].to_numpy(float)[joints]
+    jd = out["since_day"].to_numpy(float)[joints]
+    drop = []
+    for i in dips:
+        c, d = float(out["chainage"].iloc[i]), float(out["since_day"].iloc[i])
+        near = np.flatnonzero((np.abs(jc - c) <= SETTLEMENT_WIDTH) & (np.abs(jd - d) <= JOINT_DAYS))
+        if near.size:
+            j = joints[near[np.argmin(np.abs(jc[near] - c))]]
+            out.loc[out.index[j], "message"] = (f"{out['message'].iloc[j]}; the settlement point at {c:.3f} m saw it "
+                                                f"in the D2 band (changed since day {int(d)})")
+            drop.append(out.index[i])
+    return out.drop(index=drop).reset_index(drop=True)
 
 
 def _iso(t: float) -> str | None:
