@@ -18,7 +18,8 @@ with the wavenumber ``k``, and the least-squares fit against an error of density
 the dip's spectrum ``Phi(k)`` by ``1 / S(k)``: ``Phi(k) k^4``, the fourth derivative (the dip
 itself, ``psi = phi``, is the fit for an error white in the band). On the line-survey bench
 (``benchmarks/line_survey.py``, 96 passes of a settlement's stretch) a point's noise per pass is
-50.8 um with ``psi`` against 63.5 um with ``phi`` (54.9 um with the second derivative). ``a_k``
+50.8 um with ``psi`` against 63.5 um with ``phi`` (54.9 um with the second derivative; points
+every 12.5 m; 49-51 um at :data:`SETTLEMENT_STEP`). ``a_k``
 holds the settlement's D2 part (a dip of the assumed shape exactly; about three quarters of a
 dip's depth reach the D2 band of an estimate) plus a constant, the guideway's own roughness
 projected on ``psi``, which change detection takes as the reference. Its standard deviation is the
