@@ -169,9 +169,7 @@ def judge(state: pd.DataFrame, line: Line, *, confidence: float = CONFIDENCE,
                        f"{_fmt_len(row['fused'])} is now below the detection floor of about "
                        f"{_fmt_len(row['value_std'])} (levelled, or the joint renewed)")
             elif row["quantity"] == SETTLEMENT:
-                direction = "settling" if row["value"] > row["first"] else "rising"
-                msg = (f"{where}: {direction}: the D2 dip fitted here changed by {_fmt_len(row['value'] - row['first'])} +- "
-                       f"{_fmt_std(row['value_std'])} since day {int(row['change_since_day'])} (ramp GLR)")
+                msg = _settlement_change(where, row, int(row["change_since_day"]))
             else:
                 direction = "grown" if row["change_side"] > 0 else "fallen"
                 msg = (f"{where}: changed: {direction} from {_fmt_len(row['first'])} to {_fmt_len(row['value'])} +- "
@@ -187,18 +185,27 @@ def judge(state: pd.DataFrame, line: Line, *, confidence: float = CONFIDENCE,
     return state, _joints_seen_in_d2(_one_per_dip(pd.DataFrame(alarms, columns=cols), state))
 
 
+def _settlement_change(where: str, item, since_day: int, detail: str = "") -> str:
+    """The message of a settlement point's change alarm: ``item`` its state's row (``value``,
+    ``first``, ``value_std``), ``detail`` added inside the closing parenthesis."""
+    direction = "settling" if item["value"] > item["first"] else "rising"
+    return (f"{where}: {direction}: the D2 dip fitted here changed by {_fmt_len(item['value'] - item['first'])} +- "
+            f"{_fmt_std(item['value_std'])} since day {since_day} (ramp GLR{detail})")
+
+
 def _one_per_dip(alarms: pd.DataFrame, state: pd.DataFrame) -> pd.DataFrame:
     """One alarm per settling (or rising) dip, placed where the dip is.
 
     The settlement points alarmed are taken in the order their change detectors alarmed, each kept
-    unless a point kept before lies within ``w + 70 m`` of it (the fit rings: :mod:`.settlement`).
-    A kept alarm is then placed at the dip: of the points alarmed within ``w + 70 m`` of it, the one
-    ``x_0`` whose response ``rho(x_j - x_0)`` (:func:`~.settlement.settlement_response`) explains the
-    changes since their reference ``d_j`` of the points ``x_j`` within ``w + 70 m`` of ``x_0`` best
-    (the largest ``(sum_j rho_j d_j)^2 / sum_j rho_j^2``: the least-squares dip of one depth, the
-    points' errors taken equal), so that a dip's neighbours about 20 m away, which see -0.8 of it
-    and may alarm first as "rising", name the dip itself once its own point alarms. The alarm takes that point's item, chainage, value and direction; its message says
-    where the detector first alarmed and how many neighbours the alarm stands for."""
+    unless a point kept before lies within ``w + 70 m`` of it (the fit rings: :mod:`.settlement`). A
+    kept alarm is then placed at the dip: of the points alarmed within ``w + 70 m`` of it, the one
+    ``x_0`` whose response ``rho(x_j - x_0)`` (:func:`~.settlement.settlement_response`) explains
+    the changes since their reference ``d_j`` of the points ``x_j`` within ``w + 70 m`` of ``x_0``
+    best (the largest ``(sum_j rho_j d_j)^2 / sum_j rho_j^2``: the least-squares dip of one depth,
+    the points' errors taken equal), so that a dip's neighbours about 20 m away, which see -0.8 of
+    it and may alarm first as "rising", name the dip itself once its own point alarms. The alarm
+    takes that point's item, chainage, value and direction; its message says where the detector
+    first alarmed and how many neighbours the alarm stands for."""
     mine = (alarms["quantity"] == SETTLEMENT).to_numpy() & (alarms["level"] == "change").to_numpy()
     if not mine.any():
         return alarms
@@ -231,12 +238,10 @@ def _one_per_dip(alarms: pd.DataFrame, state: pd.DataFrame) -> pd.DataFrame:
         msg = rows["message"].iloc[i]
         if at is not None and pc[at] != c[i]:
             item = points.iloc[at]
-            direction = "settling" if item["value"] > item["first"] else "rising"
-            msg = (f"settlement point {int(points.index[at])} (both rails, chainage {pc[at]:.3f} m): {direction}: "
-                   f"the D2 dip fitted here changed by {_fmt_len(item['value'] - item['first'])} +- "
-                   f"{_fmt_std(item['value_std'])} since day {int(rows['since_day'].iloc[i])} (ramp GLR, first "
-                   f"alarmed at {c[i]:.3f} m; placed where the changes of the {used} points within "
-                   f"{reach:g} m fit the dip's response best)")
+            msg = _settlement_change(f"settlement point {int(points.index[at])} (both rails, chainage {pc[at]:.3f} m)",
+                                     item, int(rows["since_day"].iloc[i]),
+                                     f", first alarmed at {c[i]:.3f} m; placed where the changes of the {used} "
+                                     f"points within {reach:g} m fit the dip's response best")
             out.loc[index[i], ["item_id", "chainage", "value", "value_std"]] = [
                 int(points.index[at]), float(pc[at]), float(item["value"]), float(item["value_std"])]
         if alarmed:

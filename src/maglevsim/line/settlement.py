@@ -46,6 +46,8 @@ other half) beside a point's own fit.
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
 from ..monitoring.bands import band_filter
@@ -167,11 +169,17 @@ def settlement_response(u) -> np.ndarray:
     -------
     ndarray, the shape of ``u``
     """
+    v, ac = _response_table()
+    return np.interp(np.abs(np.asarray(u, dtype=float)), v, ac, right=0.0)
+
+
+@functools.cache
+def _response_table() -> tuple[np.ndarray, np.ndarray]:
+    """The offsets [m] on a 0.25 m grid and :func:`settlement_response` there, made once."""
     h, w, longest = 0.25, SETTLEMENT_WIDTH, SETTLEMENT_BAND[1]
     phi, psi = _template(h)
     v, dip = _dip_band_passed(h, 8 * (w + longest))
-    ac = np.correlate(dip, psi, mode="same") / float(phi @ psi)     # the fit of the band-passed dip
-    return np.interp(np.abs(np.asarray(u, dtype=float)), v, ac, right=0.0)
+    return v, np.correlate(dip, psi, mode="same") / float(phi @ psi)     # the fit of the band-passed dip
 
 
 def lag_covariance(residuals: np.ndarray, lags: int) -> np.ndarray:
