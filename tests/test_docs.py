@@ -27,6 +27,8 @@ the root of a clone), all of one page's Python in one namespace:
 from __future__ import annotations
 
 import copy
+import functools
+import importlib.util
 import os
 import re
 import shlex
@@ -204,12 +206,25 @@ GUIDES = sorted(p for p in (DOCS / "guide").glob("*.md") if p.name != "index.md"
 RUN_PAGES = [ROOT / "README.md", *TUTORIALS, *GUIDES]
 
 
+@functools.cache
+def _figures_hook():
+    """docs/_ext/figures.py, the build's hook that makes the tutorials' figures."""
+    spec = importlib.util.spec_from_file_location("maglevsim_docs_figures", DOCS / "_ext" / "figures.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
 @pytest.mark.parametrize("page", RUN_PAGES, ids=lambda p: str(p.relative_to(ROOT)))
 def test_page_runs_as_written(page, tmp_path, monkeypatch):
     monkeypatch.setenv("MPLBACKEND", "Agg")
     ran = run_page(page, tmp_path)
     if page in TUTORIALS or page.name == "README.md":
         assert ran >= 1, f"{page.relative_to(ROOT)}: a tutorial with no code that runs"
+    if page.parent == DOCS / "tutorials" and page.name in _figures_hook().WRITTEN_BY_PAGE:
+        # the figures the page shows are files its commands wrote here: into the build's cache, where the
+        # session's build of the site (the `site` fixture) finds them instead of running the commands again
+        _figures_hook().store(page, tmp_path)
 
 
 def test_tutorial_pages_exist():

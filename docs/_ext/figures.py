@@ -16,6 +16,9 @@ The figures are written to ``tutorials/figures/`` of the site. Making them takes
 each page's figures are kept in a cache (``.cache/docs-figures/`` of the repository) under a hash
 of everything they come from: this file, the page, every file of ``src/maglevsim`` and the
 versions of numpy, scipy and matplotlib. A cached figure is therefore the one a fresh build makes.
+The tests that run the pages as written put the figures their runs wrote into the cache too
+(:func:`store`, for the pages whose figures are their commands' own files), so that a test
+session's build of the site finds them there.
 """
 
 from __future__ import annotations
@@ -60,15 +63,23 @@ def paper_run(folder: Path) -> dict[str, Path]:
             "paper-run-currents.png": folder / "out" / "currents.png"}
 
 
+def scenario_at_speed_written(folder: Path) -> dict[str, Path]:
+    return {"scenario-at-speed-time.png": folder / "run" / "time.png"}
+
+
 def scenario_at_speed(folder: Path) -> dict[str, Path]:
     _maglevsim("run", "speed.toml", "--out", "run")
-    return {"scenario-at-speed-time.png": folder / "run" / "time.png"}
+    return scenario_at_speed_written(folder)
+
+
+def new_design_written(folder: Path) -> dict[str, Path]:
+    return {"new-design-contact-risk.png": folder / "analysis" / "contact_risk.png"}
 
 
 def new_design(folder: Path) -> dict[str, Path]:
     _maglevsim("analyze", "--params", "mine.toml", "--out", "analysis", "--speeds", "5 m/s,20 m/s",
                "--margin", "1 mm")
-    return {"new-design-contact-risk.png": folder / "analysis" / "contact_risk.png"}
+    return new_design_written(folder)
 
 
 def your_estimator(folder: Path) -> dict[str, Path]:
@@ -112,6 +123,9 @@ def your_estimator(folder: Path) -> dict[str, Path]:
 #: page under docs/tutorials/ -> the function that makes its figures in a folder holding the page's files
 FIGURES = {"paper-run.md": paper_run, "scenario-at-speed.md": scenario_at_speed, "new-design.md": new_design,
            "your-estimator.md": your_estimator}
+#: page under docs/tutorials/ whose figures are files its own commands write, as the page writes them -> where
+#: they are in a folder in which the page's commands ran (see :func:`store`)
+WRITTEN_BY_PAGE = {"scenario-at-speed.md": scenario_at_speed_written, "new-design.md": new_design_written}
 
 
 def _small_png(source: Path, target: Path) -> None:
@@ -137,25 +151,17 @@ def source_hash(page: Path) -> str:
     return h.hexdigest()[:20]
 
 
-def make(page: Path, cache: Path = CACHE) -> dict[str, Path]:
-    """The figures of ``page`` (one of :data:`FIGURES`), made or read from the cache: name -> PNG."""
+def _cached(page: Path, cache: Path, figures) -> Path:
+    """The cache's folder of ``page``'s figures, filled from ``figures(tmp)`` (name -> PNG, made in a
+    temporary folder ``tmp`` of the cache) unless it is there."""
     folder = cache / f"{page.stem}-{source_hash(page)}"
     if not folder.is_dir():
         cache.mkdir(parents=True, exist_ok=True)
         with tempfile.TemporaryDirectory(dir=cache) as tmp:
-            work = Path(tmp) / "work"
-            work.mkdir()
-            for name, text in page_files(page).items():
-                (work / name).write_text(text, encoding="utf-8")
             made = Path(tmp) / "figures"
             made.mkdir()
-            cwd = os.getcwd()
-            os.chdir(work)
-            try:
-                for name, path in FIGURES[page.name](work).items():
-                    _small_png(path, made / name)
-            finally:
-                os.chdir(cwd)
+            for name, path in figures(Path(tmp)).items():
+                _small_png(path, made / name)
             for old in cache.glob(f"{page.stem}-*"):
                 shutil.rmtree(old, ignore_errors=True)
             try:
@@ -163,6 +169,36 @@ def make(page: Path, cache: Path = CACHE) -> dict[str, Path]:
             except OSError:                           # made at the same time by another build
                 if not folder.is_dir():
                     raise
+    return folder
+
+
+def make(page: Path, cache: Path = CACHE) -> dict[str, Path]:
+    """The figures of ``page`` (one of :data:`FIGURES`), made or read from the cache: name -> PNG."""
+    def figures(tmp: Path) -> dict[str, Path]:
+        work = tmp / "work"
+        work.mkdir()
+        for name, text in page_files(page).items():
+            (work / name).write_text(text, encoding="utf-8")
+        cwd = os.getcwd()
+        os.chdir(work)
+        try:
+            return FIGURES[page.name](work)
+        finally:
+            os.chdir(cwd)
+
+    folder = _cached(page, cache, figures)
+    return {p.name: p for p in sorted(folder.glob("*.png"))}
+
+
+def store(page: Path, ran: Path, cache: Path = CACHE) -> dict[str, Path]:
+    """The figures of ``page`` (one of :data:`WRITTEN_BY_PAGE`) taken from ``ran``, a folder in which
+    the page's commands ran (as the tests of the pages run them), into the cache unless there: the
+    build then uses them instead of running the same commands again. Name -> PNG in the cache."""
+    written = WRITTEN_BY_PAGE[page.name](ran)
+    missing = [str(path) for path in written.values() if not path.is_file()]
+    if missing:
+        raise FileNotFoundError(f"{page.name}: its commands did not write {', '.join(missing)}")
+    folder = _cached(page, cache, lambda tmp: written)
     return {p.name: p for p in sorted(folder.glob("*.png"))}
 
 
