@@ -90,13 +90,15 @@ position = "3 m"
 height = "0.5 mm"
 """
 
+#: ``run`` writes its CSV files and no figures: its faults fall on the CSV files and the manifest, and
+#: ``analyze`` and ``paper`` write their figures through the same atomic writes.
 COMMANDS = {
-    "run": lambda d, out, *extra: ["run", str(d / "s.toml"), "--out", str(out), *extra],
+    "run": lambda d, out, *extra: ["run", str(d / "s.toml"), "--out", str(out), "--no-plots", *extra],
     "analyze": lambda d, out, *extra: ["analyze", "--out", str(out), "--no-sweep", *extra],
     "paper": lambda d, out, *extra: ["paper", "--out", str(out), *extra],
 }
 #: Files (the manifest included) each command writes, so replace:LAST is the manifest.
-N_FILES = {"run": 6, "analyze": 7, "paper": 4}
+N_FILES = {"run": 4, "analyze": 7, "paper": 4}
 
 
 def _files(folder: Path) -> dict[str, bytes]:
