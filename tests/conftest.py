@@ -153,3 +153,13 @@ def loop(params):
 @pytest.fixture
 def rng():
     return np.random.default_rng(12345)
+
+
+@pytest.fixture
+def undrawn_figures():
+    """The test's figures made but not drawn, each file holding only the PNG signature
+    (tests/undrawn.py): for the tests that read what a command prints and tabulates."""
+    from undrawn import undrawn_figures as undrawn
+
+    with undrawn():
+        yield

@@ -11,6 +11,9 @@ from maglevsim import Parameters
 from maglevsim.cli import main
 
 
+PNG = b"\x89PNG\r\n\x1a\n"
+
+
 def run_cli(capsys, *args):
     """``maglevsim ARGS`` in this process (the command line's behaviour, not its launch: that is
     test_python_dash_m_maglevsim_is_the_command_line's); its exit code, stdout and stderr."""
@@ -33,10 +36,10 @@ def test_paper_command(tmp_path, params):
     assert df["c2"].iloc[-1] == pytest.approx(-0.75e-3, rel=1e-5)
     assert df["i2"].iloc[-1] == pytest.approx(params.K_p * params.K_sense * 0.25e-3, rel=1e-5)
     for name in ("clearances.png", "currents.png"):
-        assert (tmp_path / "o" / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+        assert (tmp_path / "o" / name).read_bytes()[:8] == PNG
 
 
-def test_paper_height_and_speed_options(tmp_path):
+def test_paper_height_and_speed_options(tmp_path, undrawn_figures):
     assert main(["paper", "--out", str(tmp_path), "--height", "0.5 mm", "--speed", "1 m/s"]) == 0
     df = pd.read_csv(tmp_path / "paper.csv")
     assert df["c2"].iloc[-1] == pytest.approx(-0.375e-3, rel=1e-5)
@@ -46,7 +49,7 @@ def test_paper_height_and_speed_options(tmp_path):
     assert np.allclose(h_seen[t > 2.52], 0.5e-3)
 
 
-def test_params_template_round_trips(tmp_path):
+def test_params_template_round_trips(tmp_path, undrawn_figures):
     f = tmp_path / "p.toml"
     assert main(["params", "--out", str(f)]) == 0
     back, paper = Parameters.from_toml(f), Parameters.paper()
@@ -123,9 +126,10 @@ def test_library_never_imports_the_command_line():
     modules = [p for p in root.rglob("*.py") if p.relative_to(root).parts[0] != "cli"
                and p.relative_to(root) != Path("__main__.py")]  # `python -m maglevsim` runs the command line
     assert len(modules) > 40
-    offenders = [f"{p.relative_to(root)}:{line}" for p in modules
-                 for line in _cli_imports(p.read_text(encoding="utf-8"),
-                                          ["maglevsim", *p.relative_to(root).parent.parts])]
+    sources = {p: p.read_text(encoding="utf-8") for p in modules}
+    # an import of maglevsim.cli names the module "cli" in its text: a module without it imports none
+    offenders = [f"{p.relative_to(root)}:{line}" for p, source in sources.items() if "cli" in source
+                 for line in _cli_imports(source, ["maglevsim", *p.relative_to(root).parent.parts])]
     assert offenders == []
 
 

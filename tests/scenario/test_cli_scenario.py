@@ -49,7 +49,7 @@ def test_example_prints_parses_and_runs(tmp_path, capsys):
         assert (out / name).read_bytes()[:8] == PNG
 
 
-def test_paper_command_and_run_of_the_paper_scenario_agree(tmp_path, capsys):
+def test_paper_command_and_run_of_the_paper_scenario_agree(tmp_path, capsys, undrawn_figures):
     assert main(["scenario", "--paper"]) == 0
     f = write(tmp_path, capsys.readouterr().out, "paper.toml")
     assert main(["run", str(f), "--out", str(tmp_path / "run"), "--no-plots"]) == 0

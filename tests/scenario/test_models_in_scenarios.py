@@ -37,7 +37,7 @@ def test_run_scenario_model_equals_simulate_model_on_its_inputs():
 
 
 @pytest.mark.slow
-def test_paper_and_run_agree_under_a_model(tmp_path):
+def test_paper_and_run_agree_under_a_model(tmp_path, undrawn_figures):
     (tmp_path / "paper.toml").write_text(PAPER)
     assert main(["run", str(tmp_path / "paper.toml"), "--out", str(tmp_path / "r"), "--model", "nonlinear",
                  "--no-plots"]) == 0
@@ -67,7 +67,7 @@ def test_run_rejects_an_unknown_model(tmp_path, capsys):
     assert "--model" in capsys.readouterr().err
 
 
-def test_compare_models_runs_a_vehicle_off_its_design_point_as_run_does(tmp_path):
+def test_compare_models_runs_a_vehicle_off_its_design_point_as_run_does(tmp_path, undrawn_figures):
     """compare-models --scenario of a vehicle 10 % heavier than its magnets' design: each model's
     peak and final clearance and current are those `run --model M` gives for that scenario, and
     differ from the on-design vehicle's (the design mass is not dropped)."""
