@@ -140,7 +140,7 @@ def test_bad_options_are_one_line(tmp_path, capsys, args, fragment):
     assert not out.exists()
 
 
-def test_issue_case_from_the_command_line(tmp_path, capsys):
+def test_issue_case_from_the_command_line(tmp_path, capsys, undrawn_figures):
     """As a new user would: 30 m/s, a current limit; the 1 mm narrowing joint on both rails is
     reported unsafe, the linear 3 mm not to be used, and the current limit's effect shown."""
     out = tmp_path / "o"
@@ -160,7 +160,7 @@ def test_issue_case_from_the_command_line(tmp_path, capsys):
     assert row["linear_max_height_narrowing_m"] == pytest.approx(3e-3, rel=0.01)
 
 
-def test_no_envelope_keeps_the_linear_table(tmp_path):
+def test_no_envelope_keeps_the_linear_table(tmp_path, undrawn_figures):
     out = tmp_path / "o"
     assert main(["analyze", "--out", str(out), "--speeds", "5 m/s", "--no-envelope"]) == 0
     sweep = pd.read_csv(out / "speed_sweep.csv")
@@ -211,7 +211,7 @@ def test_the_report_groups_the_mechanisms(stable_run):
 
 
 @pytest.mark.slow
-def test_the_papers_design_prints_a_short_summary(tmp_path, capsys):
+def test_the_papers_design_prints_a_short_summary(tmp_path, capsys, undrawn_figures):
     """``maglevsim analyze`` as the tutorial runs it, with the paper's design and every default."""
     assert main(["analyze", "--out", str(tmp_path / "a")]) == 0
     _summary_checks(capsys.readouterr().out, pd.read_csv(tmp_path / "a" / "speed_sweep.csv"), 24)

@@ -17,7 +17,6 @@ import pytest
 import scipy.integrate
 import scipy.signal
 
-from maglevsim import Parameters
 from maglevsim.analysis import (SWEEP_CASES, contact_envelope, envelope_options, speed_sweep)
 from maglevsim.analysis.envelope import joint_window
 from maglevsim.errors import InputError, MaglevError
@@ -42,21 +41,22 @@ def brute_force_joint(p, speed, height, rails, margin, t_end, *, sample_rate=182
     corners = {"left": (1, 2), "right": (3, 4), "both": (1, 2, 3, 4)}[rails]
     start = np.array([0.0 if k in FRONT else p.l_v / speed for k in range(1, 5)])
     on = np.array([k in corners for k in range(1, 5)], dtype=float)
+    # the constant factors of the right-hand side, formed once (the same products, in the same order)
+    minus_W, Minv_WT, step = -W, Minv @ W.T, on * 0.5 * height
+    K_amp, two_zeta, K_sense = p.K_amp, 2 * p.zeta_amp, p.K_sense
 
     def rail(tt):
-        s = np.clip(speed * (tt - start) / length, 0.0, 1.0)
-        return on * 0.5 * height * (1 - np.cos(np.pi * s))
+        s = np.minimum(np.maximum(speed * (tt - start) / length, 0.0), 1.0)
+        return step * (1 - np.cos(np.pi * s))
 
     def rhs(tt, x, u):
         q, qd, i, r, sf = x[:3], x[3:6], x[6:10], x[10:14], x[14:18]
-        c = -W @ q
-        g = c + rail(tt)
+        g = minus_W @ q + rail(tt)
         f = F_0 * ((I_b + i) / I_b) ** 2 * (G / (G + g)) ** 2 - F_0
-        return np.concatenate([qd, Minv @ W.T @ f, wa * r, wa * (p.K_amp * u - i - 2 * p.zeta_amp * r),
-                               wf * (p.K_sense * g - sf)])
+        return np.concatenate([qd, Minv_WT @ f, wa * r, wa * (K_amp * u - i - two_zeta * r), wf * (K_sense * g - sf)])
 
     def gap(tt, x, k):
-        return p.c_0 + (-W @ x[:3])[k] + rail(tt)[k] - margin
+        return p.c_0 + (minus_W @ x[:3])[k] + rail(tt)[k] - margin
 
     events = []
     for k in range(4):

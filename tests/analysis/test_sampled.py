@@ -3,6 +3,8 @@ python-control, a brute-force dense evaluation on the unit circle, the closed lo
 and the continuous loop they converge to; and the stability verdict of ``analyze --model
 sampled`` against the spectral radius of a one-period map integrated independently (DOP853)."""
 
+import contextlib
+import io
 import json
 import math
 import warnings
@@ -21,6 +23,7 @@ from maglevsim.cli import main
 from maglevsim.system import connect
 
 from fidelity_reference import linear_force, rhs_factory
+from undrawn import undrawn_figures
 
 
 def fit_slope(x, y):
@@ -212,29 +215,48 @@ def test_sampled_verdict_is_the_spectral_radius(params, fs, stable):
         assert [m.loop for m in a.sampled] == list(LOOPS) and len(a.margins) == len(LOOPS)
 
 
+@pytest.fixture(scope="module")
+def sampled_cli(tmp_path_factory):
+    """``analyze --no-sweep --model sampled --sample-rate RATE``, run once per rate for the module's
+    tests: ``run(rate)`` gives (exit code, output folder, what it printed). The report's figures are
+    made but not drawn (tests/undrawn.py): these tests read the JSON, the HTML and the printout
+    (tests/analysis/test_analyze.py checks the drawn figures)."""
+    runs = {}
+
+    def run(rate):
+        if rate not in runs:
+            out = tmp_path_factory.mktemp("sampled")
+            printed = io.StringIO()
+            with undrawn_figures(), contextlib.redirect_stdout(printed):
+                code = main(["analyze", "--out", str(out), "--no-sweep", "--model", "sampled", "--sample-rate", rate])
+            runs[rate] = code, out, printed.getvalue()
+        return runs[rate]
+    return run
+
+
 @pytest.mark.parametrize("rate, code", [("10 Hz", 1), ("1.82 kHz", 0)])
-def test_analyze_cli_sampled_verdict(tmp_path, capsys, rate, code):
-    assert main(["analyze", "--out", str(tmp_path), "--no-sweep", "--model", "sampled", "--sample-rate", rate]) == code
-    data = json.loads((tmp_path / "analysis.json").read_text())
-    printed = capsys.readouterr().out
+def test_analyze_cli_sampled_verdict(sampled_cli, rate, code):
+    got, out, printed = sampled_cli(rate)
+    assert got == code
+    data = json.loads((out / "analysis.json").read_text())
     assert data["model"] == "sampled" and data["stable"] is (code == 0)
     assert (data["sampled_spectral_radius"] < 1) is (code == 0)
     if code:
         assert printed.startswith("sampled closed loop UNSTABLE") and "Margins" not in printed
         assert data["margins"] == [] and data["sampled_margins"] == []
-        assert "no stability margins are claimed" in (tmp_path / "report.html").read_text()
+        assert "no stability margins are claimed" in (out / "report.html").read_text()
     else:
         assert printed.startswith("sampled closed loop STABLE")
 
 
 @pytest.mark.slow
-def test_analyze_with_the_sampled_model(tmp_path):
+def test_analyze_with_the_sampled_model(sampled_cli):
     """`analyze --model sampled` reports the digital loop's margins at the sampling instants, the
     same record as a continuous loop's; they equal the library's, and approach the continuous
     loop's as the rate rises."""
-    assert main(["analyze", "--out", str(tmp_path), "--no-sweep", "--model", "sampled",
-                 "--sample-rate", "1.82 kHz"]) == 0
-    data = json.loads((tmp_path / "analysis.json").read_text())
+    code, out, _ = sampled_cli("1.82 kHz")
+    assert code == 0
+    data = json.loads((out / "analysis.json").read_text())
     rows = {r["loop"]: r for r in data["sampled_margins"]}
     assert set(rows) == set(LOOPS)
     assert set(rows["corner1"]) == set(data["margins"][0]) | {"sample_rate_hz", "discretization"}
@@ -245,4 +267,4 @@ def test_analyze_with_the_sampled_model(tmp_path):
     cont = {r["loop"]: r for r in data["margins"]}
     # the hold and the sampling cost phase: less margin than the continuous (Pade) loop
     assert rows["corner1"]["phase_margin_deg"] < cont["corner1"]["phase_margin_deg"]
-    assert "sampling instants" in (tmp_path / "report.html").read_text()
+    assert "sampling instants" in (out / "report.html").read_text()

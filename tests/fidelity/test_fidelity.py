@@ -146,7 +146,7 @@ def test_sampled_matches_brute_force(params, fs):
     res = simulate_model("sampled", params, t, h, sample_rate=fs)
     C, I = brute_force_sampled(params, t, h, sample_rate=fs)
     assert np.max(np.abs(res.y[:, :4] - C)) < 1e-9 * np.max(np.abs(C))
-    assert np.max(np.abs(res[f"i2"] - I[:, 1])) < 1e-9 * np.max(np.abs(I))
+    assert np.max(np.abs(res["i2"] - I[:, 1])) < 1e-9 * np.max(np.abs(I))
     assert res.outputs == ms.OUTPUTS and res.units["i2"] == "A" and res.model == "sampled"
     # the command is held: piecewise constant, changing tau_s after each sample
     u = res["u2"]
@@ -410,7 +410,11 @@ def test_contact_time_in_a_dynamic_case_against_lsim(params, model):
         _, y, _ = scipy.signal.lsim((loop.A, loop.B, loop.C, loop.D), h_fine, fine)
         t_ref = min(foh_crossing(fine, params.c_0 + y[:, k], landing) for k in (0, 1))
     else:
-        t_ref = brute_force_sampled(params, t, h, sample_rate=1820.0, contact_gap=landing)[2]
+        # the record up to the free run's smallest g1, and one output step more: g1 reaches the
+        # landing clearance before it, and the brute force's first contact does not depend on
+        # what comes later
+        n = int(np.argmin(free["g1"])) + 2
+        t_ref = brute_force_sampled(params, t[:n], h[:n], sample_rate=1820.0, contact_gap=landing)[2]
     assert ev.corner in (1, 4) and ev.kind == "contact"
     assert ev.time == pytest.approx(t_ref, abs=2e-7)
     assert res.stopped and res.t[-1] < ev.time
