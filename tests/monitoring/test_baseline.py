@@ -48,7 +48,8 @@ def test_longest_wavelength_inverts_the_bound():
 def synthetic_record(seed, speed=20.0, rate=2000.0, duration=40.0, sigma_a=0.02, sigma_g=2e-6):
     """A record of the inertial principle's own world: the body moves (smooth heave, roll and pitch),
     the corners' accelerometers read ``W q''`` plus white noise, the gap sensors ``h - W q`` plus white
-    noise; the rails have D1 and D2 waves and shorter roughness."""
+    noise; the rails have D1 and D2 waves and shorter roughness. Returns the record, the same record
+    without its noise (the same rails and motion), and the truth's grid and profiles."""
     rng = np.random.default_rng(seed)
     p = ms.Parameters.paper()
     W = kinematics(p)
@@ -71,12 +72,17 @@ def synthetic_record(seed, speed=20.0, rate=2000.0, duration=40.0, sigma_a=0.02,
     corner_x = np.column_stack([x, x - p.l_v, x, x - p.l_v])     # corners 1, 2 left; 3, 4 right
     h = np.column_stack([rail(corner_x[:, k], 0 if k < 2 else 1) for k in range(4)])
     z = q @ W.T
-    a = qdd @ W.T + sigma_a * rng.standard_normal((t.size, 4))
-    g = h - z + sigma_g * rng.standard_normal((t.size, 4))
-    channels = {**{f"g{k + 1}": g[:, k] for k in range(4)}, **{f"a{k + 1}": a[:, k] for k in range(4)}}
+    a = qdd @ W.T
+    g = h - z
+
+    def record(a, g):
+        return Record(t, {**{f"g{k + 1}": g[:, k] for k in range(4)}, **{f"a{k + 1}": a[:, k] for k in range(4)}},
+                      speed)
+    # the noise drawn last: the rails and the motion do not depend on it
+    noisy = record(a + sigma_a * rng.standard_normal((t.size, 4)), g + sigma_g * rng.standard_normal((t.size, 4)))
     truth_x = np.arange(-5.0, x[-1] + 5.0, 0.01)
     truth = np.column_stack([rail(truth_x, 0), rail(truth_x, 1)])
-    return Record(t, channels, speed), truth_x, truth
+    return noisy, record(a, g), truth_x, truth
 
 
 def band_bound(density, speed, band, dx, projection, gap_sigma=2e-6):
@@ -104,8 +110,7 @@ def test_baseline_reaches_the_accelerometer_noise_bound_on_a_synthetic_record():
     error_ratio = {"short": [], "D1": []}
     bounds = None
     for seed in range(3):
-        rec, tx, truth = synthetic_record(seed)
-        clean, _, _ = synthetic_record(seed, sigma_a=0.0, sigma_g=0.0)        # the same rails and motion
+        rec, clean, tx, truth = synthetic_record(seed)                 # clean: the same rails and motion
         est = estimate_double_integration(rec)
         density = est.info["acceleration_noise"]
         assert density == pytest.approx(N_DEFAULT, rel=0.1)

@@ -146,6 +146,7 @@ def test_cli_writes_a_folder_per_record(batch_dir, files):
     assert [r["folder"] for r in batch["records"]] == ["part0", "part1"]
 
 
+@pytest.mark.usefixtures("undrawn_figures")
 def test_cli_calibration_file_gives_the_batch_estimate(batch_dir, files, tmp_path, capsys):
     """``--calibration`` of the first record's estimate.json: the second record alone is estimated as the
     batch estimated it."""
@@ -179,6 +180,7 @@ def test_cli_bad_input_is_one_line(files, batch_dir, tmp_path, capsys, extra, ex
     assert not (tmp_path / "o").exists()
 
 
+@pytest.mark.usefixtures("undrawn_figures")
 def test_cli_calibration_without_one_is_one_line(files, tmp_path, capsys):
     """``--calibration`` of an estimate made without a calibration: one line naming the file."""
     plain = tmp_path / "plain"
@@ -188,6 +190,7 @@ def test_cli_calibration_without_one_is_one_line(files, tmp_path, capsys):
     assert code == 2 and err.count("\n") == 1 and "holds no calibration" in err and "plain" in err
 
 
+@pytest.mark.usefixtures("undrawn_figures")
 def test_cli_bad_record_in_a_batch(files, tmp_path, capsys):
     """A record that cannot be estimated is one line naming it; the others are written; code 2."""
     bad = tmp_path / "short.csv"

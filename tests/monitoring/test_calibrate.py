@@ -68,12 +68,19 @@ def nominal():
     return ms.Parameters()          # Table 1: 150 kg, 1500 Hz, 0.05 ms
 
 
-def test_noise_free_linear_record_gives_back_the_vehicle_and_the_gains():
+@pytest.fixture(scope="module")
+def noise_free():
+    """The noise-free record of the linear loop and its calibration (two tests read them)."""
+    rec = linear_record()
+    return rec, calibrate(rec, nominal(), magnet="linear")
+
+
+def test_noise_free_linear_record_gives_back_the_vehicle_and_the_gains(noise_free):
     """Without noise the statics and the body relation are exact: mass, inertias and the twelve
     gains (relative to their geometric mean) come back to 1e-3 or better. The controller relation
     keeps a floor (the taper's second-order term and the decimation filter's transition band), so
     the amplifier's bandwidth and the delay are checked against their own stated intervals."""
-    cal = calibrate(linear_record(), nominal(), magnet="linear")
+    _, cal = noise_free
     v = cal.values
     assert v["m"][0] == pytest.approx(TRUE["m"], rel=2e-4)
     assert v["I_xx"][0] == pytest.approx(TRUE["I_xx"], rel=1e-3)
@@ -97,9 +104,8 @@ def test_noise_free_linear_record_gives_back_the_vehicle_and_the_gains():
     assert "gain scale" in dict(cal.undetermined)
 
 
-def test_corrected_divides_out_the_gains_and_to_json_is_plain_data():
-    rec = linear_record(duration=4.0)
-    cal = calibrate(rec, nominal(), magnet="linear")
+def test_corrected_divides_out_the_gains_and_to_json_is_plain_data(noise_free):
+    rec, cal = noise_free
     fixed = cal.corrected(rec)
     for name in rec.names:
         np.testing.assert_array_equal(fixed.channels[name], rec.channels[name] / cal.gains[name])

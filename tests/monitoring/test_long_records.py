@@ -50,6 +50,7 @@ def test_missing_or_uneven_samples_are_no_grid():
 
 
 @pytest.mark.slow
+@pytest.mark.usefixtures("undrawn_figures")
 def test_ten_digit_time_stamps_are_calibrated_as_exact_ones(tmp_path, capsys):
     """The sampled-nonlinear record with 1 % gain errors (the example bench's logger), its clock
     10 s on and a step that is no whole number of 1e-8 s, written once with exact times (17

@@ -96,6 +96,7 @@ def test_the_example_finds_the_scenarios_joints_and_score_reads_its_folder(both_
         assert len(short) == 2 and all(b["rmse"] < 0.1 * b["truth_rms"] for b in short)
 
 
+@pytest.mark.usefixtures("undrawn_figures")
 def test_an_estimate_returned_by_a_plugin_is_written_as_the_built_in_method_writes_it(run, tmp_path):
     (tmp_path / "wrap.py").write_text(textwrap.dedent("""
         from maglevsim.monitoring import estimate_double_integration
@@ -488,6 +489,7 @@ def test_a_handler_of_the_callers_own_hears_the_ctrl_c_and_decides(tmp_path):
     assert noted == [signal.SIGINT] and est.joints == ()
 
 
+@pytest.mark.usefixtures("undrawn_figures")
 def test_a_module_in_the_current_folder_is_importable_for_the_import_only(run, bare_path, capsys):
     (bare_path / "here_estimator.py").write_text(FLAT)
     path_before = list(sys.path)

@@ -279,6 +279,7 @@ def test_methods_registered():
         assert METHODS[name].func is estimate_smoother and METHODS[name].keywords == {"calibrate": mode}
 
 
+@pytest.mark.usefixtures("undrawn_figures")
 def test_calibrate_on_off_and_a_record_that_cannot_calibrate(linear_record, tmp_path, capsys):
     rec, _, _ = linear_record
     df = pd.DataFrame({"t": rec.t, **rec.channels})
@@ -329,7 +330,14 @@ def test_a_calibration_object_is_used(linear_record):
     assert est.info["undetermined"] == {"I_xx": "no roll excitation"}
 
 
-def test_model_estimates_on_the_calibration_and_report_on_the_vehicle_told(linear_record):
+@pytest.fixture(scope="module")
+def model_estimate(linear_record):
+    """The default estimate (method ``model``, calibrate="auto") of the linear record: two tests read it."""
+    rec, _, _ = linear_record
+    return estimate_smoother(rec)
+
+
+def test_model_estimates_on_the_calibration_and_report_on_the_vehicle_told(linear_record, model_estimate):
     """The default (calibrate="auto") estimates on the calibrated vehicle and gains, "report" is the
     smoother's estimate with the calibration beside it."""
     rec, _, _ = linear_record
@@ -338,7 +346,7 @@ def test_model_estimates_on_the_calibration_and_report_on_the_vehicle_told(linea
     assert [(j.rail, j.x, j.height) for j in report.joints] == [(j.rail, j.x, j.height) for j in told.joints]
     np.testing.assert_array_equal(report.profile, told.profile)
     assert report.info["calibration_applied"] is False and report.info["calibration"]["m"]["std"] > 0
-    model = estimate_smoother(rec)
+    model = model_estimate
     assert model.info["calibration_applied"] is True
     assert model.info["vehicle"]["m"] == pytest.approx(model.info["calibration"]["m"]["estimate"])
     assert model.info["vehicle"]["m"] != told.info["vehicle"]["m"]
@@ -346,7 +354,7 @@ def test_model_estimates_on_the_calibration_and_report_on_the_vehicle_told(linea
         estimate_smoother(rec, calibrate="sometimes")
 
 
-def test_the_calibration_takes_the_force_law_the_accelerations_follow(linear_record):
+def test_the_calibration_takes_the_force_law_the_accelerations_follow(linear_record, model_estimate):
     """A record of the linear model is calibrated with eq. 2's linear law, a record of the real
     magnet (sampled-nonlinear truth) with the design's nonlinear law: each leaves the other's
     body relation with at least 10 times the unexplained acceleration power."""
@@ -360,8 +368,7 @@ def test_the_calibration_takes_the_force_law_the_accelerations_follow(linear_rec
     assert lin.info["magnet"] == "linear" and nl.info["magnet"] == "nonlinear"
     for cal in (lin, nl):
         assert cal.info["other_law_unexplained"] > 10 * cal.info["body_unexplained"]
-    est = estimate_smoother(rec)
-    assert any("calibrated with the linear magnet law" in n for n in est.notes)
+    assert any("calibrated with the linear magnet law" in n for n in model_estimate.notes)
 
 
 def test_a_record_that_ends_at_a_contact_is_estimated_up_to_it(linear_record):
@@ -436,6 +443,7 @@ def test_heights_on_a_nonlinear_digital_vehicle_come_from_the_gaps_early_respons
     assert rel["kinematic", "auto"] < 0.5 * rel["loop", "auto"]
 
 
+@pytest.mark.usefixtures("undrawn_figures")
 def test_controller_rate_on_the_command_line(linear_record, tmp_path, capsys):
     rec, _, _ = linear_record
     pd.DataFrame({"t": rec.t, **rec.channels}).to_csv(tmp_path / "rec.csv", index=False)
@@ -460,6 +468,7 @@ def test_controller_rate_on_the_command_line(linear_record, tmp_path, capsys):
     assert len(err) == 1 and "--controller-rate" in err[0] and not (tmp_path / "t").exists()
 
 
+@pytest.mark.usefixtures("undrawn_figures")
 def test_joint_heights_on_the_command_line(tmp_path, capsys):
     """On the sampled-nonlinear record (anti-aliased logger), both ways of fitting the heights
     recover the joints, the kinematic one within 1 % and the model's within 2 % (as the test above
