@@ -7,6 +7,7 @@ import numpy as np
 import pandas as pd
 import pytest
 from conftest import PIECE
+from undrawn import undrawn_figures
 
 from maglevsim.cli import main
 from maglevsim.line import EXAMPLE_LINE, load_line, parse_line
@@ -61,13 +62,14 @@ def test_segments_are_each_segment_s_mean_squares_nan_where_a_point_is():
     meta = PassMeta("p", "t", "V", "2026-01-01T00:00:00Z", 0.0, 0, "up", 0.0, 0.0, "")
     res = analyse_pass(line, EstimatedPass(meta, est, (20.0, 20.0, 20.0), 50.0, 0.0))
     c = res.registration.chainage(x)
+    filtered = {band: ms_band_filter(x, prof, BANDS[band]) for band in set(res.segments.band) - {"settlement"}}
     seen_nan = 0
     for row in res.segments.itertuples():
         if row.band == "settlement":                       # a settlement point: tests/line/test_settlement.py
             continue
         r = 0 if row.rail == "left" else 1
         sel = (c >= row.start) & (c < row.end)
-        filt = ms_band_filter(x, prof, BANDS[row.band])
+        filt = filtered[row.band]                          # the whole profile through the segment's band
         assert row.value == pytest.approx(np.sqrt(np.mean(filt[sel, r] ** 2)), rel=1e-9)
         direct = np.sqrt(np.mean(std[sel, r] ** 2))
         if np.isnan(direct):
@@ -134,7 +136,10 @@ def test_line_command_end_to_end(passes, tmp_path, capsys):
     assert main(["line", "state", LINE, "--store", str(store)]) == 0
     assert "line example: 2 passes" in capsys.readouterr().out
     out = tmp_path / "report"
-    assert main(["line", "report", LINE, "--store", str(store), "--out", str(out)]) == 0
+    # the report's figures made but not drawn (tests/undrawn.py): this test reads the page's text (the
+    # report of test_settlement.py draws its map and an alarm's history)
+    with undrawn_figures():
+        assert main(["line", "report", LINE, "--store", str(store), "--out", str(out)]) == 0
     html = (out / "report.html").read_text()
     assert "<h2>Map</h2>" in html and "p1" in html and "p2" in html
     state = json.loads((out / "state.json").read_text())
@@ -201,8 +206,11 @@ def test_ingest_on_a_dask_cluster_as_locally(passes, tmp_path):
     one.mkdir(parents=True)
     src = passes / "survey" / "passes" / "p1"
     (one / "p1").mkdir()
-    for name in ("measured.csv", "pass.json"):
-        (one / "p1" / name).write_bytes((src / name).read_bytes())
+    (one / "p1" / "pass.json").write_bytes((src / "pass.json").read_bytes())
+    # the first 3 s of p1's record (its header and 6001 rows at 2 kHz, four joints a rail): the same
+    # rows from the worker as from here is a property of any record, not of a long one
+    rows = (src / "measured.csv").read_text().splitlines(keepends=True)
+    (one / "p1" / "measured.csv").write_text("".join(rows[:6002]))
     with (distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None) as c,
           SurveyStore.create(tmp_path / "dask", line.name) as store):
         s = ingest_folder(store, line, one.parent, method="template", scheduler=c.scheduler_address)
@@ -212,4 +220,5 @@ def test_ingest_on_a_dask_cluster_as_locally(passes, tmp_path):
         ingest_folder(store, line, one.parent, method="template")
         local = store.joints()
     cols = ["joint_id", "rail", "chainage", "x", "step", "step_std"]
+    assert len(local) >= 8 and (local.joint_id >= 0).all()
     pd.testing.assert_frame_equal(remote[cols], local[cols])

@@ -35,6 +35,13 @@ def _day(out: Path, day: int) -> dict:
         return {(int(r["joint_id"]), r["rail"]): (float(r["chainage"]), float(r["step"])) for r in csv.DictReader(f)}
 
 
+def _columns(path: Path) -> dict:
+    """A record's columns by the names in its header line."""
+    with open(path) as f:
+        names = f.readline().strip().split(",")
+    return dict(zip(names, np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2).T))
+
+
 def _cumtrapz(y: np.ndarray, t: np.ndarray) -> np.ndarray:
     return np.concatenate([[0.0], np.cumsum(0.5 * (y[1:] + y[:-1]) * np.diff(t))])
 
@@ -68,7 +75,7 @@ def test_joints_in_the_record_are_where_the_truth_says(tiny):
         pid = survey.pass_id(i)
         truth = json.loads((out / "truth" / "passes" / f"{pid}.json").read_text())
         info = json.loads((out / "passes" / pid / "pass.json").read_text())
-        rec = np.genfromtxt(out / "passes" / pid / "measured.csv", delimiter=",", names=True)
+        rec = _columns(out / "passes" / pid / "measured.csv")
         t, v, g1 = rec["t"], rec["speed"], rec["g1_meas"]
         knots = truth["slip"]["dt"] * np.arange(len(truth["slip"]["value"]))
         slip = np.interp(t, knots, truth["slip"]["value"])
