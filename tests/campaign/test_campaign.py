@@ -570,11 +570,12 @@ def test_a_kill_after_any_write_of_a_commit_leaves_a_file_the_next_run_finishes(
     """Every state a kill can leave the file in: the opening, the commit of one scenario and the
     closing are recorded write by write (through h5py's file-object driver; HDF5's metadata cache
     issues the same writes in the same order whatever the driver), and the file as it is after
-    each prefix of those writes is resumed: each one opens, finishes, and equals the
-    uninterrupted run's. Among them are files where the group's index points past the file's end,
-    and where the status does not read (its string in the global heap and its reference out of step).
+    each prefix of those writes is resumed (once per distinct file: a write can leave the bytes as
+    they were): each one opens, finishes, and equals the uninterrupted run's. Among them are files
+    where the group's index points past the file's end, and where the status does not read (its
+    string in the global heap and its reference out of step).
     Most prefixes resume to byte-identical files; each distinct one is compared item by item."""
-    from maglevsim.campaign import store
+    from maglevsim.campaign import local, store
     from maglevsim.campaign.worker import run_batch
 
     def run_one(job, i):                                 # as the workers run it: one BLAS thread
@@ -598,11 +599,26 @@ def test_a_kill_after_any_write_of_a_commit_leaves_a_file_the_next_run_finishes(
     monkeypatch.undo()
     assert len(rec.log) > 20
     ref_items = h5_items(ref)                            # read once, compared with every resumed file
-    kinds, finished = set(), set()
+    # each resume runs scenarios 1 and 2 in this process (workers=1): each is simulated by the first
+    # resume that runs it, and its outcome committed by every later one (the writing is what is tested)
+    outcomes = {}
+
+    def run_batch_once(job, indices):
+        key = (job.digest, tuple(indices))
+        if key not in outcomes:
+            outcomes[key] = run_batch(job, indices)
+        return outcomes[key]
+
+    monkeypatch.setattr(local, "run_batch", run_batch_once)
+    kinds, finished, resumed = set(), set(), set()
+    image = bytearray(base)
     for k in range(len(rec.log) + 1):
-        image = bytearray(base)
-        for entry in rec.log[:k]:
-            _apply(image, entry)
+        if k:
+            _apply(image, rec.log[k - 1])                # the file after the first k writes
+        state = hashlib.sha256(image).digest()
+        if state in resumed:                             # a write that left the file as it was: resumed already
+            continue
+        resumed.add(state)
         path = tmp_path / f"kill{k}.h5"
         path.write_bytes(bytes(image))
         with h5py.File(path, "r") as f:                   # readable as the kill left it
@@ -722,8 +738,10 @@ def test_score_campaign_finds_the_drawn_joints(tmp_path, capsys):
     data = tmp_path / "d.h5"
     assert main(["campaign", str(c), "--out", str(data), "--workers", "1"]) == 0
     # the records are the linear Table 1 model's: the smoother told Table 1 inverts exactly that
-    # (the calibrating `model` fits a real magnet's force law, which these records do not follow)
-    assert main(["score-campaign", str(data), "--method", "smoother", "--out", str(tmp_path / "s.csv")]) == 0
+    # (the calibrating `model` fits a real magnet's force law, which these records do not follow);
+    # scored in this process: test_campaign_report.py scores on a pool of worker processes
+    assert main(["score-campaign", str(data), "--method", "smoother", "--workers", "1",
+                 "--out", str(tmp_path / "s.csv")]) == 0
     out = capsys.readouterr().out
     assert "smoother: 4 scenarios scored" in out and "noise.gap [um]" in out
     per = pd.read_csv(tmp_path / "s.csv")
@@ -743,7 +761,7 @@ def test_score_campaign_finds_the_drawn_joints(tmp_path, capsys):
 
 def test_score_campaign_skips_failed_scenarios(reference):
     _, path, summary = reference
-    scores = score_campaign(path, "double-integration", bins=3)
+    scores = score_campaign(path, "double-integration", bins=3, workers=1)
     assert scores.skipped == summary.failed and len(scores.per_scenario) == summary.ok
     # the true joints scored are those both magnets of a rail saw: the stored joints between the
     # front magnets' first position and the rear magnets' last

@@ -207,11 +207,23 @@ def test_the_report_parses_and_its_numbers_are_the_csvs(side_by_side):
         assert base64.b64decode(src.split(",", 1)[1])[:8] == b"\x89PNG\r\n\x1a\n"
 
 
-def test_one_method_keeps_its_files(dataset, capsys):
-    assert main(["score-campaign", str(dataset), "--method", "double-integration", "--workers", "1"]) == 0
+@pytest.fixture(scope="module")
+def one_method(dataset):
+    """``score-campaign`` of one method without ``--out``: what it prints, and the dataset."""
+    import contextlib
+    import io
+
+    printed = io.StringIO()
+    with contextlib.redirect_stdout(printed):
+        assert main(["score-campaign", str(dataset), "--method", "double-integration", "--workers", "1"]) == 0
+    return printed.getvalue(), dataset
+
+
+def test_one_method_keeps_its_files(one_method):
+    printed, dataset = one_method
     for name in ("d.double-integration.csv", "d.double-integration_by_quantity.csv", "d.double-integration.html"):
         assert (dataset.with_name(name)).is_file(), name
-    assert "double-integration: 6 scenarios scored" in capsys.readouterr().out
+    assert "double-integration: 6 scenarios scored" in printed
 
 
 def test_told_each_scenarios_vehicle_every_case_is_the_inverse_crime(dataset):
@@ -293,18 +305,15 @@ def test_no_empty_panels_and_the_methods_apart(side_by_side, dataset):
     plt.close(fig)
 
 
-def test_the_terminal_tables_fit_100_columns(dataset, capsys):
+def test_the_terminal_tables_fit_100_columns(one_method):
     """score-campaign's tables, split as needed, never print a line over 100 characters, and every
     column of the pooled CSV is still printed (its heading, possibly wrapped)."""
-    out = dataset.with_name("narrow.csv")
-    assert main(["score-campaign", str(dataset), "--method", "double-integration", "--workers", "1",
-                 "--out", str(out)]) == 0
-    printed = capsys.readouterr().out
+    printed, dataset = one_method
     assert max(len(line) for line in printed.splitlines()) <= 100
     words = set(printed.split())
     for col in ("recall", "precision", "height_rmse", "d1_rmse", "scenarios", "n_matched"):
         assert col in words, col
-    bins = pd.read_csv(out.with_name("narrow_by_quantity.csv"))
+    bins = pd.read_csv(dataset.with_name("d.double-integration_by_quantity.csv"))
     # each split table repeats the rows' names: every bin appears once per table
     lines = printed.splitlines()
     tables = sum(line.startswith("quantity ") for line in lines)

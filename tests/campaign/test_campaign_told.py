@@ -6,7 +6,6 @@ linearization of the design-load magnet, ``K_z m / m_d`` and ``K_i sqrt(m / m_d)
 
 import json
 import math
-from pathlib import Path
 
 import h5py
 import pytest

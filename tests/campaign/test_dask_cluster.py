@@ -157,10 +157,11 @@ def scenario_values(path) -> dict:
 
 @pytest.fixture(scope="module")
 def local_run(tmp_path_factory):
+    """The campaign run in this process, and its scenario_values (read once, compared by every test)."""
     folder = tmp_path_factory.mktemp("dask-local")
     c = write_campaign(folder)
     run_campaign(load_campaign(c), folder / "local.h5", workers=1)
-    return c, folder / "local.h5"
+    return c, scenario_values(folder / "local.h5")
 
 
 def test_campaign_survives_losing_every_worker_it_started_with(local_run, tmp_path):
@@ -175,14 +176,14 @@ def test_campaign_survives_losing_every_worker_it_started_with(local_run, tmp_pa
             seen.append(done)
             if done == 3 and all(p.poll() is None for p in first):
                 cluster.kill(first)                   # every worker the job was first sent to
-                cluster.add_workers(2)                # two that never saw it
+                cluster.add_workers(1)                # one that never saw it does all the rest
 
         summary = run_campaign(load_campaign(c), tmp_path / "dask.h5", scheduler=cluster.address, batch=1,
                                progress=progress)
         assert all(p.poll() is not None for p in first), "the workers were never killed"
         assert 3 in seen and seen[-1] == 16
         assert summary.ran == 16 and summary.ok + summary.failed == 16
-        a, b = scenario_values(tmp_path / "dask.h5"), scenario_values(local)
+        a, b = scenario_values(tmp_path / "dask.h5"), local
         assert sorted(a) == sorted(b) and len(a) > 16 * 10
         for key in a:
             np.testing.assert_array_equal(a[key], b[key], err_msg=key)
@@ -202,7 +203,7 @@ def test_a_cluster_with_no_worker_yet_runs_the_campaign_on_the_workers_that_join
         summary = run_campaign(load_campaign(c), tmp_path / "late.h5", scheduler=cluster.address, batch=2,
                                progress=progress)
         assert summary.ran == 16 and len(cluster.workers) == 2
-        a, b = scenario_values(tmp_path / "late.h5"), scenario_values(local)
+        a, b = scenario_values(tmp_path / "late.h5"), local
         assert sorted(a) == sorted(b)
         for key in a:
             np.testing.assert_array_equal(a[key], b[key], err_msg=key)
@@ -229,7 +230,7 @@ def test_a_lost_scheduler_ends_the_campaign_with_one_line(local_run, tmp_path, c
         assert "run the same command again" in message
         rest = run_campaign(load_campaign(c), tmp_path / "d.h5", workers=1)    # what was committed is kept
         assert 2 <= 16 - rest.ran < 16
-        a, b = scenario_values(tmp_path / "d.h5"), scenario_values(local)
+        a, b = scenario_values(tmp_path / "d.h5"), local
         assert sorted(a) == sorted(b)
         for key in a:
             np.testing.assert_array_equal(a[key], b[key], err_msg=key)
