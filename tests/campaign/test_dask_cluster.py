@@ -236,3 +236,43 @@ def test_a_lost_scheduler_ends_the_campaign_with_one_line(local_run, tmp_path, c
             np.testing.assert_array_equal(a[key], b[key], err_msg=key)
     finally:
         cluster.close()
+
+
+def test_a_batch_the_client_lost_track_of_ends_in_one_line_when_the_scheduler_is_gone(tmp_path):
+    """distributed cancels the futures of a lost scheduler, but a batch submitted as the client
+    starts to reconnect can escape that (its state is made in the caller's thread as the client's
+    loop clears them), and nothing would ever complete it. Made here by taking a pending batch's
+    state out of the client's books: with the scheduler killed, the wait still ends in the one-line
+    CampaignError once the client has given up reconnecting."""
+    import threading
+
+    from maglevsim.campaign.scheduler import _Dask
+    from maglevsim.campaign.worker import job_from_campaign
+
+    cluster = Cluster(tmp_path)                  # no worker: the batch stays pending
+    try:
+        c = write_campaign(tmp_path / "c")
+        ex = _Dask(job_from_campaign(load_campaign(c)), cluster.address)
+        try:
+            batch = ex.submit([0])
+            ex.client.futures.pop(batch.future.key)          # the race's outcome: a state no one completes
+            cluster.kill([cluster.scheduler])
+            ended: list = []
+
+            def wait():
+                try:
+                    ex.wait([batch])
+                except BaseException as exc:                 # noqa: BLE001 - looked at below
+                    ended.append(exc)
+            waiting = threading.Thread(target=wait, daemon=True)
+            waiting.start()
+            waiting.join(TIMEOUT)
+            assert not waiting.is_alive(), f"the wait did not end within {TIMEOUT:g} s of the scheduler's loss"
+            assert len(ended) == 1 and isinstance(ended[0], CampaignError), ended
+            message = str(ended[0])
+            assert "\n" not in message and message.startswith(f"--scheduler {cluster.address}: the Dask cluster failed")
+            assert "run the same command again" in message
+        finally:
+            ex.close(cancel=True)
+    finally:
+        cluster.close()

@@ -26,6 +26,8 @@ __all__ = ["check_scheduler", "CONNECT_TIMEOUT"]
 
 #: Seconds to connect to a scheduler, and again for it to answer as one.
 CONNECT_TIMEOUT = 1.0
+#: Seconds between two looks at the batches in flight and the client (:meth:`_Dask.wait`).
+WAIT_POLL = 0.02
 
 
 def _the_job(job: Job) -> Job:
@@ -85,10 +87,23 @@ class _Dask:
             raise self._error(exc) from None
 
     def wait(self, futures):
+        """The futures done, when at least one is (done, failed or cancelled: each one's
+        :meth:`_DaskFuture.result` tells).
+
+        distributed cancels the futures it holds when the client loses the scheduler, but a batch
+        submitted as the client starts to reconnect can escape that (its state is made in this
+        thread as the client's loop clears them in its own), and nothing would ever complete it.
+        The wait therefore looks at the futures and at the client every :data:`WAIT_POLL` seconds,
+        and ends the run once the client has closed (after its reconnection time)."""
         try:
-            with self.client.as_current():
-                done, _ = self.distributed.wait([f.future for f in futures], return_when="FIRST_COMPLETED")
-        except Exception as exc:                                  # noqa: BLE001 (FuturesCancelledError, ...)
+            while True:
+                done = {f.future for f in futures if f.future.done()}
+                if done:
+                    break
+                if self.client.status in ("closing", "closed", "failed"):
+                    raise ConnectionError(f"the client lost the scheduler and is {self.client.status}")
+                time.sleep(WAIT_POLL)
+        except Exception as exc:                                  # noqa: BLE001 (a client that failed, ...)
             raise self._error(exc) from None
         return [f for f in futures if f.future in done]
 
